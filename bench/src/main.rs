@@ -1,0 +1,3 @@
+//! Benchmarks printed as `bench case=<name> trials=<n> median_us=<x>`.
+
+fn main() {}

@@ -1,0 +1,37 @@
+//! The seam between the model and the acquisitions (as BoTorch's
+//! `Model.posterior`): an acquisition only sees this trait, never the GP's
+//! storage, so it can be tested against a dense reference model.
+
+use crate::Error;
+
+/// The posterior of a Gaussian process over inputs x = (context, parameters).
+///
+/// Inputs are in user units. Outputs are in the model's standardised units:
+/// every acquisition here (UCB's argmax, entropy search) is invariant under a
+/// positive affine map of the reward.
+///
+/// With L the Cholesky factor of K + σ²I over the n observations X and the
+/// whitened cross-covariance w(x) = L⁻¹ k(X, x) (Rasmussen & Williams 2006,
+/// Alg. 2.1): the posterior mean is μ(x) = w(x)·(L⁻¹ y) and the posterior
+/// covariance of the latent function is cov(a, b) = k(a, b) − w(a)·w(b).
+pub trait Posterior {
+    /// Input dimension d.
+    fn input_dim(&self) -> usize;
+    /// Number of observations n, the length of a whitened vector.
+    fn len(&self) -> usize;
+    /// Whether there are no observations.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Prior covariance k(a, b) of the latent function. `a` and `b` have
+    /// length `input_dim()`; the caller guarantees it.
+    fn prior_covariance(&self, a: &[f64], b: &[f64]) -> f64;
+    /// Observation noise variance σ².
+    fn noise_variance(&self) -> f64;
+    /// Writes w(x) into `w[..len()]` and returns μ(x).
+    ///
+    /// Errors: `x` of the wrong length or not finite, `w` too short.
+    fn whiten(&self, x: &[f64], w: &mut [f64]) -> Result<f64, Error>;
+    /// Length scale of input dimension `i`, in that input's user units.
+    fn length_scale(&self, i: usize) -> f64;
+}

@@ -1,0 +1,127 @@
+//! Seeded random streams. One configured seed drives everything: each use
+//! (a selection, a fit's restarts, ...) derives its own stream from the seed
+//! and an index, so a run restarted from a checkpoint draws the same numbers
+//! without storing generator state.
+
+use rand_core::{RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// SplitMix64's finaliser (Steele, Lea & Flood 2014): a bijective mixer, so
+/// distinct (seed, stream) pairs give unrelated generator seeds.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A xoshiro256++ stream with uniform and standard-normal draws.
+#[derive(Clone, Debug)]
+pub struct Rng {
+    inner: Xoshiro256PlusPlus,
+    spare_normal: Option<f64>,
+}
+
+impl Rng {
+    /// The stream `stream` of the run seeded with `seed`.
+    pub fn new(seed: u64, stream: u64) -> Self {
+        Self {
+            inner: Xoshiro256PlusPlus::seed_from_u64(mix(seed ^ mix(stream))),
+            spare_normal: None,
+        }
+    }
+
+    /// Next raw 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.inner.next_u64()
+    }
+
+    /// Uniform on [0, 1) with 53 random bits.
+    pub fn uniform(&mut self) -> f64 {
+        (self.inner.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Uniform on [lo, hi).
+    pub fn uniform_in(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+
+    /// Uniform integer in 0..n (n > 0), by Lemire's multiply-shift; the bias
+    /// is below n / 2⁶⁴, negligible for the sizes used here.
+    pub fn below(&mut self, n: usize) -> usize {
+        ((self.inner.next_u64() as u128 * n as u128) >> 64) as usize
+    }
+
+    /// Standard normal by the Box–Muller transform (Box & Muller 1958); the
+    /// second value of each pair is kept for the next call.
+    pub fn normal(&mut self) -> f64 {
+        if let Some(z) = self.spare_normal.take() {
+            return z;
+        }
+        // 1 − u lies in (0, 1], so the logarithm is finite.
+        let u1 = 1.0 - self.uniform();
+        let u2 = self.uniform();
+        let r = libm::sqrt(-2.0 * libm::log(u1));
+        let (s, c) = libm::sincos(core::f64::consts::TAU * u2);
+        self.spare_normal = Some(r * s);
+        r * c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_seed_and_stream_give_the_same_bits() {
+        let mut a = Rng::new(42, 3);
+        let mut b = Rng::new(42, 3);
+        for _ in 0..100 {
+            assert_eq!(a.normal().to_bits(), b.normal().to_bits());
+            assert_eq!(a.next_u64(), b.next_u64());
+        }
+    }
+
+    #[test]
+    fn streams_and_seeds_differ() {
+        assert_ne!(Rng::new(1, 0).next_u64(), Rng::new(1, 1).next_u64());
+        assert_ne!(Rng::new(1, 0).next_u64(), Rng::new(2, 0).next_u64());
+    }
+
+    #[test]
+    fn golden_values_pin_the_stream() {
+        // A change of generator or derivation must be deliberate.
+        let mut r = Rng::new(0, 0);
+        assert_eq!(r.next_u64(), 4_526_510_421_850_589_242);
+        assert_eq!(r.normal().to_bits(), GOLDEN_NORMAL_BITS);
+    }
+    const GOLDEN_NORMAL_BITS: u64 = 13_831_193_654_042_447_826;
+
+    #[test]
+    fn normal_moments_match_within_monte_carlo_error() {
+        let mut r = Rng::new(7, 0);
+        let n = 200_000;
+        let (mut s1, mut s2, mut s4) = (0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let z = r.normal();
+            s1 += z;
+            s2 += z * z;
+            s4 += z * z * z * z;
+        }
+        let nf = n as f64;
+        // Standard errors: mean 1/√n, E z² √2/√n, E z⁴ √96/√n; 5 of each allowed.
+        assert!((s1 / nf).abs() < 5.0 / nf.sqrt());
+        assert!((s2 / nf - 1.0).abs() < 5.0 * 2f64.sqrt() / nf.sqrt());
+        assert!((s4 / nf - 3.0).abs() < 5.0 * 96f64.sqrt() / nf.sqrt());
+    }
+
+    #[test]
+    fn uniform_stays_in_the_half_open_unit_interval() {
+        let mut r = Rng::new(9, 9);
+        for _ in 0..10_000 {
+            let u = r.uniform();
+            assert!((0.0..1.0).contains(&u));
+            assert!(r.below(7) < 7);
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! The COMPI ball-throwing environment and the paper's experiment.
