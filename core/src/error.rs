@@ -55,7 +55,9 @@ impl fmt::Display for Error {
             Error::CheckpointTruncated => f.write_str("checkpoint truncated"),
             Error::CheckpointCorrupt => f.write_str("checkpoint checksum mismatch"),
             Error::CheckpointVersion => f.write_str("checkpoint format version not supported"),
-            Error::CheckpointMismatch => f.write_str("checkpoint written for another configuration"),
+            Error::CheckpointMismatch => {
+                f.write_str("checkpoint written for another configuration")
+            }
         }
     }
 }

@@ -111,7 +111,11 @@ mod tests {
     fn inverse_cdf_matches_tabulated_values_to_1e_15_relative() {
         for (p, x) in TABLE {
             let got = inverse_normal_cdf(p);
-            let err = if x == 0.0 { got.abs() } else { ((got - x) / x).abs() };
+            let err = if x == 0.0 {
+                got.abs()
+            } else {
+                ((got - x) / x).abs()
+            };
             assert!(err < 1e-15, "p={p}: got {got}, want {x}, rel err {err:e}");
         }
     }
