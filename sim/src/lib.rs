@@ -1,1 +1,3 @@
 //! The COMPI ball-throwing environment and the paper's experiment.
+
+pub mod experiment;

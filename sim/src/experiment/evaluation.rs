@@ -1,0 +1,167 @@
+//! Offline evaluation (paper, Fig. 1): the policy's θ = π(s) at fixed test
+//! contexts, each run in the environment; mean reward and mean regret
+//! r*(s) − r(s, π(s)) against the per-context optimum.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+
+use super::environment::{Bounds, Environment, run_episode};
+use super::error::{BoxError, ExperimentError};
+use super::learner::{Learner, Method};
+use super::optimum::{self, Optimum, OptimumSearch, search_optimum};
+
+/// The test contexts: the centres of a `per_dim`-per-side grid of cells over
+/// the context box (16 for 4 × 4 in two dimensions), in row-major order with
+/// the last dimension fastest. Cell centres rather than corners, so that
+/// every test context stands for an equal share of the box and none lies
+/// on its edge.
+pub fn test_contexts(bounds: &Bounds, per_dim: usize) -> Vec<Vec<f64>> {
+    let dim = bounds.dim();
+    let count = per_dim.pow(dim as u32);
+    (0..count)
+        .map(|mut k| {
+            let mut c = vec![0.0; dim];
+            for i in (0..dim).rev() {
+                let cell = k % per_dim;
+                k /= per_dim;
+                let (lo, hi) = (bounds.lower()[i], bounds.upper()[i]);
+                c[i] = lo + (hi - lo) * (cell as f64 + 0.5) / per_dim as f64;
+            }
+            c
+        })
+        .collect()
+}
+
+/// The test contexts with their optima.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TestSet {
+    pub contexts: Vec<Vec<f64>>,
+    pub optima: Vec<Optimum>,
+}
+
+impl TestSet {
+    /// Test contexts of a `per_dim` grid and their optima: read from the cache
+    /// in `cache_dir` when it holds them for this environment and search,
+    /// otherwise searched (in parallel over contexts, one environment per
+    /// worker) and stored there.
+    pub fn prepare<E, F>(
+        make_env: &F,
+        per_dim: usize,
+        search: &OptimumSearch,
+        cache_dir: Option<&Path>,
+    ) -> Result<TestSet, ExperimentError>
+    where
+        E: Environment,
+        F: Fn() -> Result<E, BoxError> + Sync,
+    {
+        if per_dim == 0 {
+            return Err(ExperimentError::Invalid(
+                "the test grid needs at least one point per side".into(),
+            ));
+        }
+        let env = make_env().map_err(ExperimentError::EnvironmentSetup)?;
+        let contexts = test_contexts(env.context_bounds(), per_dim);
+        let key = optimum::cache_key(&env.description(), search, &contexts);
+        let param_dim = env.param_bounds().dim();
+        drop(env);
+        let path = cache_dir.map(|dir| optimum::cache_path(dir, &key));
+        if let Some(path) = &path {
+            if let Some(optima) = optimum::load_cache(path, &key, contexts.len(), param_dim)? {
+                return Ok(TestSet { contexts, optima });
+            }
+        }
+        let optima = contexts
+            .par_iter()
+            .map_init(make_env, |env, context| match env {
+                Ok(env) => search_optimum(env, context, search),
+                Err(e) => Err(ExperimentError::EnvironmentSetup(e.to_string().into())),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Some(path) = &path {
+            optimum::store_cache(path, &key, &optima)?;
+        }
+        Ok(TestSet { contexts, optima })
+    }
+}
+
+/// One offline evaluation of a run's policy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Trials told before the evaluation.
+    pub episode: usize,
+    /// Mean over test contexts of r(s, π(s)).
+    pub mean_reward: f64,
+    /// Mean over test contexts of r*(s) − r(s, π(s)). Slightly negative
+    /// values are possible where π(s) beats the dense search.
+    pub mean_regret: f64,
+    /// Largest regret over the test contexts.
+    pub max_regret: f64,
+}
+
+/// Evaluates the learner's policy at every test context. `None` if the
+/// learner has no policy yet (`NoObservations`, before the first trial).
+pub fn evaluate<E: Environment>(
+    env: &mut E,
+    learner: &mut dyn Learner,
+    tests: &TestSet,
+    method: Method,
+    run: usize,
+    episode: usize,
+) -> Result<Option<Evaluation>, ExperimentError> {
+    let mut params = vec![0.0; env.param_bounds().dim()];
+    let (mut reward_sum, mut regret_sum, mut max_regret) = (0.0, 0.0, f64::NEG_INFINITY);
+    for (context, optimum) in tests.contexts.iter().zip(&tests.optima) {
+        match learner.policy(context, &mut params) {
+            Ok(()) => {}
+            Err(aces::Error::NoObservations) if episode == 0 => return Ok(None),
+            Err(source) => {
+                return Err(ExperimentError::Learner {
+                    method,
+                    run,
+                    episode,
+                    source,
+                });
+            }
+        }
+        let reward = run_episode(env, context, &params)?;
+        let regret = optimum.reward - reward;
+        reward_sum += reward;
+        regret_sum += regret;
+        max_regret = max_regret.max(regret);
+    }
+    let n = tests.contexts.len() as f64;
+    Ok(Some(Evaluation {
+        episode,
+        mean_reward: reward_sum / n,
+        mean_regret: regret_sum / n,
+        max_regret,
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_contexts_are_the_cell_centres_of_the_paper_grid() {
+        let b = Bounds::new(vec![1.0, -1.0], vec![2.5, 1.0]).unwrap();
+        let c = test_contexts(&b, 4);
+        assert_eq!(c.len(), 16);
+        let xs = [1.1875, 1.5625, 1.9375, 2.3125];
+        let ys = [-0.75, -0.25, 0.25, 0.75];
+        for (k, point) in c.iter().enumerate() {
+            assert!((point[0] - xs[k / 4]).abs() < 1e-15, "{point:?}");
+            assert!((point[1] - ys[k % 4]).abs() < 1e-15, "{point:?}");
+        }
+    }
+
+    #[test]
+    fn test_contexts_cover_every_dimension() {
+        let b = Bounds::new(vec![0.0, 0.0, 0.0], vec![1.0, 2.0, 4.0]).unwrap();
+        let c = test_contexts(&b, 2);
+        assert_eq!(c.len(), 8);
+        assert_eq!(c[0], vec![0.25, 0.5, 1.0]);
+        assert_eq!(c[7], vec![0.75, 1.5, 3.0]);
+    }
+}

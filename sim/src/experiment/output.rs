@@ -1,0 +1,522 @@
+//! Files of an experiment directory:
+//!
+//! - `protocol.csv`: environment description, protocol, search and bounds
+//!   (parts of a split experiment must agree on it to be merged);
+//! - `runs/evaluations-<method>-<run>.csv`, `runs/trials-<method>-<run>.csv`,
+//!   `runs/timing-<method>-<run>.csv`: one run's results;
+//! - `evaluations.csv`, `selected_contexts.csv`, `timing.csv`: all runs.
+//!
+//! Numbers are written in Rust's shortest round-trip form, so a file read
+//! back gives the same bits and a report made from files equals one made
+//! from memory.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use super::environment::Bounds;
+use super::error::{ExperimentError, csv_at, io_at};
+use super::evaluation::Evaluation;
+use super::learner::Method;
+use super::optimum::OptimumSearch;
+use super::runner::{Protocol, RunRecord, Trial};
+
+pub const PROTOCOL_FILE: &str = "protocol.csv";
+pub const RUNS_DIR: &str = "runs";
+pub const EVALUATIONS_FILE: &str = "evaluations.csv";
+pub const CONTEXTS_FILE: &str = "selected_contexts.csv";
+pub const TIMING_FILE: &str = "timing.csv";
+
+const EVALUATION_HEADER: [&str; 6] = [
+    "method",
+    "run",
+    "episode",
+    "mean_reward",
+    "mean_regret",
+    "max_regret",
+];
+
+/// What a set of runs was made with; equal for every part of a split
+/// experiment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExperimentInfo {
+    pub description: String,
+    pub protocol: Protocol,
+    pub search: OptimumSearch,
+    pub context_bounds: Bounds,
+    pub param_bounds: Bounds,
+}
+
+fn join(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(f64::to_string)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn format_error(path: &Path, message: impl Into<String>) -> ExperimentError {
+    ExperimentError::Format {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+fn parse<T: std::str::FromStr>(path: &Path, field: &str, text: &str) -> Result<T, ExperimentError> {
+    text.parse()
+        .map_err(|_| format_error(path, format!("field `{field}`: cannot read `{text}`")))
+}
+
+fn parse_list(path: &Path, field: &str, text: &str) -> Result<Vec<f64>, ExperimentError> {
+    text.split_whitespace()
+        .map(|t| parse(path, field, t))
+        .collect()
+}
+
+impl ExperimentInfo {
+    fn rows(&self) -> Vec<(&'static str, String)> {
+        let p = &self.protocol;
+        vec![
+            ("description", self.description.clone()),
+            ("seed", p.seed.to_string()),
+            ("runs", p.runs.to_string()),
+            ("episodes", p.episodes.to_string()),
+            ("eval_every", p.eval_every.to_string()),
+            ("test_grid", p.test_grid.to_string()),
+            ("optimum_grid", self.search.grid.to_string()),
+            ("optimum_refine_grid", self.search.refine_grid.to_string()),
+            ("optimum_refinements", self.search.refinements.to_string()),
+            ("context_lower", join(self.context_bounds.lower())),
+            ("context_upper", join(self.context_bounds.upper())),
+            ("param_lower", join(self.param_bounds.lower())),
+            ("param_upper", join(self.param_bounds.upper())),
+        ]
+    }
+
+    pub fn write(&self, dir: &Path) -> Result<(), ExperimentError> {
+        let path = dir.join(PROTOCOL_FILE);
+        let mut w = csv::Writer::from_path(&path).map_err(csv_at(&path))?;
+        w.write_record(["key", "value"]).map_err(csv_at(&path))?;
+        for (key, value) in self.rows() {
+            w.write_record([key, value.as_str()])
+                .map_err(csv_at(&path))?;
+        }
+        w.flush().map_err(io_at(&path))
+    }
+
+    pub fn read(dir: &Path) -> Result<Self, ExperimentError> {
+        let path = dir.join(PROTOCOL_FILE);
+        let mut r = csv::Reader::from_path(&path).map_err(csv_at(&path))?;
+        let mut values = std::collections::BTreeMap::new();
+        for record in r.records() {
+            let record = record.map_err(csv_at(&path))?;
+            if record.len() != 2 {
+                return Err(format_error(&path, "every row needs a key and a value"));
+            }
+            values.insert(record[0].to_string(), record[1].to_string());
+        }
+        let get = |key: &str| {
+            values
+                .get(key)
+                .map(String::as_str)
+                .ok_or_else(|| format_error(&path, format!("missing `{key}`")))
+        };
+        let num = |key: &str| -> Result<usize, ExperimentError> { parse(&path, key, get(key)?) };
+        let list = |key: &str| parse_list(&path, key, get(key)?);
+        let info = ExperimentInfo {
+            description: get("description")?.to_string(),
+            protocol: Protocol {
+                runs: num("runs")?,
+                episodes: num("episodes")?,
+                eval_every: num("eval_every")?,
+                seed: parse(&path, "seed", get("seed")?)?,
+                test_grid: num("test_grid")?,
+            },
+            search: OptimumSearch {
+                grid: num("optimum_grid")?,
+                refine_grid: num("optimum_refine_grid")?,
+                refinements: num("optimum_refinements")?,
+            },
+            context_bounds: Bounds::new(list("context_lower")?, list("context_upper")?)?,
+            param_bounds: Bounds::new(list("param_lower")?, list("param_upper")?)?,
+        };
+        if info.rows().len() != values.len() {
+            return Err(format_error(&path, "unknown keys"));
+        }
+        Ok(info)
+    }
+}
+
+fn run_file(dir: &Path, kind: &str, method: Method, run: usize) -> PathBuf {
+    dir.join(format!("{kind}-{}-{run:04}.csv", method.slug()))
+}
+
+fn trials_header(context_dim: usize, param_dim: usize) -> Vec<String> {
+    let mut h = vec!["method".to_string(), "run".into(), "episode".into()];
+    h.extend((0..context_dim).map(|i| format!("s{i}")));
+    h.extend((0..param_dim).map(|i| format!("theta{i}")));
+    h.push("reward".into());
+    h
+}
+
+fn evaluation_row(method: Method, run: usize, e: &Evaluation) -> [String; 6] {
+    [
+        method.name().to_string(),
+        run.to_string(),
+        e.episode.to_string(),
+        e.mean_reward.to_string(),
+        e.mean_regret.to_string(),
+        e.max_regret.to_string(),
+    ]
+}
+
+fn trial_row(method: Method, run: usize, t: &Trial) -> Vec<String> {
+    let mut row = vec![
+        method.name().to_string(),
+        run.to_string(),
+        t.episode.to_string(),
+    ];
+    row.extend(t.context.iter().chain(&t.params).map(f64::to_string));
+    row.push(t.reward.to_string());
+    row
+}
+
+fn write_rows<I, R>(path: &Path, header: &[String], rows: I) -> Result<(), ExperimentError>
+where
+    I: IntoIterator<Item = R>,
+    R: IntoIterator<Item = String>,
+{
+    let mut w = csv::Writer::from_path(path).map_err(csv_at(path))?;
+    w.write_record(header).map_err(csv_at(path))?;
+    for row in rows {
+        w.write_record(row).map_err(csv_at(path))?;
+    }
+    w.flush().map_err(io_at(path))
+}
+
+fn strings(fields: &[&str]) -> Vec<String> {
+    fields.iter().map(|s| s.to_string()).collect()
+}
+
+/// Writes one run's three files into `runs_dir`.
+pub fn write_run(
+    runs_dir: &Path,
+    info: &ExperimentInfo,
+    record: &RunRecord,
+) -> Result<(), ExperimentError> {
+    fs::create_dir_all(runs_dir).map_err(io_at(runs_dir))?;
+    let (m, r) = (record.method, record.run);
+    write_rows(
+        &run_file(runs_dir, "evaluations", m, r),
+        &strings(&EVALUATION_HEADER),
+        record.evaluations.iter().map(|e| evaluation_row(m, r, e)),
+    )?;
+    write_rows(
+        &run_file(runs_dir, "trials", m, r),
+        &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
+        record.trials.iter().map(|t| trial_row(m, r, t)),
+    )?;
+    write_rows(
+        &run_file(runs_dir, "timing", m, r),
+        &strings(&["method", "run", "seconds"]),
+        [[
+            m.name().to_string(),
+            r.to_string(),
+            record.seconds.to_string(),
+        ]],
+    )
+}
+
+/// Reads a CSV file's rows after checking its header.
+fn read_rows(path: &Path, header: &[String]) -> Result<Vec<csv::StringRecord>, ExperimentError> {
+    let mut r = csv::Reader::from_path(path).map_err(csv_at(path))?;
+    let found = r.headers().map_err(csv_at(path))?;
+    if found.iter().ne(header.iter().map(String::as_str)) {
+        return Err(format_error(
+            path,
+            format!("header {found:?}, expected {header:?}"),
+        ));
+    }
+    r.records().map(|rec| rec.map_err(csv_at(path))).collect()
+}
+
+/// Checks that a row belongs to the run its file is named after.
+fn check_owner(
+    path: &Path,
+    row: &csv::StringRecord,
+    method: Method,
+    run: usize,
+) -> Result<(), ExperimentError> {
+    let m: Method = parse(path, "method", &row[0])?;
+    let r: usize = parse(path, "run", &row[1])?;
+    if (m, r) != (method, run) {
+        return Err(format_error(
+            path,
+            format!("row of {m} run {r} in the file of {method} run {run}"),
+        ));
+    }
+    Ok(())
+}
+
+fn read_run(
+    runs_dir: &Path,
+    info: &ExperimentInfo,
+    method: Method,
+    run: usize,
+) -> Result<RunRecord, ExperimentError> {
+    let (cd, pd) = (info.context_bounds.dim(), info.param_bounds.dim());
+    let path = run_file(runs_dir, "evaluations", method, run);
+    let mut evaluations = Vec::new();
+    for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
+        check_owner(&path, &row, method, run)?;
+        evaluations.push(Evaluation {
+            episode: parse(&path, "episode", &row[2])?,
+            mean_reward: parse(&path, "mean_reward", &row[3])?,
+            mean_regret: parse(&path, "mean_regret", &row[4])?,
+            max_regret: parse(&path, "max_regret", &row[5])?,
+        });
+    }
+    let path = run_file(runs_dir, "trials", method, run);
+    let mut trials = Vec::new();
+    for row in read_rows(&path, &trials_header(cd, pd))? {
+        check_owner(&path, &row, method, run)?;
+        let values: Vec<f64> = (3..row.len())
+            .map(|i| parse(&path, "trial value", &row[i]))
+            .collect::<Result<_, _>>()?;
+        trials.push(Trial {
+            episode: parse(&path, "episode", &row[2])?,
+            context: values[..cd].to_vec(),
+            params: values[cd..cd + pd].to_vec(),
+            reward: values[cd + pd],
+        });
+    }
+    let path = run_file(runs_dir, "timing", method, run);
+    let rows = read_rows(&path, &strings(&["method", "run", "seconds"]))?;
+    let [row] = rows.as_slice() else {
+        return Err(format_error(&path, "expected one row"));
+    };
+    check_owner(&path, row, method, run)?;
+    Ok(RunRecord {
+        method,
+        run,
+        evaluations,
+        trials,
+        seconds: parse(&path, "seconds", &row[2])?,
+    })
+}
+
+/// The (method, run) pairs whose files are in `runs_dir`, found by the
+/// evaluation files' names, in method order then run.
+pub fn list_runs(runs_dir: &Path) -> Result<Vec<(Method, usize)>, ExperimentError> {
+    let mut found = Vec::new();
+    if !runs_dir.exists() {
+        return Ok(found);
+    }
+    for entry in fs::read_dir(runs_dir).map_err(io_at(runs_dir))? {
+        let name = entry.map_err(io_at(runs_dir))?.file_name();
+        let Some(stem) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix("evaluations-"))
+            .and_then(|n| n.strip_suffix(".csv"))
+        else {
+            continue;
+        };
+        let parsed = stem.rsplit_once('-').and_then(|(slug, run)| {
+            Some((slug.parse::<Method>().ok()?, run.parse::<usize>().ok()?))
+        });
+        match parsed {
+            Some(pair) => found.push(pair),
+            None => return Err(format_error(&runs_dir.join(&name), "not a run file name")),
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+/// Every run in `runs_dir`, in method order then run.
+pub fn read_runs(
+    runs_dir: &Path,
+    info: &ExperimentInfo,
+) -> Result<Vec<RunRecord>, ExperimentError> {
+    list_runs(runs_dir)?
+        .into_iter()
+        .map(|(m, r)| read_run(runs_dir, info, m, r))
+        .collect()
+}
+
+/// Writes the three all-runs files into `dir`.
+pub fn write_combined(
+    dir: &Path,
+    info: &ExperimentInfo,
+    records: &[RunRecord],
+) -> Result<(), ExperimentError> {
+    write_rows(
+        &dir.join(EVALUATIONS_FILE),
+        &strings(&EVALUATION_HEADER),
+        records.iter().flat_map(|rec| {
+            rec.evaluations
+                .iter()
+                .map(|e| evaluation_row(rec.method, rec.run, e))
+        }),
+    )?;
+    write_rows(
+        &dir.join(CONTEXTS_FILE),
+        &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
+        records
+            .iter()
+            .flat_map(|rec| rec.trials.iter().map(|t| trial_row(rec.method, rec.run, t))),
+    )?;
+    write_rows(
+        &dir.join(TIMING_FILE),
+        &strings(&["method", "run", "seconds"]),
+        records.iter().map(|rec| {
+            [
+                rec.method.name().to_string(),
+                rec.run.to_string(),
+                rec.seconds.to_string(),
+            ]
+        }),
+    )
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    pub(crate) fn scratch_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("aces-sim-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    pub(crate) fn info() -> ExperimentInfo {
+        ExperimentInfo {
+            description: "toy, with a comma".into(),
+            protocol: Protocol::quick(7),
+            search: OptimumSearch::default(),
+            context_bounds: Bounds::new(vec![1.0, -1.0], vec![2.5, 1.0]).unwrap(),
+            param_bounds: Bounds::new(
+                vec![0.4, -std::f64::consts::FRAC_PI_2],
+                vec![2.0, std::f64::consts::FRAC_PI_2],
+            )
+            .unwrap(),
+        }
+    }
+
+    pub(crate) fn record(method: Method, run: usize) -> RunRecord {
+        let x = run as f64 + 0.1;
+        RunRecord {
+            method,
+            run,
+            evaluations: vec![
+                Evaluation {
+                    episode: 0,
+                    mean_reward: -x / 3.0,
+                    mean_regret: x / 7.0,
+                    max_regret: x,
+                },
+                Evaluation {
+                    episode: 10,
+                    mean_reward: -x / 9.0,
+                    mean_regret: 1e-17,
+                    max_regret: 0.3,
+                },
+            ],
+            trials: (1..=3)
+                .map(|e| Trial {
+                    episode: e,
+                    context: vec![1.0 + 0.1 * e as f64, -0.3],
+                    params: vec![1.0 / 3.0, x],
+                    reward: -(e as f64).sqrt(),
+                })
+                .collect(),
+            seconds: 0.25,
+        }
+    }
+
+    #[test]
+    fn protocol_file_round_trips() {
+        let dir = scratch_dir("protocol");
+        info().write(&dir).unwrap();
+        assert_eq!(ExperimentInfo::read(&dir).unwrap(), info());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn run_files_round_trip_bit_exactly() {
+        let dir = scratch_dir("runfiles");
+        let records = vec![
+            record(Method::Random, 3),
+            record(Method::Aces20, 0),
+            record(Method::Random, 1),
+        ];
+        for r in &records {
+            write_run(&dir, &info(), r).unwrap();
+        }
+        let back = read_runs(&dir, &info()).unwrap();
+        let order: Vec<_> = back.iter().map(|r| (r.method, r.run)).collect();
+        assert_eq!(
+            order,
+            [
+                (Method::Random, 1),
+                (Method::Random, 3),
+                (Method::Aces20, 0)
+            ]
+        );
+        for r in &back {
+            assert_eq!(
+                r,
+                records
+                    .iter()
+                    .find(|x| (x.method, x.run) == (r.method, r.run))
+                    .unwrap()
+            );
+        }
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn combined_files_hold_one_row_per_evaluation_and_trial() {
+        let dir = scratch_dir("combined");
+        let records = vec![record(Method::Random, 0), record(Method::BoCpsEs, 0)];
+        write_combined(&dir, &info(), &records).unwrap();
+        let text = fs::read_to_string(dir.join(EVALUATIONS_FILE)).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 1 + 4);
+        assert_eq!(
+            lines[0],
+            "method,run,episode,mean_reward,mean_regret,max_regret"
+        );
+        assert!(lines[3].starts_with("BO-CPS-ES,0,0,"));
+        let text = fs::read_to_string(dir.join(CONTEXTS_FILE)).unwrap();
+        assert_eq!(text.lines().count(), 1 + 6);
+        assert_eq!(
+            text.lines().next().unwrap(),
+            "method,run,episode,s0,s1,theta0,theta1,reward"
+        );
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_row_in_the_wrong_file_is_an_error() {
+        let dir = scratch_dir("owner");
+        write_run(&dir, &info(), &record(Method::Random, 2)).unwrap();
+        fs::rename(
+            run_file(&dir, "evaluations", Method::Random, 2),
+            run_file(&dir, "evaluations", Method::Random, 5),
+        )
+        .unwrap();
+        for kind in ["trials", "timing"] {
+            fs::copy(
+                run_file(&dir, kind, Method::Random, 2),
+                run_file(&dir, kind, Method::Random, 5),
+            )
+            .unwrap();
+        }
+        assert!(matches!(
+            read_runs(&dir, &info()),
+            Err(ExperimentError::Format { .. })
+        ));
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}
