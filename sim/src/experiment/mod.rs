@@ -6,13 +6,17 @@
 //! The runner sees the task only through [`Environment`] and the method only
 //! through [`Learner`], so any environment and any method plug in.
 
+pub mod cli;
 pub mod environment;
 pub mod error;
 pub mod evaluation;
 pub mod learner;
 pub mod optimum;
 pub mod output;
+pub mod pipeline;
+pub mod plot;
 pub mod runner;
+pub mod summary;
 
 pub use environment::{Bounds, Environment};
 pub use error::{BoxError, ExperimentError};

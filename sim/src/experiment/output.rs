@@ -4,7 +4,8 @@
 //!   (parts of a split experiment must agree on it to be merged);
 //! - `runs/evaluations-<method>-<run>.csv`, `runs/trials-<method>-<run>.csv`,
 //!   `runs/timing-<method>-<run>.csv`: one run's results;
-//! - `evaluations.csv`, `selected_contexts.csv`, `timing.csv`: all runs.
+//! - `evaluations.csv`, `selected_contexts.csv`, `timing.csv`: all runs;
+//! - `summary.md` and the SVG figures (see `plot`).
 //!
 //! Numbers are written in Rust's shortest round-trip form, so a file read
 //! back gives the same bits and a report made from files equals one made
@@ -25,6 +26,7 @@ pub const RUNS_DIR: &str = "runs";
 pub const EVALUATIONS_FILE: &str = "evaluations.csv";
 pub const CONTEXTS_FILE: &str = "selected_contexts.csv";
 pub const TIMING_FILE: &str = "timing.csv";
+pub const SUMMARY_FILE: &str = "summary.md";
 
 const EVALUATION_HEADER: [&str; 6] = [
     "method",
@@ -146,7 +148,10 @@ impl ExperimentInfo {
     }
 }
 
-fn run_file(dir: &Path, kind: &str, method: Method, run: usize) -> PathBuf {
+/// The kinds of per-run files.
+pub(crate) const RUN_FILE_KINDS: [&str; 3] = ["evaluations", "trials", "timing"];
+
+pub(crate) fn run_file(dir: &Path, kind: &str, method: Method, run: usize) -> PathBuf {
     dir.join(format!("{kind}-{}-{run:04}.csv", method.slug()))
 }
 

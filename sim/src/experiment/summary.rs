@@ -1,0 +1,250 @@
+//! Statistics over runs and the Markdown summary table.
+
+use std::collections::BTreeMap;
+
+use super::environment::Bounds;
+use super::learner::Method;
+use super::output::ExperimentInfo;
+use super::runner::RunRecord;
+
+/// Share of a side's width within which a context counts as near the edge.
+pub const BOUNDARY_FRACTION: f64 = 0.1;
+
+/// Sample mean and standard error of the mean, s / √n with the n − 1 sample
+/// standard deviation s; the error is `None` for fewer than two values.
+pub fn mean_and_standard_error(values: &[f64]) -> (f64, Option<f64>) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, None);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, Some((var / n).sqrt()))
+}
+
+/// One point of a learning curve: the mean over runs at one episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurvePoint {
+    pub episode: usize,
+    pub runs: usize,
+    pub reward: (f64, Option<f64>),
+    pub regret: (f64, Option<f64>),
+}
+
+/// A method's learning curve, episode by episode, over the runs that were
+/// evaluated at that episode.
+pub fn curve(records: &[RunRecord], method: Method) -> Vec<CurvePoint> {
+    let mut by_episode: BTreeMap<usize, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for rec in records.iter().filter(|r| r.method == method) {
+        for e in &rec.evaluations {
+            let entry = by_episode.entry(e.episode).or_default();
+            entry.0.push(e.mean_reward);
+            entry.1.push(e.mean_regret);
+        }
+    }
+    by_episode
+        .into_iter()
+        .map(|(episode, (rewards, regrets))| CurvePoint {
+            episode,
+            runs: rewards.len(),
+            reward: mean_and_standard_error(&rewards),
+            regret: mean_and_standard_error(&regrets),
+        })
+        .collect()
+}
+
+/// Fraction of the contexts of `method`'s trials (all runs, all episodes)
+/// that lie near the context box's edge.
+pub fn boundary_share(records: &[RunRecord], method: Method, bounds: &Bounds) -> f64 {
+    let (mut near, mut all) = (0usize, 0usize);
+    for t in records
+        .iter()
+        .filter(|r| r.method == method)
+        .flat_map(|r| &r.trials)
+    {
+        all += 1;
+        near += usize::from(bounds.near_edge(&t.context, BOUNDARY_FRACTION));
+    }
+    near as f64 / all.max(1) as f64
+}
+
+/// The run whose last evaluation has the median mean reward (the lower
+/// median for an even count; ties go to the lower run index): the paper's
+/// "single representative run".
+pub fn representative_run(records: &[RunRecord], method: Method) -> Option<usize> {
+    let mut finals: Vec<(f64, usize)> = records
+        .iter()
+        .filter(|r| r.method == method)
+        .filter_map(|r| r.evaluations.last().map(|e| (e.mean_reward, r.run)))
+        .collect();
+    finals.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    finals.get(finals.len().checked_sub(1)? / 2).map(|f| f.1)
+}
+
+/// The methods present in `records`, in the paper's order.
+pub fn methods_in(records: &[RunRecord]) -> Vec<Method> {
+    Method::ALL
+        .into_iter()
+        .filter(|m| records.iter().any(|r| r.method == *m))
+        .collect()
+}
+
+fn with_error((mean, se): (f64, Option<f64>)) -> String {
+    match se {
+        Some(se) => format!("{mean:.4} ± {se:.4}"),
+        None => format!("{mean:.4}"),
+    }
+}
+
+/// The Markdown summary: protocol, then per method the final mean reward
+/// and regret (± standard error over runs) and the boundary share.
+pub fn markdown(info: &ExperimentInfo, records: &[RunRecord]) -> String {
+    let p = &info.protocol;
+    let d = info.context_bounds.dim();
+    let uniform = 1.0 - (1.0 - 2.0 * BOUNDARY_FRACTION).powi(d as i32);
+    let mut s = String::new();
+    s.push_str("# Experiment summary\n\n");
+    s.push_str(&format!("Environment: {}.\n\n", info.description));
+    s.push_str(&format!(
+        "Protocol: {} runs × {} episodes per method, seed {}; the policy is evaluated every {} \
+         episodes at the {} test contexts (cell centres of a {g} per side grid over the context \
+         box), regret against optima from a dense search ({}-point grid per parameter, {} \
+         refinements of {} points).\n\n",
+        p.runs,
+        p.episodes,
+        p.seed,
+        p.eval_every,
+        p.test_grid.pow(d as u32),
+        info.search.grid,
+        info.search.refinements,
+        info.search.refine_grid,
+        g = p.test_grid,
+    ));
+    s.push_str("| Method | Runs | Final episode | Final reward (mean ± s.e.) | Final regret (mean ± s.e.) | Boundary share |\n");
+    s.push_str("|---|---|---|---|---|---|\n");
+    for method in methods_in(records) {
+        let runs = records.iter().filter(|r| r.method == method).count();
+        let share = boundary_share(records, method, &info.context_bounds);
+        let runs_text = if runs < p.runs {
+            format!("{runs} of {}", p.runs)
+        } else {
+            runs.to_string()
+        };
+        match curve(records, method).last() {
+            Some(last) => s.push_str(&format!(
+                "| {} | {runs_text} | {} | {} | {} | {share:.3} |\n",
+                method.name(),
+                last.episode,
+                with_error(last.reward),
+                with_error(last.regret),
+            )),
+            None => s.push_str(&format!(
+                "| {} | {runs_text} | – | – | – | {share:.3} |\n",
+                method.name()
+            )),
+        }
+    }
+    s.push_str(&format!(
+        "\nFinal: the last evaluation, mean over the runs. Boundary share: fraction of the \
+         selected contexts (all runs, all episodes) within {:.0} % of a side's width of the \
+         context box's edge; uniform contexts give {uniform:.3}.\n",
+        BOUNDARY_FRACTION * 100.0
+    ));
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::evaluation::Evaluation;
+    use crate::experiment::output::tests::{info, record};
+    use crate::experiment::runner::Trial;
+
+    #[test]
+    fn mean_and_standard_error_match_the_textbook_formula() {
+        let (m, se) = mean_and_standard_error(&[1.0, 2.0, 4.0, 7.0]);
+        assert!((m - 3.5).abs() < 1e-15);
+        // s² = (6.25 + 2.25 + 0.25 + 12.25) / 3 = 7, s.e. = √(7/4).
+        assert!((se.unwrap() - (7.0f64 / 4.0).sqrt()).abs() < 1e-15);
+        assert_eq!(mean_and_standard_error(&[2.5]), (2.5, None));
+    }
+
+    fn with_finals(method: Method, finals: &[f64]) -> Vec<RunRecord> {
+        finals
+            .iter()
+            .enumerate()
+            .map(|(run, &f)| {
+                let mut r = record(method, run);
+                r.evaluations.last_mut().unwrap().mean_reward = f;
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn representative_run_is_the_lower_median_of_final_rewards() {
+        let recs = with_finals(Method::Aces1, &[-3.0, -1.0, -2.0, -5.0]);
+        // Sorted: -5 (run 3), -3 (run 0), -2 (run 2), -1 (run 1); lower median run 0.
+        assert_eq!(representative_run(&recs, Method::Aces1), Some(0));
+        assert_eq!(representative_run(&recs, Method::Aces20), None);
+    }
+
+    #[test]
+    fn curve_averages_each_episode_over_runs() {
+        let recs = with_finals(Method::Random, &[-1.0, -3.0]);
+        let c = curve(&recs, Method::Random);
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[1].episode, 10);
+        assert_eq!(c[1].runs, 2);
+        assert_eq!(c[1].reward, (-2.0, Some(1.0)));
+    }
+
+    #[test]
+    fn boundary_share_counts_contexts_near_any_edge() {
+        let mut r = record(Method::Aces20, 0);
+        // Margins 0.15 and 0.2 on [1, 2.5] × [−1, 1].
+        r.trials = [[1.75, 0.0], [1.1, 0.0], [1.75, 0.9], [2.0, 0.5]]
+            .iter()
+            .enumerate()
+            .map(|(i, c)| Trial {
+                episode: i + 1,
+                context: c.to_vec(),
+                params: vec![1.0, 0.0],
+                reward: 0.0,
+            })
+            .collect();
+        assert_eq!(
+            boundary_share(&[r], Method::Aces20, &info().context_bounds),
+            0.5
+        );
+    }
+
+    #[test]
+    fn summary_has_one_row_per_method_in_paper_order() {
+        let mut recs = with_finals(Method::Aces20, &[-1.0, -2.0]);
+        recs.insert(0, record(Method::Random, 0));
+        recs[0].evaluations = vec![Evaluation {
+            episode: 50,
+            mean_reward: -0.5,
+            mean_regret: 0.25,
+            max_regret: 1.0,
+        }];
+        let md = markdown(&info(), &recs);
+        let rows: Vec<&str> = md
+            .lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| Method"))
+            .collect();
+        assert_eq!(rows.len(), 2);
+        assert!(
+            rows[0].starts_with("| Random | 1 of 5 | 50 | -0.5000 | 0.2500 |"),
+            "{}",
+            rows[0]
+        );
+        assert!(
+            rows[1].starts_with("| ACES_20 | 2 of 5 | 10 | -1.5000 ± 0.5000 |"),
+            "{}",
+            rows[1]
+        );
+        assert!(md.contains("uniform contexts give 0.360"));
+    }
+}

@@ -1,0 +1,450 @@
+//! The experiment runner end to end on an analytic environment with a simple
+//! learner: files and rows, determinism across thread counts, split runs
+//! merged, the optimum cache, error reports.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use aces::random::Rng;
+use sim::experiment::cli::Cli;
+use sim::experiment::pipeline::{self, RunSettings};
+use sim::experiment::{
+    Bounds, BoxError, Environment, ExperimentError, Learner, LearnerFactory, LearnerSpec, Method,
+    OptimumSearch, Protocol, RunRecord, TestSet,
+};
+
+/// A throw in closed form: the best θ is τ*(s) = 0.4 + 0.6 (s₀ − 1) and
+/// g₀*(s) = atan2(s₁, s₀); the best reward −0.05 s₀ differs between
+/// contexts, as in the paper.
+struct AnalyticThrow {
+    ctx: Bounds,
+    par: Bounds,
+    episodes: &'static AtomicUsize,
+    fail_above_tau: f64,
+}
+
+static UNCOUNTED: AtomicUsize = AtomicUsize::new(0);
+
+impl AnalyticThrow {
+    fn new(episodes: &'static AtomicUsize) -> Self {
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        Self {
+            ctx: Bounds::new(vec![1.0, -1.0], vec![2.5, 1.0]).unwrap(),
+            par: Bounds::new(vec![0.4, -half_pi], vec![2.0, half_pi]).unwrap(),
+            episodes,
+            fail_above_tau: f64::INFINITY,
+        }
+    }
+
+    fn optimum(s: &[f64]) -> f64 {
+        -0.05 * s[0]
+    }
+}
+
+#[derive(Debug)]
+struct MissedGround;
+
+impl std::fmt::Display for MissedGround {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("the ball never landed")
+    }
+}
+
+impl std::error::Error for MissedGround {}
+
+impl Environment for AnalyticThrow {
+    type Error = MissedGround;
+    fn description(&self) -> String {
+        "analytic throw v1".into()
+    }
+    fn context_bounds(&self) -> &Bounds {
+        &self.ctx
+    }
+    fn param_bounds(&self) -> &Bounds {
+        &self.par
+    }
+    fn run(&mut self, s: &[f64], p: &[f64]) -> Result<f64, MissedGround> {
+        self.episodes.fetch_add(1, Ordering::Relaxed);
+        if p[0] > self.fail_above_tau {
+            return Err(MissedGround);
+        }
+        let tau = 0.4 + 0.6 * (s[0] - 1.0);
+        let g0 = s[1].atan2(s[0]);
+        Ok(-(p[0] - tau).powi(2) - (p[1] - g0).powi(2) + Self::optimum(s))
+    }
+}
+
+fn make_env() -> Result<AnalyticThrow, BoxError> {
+    Ok(AnalyticThrow::new(&UNCOUNTED))
+}
+
+/// Random trials; the policy plays the best θ among the five trials nearest
+/// in context (the box centre before any trial if `prior` is set).
+struct NearestBest {
+    rng: Rng,
+    ctx: Bounds,
+    par: Bounds,
+    trials: Vec<(Vec<f64>, Vec<f64>, f64)>,
+    prior: bool,
+    capacity: usize,
+}
+
+impl Learner for NearestBest {
+    fn select(&mut self, c: &mut [f64], p: &mut [f64]) -> Result<(), aces::Error> {
+        self.ctx.sample(&mut self.rng, c);
+        self.par.sample(&mut self.rng, p);
+        Ok(())
+    }
+    fn select_params(&mut self, _c: &[f64], p: &mut [f64]) -> Result<(), aces::Error> {
+        self.par.sample(&mut self.rng, p);
+        Ok(())
+    }
+    fn tell(&mut self, c: &[f64], p: &[f64], r: f64) -> Result<(), aces::Error> {
+        if self.trials.len() == self.capacity {
+            return Err(aces::Error::CapacityExhausted);
+        }
+        self.trials.push((c.to_vec(), p.to_vec(), r));
+        Ok(())
+    }
+    fn policy(&mut self, c: &[f64], p: &mut [f64]) -> Result<(), aces::Error> {
+        if self.trials.is_empty() {
+            if !self.prior {
+                return Err(aces::Error::NoObservations);
+            }
+            for ((x, lo), hi) in p.iter_mut().zip(self.par.lower()).zip(self.par.upper()) {
+                *x = 0.5 * (lo + hi);
+            }
+            return Ok(());
+        }
+        let dist = |t: &(Vec<f64>, Vec<f64>, f64)| -> f64 {
+            t.0.iter().zip(c).map(|(a, b)| (a - b).powi(2)).sum()
+        };
+        let mut by_distance: Vec<&(Vec<f64>, Vec<f64>, f64)> = self.trials.iter().collect();
+        by_distance.sort_by(|a, b| dist(a).total_cmp(&dist(b)));
+        let best = by_distance
+            .iter()
+            .take(5)
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .ok_or(aces::Error::NoObservations)?;
+        p.copy_from_slice(&best.1);
+        Ok(())
+    }
+}
+
+struct Factory {
+    prior: bool,
+    /// Capacity short of the episodes, to make `tell` fail.
+    short_by: usize,
+}
+
+const PLAIN: Factory = Factory {
+    prior: false,
+    short_by: 0,
+};
+
+impl LearnerFactory for Factory {
+    fn with_learner(
+        &self,
+        spec: &LearnerSpec<'_>,
+        run: &mut dyn FnMut(&mut dyn Learner) -> Result<RunRecord, ExperimentError>,
+    ) -> Result<RunRecord, ExperimentError> {
+        let mut learner = NearestBest {
+            rng: Rng::new(spec.seed, 1),
+            ctx: spec.context_bounds.clone(),
+            par: spec.param_bounds.clone(),
+            trials: Vec::new(),
+            prior: self.prior,
+            capacity: spec.episodes - self.short_by,
+        };
+        run(&mut learner)
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aces-runner-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&dir);
+    dir
+}
+
+fn settings(out: &Path, runs: std::ops::Range<usize>, threads: usize) -> RunSettings {
+    RunSettings {
+        protocol: Protocol {
+            runs: 4,
+            episodes: 25,
+            ..Protocol::quick(3)
+        },
+        methods: vec![Method::Random, Method::BoCpsUcb, Method::Aces1],
+        runs,
+        out: out.to_path_buf(),
+        cache_dir: None,
+        search: OptimumSearch {
+            grid: 17,
+            refine_grid: 5,
+            refinements: 4,
+        },
+        threads: Some(threads),
+        progress: false,
+    }
+}
+
+/// Every result file of a directory except the timings, by relative path.
+fn result_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files = Vec::new();
+    for sub in ["", "runs"] {
+        for entry in fs::read_dir(dir.join(sub)).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if path.is_file() && !name.starts_with("timing") {
+                files.push((format!("{sub}/{name}"), fs::read(&path).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
+    let out = scratch("rows");
+    let report = pipeline::run(&settings(&out, 0..4, 2), &make_env, &PLAIN).unwrap();
+    assert_eq!(report.runs, 3 * 4);
+    for name in [
+        "protocol.csv",
+        "evaluations.csv",
+        "selected_contexts.csv",
+        "timing.csv",
+        "summary.md",
+        "learning_curves.svg",
+        "regret_curves.svg",
+        "selected_contexts.svg",
+    ] {
+        assert!(out.join(name).is_file(), "{name}");
+    }
+    // No policy before the first trial: evaluations after episodes 10, 20, 25.
+    let evals = csv_rows(&out.join("evaluations.csv"));
+    assert_eq!(evals.len(), 3 * 4 * 3);
+    let episodes: Vec<&str> = evals.iter().take(3).map(|r| r[2].as_str()).collect();
+    assert_eq!(episodes, ["10", "20", "25"]);
+    assert_eq!(evals[0][..2], ["Random".to_string(), "0".to_string()]);
+    assert_eq!(
+        evals.last().unwrap()[..2],
+        ["ACES_1".to_string(), "3".to_string()]
+    );
+    let trials = csv_rows(&out.join("selected_contexts.csv"));
+    assert_eq!(trials.len(), 3 * 4 * 25);
+    assert!(trials.iter().all(|r| r.len() == 3 + 2 + 2 + 1));
+    let summary = fs::read_to_string(out.join("summary.md")).unwrap();
+    let rows: Vec<&str> = summary
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| Method"))
+        .collect();
+    assert_eq!(rows.len(), 3);
+    assert!(rows[2].starts_with("| ACES_1 | 4 | 25 |"), "{}", rows[2]);
+    assert_eq!(report.summary, summary);
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn a_learner_with_a_prior_policy_is_also_evaluated_at_episode_zero() {
+    let out = scratch("prior");
+    let prior = Factory {
+        prior: true,
+        short_by: 0,
+    };
+    pipeline::run(&settings(&out, 0..1, 1), &make_env, &prior).unwrap();
+    let evals = csv_rows(&out.join("evaluations.csv"));
+    let episodes: Vec<&str> = evals.iter().take(4).map(|r| r[2].as_str()).collect();
+    assert_eq!(episodes, ["0", "10", "20", "25"]);
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn the_same_seed_gives_identical_files_with_one_or_two_threads() {
+    let (a, b) = (scratch("threads1"), scratch("threads2"));
+    pipeline::run(&settings(&a, 0..4, 1), &make_env, &PLAIN).unwrap();
+    pipeline::run(&settings(&b, 0..4, 2), &make_env, &PLAIN).unwrap();
+    let files = result_files(&a);
+    assert!(files.len() > 20);
+    assert_eq!(files, result_files(&b));
+    let c = scratch("otherseed");
+    let mut other = settings(&c, 0..4, 2);
+    other.protocol.seed = 4;
+    pipeline::run(&other, &make_env, &PLAIN).unwrap();
+    assert_ne!(
+        fs::read(a.join("evaluations.csv")).unwrap(),
+        fs::read(c.join("evaluations.csv")).unwrap()
+    );
+    for d in [a, b, c] {
+        fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn merged_parts_of_a_split_experiment_equal_the_unsplit_experiment() {
+    let (whole, p1, p2, merged) = (
+        scratch("whole"),
+        scratch("part1"),
+        scratch("part2"),
+        scratch("merged"),
+    );
+    pipeline::run(&settings(&whole, 0..4, 2), &make_env, &PLAIN).unwrap();
+    pipeline::run(&settings(&p1, 0..1, 1), &make_env, &PLAIN).unwrap();
+    pipeline::run(&settings(&p2, 1..4, 2), &make_env, &PLAIN).unwrap();
+    let partial = fs::read_to_string(p1.join("summary.md")).unwrap();
+    assert!(partial.contains("| Random | 1 of 4 |"), "{partial}");
+    let report = pipeline::merge(&[p1.clone(), p2.clone()], &merged).unwrap();
+    assert_eq!(report.runs, 12);
+    let mut expected = result_files(&whole);
+    let mut found = result_files(&merged);
+    // The unsplit directory also holds the optimum cache; merged has none.
+    expected.retain(|(n, _)| !n.contains("cache"));
+    found.retain(|(n, _)| !n.contains("cache"));
+    assert_eq!(expected, found);
+    // A part of another protocol cannot be merged in.
+    let odd = scratch("odd");
+    let mut other = settings(&odd, 0..1, 1);
+    other.protocol.episodes = 20;
+    pipeline::run(&other, &make_env, &PLAIN).unwrap();
+    assert!(pipeline::merge(&[p1.clone(), odd.clone()], &scratch("bad")).is_err());
+    for d in [whole, p1, p2, merged, odd] {
+        fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn passive_methods_of_one_run_see_the_same_environment_drawn_contexts() {
+    let out = scratch("contexts");
+    pipeline::run(&settings(&out, 0..2, 2), &make_env, &PLAIN).unwrap();
+    let trials = csv_rows(&out.join("selected_contexts.csv"));
+    let contexts = |method: &str, run: &str| -> Vec<Vec<String>> {
+        trials
+            .iter()
+            .filter(|r| r[0] == method && r[1] == run)
+            .map(|r| r[3..5].to_vec())
+            .collect()
+    };
+    assert_eq!(contexts("Random", "0"), contexts("BO-CPS-UCB", "0"));
+    assert_ne!(contexts("Random", "0"), contexts("Random", "1"));
+    assert_ne!(contexts("Random", "0"), contexts("ACES_1", "0"));
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn optima_match_the_analytic_optimum_and_are_read_back_from_the_cache() {
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let counted = || -> Result<AnalyticThrow, BoxError> { Ok(AnalyticThrow::new(&COUNT)) };
+    let cache = scratch("cache");
+    let search = OptimumSearch::default();
+    let tests = TestSet::prepare(&counted, 4, &search, Some(&cache)).unwrap();
+    assert_eq!(COUNT.load(Ordering::Relaxed), 16 * search.episodes(2));
+    for (s, o) in tests.contexts.iter().zip(&tests.optima) {
+        // Final spacing 1.6/24/64 and π/24/64: the reward error is below 1e-5.
+        assert!(
+            (o.reward - AnalyticThrow::optimum(s)).abs() < 1e-5,
+            "{s:?} {o:?}"
+        );
+        assert!(o.reward <= AnalyticThrow::optimum(s));
+    }
+    let again = TestSet::prepare(&counted, 4, &search, Some(&cache)).unwrap();
+    assert_eq!(again, tests);
+    assert_eq!(COUNT.load(Ordering::Relaxed), 16 * search.episodes(2));
+    fs::remove_dir_all(&cache).unwrap();
+}
+
+#[test]
+fn regret_is_the_optimum_minus_the_policy_reward() {
+    let out = scratch("regret");
+    pipeline::run(&settings(&out, 0..1, 1), &make_env, &PLAIN).unwrap();
+    for row in csv_rows(&out.join("evaluations.csv")) {
+        let (reward, regret, max_regret): (f64, f64, f64) = (
+            row[3].parse().unwrap(),
+            row[4].parse().unwrap(),
+            row[5].parse().unwrap(),
+        );
+        // Mean optimum over the 16 cell centres: −0.05 · mean s₀ = −0.05 · 1.75;
+        // the test search's final spacing (side / 16 / 2⁴) misses it by < 1e-4.
+        assert!((reward + regret - (-0.0875)).abs() < 1e-4, "{row:?}");
+        assert!(regret > -1e-4 && max_regret >= regret);
+    }
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn failures_name_the_method_run_and_trial_and_write_no_run_files() {
+    let out = scratch("fail");
+    let short = Factory {
+        prior: false,
+        short_by: 1,
+    };
+    let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &short).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("run 0") && text.contains("episode 25"),
+        "{text}"
+    );
+    assert!(!out.join("runs").exists());
+    let failing = || -> Result<AnalyticThrow, BoxError> {
+        let mut env = AnalyticThrow::new(&UNCOUNTED);
+        env.fail_above_tau = 1.9;
+        Ok(env)
+    };
+    let err = pipeline::run(&settings(&scratch("fail2"), 0..1, 1), &failing, &PLAIN).unwrap_err();
+    assert!(err.to_string().contains("never landed"), "{err}");
+    for d in [out, scratch("fail2")] {
+        let _ = fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn an_output_directory_of_another_protocol_is_refused() {
+    let out = scratch("refuse");
+    pipeline::run(&settings(&out, 0..1, 1), &make_env, &PLAIN).unwrap();
+    let mut other = settings(&out, 0..1, 1);
+    other.protocol.seed = 99;
+    let err = pipeline::run(&other, &make_env, &PLAIN).unwrap_err();
+    assert!(err.to_string().contains("another protocol"), "{err}");
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn the_command_line_drives_a_split_run_and_its_merge() {
+    use clap::Parser;
+    let (p1, p2, merged) = (scratch("cli1"), scratch("cli2"), scratch("climerged"));
+    for (dir, range) in [(&p1, "0..1"), (&p2, "1..2")] {
+        let cli = Cli::parse_from([
+            "experiment",
+            "--methods",
+            "random",
+            "--runs",
+            "2",
+            "--episodes",
+            "10",
+            "--run-range",
+            range,
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        pipeline::run(&cli.run.settings().unwrap(), &make_env, &PLAIN).unwrap();
+    }
+    let report = pipeline::merge(&[p1.clone(), p2.clone()], &merged).unwrap();
+    assert_eq!(report.runs, 2);
+    assert!(
+        report.summary.contains("| Random | 2 | 10 |"),
+        "{}",
+        report.summary
+    );
+    for d in [p1, p2, merged] {
+        fs::remove_dir_all(d).unwrap();
+    }
+}
