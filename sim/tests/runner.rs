@@ -134,13 +134,13 @@ impl Learner for NearestBest {
 
 struct Factory {
     prior: bool,
-    /// Capacity short of the episodes, to make `tell` fail.
-    short_by: usize,
+    /// Capacity short of the episodes for this method, to make `tell` fail.
+    short: Option<(Method, usize)>,
 }
 
 const PLAIN: Factory = Factory {
     prior: false,
-    short_by: 0,
+    short: None,
 };
 
 impl LearnerFactory for Factory {
@@ -155,7 +155,10 @@ impl LearnerFactory for Factory {
             par: spec.param_bounds.clone(),
             trials: Vec::new(),
             prior: self.prior,
-            capacity: spec.episodes - self.short_by,
+            capacity: match self.short {
+                Some((m, by)) if m == spec.method => spec.episodes - by,
+                _ => spec.episodes,
+            },
         };
         run(&mut learner)
     }
@@ -259,7 +262,7 @@ fn a_learner_with_a_prior_policy_is_also_evaluated_at_episode_zero() {
     let out = scratch("prior");
     let prior = Factory {
         prior: true,
-        short_by: 0,
+        short: None,
     };
     pipeline::run(&settings(&out, 0..1, 1), &make_env, &prior).unwrap();
     let evals = csv_rows(&out.join("evaluations.csv"));
@@ -380,29 +383,42 @@ fn regret_is_the_optimum_minus_the_policy_reward() {
 }
 
 #[test]
-fn failures_name_the_method_run_and_trial_and_write_no_run_files() {
+fn failures_name_the_method_run_and_trial_and_keep_the_finished_runs() {
     let out = scratch("fail");
     let short = Factory {
         prior: false,
-        short_by: 1,
+        short: Some((Method::Aces1, 1)),
     };
     let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &short).unwrap_err();
     let text = err.to_string();
     assert!(
-        text.contains("run 0") && text.contains("episode 25"),
+        text.contains("ACES_1 run 0") && text.contains("episode 25"),
         "{text}"
     );
-    assert!(!out.join("runs").exists());
+    // One thread runs the tasks in order: the passive methods finished first.
+    let runs = out.join("runs");
+    assert!(runs.join("evaluations-random-0000.csv").is_file());
+    assert!(runs.join("evaluations-bo-cps-ucb-0000.csv").is_file());
+    assert!(!runs.join("evaluations-aces-1-0000.csv").exists());
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn an_environment_failure_is_reported_with_its_trial() {
+    let out = scratch("envfail");
     let failing = || -> Result<AnalyticThrow, BoxError> {
         let mut env = AnalyticThrow::new(&UNCOUNTED);
         env.fail_above_tau = 1.9;
         Ok(env)
     };
-    let err = pipeline::run(&settings(&scratch("fail2"), 0..1, 1), &failing, &PLAIN).unwrap_err();
-    assert!(err.to_string().contains("never landed"), "{err}");
-    for d in [out, scratch("fail2")] {
-        let _ = fs::remove_dir_all(d);
-    }
+    let err = pipeline::run(&settings(&out, 0..1, 1), &failing, &PLAIN).unwrap_err();
+    let text = err.to_string();
+    // The dense search for the optima reaches τ = 2 first.
+    assert!(
+        text.contains("never landed") && text.contains("parameters [2.0"),
+        "{text}"
+    );
+    fs::remove_dir_all(&out).unwrap();
 }
 
 #[test]

@@ -106,6 +106,8 @@ pub trait Learner {
 #[derive(Clone, Copy, Debug)]
 pub struct LearnerSpec<'a> {
     pub method: Method,
+    /// The run's index (for error reports).
+    pub run: usize,
     /// The run's seed: every random choice of the learner follows from it.
     pub seed: u64,
     pub context_bounds: &'a Bounds,

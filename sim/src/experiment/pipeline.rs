@@ -19,7 +19,7 @@ use super::output::{
     run_file, write_combined, write_run,
 };
 use super::plot::write_plots;
-use super::runner::{RunRecord, run_experiment};
+use super::runner::run_experiment;
 use super::summary::markdown;
 
 /// Everything a run command needs besides the environment and the methods.
@@ -46,8 +46,8 @@ pub struct Report {
     pub files: Vec<PathBuf>,
 }
 
-/// Runs the settings' part of the experiment into `out`, then reports on
-/// every run `out` holds. A directory that already holds runs of another
+/// Runs the settings' part of the experiment into `out`, writing each run's
+/// files as it finishes, then reports on every run `out` holds. A directory that already holds runs of another
 /// protocol or environment is refused.
 pub fn run<E, F, L>(
     settings: &RunSettings,
@@ -84,11 +84,13 @@ where
             out.display()
         )));
     }
+    info.write(out)?;
+    let runs_dir = out.join(RUNS_DIR);
     let cache = settings
         .cache_dir
         .clone()
         .unwrap_or_else(|| out.join("cache"));
-    let records: Vec<RunRecord> = pool.install(|| {
+    pool.install(|| {
         if settings.progress {
             eprintln!(
                 "optima at the test contexts: dense search of {} episodes each, cached in {}",
@@ -121,15 +123,11 @@ where
             &settings.protocol,
             &tests,
             &progress,
+            &|record| write_run(&runs_dir, &info, record),
         );
         progress.finish_and_clear();
         records
     })?;
-    let runs_dir = out.join(RUNS_DIR);
-    for record in &records {
-        write_run(&runs_dir, &info, record)?;
-    }
-    info.write(out)?;
     report(out)
 }
 

@@ -153,8 +153,11 @@ pub fn run_one<E: Environment>(
 }
 
 /// Runs every method for every run of `runs` in parallel on the current
-/// rayon pool, one environment per worker job. Records come back ordered by
-/// method (in `methods` order), then run, whatever the thread count.
+/// rayon pool, one environment per worker job, handing each finished run to
+/// `finished` at once (so a later failure keeps it). Records come back
+/// ordered by method (in `methods` order), then run, whatever the thread
+/// count.
+#[allow(clippy::too_many_arguments)]
 pub fn run_experiment<E, F, L>(
     make_env: &F,
     learners: &L,
@@ -163,6 +166,7 @@ pub fn run_experiment<E, F, L>(
     protocol: &Protocol,
     tests: &TestSet,
     progress: &ProgressBar,
+    finished: &(dyn Fn(&RunRecord) -> Result<(), ExperimentError> + Sync),
 ) -> Result<Vec<RunRecord>, ExperimentError>
 where
     E: Environment,
@@ -190,12 +194,13 @@ where
             let param_bounds = env.param_bounds().clone();
             let spec = LearnerSpec {
                 method,
+                run,
                 seed: run_seed(protocol.seed, run),
                 context_bounds: &context_bounds,
                 param_bounds: &param_bounds,
                 episodes: protocol.episodes,
             };
-            learners
+            let record = learners
                 .with_learner(&spec, &mut |learner| {
                     run_one(env, learner, method, run, protocol, tests, progress)
                 })
@@ -203,7 +208,9 @@ where
                     method,
                     run,
                     source: Box::new(e),
-                })
+                })?;
+            finished(&record)?;
+            Ok(record)
         })
         .collect()
 }
