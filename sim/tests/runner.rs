@@ -87,6 +87,7 @@ struct NearestBest {
     par: Bounds,
     trials: Vec<(Vec<f64>, Vec<f64>, f64)>,
     prior: bool,
+    prior_outside: bool,
     capacity: usize,
 }
 
@@ -113,7 +114,11 @@ impl Learner for NearestBest {
                 return Err(aces::Error::NoObservations);
             }
             for ((x, lo), hi) in p.iter_mut().zip(self.par.lower()).zip(self.par.upper()) {
-                *x = 0.5 * (lo + hi);
+                *x = if self.prior_outside {
+                    hi + 1.0
+                } else {
+                    0.5 * (lo + hi)
+                };
             }
             return Ok(());
         }
@@ -134,12 +139,15 @@ impl Learner for NearestBest {
 
 struct Factory {
     prior: bool,
+    /// Whether the prior policy proposes a θ outside the box.
+    prior_outside: bool,
     /// Capacity short of the episodes for this method, to make `tell` fail.
     short: Option<(Method, usize)>,
 }
 
 const PLAIN: Factory = Factory {
     prior: false,
+    prior_outside: false,
     short: None,
 };
 
@@ -155,6 +163,7 @@ impl LearnerFactory for Factory {
             par: spec.param_bounds.clone(),
             trials: Vec::new(),
             prior: self.prior,
+            prior_outside: self.prior_outside,
             capacity: match self.short {
                 Some((m, by)) if m == spec.method => spec.episodes - by,
                 _ => spec.episodes,
@@ -262,6 +271,7 @@ fn a_learner_with_a_prior_policy_is_also_evaluated_at_episode_zero() {
     let out = scratch("prior");
     let prior = Factory {
         prior: true,
+        prior_outside: false,
         short: None,
     };
     pipeline::run(&settings(&out, 0..1, 1), &make_env, &prior).unwrap();
@@ -387,6 +397,7 @@ fn failures_name_the_method_run_and_trial_and_keep_the_finished_runs() {
     let out = scratch("fail");
     let short = Factory {
         prior: false,
+        prior_outside: false,
         short: Some((Method::Aces1, 1)),
     };
     let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &short).unwrap_err();
@@ -400,6 +411,23 @@ fn failures_name_the_method_run_and_trial_and_keep_the_finished_runs() {
     assert!(runs.join("evaluations-random-0000.csv").is_file());
     assert!(runs.join("evaluations-bo-cps-ucb-0000.csv").is_file());
     assert!(!runs.join("evaluations-aces-1-0000.csv").exists());
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn a_policy_outside_the_parameter_box_is_refused_before_the_environment_runs() {
+    let out = scratch("outside");
+    let outside = Factory {
+        prior: true,
+        prior_outside: true,
+        short: None,
+    };
+    let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &outside).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("episode 0") && text.contains("outside the boxes"),
+        "{text}"
+    );
     fs::remove_dir_all(&out).unwrap();
 }
 

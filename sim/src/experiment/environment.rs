@@ -56,6 +56,17 @@ impl Bounds {
         }
     }
 
+    /// Whether `point` has the box's dimension, is finite and lies in the
+    /// closed box.
+    pub fn contains(&self, point: &[f64]) -> bool {
+        point.len() == self.dim()
+            && point
+                .iter()
+                .zip(&self.lower)
+                .zip(&self.upper)
+                .all(|((x, lo), hi)| x.is_finite() && lo <= x && x <= hi)
+    }
+
     /// Whether `point` lies within `fraction` of a side's width of the box's
     /// edge in any dimension (the boundary share of the summary uses 0.1).
     pub fn near_edge(&self, point: &[f64], fraction: f64) -> bool {
@@ -130,6 +141,14 @@ mod tests {
         assert!(Bounds::new(vec![f64::NAN], vec![1.0]).is_err());
         assert!(Bounds::new(vec![0.0], vec![f64::INFINITY]).is_err());
         assert!(Bounds::new(vec![0.0, -1.0], vec![1.0, 1.0]).is_ok());
+    }
+
+    #[test]
+    fn contains_accepts_the_closed_box_only() {
+        let b = Bounds::new(vec![1.0, -1.0], vec![2.5, 1.0]).unwrap();
+        assert!(b.contains(&[1.0, 1.0]) && b.contains(&[2.5, -1.0]));
+        assert!(!b.contains(&[0.99, 0.0]) && !b.contains(&[1.5, 1.01]));
+        assert!(!b.contains(&[f64::NAN, 0.0]) && !b.contains(&[1.5]));
     }
 
     #[test]

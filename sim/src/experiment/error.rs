@@ -27,6 +27,15 @@ pub enum ExperimentError {
         episode: usize,
         source: aces::Error,
     },
+    /// The method proposed a trial (or its policy parameters) outside the
+    /// context or parameter box, or not finite.
+    Proposal {
+        method: Method,
+        run: usize,
+        episode: usize,
+        context: Vec<f64>,
+        params: Vec<f64>,
+    },
     /// A run failed; the inner error says how.
     Run {
         method: Method,
@@ -70,6 +79,18 @@ impl fmt::Display for ExperimentError {
             } => write!(
                 f,
                 "{} (run {run}, episode {episode}) failed: {source}",
+                method.name()
+            ),
+            ExperimentError::Proposal {
+                method,
+                run,
+                episode,
+                context,
+                params,
+            } => write!(
+                f,
+                "{} (run {run}, episode {episode}) proposed context {context:?}, parameters \
+                 {params:?} outside the boxes",
                 method.name()
             ),
             ExperimentError::Run {

@@ -10,6 +10,7 @@ use super::environment::{Bounds, Environment, run_episode};
 use super::error::{BoxError, ExperimentError};
 use super::learner::{Learner, Method};
 use super::optimum::{self, Optimum, OptimumSearch, search_optimum};
+use super::runner::check_proposal;
 
 /// The test contexts: the centres of a `per_dim`-per-side grid of cells over
 /// the context box (16 for 4 × 4 in two dimensions), in row-major order with
@@ -124,6 +125,7 @@ pub fn evaluate<E: Environment>(
                 });
             }
         }
+        check_proposal(env, method, run, episode, context, &params)?;
         let reward = run_episode(env, context, &params)?;
         let regret = optimum.reward - reward;
         reward_sum += reward;

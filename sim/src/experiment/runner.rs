@@ -97,6 +97,28 @@ pub struct RunRecord {
     pub seconds: f64,
 }
 
+/// Refuses a context or parameters outside the environment's boxes before
+/// the environment sees them.
+pub(crate) fn check_proposal<E: Environment>(
+    env: &E,
+    method: Method,
+    run: usize,
+    episode: usize,
+    context: &[f64],
+    params: &[f64],
+) -> Result<(), ExperimentError> {
+    if env.context_bounds().contains(context) && env.param_bounds().contains(params) {
+        return Ok(());
+    }
+    Err(ExperimentError::Proposal {
+        method,
+        run,
+        episode,
+        context: context.to_vec(),
+        params: params.to_vec(),
+    })
+}
+
 /// Runs one method for one run in `env`, ticking `progress` once per episode.
 pub fn run_one<E: Environment>(
     env: &mut E,
@@ -128,6 +150,7 @@ pub fn run_one<E: Environment>(
             learner.select_params(&context, &mut params)
         }
         .map_err(|e| learner_error(episode, e))?;
+        check_proposal(env, method, run, episode, &context, &params)?;
         let reward = run_episode(env, &context, &params)?;
         learner
             .tell(&context, &params, reward)
