@@ -197,6 +197,7 @@ fn settings(out: &Path, runs: std::ops::Range<usize>, threads: usize) -> RunSett
         },
         threads: Some(threads),
         progress: false,
+        resume: false,
     }
 }
 
@@ -330,6 +331,28 @@ fn merged_parts_of_a_split_experiment_equal_the_unsplit_experiment() {
     pipeline::run(&other, &make_env, &PLAIN).unwrap();
     assert!(pipeline::merge(&[p1.clone(), odd.clone()], &scratch("bad")).is_err());
     for d in [whole, p1, p2, merged, odd] {
+        fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn resume_runs_only_the_missing_runs_and_gives_the_same_files() {
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let counted = || -> Result<AnalyticThrow, BoxError> { Ok(AnalyticThrow::new(&COUNT)) };
+    let (whole, resumed) = (scratch("resume-whole"), scratch("resumed"));
+    pipeline::run(&settings(&whole, 0..2, 2), &make_env, &PLAIN).unwrap();
+    let mut s = settings(&resumed, 0..2, 2);
+    s.methods = vec![Method::Random];
+    pipeline::run(&s, &counted, &PLAIN).unwrap();
+    // One run: 25 trials and 3 evaluations at 16 contexts.
+    let per_run = 25 + 3 * 16;
+    let before = COUNT.load(Ordering::Relaxed);
+    s.methods = settings(&resumed, 0..2, 2).methods;
+    s.resume = true;
+    pipeline::run(&s, &counted, &PLAIN).unwrap();
+    assert_eq!(COUNT.load(Ordering::Relaxed) - before, 4 * per_run);
+    assert_eq!(result_files(&whole), result_files(&resumed));
+    for d in [whole, resumed] {
         fs::remove_dir_all(d).unwrap();
     }
 }

@@ -86,6 +86,9 @@ pub struct RunArgs {
     /// No progress bar or messages.
     #[arg(long)]
     pub quiet: bool,
+    /// Skip runs whose files OUT already holds (after an interrupted job).
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// Parses `a..b` with a < b.
@@ -143,6 +146,7 @@ impl RunArgs {
             search: OptimumSearch::default(),
             threads: self.threads,
             progress: !self.quiet,
+            resume: self.resume,
         })
     }
 }
@@ -162,7 +166,7 @@ mod tests {
         assert_eq!(s.methods, Method::ALL);
         assert_eq!(s.runs, 0..5);
         assert_eq!(s.out, PathBuf::from("results"));
-        assert!(s.progress);
+        assert!(s.progress && !s.resume);
     }
 
     #[test]
@@ -201,6 +205,7 @@ mod tests {
             "--cache-dir",
             "c",
             "--quiet",
+            "--resume",
         ])
         .unwrap();
         let s = cli.run.settings().unwrap();
@@ -219,7 +224,7 @@ mod tests {
         assert_eq!(s.out, PathBuf::from("x"));
         assert_eq!(s.cache_dir, Some(PathBuf::from("c")));
         assert_eq!(s.threads, Some(3));
-        assert!(!s.progress);
+        assert!(!s.progress && s.resume);
     }
 
     #[test]

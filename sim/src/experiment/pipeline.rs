@@ -19,7 +19,7 @@ use super::output::{
     run_file, write_combined, write_run,
 };
 use super::plot::write_plots;
-use super::runner::run_experiment;
+use super::runner::{run_experiment, tasks};
 use super::summary::markdown;
 
 /// Everything a run command needs besides the environment and the methods.
@@ -36,6 +36,9 @@ pub struct RunSettings {
     /// Worker threads; all cores by default.
     pub threads: Option<usize>,
     pub progress: bool,
+    /// Skip the runs whose files `out` already holds (results are
+    /// deterministic, so a rerun would write the same files).
+    pub resume: bool,
 }
 
 /// What a report produced.
@@ -62,6 +65,12 @@ where
     settings.protocol.validate()?;
     if settings.methods.is_empty() {
         return Err(ExperimentError::Invalid("no methods to run".into()));
+    }
+    if settings.runs.is_empty() || settings.runs.end > settings.protocol.runs {
+        return Err(ExperimentError::Invalid(format!(
+            "run range {:?} must be a non-empty part of 0..{}",
+            settings.runs, settings.protocol.runs
+        )));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads.unwrap_or(0))
@@ -104,7 +113,12 @@ where
             &settings.search,
             Some(&cache),
         )?;
-        let total = settings.methods.len() * settings.runs.len() * settings.protocol.episodes;
+        let mut todo = tasks(&settings.methods, settings.runs.clone());
+        if settings.resume {
+            let done = list_runs(&runs_dir)?;
+            todo.retain(|t| !done.contains(t));
+        }
+        let total = todo.len() * settings.protocol.episodes;
         let progress = if settings.progress {
             ProgressBar::new(total as u64).with_style(
                 ProgressStyle::with_template(
@@ -118,8 +132,7 @@ where
         let records = run_experiment(
             make_env,
             learners,
-            &settings.methods,
-            settings.runs.clone(),
+            &todo,
             &settings.protocol,
             &tests,
             &progress,

@@ -175,17 +175,22 @@ pub fn run_one<E: Environment>(
     })
 }
 
-/// Runs every method for every run of `runs` in parallel on the current
-/// rayon pool, one environment per worker job, handing each finished run to
-/// `finished` at once (so a later failure keeps it). Records come back
-/// ordered by method (in `methods` order), then run, whatever the thread
-/// count.
-#[allow(clippy::too_many_arguments)]
+/// The (method, run) tasks of `methods` × `runs`, by method then run.
+pub fn tasks(methods: &[Method], runs: Range<usize>) -> Vec<(Method, usize)> {
+    methods
+        .iter()
+        .flat_map(|&m| runs.clone().map(move |r| (m, r)))
+        .collect()
+}
+
+/// Runs the (method, run) `tasks` in parallel on the current rayon pool,
+/// one environment per worker job, handing each finished run to `finished`
+/// at once (so a later failure keeps it). Records come back in task order,
+/// whatever the thread count.
 pub fn run_experiment<E, F, L>(
     make_env: &F,
     learners: &L,
-    methods: &[Method],
-    runs: Range<usize>,
+    tasks: &[(Method, usize)],
     protocol: &Protocol,
     tests: &TestSet,
     progress: &ProgressBar,
@@ -197,16 +202,12 @@ where
     L: LearnerFactory,
 {
     protocol.validate()?;
-    if runs.is_empty() || runs.end > protocol.runs {
+    if let Some((method, run)) = tasks.iter().find(|t| t.1 >= protocol.runs) {
         return Err(ExperimentError::Invalid(format!(
-            "run range {runs:?} must be a non-empty part of 0..{}",
+            "{method} run {run} is not one of the {} runs",
             protocol.runs
         )));
     }
-    let tasks: Vec<(Method, usize)> = methods
-        .iter()
-        .flat_map(|&m| runs.clone().map(move |r| (m, r)))
-        .collect();
     tasks
         .par_iter()
         .map_init(make_env, |env, &(method, run)| {
