@@ -5,7 +5,7 @@
 //! - `runs/evaluations-<method>-<run>.csv`, `runs/trials-<method>-<run>.csv`,
 //!   `runs/timing-<method>-<run>.csv`: one run's results;
 //! - `evaluations.csv`, `selected_contexts.csv`, `timing.csv`: all runs;
-//! - `summary.md` and the SVG figures (see `plot`).
+//! - `summary.md` and the SVG figures (see `plot`); `timing.md`.
 //!
 //! Numbers are written in Rust's shortest round-trip form, so a file read
 //! back gives the same bits and a report made from files equals one made
@@ -27,6 +27,7 @@ pub const EVALUATIONS_FILE: &str = "evaluations.csv";
 pub const CONTEXTS_FILE: &str = "selected_contexts.csv";
 pub const TIMING_FILE: &str = "timing.csv";
 pub const SUMMARY_FILE: &str = "summary.md";
+pub const TIMING_SUMMARY_FILE: &str = "timing.md";
 
 const EVALUATION_HEADER: [&str; 6] = [
     "method",

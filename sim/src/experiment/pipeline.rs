@@ -15,12 +15,12 @@ use super::evaluation::TestSet;
 use super::learner::{LearnerFactory, Method};
 use super::optimum::OptimumSearch;
 use super::output::{
-    ExperimentInfo, PROTOCOL_FILE, RUN_FILE_KINDS, RUNS_DIR, SUMMARY_FILE, list_runs, read_runs,
-    run_file, write_combined, write_run,
+    ExperimentInfo, PROTOCOL_FILE, RUN_FILE_KINDS, RUNS_DIR, SUMMARY_FILE, TIMING_SUMMARY_FILE,
+    list_runs, read_runs, run_file, write_combined, write_run,
 };
 use super::plot::write_plots;
 use super::runner::{run_experiment, tasks};
-use super::summary::markdown;
+use super::summary::{markdown, timing_markdown};
 
 /// Everything a run command needs besides the environment and the methods.
 #[derive(Clone, Debug, PartialEq)]
@@ -154,6 +154,9 @@ pub fn report(dir: &Path) -> Result<Report, ExperimentError> {
     let summary = markdown(&info, &records);
     let path = dir.join(SUMMARY_FILE);
     fs::write(&path, &summary).map_err(io_at(&path))?;
+    files.push(path);
+    let path = dir.join(TIMING_SUMMARY_FILE);
+    fs::write(&path, timing_markdown(&records)).map_err(io_at(&path))?;
     files.push(path);
     Ok(Report {
         runs: records.len(),

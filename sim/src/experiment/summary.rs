@@ -153,6 +153,30 @@ pub fn markdown(info: &ExperimentInfo, records: &[RunRecord]) -> String {
     s
 }
 
+/// Wall time per method: mean seconds per run and the sum over runs (CPU
+/// time spent; the wall time of a parallel experiment is less). Kept out of
+/// the summary, which must not differ between repeats.
+pub fn timing_markdown(records: &[RunRecord]) -> String {
+    let mut s = String::from(
+        "# Wall time\n\n| Method | Runs | Seconds per run (mean) | Seconds, all runs |\n|---|---|---|---|\n",
+    );
+    for method in methods_in(records) {
+        let secs: Vec<f64> = records
+            .iter()
+            .filter(|r| r.method == method)
+            .map(|r| r.seconds)
+            .collect();
+        let total: f64 = secs.iter().sum();
+        s.push_str(&format!(
+            "| {} | {} | {:.2} | {total:.1} |\n",
+            method.name(),
+            secs.len(),
+            total / secs.len() as f64
+        ));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,6 +241,15 @@ mod tests {
             boundary_share(&[r], Method::Aces20, &info().context_bounds),
             0.5
         );
+    }
+
+    #[test]
+    fn timing_table_gives_mean_and_total_seconds_per_method() {
+        let mut recs = vec![record(Method::BoCpsUcb, 0), record(Method::BoCpsUcb, 1)];
+        recs[0].seconds = 1.0;
+        recs[1].seconds = 2.0;
+        let md = timing_markdown(&recs);
+        assert!(md.contains("| BO-CPS-UCB | 2 | 1.50 | 3.0 |"), "{md}");
     }
 
     #[test]
