@@ -1,11 +1,18 @@
 //! Files of an experiment directory:
 //!
-//! - `protocol.csv`: environment description, protocol, search and bounds
-//!   (parts of a split experiment must agree on it to be merged);
+//! - `protocol.csv` (key, value): environment description, protocol, optimum
+//!   search and bounds; parts of a split experiment must agree on it to be
+//!   merged;
 //! - `runs/evaluations-<method>-<run>.csv`, `runs/trials-<method>-<run>.csv`,
 //!   `runs/timing-<method>-<run>.csv`: one run's results;
-//! - `evaluations.csv`, `selected_contexts.csv`, `timing.csv`: all runs;
-//! - `summary.md` and the SVG figures (see `plot`); `timing.md`.
+//! - `evaluations.csv` (method, run, episode, mean_reward, mean_regret,
+//!   max_regret): one row per run and evaluation point, the means over the
+//!   test contexts;
+//! - `selected_contexts.csv` (method, run, episode, s0.., theta0.., reward):
+//!   every trial;
+//! - `timing.csv` (method, run, seconds) and `timing.md`: wall time, the
+//!   only files that differ between repeats;
+//! - `summary.md` and the SVG figures (see `plot`).
 //!
 //! Numbers are written in Rust's shortest round-trip form, so a file read
 //! back gives the same bits and a report made from files equals one made
