@@ -1,1 +1,4 @@
 //! The COMPI ball-throwing environment and the paper's experiment.
+#![deny(unsafe_code)]
+
+pub mod mujoco;
