@@ -1,4 +1,5 @@
 //! The COMPI ball-throwing environment and the paper's experiment.
 #![deny(unsafe_code)]
 
+pub mod dmp;
 pub mod mujoco;
