@@ -3,3 +3,8 @@
 
 pub mod dmp;
 pub mod mujoco;
+pub mod throw;
+
+pub use throw::{
+    Landing, ModelSource, Outcome, ThrowConfig, ThrowEnvironment, ThrowError, VelocityPenalty,
+};

@@ -472,17 +472,17 @@ impl Data {
         Ok(())
     }
 
-    /// One integration step; any simulation warning raised during it is an
-    /// error.
+    /// One integration step; any simulation warning raised during it (or
+    /// before, since the last reset) is an error. On bad numbers MuJoCo
+    /// resets the state itself, so the error carries the time at which the
+    /// failing step began.
     pub fn step(&mut self, model: &Model) -> Result<(), MujocoError> {
         self.matches(model)?;
+        let time = self.time();
         // SAFETY: the data was made for this model.
         unsafe { ffi::mj_step(model.ptr.as_ptr(), self.ptr.as_ptr()) };
         match self.warning() {
-            Some(warning) => Err(MujocoError::Unstable {
-                warning,
-                time: self.time(),
-            }),
+            Some(warning) => Err(MujocoError::Unstable { warning, time }),
             None => Ok(()),
         }
     }
