@@ -92,7 +92,8 @@ mod tests {
     use super::*;
 
     /// Φ⁻¹ at tabulated probabilities (20-digit values computed with mpmath
-    /// by bisection on its arbitrary-precision Φ).
+    /// by bisection on its arbitrary-precision Φ), kept at full length.
+    #[allow(clippy::excessive_precision)]
     const TABLE: [(f64, f64); 11] = [
         (0.5, 0.0),
         (0.75, 0.674_489_750_196_081_743_2),
