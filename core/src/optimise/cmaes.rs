@@ -1,0 +1,986 @@
+//! CMA-ES: the covariance matrix adaptation evolution strategy (Hansen &
+//! Ostermeier 2001), in the (μ/μ_w, λ) form of Hansen's tutorial ("The CMA
+//! Evolution Strategy: A Tutorial", arXiv:1604.00772, 2016, Table 1 and
+//! eqs. 9–47 with positive weights only), maximising a closure over a box.
+//!
+//! The search runs in the unit cube of the box (reference notes §4): the
+//! start point and every candidate are mapped by u = (x − lower) / (upper −
+//! lower). Per generation g, with B D² Bᵀ = C:
+//!
+//! - sample z_k ~ N(0, I), u_k = clip(m + σ B D z_k, 0, 1) (k = 1..λ);
+//! - rank by f, y_k = (u_k − m) / σ, m ← Σ_{i≤μ} w_i u_{i:λ},
+//!   y_w = Σ w_i y_{i:λ} (tutorial eqs. 39–41; the clipped point is used,
+//!   "repair" boundary handling, so the mean stays in the cube);
+//! - p_σ ← (1 − c_σ) p_σ + √(c_σ (2 − c_σ) μ_eff) C^{−1/2} y_w (eq. 43);
+//! - p_c ← (1 − c_c) p_c + h_σ √(c_c (2 − c_c) μ_eff) y_w (eq. 45);
+//! - C ← (1 − c_1 − c_μ) C + c_1 (p_c p_cᵀ + δ(h_σ) C) + c_μ Σ w_i y_{i:λ} y_{i:λ}ᵀ (eq. 47);
+//! - σ ← σ exp((c_σ / d_σ) (‖p_σ‖ / E‖N(0, I)‖ − 1)) (eq. 44).
+//!
+//! B and D come from a cyclic Jacobi eigendecomposition of C every
+//! generation (d is small here; the tutorial's lazy update is not needed).
+
+use crate::Error;
+use crate::random::Rng;
+
+/// Settings of [`maximise`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CmaesConfig {
+    /// Total number of evaluations of f, the start point included.
+    pub max_evaluations: usize,
+    /// Initial step size σ₀ in unit-cube units.
+    pub initial_step: f64,
+    /// Population λ; 0 selects the default 4 + ⌊3 ln d⌋.
+    pub population: usize,
+}
+
+impl Default for CmaesConfig {
+    /// The reference defaults (reference notes §4): 100 evaluations, step 0.1.
+    fn default() -> Self {
+        Self {
+            max_evaluations: 100,
+            initial_step: 0.1,
+            population: 0,
+        }
+    }
+}
+
+impl CmaesConfig {
+    /// The population λ used for dimension `dim`.
+    pub fn population_for(&self, dim: usize) -> usize {
+        if self.population != 0 {
+            return self.population;
+        }
+        // floor(3 ln d) is 0 for d ≤ 1; the cast saturates at 0.
+        4 + libm::floor(3.0 * libm::log(dim.max(1) as f64)) as usize
+    }
+
+    /// Length of the f64 workspace [`maximise`] needs for dimension `dim`:
+    /// 3 d² + (λ + 8) d + 2 λ.
+    pub fn required_len(&self, dim: usize) -> usize {
+        let lambda = self.population_for(dim);
+        dim.saturating_mul(dim)
+            .saturating_mul(3)
+            .saturating_add(lambda.saturating_add(8).saturating_mul(dim))
+            .saturating_add(lambda.saturating_mul(2))
+    }
+}
+
+/// Checks a search box: equal lengths, finite, lower < upper in every
+/// coordinate. Shared by the optimisers of this module's siblings.
+pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
+    if lower.is_empty() {
+        return Err(Error::InvalidConfig("dimension"));
+    }
+    if upper.len() != lower.len() {
+        return Err(Error::DimensionMismatch {
+            expected: lower.len(),
+            found: upper.len(),
+        });
+    }
+    if lower.iter().chain(upper).any(|v| !v.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    if lower.iter().zip(upper).any(|(l, u)| l >= u) {
+        return Err(Error::InvalidConfig("bounds"));
+    }
+    Ok(())
+}
+
+/// Maps a unit-cube point to user units, clamped so rounding cannot leave
+/// the box.
+pub(crate) fn to_user(u: &[f64], lower: &[f64], upper: &[f64], x: &mut [f64]) {
+    for (((x, u), l), h) in x.iter_mut().zip(u).zip(lower).zip(upper) {
+        *x = (l + u * (h - l)).clamp(*l, *h);
+    }
+}
+
+/// A non-finite value counts as the worst possible.
+fn sanitise(v: f64) -> f64 {
+    if v.is_finite() { v } else { f64::NEG_INFINITY }
+}
+
+/// Below this spread (σ √λ_max in unit-cube units) the population is
+/// indistinguishable from its mean in f64; the strategy restarts.
+const COLLAPSE: f64 = 1e-12;
+
+/// Maximises `f` over [lower, upper] with CMA-ES (module doc), starting the
+/// mean at `start` (user units) with step `config.initial_step` and identity
+/// covariance in the unit cube.
+///
+/// The start point is the first of exactly `config.max_evaluations`
+/// evaluations; the last generation may be partial. Candidates are clipped to
+/// the box before evaluation; a non-finite value counts as −∞. The best
+/// evaluated point is written to `best` and its value returned (−∞ if every
+/// value was non-finite; `best` is then the start). When the distribution
+/// collapses (spread below 1e-12) or turns non-finite, the strategy restarts
+/// from the best point with the initial step, so the budget is spent
+/// searching. Randomness comes only from `rng` (d normal draws a candidate).
+///
+/// Errors, before any call of f and with `best` and `work` untouched: empty,
+/// mismatched or non-finite `lower`/`upper`/`start`/`best`; lower ≥ upper
+/// (`InvalidConfig("bounds")`); `start` outside the box (`OutOfBounds`);
+/// zero budget, a step that is not positive and finite, population 1;
+/// `work` shorter than [`CmaesConfig::required_len`].
+#[allow(clippy::too_many_arguments)]
+pub fn maximise<F: FnMut(&[f64]) -> f64>(
+    mut f: F,
+    lower: &[f64],
+    upper: &[f64],
+    start: &[f64],
+    config: &CmaesConfig,
+    rng: &mut Rng,
+    work: &mut [f64],
+    best: &mut [f64],
+) -> Result<f64, Error> {
+    validate_box(lower, upper)?;
+    let d = lower.len();
+    for len in [start.len(), best.len()] {
+        if len != d {
+            return Err(Error::DimensionMismatch {
+                expected: d,
+                found: len,
+            });
+        }
+    }
+    if start.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    if start
+        .iter()
+        .zip(lower.iter().zip(upper))
+        .any(|(s, (l, u))| s < l || s > u)
+    {
+        return Err(Error::OutOfBounds);
+    }
+    if config.max_evaluations == 0 {
+        return Err(Error::InvalidConfig("max_evaluations"));
+    }
+    if !(config.initial_step.is_finite() && config.initial_step > 0.0) {
+        return Err(Error::InvalidConfig("initial_step"));
+    }
+    if config.population == 1 {
+        return Err(Error::InvalidConfig("population"));
+    }
+    let required = config.required_len(d);
+    if work.len() < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: work.len(),
+        });
+    }
+
+    let lambda = config.population_for(d);
+    let state = State::new(work, d, lambda);
+    state.run(&mut f, lower, upper, start, config, rng, best)
+}
+
+/// Strategy parameters of the tutorial's Table 1 for dimension d and
+/// population λ (positive recombination weights w_i ∝ ln(μ + ½) − ln i).
+struct Parameters {
+    mu: usize,
+    weight_sum: f64,
+    mu_eff: f64,
+    c_sigma: f64,
+    d_sigma: f64,
+    c_c: f64,
+    c_1: f64,
+    c_mu: f64,
+    chi_n: f64,
+}
+
+impl Parameters {
+    fn new(d: usize, lambda: usize) -> Self {
+        let n = d as f64;
+        let mu = lambda / 2;
+        let raw = |i: usize| libm::log(mu as f64 + 0.5) - libm::log(i as f64);
+        let weight_sum: f64 = (1..=mu).map(raw).sum();
+        let square_sum: f64 = (1..=mu).map(|i| raw(i) * raw(i)).sum();
+        let mu_eff = weight_sum * weight_sum / square_sum;
+        let c_sigma = (mu_eff + 2.0) / (n + mu_eff + 5.0);
+        let d_sigma = 1.0 + 2.0 * (libm::sqrt((mu_eff - 1.0) / (n + 1.0)) - 1.0).max(0.0) + c_sigma;
+        let c_c = (4.0 + mu_eff / n) / (n + 4.0 + 2.0 * mu_eff / n);
+        let c_1 = 2.0 / ((n + 1.3) * (n + 1.3) + mu_eff);
+        let c_mu =
+            (1.0 - c_1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((n + 2.0) * (n + 2.0) + mu_eff));
+        let chi_n = libm::sqrt(n) * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n * n));
+        Self {
+            mu,
+            weight_sum,
+            mu_eff,
+            c_sigma,
+            d_sigma,
+            c_c,
+            c_1,
+            c_mu,
+            chi_n,
+        }
+    }
+
+    /// Normalised weight of rank `i` (0-based); 0 beyond μ.
+    fn weight(&self, rank: usize) -> f64 {
+        if rank >= self.mu {
+            return 0.0;
+        }
+        (libm::log(self.mu as f64 + 0.5) - libm::log((rank + 1) as f64)) / self.weight_sum
+    }
+}
+
+/// The strategy's state, carved from the workspace.
+struct State<'a> {
+    d: usize,
+    lambda: usize,
+    mean: &'a mut [f64],
+    old_mean: &'a mut [f64],
+    p_sigma: &'a mut [f64],
+    p_c: &'a mut [f64],
+    /// C, row-major d × d.
+    cov: &'a mut [f64],
+    /// Eigenvectors of C as columns, row-major d × d.
+    basis: &'a mut [f64],
+    /// Jacobi scratch, d × d.
+    scratch: &'a mut [f64],
+    /// Square roots of C's eigenvalues.
+    scales: &'a mut [f64],
+    /// Candidates in the unit cube, λ × d.
+    candidates: &'a mut [f64],
+    fitness: &'a mut [f64],
+    /// Recombination weight of each candidate (by its rank).
+    cand_weight: &'a mut [f64],
+    tmp: &'a mut [f64],
+    tmp2: &'a mut [f64],
+    /// The candidate in user units.
+    point: &'a mut [f64],
+}
+
+impl<'a> State<'a> {
+    fn new(work: &'a mut [f64], d: usize, lambda: usize) -> Self {
+        let (mean, rest) = work.split_at_mut(d);
+        let (old_mean, rest) = rest.split_at_mut(d);
+        let (p_sigma, rest) = rest.split_at_mut(d);
+        let (p_c, rest) = rest.split_at_mut(d);
+        let (cov, rest) = rest.split_at_mut(d * d);
+        let (basis, rest) = rest.split_at_mut(d * d);
+        let (scratch, rest) = rest.split_at_mut(d * d);
+        let (scales, rest) = rest.split_at_mut(d);
+        let (candidates, rest) = rest.split_at_mut(lambda * d);
+        let (fitness, rest) = rest.split_at_mut(lambda);
+        let (cand_weight, rest) = rest.split_at_mut(lambda);
+        let (tmp, rest) = rest.split_at_mut(d);
+        let (tmp2, rest) = rest.split_at_mut(d);
+        let (point, _) = rest.split_at_mut(d);
+        Self {
+            d,
+            lambda,
+            mean,
+            old_mean,
+            p_sigma,
+            p_c,
+            cov,
+            basis,
+            scratch,
+            scales,
+            candidates,
+            fitness,
+            cand_weight,
+            tmp,
+            tmp2,
+            point,
+        }
+    }
+
+    /// Identity covariance, zero paths.
+    fn reset_distribution(&mut self) {
+        let d = self.d;
+        for i in 0..d {
+            for j in 0..d {
+                let e = if i == j { 1.0 } else { 0.0 };
+                self.cov[i * d + j] = e;
+                self.basis[i * d + j] = e;
+            }
+        }
+        self.scales.fill(1.0);
+        self.p_sigma.fill(0.0);
+        self.p_c.fill(0.0);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn run<F: FnMut(&[f64]) -> f64>(
+        mut self,
+        f: &mut F,
+        lower: &[f64],
+        upper: &[f64],
+        start: &[f64],
+        config: &CmaesConfig,
+        rng: &mut Rng,
+        best: &mut [f64],
+    ) -> Result<f64, Error> {
+        let d = self.d;
+        let params = Parameters::new(d, self.lambda);
+        for (((m, s), l), h) in self.mean.iter_mut().zip(start).zip(lower).zip(upper) {
+            *m = (s - l) / (h - l);
+        }
+        self.reset_distribution();
+        let mut sigma = config.initial_step;
+
+        best.copy_from_slice(start);
+        let mut best_value = sanitise(f(start));
+        let mut evaluations = 1;
+        let mut generation = 0u32;
+        while evaluations < config.max_evaluations {
+            let count = self.lambda.min(config.max_evaluations - evaluations);
+            for k in 0..count {
+                self.sample(k, sigma, rng);
+                let u = &self.candidates[k * d..(k + 1) * d];
+                to_user(u, lower, upper, self.point);
+                let value = sanitise(f(self.point));
+                evaluations += 1;
+                self.fitness[k] = value;
+                if value > best_value {
+                    best_value = value;
+                    best.copy_from_slice(self.point);
+                }
+            }
+            if count < self.lambda {
+                break;
+            }
+            generation = generation.saturating_add(1);
+            sigma = self.update(&params, sigma, generation);
+            let spread = sigma * self.scales.iter().fold(0.0f64, |a, &b| a.max(b));
+            if !(spread.is_finite() && spread > COLLAPSE) {
+                for (((m, b), l), h) in self.mean.iter_mut().zip(&*best).zip(lower).zip(upper) {
+                    *m = (b - l) / (h - l);
+                }
+                self.reset_distribution();
+                sigma = config.initial_step;
+                generation = 0;
+            }
+        }
+        Ok(best_value)
+    }
+
+    /// Candidate k: u = clip(m + σ B D z, 0, 1).
+    fn sample(&mut self, k: usize, sigma: f64, rng: &mut Rng) {
+        let d = self.d;
+        for (t, s) in self.tmp.iter_mut().zip(self.scales.iter()) {
+            *t = s * rng.normal();
+        }
+        let u = &mut self.candidates[k * d..(k + 1) * d];
+        for (i, u) in u.iter_mut().enumerate() {
+            let row = &self.basis[i * d..(i + 1) * d];
+            let y: f64 = row.iter().zip(self.tmp.iter()).map(|(b, t)| b * t).sum();
+            *u = (self.mean[i] + sigma * y).clamp(0.0, 1.0);
+        }
+    }
+
+    /// One generation's update of m, p_σ, p_c, C, σ and the eigensystem
+    /// (module doc); returns the new σ.
+    fn update(&mut self, p: &Parameters, sigma: f64, generation: u32) -> f64 {
+        let (d, lambda) = (self.d, self.lambda);
+        // Rank k = number of candidates strictly better, ties by index, so
+        // the order is total and deterministic.
+        for k in 0..lambda {
+            let fk = self.fitness[k];
+            let rank = (0..lambda)
+                .filter(|&j| {
+                    let fj = self.fitness[j];
+                    fj > fk || (fj == fk && j < k)
+                })
+                .count();
+            self.cand_weight[k] = p.weight(rank);
+        }
+        self.old_mean.copy_from_slice(self.mean);
+        self.mean.fill(0.0);
+        for k in 0..lambda {
+            let w = self.cand_weight[k];
+            for (m, u) in self
+                .mean
+                .iter_mut()
+                .zip(&self.candidates[k * d..(k + 1) * d])
+            {
+                *m += w * u;
+            }
+        }
+        // y_w in tmp, C^{-1/2} y_w = B D⁻¹ Bᵀ y_w in tmp2.
+        for ((y, m), o) in self
+            .tmp
+            .iter_mut()
+            .zip(self.mean.iter())
+            .zip(self.old_mean.iter())
+        {
+            *y = (m - o) / sigma;
+        }
+        self.tmp2.fill(0.0);
+        for j in 0..d {
+            let mut proj = 0.0;
+            for i in 0..d {
+                proj += self.basis[i * d + j] * self.tmp[i];
+            }
+            let scaled = proj / self.scales[j];
+            for i in 0..d {
+                self.tmp2[i] += self.basis[i * d + j] * scaled;
+            }
+        }
+        let ps_gain = libm::sqrt(p.c_sigma * (2.0 - p.c_sigma) * p.mu_eff);
+        for (ps, w) in self.p_sigma.iter_mut().zip(self.tmp2.iter()) {
+            *ps = (1.0 - p.c_sigma) * *ps + ps_gain * w;
+        }
+        let ps_norm = libm::sqrt(self.p_sigma.iter().map(|v| v * v).sum::<f64>());
+        let decay = 1.0 - libm::pow(1.0 - p.c_sigma, 2.0 * generation as f64);
+        let h_sigma = ps_norm / libm::sqrt(decay) < (1.4 + 2.0 / (d as f64 + 1.0)) * p.chi_n;
+        let pc_gain = if h_sigma {
+            libm::sqrt(p.c_c * (2.0 - p.c_c) * p.mu_eff)
+        } else {
+            0.0
+        };
+        for (pc, y) in self.p_c.iter_mut().zip(self.tmp.iter()) {
+            *pc = (1.0 - p.c_c) * *pc + pc_gain * y;
+        }
+        let delta = if h_sigma { 0.0 } else { p.c_c * (2.0 - p.c_c) };
+        let keep = 1.0 - p.c_1 - p.c_mu + p.c_1 * delta;
+        for i in 0..d {
+            for j in 0..=i {
+                let mut rank_mu = 0.0;
+                for k in 0..lambda {
+                    let w = self.cand_weight[k];
+                    if w != 0.0 {
+                        let yi = (self.candidates[k * d + i] - self.old_mean[i]) / sigma;
+                        let yj = (self.candidates[k * d + j] - self.old_mean[j]) / sigma;
+                        rank_mu += w * yi * yj;
+                    }
+                }
+                let c = keep * self.cov[i * d + j]
+                    + p.c_1 * self.p_c[i] * self.p_c[j]
+                    + p.c_mu * rank_mu;
+                self.cov[i * d + j] = c;
+                self.cov[j * d + i] = c;
+            }
+        }
+        let new_sigma = sigma * libm::exp((p.c_sigma / p.d_sigma) * (ps_norm / p.chi_n - 1.0));
+
+        self.scratch.copy_from_slice(self.cov);
+        symmetric_eigen(self.scratch, self.basis, d);
+        // Clamp rounding-level negative eigenvalues so D stays real and
+        // invertible; C itself is positive definite in exact arithmetic.
+        let largest = (0..d).fold(0.0f64, |a, i| a.max(self.scratch[i * d + i]));
+        let floor = largest * 1e-20;
+        for i in 0..d {
+            self.scales[i] = libm::sqrt(self.scratch[i * d + i].max(floor));
+        }
+        new_sigma
+    }
+}
+
+/// Maximum number of Jacobi sweeps; convergence is quadratic, a handful
+/// suffice for the small matrices here.
+const MAX_SWEEPS: usize = 60;
+
+/// Eigendecomposition A = V Λ Vᵀ of the symmetric n × n row-major matrix `a`
+/// by the cyclic Jacobi method (Golub & Van Loan, Matrix Computations, 4th
+/// ed., Alg. 8.5.2–8.5.3): rotations J(p, q, θ) with tan θ = t, t the
+/// smaller root of t² + 2τt − 1 = 0, τ = (a_qq − a_pp) / (2 a_pq), zero
+/// a_pq in turn until the off-diagonal mass is below ε² ‖A‖_F².
+///
+/// On return the diagonal of `a` holds the eigenvalues (unsorted) and the
+/// columns of `v` the matching orthonormal eigenvectors. The caller
+/// guarantees `a.len() ≥ n²` and `v.len() ≥ n²`; non-finite entries give
+/// non-finite output, never a panic.
+pub(crate) fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
+    let (Some(a), Some(v)) = (a.get_mut(..n * n), v.get_mut(..n * n)) else {
+        return;
+    };
+    for i in 0..n {
+        for j in 0..n {
+            v[i * n + j] = if i == j { 1.0 } else { 0.0 };
+        }
+    }
+    for _ in 0..MAX_SWEEPS {
+        let mut off = 0.0;
+        let mut total = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let x = a[i * n + j] * a[i * n + j];
+                total += x;
+                if i != j {
+                    off += x;
+                }
+            }
+        }
+        // NaN entries stop the sweeps too: nothing more can be learnt.
+        if off <= f64::EPSILON * f64::EPSILON * total || off.is_nan() {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a[p * n + q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let tau = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
+                let t = if tau >= 0.0 {
+                    1.0 / (tau + libm::hypot(1.0, tau))
+                } else {
+                    -1.0 / (-tau + libm::hypot(1.0, tau))
+                };
+                let c = 1.0 / libm::sqrt(1.0 + t * t);
+                let s = t * c;
+                // A ← Jᵀ A J: columns p, q, then rows p, q.
+                for k in 0..n {
+                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
+                    a[k * n + p] = c * akp - s * akq;
+                    a[k * n + q] = s * akp + c * akq;
+                }
+                for k in 0..n {
+                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
+                    a[p * n + k] = c * apk - s * aqk;
+                    a[q * n + k] = s * apk + c * aqk;
+                }
+                // Exact zero where rounding left a trace.
+                a[p * n + q] = 0.0;
+                a[q * n + p] = 0.0;
+                for k in 0..n {
+                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
+                    v[k * n + p] = c * vkp - s * vkq;
+                    v[k * n + q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+}
+
+/// Test problems shared with DIRECT's tests, written as minimisation.
+#[cfg(test)]
+pub(crate) mod test_functions {
+    use core::f64::consts::PI;
+
+    /// Branin–Hoo on [−5, 10] × [0, 15] (Dixon & Szegő 1978): three global
+    /// minima (−π, 12.275), (π, 2.275), (3π, 2.475), value 5 / (4π).
+    pub fn branin(x: &[f64]) -> f64 {
+        let b = 5.1 / (4.0 * PI * PI);
+        let c = 5.0 / PI;
+        let t = 1.0 / (8.0 * PI);
+        let q = x[1] - b * x[0] * x[0] + c * x[0] - 6.0;
+        q * q + 10.0 * (1.0 - t) * libm::cos(x[0]) + 10.0
+    }
+    pub const BRANIN_MIN: f64 = 5.0 / (4.0 * PI);
+
+    /// Rosenbrock's valley, minimum 0 at (1, 1).
+    pub fn rosenbrock(x: &[f64]) -> f64 {
+        (1.0 - x[0]) * (1.0 - x[0]) + 100.0 * (x[1] - x[0] * x[0]) * (x[1] - x[0] * x[0])
+    }
+
+    /// A 4-D sphere off the centre of [−1, 1]⁴, minimum 0.
+    pub fn sphere4(x: &[f64]) -> f64 {
+        x.iter()
+            .zip(SPHERE4_CENTRE)
+            .map(|(v, c)| (v - c) * (v - c))
+            .sum()
+    }
+    pub const SPHERE4_CENTRE: [f64; 4] = [0.3, -0.55, 0.7, -0.1];
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_functions::{BRANIN_MIN, SPHERE4_CENTRE, branin, rosenbrock, sphere4};
+    use super::*;
+    use std::vec;
+    use std::vec::Vec;
+
+    fn run(
+        f: impl FnMut(&[f64]) -> f64,
+        lower: &[f64],
+        upper: &[f64],
+        budget: usize,
+        seed: u64,
+    ) -> (f64, Vec<f64>) {
+        let config = CmaesConfig {
+            max_evaluations: budget,
+            ..CmaesConfig::default()
+        };
+        let start: Vec<f64> = lower
+            .iter()
+            .zip(upper)
+            .map(|(l, u)| 0.5 * (l + u))
+            .collect();
+        let mut work = vec![0.0; config.required_len(lower.len())];
+        let mut best = vec![0.0; lower.len()];
+        let mut rng = Rng::new(seed, 0);
+        let v = maximise(
+            f, lower, upper, &start, &config, &mut rng, &mut work, &mut best,
+        )
+        .unwrap();
+        (v, best)
+    }
+
+    #[test]
+    fn finds_the_branin_minimum_within_1e_4_in_300_evaluations_for_20_seeds() {
+        for seed in 0..20 {
+            let (v, x) = run(|x| -branin(x), &[-5.0, 0.0], &[10.0, 15.0], 300, seed);
+            assert!(-v - BRANIN_MIN < 1e-4, "seed {seed}: {v} at {x:?}");
+            assert_eq!(-branin(&x), v);
+        }
+    }
+
+    #[test]
+    fn finds_the_rosenbrock_minimum_within_1e_6_in_1000_evaluations_for_20_seeds() {
+        for seed in 0..20 {
+            let (v, x) = run(|x| -rosenbrock(x), &[-2.0, -2.0], &[2.0, 2.0], 1000, seed);
+            assert!(-v < 1e-6, "seed {seed}: {v} at {x:?}");
+            assert!(
+                (x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2,
+                "{x:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn finds_the_4d_sphere_minimum_within_1e_6_in_600_evaluations_for_20_seeds() {
+        for seed in 0..20 {
+            let (v, x) = run(|x| -sphere4(x), &[-1.0; 4], &[1.0; 4], 600, seed);
+            assert!(-v < 1e-6, "seed {seed}: {v} at {x:?}");
+            for (xi, ci) in x.iter().zip(SPHERE4_CENTRE) {
+                assert!((xi - ci).abs() < 1e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn default_population_is_four_plus_floor_three_log_d() {
+        let c = CmaesConfig::default();
+        let want = [(1, 4), (2, 6), (3, 7), (4, 8), (10, 10), (100, 17)];
+        for (d, lambda) in want {
+            assert_eq!(c.population_for(d), lambda, "d = {d}");
+        }
+        let fixed = CmaesConfig {
+            population: 12,
+            ..c
+        };
+        assert_eq!(fixed.population_for(4), 12);
+        assert_eq!(fixed.required_len(4), 3 * 16 + (12 + 8) * 4 + 24);
+    }
+
+    #[test]
+    fn same_seed_gives_bit_identical_results_and_other_seeds_differ() {
+        let f = |x: &[f64]| -branin(x);
+        let (a, xa) = run(f, &[-5.0, 0.0], &[10.0, 15.0], 57, 3);
+        let (b, xb) = run(f, &[-5.0, 0.0], &[10.0, 15.0], 57, 3);
+        let (c, _) = run(f, &[-5.0, 0.0], &[10.0, 15.0], 57, 4);
+        assert_eq!(a.to_bits(), b.to_bits());
+        assert_eq!(
+            xa.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            xb.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        assert_ne!(a.to_bits(), c.to_bits());
+    }
+
+    #[test]
+    fn spends_exactly_the_budget_starting_at_start_with_candidates_in_the_box() {
+        let (lower, upper) = ([-5.0, 0.0], [10.0, 15.0]);
+        for budget in [1, 2, 7, 100, 101] {
+            let mut calls = Vec::new();
+            let f = |x: &[f64]| {
+                assert!(
+                    x.iter()
+                        .zip(&lower)
+                        .zip(&upper)
+                        .all(|((v, l), u)| l <= v && v <= u)
+                );
+                calls.push(x.to_vec());
+                -branin(x)
+            };
+            let (v, best) = run(f, &lower, &upper, budget, 1);
+            assert_eq!(calls.len(), budget);
+            assert_eq!(calls[0], vec![2.5, 7.5]);
+            let top = calls
+                .iter()
+                .map(|x| -branin(x))
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert_eq!(v, top);
+            assert!(calls.contains(&best));
+        }
+    }
+
+    #[test]
+    fn non_finite_values_count_as_minus_infinity() {
+        // NaN on the left half, +inf on a strip: neither may win.
+        let f = |x: &[f64]| {
+            if x[0] < 0.0 {
+                f64::NAN
+            } else if x[1] > 0.9 {
+                f64::INFINITY
+            } else {
+                -(x[0] - 0.5) * (x[0] - 0.5) - (x[1] - 0.2) * (x[1] - 0.2)
+            }
+        };
+        let (v, x) = run(f, &[-1.0, -1.0], &[1.0, 1.0], 400, 2);
+        assert!(v.is_finite() && v > -1e-6, "{v} at {x:?}");
+        // All values non-finite: −∞ and the start point.
+        let (v, x) = run(|_| f64::NAN, &[-1.0, -1.0], &[1.0, 1.0], 30, 2);
+        assert_eq!(v, f64::NEG_INFINITY);
+        assert_eq!(x, vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn long_runs_restart_after_collapse_and_stay_finite() {
+        // 20000 evaluations of a 2-D sphere collapse σ many times over.
+        let f = |x: &[f64]| -(x[0] - 0.1) * (x[0] - 0.1) - (x[1] + 0.3) * (x[1] + 0.3);
+        let (v, x) = run(f, &[-1.0, -1.0], &[1.0, 1.0], 20_000, 5);
+        assert!(v.is_finite() && -v < 1e-20, "{v}");
+        assert!((x[0] - 0.1).abs() < 1e-9 && (x[1] + 0.3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn invalid_input_is_rejected_without_calling_f_or_touching_buffers() {
+        let config = CmaesConfig::default();
+        let ok_len = config.required_len(2);
+        // (lower, upper, start, config, work length, best length, error)
+        type Case = (
+            Vec<f64>,
+            Vec<f64>,
+            Vec<f64>,
+            CmaesConfig,
+            usize,
+            usize,
+            Error,
+        );
+        let cases: Vec<Case> = vec![
+            (
+                vec![],
+                vec![],
+                vec![],
+                config,
+                ok_len,
+                0,
+                Error::InvalidConfig("dimension"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0],
+                vec![0.5, 0.5],
+                config,
+                ok_len,
+                2,
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 1,
+                },
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5],
+                config,
+                ok_len,
+                2,
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 1,
+                },
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                config,
+                ok_len,
+                3,
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 3,
+                },
+            ),
+            (
+                vec![0.0, f64::NAN],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                config,
+                ok_len,
+                2,
+                Error::NonFinite,
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, f64::INFINITY],
+                vec![0.5, 0.5],
+                config,
+                ok_len,
+                2,
+                Error::NonFinite,
+            ),
+            (
+                vec![0.0, 1.0],
+                vec![1.0, 0.0],
+                vec![0.5, 0.5],
+                config,
+                ok_len,
+                2,
+                Error::InvalidConfig("bounds"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 0.0],
+                vec![0.5, 0.0],
+                config,
+                ok_len,
+                2,
+                Error::InvalidConfig("bounds"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, f64::NAN],
+                config,
+                ok_len,
+                2,
+                Error::NonFinite,
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 1.5],
+                config,
+                ok_len,
+                2,
+                Error::OutOfBounds,
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                CmaesConfig {
+                    max_evaluations: 0,
+                    ..config
+                },
+                ok_len,
+                2,
+                Error::InvalidConfig("max_evaluations"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                CmaesConfig {
+                    initial_step: 0.0,
+                    ..config
+                },
+                ok_len,
+                2,
+                Error::InvalidConfig("initial_step"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                CmaesConfig {
+                    initial_step: f64::NAN,
+                    ..config
+                },
+                ok_len,
+                2,
+                Error::InvalidConfig("initial_step"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                CmaesConfig {
+                    population: 1,
+                    ..config
+                },
+                ok_len,
+                2,
+                Error::InvalidConfig("population"),
+            ),
+            (
+                vec![0.0, 0.0],
+                vec![1.0, 1.0],
+                vec![0.5, 0.5],
+                config,
+                ok_len - 1,
+                2,
+                Error::BufferTooSmall {
+                    required: ok_len,
+                    provided: ok_len - 1,
+                },
+            ),
+        ];
+        for (i, (lower, upper, start, config, work_len, best_len, want)) in
+            cases.into_iter().enumerate()
+        {
+            let mut calls = 0;
+            let mut work = vec![7.0; work_len];
+            let mut best = vec![3.0; best_len];
+            let mut rng = Rng::new(0, 0);
+            let before = rng.clone().next_u64();
+            let got = maximise(
+                |_| {
+                    calls += 1;
+                    0.0
+                },
+                &lower,
+                &upper,
+                &start,
+                &config,
+                &mut rng,
+                &mut work,
+                &mut best,
+            );
+            assert_eq!(got, Err(want), "case {i}");
+            assert_eq!(calls, 0, "case {i}");
+            assert!(
+                work.iter().all(|&v| v == 7.0) && best.iter().all(|&v| v == 3.0),
+                "case {i}"
+            );
+            assert_eq!(rng.next_u64(), before, "case {i}");
+        }
+    }
+
+    #[test]
+    fn jacobi_diagonalises_random_symmetric_matrices_to_1e_12() {
+        let mut rng = Rng::new(11, 0);
+        for n in 1..=7 {
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let x = rng.uniform_in(-3.0, 3.0);
+                    a[i * n + j] = x;
+                    a[j * n + i] = x;
+                }
+            }
+            let original = a.clone();
+            let mut v = vec![0.0; n * n];
+            symmetric_eigen(&mut a, &mut v, n);
+            let scale = original.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for i in 0..n {
+                for j in 0..n {
+                    // V Λ Vᵀ = A and Vᵀ V = I, entry by entry.
+                    let rebuilt: f64 = (0..n)
+                        .map(|k| v[i * n + k] * a[k * n + k] * v[j * n + k])
+                        .sum();
+                    assert!(
+                        (rebuilt - original[i * n + j]).abs() < 1e-12 * scale,
+                        "n={n}"
+                    );
+                    let gram: f64 = (0..n).map(|k| v[k * n + i] * v[k * n + j]).sum();
+                    let eye = if i == j { 1.0 } else { 0.0 };
+                    assert!((gram - eye).abs() < 1e-12, "n={n}");
+                    if i != j {
+                        assert!(a[i * n + j].abs() < 1e-12 * scale);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn jacobi_matches_the_closed_form_eigenvalues_of_a_2x2_matrix() {
+        // [[a, b], [b, c]]: (a + c)/2 ± √(((a − c)/2)² + b²).
+        let (p, b, c) = (2.0, -1.5, -0.5);
+        let mut m = [p, b, b, c];
+        let mut v = [0.0; 4];
+        symmetric_eigen(&mut m, &mut v, 2);
+        let r = libm::sqrt(((p - c) / 2.0) * ((p - c) / 2.0) + b * b);
+        let (hi, lo) = ((p + c) / 2.0 + r, (p + c) / 2.0 - r);
+        let (e0, e1) = (m[0].max(m[3]), m[0].min(m[3]));
+        assert!((e0 - hi).abs() < 1e-14 && (e1 - lo).abs() < 1e-14);
+    }
+}

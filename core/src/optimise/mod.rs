@@ -1,0 +1,4 @@
+//! Inner optimisers: each maximises (or minimises) a closure over a box and
+//! knows nothing of the model.
+
+pub mod cmaes;
