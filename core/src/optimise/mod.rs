@@ -2,3 +2,4 @@
 //! knows nothing of the model.
 
 pub mod cmaes;
+pub mod direct;
