@@ -11,6 +11,7 @@
 extern crate std;
 
 pub mod error;
+pub mod optimise;
 pub mod posterior;
 pub mod random;
 pub mod special;

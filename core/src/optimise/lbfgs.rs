@@ -1,0 +1,655 @@
+//! Bounded quasi-Newton minimisation: projected L-BFGS.
+//!
+//! Each iteration splits the variables into a bound set B (at a bound with
+//! the gradient pushing outwards) and a free set F. The direction is
+//! d_F = −H g_F from the L-BFGS two-loop recursion (Nocedal & Wright 2006,
+//! Alg. 7.4) restricted to F, with H₀ = γI, γ = sᵀy / yᵀy of the newest pair,
+//! and d_B = 0. The step is a projected backtracking line search
+//! (Bertsekas 1982; Kelley 1999, §5.5.2): x(t) = P(x + t d), halving t until
+//! the Armijo condition f(x(t)) ≤ f(x) + c₁ gᵀ(x(t) − x) holds, c₁ = 1e-4.
+//! A non-finite value or gradient counts as a failed trial and halves t.
+//!
+//! Convergence: ‖P(x − g) − x‖_∞ ≤ `gradient_tolerance` (the projected
+//! gradient), or a relative decrease (f_k − f_{k+1}) ≤ `value_tolerance` ·
+//! max(|f_k|, |f_{k+1}|, 1).
+
+use crate::Error;
+
+/// Settings of [`minimise`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LbfgsConfig {
+    /// Number m of stored correction pairs (0 gives projected steepest descent).
+    pub memory: usize,
+    /// Maximum number of accepted steps.
+    pub max_iterations: usize,
+    /// Convergence when the inf-norm of the projected gradient is at most this.
+    pub gradient_tolerance: f64,
+    /// Convergence when the relative decrease of one step is at most this.
+    pub value_tolerance: f64,
+}
+
+impl Default for LbfgsConfig {
+    fn default() -> Self {
+        Self {
+            memory: 6,
+            max_iterations: 100,
+            gradient_tolerance: 1e-6,
+            value_tolerance: 1e-10,
+        }
+    }
+}
+
+impl LbfgsConfig {
+    /// Length of the f64 workspace [`minimise`] needs for `dim` variables:
+    /// m pairs (s, y), m values ρ and α, and four vectors.
+    pub fn required_len(&self, dim: usize) -> usize {
+        self.memory
+            .saturating_mul(dim)
+            .saturating_mul(2)
+            .saturating_add(self.memory.saturating_mul(2))
+            .saturating_add(dim.saturating_mul(4))
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        if self.gradient_tolerance.is_nan() || self.gradient_tolerance < 0.0 {
+            return Err(Error::InvalidConfig("gradient_tolerance"));
+        }
+        if self.value_tolerance.is_nan() || self.value_tolerance < 0.0 {
+            return Err(Error::InvalidConfig("value_tolerance"));
+        }
+        Ok(())
+    }
+}
+
+/// Outcome of [`minimise`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LbfgsReport {
+    /// f at the returned point.
+    pub value: f64,
+    /// Accepted steps.
+    pub iterations: usize,
+    /// Calls of f, including the one at the start.
+    pub evaluations: usize,
+    /// Whether a tolerance was met (false: iteration limit or line search failure).
+    pub converged: bool,
+}
+
+const ARMIJO_C1: f64 = 1e-4;
+/// Halvings of the step before a line search gives up: 2⁻⁴⁰ ≈ 1e-12.
+const MAX_BACKTRACKS: usize = 40;
+
+/// Minimises f within the box [lower, upper] (entries may be ±inf). `x` holds the start
+/// (projected into the box) and receives the best point found. `f(x, grad)` returns the
+/// value and writes the gradient; a non-finite value or gradient counts as a failed step
+/// (backtrack), never propagates.
+///
+/// Errors (with `x` untouched): slices of different lengths, `work` shorter than
+/// [`LbfgsConfig::required_len`], a NaN bound or `lower > upper`, a non-finite
+/// start, an invalid config, or f not finite at the projected start
+/// (`NumericalFailure`).
+pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
+    mut f: F,
+    x: &mut [f64],
+    lower: &[f64],
+    upper: &[f64],
+    config: &LbfgsConfig,
+    work: &mut [f64],
+) -> Result<LbfgsReport, Error> {
+    config.validate()?;
+    let n = x.len();
+    for len in [lower.len(), upper.len()] {
+        if len != n {
+            return Err(Error::DimensionMismatch {
+                expected: n,
+                found: len,
+            });
+        }
+    }
+    let required = config.required_len(n);
+    if work.len() < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: work.len(),
+        });
+    }
+    for ((&xi, &lo), &hi) in x.iter().zip(lower).zip(upper) {
+        if !xi.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+            return Err(Error::InvalidConfig("bounds"));
+        }
+    }
+
+    let m = config.memory;
+    let (s_mem, rest) = work.split_at_mut(m * n);
+    let (y_mem, rest) = rest.split_at_mut(m * n);
+    let (rho, rest) = rest.split_at_mut(m);
+    let (alpha, rest) = rest.split_at_mut(m);
+    let (g, rest) = rest.split_at_mut(n);
+    let (d, rest) = rest.split_at_mut(n);
+    let (xt, rest) = rest.split_at_mut(n);
+    let (gt, _) = rest.split_at_mut(n);
+
+    for i in 0..n {
+        xt[i] = x[i].clamp(lower[i], upper[i]);
+    }
+    let mut fx = f(xt, g);
+    if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    x.copy_from_slice(xt);
+
+    let mut report = LbfgsReport {
+        value: fx,
+        iterations: 0,
+        evaluations: 1,
+        converged: false,
+    };
+    // Ring buffer of pairs: the oldest at `head`, `count` in use.
+    let mut head = 0usize;
+    let mut count = 0usize;
+
+    while report.iterations < config.max_iterations {
+        if projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance {
+            report.converged = true;
+            break;
+        }
+        let free = |i: usize| is_free(x[i], g[i], lower[i], upper[i]);
+
+        direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
+        let slope: f64 = (0..n).map(|i| g[i] * d[i]).sum();
+        if slope.is_nan() || slope >= 0.0 {
+            // The restricted quasi-Newton direction is not a descent direction:
+            // forget the curvature pairs and take steepest descent.
+            count = 0;
+            direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
+        }
+        let mut trial = line_search(&mut f, x, g, d, xt, gt, fx, count, lower, upper);
+        report.evaluations += trial.1;
+        if trial.0.is_none() && count > 0 {
+            // Retry once with steepest descent.
+            count = 0;
+            direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
+            trial = line_search(&mut f, x, g, d, xt, gt, fx, count, lower, upper);
+            report.evaluations += trial.1;
+        }
+        let Some(ft) = trial.0 else {
+            break;
+        };
+
+        // New pair s = x⁺ − x, y = g⁺ − g; kept only with positive curvature.
+        if m > 0 {
+            let slot = (head + count) % m;
+            let (mut sy, mut yy) = (0.0, 0.0);
+            for i in 0..n {
+                let si = xt[i] - x[i];
+                let yi = gt[i] - g[i];
+                s_mem[slot * n + i] = si;
+                y_mem[slot * n + i] = yi;
+                sy += si * yi;
+                yy += yi * yi;
+            }
+            if sy > f64::EPSILON * yy && sy > 0.0 {
+                rho[slot] = 1.0 / sy;
+                if count < m {
+                    count += 1;
+                } else {
+                    head = (head + 1) % m;
+                }
+            }
+        }
+        x.copy_from_slice(xt);
+        g.copy_from_slice(gt);
+        report.iterations += 1;
+        let f_old = fx;
+        fx = ft;
+        report.value = fx;
+        let scale = f_old.abs().max(fx.abs()).max(1.0);
+        if f_old - fx <= config.value_tolerance * scale {
+            report.converged = true;
+            break;
+        }
+    }
+    if !report.converged {
+        report.converged = projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance;
+    }
+    Ok(report)
+}
+
+/// Projected backtracking along `d` from `x`; the accepted point and its
+/// gradient are left in `xt`, `gt`. Returns f there (None if every trial
+/// failed) and the number of evaluations.
+#[allow(clippy::too_many_arguments)]
+fn line_search<F: FnMut(&[f64], &mut [f64]) -> f64>(
+    f: &mut F,
+    x: &[f64],
+    g: &[f64],
+    d: &[f64],
+    xt: &mut [f64],
+    gt: &mut [f64],
+    fx: f64,
+    count: usize,
+    lower: &[f64],
+    upper: &[f64],
+) -> (Option<f64>, usize) {
+    let n = x.len();
+    let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    // Without curvature information, first move by at most one unit.
+    let mut t = if count == 0 && dmax > 1.0 {
+        1.0 / dmax
+    } else {
+        1.0
+    };
+    for k in 0..MAX_BACKTRACKS {
+        for i in 0..n {
+            xt[i] = (x[i] + t * d[i]).clamp(lower[i], upper[i]);
+        }
+        let ft = f(xt, gt);
+        let decrease: f64 = (0..n).map(|i| g[i] * (xt[i] - x[i])).sum();
+        if ft.is_finite() && gt.iter().all(|v| v.is_finite()) && ft <= fx + ARMIJO_C1 * decrease {
+            return (Some(ft), k + 1);
+        }
+        t *= 0.5;
+    }
+    (None, MAX_BACKTRACKS)
+}
+
+fn is_free(x: f64, g: f64, lo: f64, hi: f64) -> bool {
+    !((x <= lo && g > 0.0) || (x >= hi && g < 0.0))
+}
+
+/// ‖P(x − g) − x‖_∞.
+fn projected_gradient_norm(x: &[f64], g: &[f64], lower: &[f64], upper: &[f64]) -> f64 {
+    let mut norm = 0.0f64;
+    for i in 0..x.len() {
+        let step = (x[i] - g[i]).clamp(lower[i], upper[i]) - x[i];
+        norm = norm.max(step.abs());
+    }
+    norm
+}
+
+/// d = −H g on the free variables (two-loop recursion), 0 on the bound ones.
+#[allow(clippy::too_many_arguments)]
+fn direction(
+    d: &mut [f64],
+    g: &[f64],
+    s_mem: &[f64],
+    y_mem: &[f64],
+    rho: &[f64],
+    alpha: &mut [f64],
+    head: usize,
+    count: usize,
+    n: usize,
+    free: &dyn Fn(usize) -> bool,
+) {
+    let m = rho.len();
+    for i in 0..n {
+        d[i] = if free(i) { -g[i] } else { 0.0 };
+    }
+    let dot_free =
+        |a: &[f64], b: &[f64]| -> f64 { (0..n).filter(|&i| free(i)).map(|i| a[i] * b[i]).sum() };
+    for k in (0..count).rev() {
+        let slot = (head + k) % m;
+        let s = &s_mem[slot * n..(slot + 1) * n];
+        let y = &y_mem[slot * n..(slot + 1) * n];
+        let a = rho[slot] * dot_free(s, d);
+        alpha[slot] = a;
+        for i in 0..n {
+            if free(i) {
+                d[i] -= a * y[i];
+            }
+        }
+    }
+    if count > 0 {
+        let slot = (head + count - 1) % m;
+        let s = &s_mem[slot * n..(slot + 1) * n];
+        let y = &y_mem[slot * n..(slot + 1) * n];
+        let yy = dot_free(y, y);
+        let sy = dot_free(s, y);
+        if yy > 0.0 && sy > 0.0 {
+            let gamma = sy / yy;
+            d.iter_mut().for_each(|v| *v *= gamma);
+        }
+    }
+    for k in 0..count {
+        let slot = (head + k) % m;
+        let s = &s_mem[slot * n..(slot + 1) * n];
+        let y = &y_mem[slot * n..(slot + 1) * n];
+        let b = rho[slot] * dot_free(y, d);
+        for i in 0..n {
+            if free(i) {
+                d[i] += (alpha[slot] - b) * s[i];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::vec;
+    use std::vec::Vec;
+
+    fn rosenbrock(x: &[f64], g: &mut [f64]) -> f64 {
+        let n = x.len();
+        g.iter_mut().for_each(|v| *v = 0.0);
+        let mut f = 0.0;
+        for i in 0..n - 1 {
+            let a = x[i + 1] - x[i] * x[i];
+            let b = 1.0 - x[i];
+            f += 100.0 * a * a + b * b;
+            g[i] += -400.0 * a * x[i] - 2.0 * b;
+            g[i + 1] += 200.0 * a;
+        }
+        f
+    }
+
+    fn run<F: FnMut(&[f64], &mut [f64]) -> f64>(
+        f: F,
+        x: &mut [f64],
+        lower: &[f64],
+        upper: &[f64],
+        config: &LbfgsConfig,
+    ) -> Result<LbfgsReport, Error> {
+        let mut work = vec![0.0; config.required_len(x.len())];
+        minimise(f, x, lower, upper, config, &mut work)
+    }
+
+    /// ‖P(x − ∇f) − x‖_∞ at x from f's own gradient (no finite differences).
+    fn kkt_residual<F: FnMut(&[f64], &mut [f64]) -> f64>(
+        mut f: F,
+        x: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+    ) -> f64 {
+        let mut g = vec![0.0; x.len()];
+        f(x, &mut g);
+        projected_gradient_norm(x, &g, lower, upper)
+    }
+
+    #[test]
+    fn rosenbrock_from_the_classic_start_reaches_the_minimum() {
+        for n in [2usize, 5, 10] {
+            let mut x: Vec<f64> = (0..n)
+                .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
+                .collect();
+            let lo = vec![f64::NEG_INFINITY; n];
+            let hi = vec![f64::INFINITY; n];
+            let config = LbfgsConfig {
+                max_iterations: 500,
+                gradient_tolerance: 1e-8,
+                value_tolerance: 0.0,
+                ..LbfgsConfig::default()
+            };
+            let report = run(rosenbrock, &mut x, &lo, &hi, &config).unwrap();
+            assert!(report.converged, "n = {n}: {report:?}");
+            for xi in &x {
+                // Near the minimum f ≈ ‖H (x − 1)‖ scale; 1e-8 gradient gives ~1e-7 in x.
+                assert!((xi - 1.0).abs() < 1e-6, "n = {n}: x = {x:?}");
+            }
+            assert!(report.value < 1e-12);
+            assert!(kkt_residual(rosenbrock, &x, &lo, &hi) <= 1e-8);
+        }
+    }
+
+    #[test]
+    fn bounded_quadratic_stops_at_the_clipped_minimum_with_active_bounds() {
+        // f = Σ a_i (x_i − c_i)² + coupling; minimiser of the separable part
+        // outside the box in coordinates 0 and 2.
+        let a = [1.0, 10.0, 0.5, 3.0];
+        let c = [5.0, 0.3, -4.0, -0.2];
+        let f = |x: &[f64], g: &mut [f64]| {
+            let mut v = 0.0;
+            for i in 0..4 {
+                v += a[i] * (x[i] - c[i]) * (x[i] - c[i]);
+                g[i] = 2.0 * a[i] * (x[i] - c[i]);
+            }
+            v
+        };
+        let lo = [-1.0, -1.0, -1.0, -1.0];
+        let hi = [1.0, 1.0, 1.0, 1.0];
+        let mut x = [0.0, 0.9, 0.5, -0.9];
+        let config = LbfgsConfig {
+            gradient_tolerance: 1e-9,
+            value_tolerance: 0.0,
+            ..LbfgsConfig::default()
+        };
+        let report = run(f, &mut x, &lo, &hi, &config).unwrap();
+        assert!(report.converged, "{report:?}");
+        let expected = [1.0, 0.3, -1.0, -0.2];
+        for i in 0..4 {
+            assert!((x[i] - expected[i]).abs() < 1e-9, "x = {x:?}");
+        }
+        // Active bounds are hit exactly, not approached.
+        assert_eq!(x[0], 1.0);
+        assert_eq!(x[2], -1.0);
+        let r = kkt_residual(f, &x, &lo, &hi);
+        // f is resolved to ~1e-15 relative, so the gradient to ~1e-10.
+        assert!(r <= 1e-9, "{r:e} {report:?}");
+    }
+
+    #[test]
+    fn coupled_quadratic_with_one_active_bound_satisfies_kkt() {
+        // f = ½ xᵀ A x − bᵀ x, A SPD with off-diagonal coupling; x₀ ≤ 0 binds.
+        let a = [[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]];
+        let b = [4.0, -1.0, 1.0];
+        let f = |x: &[f64], g: &mut [f64]| {
+            let mut v = 0.0;
+            for i in 0..3 {
+                let ax: f64 = (0..3).map(|j| a[i][j] * x[j]).sum();
+                g[i] = ax - b[i];
+                v += 0.5 * x[i] * ax - b[i] * x[i];
+            }
+            v
+        };
+        let lo = [f64::NEG_INFINITY; 3];
+        let hi = [0.0, f64::INFINITY, f64::INFINITY];
+        let mut x = [-3.0, 2.0, 2.0];
+        let config = LbfgsConfig {
+            gradient_tolerance: 1e-9,
+            value_tolerance: 0.0,
+            ..LbfgsConfig::default()
+        };
+        let report = run(f, &mut x, &lo, &hi, &config).unwrap();
+        assert!(report.converged);
+        assert_eq!(x[0], 0.0);
+        // With x₀ = 0 the free block solves [[3, .2], [.2, 2]] y = (−1, 1).
+        let det = 3.0 * 2.0 - 0.2 * 0.2;
+        let y1 = (-2.0 - 0.2) / det;
+        let y2 = (3.0 + 0.2) / det;
+        assert!(
+            (x[1] - y1).abs() < 1e-9 && (x[2] - y2).abs() < 1e-9,
+            "{x:?}"
+        );
+        let r = kkt_residual(f, &x, &lo, &hi);
+        // f is resolved to ~1e-15 relative, so the gradient to ~1e-10.
+        assert!(r <= 1e-9, "{r:e} {report:?}");
+    }
+
+    #[test]
+    fn start_outside_the_box_is_projected() {
+        let f = |x: &[f64], g: &mut [f64]| {
+            g[0] = 2.0 * (x[0] - 0.5);
+            (x[0] - 0.5) * (x[0] - 0.5)
+        };
+        let mut x = [7.0];
+        let report = run(f, &mut x, &[0.0], &[1.0], &LbfgsConfig::default()).unwrap();
+        assert!(report.converged);
+        assert!((x[0] - 0.5).abs() < 1e-7);
+    }
+
+    #[test]
+    fn non_finite_trials_are_backtracked_and_never_returned() {
+        // Every third evaluation fails (NaN value or infinite gradient).
+        let mut calls = 0usize;
+        let f = |x: &[f64], g: &mut [f64]| {
+            calls += 1;
+            let v = rosenbrock(x, g);
+            match calls % 3 {
+                0 if calls % 2 == 0 => f64::NAN,
+                0 => {
+                    g[0] = f64::INFINITY;
+                    v
+                }
+                _ => v,
+            }
+        };
+        let mut x = [-1.2, 1.0];
+        let lo = [-2.0, -2.0];
+        let hi = [2.0, 2.0];
+        let config = LbfgsConfig {
+            max_iterations: 1000,
+            ..LbfgsConfig::default()
+        };
+        let report = run(f, &mut x, &lo, &hi, &config).unwrap();
+        assert!(report.value.is_finite());
+        assert!(x.iter().all(|v| v.is_finite()));
+        assert!(
+            (x[0] - 1.0).abs() < 1e-4 && (x[1] - 1.0).abs() < 1e-4,
+            "{x:?} {report:?}"
+        );
+    }
+
+    #[test]
+    fn a_region_where_f_is_undefined_is_avoided() {
+        // f undefined (NaN) for x > 1.5; the long first steps land there.
+        let f = |x: &[f64], g: &mut [f64]| {
+            if x[0] > 1.5 {
+                g[0] = f64::NAN;
+                return f64::NAN;
+            }
+            g[0] = 4.0 * (x[0] - 1.0).powi(3) + 2.0 * (x[0] - 1.0);
+            (x[0] - 1.0).powi(4) + (x[0] - 1.0).powi(2)
+        };
+        let mut x = [-30.0];
+        let report = run(f, &mut x, &[-100.0], &[100.0], &LbfgsConfig::default()).unwrap();
+        assert!(report.converged);
+        assert!((x[0] - 1.0).abs() < 1e-6, "{x:?}");
+    }
+
+    #[test]
+    fn iteration_limit_is_reported_as_not_converged() {
+        let mut x = [-1.2, 1.0];
+        let inf = [f64::INFINITY; 2];
+        let config = LbfgsConfig {
+            max_iterations: 3,
+            ..LbfgsConfig::default()
+        };
+        let report = run(rosenbrock, &mut x, &[-10.0; 2], &inf, &config).unwrap();
+        assert_eq!(report.iterations, 3);
+        assert!(!report.converged);
+        assert!(report.evaluations >= 4);
+        let mut g = [0.0; 2];
+        assert_eq!(report.value, rosenbrock(&x, &mut g));
+    }
+
+    #[test]
+    fn zero_memory_is_projected_steepest_descent_and_still_converges() {
+        let f = |x: &[f64], g: &mut [f64]| {
+            g[0] = 2.0 * x[0];
+            g[1] = 6.0 * (x[1] - 1.0);
+            x[0] * x[0] + 3.0 * (x[1] - 1.0) * (x[1] - 1.0)
+        };
+        let mut x = [3.0, -2.0];
+        let config = LbfgsConfig {
+            memory: 0,
+            max_iterations: 1000,
+            value_tolerance: 0.0,
+            ..LbfgsConfig::default()
+        };
+        let report = run(f, &mut x, &[-5.0; 2], &[5.0; 2], &config).unwrap();
+        assert!(report.converged);
+        assert!(x[0].abs() < 1e-6 && (x[1] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bad_inputs_are_rejected_and_leave_x_untouched() {
+        let config = LbfgsConfig::default();
+        let start = [0.25, -0.5];
+        let mut work = vec![0.0; config.required_len(2)];
+        let cases: [(&[f64], &[f64], Error); 5] = [
+            (
+                &[0.0],
+                &[1.0, 1.0],
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 1,
+                },
+            ),
+            (
+                &[0.0, 0.0],
+                &[1.0],
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 1,
+                },
+            ),
+            (&[0.0, 2.0], &[1.0, 1.0], Error::InvalidConfig("bounds")),
+            (
+                &[f64::NAN, 0.0],
+                &[1.0, 1.0],
+                Error::InvalidConfig("bounds"),
+            ),
+            (
+                &[f64::INFINITY, 0.0],
+                &[f64::INFINITY, 1.0],
+                Error::InvalidConfig("bounds"),
+            ),
+        ];
+        for (lo, hi, err) in cases {
+            let mut x = start;
+            let r = minimise(rosenbrock, &mut x, lo, hi, &config, &mut work);
+            assert_eq!(r, Err(err));
+            assert_eq!(x, start);
+        }
+        let mut x = [f64::NAN, 0.0];
+        let r = minimise(
+            rosenbrock, &mut x, &[-1.0; 2], &[1.0; 2], &config, &mut work,
+        );
+        assert_eq!(r, Err(Error::NonFinite));
+        let mut x = start;
+        let r = minimise(
+            rosenbrock,
+            &mut x,
+            &[-1.0; 2],
+            &[1.0; 2],
+            &config,
+            &mut work[..3],
+        );
+        assert_eq!(
+            r,
+            Err(Error::BufferTooSmall {
+                required: config.required_len(2),
+                provided: 3
+            })
+        );
+        assert_eq!(x, start);
+        let nan_start = |_: &[f64], g: &mut [f64]| {
+            g.iter_mut().for_each(|v| *v = 0.0);
+            f64::NAN
+        };
+        let r = minimise(nan_start, &mut x, &[-1.0; 2], &[1.0; 2], &config, &mut work);
+        assert_eq!(r, Err(Error::NumericalFailure));
+        assert_eq!(x, start);
+        let bad = LbfgsConfig {
+            gradient_tolerance: f64::NAN,
+            ..config
+        };
+        let r = minimise(rosenbrock, &mut x, &[-1.0; 2], &[1.0; 2], &bad, &mut work);
+        assert_eq!(r, Err(Error::InvalidConfig("gradient_tolerance")));
+        assert_eq!(x, start);
+    }
+
+    #[test]
+    fn same_start_gives_the_same_bits() {
+        let mut a = [-1.2, 1.0, -1.2];
+        let mut b = a;
+        let inf = [f64::INFINITY; 3];
+        let ninf = [f64::NEG_INFINITY; 3];
+        let ra = run(rosenbrock, &mut a, &ninf, &inf, &LbfgsConfig::default()).unwrap();
+        let rb = run(rosenbrock, &mut b, &ninf, &inf, &LbfgsConfig::default()).unwrap();
+        assert_eq!(ra.value.to_bits(), rb.value.to_bits());
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+    }
+}
