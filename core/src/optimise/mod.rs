@@ -1,5 +1,6 @@
-//! Inner optimisers: each maximises (or minimises) a closure over a box and
-//! knows nothing of the model.
+//! Optimisers over a box, for the inner problems of the acquisitions, the
+//! policy and the GP's hyperparameter fit. None knows about the model.
 
 pub mod cmaes;
 pub mod direct;
+pub mod lbfgs;
