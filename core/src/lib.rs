@@ -12,6 +12,7 @@ extern crate std;
 
 pub mod error;
 pub mod optimise;
+pub mod policy;
 pub mod posterior;
 pub mod random;
 pub mod special;

@@ -1,0 +1,933 @@
+//! C-REPS: contextual relative entropy policy search (Peters, Mülling &
+//! Altün 2010; Kupcsik et al. 2013, contextual form; Deisenroth, Neumann &
+//! Peters 2013, "A Survey on Policy Search for Robotics", §2.4.3), fitting
+//! the deterministic affine upper-level policy θ = W φ(s), φ(s) = (1, s_1, …,
+//! s_ds), from samples (s_i, θ_i, R_i), i = 1..N (reference notes §5).
+//!
+//! 1. The dual, with ε the KL bound, φ̄ = (1/N) Σ φ(s_i) and
+//!    a_i = (R_i − νᵀ φ(s_i)) / η:
+//!
+//!    g(η, ν) = η ε + νᵀ φ̄ + η log((1/N) Σ_i exp(a_i)),
+//!
+//!    ∂g/∂η = ε + log((1/N) Σ exp(a_i)) − Σ p_i a_i,
+//!    ∂g/∂ν = φ̄ − Σ p_i φ(s_i),  p_i = exp(a_i) / Σ_j exp(a_j),
+//!
+//!    is minimised over η ≥ min_eta, ν free, from all ones, with the bounded
+//!    L-BFGS of [`crate::optimise::lbfgs`]. The log-sum-exp is shifted by
+//!    max a_i, so no exponential overflows.
+//! 2. Sample weights d_i ∝ exp(a_i − max a) at the optimum.
+//! 3. Weighted least squares W = ((Φᵀ D Φ)⁺ Φᵀ D Θ)ᵀ. The normal matrix
+//!    Φᵀ D Φ is (1 + ds)² and symmetric positive semi-definite; its
+//!    pseudo-inverse comes from a Jacobi eigendecomposition, eigenvalues at
+//!    most (1 + ds) ε_mach λ_max counted as zero (LAPACK's default rank
+//!    tolerance). This gives the minimum-norm W when contexts are degenerate
+//!    (all equal, or fewer distinct contexts than 1 + ds).
+//!
+//! The constant feature makes g invariant under ν_0 (its gradient is zero):
+//! the baseline's offset is absorbed by the log-sum-exp.
+
+use crate::Error;
+use crate::optimise::cmaes::symmetric_eigen;
+use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
+
+/// Settings of [`fit`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrepsConfig {
+    /// KL bound ε between the reweighted and the sample distribution.
+    pub epsilon: f64,
+    /// Lower bound of the temperature η.
+    pub min_eta: f64,
+    /// The dual's minimiser.
+    pub lbfgs: LbfgsConfig,
+}
+
+impl Default for CrepsConfig {
+    /// The reference values (reference notes §5): ε = 1, η ≥ 1e-6; the
+    /// L-BFGS defaults with a larger iteration limit, as the dual's
+    /// curvature in η varies over orders of magnitude with the reward scale.
+    fn default() -> Self {
+        Self {
+            epsilon: 1.0,
+            min_eta: 1e-6,
+            lbfgs: LbfgsConfig {
+                max_iterations: 1000,
+                ..LbfgsConfig::default()
+            },
+        }
+    }
+}
+
+impl CrepsConfig {
+    /// Length of the f64 workspace [`fit`] needs for `n` samples: the
+    /// L-BFGS workspace over the 2 + ds dual variables, the dual variables
+    /// and their bounds, n sample weights, two (1 + ds)² matrices and two
+    /// (1 + ds) × dp matrices.
+    pub fn required_len(&self, n: usize, context_dim: usize, param_dim: usize) -> usize {
+        let p = context_dim.saturating_add(1);
+        let dual = p.saturating_add(1);
+        self.lbfgs
+            .required_len(dual)
+            .saturating_add(dual.saturating_mul(3))
+            .saturating_add(n)
+            .saturating_add(p.saturating_mul(p).saturating_mul(2))
+            .saturating_add(p.saturating_mul(param_dim).saturating_mul(2))
+    }
+}
+
+/// Outcome of [`fit`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrepsReport {
+    /// The temperature η at the dual's minimum.
+    pub eta: f64,
+    /// The dual g(η, ν) there.
+    pub dual: f64,
+    /// KL(p ‖ uniform) = Σ p_i log(N p_i) of the sample weights; equals ε
+    /// when the minimum has η > min_eta.
+    pub kl_divergence: f64,
+    /// Effective number of samples 1 / Σ p_i².
+    pub effective_samples: f64,
+    /// The dual minimiser's report.
+    pub optimiser: LbfgsReport,
+}
+
+/// νᵀ φ(s) for one context.
+fn baseline(nu: &[f64], s: &[f64]) -> f64 {
+    nu.first().copied().unwrap_or(0.0) + nu.iter().skip(1).zip(s).map(|(n, s)| n * s).sum::<f64>()
+}
+
+/// max_i a_i for (η, ν) = x.
+fn max_exponent(x: &[f64], contexts: &[f64], rewards: &[f64], ds: usize) -> f64 {
+    let (eta, nu) = (x[0], &x[1..]);
+    let mut a_max = f64::NEG_INFINITY;
+    for (i, r) in rewards.iter().enumerate() {
+        let a = (r - baseline(nu, &contexts[i * ds..(i + 1) * ds])) / eta;
+        a_max = a_max.max(a);
+    }
+    a_max
+}
+
+/// The dual g(η, ν) of the module doc at x = (η, ν), its gradient written to
+/// `grad` (length 2 + ds). The caller guarantees consistent lengths.
+fn dual(
+    x: &[f64],
+    contexts: &[f64],
+    rewards: &[f64],
+    ds: usize,
+    epsilon: f64,
+    grad: &mut [f64],
+) -> f64 {
+    let n = rewards.len() as f64;
+    let (eta, nu) = (x[0], &x[1..]);
+    let a_max = max_exponent(x, contexts, rewards, ds);
+    // Σ w_i, Σ w_i a_i, Σ w_i φ_i with w_i = exp(a_i − a_max); then φ̄.
+    let mut sum = 0.0;
+    let mut sum_a = 0.0;
+    grad.fill(0.0);
+    let mut phi_bar_nu = 0.0;
+    for (i, r) in rewards.iter().enumerate() {
+        let s = &contexts[i * ds..(i + 1) * ds];
+        let a = (r - baseline(nu, s)) / eta;
+        let w = libm::exp(a - a_max);
+        sum += w;
+        sum_a += w * a;
+        grad[1] -= w;
+        for (g, sk) in grad[2..].iter_mut().zip(s) {
+            *g -= w * sk;
+        }
+        phi_bar_nu += baseline(nu, s);
+    }
+    for g in grad[1..].iter_mut() {
+        *g /= sum;
+    }
+    // + φ̄.
+    grad[1] += 1.0;
+    for (i, _) in rewards.iter().enumerate() {
+        let s = &contexts[i * ds..(i + 1) * ds];
+        for (g, sk) in grad[2..].iter_mut().zip(s) {
+            *g += sk / n;
+        }
+    }
+    let log_mean = a_max + libm::log(sum / n);
+    grad[0] = epsilon + log_mean - sum_a / sum;
+    eta * epsilon + phi_bar_nu / n + eta * log_mean
+}
+
+/// Fits the affine policy W (`param_dim` × (1 + `context_dim`), row-major,
+/// written to `weights`) from n = `rewards.len()` samples: `contexts` n × ds
+/// and `params` n × dp, row-major (module doc for the method).
+///
+/// Errors, with `weights` untouched: no samples (`NoObservations`); zero
+/// `param_dim`; slice lengths that do not match n, ds and dp; non-finite
+/// samples; ε or min_eta not positive and finite; an invalid L-BFGS
+/// configuration; `work` shorter than [`CrepsConfig::required_len`]; a
+/// non-finite weighted least-squares solution (`NumericalFailure`).
+#[allow(clippy::too_many_arguments)]
+pub fn fit(
+    contexts: &[f64],
+    params: &[f64],
+    rewards: &[f64],
+    context_dim: usize,
+    param_dim: usize,
+    config: &CrepsConfig,
+    work: &mut [f64],
+    weights: &mut [f64],
+) -> Result<CrepsReport, Error> {
+    let n = rewards.len();
+    let (ds, dp) = (context_dim, param_dim);
+    if n == 0 {
+        return Err(Error::NoObservations);
+    }
+    if dp == 0 {
+        return Err(Error::InvalidConfig("param_dim"));
+    }
+    let p = ds + 1;
+    for (len, expected) in [
+        (contexts.len(), n.saturating_mul(ds)),
+        (params.len(), n.saturating_mul(dp)),
+        (weights.len(), dp.saturating_mul(p)),
+    ] {
+        if len != expected {
+            return Err(Error::DimensionMismatch {
+                expected,
+                found: len,
+            });
+        }
+    }
+    if contexts
+        .iter()
+        .chain(params)
+        .chain(rewards)
+        .any(|v| !v.is_finite())
+    {
+        return Err(Error::NonFinite);
+    }
+    if !(config.epsilon.is_finite() && config.epsilon > 0.0) {
+        return Err(Error::InvalidConfig("epsilon"));
+    }
+    if !(config.min_eta.is_finite() && config.min_eta > 0.0) {
+        return Err(Error::InvalidConfig("min_eta"));
+    }
+    let required = config.required_len(n, ds, dp);
+    if work.len() < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: work.len(),
+        });
+    }
+
+    // The dual variables (η, ν) follow the L-BFGS workspace.
+    let (lbfgs_work, rest) = work.split_at_mut(config.lbfgs.required_len(p + 1));
+    let (x, rest) = rest.split_at_mut(p + 1);
+    let (lower, rest) = rest.split_at_mut(p + 1);
+    let (upper, rest) = rest.split_at_mut(p + 1);
+    let (sample_weights, rest) = rest.split_at_mut(n);
+    let (normal, rest) = rest.split_at_mut(p * p);
+    let (vectors, rest) = rest.split_at_mut(p * p);
+    let (cross, rest) = rest.split_at_mut(p * dp);
+    let (solution, _) = rest.split_at_mut(p * dp);
+
+    // 1. The dual.
+    x.fill(1.0);
+    lower.fill(f64::NEG_INFINITY);
+    upper.fill(f64::INFINITY);
+    lower[0] = config.min_eta;
+    let epsilon = config.epsilon;
+    let optimiser = lbfgs::minimise(
+        |x, g| dual(x, contexts, rewards, ds, epsilon, g),
+        x,
+        lower,
+        upper,
+        &config.lbfgs,
+        lbfgs_work,
+    )?;
+    let eta = x[0];
+    let dual_value = optimiser.value;
+
+    // 2. Normalised sample weights p_i.
+    let a_max = max_exponent(x, contexts, rewards, ds);
+    let mut sum = 0.0;
+    for (i, (w, r)) in sample_weights.iter_mut().zip(rewards).enumerate() {
+        let a = (r - baseline(&x[1..], &contexts[i * ds..(i + 1) * ds])) / eta;
+        *w = libm::exp(a - a_max);
+        sum += *w;
+    }
+    let mut kl = 0.0;
+    let mut square_sum = 0.0;
+    for w in sample_weights.iter_mut() {
+        *w /= sum;
+        if *w > 0.0 {
+            kl += *w * libm::log(n as f64 * *w);
+        }
+        square_sum += *w * *w;
+    }
+
+    // 3. Normal equations M = Σ p_i φ_i φ_iᵀ, B = Σ p_i φ_i θ_iᵀ.
+    normal.fill(0.0);
+    cross.fill(0.0);
+    let phi = |i: usize, k: usize| {
+        if k == 0 {
+            1.0
+        } else {
+            contexts[i * ds + k - 1]
+        }
+    };
+    for (i, &w) in sample_weights.iter().enumerate() {
+        for k in 0..p {
+            let wk = w * phi(i, k);
+            for l in 0..p {
+                normal[k * p + l] += wk * phi(i, l);
+            }
+            for j in 0..dp {
+                cross[k * dp + j] += wk * params[i * dp + j];
+            }
+        }
+    }
+    symmetric_eigen(normal, vectors, p);
+    let largest = (0..p).fold(0.0f64, |m, k| m.max(normal[k * p + k]));
+    let cutoff = p as f64 * f64::EPSILON * largest;
+    // solution = Λ⁺ Vᵀ B (p × dp), then W_jk = Σ_l V_kl solution_lj into `cross`.
+    for l in 0..p {
+        let lambda = normal[l * p + l];
+        let inverse = if lambda > cutoff { 1.0 / lambda } else { 0.0 };
+        for j in 0..dp {
+            let proj: f64 = (0..p).map(|m| vectors[m * p + l] * cross[m * dp + j]).sum();
+            solution[l * dp + j] = inverse * proj;
+        }
+    }
+    for j in 0..dp {
+        for k in 0..p {
+            cross[j * p + k] = (0..p)
+                .map(|l| vectors[k * p + l] * solution[l * dp + j])
+                .sum();
+        }
+    }
+    let fitted = &cross[..dp * p];
+    if fitted.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    weights.copy_from_slice(fitted);
+    Ok(CrepsReport {
+        eta,
+        dual: dual_value,
+        kl_divergence: kl,
+        effective_samples: 1.0 / square_sum,
+        optimiser,
+    })
+}
+
+/// The policy's parameters θ = clip(W φ(s), lower, upper) for context `s`
+/// (length ds), W as written by [`fit`] (dp × (1 + ds), dp = `params.len()`).
+///
+/// Errors, with `params` untouched: lengths that do not match, non-finite
+/// W, context or bounds, lower > upper (`InvalidConfig("bounds")`), or a
+/// NaN product (`NumericalFailure`, from W φ(s) = ∞ − ∞).
+pub fn evaluate(
+    weights: &[f64],
+    context: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    params: &mut [f64],
+) -> Result<(), Error> {
+    let dp = params.len();
+    let p = context.len() + 1;
+    for (len, expected) in [
+        (weights.len(), dp.saturating_mul(p)),
+        (lower.len(), dp),
+        (upper.len(), dp),
+    ] {
+        if len != expected {
+            return Err(Error::DimensionMismatch {
+                expected,
+                found: len,
+            });
+        }
+    }
+    if weights
+        .iter()
+        .chain(context)
+        .chain(lower)
+        .chain(upper)
+        .any(|v| !v.is_finite())
+    {
+        return Err(Error::NonFinite);
+    }
+    if lower.iter().zip(upper).any(|(l, u)| l > u) {
+        return Err(Error::InvalidConfig("bounds"));
+    }
+    let theta = |j: usize| baseline(&weights[j * p..(j + 1) * p], context);
+    if (0..dp).any(|j| theta(j).is_nan()) {
+        return Err(Error::NumericalFailure);
+    }
+    for (j, out) in params.iter_mut().enumerate() {
+        *out = theta(j).clamp(lower[j], upper[j]);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::Rng;
+    use std::vec;
+    use std::vec::Vec;
+
+    /// The true affine optimum θ*(s) = W* φ(s) of the synthetic reward.
+    const W_STAR: [f64; 6] = [0.3, 0.5, -0.2, -0.4, 0.1, 0.6];
+    const DS: usize = 2;
+    const DP: usize = 2;
+
+    fn optimum(s: &[f64]) -> [f64; DP] {
+        [baseline(&W_STAR[..3], s), baseline(&W_STAR[3..], s)]
+    }
+
+    /// R = −‖θ − θ*(s)‖², s uniform in [−1, 1]², θ uniform in [−3, 3]².
+    fn quadratic_samples(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut rng = Rng::new(seed, 0);
+        let (mut s, mut t, mut r) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..n {
+            let c = [rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0)];
+            let th = [rng.uniform_in(-3.0, 3.0), rng.uniform_in(-3.0, 3.0)];
+            let o = optimum(&c);
+            r.push(-(th[0] - o[0]).powi(2) - (th[1] - o[1]).powi(2));
+            s.extend(c);
+            t.extend(th);
+        }
+        (s, t, r)
+    }
+
+    fn fit_vec(
+        s: &[f64],
+        t: &[f64],
+        r: &[f64],
+        config: &CrepsConfig,
+    ) -> (Vec<f64>, CrepsReport, Vec<f64>) {
+        let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
+        let mut w = vec![0.0; DP * (DS + 1)];
+        let report = fit(s, t, r, DS, DP, config, &mut work, &mut w).unwrap();
+        (w, report, work)
+    }
+
+    /// The dual straight from its definition, without the max shift.
+    fn naive_dual(x: &[f64], s: &[f64], r: &[f64], epsilon: f64) -> f64 {
+        let n = r.len() as f64;
+        let mut phi_bar_nu = 0.0;
+        let mut mean_exp = 0.0;
+        for (i, ri) in r.iter().enumerate() {
+            let v = x[1] + x[2] * s[2 * i] + x[3] * s[2 * i + 1];
+            phi_bar_nu += v / n;
+            mean_exp += libm::exp((ri - v) / x[0]) / n;
+        }
+        x[0] * epsilon + phi_bar_nu + x[0] * libm::log(mean_exp)
+    }
+
+    #[test]
+    fn dual_matches_its_definition_to_1e_12_relative() {
+        let (s, _, r) = quadratic_samples(50, 1);
+        let mut g = [0.0; 4];
+        for x in [
+            [1.0, 1.0, 1.0, 1.0],
+            [0.3, -2.0, 0.5, 0.1],
+            [7.0, 0.2, -1.5, 3.0],
+        ] {
+            let got = dual(&x, &s, &r, DS, 1.0, &mut g);
+            let want = naive_dual(&x, &s, &r, 1.0);
+            assert!(
+                (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                "{got} vs {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn dual_gradient_matches_central_differences() {
+        let (s, _, r) = quadratic_samples(40, 2);
+        let mut rng = Rng::new(3, 0);
+        for eta in [0.05, 0.4, 1.0, 6.0] {
+            let x = [
+                eta,
+                rng.uniform_in(-2.0, 2.0),
+                rng.uniform_in(-2.0, 2.0),
+                rng.uniform_in(-2.0, 2.0),
+            ];
+            let mut g = [0.0; 4];
+            dual(&x, &s, &r, DS, 0.7, &mut g);
+            for k in 0..4 {
+                // Step 1e-6 relative: truncation O(h²) and rounding O(ε/h) both near 1e-9.
+                let h = 1e-6 * x[k].abs().max(1.0);
+                let (mut xp, mut xm) = (x, x);
+                xp[k] += h;
+                xm[k] -= h;
+                let mut scratch = [0.0; 4];
+                let fd = (dual(&xp, &s, &r, DS, 0.7, &mut scratch)
+                    - dual(&xm, &s, &r, DS, 0.7, &mut scratch))
+                    / (2.0 * h);
+                assert!(
+                    (fd - g[k]).abs() <= 1e-6 * (1.0 + g[k].abs()),
+                    "η={eta} k={k}: {fd} vs {}",
+                    g[k]
+                );
+            }
+            // The constant feature is a flat direction of the dual.
+            assert!(g[1].abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn dual_stays_finite_where_the_naive_exponentials_overflow_or_underflow() {
+        let (s, _, r) = quadratic_samples(30, 4);
+        let x = [1e-3, 0.0, 0.0, 0.0];
+        for scale in [1e4, -1e4] {
+            let r: Vec<f64> = r.iter().map(|v| v * scale).collect();
+            assert!(!naive_dual(&x, &s, &r, 1.0).is_finite());
+            let mut g = [0.0; 4];
+            let v = dual(&x, &s, &r, DS, 1.0, &mut g);
+            assert!(
+                v.is_finite() && g.iter().all(|g| g.is_finite()),
+                "{v} {g:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn fit_meets_the_kl_bound_and_matches_the_feature_means() {
+        // At an interior minimum ∂g/∂η = ε − KL and ∂g/∂ν = φ̄ − Σ p φ, so
+        // both conditions hold to the L-BFGS gradient tolerance 1e-6.
+        let (s, t, r) = quadratic_samples(300, 5);
+        for epsilon in [0.5, 1.0, 2.0] {
+            let config = CrepsConfig {
+                epsilon,
+                ..CrepsConfig::default()
+            };
+            let (_, report, work) = fit_vec(&s, &t, &r, &config);
+            assert!(report.optimiser.converged && report.eta > config.min_eta);
+            assert!((report.kl_divergence - epsilon).abs() < 1e-5, "{report:?}");
+            let weights = sample_weights(&work, &config, r.len());
+            for k in 0..DS {
+                let weighted: f64 = weights
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| p * s[i * DS + k])
+                    .sum();
+                let mean: f64 = (0..r.len()).map(|i| s[i * DS + k]).sum::<f64>() / r.len() as f64;
+                assert!((weighted - mean).abs() < 1e-5);
+            }
+            let ess = 1.0 / weights.iter().map(|p| p * p).sum::<f64>();
+            assert!((ess - report.effective_samples).abs() < 1e-9 * ess);
+        }
+    }
+
+    /// The normalised sample weights of the last fit, from (η, ν) in the
+    /// workspace, by the definition d_i ∝ exp((R_i − νᵀ φ_i) / η).
+    fn sample_weights(work: &[f64], config: &CrepsConfig, n: usize) -> Vec<f64> {
+        let (s, _, r) = quadratic_samples(n, 5);
+        let off = config.lbfgs.required_len(DS + 2);
+        let x = &work[off..off + DS + 2];
+        let raw: Vec<f64> = (0..n)
+            .map(|i| libm::exp((r[i] - x[1] - x[2] * s[2 * i] - x[3] * s[2 * i + 1]) / x[0]))
+            .collect();
+        let sum: f64 = raw.iter().sum();
+        raw.iter().map(|v| v / sum).collect()
+    }
+
+    /// Solves A X = B (A n × n, B n × m) by Gaussian elimination with partial pivoting.
+    fn solve(mut a: Vec<f64>, mut b: Vec<f64>, n: usize, m: usize) -> Vec<f64> {
+        for c in 0..n {
+            let piv = (c..n)
+                .max_by(|&i, &j| a[i * n + c].abs().total_cmp(&a[j * n + c].abs()))
+                .unwrap();
+            for k in 0..n {
+                a.swap(c * n + k, piv * n + k);
+            }
+            for k in 0..m {
+                b.swap(c * m + k, piv * m + k);
+            }
+            for i in c + 1..n {
+                let f = a[i * n + c] / a[c * n + c];
+                for k in 0..n {
+                    a[i * n + k] -= f * a[c * n + k];
+                }
+                for k in 0..m {
+                    b[i * m + k] -= f * b[c * m + k];
+                }
+            }
+        }
+        for c in (0..n).rev() {
+            for k in 0..m {
+                let mut v = b[c * m + k];
+                for j in c + 1..n {
+                    v -= a[c * n + j] * b[j * m + k];
+                }
+                b[c * m + k] = v / a[c * n + c];
+            }
+        }
+        b
+    }
+
+    #[test]
+    fn weights_equal_a_direct_solve_of_the_weighted_normal_equations() {
+        let (s, t, r) = quadratic_samples(300, 5);
+        let config = CrepsConfig::default();
+        let (w, _, work) = fit_vec(&s, &t, &r, &config);
+        let p = sample_weights(&work, &config, r.len());
+        let phi = |i: usize| [1.0, s[2 * i], s[2 * i + 1]];
+        let (mut m, mut b) = (vec![0.0; 9], vec![0.0; 6]);
+        for i in 0..r.len() {
+            for k in 0..3 {
+                for l in 0..3 {
+                    m[k * 3 + l] += p[i] * phi(i)[k] * phi(i)[l];
+                }
+                for j in 0..2 {
+                    b[k * 2 + j] += p[i] * phi(i)[k] * t[2 * i + j];
+                }
+            }
+        }
+        let x = solve(m, b, 3, 2);
+        for j in 0..2 {
+            for k in 0..3 {
+                assert!((w[j * 3 + k] - x[k * 2 + j]).abs() < 1e-9, "{w:?} vs {x:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn recovers_the_affine_optimum_exactly_from_mirrored_samples() {
+        // θ*(s) ± δ pairs have equal rewards, so any weighting has weighted
+        // mean θ*(s) per context and least squares returns W* to rounding.
+        let mut rng = Rng::new(6, 0);
+        let (mut s, mut t, mut r) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..40 {
+            let c = [rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0)];
+            let o = optimum(&c);
+            let delta = [rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0)];
+            for sign in [1.0, -1.0] {
+                s.extend(c);
+                t.extend([o[0] + sign * delta[0], o[1] + sign * delta[1]]);
+                r.push(-(delta[0] * delta[0] + delta[1] * delta[1]));
+            }
+        }
+        let (w, _, _) = fit_vec(&s, &t, &r, &CrepsConfig::default());
+        for (a, b) in w.iter().zip(W_STAR) {
+            assert!((a - b).abs() < 1e-9, "{w:?}");
+        }
+    }
+
+    #[test]
+    fn recovers_the_affine_optimum_from_uniform_samples_within_0_06() {
+        // 20000 samples leave about 5000 effective ones: Monte Carlo error
+        // about 0.015 per entry, and the θ box cutting the weighting's tails
+        // shrinks W by about 0.015 (seen at 200000 samples); 0.06 covers both.
+        for seed in 0..5 {
+            let (s, t, r) = quadratic_samples(20_000, seed);
+            let (w, report, _) = fit_vec(&s, &t, &r, &CrepsConfig::default());
+            for (a, b) in w.iter().zip(W_STAR) {
+                assert!((a - b).abs() < 0.06, "seed {seed}: {w:?} {report:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn affine_reward_offsets_in_the_context_do_not_change_the_policy() {
+        // ν absorbs c₀ + cᵀ s, so the weights and W stay the same.
+        let (s, t, r) = quadratic_samples(300, 8);
+        let shifted: Vec<f64> = r
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + 2.0 - 3.0 * s[2 * i] + 1.5 * s[2 * i + 1])
+            .collect();
+        let config = CrepsConfig::default();
+        let (a, _, _) = fit_vec(&s, &t, &r, &config);
+        let (b, _, _) = fit_vec(&s, &t, &shifted, &config);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-4, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn equal_contexts_give_the_minimum_norm_weighted_mean_policy() {
+        // Φᵀ D Φ has rank 1; the pseudo-inverse returns W_j = m_j φ(s₀)ᵀ / ‖φ(s₀)‖²,
+        // m_j the weighted mean of θ_j.
+        let (_, t, r) = quadratic_samples(100, 9);
+        let s0 = [0.4, -0.7];
+        let s: Vec<f64> = (0..r.len()).flat_map(|_| s0).collect();
+        let config = CrepsConfig::default();
+        let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
+        let mut w = vec![0.0; 6];
+        fit(&s, &t, &r, DS, DP, &config, &mut work, &mut w).unwrap();
+        let off = config.lbfgs.required_len(DS + 2);
+        let eta = work[off];
+        let nu0 = work[off + 1] + work[off + 2] * s0[0] + work[off + 3] * s0[1];
+        let raw: Vec<f64> = r.iter().map(|v| libm::exp((v - nu0) / eta)).collect();
+        let sum: f64 = raw.iter().sum();
+        let phi = [1.0, s0[0], s0[1]];
+        let norm2: f64 = phi.iter().map(|v| v * v).sum();
+        for j in 0..2 {
+            let mean: f64 = raw
+                .iter()
+                .enumerate()
+                .map(|(i, d)| d * t[2 * i + j])
+                .sum::<f64>()
+                / sum;
+            for k in 0..3 {
+                assert!((w[j * 3 + k] - mean * phi[k] / norm2).abs() < 1e-9, "{w:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn without_context_the_policy_is_the_weighted_mean() {
+        // ds = 0 is plain REPS: φ = (1), W = Σ p_i θ_i.
+        let (_, t, r) = quadratic_samples(50, 11);
+        let config = CrepsConfig::default();
+        let mut work = vec![0.0; config.required_len(r.len(), 0, DP)];
+        let mut w = vec![0.0; DP];
+        let report = fit(&[], &t, &r, 0, DP, &config, &mut work, &mut w).unwrap();
+        let off = config.lbfgs.required_len(2);
+        let (eta, nu) = (work[off], work[off + 1]);
+        let raw: Vec<f64> = r.iter().map(|v| libm::exp((v - nu) / eta)).collect();
+        let sum: f64 = raw.iter().sum();
+        for j in 0..DP {
+            let mean: f64 = raw
+                .iter()
+                .enumerate()
+                .map(|(i, d)| d * t[2 * i + j])
+                .sum::<f64>()
+                / sum;
+            assert!((w[j] - mean).abs() < 1e-12, "{w:?}");
+        }
+        assert!((report.kl_divergence - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn fit_rejects_bad_input_leaving_weights_and_work_untouched() {
+        let (s, t, r) = quadratic_samples(10, 10);
+        let c = CrepsConfig::default();
+        let len = c.required_len(10, DS, DP);
+        let mut nan_r = r.clone();
+        nan_r[3] = f64::NAN;
+        let mut inf_s = s.clone();
+        inf_s[0] = f64::INFINITY;
+        // (contexts, params, rewards, ds, dp, config, work length, W length, error)
+        type Case<'a> = (
+            &'a [f64],
+            &'a [f64],
+            &'a [f64],
+            usize,
+            usize,
+            CrepsConfig,
+            usize,
+            usize,
+            Error,
+        );
+        let cases: Vec<Case> = vec![
+            (&[], &[], &[], DS, DP, c, len, 6, Error::NoObservations),
+            (
+                &s,
+                &t,
+                &r,
+                DS,
+                0,
+                c,
+                len,
+                0,
+                Error::InvalidConfig("param_dim"),
+            ),
+            (
+                &s[1..],
+                &t,
+                &r,
+                DS,
+                DP,
+                c,
+                len,
+                6,
+                Error::DimensionMismatch {
+                    expected: 20,
+                    found: 19,
+                },
+            ),
+            (
+                &s,
+                &t[1..],
+                &r,
+                DS,
+                DP,
+                c,
+                len,
+                6,
+                Error::DimensionMismatch {
+                    expected: 20,
+                    found: 19,
+                },
+            ),
+            (
+                &s,
+                &t,
+                &r,
+                DS,
+                DP,
+                c,
+                len,
+                5,
+                Error::DimensionMismatch {
+                    expected: 6,
+                    found: 5,
+                },
+            ),
+            (&s, &t, &nan_r, DS, DP, c, len, 6, Error::NonFinite),
+            (&inf_s, &t, &r, DS, DP, c, len, 6, Error::NonFinite),
+            (
+                &s,
+                &t,
+                &r,
+                DS,
+                DP,
+                CrepsConfig { epsilon: 0.0, ..c },
+                len,
+                6,
+                Error::InvalidConfig("epsilon"),
+            ),
+            (
+                &s,
+                &t,
+                &r,
+                DS,
+                DP,
+                CrepsConfig {
+                    epsilon: f64::INFINITY,
+                    ..c
+                },
+                len,
+                6,
+                Error::InvalidConfig("epsilon"),
+            ),
+            (
+                &s,
+                &t,
+                &r,
+                DS,
+                DP,
+                CrepsConfig { min_eta: -1.0, ..c },
+                len,
+                6,
+                Error::InvalidConfig("min_eta"),
+            ),
+            (
+                &s,
+                &t,
+                &r,
+                DS,
+                DP,
+                c,
+                len - 1,
+                6,
+                Error::BufferTooSmall {
+                    required: len,
+                    provided: len - 1,
+                },
+            ),
+        ];
+        for (i, (s, t, r, ds, dp, config, work_len, w_len, want)) in cases.into_iter().enumerate() {
+            let mut work = vec![7.0; work_len];
+            let mut w = vec![3.0; w_len];
+            assert_eq!(
+                fit(s, t, r, ds, dp, &config, &mut work, &mut w),
+                Err(want),
+                "case {i}"
+            );
+            assert!(
+                work.iter().all(|&v| v == 7.0) && w.iter().all(|&v| v == 3.0),
+                "case {i}"
+            );
+        }
+        // The L-BFGS settings are checked by the minimiser: W is still untouched.
+        let bad = CrepsConfig {
+            lbfgs: LbfgsConfig {
+                gradient_tolerance: f64::NAN,
+                ..c.lbfgs
+            },
+            ..c
+        };
+        let mut work = vec![7.0; len];
+        let mut w = vec![3.0; 6];
+        assert!(fit(&s, &t, &r, DS, DP, &bad, &mut work, &mut w).is_err());
+        assert!(w.iter().all(|&v| v == 3.0));
+    }
+
+    #[test]
+    fn evaluate_applies_the_affine_map_and_clips_to_the_box() {
+        let (lower, upper) = ([-0.5, -1.0], [0.5, 1.0]);
+        let mut out = [0.0; 2];
+        for s in [[0.0, 0.0], [0.9, -0.3], [-1.0, 1.0], [1.0, 1.0]] {
+            evaluate(&W_STAR, &s, &lower, &upper, &mut out).unwrap();
+            let o = optimum(&s);
+            for j in 0..2 {
+                assert_eq!(out[j], o[j].clamp(lower[j], upper[j]));
+            }
+        }
+        // s = (1, 1): θ₀* = 0.6 lies above 0.5 and is clipped.
+        assert_eq!(out[0], 0.5);
+    }
+
+    #[test]
+    fn evaluate_rejects_bad_input_leaving_params_untouched() {
+        let ok = ([0.1, 0.2], [-1.0, -1.0], [1.0, 1.0]);
+        let mut big = W_STAR;
+        big[1] = f64::MAX;
+        big[2] = f64::MAX;
+        // (W, context, lower, upper, error)
+        type Case<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], Error);
+        let cases: Vec<Case> = vec![
+            (
+                &W_STAR[..5],
+                &ok.0,
+                &ok.1,
+                &ok.2,
+                Error::DimensionMismatch {
+                    expected: 6,
+                    found: 5,
+                },
+            ),
+            (
+                &W_STAR,
+                &ok.0[..1],
+                &ok.1,
+                &ok.2,
+                Error::DimensionMismatch {
+                    expected: 4,
+                    found: 6,
+                },
+            ),
+            (
+                &W_STAR,
+                &ok.0,
+                &ok.1[..1],
+                &ok.2,
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 1,
+                },
+            ),
+            (&W_STAR, &[f64::NAN, 0.0], &ok.1, &ok.2, Error::NonFinite),
+            (
+                &W_STAR,
+                &ok.0,
+                &ok.1,
+                &[1.0, f64::INFINITY],
+                Error::NonFinite,
+            ),
+            (
+                &W_STAR,
+                &ok.0,
+                &[2.0, -1.0],
+                &ok.2,
+                Error::InvalidConfig("bounds"),
+            ),
+            (&big, &[2.0, -2.0], &ok.1, &ok.2, Error::NumericalFailure),
+        ];
+        for (i, (w, s, lo, hi, want)) in cases.into_iter().enumerate() {
+            let mut out = [9.0; 2];
+            assert_eq!(evaluate(w, s, lo, hi, &mut out), Err(want), "case {i}");
+            assert_eq!(out, [9.0; 2], "case {i}");
+        }
+    }
+}

@@ -1,0 +1,3 @@
+//! Upper-level policies: maps from a context to low-level policy parameters.
+
+pub mod creps;
