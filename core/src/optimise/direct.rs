@@ -18,6 +18,10 @@
 //!    wᵢ = min(g(c + δ eᵢ), g(c − δ eᵢ)), and trisects along I in order of
 //!    increasing wᵢ, so the best samples get the largest rectangles.
 //!
+//! Choices the paper leaves open: collinear hull points count as potentially
+//! optimal (they meet the definition with equality); the selected rectangles
+//! are divided from the lowest value towards the largest size.
+//!
 //! Differences from the paper, all for a fixed budget and fixed storage: a
 //! size class contributes one rectangle (the lowest index among equal
 //! values); when the budget left cannot pay for a full division, the
