@@ -120,12 +120,13 @@ impl<const N: usize> Dmp<N> {
         })
     }
 
-    /// The same DMP with a forcing term: `weights[i]` holds the weights of
-    /// basis function i for each joint. Centres are the phase at evenly
-    /// spaced times over [0, τ]; widths hᵢ = −ln(0.8)/(cᵢ₊₁ − cᵢ)², so each
-    /// function has value 0.8 at its neighbour's centre (the last takes its
-    /// predecessor's width), as BOLeRo initialises them.
-    pub fn with_weights(mut self, weights: Vec<[f64; N]>) -> Result<Self, DmpError> {
+    /// Gives the DMP a forcing term: `weights[i]` holds the weights of basis
+    /// function i for each joint. Centres are the phase at evenly spaced
+    /// times over [0, τ]; widths hᵢ = −ln(0.8)/(cᵢ₊₁ − cᵢ)², so each function
+    /// has value 0.8 at its neighbour's centre (the last takes its
+    /// predecessor's width), as BOLeRo initialises them. On error the DMP is
+    /// unchanged.
+    pub fn set_weights(&mut self, weights: Vec<[f64; N]>) -> Result<(), DmpError> {
         let m = weights.len();
         if m < 2 {
             return Err(DmpError::TooFewBasisFunctions);
@@ -145,7 +146,7 @@ impl<const N: usize> Dmp<N> {
             widths,
             weights,
         });
-        Ok(self)
+        Ok(())
     }
 
     /// Execution time τ in seconds.
@@ -313,10 +314,8 @@ mod tests {
     #[test]
     fn the_forcing_term_is_the_phase_scaled_normalised_rbf_mixture() {
         let weights = vec![[1.0, -2.0], [3.0, 0.5], [-1.0, 4.0], [2.0, 2.0]];
-        let dmp = Dmp::new([0.0; 2], [1.0; 2], 1.0, 0.001)
-            .unwrap()
-            .with_weights(weights.clone())
-            .unwrap();
+        let mut dmp = Dmp::new([0.0; 2], [1.0; 2], 1.0, 0.001).unwrap();
+        dmp.set_weights(weights.clone()).unwrap();
         // Slow reference: centres at z(0), z(1/3), z(2/3), z(1); widths from
         // the overlap of neighbours.
         let c: Vec<f64> = (0..4).map(|i| dmp.phase(i as f64 / 3.0)).collect();
@@ -340,8 +339,10 @@ mod tests {
     #[test]
     fn nonzero_weights_bend_the_trajectory_and_zero_weights_do_not() {
         let plain = Dmp::new([0.0], [1.0], 0.5, 0.001).unwrap();
-        let zero = plain.clone().with_weights(vec![[0.0]; 5]).unwrap();
-        let bent = plain.clone().with_weights(vec![[50.0]; 5]).unwrap();
+        let mut zero = plain.clone();
+        zero.set_weights(vec![[0.0]; 5]).unwrap();
+        let mut bent = plain.clone();
+        bent.set_weights(vec![[50.0]; 5]).unwrap();
         let (mut a, mut b, mut c) = (
             plain.initial_state(),
             zero.initial_state(),
@@ -367,14 +368,18 @@ mod tests {
             Err(DmpError::ExecutionTime)
         );
         assert_eq!(Dmp::new([0.0], [1.0], 1.0, 0.0), Err(DmpError::TimeStep));
-        let dmp = Dmp::new([0.0], [1.0], 1.0, 0.001).unwrap();
+        let mut dmp = Dmp::new([0.0], [1.0], 1.0, 0.001).unwrap();
+        dmp.set_weights(vec![[2.0], [3.0]]).unwrap();
+        let before = dmp.clone();
         assert_eq!(
-            dmp.clone().with_weights(vec![[1.0]]),
+            dmp.set_weights(vec![[1.0]]),
             Err(DmpError::TooFewBasisFunctions)
         );
         assert_eq!(
-            dmp.with_weights(vec![[1.0], [f64::INFINITY]]),
+            dmp.set_weights(vec![[1.0], [f64::INFINITY]]),
             Err(DmpError::NonFinite)
         );
+        // A refused change leaves the DMP as it was.
+        assert_eq!(dmp, before);
     }
 }
