@@ -4,12 +4,10 @@
 
 use std::path::Path;
 
-use rayon::prelude::*;
-
 use super::environment::{Bounds, Environment, run_episode};
 use super::error::{BoxError, ExperimentError};
 use super::learner::{Learner, Method};
-use super::optimum::{self, Optimum, OptimumSearch, search_optimum};
+use super::optimum::{self, Optimum, OptimumSearch, search_optima};
 use super::runner::check_proposal;
 
 /// The test contexts: the centres of a `per_dim`-per-side grid of cells over
@@ -44,8 +42,7 @@ pub struct TestSet {
 impl TestSet {
     /// Test contexts of a `per_dim` grid and their optima: read from the cache
     /// in `cache_dir` when it holds them for this environment and search,
-    /// otherwise searched (in parallel over contexts, one environment per
-    /// worker) and stored there.
+    /// otherwise searched ([`search_optima`]) and stored there.
     pub fn prepare<E, F>(
         make_env: &F,
         per_dim: usize,
@@ -63,7 +60,7 @@ impl TestSet {
         }
         let env = make_env().map_err(ExperimentError::EnvironmentSetup)?;
         let contexts = test_contexts(env.context_bounds(), per_dim);
-        let key = optimum::cache_key(&env.description(), search, &contexts);
+        let key = optimum::cache_key(&env.description(), env.param_bounds(), search, &contexts);
         let param_dim = env.param_bounds().dim();
         drop(env);
         let path = cache_dir.map(|dir| optimum::cache_path(dir, &key));
@@ -72,13 +69,7 @@ impl TestSet {
                 return Ok(TestSet { contexts, optima });
             }
         }
-        let optima = contexts
-            .par_iter()
-            .map_init(make_env, |env, context| match env {
-                Ok(env) => search_optimum(env, context, search),
-                Err(e) => Err(ExperimentError::EnvironmentSetup(e.to_string().into())),
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let optima = search_optima(make_env, &contexts, search)?;
         if let Some(path) = &path {
             optimum::store_cache(path, &key, &optima)?;
         }

@@ -7,6 +7,7 @@
 //! through [`Learner`], so any environment and any method plug in.
 
 pub mod cli;
+pub mod compi;
 pub mod environment;
 pub mod error;
 pub mod evaluation;

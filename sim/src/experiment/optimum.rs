@@ -5,8 +5,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use super::environment::{Bounds, Environment, run_episode};
-use super::error::{ExperimentError, csv_at, io_at};
+use super::error::{BoxError, ExperimentError, csv_at, io_at};
 
 /// Dense search: a full grid of `grid` points per dimension (box corners
 /// included), then `refinements` rounds of a `refine_grid`-point grid over
@@ -65,81 +67,139 @@ pub struct Optimum {
     pub reward: f64,
 }
 
-/// Best grid point of the box [lower, upper] with `n` points per dimension;
-/// ties keep the first point in grid order, so the result is deterministic.
-fn best_on_grid<E: Environment>(
-    env: &mut E,
-    context: &[f64],
-    lower: &[f64],
-    upper: &[f64],
-    n: usize,
-    best: &mut Optimum,
-) -> Result<(), ExperimentError> {
+/// The points of a grid over the box [lower, upper] with `n` points per
+/// dimension (corners included), the first dimension fastest.
+fn grid_points(lower: &[f64], upper: &[f64], n: usize) -> Vec<Vec<f64>> {
     let dim = lower.len();
-    let mut index = vec![0usize; dim];
-    let mut params = vec![0.0; dim];
-    loop {
-        for i in 0..dim {
-            params[i] = lower[i] + (upper[i] - lower[i]) * index[i] as f64 / (n - 1) as f64;
-        }
-        let reward = run_episode(env, context, &params)?;
-        if reward > best.reward {
-            best.reward = reward;
-            best.params.copy_from_slice(&params);
-        }
-        // Odometer step over the multi-index; done when every digit wrapped.
-        let mut i = 0;
-        loop {
-            if i == dim {
-                return Ok(());
-            }
-            index[i] += 1;
-            if index[i] < n {
-                break;
-            }
-            index[i] = 0;
-            i += 1;
+    let count = n.pow(dim as u32);
+    (0..count)
+        .map(|mut k| {
+            (0..dim)
+                .map(|i| {
+                    let step = k % n;
+                    k /= n;
+                    lower[i] + (upper[i] - lower[i]) * step as f64 / (n - 1) as f64
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The first best of `rewards` (ties keep the earlier point, so the result
+/// does not depend on evaluation order).
+fn first_best(points: &[Vec<f64>], rewards: impl Iterator<Item = f64>, best: &mut Optimum) {
+    for (p, r) in points.iter().zip(rewards) {
+        if r > best.reward {
+            best.reward = r;
+            best.params.clone_from(p);
         }
     }
 }
 
-/// Dense search for max_θ r(context, θ) over the environment's parameter box.
+/// The refinement rounds for one context, from the best coarse point.
+fn refine<E: Environment>(
+    env: &mut E,
+    context: &[f64],
+    search: &OptimumSearch,
+    mut best: Optimum,
+) -> Result<Optimum, ExperimentError> {
+    let bounds = env.param_bounds().clone();
+    let (lo, hi) = (bounds.lower(), bounds.upper());
+    let mut spacing: Vec<f64> = (0..bounds.dim())
+        .map(|i| (hi[i] - lo[i]) / (search.grid - 1) as f64)
+        .collect();
+    for _ in 0..search.refinements {
+        let lower: Vec<f64> = (0..bounds.dim())
+            .map(|i| (best.params[i] - spacing[i]).max(lo[i]))
+            .collect();
+        let upper: Vec<f64> = (0..bounds.dim())
+            .map(|i| (best.params[i] + spacing[i]).min(hi[i]))
+            .collect();
+        let points = grid_points(&lower, &upper, search.refine_grid);
+        let rewards = points
+            .iter()
+            .map(|p| run_episode(env, context, p))
+            .collect::<Result<Vec<_>, _>>()?;
+        first_best(&points, rewards.into_iter(), &mut best);
+        for i in 0..bounds.dim() {
+            spacing[i] = (upper[i] - lower[i]) / (search.refine_grid - 1) as f64;
+        }
+    }
+    Ok(best)
+}
+
+fn unset(dim: usize) -> Optimum {
+    Optimum {
+        params: vec![0.0; dim],
+        reward: f64::NEG_INFINITY,
+    }
+}
+
+/// Dense search for max_θ r(context, θ) over the environment's parameter
+/// box, for one context.
 pub fn search_optimum<E: Environment>(
     env: &mut E,
     context: &[f64],
     search: &OptimumSearch,
 ) -> Result<Optimum, ExperimentError> {
-    let bounds: Bounds = env.param_bounds().clone();
-    let dim = bounds.dim();
-    search.validate(dim)?;
-    let mut best = Optimum {
-        params: bounds.lower().to_vec(),
-        reward: f64::NEG_INFINITY,
-    };
-    best_on_grid(
-        env,
-        context,
-        bounds.lower(),
-        bounds.upper(),
-        search.grid,
-        &mut best,
-    )?;
-    let mut spacing: Vec<f64> = (0..dim)
-        .map(|i| (bounds.upper()[i] - bounds.lower()[i]) / (search.grid - 1) as f64)
+    let bounds = env.param_bounds().clone();
+    search.validate(bounds.dim())?;
+    let points = grid_points(bounds.lower(), bounds.upper(), search.grid);
+    let rewards = points
+        .iter()
+        .map(|p| run_episode(env, context, p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut best = unset(bounds.dim());
+    first_best(&points, rewards.into_iter(), &mut best);
+    refine(env, context, search, best)
+}
+
+/// [`search_optimum`] for many contexts at once, in parallel on the current
+/// rayon pool with one environment per worker job. The coarse grid runs θ by
+/// θ over all contexts, so an environment whose costly part does not depend
+/// on the context (the COMPI throw: the landing point) can reuse it; the
+/// results equal those of [`search_optimum`] per context.
+pub fn search_optima<E, F>(
+    make_env: &F,
+    contexts: &[Vec<f64>],
+    search: &OptimumSearch,
+) -> Result<Vec<Optimum>, ExperimentError>
+where
+    E: Environment,
+    F: Fn() -> Result<E, BoxError> + Sync,
+{
+    let setup = |e: &BoxError| ExperimentError::EnvironmentSetup(e.to_string().into());
+    let bounds = make_env()
+        .map_err(ExperimentError::EnvironmentSetup)?
+        .param_bounds()
+        .clone();
+    search.validate(bounds.dim())?;
+    let points = grid_points(bounds.lower(), bounds.upper(), search.grid);
+    let rewards = points
+        .par_iter()
+        .map_init(make_env, |env, p| {
+            let env = env.as_mut().map_err(|e| setup(e))?;
+            contexts
+                .iter()
+                .map(|c| run_episode(env, c, p))
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let coarse: Vec<Optimum> = (0..contexts.len())
+        .map(|c| {
+            let mut best = unset(bounds.dim());
+            first_best(&points, rewards.iter().map(|r| r[c]), &mut best);
+            best
+        })
         .collect();
-    for _ in 0..search.refinements {
-        let lower: Vec<f64> = (0..dim)
-            .map(|i| (best.params[i] - spacing[i]).max(bounds.lower()[i]))
-            .collect();
-        let upper: Vec<f64> = (0..dim)
-            .map(|i| (best.params[i] + spacing[i]).min(bounds.upper()[i]))
-            .collect();
-        best_on_grid(env, context, &lower, &upper, search.refine_grid, &mut best)?;
-        for i in 0..dim {
-            spacing[i] = (upper[i] - lower[i]) / (search.refine_grid - 1) as f64;
-        }
-    }
-    Ok(best)
+    contexts
+        .par_iter()
+        .zip(coarse)
+        .map_init(make_env, |env, (context, best)| {
+            let env = env.as_mut().map_err(|e| setup(e))?;
+            refine(env, context, search, best)
+        })
+        .collect()
 }
 
 /// FNV-1a, 64 bit (Fowler, Noll & Vo): a stable file name for a cache key
@@ -154,15 +214,16 @@ fn fnv1a(text: &str) -> u64 {
 /// in full on loading, so a hash collision cannot serve wrong values.
 pub(crate) fn cache_key(
     description: &str,
+    params: &Bounds,
     search: &OptimumSearch,
     contexts: &[Vec<f64>],
 ) -> String {
-    let contexts: Vec<String> = contexts
-        .iter()
-        .map(|c| c.iter().map(f64::to_string).collect::<Vec<_>>().join(" "))
-        .collect();
+    let join = |v: &[f64]| v.iter().map(f64::to_string).collect::<Vec<_>>().join(" ");
+    let contexts: Vec<String> = contexts.iter().map(|c| join(c)).collect();
     format!(
-        "{description}; grid {} refine {} x {}; contexts {}",
+        "{description}; parameters {} .. {}; grid {} refine {} x {}; contexts {}",
+        join(params.lower()),
+        join(params.upper()),
         search.grid,
         search.refine_grid,
         search.refinements,
@@ -301,6 +362,34 @@ mod tests {
     }
 
     #[test]
+    fn the_parallel_search_over_many_contexts_equals_the_search_per_context() {
+        let contexts: Vec<Vec<f64>> = (0..5).map(|i| vec![i as f64 / 4.0]).collect();
+        let search = OptimumSearch::default();
+        let make = || -> Result<Bowl, BoxError> { Ok(Bowl::new()) };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let all = pool
+            .install(|| search_optima(&make, &contexts, &search))
+            .unwrap();
+        let mut env = Bowl::new();
+        for (c, o) in contexts.iter().zip(&all) {
+            assert_eq!(o, &search_optimum(&mut env, c, &search).unwrap());
+        }
+    }
+
+    #[test]
+    fn grid_points_run_the_first_dimension_fastest_and_include_the_corners() {
+        let g = grid_points(&[0.0, 10.0], &[1.0, 20.0], 3);
+        assert_eq!(g.len(), 9);
+        assert_eq!(g[0], [0.0, 10.0]);
+        assert_eq!(g[1], [0.5, 10.0]);
+        assert_eq!(g[3], [0.0, 15.0]);
+        assert_eq!(g[8], [1.0, 20.0]);
+    }
+
+    #[test]
     fn dense_search_spends_the_stated_number_of_episodes() {
         let mut env = Bowl::new();
         let search = OptimumSearch {
@@ -364,7 +453,13 @@ mod tests {
                 reward: -1e-300,
             },
         ];
-        let key = cache_key("bowl", &OptimumSearch::default(), &[vec![0.0], vec![1.0]]);
+        let par = Bowl::new().par;
+        let key = cache_key(
+            "bowl",
+            &par,
+            &OptimumSearch::default(),
+            &[vec![0.0], vec![1.0]],
+        );
         let path = cache_path(&dir, &key);
         store_cache(&path, &key, &optima).unwrap();
         assert_eq!(load_cache(&path, &key, 2, 2).unwrap(), Some(optima));
@@ -378,12 +473,18 @@ mod tests {
     }
 
     #[test]
-    fn cache_keys_differ_by_description_search_and_contexts() {
+    fn cache_keys_differ_by_description_bounds_search_and_contexts() {
         let s = OptimumSearch::default();
         let c = vec![vec![0.5]];
-        let base = cache_key("a", &s, &c);
-        assert_ne!(base, cache_key("b", &s, &c));
-        assert_ne!(base, cache_key("a", &OptimumSearch { grid: 26, ..s }, &c));
-        assert_ne!(base, cache_key("a", &s, &[vec![0.25]]));
+        let p = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let base = cache_key("a", &p, &s, &c);
+        assert_ne!(base, cache_key("b", &p, &s, &c));
+        let wider = Bounds::new(vec![0.0], vec![2.0]).unwrap();
+        assert_ne!(base, cache_key("a", &wider, &s, &c));
+        assert_ne!(
+            base,
+            cache_key("a", &p, &OptimumSearch { grid: 26, ..s }, &c)
+        );
+        assert_ne!(base, cache_key("a", &p, &s, &[vec![0.25]]));
     }
 }
