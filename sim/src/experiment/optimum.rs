@@ -78,7 +78,9 @@ fn grid_points(lower: &[f64], upper: &[f64], n: usize) -> Vec<Vec<f64>> {
                 .map(|i| {
                     let step = k % n;
                     k /= n;
-                    lower[i] + (upper[i] - lower[i]) * step as f64 / (n - 1) as f64
+                    // Clamped: rounding can step past the upper corner.
+                    let x = lower[i] + (upper[i] - lower[i]) * step as f64 / (n - 1) as f64;
+                    x.clamp(lower[i], upper[i])
                 })
                 .collect()
         })
@@ -387,6 +389,9 @@ mod tests {
         assert_eq!(g[1], [0.5, 10.0]);
         assert_eq!(g[3], [0.0, 15.0]);
         assert_eq!(g[8], [1.0, 20.0]);
+        // 0.4 + 1.6 · 24/24 rounds to 2.0000000000000004 unclamped.
+        let g = grid_points(&[0.4], &[2.0], 25);
+        assert_eq!(g[24], [2.0]);
     }
 
     #[test]
