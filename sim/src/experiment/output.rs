@@ -193,17 +193,24 @@ fn trial_row(method: Method, run: usize, t: &Trial) -> Vec<String> {
     row
 }
 
+/// Writes a CSV file through a temporary file and a rename, so a file that
+/// exists is complete (an interrupted run leaves no half file to resume on).
 fn write_rows<I, R>(path: &Path, header: &[String], rows: I) -> Result<(), ExperimentError>
 where
     I: IntoIterator<Item = R>,
     R: IntoIterator<Item = String>,
 {
-    let mut w = csv::Writer::from_path(path).map_err(csv_at(path))?;
-    w.write_record(header).map_err(csv_at(path))?;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = PathBuf::from(tmp);
+    let mut w = csv::Writer::from_path(&tmp).map_err(csv_at(&tmp))?;
+    w.write_record(header).map_err(csv_at(&tmp))?;
     for row in rows {
-        w.write_record(row).map_err(csv_at(path))?;
+        w.write_record(row).map_err(csv_at(&tmp))?;
     }
-    w.flush().map_err(io_at(path))
+    w.flush().map_err(io_at(&tmp))?;
+    drop(w);
+    fs::rename(&tmp, path).map_err(io_at(path))
 }
 
 fn strings(fields: &[&str]) -> Vec<String> {

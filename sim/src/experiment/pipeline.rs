@@ -50,8 +50,8 @@ pub struct Report {
 }
 
 /// Runs the settings' part of the experiment into `out`, writing each run's
-/// files as it finishes, then reports on every run `out` holds. A directory that already holds runs of another
-/// protocol or environment is refused.
+/// files as it finishes, then reports on every run `out` holds. A directory
+/// that already holds runs of another protocol or environment is refused.
 pub fn run<E, F, L>(
     settings: &RunSettings,
     make_env: &F,
@@ -115,8 +115,11 @@ where
         )?;
         let mut todo = tasks(&settings.methods, settings.runs.clone());
         if settings.resume {
-            let done = list_runs(&runs_dir)?;
-            todo.retain(|t| !done.contains(t));
+            todo.retain(|&(m, r)| {
+                !RUN_FILE_KINDS
+                    .iter()
+                    .all(|kind| run_file(&runs_dir, kind, m, r).is_file())
+            });
         }
         let total = todo.len() * settings.protocol.episodes;
         let progress = if settings.progress {
