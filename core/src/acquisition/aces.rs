@@ -1,0 +1,716 @@
+//! Active contextual entropy search (Metzen 2015, §III; notes §3):
+//! ACES(s_q, θ_q) = (1/N_nn) Σ_{c ∈ NN(s_q)} ES_c(s_q, θ_q), the mean of
+//! the entropy search values (see [`super::es`]) of the N_nn contexts of the
+//! set {s^c} nearest to s_q.
+//!
+//! Distance: d²(s, s') = Σ_k (s_k − s'_k)² / ℓ_k² with ℓ_k the GP's length
+//! scale of context input k: the Mahalanobis distance with S = diag(ℓ²), the
+//! textbook form. (The reference code divides by ℓ_k, not ℓ_k²; the paper
+//! writes S = diag(ℓ), which reads either way.) Ties go to the lower index.
+//!
+//! Preparation is lazy but still once per selection and context: a context
+//! is prepared (Thompson representers, joint posterior, H0) the first time a
+//! query needs it, into one of a bounded number of slots; when the slots are
+//! full the least recently used one is re-prepared for the new context. A
+//! context's preparation draws from its own stream Rng(seed, stream + 1 + c),
+//! so it is the same whenever and however often it happens, and the values
+//! do not depend on the order of queries. With N_nn = 1 this is ACES_1; with
+//! a single context set to the given one it is plain ES (BO-CPS-ES).
+
+use super::contexts::space_filling;
+use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
+use super::thompson::{self, ThompsonConfig};
+use crate::random::Rng;
+use crate::{Error, Posterior};
+
+/// Largest total input dimension (context + parameters).
+pub const MAX_DIM: usize = 12;
+/// Largest number of prepared contexts held at once.
+pub const MAX_SLOTS: usize = 64;
+/// Contexts kept prepared beyond the N_nn of one query, so that the moving
+/// neighbourhood of an inner optimiser rarely re-prepares a context.
+const SPARE_SLOTS: usize = 16;
+/// Largest rank of the Thompson sampler's pivoted Cholesky factor.
+pub const MAX_RANK: usize = 96;
+
+/// Sizes of an ACES (or ES) acquisition; plain data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AcesConfig {
+    pub context_dim: usize,
+    pub param_dim: usize,
+    /// Largest number of observations of the posterior.
+    pub capacity: usize,
+    /// N_s, contexts in the set (100 in the paper).
+    pub n_contexts: usize,
+    /// N_θ, representers per context (20).
+    pub n_representers: usize,
+    /// Uniform θ per context for Thompson sampling (500).
+    pub n_trial_points: usize,
+    /// Monte Carlo samples (1000).
+    pub n_samples: usize,
+    /// N_y outcomes (10).
+    pub n_outcomes: usize,
+    /// N_nn nearest contexts averaged (1 or 20).
+    pub n_neighbours: usize,
+}
+
+impl AcesConfig {
+    /// Err(InvalidConfig(field)) for the first invalid field.
+    pub fn validate(&self) -> Result<(), Error> {
+        let d = self.context_dim + self.param_dim;
+        if self.context_dim == 0 || d > MAX_DIM {
+            return Err(Error::InvalidConfig("context_dim"));
+        }
+        if self.param_dim == 0 {
+            return Err(Error::InvalidConfig("param_dim"));
+        }
+        if self.n_contexts == 0 {
+            return Err(Error::InvalidConfig("n_contexts"));
+        }
+        if self.n_trial_points == 0 {
+            return Err(Error::InvalidConfig("n_trial_points"));
+        }
+        if self.n_representers == 0
+            || self.n_representers > MAX_REPRESENTERS
+            || self.n_representers > self.n_trial_points
+        {
+            return Err(Error::InvalidConfig("n_representers"));
+        }
+        if self.n_samples == 0 || self.n_samples > (1 << 40) {
+            return Err(Error::InvalidConfig("n_samples"));
+        }
+        if self.n_outcomes == 0 {
+            return Err(Error::InvalidConfig("n_outcomes"));
+        }
+        if self.n_neighbours == 0
+            || self.n_neighbours > self.n_contexts
+            || self.n_neighbours > MAX_SLOTS
+        {
+            return Err(Error::InvalidConfig("n_neighbours"));
+        }
+        Ok(())
+    }
+
+    /// Number of prepared contexts held at once.
+    pub fn n_slots(&self) -> usize {
+        self.n_contexts
+            .min(MAX_SLOTS)
+            .min(self.n_neighbours + SPARE_SLOTS)
+    }
+
+    fn sizes(&self) -> EsSizes {
+        EsSizes {
+            input_dim: self.context_dim + self.param_dim,
+            capacity: self.capacity,
+            n_representers: self.n_representers,
+            n_samples: self.n_samples,
+            n_outcomes: self.n_outcomes,
+        }
+    }
+
+    fn thompson(&self) -> ThompsonConfig {
+        ThompsonConfig {
+            input_dim: self.context_dim + self.param_dim,
+            context_dim: self.context_dim,
+            capacity: self.capacity,
+            n_trial_points: self.n_trial_points,
+            n_draws: self.n_representers,
+            max_rank: MAX_RANK.min(self.n_trial_points),
+        }
+    }
+
+    /// f64 elements of storage [`Aces::new`] needs; validates first.
+    pub fn required_len(&self) -> Result<usize, Error> {
+        self.validate()?;
+        let s = self.sizes();
+        let prep = s.prepare_work_len() + self.thompson().work_len();
+        Ok(self.n_contexts * self.context_dim
+            + s.base_len()
+            + self.n_slots() * s.slot_len()
+            + prep.max(s.eval_work_len()))
+    }
+}
+
+/// ACES / ES acquisition state for one selection; storage borrowed.
+pub struct Aces<'a> {
+    pub(crate) config: AcesConfig,
+    pub(crate) contexts: &'a mut [f64],
+    pub(crate) base: &'a mut [f64],
+    pub(crate) slots: &'a mut [f64],
+    pub(crate) work: &'a mut [f64],
+    /// Contexts of the current set (N_s, or 1 for plain ES).
+    pub(crate) n_active: usize,
+    /// Observations of the posterior the selection was prepared for.
+    pub(crate) n_obs: usize,
+    pub(crate) ready: bool,
+    pub(crate) slot_context: [usize; MAX_SLOTS],
+    pub(crate) slot_stamp: [u64; MAX_SLOTS],
+    pub(crate) stamp: u64,
+    pub(crate) param_lower: [f64; MAX_DIM],
+    pub(crate) param_upper: [f64; MAX_DIM],
+    pub(crate) seed: u64,
+    pub(crate) stream: u64,
+}
+
+/// Slot bookkeeping value for "holds no context".
+const EMPTY: usize = usize::MAX;
+
+impl<'a> Aces<'a> {
+    /// Carves the storage from `buffer` (at least `required_len()` long).
+    pub fn new(config: &AcesConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
+        let need = config.required_len()?;
+        if buffer.len() < need {
+            return Err(Error::BufferTooSmall {
+                required: need,
+                provided: buffer.len(),
+            });
+        }
+        let s = config.sizes();
+        let (contexts, rest) = buffer.split_at_mut(config.n_contexts * config.context_dim);
+        let (base, rest) = rest.split_at_mut(s.base_len());
+        let (slots, rest) = rest.split_at_mut(config.n_slots() * s.slot_len());
+        Ok(Aces {
+            config: *config,
+            contexts,
+            base,
+            slots,
+            work: rest,
+            n_active: 0,
+            n_obs: 0,
+            ready: false,
+            slot_context: [EMPTY; MAX_SLOTS],
+            slot_stamp: [0; MAX_SLOTS],
+            stamp: 0,
+            param_lower: [0.0; MAX_DIM],
+            param_upper: [0.0; MAX_DIM],
+            seed: 0,
+            stream: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AcesConfig {
+        &self.config
+    }
+
+    /// Starts a selection for ACES: a fresh context set spread over the
+    /// context box and fresh base draws, both from Rng(seed, stream).
+    #[allow(clippy::too_many_arguments)]
+    pub fn begin<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        context_lower: &[f64],
+        context_upper: &[f64],
+        param_lower: &[f64],
+        param_upper: &[f64],
+        seed: u64,
+        stream: u64,
+    ) -> Result<(), Error> {
+        self.check_setup(posterior, param_lower, param_upper)?;
+        if context_lower.len() != self.config.context_dim {
+            return Err(Error::DimensionMismatch {
+                expected: self.config.context_dim,
+                found: context_lower.len(),
+            });
+        }
+        let mut rng = Rng::new(seed, stream);
+        space_filling(
+            context_lower,
+            context_upper,
+            self.config.n_contexts,
+            &mut rng,
+            self.contexts,
+        )?;
+        self.start(
+            posterior,
+            param_lower,
+            param_upper,
+            self.config.n_contexts,
+            seed,
+            stream,
+            &mut rng,
+        );
+        Ok(())
+    }
+
+    /// Starts a selection for plain ES in the given context (the set is that
+    /// one context).
+    pub fn begin_at<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        context: &[f64],
+        param_lower: &[f64],
+        param_upper: &[f64],
+        seed: u64,
+        stream: u64,
+    ) -> Result<(), Error> {
+        self.check_setup(posterior, param_lower, param_upper)?;
+        let ds = self.config.context_dim;
+        if context.len() != ds {
+            return Err(Error::DimensionMismatch {
+                expected: ds,
+                found: context.len(),
+            });
+        }
+        if context.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite);
+        }
+        self.contexts[..ds].copy_from_slice(context);
+        let mut rng = Rng::new(seed, stream);
+        self.start(
+            posterior,
+            param_lower,
+            param_upper,
+            1,
+            seed,
+            stream,
+            &mut rng,
+        );
+        Ok(())
+    }
+
+    fn check_setup<P: Posterior>(
+        &self,
+        posterior: &P,
+        lower: &[f64],
+        upper: &[f64],
+    ) -> Result<(), Error> {
+        let dp = self.config.param_dim;
+        let d = self.config.context_dim + dp;
+        if posterior.input_dim() != d {
+            return Err(Error::DimensionMismatch {
+                expected: d,
+                found: posterior.input_dim(),
+            });
+        }
+        if posterior.len() > self.config.capacity {
+            return Err(Error::CapacityExhausted);
+        }
+        if lower.len() != dp || upper.len() != dp {
+            return Err(Error::DimensionMismatch {
+                expected: dp,
+                found: lower.len().min(upper.len()),
+            });
+        }
+        if lower.iter().chain(upper).any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite);
+        }
+        if lower.iter().zip(upper).any(|(l, u)| l >= u) {
+            return Err(Error::OutOfBounds);
+        }
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn start<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        lower: &[f64],
+        upper: &[f64],
+        n_active: usize,
+        seed: u64,
+        stream: u64,
+        rng: &mut Rng,
+    ) {
+        let dp = self.config.param_dim;
+        self.param_lower[..dp].copy_from_slice(lower);
+        self.param_upper[..dp].copy_from_slice(upper);
+        es::fill_base(&self.config.sizes(), rng, self.base);
+        self.n_active = n_active;
+        self.n_obs = posterior.len();
+        self.slot_context = [EMPTY; MAX_SLOTS];
+        self.slot_stamp = [0; MAX_SLOTS];
+        self.stamp = 0;
+        self.seed = seed;
+        self.stream = stream;
+        self.ready = true;
+    }
+
+    /// Contexts in the current set.
+    pub fn n_active(&self) -> usize {
+        self.n_active
+    }
+
+    /// Context c of the current set.
+    pub fn context(&self, c: usize) -> Option<&[f64]> {
+        let ds = self.config.context_dim;
+        if c < self.n_active {
+            self.contexts.get(c * ds..(c + 1) * ds)
+        } else {
+            None
+        }
+    }
+
+    /// ACES(x): the mean of ES over the N_nn contexts nearest to x's context.
+    pub fn value<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
+        self.check_query(posterior, x)?;
+        let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];
+        let k = self.config.n_neighbours.min(self.n_active);
+        let ds = self.config.context_dim;
+        let mut inv_l2 = [0.0; MAX_DIM];
+        for (i, v) in inv_l2[..ds].iter_mut().enumerate() {
+            let l = posterior.length_scale(i);
+            *v = 1.0 / (l * l);
+        }
+        let mut filled = 0;
+        for c in 0..self.n_active {
+            let sc = &self.contexts[c * ds..(c + 1) * ds];
+            let d2: f64 = (0..ds)
+                .map(|i| (x[i] - sc[i]) * (x[i] - sc[i]) * inv_l2[i])
+                .sum();
+            // Insertion into the sorted k best; strict < keeps lower indices first.
+            let mut j = if filled < k {
+                filled += 1;
+                filled - 1
+            } else if d2 < near[k - 1].0 {
+                k - 1
+            } else {
+                continue;
+            };
+            while j > 0 && d2 < near[j - 1].0 {
+                near[j] = near[j - 1];
+                j -= 1;
+            }
+            near[j] = (d2, c);
+        }
+        if near[..k].iter().any(|(d2, _)| d2.is_nan()) {
+            return Err(Error::NumericalFailure);
+        }
+        let mut contexts = [0usize; MAX_SLOTS];
+        for (dst, src) in contexts.iter_mut().zip(&near[..k]) {
+            *dst = src.1;
+        }
+        self.evaluate(posterior, x, &contexts[..k])
+    }
+
+    /// ES_c(x) of context c of the current set alone.
+    pub fn entropy_search<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        c: usize,
+        x: &[f64],
+    ) -> Result<f64, Error> {
+        self.check_query(posterior, x)?;
+        if c >= self.n_active {
+            return Err(Error::OutOfBounds);
+        }
+        self.evaluate(posterior, x, &[c])
+    }
+
+    fn check_query<P: Posterior>(&self, posterior: &P, x: &[f64]) -> Result<(), Error> {
+        let d = self.config.context_dim + self.config.param_dim;
+        if !self.ready || posterior.len() != self.n_obs || posterior.input_dim() != d {
+            return Err(Error::InvalidConfig("posterior"));
+        }
+        if x.len() != d {
+            return Err(Error::DimensionMismatch {
+                expected: d,
+                found: x.len(),
+            });
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite);
+        }
+        Ok(())
+    }
+
+    /// Mean of ES over `contexts` (distinct, at most n_slots of them).
+    fn evaluate<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        x: &[f64],
+        contexts: &[usize],
+    ) -> Result<f64, Error> {
+        self.stamp += 1;
+        let mut slot_of = [0usize; MAX_SLOTS];
+        for (k, &c) in contexts.iter().enumerate() {
+            slot_of[k] = self.slot(posterior, c)?;
+        }
+        let sizes = self.config.sizes();
+        let slot_len = sizes.slot_len();
+        let cap = self.config.capacity.max(1);
+        let (wq, rest) = self.work.split_at_mut(cap);
+        let mean = posterior.whiten(x, wq)?;
+        let nobs = posterior.len();
+        let var = (posterior.prior_covariance(x, x) - es_dot(&wq[..nobs])).max(0.0);
+        if !(mean.is_finite() && var.is_finite()) {
+            return Err(Error::NumericalFailure);
+        }
+        let query = Query { x, w: wq, var };
+        let mut sum = 0.0;
+        for &s in &slot_of[..contexts.len()] {
+            let slot = &self.slots[s * slot_len..(s + 1) * slot_len];
+            sum += es::value(posterior, &sizes, self.base, slot, &query, rest);
+        }
+        Ok(sum / contexts.len() as f64)
+    }
+
+    /// The slot holding context c, preparing it (into the least recently
+    /// used slot not needed by the current query) if none does.
+    fn slot<P: Posterior>(&mut self, posterior: &P, c: usize) -> Result<usize, Error> {
+        let n_slots = self.config.n_slots();
+        if let Some(s) = self.slot_context[..n_slots].iter().position(|&o| o == c) {
+            self.slot_stamp[s] = self.stamp;
+            return Ok(s);
+        }
+        let mut victim = 0;
+        for s in 1..n_slots {
+            if self.slot_stamp[s] < self.slot_stamp[victim] {
+                victim = s;
+            }
+        }
+        if self.slot_stamp[victim] == self.stamp {
+            return Err(Error::CapacityExhausted);
+        }
+        // Marked empty until complete, so a failure leaves no stale slot.
+        self.slot_context[victim] = EMPTY;
+        let sizes = self.config.sizes();
+        let slot_len = sizes.slot_len();
+        let slot = &mut self.slots[victim * slot_len..(victim + 1) * slot_len];
+        let ds = self.config.context_dim;
+        let dp = self.config.param_dim;
+        let context = &self.contexts[c * ds..(c + 1) * ds];
+        let mut rng = Rng::new(self.seed, self.stream.wrapping_add(1 + c as u64));
+        let (sigma_work, thompson_work) = self.work.split_at_mut(sizes.prepare_work_len());
+        thompson::representers(
+            posterior,
+            &self.config.thompson(),
+            context,
+            &self.param_lower[..dp],
+            &self.param_upper[..dp],
+            &mut rng,
+            thompson_work,
+            slot,
+        )?;
+        es::prepare_slot(posterior, &sizes, self.base, slot, sigma_work)?;
+        self.slot_context[victim] = c;
+        self.slot_stamp[victim] = self.stamp;
+        Ok(victim)
+    }
+}
+
+fn es_dot(w: &[f64]) -> f64 {
+    super::linalg::dot(w, w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::acquisition::testgp::DenseGp;
+    use std::vec::Vec;
+
+    fn config(n_contexts: usize, n_neighbours: usize) -> AcesConfig {
+        AcesConfig {
+            context_dim: 2,
+            param_dim: 1,
+            capacity: 12,
+            n_contexts,
+            n_representers: 6,
+            n_trial_points: 40,
+            n_samples: 300,
+            n_outcomes: 5,
+            n_neighbours,
+        }
+    }
+
+    fn gp() -> DenseGp {
+        DenseGp::toy(3, 12, 4)
+    }
+
+    fn started<'b>(cfg: &AcesConfig, gp: &DenseGp, buf: &'b mut Vec<f64>, stream: u64) -> Aces<'b> {
+        buf.resize(cfg.required_len().unwrap(), 0.0);
+        let mut a = Aces::new(cfg, buf).unwrap();
+        a.begin(gp, &[0.0, 0.0], &[1.0, 1.0], &[0.0], &[1.0], 7, stream)
+            .unwrap();
+        a
+    }
+
+    const QUERIES: [[f64; 3]; 4] = [
+        [0.2, 0.3, 0.5],
+        [0.8, 0.7, 0.1],
+        [0.5, 0.5, 0.9],
+        [0.1, 0.9, 0.4],
+    ];
+
+    #[test]
+    fn aces_with_every_context_as_neighbour_is_the_mean_of_es_over_all() {
+        let gp = gp();
+        let cfg = config(6, 6);
+        let mut buf = Vec::new();
+        let mut a = started(&cfg, &gp, &mut buf, 0);
+        for x in QUERIES {
+            let aces = a.value(&gp, &x).unwrap();
+            let es: Vec<f64> = (0..6)
+                .map(|c| a.entropy_search(&gp, c, &x).unwrap())
+                .collect();
+            let mean = es.iter().sum::<f64>() / 6.0;
+            assert!((aces - mean).abs() < 1e-12, "{aces} vs {mean}");
+            assert!(es.iter().any(|&v| v != es[0]), "contexts should differ");
+        }
+    }
+
+    #[test]
+    fn aces_1_is_es_of_the_context_nearest_in_length_scale_units() {
+        let gp = gp();
+        let cfg = config(10, 1);
+        let mut buf = Vec::new();
+        let mut a = started(&cfg, &gp, &mut buf, 0);
+        for x in QUERIES {
+            let d2 = |c: usize| {
+                let s = a.context(c).unwrap();
+                (0..2)
+                    .map(|i| ((x[i] - s[i]) / gp.length_scales[i]).powi(2))
+                    .sum::<f64>()
+            };
+            let nearest = (0..10).fold(0, |b, c| if d2(c) < d2(b) { c } else { b });
+            let want = a.entropy_search(&gp, nearest, &x).unwrap();
+            assert_eq!(a.value(&gp, &x).unwrap().to_bits(), want.to_bits());
+        }
+    }
+
+    #[test]
+    fn values_do_not_depend_on_query_order_or_slot_evictions() {
+        let gp = gp();
+        // 40 contexts, 17 slots: the sweep below re-prepares evicted ones.
+        let cfg = config(40, 1);
+        assert!(cfg.n_slots() < 40);
+        let mut b1 = Vec::new();
+        let mut b2 = Vec::new();
+        let mut a = started(&cfg, &gp, &mut b1, 3);
+        let mut b = started(&cfg, &gp, &mut b2, 3);
+        let grid: Vec<[f64; 3]> = (0..60)
+            .map(|i| [(i % 8) as f64 / 7.0, (i / 8) as f64 / 7.0, 0.5])
+            .collect();
+        let forward: Vec<u64> = grid
+            .iter()
+            .map(|x| a.value(&gp, x).unwrap().to_bits())
+            .collect();
+        let mut backward: Vec<u64> = grid
+            .iter()
+            .rev()
+            .map(|x| b.value(&gp, x).unwrap().to_bits())
+            .collect();
+        backward.reverse();
+        assert_eq!(forward, backward);
+        let again: Vec<u64> = grid
+            .iter()
+            .map(|x| a.value(&gp, x).unwrap().to_bits())
+            .collect();
+        assert_eq!(forward, again);
+    }
+
+    #[test]
+    fn same_seed_and_stream_give_bit_identical_values_and_streams_differ() {
+        let gp = gp();
+        let cfg = config(8, 3);
+        let (mut b1, mut b2, mut b3) = (Vec::new(), Vec::new(), Vec::new());
+        let mut a = started(&cfg, &gp, &mut b1, 5);
+        let mut b = started(&cfg, &gp, &mut b2, 5);
+        let mut c = started(&cfg, &gp, &mut b3, 6);
+        for x in QUERIES {
+            let va = a.value(&gp, &x).unwrap();
+            assert_eq!(va.to_bits(), b.value(&gp, &x).unwrap().to_bits());
+            assert_ne!(va.to_bits(), c.value(&gp, &x).unwrap().to_bits());
+        }
+    }
+
+    #[test]
+    fn plain_es_uses_the_given_context_only() {
+        let gp = gp();
+        let cfg = config(8, 3);
+        let mut buf = std::vec![0.0; cfg.required_len().unwrap()];
+        let mut a = Aces::new(&cfg, &mut buf).unwrap();
+        a.begin_at(&gp, &[0.3, 0.6], &[0.0], &[1.0], 1, 2).unwrap();
+        assert_eq!(a.n_active(), 1);
+        assert_eq!(a.context(0), Some(&[0.3, 0.6][..]));
+        let x = [0.3, 0.6, 0.2];
+        assert_eq!(
+            a.value(&gp, &x).unwrap(),
+            a.entropy_search(&gp, 0, &x).unwrap()
+        );
+        assert!(a.entropy_search(&gp, 1, &x).is_err());
+    }
+
+    #[test]
+    fn invalid_configs_name_their_field() {
+        let ok = config(8, 3);
+        let cases: [(AcesConfig, &str); 8] = [
+            (
+                AcesConfig {
+                    context_dim: 0,
+                    ..ok
+                },
+                "context_dim",
+            ),
+            (AcesConfig { param_dim: 0, ..ok }, "param_dim"),
+            (
+                AcesConfig {
+                    n_contexts: 0,
+                    ..ok
+                },
+                "n_contexts",
+            ),
+            (
+                AcesConfig {
+                    n_trial_points: 0,
+                    ..ok
+                },
+                "n_trial_points",
+            ),
+            (
+                AcesConfig {
+                    n_representers: 41,
+                    ..ok
+                },
+                "n_representers",
+            ),
+            (AcesConfig { n_samples: 0, ..ok }, "n_samples"),
+            (
+                AcesConfig {
+                    n_outcomes: 0,
+                    ..ok
+                },
+                "n_outcomes",
+            ),
+            (
+                AcesConfig {
+                    n_neighbours: 9,
+                    ..ok
+                },
+                "n_neighbours",
+            ),
+        ];
+        for (cfg, field) in cases {
+            assert_eq!(cfg.required_len(), Err(Error::InvalidConfig(field)));
+        }
+    }
+
+    #[test]
+    fn misuse_is_an_error_not_a_panic() {
+        let gp = gp();
+        let cfg = config(8, 3);
+        let need = cfg.required_len().unwrap();
+        let mut buf = std::vec![0.0; need];
+        assert!(Aces::new(&cfg, &mut buf[..need - 1]).is_err());
+        let mut a = Aces::new(&cfg, &mut buf).unwrap();
+        let x = [0.5, 0.5, 0.5];
+        assert!(a.value(&gp, &x).is_err(), "before begin");
+        assert!(a.begin(&gp, &[0.0], &[1.0], &[0.0], &[1.0], 0, 0).is_err());
+        assert!(
+            a.begin(&gp, &[0.0, 0.0], &[1.0, 1.0], &[1.0], &[0.0], 0, 0)
+                .is_err()
+        );
+        a.begin(&gp, &[0.0, 0.0], &[1.0, 1.0], &[0.0], &[1.0], 0, 0)
+            .unwrap();
+        assert!(a.value(&gp, &[0.5, 0.5]).is_err());
+        assert_eq!(a.value(&gp, &[0.5, f64::NAN, 0.5]), Err(Error::NonFinite));
+        // A posterior that changed since begin() is refused.
+        let other = gp.with_observation(&x, 0.0);
+        assert!(a.value(&other, &x).is_err());
+        let small = DenseGp::toy(3, 20, 1);
+        assert_eq!(
+            a.begin(&small, &[0.0, 0.0], &[1.0, 1.0], &[0.0], &[1.0], 0, 0),
+            Err(Error::CapacityExhausted)
+        );
+    }
+}

@@ -1,0 +1,495 @@
+//! Entropy search for one context slice (Hennig & Schuler 2012; Metzen 2015,
+//! §II–III; notes §2), by Monte Carlo over representer points.
+//!
+//! Prepared once per selection and context (a "slot"): the representers
+//! r_1..r_N, their joint posterior mean m and covariance Σ = L Lᵀ, and the
+//! base entropy H0 of p_max(i) = P[argmax_i f_i = i] estimated from the
+//! samples f^(s) = m + L z^(s). The standard normals z^(s) (and ξ^(s) below)
+//! are drawn once per selection and shared by every context, outcome and
+//! query: common random numbers make ES a deterministic function of x_q.
+//!
+//! Value at a query x_q (which may lie in another context): with
+//! k = cov(f_R, f(x_q)), v = σ²(x_q) + σ_n², a = L⁻¹k, the joint draw of the
+//! noisy observation is y^(s) = μ_q + a·z^(s) + √(v − |a|²) ξ^(s), and by
+//! Matheron's rule the representers conditioned on y = y_j are exactly
+//! f^(s) + (k / v)(y_j − y^(s)) in distribution (mean shift k(y_j − μ_q)/v,
+//! covariance Σ − k kᵀ/v: notes §2.3). No refit and no new factorisation:
+//! O(N² + S·N·(N + N_y)) per context and query, no per-outcome factor.
+//! Outcomes on the midpoint quantile grid y_j = μ_q + √v Φ⁻¹((2j − 1)/(2N_y))
+//! (notes §2.4); ES(x_q) = H0 − (1/N_y) Σ_j H_j (§2.5), in nats.
+//!
+//! Exact shortcut in the argmax: with t = (y_j − y^(s))/√v the updated
+//! values are f_i + β_i t, β = k/√v, lines in t. Over the outcomes' range
+//! [t_1, t_N] a line whose larger end value is below the best smaller end
+//! value can never be the argmax, so only the remaining lines are scanned
+//! per outcome (ties still go to the lowest index, as in a full scan).
+
+use super::linalg::{cholesky_with_jitter, dot, forward_solve};
+use crate::random::Rng;
+use crate::special::inverse_normal_cdf;
+use crate::{Error, Posterior};
+
+/// Largest number of representers per context (stack arrays in the hot loop).
+pub const MAX_REPRESENTERS: usize = 64;
+
+/// Sizes of the entropy-search storage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EsSizes {
+    /// Input dimension d = context + parameter dimensions.
+    pub input_dim: usize,
+    /// Largest number of observations of the posterior.
+    pub capacity: usize,
+    /// Representers N per context.
+    pub n_representers: usize,
+    /// Monte Carlo samples S.
+    pub n_samples: usize,
+    /// Outcomes N_y.
+    pub n_outcomes: usize,
+}
+
+impl EsSizes {
+    /// f64 elements of one prepared context.
+    pub fn slot_len(&self) -> usize {
+        let n = self.n_representers;
+        n * (self.input_dim + self.capacity + 1 + n) + 1
+    }
+    /// f64 elements of the base draws shared by all contexts.
+    pub fn base_len(&self) -> usize {
+        let s = self.n_samples;
+        s * (self.n_representers + 1) + (s + 1) + self.n_outcomes
+    }
+    /// f64 elements of scratch for preparing a slot.
+    pub fn prepare_work_len(&self) -> usize {
+        self.n_representers * self.n_representers
+    }
+    /// f64 elements of scratch for one evaluation.
+    pub fn eval_work_len(&self) -> usize {
+        self.capacity.max(1) + 2 * self.n_representers + self.n_outcomes * self.n_representers
+    }
+}
+
+/// Draws the shared base normals (z: S × N, ξ: S), the table c ↦ c ln c for
+/// c = 0..S and the standardised outcome quantiles.
+pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) {
+    let (s, n) = (sizes.n_samples, sizes.n_representers);
+    let (z, rest) = base.split_at_mut(s * n);
+    let (xi, rest) = rest.split_at_mut(s);
+    let (clnc, q) = rest.split_at_mut(s + 1);
+    for v in z.iter_mut().chain(xi.iter_mut()) {
+        *v = rng.normal();
+    }
+    for (c, v) in clnc.iter_mut().enumerate() {
+        let c = c as f64;
+        *v = if c > 0.0 { c * libm::log(c) } else { 0.0 };
+    }
+    let ny = sizes.n_outcomes as f64;
+    for (j, v) in q[..sizes.n_outcomes].iter_mut().enumerate() {
+        *v = inverse_normal_cdf((2.0 * j as f64 + 1.0) / (2.0 * ny));
+    }
+}
+
+struct Base<'b> {
+    z: &'b [f64],
+    xi: &'b [f64],
+    clnc: &'b [f64],
+    q: &'b [f64],
+}
+
+fn split_base<'b>(sizes: &EsSizes, base: &'b [f64]) -> Base<'b> {
+    let (s, n) = (sizes.n_samples, sizes.n_representers);
+    let (z, rest) = base.split_at(s * n);
+    let (xi, rest) = rest.split_at(s);
+    let (clnc, q) = rest.split_at(s + 1);
+    Base {
+        z,
+        xi,
+        clnc,
+        q: &q[..sizes.n_outcomes],
+    }
+}
+
+/// Entropy (nats) of the frequencies counts/S: ln S − (1/S) Σ c ln c.
+fn entropy(counts: &[f64], clnc: &[f64], s: usize) -> f64 {
+    let sum: f64 = counts
+        .iter()
+        .map(|&c| clnc.get(c as usize).copied().unwrap_or(0.0))
+        .sum();
+    libm::log(s as f64) - sum / s as f64
+}
+
+/// The parts of a slot: representers (N × d), whitened representers
+/// (N × capacity, first n used), mean (N), Cholesky factor (N × N), H0.
+pub(crate) struct Slot<'s> {
+    pub reps: &'s mut [f64],
+    pub wr: &'s mut [f64],
+    pub mean: &'s mut [f64],
+    pub chol: &'s mut [f64],
+    pub h0: &'s mut f64,
+}
+
+pub(crate) fn split_slot<'s>(sizes: &EsSizes, slot: &'s mut [f64]) -> Slot<'s> {
+    let n = sizes.n_representers;
+    let (reps, rest) = slot.split_at_mut(n * sizes.input_dim);
+    let (wr, rest) = rest.split_at_mut(n * sizes.capacity);
+    let (mean, rest) = rest.split_at_mut(n);
+    let (chol, rest) = rest.split_at_mut(n * n);
+    Slot {
+        reps,
+        wr,
+        mean,
+        chol,
+        h0: &mut rest[0],
+    }
+}
+
+/// Completes a slot whose representers are written: their whitened
+/// cross-covariances, joint posterior mean and factor, and base entropy H0.
+pub(crate) fn prepare_slot<P: Posterior>(
+    posterior: &P,
+    sizes: &EsSizes,
+    base: &[f64],
+    slot: &mut [f64],
+    work: &mut [f64],
+) -> Result<(), Error> {
+    let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
+    let nobs = posterior.len();
+    let slot = split_slot(sizes, slot);
+    for i in 0..n {
+        let r = &slot.reps[i * d..(i + 1) * d];
+        slot.mean[i] = posterior.whiten(r, &mut slot.wr[i * cap..(i + 1) * cap])?;
+    }
+    let sigma = &mut work[..n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let c = posterior.prior_covariance(
+                &slot.reps[i * d..(i + 1) * d],
+                &slot.reps[j * d..(j + 1) * d],
+            ) - dot(
+                &slot.wr[i * cap..i * cap + nobs],
+                &slot.wr[j * cap..j * cap + nobs],
+            );
+            sigma[i * n + j] = c;
+            sigma[j * n + i] = c;
+        }
+    }
+    if sigma.iter().chain(slot.mean.iter()).any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    cholesky_with_jitter(sigma, slot.chol, n)?;
+
+    let b = split_base(sizes, base);
+    let mut counts = [0.0; MAX_REPRESENTERS];
+    let mut f = [0.0; MAX_REPRESENTERS];
+    for zs in b.z.chunks_exact(n) {
+        sample(slot.mean, slot.chol, zs, &mut f[..n]);
+        counts[first_argmax(&f[..n])] += 1.0;
+    }
+    *slot.h0 = entropy(&counts[..n], b.clnc, sizes.n_samples);
+    Ok(())
+}
+
+/// f = m + L z for the lower-triangular N × N factor L.
+#[inline]
+fn sample(mean: &[f64], chol: &[f64], z: &[f64], f: &mut [f64]) {
+    let n = f.len();
+    for (i, fi) in f.iter_mut().enumerate() {
+        *fi = mean[i] + dot(&chol[i * n..i * n + i + 1], &z[..=i]);
+    }
+}
+
+/// Index of the largest value, lowest on ties.
+#[inline]
+fn first_argmax(v: &[f64]) -> usize {
+    let mut best = 0;
+    let mut top = f64::NEG_INFINITY;
+    for (i, &x) in v.iter().enumerate() {
+        if x > top {
+            top = x;
+            best = i;
+        }
+    }
+    best
+}
+
+/// The query's whitened cross-covariance and latent variance, computed once
+/// and shared by the contexts (ES does not depend on the query's mean).
+pub(crate) struct Query<'q> {
+    pub x: &'q [f64],
+    pub w: &'q [f64],
+    pub var: f64,
+}
+
+/// ES(x_q) = H0 − mean_j H_j for a prepared slot (formulas in the module
+/// documentation). `work` holds `eval_work_len() − capacity` elements.
+pub(crate) fn value<P: Posterior>(
+    posterior: &P,
+    sizes: &EsSizes,
+    base: &[f64],
+    slot: &[f64],
+    query: &Query<'_>,
+    work: &mut [f64],
+) -> f64 {
+    let (d, n, cap, ny) = (
+        sizes.input_dim,
+        sizes.n_representers,
+        sizes.capacity,
+        sizes.n_outcomes,
+    );
+    let nobs = posterior.len();
+    let (reps, rest) = slot.split_at(n * d);
+    let (wr, rest) = rest.split_at(n * cap);
+    let (mean, rest) = rest.split_at(n);
+    let (chol, rest) = rest.split_at(n * n);
+    let h0 = rest[0];
+    let b = split_base(sizes, base);
+
+    let (a, rest) = work.split_at_mut(n);
+    let (beta, rest) = rest.split_at_mut(n);
+    let counts = &mut rest[..ny * n];
+    let v = query.var + posterior.noise_variance();
+    for i in 0..n {
+        let k = posterior.prior_covariance(&reps[i * d..(i + 1) * d], query.x)
+            - dot(&wr[i * cap..i * cap + nobs], &query.w[..nobs]);
+        a[i] = k;
+        beta[i] = k;
+    }
+    forward_solve(chol, n, a);
+    let sv = libm::sqrt(v);
+    let c = libm::sqrt((v - dot(a, a)).max(0.0));
+    for bi in beta.iter_mut() {
+        *bi /= sv;
+    }
+    let (q_lo, q_hi) = (b.q[0], b.q[ny - 1]);
+    for cnt in counts.iter_mut() {
+        *cnt = 0.0;
+    }
+
+    let mut f = [0.0; MAX_REPRESENTERS];
+    let mut lo = [0.0; MAX_REPRESENTERS];
+    let mut hi = [0.0; MAX_REPRESENTERS];
+    let mut cand = [0usize; MAX_REPRESENTERS];
+    for (zs, &xi) in b.z.chunks_exact(n).zip(b.xi) {
+        sample(mean, chol, zs, &mut f[..n]);
+        // Standardised deviation of this sample's observation from μ_q.
+        let e = (dot(a, zs) + c * xi) / sv;
+        let (t_lo, t_hi) = (q_lo - e, q_hi - e);
+        let mut bound = f64::NEG_INFINITY;
+        for i in 0..n {
+            lo[i] = f[i] + beta[i] * t_lo;
+            hi[i] = f[i] + beta[i] * t_hi;
+            bound = bound.max(lo[i].min(hi[i]));
+        }
+        let mut nc = 0;
+        for i in 0..n {
+            if lo[i].max(hi[i]) >= bound {
+                cand[nc] = i;
+                nc += 1;
+            }
+        }
+        for (j, &qj) in b.q.iter().enumerate() {
+            let t = qj - e;
+            let mut best = cand[0];
+            let mut top = f64::NEG_INFINITY;
+            for &i in &cand[..nc] {
+                let val = f[i] + beta[i] * t;
+                if val > top {
+                    top = val;
+                    best = i;
+                }
+            }
+            counts[j * n + best] += 1.0;
+        }
+    }
+    let mut h = 0.0;
+    for j in 0..ny {
+        h += entropy(&counts[j * n..(j + 1) * n], b.clnc, sizes.n_samples);
+    }
+    h0 - h / ny as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::acquisition::testgp::{DenseGp, argmax_entropy, dense_cholesky, lower_solve};
+    use crate::acquisition::ucb::mean_variance;
+    use std::vec::Vec;
+
+    fn sizes(n: usize, s: usize, cap: usize) -> EsSizes {
+        EsSizes {
+            input_dim: 2,
+            capacity: cap,
+            n_representers: n,
+            n_samples: s,
+            n_outcomes: 10,
+        }
+    }
+
+    /// A slot prepared for representers `reps` with base draws from `seed`.
+    fn prepared(gp: &DenseGp, sz: &EsSizes, reps: &[Vec<f64>], seed: u64) -> (Vec<f64>, Vec<f64>) {
+        let mut base = std::vec![0.0; sz.base_len()];
+        fill_base(sz, &mut Rng::new(seed, 0), &mut base);
+        let mut slot = std::vec![0.0; sz.slot_len()];
+        for (i, r) in reps.iter().enumerate() {
+            slot[2 * i..2 * i + 2].copy_from_slice(r);
+        }
+        let mut work = std::vec![0.0; sz.prepare_work_len()];
+        prepare_slot(gp, sz, &base, &mut slot, &mut work).unwrap();
+        (base, slot)
+    }
+
+    fn es_at(gp: &DenseGp, sz: &EsSizes, base: &[f64], slot: &[f64], x: &[f64]) -> f64 {
+        let mut w = std::vec![0.0; sz.capacity.max(1)];
+        let (_, var) = mean_variance(gp, x, &mut w).unwrap();
+        let mut work = std::vec![0.0; sz.eval_work_len()];
+        let q = Query { x, w: &w, var };
+        value(gp, sz, base, slot, &q, &mut work)
+    }
+
+    /// Entropy of p_max under the dense joint posterior of `gp` at `reps`,
+    /// with `s` fresh samples.
+    fn dense_entropy(gp: &DenseGp, reps: &[Vec<f64>], s: usize, rng: &mut Rng) -> f64 {
+        let n = reps.len();
+        let (mean, mut cov) = gp.joint(reps);
+        for i in 0..n {
+            cov[i * n + i] += 1e-10;
+        }
+        let l = dense_cholesky(&cov, n);
+        let mut vals = std::vec![0.0; s * n];
+        for row in vals.chunks_mut(n) {
+            let z: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+            for i in 0..n {
+                row[i] = mean[i] + (0..=i).map(|k| l[i * n + k] * z[k]).sum::<f64>();
+            }
+        }
+        argmax_entropy(&vals, n)
+    }
+
+    fn slice_reps(n: usize) -> Vec<Vec<f64>> {
+        (0..n)
+            .map(|i| std::vec![0.4, (i as f64 + 0.5) / n as f64])
+            .collect()
+    }
+
+    #[test]
+    fn es_matches_a_brute_force_refit_of_the_dense_gp() {
+        let gp = DenseGp::toy(2, 6, 5);
+        let reps = slice_reps(6);
+        let sz = sizes(6, 40_000, 6);
+        let (base, slot) = prepared(&gp, &sz, &reps, 1);
+        let mut rng = Rng::new(99, 0);
+        let big = 100_000;
+        for x in [[0.4, 0.45], [0.55, 0.8], [0.9, 0.1]] {
+            let got = es_at(&gp, &sz, &base, &slot, &x);
+            // Brute force: refit with each fantasised outcome, resample.
+            let (mu, cov) = gp.joint(&[x.to_vec()]);
+            let v = cov[0] + gp.noise;
+            let h0 = dense_entropy(&gp, &reps, big, &mut rng);
+            let mut h = 0.0;
+            for j in 0..10 {
+                let y = mu[0] + v.sqrt() * inverse_normal_cdf((2.0 * j as f64 + 1.0) / 20.0);
+                h += dense_entropy(&gp.with_observation(&x, y), &reps, big, &mut rng) / 10.0;
+            }
+            let want = h0 - h;
+            // Entropy estimates of 6 cells have standard deviation ≲ 1/√S:
+            // 0.005 here and 0.003 for the reference, so 0.025 is > 4σ.
+            assert!(
+                (got - want).abs() < 0.025,
+                "x={x:?}: {got} vs brute force {want}"
+            );
+        }
+        // The test can fail: the values are clearly positive near the slice.
+        assert!(es_at(&gp, &sz, &base, &slot, &[0.4, 0.45]) > 0.1);
+    }
+
+    #[test]
+    fn es_is_zero_where_a_query_is_uncorrelated_with_the_representers() {
+        let gp = DenseGp::toy(2, 6, 5);
+        let reps = slice_reps(5);
+        let sz = sizes(5, 2000, 6);
+        let (base, slot) = prepared(&gp, &sz, &reps, 2);
+        // exp(−r²/2) underflows to 0 hundreds of length scales away.
+        assert_eq!(es_at(&gp, &sz, &base, &slot, &[300.0, 300.0]), 0.0);
+    }
+
+    #[test]
+    fn pruned_argmax_and_matheron_update_equal_a_full_scan_with_the_same_draws() {
+        let gp = DenseGp::toy(2, 10, 7);
+        let n = 8;
+        let reps = slice_reps(n);
+        let sz = sizes(n, 3000, 10);
+        let (base, slot) = prepared(&gp, &sz, &reps, 3);
+        let (s, ny) = (sz.n_samples, sz.n_outcomes);
+        let (z, rest) = base.split_at(s * n);
+        let xi = &rest[..s];
+        // Dense joint posterior of (representers, query) from scratch.
+        for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
+            let mut pts = reps.clone();
+            pts.push(x.to_vec());
+            let (mean, cov) = gp.joint(&pts);
+            let m1 = n + 1;
+            let mut sigma = std::vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    sigma[i * n + j] = cov[i * m1 + j];
+                }
+            }
+            // Same jitter rule as the slot: 1e-10 × mean diagonal.
+            let jit = 1e-10 * (0..n).map(|i| sigma[i * n + i]).sum::<f64>() / n as f64;
+            for i in 0..n {
+                sigma[i * n + i] += jit;
+            }
+            let l = dense_cholesky(&sigma, n);
+            let k: Vec<f64> = (0..n).map(|i| cov[i * m1 + n]).collect();
+            let v = cov[n * m1 + n] + gp.noise;
+            let a = lower_solve(&l, n, &k);
+            let c = (v - a.iter().map(|t| t * t).sum::<f64>()).sqrt();
+            let mut counts = std::vec![std::vec![0usize; n]; ny + 1];
+            for smp in 0..s {
+                let zs = &z[smp * n..(smp + 1) * n];
+                let f: Vec<f64> = (0..n)
+                    .map(|i| mean[i] + (0..=i).map(|t| l[i * n + t] * zs[t]).sum::<f64>())
+                    .collect();
+                let y_s = mean[n] + a.iter().zip(zs).map(|(p, q)| p * q).sum::<f64>() + c * xi[smp];
+                let arg = |g: &[f64]| (0..n).fold(0, |b, i| if g[i] > g[b] { i } else { b });
+                counts[ny][arg(&f)] += 1;
+                for (j, cj) in counts.iter_mut().take(ny).enumerate() {
+                    let y = mean[n] + v.sqrt() * inverse_normal_cdf((2.0 * j as f64 + 1.0) / 20.0);
+                    let g: Vec<f64> = (0..n).map(|i| f[i] + k[i] / v * (y - y_s)).collect();
+                    cj[arg(&g)] += 1;
+                }
+            }
+            let ent = |cs: &[usize]| -> f64 {
+                cs.iter()
+                    .filter(|&&c| c > 0)
+                    .map(|&c| {
+                        let p = c as f64 / s as f64;
+                        -p * p.ln()
+                    })
+                    .sum()
+            };
+            let want = ent(&counts[ny]) - (0..ny).map(|j| ent(&counts[j])).sum::<f64>() / ny as f64;
+            let got = es_at(&gp, &sz, &base, &slot, &x);
+            assert!((got - want).abs() < 1e-9, "x={x:?}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn midpoint_grid_and_entropy_table_are_filled() {
+        let sz = sizes(3, 50, 1);
+        let mut base = std::vec![0.0; sz.base_len()];
+        fill_base(&sz, &mut Rng::new(0, 0), &mut base);
+        let b = split_base(&sz, &base);
+        assert!((b.q[0] + 1.6449).abs() < 1e-4 && (b.q[9] - 1.6449).abs() < 1e-4);
+        assert_eq!(b.clnc[1], 0.0);
+        assert!((b.clnc[50] - 50.0 * 50f64.ln()).abs() < 1e-12);
+        // Counts (10, 20, 20) of 50: the entropy of (0.2, 0.4, 0.4).
+        assert!(
+            (entropy(&[10.0, 20.0, 20.0], b.clnc, 50) - {
+                let p = [0.2, 0.4, 0.4];
+                -p.iter().map(|x: &f64| x * x.ln()).sum::<f64>()
+            })
+            .abs()
+                < 1e-12
+        );
+    }
+}

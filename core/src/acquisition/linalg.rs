@@ -1,0 +1,139 @@
+//! Small dense kernels on row-major slices, shared by the acquisitions.
+//! Callers pass slices of the stated sizes (checked by their own
+//! configuration), so the index arithmetic here stays in bounds.
+
+use crate::Error;
+
+/// a·b over the common length, with four partial sums so that the loop
+/// vectorises; the summation order is fixed, so results are reproducible.
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut tail = 0.0;
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// In-place Cholesky factorisation A = L Lᵀ of the n × n matrix in `a`
+/// (lower triangle read, L written there, upper triangle zeroed).
+/// Err(NotPositiveDefinite) if a pivot is not positive and finite; `a` is
+/// then partly overwritten (callers keep the original).
+pub(crate) fn cholesky(a: &mut [f64], n: usize) -> Result<(), Error> {
+    for i in 0..n {
+        for j in 0..=i {
+            let s = a[i * n + j] - dot(&a[i * n..i * n + j], &a[j * n..j * n + j]);
+            if i == j {
+                if !(s > 0.0 && s.is_finite()) {
+                    return Err(Error::NotPositiveDefinite);
+                }
+                a[i * n + i] = libm::sqrt(s);
+            } else {
+                a[i * n + j] = s / a[j * n + j];
+            }
+        }
+        for v in &mut a[i * n + i + 1..(i + 1) * n] {
+            *v = 0.0;
+        }
+    }
+    Ok(())
+}
+
+/// Factorises the symmetric matrix `a` (n × n) into `l`, adding jitter
+/// 1e-10 × mean diagonal to the diagonal and multiplying it by 100 on each
+/// failure, up to 1e-2 × mean diagonal (Rasmussen & Williams 2006, §A.4).
+/// Returns the jitter used; `a` is left unchanged.
+pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result<f64, Error> {
+    let mean_diag = (0..n).map(|i| a[i * n + i]).sum::<f64>() / n.max(1) as f64;
+    if !(mean_diag > 0.0 && mean_diag.is_finite()) {
+        return Err(Error::NotPositiveDefinite);
+    }
+    let mut jitter = 1e-10 * mean_diag;
+    while jitter <= 1e-2 * mean_diag {
+        l[..n * n].copy_from_slice(&a[..n * n]);
+        for i in 0..n {
+            l[i * n + i] += jitter;
+        }
+        if cholesky(l, n).is_ok() {
+            return Ok(jitter);
+        }
+        jitter *= 100.0;
+    }
+    Err(Error::NotPositiveDefinite)
+}
+
+/// Solves L x = b in place for the lower-triangular n × n `l`.
+pub(crate) fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let (done, rest) = b.split_at_mut(i);
+        rest[0] = (rest[0] - dot(&l[i * n..i * n + i], done)) / l[i * n + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::vec::Vec;
+
+    #[test]
+    fn dot_matches_the_naive_sum_for_every_length() {
+        for n in 0..13 {
+            let a: Vec<f64> = (0..n).map(|i| 0.5 + i as f64).collect();
+            let b: Vec<f64> = (0..n).map(|i| 1.0 - 0.25 * i as f64).collect();
+            let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert!((dot(&a, &b) - naive).abs() < 1e-12 * (1.0 + naive.abs()));
+        }
+    }
+
+    #[test]
+    fn cholesky_reproduces_the_matrix_and_solves() {
+        let n = 5;
+        // A = B Bᵀ + I is positive definite.
+        let b: Vec<f64> = (0..n * n)
+            .map(|i| ((i * 7 % 11) as f64 - 5.0) / 3.0)
+            .collect();
+        let mut a = std::vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let mut l = a.clone();
+        cholesky(&mut l, n).unwrap();
+        for i in 0..n {
+            for j in 0..n {
+                let llt: f64 = (0..n).map(|k| l[i * n + k] * l[j * n + k]).sum();
+                assert!((llt - a[i * n + j]).abs() < 1e-12, "({i},{j})");
+            }
+        }
+        let rhs: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
+        let mut x = rhs.clone();
+        forward_solve(&l, n, &mut x);
+        for i in 0..n {
+            let lx: f64 = (0..n).map(|k| l[i * n + k] * x[k]).sum();
+            assert!((lx - rhs[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn jitter_rescues_a_singular_matrix_and_leaves_the_input() {
+        // Two identical rows: singular, positive semi-definite.
+        let a = [1.0, 1.0, 1.0, 1.0];
+        let mut l = [0.0; 4];
+        let jitter = cholesky_with_jitter(&a, &mut l, 2).unwrap();
+        assert!(jitter > 0.0 && jitter <= 1e-2);
+        assert_eq!(a, [1.0, 1.0, 1.0, 1.0]);
+        assert!(cholesky_with_jitter(&[-1.0], &mut l, 1).is_err());
+    }
+}

@@ -1,0 +1,520 @@
+//! Representer points by discretised Thompson sampling (Metzen 2015, §III;
+//! notes §2.1): draw `n_trial_points` uniform θ in the parameter box, draw
+//! joint posterior samples of f(s, ·) over them, keep each sample's argmax.
+//!
+//! Cost. A dense sampler factorises the m × m posterior covariance
+//! C = K_TT − W_Tᵀ W_T (W_T = L⁻¹ K_XT) in O(m³) per draw. Here the draws of
+//! one context share one trial set, and C is factorised once by a pivoted
+//! (greedy, largest-residual-first) Cholesky C ≈ G Gᵀ (Harbrecht, Peters &
+//! Schneider 2012) of rank r ≤ `max_rank`, stopped when every residual
+//! variance is at most `RELATIVE_TOLERANCE` × the largest posterior variance
+//! on the trial set. A draw is f = μ_T + G z + diag(R)^{1/2} ξ with z, ξ
+//! standard normal: adding the residual diagonal R = diag(C − G Gᵀ) keeps
+//! every marginal variance exact, and each covariance entry is off by at
+//! most max R (Cauchy–Schwarz on the positive semi-definite remainder).
+//! Work: m·n²/2 for W_T, r·m·(n + r) for G, N_θ·m·r for the draws.
+//!
+//! Deliberate difference to the reference code, which draws a fresh trial
+//! set per draw: sharing it keeps each representer's distribution exactly
+//! the reference's, but two draws may pick the same point; a draw whose
+//! argmax is already a representer takes its best point not yet chosen, so
+//! the N_θ representers are distinct (their joint covariance stays regular).
+
+use super::linalg::dot;
+use crate::random::Rng;
+use crate::{Error, Posterior};
+
+/// Pivoted Cholesky stops once every residual variance is below this share
+/// of the largest posterior variance over the trial points.
+pub const RELATIVE_TOLERANCE: f64 = 1e-8;
+
+/// Sizes of one Thompson-sampling run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ThompsonConfig {
+    /// Input dimension d = context + parameter dimensions.
+    pub input_dim: usize,
+    /// Number of leading inputs that form the (fixed) context.
+    pub context_dim: usize,
+    /// Largest number of observations the posterior may hold.
+    pub capacity: usize,
+    /// Uniform trial points per context (500 in the paper).
+    pub n_trial_points: usize,
+    /// Draws, i.e. representers (N_θ = 20 in the paper).
+    pub n_draws: usize,
+    /// Largest rank of the pivoted Cholesky factor.
+    pub max_rank: usize,
+}
+
+impl ThompsonConfig {
+    /// f64 elements of scratch that [`representers`] needs.
+    pub fn work_len(&self) -> usize {
+        let m = self.n_trial_points;
+        m * (self.input_dim + self.capacity + self.max_rank + 3) + self.max_rank.max(1)
+    }
+}
+
+/// What the factorisation achieved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThompsonReport {
+    /// Rank r of the pivoted Cholesky factor.
+    pub rank: usize,
+    /// Largest residual variance left on the diagonal, relative to the
+    /// largest posterior variance over the trial points.
+    pub relative_residual: f64,
+}
+
+/// Writes `n_draws` distinct representers (full inputs (s, θ), row-major
+/// n_draws × input_dim) for the context `context` into `out`.
+///
+/// Errors: inconsistent sizes or bounds, a posterior of another dimension or
+/// with more observations than `capacity`, short buffers, a non-finite value
+/// from the posterior.
+#[allow(clippy::too_many_arguments)]
+pub fn representers<P: Posterior>(
+    posterior: &P,
+    config: &ThompsonConfig,
+    context: &[f64],
+    param_lower: &[f64],
+    param_upper: &[f64],
+    rng: &mut Rng,
+    work: &mut [f64],
+    out: &mut [f64],
+) -> Result<ThompsonReport, Error> {
+    let d = config.input_dim;
+    let ds = config.context_dim;
+    let m = config.n_trial_points;
+    let n = posterior.len();
+    if posterior.input_dim() != d || context.len() != ds || ds > d {
+        return Err(Error::DimensionMismatch {
+            expected: d,
+            found: posterior.input_dim(),
+        });
+    }
+    if param_lower.len() != d - ds || param_upper.len() != d - ds {
+        return Err(Error::DimensionMismatch {
+            expected: d - ds,
+            found: param_lower.len(),
+        });
+    }
+    if n > config.capacity {
+        return Err(Error::CapacityExhausted);
+    }
+    if config.n_draws > m || config.n_draws == 0 {
+        return Err(Error::InvalidConfig("n_representers"));
+    }
+    let need = config.work_len();
+    if work.len() < need || out.len() < config.n_draws * d {
+        return Err(Error::BufferTooSmall {
+            required: need.max(config.n_draws * d),
+            provided: work.len().min(out.len()),
+        });
+    }
+    let mut parts = split_work(config, n, work);
+    for t in 0..m {
+        let x = &mut parts.xt[t * d..(t + 1) * d];
+        x[..ds].copy_from_slice(context);
+        for (k, v) in x[ds..].iter_mut().enumerate() {
+            *v = rng.uniform_in(param_lower[k], param_upper[k]);
+        }
+    }
+    let (rank, relative_residual) = factorise(posterior, config, &mut parts)?;
+    draw(config, parts, rank, rng, out)?;
+    Ok(ThompsonReport {
+        rank,
+        relative_residual,
+    })
+}
+
+/// The scratch of one run: trial points (m × d), their whitened
+/// cross-covariances (m × n), means, residual variances, chosen flags, the
+/// factor G (m × max_rank) and one draw's normals.
+pub(crate) struct Parts<'w> {
+    pub xt: &'w mut [f64],
+    pub wt: &'w mut [f64],
+    pub mu: &'w mut [f64],
+    pub resid: &'w mut [f64],
+    pub chosen: &'w mut [f64],
+    pub g: &'w mut [f64],
+    pub z: &'w mut [f64],
+}
+
+pub(crate) fn split_work<'w>(config: &ThompsonConfig, n: usize, work: &'w mut [f64]) -> Parts<'w> {
+    let (m, d, rmax) = (
+        config.n_trial_points,
+        config.input_dim,
+        config.max_rank.min(config.n_trial_points),
+    );
+    let (xt, rest) = work.split_at_mut(m * d);
+    let (wt, rest) = rest.split_at_mut(m * n);
+    let (mu, rest) = rest.split_at_mut(m);
+    let (resid, rest) = rest.split_at_mut(m);
+    let (chosen, rest) = rest.split_at_mut(m);
+    let (g, rest) = rest.split_at_mut(m * rmax);
+    Parts {
+        xt,
+        wt,
+        mu,
+        resid,
+        chosen,
+        g,
+        z: &mut rest[..rmax.max(1)],
+    }
+}
+
+/// Whitens the trial points in `parts.xt` and factorises their posterior
+/// covariance: G (rank r) into `parts.g`, residual variances into
+/// `parts.resid`. Returns r and the largest residual relative to the
+/// largest posterior variance.
+pub(crate) fn factorise<P: Posterior>(
+    posterior: &P,
+    config: &ThompsonConfig,
+    parts: &mut Parts<'_>,
+) -> Result<(usize, f64), Error> {
+    let (m, d, n) = (config.n_trial_points, config.input_dim, posterior.len());
+    let rmax = config.max_rank.min(m);
+    let Parts {
+        xt,
+        wt,
+        mu,
+        resid,
+        g,
+        ..
+    } = parts;
+    let mut largest: f64 = 0.0;
+    for t in 0..m {
+        let x = &xt[t * d..(t + 1) * d];
+        let w = &mut wt[t * n..(t + 1) * n];
+        mu[t] = posterior.whiten(x, w)?;
+        resid[t] = (posterior.prior_covariance(x, x) - dot(w, w)).max(0.0);
+        if !(mu[t].is_finite() && resid[t].is_finite()) {
+            return Err(Error::NumericalFailure);
+        }
+        largest = largest.max(resid[t]);
+    }
+    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, one column per step.
+    let tol = RELATIVE_TOLERANCE * largest;
+    let mut rank = 0;
+    while rank < rmax {
+        let (p, dp) = argmax(resid);
+        if dp <= tol {
+            break;
+        }
+        let root = libm::sqrt(dp);
+        for i in 0..m {
+            let gi = if i == p {
+                root
+            } else {
+                let c = posterior
+                    .prior_covariance(&xt[i * d..(i + 1) * d], &xt[p * d..(p + 1) * d])
+                    - dot(&wt[i * n..(i + 1) * n], &wt[p * n..(p + 1) * n])
+                    - dot(&g[i * rmax..i * rmax + rank], &g[p * rmax..p * rmax + rank]);
+                c / root
+            };
+            g[i * rmax + rank] = gi;
+        }
+        for i in 0..m {
+            let gi = g[i * rmax + rank];
+            resid[i] = (resid[i] - gi * gi).max(0.0);
+        }
+        resid[p] = 0.0;
+        rank += 1;
+    }
+    let residual = resid.iter().fold(0.0f64, |a, &b| a.max(b));
+    Ok((
+        rank,
+        if largest > 0.0 {
+            residual / largest
+        } else {
+            0.0
+        },
+    ))
+}
+
+/// N_θ draws f = μ + G z + √R ξ over the factorised trial set; each keeps
+/// its best point not yet chosen and writes it to `out`.
+pub(crate) fn draw(
+    config: &ThompsonConfig,
+    parts: Parts<'_>,
+    rank: usize,
+    rng: &mut Rng,
+    out: &mut [f64],
+) -> Result<(), Error> {
+    let (m, d) = (config.n_trial_points, config.input_dim);
+    let rmax = config.max_rank.min(m);
+    let Parts {
+        xt,
+        mu,
+        resid,
+        chosen,
+        g,
+        z,
+        ..
+    } = parts;
+    for c in chosen.iter_mut() {
+        *c = 0.0;
+    }
+    for r in 0..config.n_draws {
+        for v in z[..rank].iter_mut() {
+            *v = rng.normal();
+        }
+        let mut best = (0usize, f64::NEG_INFINITY);
+        for t in 0..m {
+            let f = mu[t]
+                + dot(&g[t * rmax..t * rmax + rank], &z[..rank])
+                + libm::sqrt(resid[t]) * rng.normal();
+            if chosen[t] == 0.0 && f > best.1 {
+                best = (t, f);
+            }
+        }
+        if !best.1.is_finite() {
+            return Err(Error::NumericalFailure);
+        }
+        chosen[best.0] = 1.0;
+        out[r * d..(r + 1) * d].copy_from_slice(&xt[best.0 * d..(best.0 + 1) * d]);
+    }
+    Ok(())
+}
+
+/// Index and value of the largest entry (lowest index on ties).
+fn argmax(v: &[f64]) -> (usize, f64) {
+    let mut best = (0, f64::NEG_INFINITY);
+    for (i, &x) in v.iter().enumerate() {
+        if x > best.1 {
+            best = (i, x);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::acquisition::testgp::{DenseGp, dense_cholesky};
+    use std::vec::Vec;
+
+    fn config(m: usize, max_rank: usize, capacity: usize) -> ThompsonConfig {
+        ThompsonConfig {
+            input_dim: 2,
+            context_dim: 1,
+            capacity,
+            n_trial_points: m,
+            n_draws: 1,
+            max_rank,
+        }
+    }
+
+    /// A GP on (s, θ) ∈ [0, 1]² and `m` trial points at s = 0.5.
+    fn setup(m: usize) -> (DenseGp, Vec<Vec<f64>>) {
+        let gp = DenseGp::toy(2, 8, 3);
+        let pts = (0..m)
+            .map(|i| std::vec![0.5, (i as f64 + 0.5) / m as f64])
+            .collect();
+        (gp, pts)
+    }
+
+    fn fill(parts: &mut Parts<'_>, pts: &[Vec<f64>]) {
+        for (t, p) in pts.iter().enumerate() {
+            parts.xt[2 * t..2 * t + 2].copy_from_slice(p);
+        }
+    }
+
+    #[test]
+    fn low_rank_factor_reproduces_the_dense_posterior_covariance() {
+        let m = 40;
+        let (gp, pts) = setup(m);
+        let cfg = config(m, m, gp.x.len());
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work);
+        fill(&mut parts, &pts);
+        let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        assert!(rank < m, "smooth kernel: rank {rank} should be below {m}");
+        assert!(rel <= RELATIVE_TOLERANCE);
+        let (_, cov) = gp.joint(&pts);
+        let largest = (0..m).map(|i| cov[i * m + i]).fold(0.0, f64::max);
+        for i in 0..m {
+            for j in 0..m {
+                let mut approx: f64 = (0..rank)
+                    .map(|k| parts.g[i * m + k] * parts.g[j * m + k])
+                    .sum();
+                if i == j {
+                    approx += parts.resid[i];
+                }
+                // Entries within the stated bound (plus rounding of the sums).
+                let err = (approx - cov[i * m + j]).abs();
+                assert!(
+                    err <= RELATIVE_TOLERANCE * largest + 1e-12,
+                    "({i},{j}) {err:e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_rank_cap_keeps_the_marginal_variances_exact() {
+        let m = 30;
+        let (gp, pts) = setup(m);
+        let cfg = config(m, 3, gp.x.len());
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work);
+        fill(&mut parts, &pts);
+        let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        assert_eq!(rank, 3);
+        assert!(rel > RELATIVE_TOLERANCE);
+        let (_, cov) = gp.joint(&pts);
+        for i in 0..m {
+            let var: f64 =
+                (0..rank).map(|k| parts.g[i * 3 + k].powi(2)).sum::<f64>() + parts.resid[i];
+            assert!((var - cov[i * m + i]).abs() < 1e-12);
+        }
+    }
+
+    /// Frequencies of the argmax over `pts` of `draws` posterior draws.
+    fn low_rank_frequencies(gp: &DenseGp, pts: &[Vec<f64>], draws: usize) -> Vec<f64> {
+        let m = pts.len();
+        let cfg = config(m, m, gp.x.len());
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut counts = std::vec![0.0; m];
+        let mut rng = Rng::new(11, 0);
+        let mut out = [0.0; 2];
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work);
+        fill(&mut parts, pts);
+        let (rank, _) = factorise(gp, &cfg, &mut parts).unwrap();
+        for _ in 0..draws {
+            let parts = split_work(&cfg, gp.x.len(), &mut work);
+            draw(&cfg, parts, rank, &mut rng, &mut out).unwrap();
+            let t = pts.iter().position(|p| p[1] == out[1]).unwrap();
+            counts[t] += 1.0 / draws as f64;
+        }
+        counts
+    }
+
+    #[test]
+    fn low_rank_draws_pick_maxima_like_the_dense_sampler() {
+        let m = 25;
+        let (gp, pts) = setup(m);
+        let draws = 20_000;
+        let got = low_rank_frequencies(&gp, &pts, draws);
+        // Dense reference: full Cholesky of C (+1e-10 jitter), fresh normals.
+        let (mean, mut cov) = gp.joint(&pts);
+        for i in 0..m {
+            cov[i * m + i] += 1e-10;
+        }
+        let l = dense_cholesky(&cov, m);
+        let mut rng = Rng::new(12, 0);
+        let mut want = std::vec![0.0; m];
+        for _ in 0..draws {
+            let z: Vec<f64> = (0..m).map(|_| rng.normal()).collect();
+            let f: Vec<f64> = (0..m)
+                .map(|i| mean[i] + (0..=i).map(|k| l[i * m + k] * z[k]).sum::<f64>())
+                .collect();
+            let best = (0..m).fold(0, |b, i| if f[i] > f[b] { i } else { b });
+            want[best] += 1.0 / draws as f64;
+        }
+        // Total variation distance; each of 25 cells has standard error at
+        // most √(0.25/20000) ≈ 0.0035 per sampler, so TV noise ≈ 0.03.
+        let tv: f64 = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .sum::<f64>()
+            / 2.0;
+        assert!(tv < 0.05, "total variation {tv}");
+        // The test can fail: the distribution is far from uniform.
+        let uniform_tv: f64 = want.iter().map(|p| (p - 1.0 / m as f64).abs()).sum::<f64>() / 2.0;
+        assert!(uniform_tv > 0.2, "{uniform_tv}");
+    }
+
+    #[test]
+    fn representers_are_distinct_points_of_the_context_slice() {
+        let gp = DenseGp::toy(2, 8, 3);
+        let cfg = ThompsonConfig {
+            n_draws: 20,
+            ..config(50, 50, 8)
+        };
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut out = std::vec![0.0; 40];
+        let report = representers(
+            &gp,
+            &cfg,
+            &[0.3],
+            &[-1.0],
+            &[2.0],
+            &mut Rng::new(1, 1),
+            &mut work,
+            &mut out,
+        )
+        .unwrap();
+        assert!(report.rank > 0);
+        for (i, r) in out.chunks(2).enumerate() {
+            assert_eq!(r[0], 0.3);
+            assert!((-1.0..2.0).contains(&r[1]));
+            assert!(
+                out.chunks(2).take(i).all(|q| q[1] != r[1]),
+                "duplicate representer"
+            );
+        }
+        // Same stream, same representers.
+        let mut again = std::vec![0.0; 40];
+        representers(
+            &gp,
+            &cfg,
+            &[0.3],
+            &[-1.0],
+            &[2.0],
+            &mut Rng::new(1, 1),
+            &mut work,
+            &mut again,
+        )
+        .unwrap();
+        assert_eq!(out, again);
+    }
+
+    #[test]
+    fn representers_reject_inconsistent_inputs() {
+        let gp = DenseGp::toy(2, 8, 3);
+        let cfg = config(10, 10, 8);
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut out = [0.0; 2];
+        let mut rng = Rng::new(0, 0);
+        let small = ThompsonConfig { capacity: 4, ..cfg };
+        assert_eq!(
+            representers(
+                &gp,
+                &small,
+                &[0.3],
+                &[0.0],
+                &[1.0],
+                &mut rng,
+                &mut work,
+                &mut out
+            ),
+            Err(Error::CapacityExhausted)
+        );
+        assert!(
+            representers(
+                &gp,
+                &cfg,
+                &[0.3, 0.1],
+                &[0.0],
+                &[1.0],
+                &mut rng,
+                &mut work,
+                &mut out
+            )
+            .is_err()
+        );
+        assert!(
+            representers(
+                &gp,
+                &cfg,
+                &[0.3],
+                &[0.0],
+                &[1.0],
+                &mut rng,
+                &mut work[..5],
+                &mut out
+            )
+            .is_err()
+        );
+    }
+}
