@@ -9,13 +9,15 @@
 //! writes S = diag(ℓ), which reads either way.) Ties go to the lower index.
 //!
 //! Preparation is lazy but still once per selection and context: a context
-//! is prepared (Thompson representers, joint posterior, H0) the first time a
-//! query needs it, into one of a bounded number of slots; when the slots are
-//! full the least recently used one is re-prepared for the new context. A
-//! context's preparation draws from its own stream Rng(seed, stream + 1 + c),
-//! so it is the same whenever and however often it happens, and the values
-//! do not depend on the order of queries. With N_nn = 1 this is ACES_1; with
-//! a single context set to the given one it is plain ES (BO-CPS-ES).
+//! is prepared (Thompson representers, their joint posterior, H0) the first
+//! time a query needs it; its core (representers, mean, factor, H0) is kept
+//! for the whole selection. The whitened representers w(r_i) = L⁻¹k(X, r_i)
+//! (N_θ × n per context, the largest part) live in a bounded cache of slots;
+//! an evicted context's are recomputed from its representers (N_θ
+//! whitenings, bit-identical). A context's Thompson draws use their own
+//! stream Rng(seed, stream + 1 + c), so the values depend neither on the
+//! order of queries nor on the cache. With N_nn = 1 this is ACES_1; with a
+//! single context set to the given one it is plain ES (BO-CPS-ES).
 
 use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
@@ -25,12 +27,13 @@ use crate::{Error, Posterior};
 
 /// Largest total input dimension (context + parameters).
 pub const MAX_DIM: usize = 12;
-/// Largest number of prepared contexts held at once.
+/// Largest number of contexts whose whitened representers are cached.
 pub const MAX_SLOTS: usize = 64;
-/// Contexts kept prepared beyond the N_nn of one query, so that the moving
-/// neighbourhood of an inner optimiser rarely re-prepares a context.
-const SPARE_SLOTS: usize = 16;
-/// Largest rank of the Thompson sampler's pivoted Cholesky factor.
+/// Cache slots beyond the N_nn of one query, so that the moving
+/// neighbourhood of an inner optimiser recomputes fewer of them.
+const SPARE_SLOTS: usize = 8;
+/// Largest rank of the Thompson sampler's pivoted Cholesky factor; it is
+/// also capped at half the trial points (memory: the factor is m × rank).
 pub const MAX_RANK: usize = 96;
 
 /// Sizes of an ACES (or ES) acquisition; plain data.
@@ -91,7 +94,7 @@ impl AcesConfig {
         Ok(())
     }
 
-    /// Number of prepared contexts held at once.
+    /// Number of contexts whose whitened representers are cached.
     pub fn n_slots(&self) -> usize {
         self.n_contexts
             .min(MAX_SLOTS)
@@ -115,7 +118,7 @@ impl AcesConfig {
             capacity: self.capacity,
             n_trial_points: self.n_trial_points,
             n_draws: self.n_representers,
-            max_rank: MAX_RANK.min(self.n_trial_points),
+            max_rank: MAX_RANK.min(self.n_trial_points / 2).max(1),
         }
     }
 
@@ -124,9 +127,9 @@ impl AcesConfig {
         self.validate()?;
         let s = self.sizes();
         let prep = s.prepare_work_len() + self.thompson().work_len();
-        Ok(self.n_contexts * self.context_dim
+        Ok(self.n_contexts * (self.context_dim + 1 + s.core_len())
             + s.base_len()
-            + self.n_slots() * s.slot_len()
+            + self.n_slots() * s.whitened_len()
             + prep.max(s.eval_work_len()))
     }
 }
@@ -135,7 +138,11 @@ impl AcesConfig {
 pub struct Aces<'a> {
     pub(crate) config: AcesConfig,
     pub(crate) contexts: &'a mut [f64],
+    /// 1.0 where a context's core is prepared in this selection.
+    pub(crate) prepared: &'a mut [f64],
+    pub(crate) cores: &'a mut [f64],
     pub(crate) base: &'a mut [f64],
+    /// Whitened representers of up to n_slots contexts.
     pub(crate) slots: &'a mut [f64],
     pub(crate) work: &'a mut [f64],
     /// Contexts of the current set (N_s, or 1 for plain ES).
@@ -166,12 +173,17 @@ impl<'a> Aces<'a> {
             });
         }
         let s = config.sizes();
-        let (contexts, rest) = buffer.split_at_mut(config.n_contexts * config.context_dim);
+        let ns = config.n_contexts;
+        let (contexts, rest) = buffer.split_at_mut(ns * config.context_dim);
+        let (prepared, rest) = rest.split_at_mut(ns);
+        let (cores, rest) = rest.split_at_mut(ns * s.core_len());
         let (base, rest) = rest.split_at_mut(s.base_len());
-        let (slots, rest) = rest.split_at_mut(config.n_slots() * s.slot_len());
+        let (slots, rest) = rest.split_at_mut(config.n_slots() * s.whitened_len());
         Ok(Aces {
             config: *config,
             contexts,
+            prepared,
+            cores,
             base,
             slots,
             work: rest,
@@ -317,6 +329,9 @@ impl<'a> Aces<'a> {
         self.param_upper[..dp].copy_from_slice(upper);
         es::fill_base(&self.config.sizes(), rng, self.base);
         self.n_active = n_active;
+        for p in self.prepared.iter_mut() {
+            *p = 0.0;
+        }
         self.n_obs = posterior.len();
         self.slot_context = [EMPTY; MAX_SLOTS];
         self.slot_stamp = [0; MAX_SLOTS];
@@ -427,7 +442,7 @@ impl<'a> Aces<'a> {
             slot_of[k] = self.slot(posterior, c)?;
         }
         let sizes = self.config.sizes();
-        let slot_len = sizes.slot_len();
+        let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
         let cap = self.config.capacity.max(1);
         let (wq, rest) = self.work.split_at_mut(cap);
         let mean = posterior.whiten(x, wq)?;
@@ -438,15 +453,17 @@ impl<'a> Aces<'a> {
         }
         let query = Query { x, w: wq, var };
         let mut sum = 0.0;
-        for &s in &slot_of[..contexts.len()] {
-            let slot = &self.slots[s * slot_len..(s + 1) * slot_len];
-            sum += es::value(posterior, &sizes, self.base, slot, &query, rest);
+        for (&c, &s) in contexts.iter().zip(&slot_of) {
+            let core = &self.cores[c * core_len..(c + 1) * core_len];
+            let wr = &self.slots[s * wr_len..(s + 1) * wr_len];
+            sum += es::value(posterior, &sizes, self.base, core, wr, &query, rest);
         }
         Ok(sum / contexts.len() as f64)
     }
 
-    /// The slot holding context c, preparing it (into the least recently
-    /// used slot not needed by the current query) if none does.
+    /// The cache slot holding context c's whitened representers, preparing
+    /// the context first if this selection has not. The victim is the least
+    /// recently used slot not needed by the current query.
     fn slot<P: Posterior>(&mut self, posterior: &P, c: usize) -> Result<usize, Error> {
         let n_slots = self.config.n_slots();
         if let Some(s) = self.slot_context[..n_slots].iter().position(|&o| o == c) {
@@ -465,24 +482,31 @@ impl<'a> Aces<'a> {
         // Marked empty until complete, so a failure leaves no stale slot.
         self.slot_context[victim] = EMPTY;
         let sizes = self.config.sizes();
-        let slot_len = sizes.slot_len();
-        let slot = &mut self.slots[victim * slot_len..(victim + 1) * slot_len];
-        let ds = self.config.context_dim;
-        let dp = self.config.param_dim;
-        let context = &self.contexts[c * ds..(c + 1) * ds];
-        let mut rng = Rng::new(self.seed, self.stream.wrapping_add(1 + c as u64));
-        let (sigma_work, thompson_work) = self.work.split_at_mut(sizes.prepare_work_len());
-        thompson::representers(
-            posterior,
-            &self.config.thompson(),
-            context,
-            &self.param_lower[..dp],
-            &self.param_upper[..dp],
-            &mut rng,
-            thompson_work,
-            slot,
-        )?;
-        es::prepare_slot(posterior, &sizes, self.base, slot, sigma_work)?;
+        let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
+        let core = &mut self.cores[c * core_len..(c + 1) * core_len];
+        let wr = &mut self.slots[victim * wr_len..(victim + 1) * wr_len];
+        if self.prepared[c] == 0.0 {
+            let ds = self.config.context_dim;
+            let dp = self.config.param_dim;
+            let context = &self.contexts[c * ds..(c + 1) * ds];
+            let mut rng = Rng::new(self.seed, self.stream.wrapping_add(1 + c as u64));
+            let (sigma_work, thompson_work) = self.work.split_at_mut(sizes.prepare_work_len());
+            thompson::representers(
+                posterior,
+                &self.config.thompson(),
+                context,
+                &self.param_lower[..dp],
+                &self.param_upper[..dp],
+                &mut rng,
+                thompson_work,
+                core,
+            )?;
+            es::whiten_representers(posterior, &sizes, core, wr)?;
+            es::prepare_core(posterior, &sizes, self.base, core, wr, sigma_work)?;
+            self.prepared[c] = 1.0;
+        } else {
+            es::whiten_representers(posterior, &sizes, core, wr)?;
+        }
         self.slot_context[victim] = c;
         self.slot_stamp[victim] = self.stamp;
         Ok(victim)
@@ -571,7 +595,7 @@ mod tests {
     #[test]
     fn values_do_not_depend_on_query_order_or_slot_evictions() {
         let gp = gp();
-        // 40 contexts, 17 slots: the sweep below re-prepares evicted ones.
+        // 40 contexts, 9 cache slots: the sweep below recomputes evicted ones.
         let cfg = config(40, 1);
         assert!(cfg.n_slots() < 40);
         let mut b1 = Vec::new();

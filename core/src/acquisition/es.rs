@@ -1,7 +1,7 @@
 //! Entropy search for one context slice (Hennig & Schuler 2012; Metzen 2015,
 //! §II–III; notes §2), by Monte Carlo over representer points.
 //!
-//! Prepared once per selection and context (a "slot"): the representers
+//! Prepared once per selection and context (a "core"): the representers
 //! r_1..r_N, their joint posterior mean m and covariance Σ = L Lᵀ, and the
 //! base entropy H0 of p_max(i) = P[argmax_i f_i = i] estimated from the
 //! samples f^(s) = m + L z^(s). The standard normals z^(s) (and ξ^(s) below)
@@ -24,7 +24,7 @@
 //! value can never be the argmax, so only the remaining lines are scanned
 //! per outcome (ties still go to the lowest index, as in a full scan).
 
-use super::linalg::{cholesky_with_jitter, dot, forward_solve};
+use super::linalg::{cholesky_with_jitter, dot};
 use crate::random::Rng;
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
@@ -48,17 +48,22 @@ pub struct EsSizes {
 }
 
 impl EsSizes {
-    /// f64 elements of one prepared context.
-    pub fn slot_len(&self) -> usize {
+    /// f64 elements of one context's prepared core: representers (N × d),
+    /// their posterior mean (N), the factor L of Σ (N × N) and H0.
+    pub fn core_len(&self) -> usize {
         let n = self.n_representers;
-        n * (self.input_dim + self.capacity + 1 + n) + 1
+        n * (self.input_dim + 1 + n) + 1
+    }
+    /// f64 elements of one context's whitened representers (N × capacity).
+    pub fn whitened_len(&self) -> usize {
+        self.n_representers * self.capacity
     }
     /// f64 elements of the base draws shared by all contexts.
     pub fn base_len(&self) -> usize {
         let s = self.n_samples;
         s * (self.n_representers + 1) + (s + 1) + self.n_outcomes
     }
-    /// f64 elements of scratch for preparing a slot.
+    /// f64 elements of scratch for preparing a core.
     pub fn prepare_work_len(&self) -> usize {
         self.n_representers * self.n_representers
     }
@@ -117,98 +122,156 @@ fn entropy(counts: &[f64], clnc: &[f64], s: usize) -> f64 {
     libm::log(s as f64) - sum / s as f64
 }
 
-/// The parts of a slot: representers (N × d), whitened representers
-/// (N × capacity, first n used), mean (N), Cholesky factor (N × N), H0.
-pub(crate) struct Slot<'s> {
+/// The parts of a core: representers (N × d), mean (N), the factor stored
+/// transposed (Lᵀ row-major, i.e. L by columns, so that L z and L⁻¹ k are
+/// contiguous axpy loops), H0.
+pub(crate) struct Core<'s> {
     pub reps: &'s mut [f64],
-    pub wr: &'s mut [f64],
     pub mean: &'s mut [f64],
     pub chol: &'s mut [f64],
     pub h0: &'s mut f64,
 }
 
-pub(crate) fn split_slot<'s>(sizes: &EsSizes, slot: &'s mut [f64]) -> Slot<'s> {
+pub(crate) fn split_core<'s>(sizes: &EsSizes, core: &'s mut [f64]) -> Core<'s> {
     let n = sizes.n_representers;
-    let (reps, rest) = slot.split_at_mut(n * sizes.input_dim);
-    let (wr, rest) = rest.split_at_mut(n * sizes.capacity);
+    let (reps, rest) = core.split_at_mut(n * sizes.input_dim);
     let (mean, rest) = rest.split_at_mut(n);
     let (chol, rest) = rest.split_at_mut(n * n);
-    Slot {
+    Core {
         reps,
-        wr,
         mean,
         chol,
         h0: &mut rest[0],
     }
 }
 
-/// Completes a slot whose representers are written: their whitened
-/// cross-covariances, joint posterior mean and factor, and base entropy H0.
-pub(crate) fn prepare_slot<P: Posterior>(
+/// Writes the representers' whitened cross-covariances w(r_i) (rows of
+/// `wr`, stride `capacity`) and posterior means. A pure function of the
+/// representers and the posterior, so recomputing it reproduces the bits.
+pub(crate) fn whiten_representers<P: Posterior>(
+    posterior: &P,
+    sizes: &EsSizes,
+    core: &mut [f64],
+    wr: &mut [f64],
+) -> Result<(), Error> {
+    let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
+    let core = split_core(sizes, core);
+    for i in 0..n {
+        let r = &core.reps[i * d..(i + 1) * d];
+        core.mean[i] = posterior.whiten(r, &mut wr[i * cap..(i + 1) * cap])?;
+    }
+    if core.mean.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    Ok(())
+}
+
+/// Completes a core whose representers are whitened: the joint posterior
+/// covariance Σ = K_RR − W_Rᵀ W_R, its factor and the base entropy H0.
+pub(crate) fn prepare_core<P: Posterior>(
     posterior: &P,
     sizes: &EsSizes,
     base: &[f64],
-    slot: &mut [f64],
+    core: &mut [f64],
+    wr: &[f64],
     work: &mut [f64],
 ) -> Result<(), Error> {
     let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
     let nobs = posterior.len();
-    let slot = split_slot(sizes, slot);
-    for i in 0..n {
-        let r = &slot.reps[i * d..(i + 1) * d];
-        slot.mean[i] = posterior.whiten(r, &mut slot.wr[i * cap..(i + 1) * cap])?;
-    }
+    let core = split_core(sizes, core);
     let sigma = &mut work[..n * n];
     for i in 0..n {
         for j in 0..=i {
             let c = posterior.prior_covariance(
-                &slot.reps[i * d..(i + 1) * d],
-                &slot.reps[j * d..(j + 1) * d],
-            ) - dot(
-                &slot.wr[i * cap..i * cap + nobs],
-                &slot.wr[j * cap..j * cap + nobs],
-            );
+                &core.reps[i * d..(i + 1) * d],
+                &core.reps[j * d..(j + 1) * d],
+            ) - dot(&wr[i * cap..i * cap + nobs], &wr[j * cap..j * cap + nobs]);
             sigma[i * n + j] = c;
             sigma[j * n + i] = c;
         }
     }
-    if sigma.iter().chain(slot.mean.iter()).any(|v| !v.is_finite()) {
+    if sigma.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
-    cholesky_with_jitter(sigma, slot.chol, n)?;
-
+    // Factor into the core, then transpose in place.
+    cholesky_with_jitter(sigma, core.chol, n)?;
+    for i in 0..n {
+        for j in 0..i {
+            core.chol.swap(i * n + j, j * n + i);
+        }
+    }
     let b = split_base(sizes, base);
     let mut counts = [0.0; MAX_REPRESENTERS];
-    let mut f = [0.0; MAX_REPRESENTERS];
-    for zs in b.z.chunks_exact(n) {
-        sample(slot.mean, slot.chol, zs, &mut f[..n]);
-        counts[first_argmax(&f[..n])] += 1.0;
+    let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
+    let mut az = [0.0; LANES];
+    let zero = [0.0; MAX_REPRESENTERS];
+    for zb in b.z.chunks(LANES * n) {
+        sample_block(core.mean, core.chol, &zero[..n], zb, &mut fb, &mut az);
+        for lane in 0..zb.len() / n {
+            let mut best = 0;
+            let mut top = f64::NEG_INFINITY;
+            for (i, fi) in fb[..n].iter().enumerate() {
+                if fi[lane] > top {
+                    top = fi[lane];
+                    best = i;
+                }
+            }
+            counts[best] += 1.0;
+        }
     }
-    *slot.h0 = entropy(&counts[..n], b.clnc, sizes.n_samples);
+    *core.h0 = entropy(&counts[..n], b.clnc, sizes.n_samples);
     Ok(())
 }
 
-/// f = m + L z for the lower-triangular N × N factor L.
+/// Samples processed together: lane b of `f[i]` belongs to sample b of a
+/// block, so the inner loops run over lanes and vectorise.
+const LANES: usize = 4;
+
+/// For the up to LANES samples whose normals are the rows of `z` (row-major,
+/// N each): f = m + L z (`lt` = Lᵀ row-major, so column k of L is
+/// lt[k, k..]) and a·z. Each f_i sums m_i, L_i0 z_0, L_i1 z_1, … in that
+/// order whatever the caller, so the base entropy and every outcome see the
+/// same sample values. Lanes past the block's samples hold m.
 #[inline]
-fn sample(mean: &[f64], chol: &[f64], z: &[f64], f: &mut [f64]) {
-    let n = f.len();
-    for (i, fi) in f.iter_mut().enumerate() {
-        *fi = mean[i] + dot(&chol[i * n..i * n + i + 1], &z[..=i]);
+fn sample_block(
+    mean: &[f64],
+    lt: &[f64],
+    a: &[f64],
+    z: &[f64],
+    f: &mut [[f64; LANES]; MAX_REPRESENTERS],
+    az: &mut [f64; LANES],
+) {
+    let n = mean.len();
+    for (fi, &m) in f.iter_mut().zip(mean) {
+        *fi = [m; LANES];
+    }
+    *az = [0.0; LANES];
+    for k in 0..n {
+        let mut zk = [0.0; LANES];
+        for (lane, row) in z.chunks_exact(n).enumerate().take(LANES) {
+            zk[lane] = row[k];
+        }
+        for lane in 0..LANES {
+            az[lane] += a[k] * zk[lane];
+        }
+        for (fi, &l) in f[k..n].iter_mut().zip(&lt[k * n + k..(k + 1) * n]) {
+            for lane in 0..LANES {
+                fi[lane] += l * zk[lane];
+            }
+        }
     }
 }
 
-/// Index of the largest value, lowest on ties.
-#[inline]
-fn first_argmax(v: &[f64]) -> usize {
-    let mut best = 0;
-    let mut top = f64::NEG_INFINITY;
-    for (i, &x) in v.iter().enumerate() {
-        if x > top {
-            top = x;
-            best = i;
+/// Solves L a = b in place by columns, `lt` = Lᵀ row-major.
+fn solve_by_columns(lt: &[f64], a: &mut [f64]) {
+    let n = a.len();
+    for k in 0..n {
+        let ak = a[k] / lt[k * n + k];
+        a[k] = ak;
+        for (ai, l) in a[k + 1..].iter_mut().zip(&lt[k * n + k + 1..(k + 1) * n]) {
+            *ai -= l * ak;
         }
     }
-    best
 }
 
 /// The query's whitened cross-covariance and latent variance, computed once
@@ -219,13 +282,15 @@ pub(crate) struct Query<'q> {
     pub var: f64,
 }
 
-/// ES(x_q) = H0 − mean_j H_j for a prepared slot (formulas in the module
-/// documentation). `work` holds `eval_work_len() − capacity` elements.
+/// ES(x_q) = H0 − mean_j H_j for a prepared core and its whitened
+/// representers (formulas in the module documentation). `work` holds
+/// `eval_work_len() − capacity` elements.
 pub(crate) fn value<P: Posterior>(
     posterior: &P,
     sizes: &EsSizes,
     base: &[f64],
-    slot: &[f64],
+    core: &[f64],
+    wr: &[f64],
     query: &Query<'_>,
     work: &mut [f64],
 ) -> f64 {
@@ -236,8 +301,7 @@ pub(crate) fn value<P: Posterior>(
         sizes.n_outcomes,
     );
     let nobs = posterior.len();
-    let (reps, rest) = slot.split_at(n * d);
-    let (wr, rest) = rest.split_at(n * cap);
+    let (reps, rest) = core.split_at(n * d);
     let (mean, rest) = rest.split_at(n);
     let (chol, rest) = rest.split_at(n * n);
     let h0 = rest[0];
@@ -253,7 +317,7 @@ pub(crate) fn value<P: Posterior>(
         a[i] = k;
         beta[i] = k;
     }
-    forward_solve(chol, n, a);
+    solve_by_columns(chol, a);
     let sv = libm::sqrt(v);
     let c = libm::sqrt((v - dot(a, a)).max(0.0));
     for bi in beta.iter_mut() {
@@ -264,40 +328,58 @@ pub(crate) fn value<P: Posterior>(
         *cnt = 0.0;
     }
 
-    let mut f = [0.0; MAX_REPRESENTERS];
+    let inv_sv = 1.0 / sv;
+    let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
+    let mut az = [0.0; LANES];
     let mut lo = [0.0; MAX_REPRESENTERS];
     let mut hi = [0.0; MAX_REPRESENTERS];
     let mut cand = [0usize; MAX_REPRESENTERS];
-    for (zs, &xi) in b.z.chunks_exact(n).zip(b.xi) {
-        sample(mean, chol, zs, &mut f[..n]);
-        // Standardised deviation of this sample's observation from μ_q.
-        let e = (dot(a, zs) + c * xi) / sv;
-        let (t_lo, t_hi) = (q_lo - e, q_hi - e);
-        let mut bound = f64::NEG_INFINITY;
-        for i in 0..n {
-            lo[i] = f[i] + beta[i] * t_lo;
-            hi[i] = f[i] + beta[i] * t_hi;
-            bound = bound.max(lo[i].min(hi[i]));
-        }
-        let mut nc = 0;
-        for i in 0..n {
-            if lo[i].max(hi[i]) >= bound {
-                cand[nc] = i;
-                nc += 1;
+    // Samples whose argmax is the same line for every outcome.
+    let mut whole = [0.0; MAX_REPRESENTERS];
+    for (zb, xb) in b.z.chunks(LANES * n).zip(b.xi.chunks(LANES)) {
+        sample_block(mean, chol, a, zb, &mut fb, &mut az);
+        for (lane, &xi) in xb.iter().enumerate() {
+            // Standardised deviation of this sample's observation from μ_q.
+            let e = (az[lane] + c * xi) * inv_sv;
+            let (t_lo, t_hi) = (q_lo - e, q_hi - e);
+            let mut bound = f64::NEG_INFINITY;
+            for i in 0..n {
+                let fi = fb[i][lane];
+                let (l, h) = (fi + beta[i] * t_lo, fi + beta[i] * t_hi);
+                lo[i] = l;
+                hi[i] = h;
+                let low = if l < h { l } else { h };
+                bound = if low > bound { low } else { bound };
             }
-        }
-        for (j, &qj) in b.q.iter().enumerate() {
-            let t = qj - e;
-            let mut best = cand[0];
-            let mut top = f64::NEG_INFINITY;
-            for &i in &cand[..nc] {
-                let val = f[i] + beta[i] * t;
-                if val > top {
-                    top = val;
-                    best = i;
+            // Branch-free candidate list (MAX_REPRESENTERS is a power of two).
+            let mut nc = 0;
+            for i in 0..n {
+                let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
+                cand[nc & (MAX_REPRESENTERS - 1)] = i;
+                nc += (high >= bound) as usize;
+            }
+            if nc == 1 {
+                whole[cand[0]] += 1.0;
+                continue;
+            }
+            for (j, &qj) in b.q.iter().enumerate() {
+                let t = qj - e;
+                let mut best = cand[0];
+                let mut top = f64::NEG_INFINITY;
+                for &i in &cand[..nc] {
+                    let val = fb[i][lane] + beta[i] * t;
+                    if val > top {
+                        top = val;
+                        best = i;
+                    }
                 }
+                counts[j * n + best] += 1.0;
             }
-            counts[j * n + best] += 1.0;
+        }
+    }
+    for j in 0..ny {
+        for (cnt, w) in counts[j * n..(j + 1) * n].iter_mut().zip(&whole[..n]) {
+            *cnt += w;
         }
     }
     let mut h = 0.0;
@@ -324,25 +406,33 @@ mod tests {
         }
     }
 
-    /// A slot prepared for representers `reps` with base draws from `seed`.
-    fn prepared(gp: &DenseGp, sz: &EsSizes, reps: &[Vec<f64>], seed: u64) -> (Vec<f64>, Vec<f64>) {
-        let mut base = std::vec![0.0; sz.base_len()];
-        fill_base(sz, &mut Rng::new(seed, 0), &mut base);
-        let mut slot = std::vec![0.0; sz.slot_len()];
-        for (i, r) in reps.iter().enumerate() {
-            slot[2 * i..2 * i + 2].copy_from_slice(r);
-        }
-        let mut work = std::vec![0.0; sz.prepare_work_len()];
-        prepare_slot(gp, sz, &base, &mut slot, &mut work).unwrap();
-        (base, slot)
+    /// Base draws from `seed` and a core with whitened representers `reps`.
+    struct Prepared {
+        base: Vec<f64>,
+        core: Vec<f64>,
+        wr: Vec<f64>,
     }
 
-    fn es_at(gp: &DenseGp, sz: &EsSizes, base: &[f64], slot: &[f64], x: &[f64]) -> f64 {
+    fn prepared(gp: &DenseGp, sz: &EsSizes, reps: &[Vec<f64>], seed: u64) -> Prepared {
+        let mut base = std::vec![0.0; sz.base_len()];
+        fill_base(sz, &mut Rng::new(seed, 0), &mut base);
+        let mut core = std::vec![0.0; sz.core_len()];
+        for (i, r) in reps.iter().enumerate() {
+            core[2 * i..2 * i + 2].copy_from_slice(r);
+        }
+        let mut wr = std::vec![0.0; sz.whitened_len()];
+        let mut work = std::vec![0.0; sz.prepare_work_len()];
+        whiten_representers(gp, sz, &mut core, &mut wr).unwrap();
+        prepare_core(gp, sz, &base, &mut core, &wr, &mut work).unwrap();
+        Prepared { base, core, wr }
+    }
+
+    fn es_at(gp: &DenseGp, sz: &EsSizes, p: &Prepared, x: &[f64]) -> f64 {
         let mut w = std::vec![0.0; sz.capacity.max(1)];
         let (_, var) = mean_variance(gp, x, &mut w).unwrap();
         let mut work = std::vec![0.0; sz.eval_work_len()];
         let q = Query { x, w: &w, var };
-        value(gp, sz, base, slot, &q, &mut work)
+        value(gp, sz, &p.base, &p.core, &p.wr, &q, &mut work)
     }
 
     /// Entropy of p_max under the dense joint posterior of `gp` at `reps`,
@@ -375,11 +465,11 @@ mod tests {
         let gp = DenseGp::toy(2, 6, 5);
         let reps = slice_reps(6);
         let sz = sizes(6, 40_000, 6);
-        let (base, slot) = prepared(&gp, &sz, &reps, 1);
+        let p = prepared(&gp, &sz, &reps, 1);
         let mut rng = Rng::new(99, 0);
         let big = 100_000;
         for x in [[0.4, 0.45], [0.55, 0.8], [0.9, 0.1]] {
-            let got = es_at(&gp, &sz, &base, &slot, &x);
+            let got = es_at(&gp, &sz, &p, &x);
             // Brute force: refit with each fantasised outcome, resample.
             let (mu, cov) = gp.joint(&[x.to_vec()]);
             let v = cov[0] + gp.noise;
@@ -398,7 +488,7 @@ mod tests {
             );
         }
         // The test can fail: the values are clearly positive near the slice.
-        assert!(es_at(&gp, &sz, &base, &slot, &[0.4, 0.45]) > 0.1);
+        assert!(es_at(&gp, &sz, &p, &[0.4, 0.45]) > 0.1);
     }
 
     #[test]
@@ -406,9 +496,9 @@ mod tests {
         let gp = DenseGp::toy(2, 6, 5);
         let reps = slice_reps(5);
         let sz = sizes(5, 2000, 6);
-        let (base, slot) = prepared(&gp, &sz, &reps, 2);
+        let p = prepared(&gp, &sz, &reps, 2);
         // exp(−r²/2) underflows to 0 hundreds of length scales away.
-        assert_eq!(es_at(&gp, &sz, &base, &slot, &[300.0, 300.0]), 0.0);
+        assert_eq!(es_at(&gp, &sz, &p, &[300.0, 300.0]), 0.0);
     }
 
     #[test]
@@ -417,9 +507,9 @@ mod tests {
         let n = 8;
         let reps = slice_reps(n);
         let sz = sizes(n, 3000, 10);
-        let (base, slot) = prepared(&gp, &sz, &reps, 3);
+        let p = prepared(&gp, &sz, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
-        let (z, rest) = base.split_at(s * n);
+        let (z, rest) = p.base.split_at(s * n);
         let xi = &rest[..s];
         // Dense joint posterior of (representers, query) from scratch.
         for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
@@ -433,7 +523,7 @@ mod tests {
                     sigma[i * n + j] = cov[i * m1 + j];
                 }
             }
-            // Same jitter rule as the slot: 1e-10 × mean diagonal.
+            // Same jitter rule as the core: 1e-10 × mean diagonal.
             let jit = 1e-10 * (0..n).map(|i| sigma[i * n + i]).sum::<f64>() / n as f64;
             for i in 0..n {
                 sigma[i * n + i] += jit;
@@ -468,7 +558,7 @@ mod tests {
                     .sum()
             };
             let want = ent(&counts[ny]) - (0..ny).map(|j| ent(&counts[j])).sum::<f64>() / ny as f64;
-            let got = es_at(&gp, &sz, &base, &slot, &x);
+            let got = es_at(&gp, &sz, &p, &x);
             assert!((got - want).abs() < 1e-9, "x={x:?}: {got} vs {want}");
         }
     }
