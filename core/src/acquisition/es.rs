@@ -18,11 +18,15 @@
 //! Outcomes on the midpoint quantile grid y_j = μ_q + √v Φ⁻¹((2j − 1)/(2N_y))
 //! (notes §2.4); ES(x_q) = H0 − (1/N_y) Σ_j H_j (§2.5), in nats.
 //!
-//! Exact shortcut in the argmax: with t = (y_j − y^(s))/√v the updated
-//! values are f_i + β_i t, β = k/√v, lines in t. Over the outcomes' range
-//! [t_1, t_N] a line whose larger end value is below the best smaller end
-//! value can never be the argmax, so only the remaining lines are scanned
-//! per outcome (ties still go to the lowest index, as in a full scan).
+//! Exact shortcuts in the argmax: with t = (y_j − y^(s))/√v the updated
+//! values are f_i + β_i t, β = k/√v, lines in t, and the outcomes lie in
+//! [t_1, t_N]. The upper envelope of lines has a non-decreasing slope, so a
+//! line on top at both ends is on top at every outcome (the common case
+//! once the update is small against the samples' spread). Otherwise a line
+//! whose larger end value is below the best smaller end value can never be
+//! on top, and only the remaining lines are scanned at the inner outcomes.
+//! Ties go to the lowest index, as in a full scan; only exact ties of
+//! rounded values could resolve differently.
 
 use super::linalg::{cholesky_with_jitter, dot};
 use crate::random::Rng;
@@ -338,10 +342,35 @@ pub(crate) fn value<P: Posterior>(
     let mut whole = [0.0; MAX_REPRESENTERS];
     for (zb, xb) in b.z.chunks(LANES * n).zip(b.xi.chunks(LANES)) {
         sample_block(mean, chol, a, zb, &mut fb, &mut az);
+        // Standardised deviation of each sample's observation from μ_q.
+        let mut e = [0.0; LANES];
         for (lane, &xi) in xb.iter().enumerate() {
-            // Standardised deviation of this sample's observation from μ_q.
-            let e = (az[lane] + c * xi) * inv_sv;
-            let (t_lo, t_hi) = (q_lo - e, q_hi - e);
+            e[lane] = (az[lane] + c * xi) * inv_sv;
+        }
+        // Lines on top at both ends of the outcome range, all lanes at once
+        // (branch-free, so the loop vectorises); indices kept as f64.
+        let mut top = [[f64::NEG_INFINITY; LANES]; 2];
+        let mut arg = [[0.0; LANES]; 2];
+        for (i, (fi, &bi)) in fb[..n].iter().zip(beta.iter()).enumerate() {
+            for end in 0..2 {
+                let q = if end == 0 { q_lo } else { q_hi };
+                for lane in 0..LANES {
+                    let v = fi[lane] + bi * (q - e[lane]);
+                    let up = v > top[end][lane];
+                    top[end][lane] = if up { v } else { top[end][lane] };
+                    arg[end][lane] = if up { i as f64 } else { arg[end][lane] };
+                }
+            }
+        }
+        for lane in 0..xb.len() {
+            let (i_lo, i_hi) = (arg[0][lane] as usize, arg[1][lane] as usize);
+            if i_lo == i_hi {
+                // The upper envelope's slope never decreases, so one line
+                // on top at both ends is on top throughout.
+                whole[i_lo] += 1.0;
+                continue;
+            }
+            let (t_lo, t_hi) = (q_lo - e[lane], q_hi - e[lane]);
             let mut bound = f64::NEG_INFINITY;
             for i in 0..n {
                 let fi = fb[i][lane];
@@ -358,12 +387,10 @@ pub(crate) fn value<P: Posterior>(
                 cand[nc & (MAX_REPRESENTERS - 1)] = i;
                 nc += (high >= bound) as usize;
             }
-            if nc == 1 {
-                whole[cand[0]] += 1.0;
-                continue;
-            }
-            for (j, &qj) in b.q.iter().enumerate() {
-                let t = qj - e;
+            counts[i_lo] += 1.0;
+            counts[(ny - 1) * n + i_hi] += 1.0;
+            for (j, &qj) in b.q.iter().enumerate().take(ny - 1).skip(1) {
+                let t = qj - e[lane];
                 let mut best = cand[0];
                 let mut top = f64::NEG_INFINITY;
                 for &i in &cand[..nc] {

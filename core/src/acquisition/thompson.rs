@@ -5,10 +5,13 @@
 //! Cost. A dense sampler factorises the m × m posterior covariance
 //! C = K_TT − W_Tᵀ W_T (W_T = L⁻¹ K_XT) in O(m³) per draw. Here the draws of
 //! one context share one trial set, and C is factorised once by a pivoted
-//! (greedy, largest-residual-first) Cholesky C ≈ G Gᵀ (Harbrecht, Peters &
-//! Schneider 2012) of rank r ≤ `max_rank`, stopped when every residual
-//! variance is at most `RELATIVE_TOLERANCE` × the largest posterior variance
-//! on the trial set. A draw is f = μ_T + G z + diag(R)^{1/2} ξ with z, ξ
+//! Cholesky C ≈ G Gᵀ (Harbrecht, Peters & Schneider 2012) of rank
+//! r ≤ `max_rank`, stopped when every residual variance is at most
+//! `RELATIVE_TOLERANCE` × the largest posterior variance on the trial set.
+//! Pivots are taken in batches from the 8 largest residuals, each kept only
+//! while its updated residual is at least half the largest of the pass
+//! (relaxed greedy pivoting): one pass over W_T and G then serves several
+//! columns, and those passes, not the arithmetic, bound the cost. A draw is f = μ_T + G z + diag(R)^{1/2} ξ with z, ξ
 //! standard normal: adding the residual diagonal R = diag(C − G Gᵀ) keeps
 //! every marginal variance exact, and each covariance entry is off by at
 //! most max R (Cauchy–Schwarz on the positive semi-definite remainder).
@@ -27,6 +30,10 @@ use crate::{Error, Posterior};
 /// Pivoted Cholesky stops once every residual variance is below this share
 /// of the largest posterior variance over the trial points.
 pub const RELATIVE_TOLERANCE: f64 = 1e-8;
+
+/// Pivot columns computed per pass over the trial points' whitened rows:
+/// the pass is bound by memory traffic (m × (n + r) values), not arithmetic.
+const BATCH: usize = 8;
 
 /// Sizes of one Thompson-sampling run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -191,33 +198,79 @@ pub(crate) fn factorise<P: Posterior>(
         }
         largest = largest.max(resid[t]);
     }
-    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, one column per step.
+    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
     let tol = RELATIVE_TOLERANCE * largest;
     let mut rank = 0;
     while rank < rmax {
-        let (p, dp) = argmax(resid);
-        if dp <= tol {
+        // Candidates: the largest residual variances above the tolerance.
+        let want = BATCH.min(rmax - rank);
+        let mut piv = [0usize; BATCH];
+        let mut np = 0;
+        while np < want {
+            let (p, dp) = argmax_excluding(resid, &piv[..np]);
+            if dp <= tol {
+                break;
+            }
+            piv[np] = p;
+            np += 1;
+        }
+        if np == 0 {
             break;
         }
-        let root = libm::sqrt(dp);
-        for i in 0..m {
-            let gi = if i == p {
-                root
-            } else {
-                let c = posterior
-                    .prior_covariance(&xt[i * d..(i + 1) * d], &xt[p * d..(p + 1) * d])
-                    - dot(&wt[i * n..(i + 1) * n], &wt[p * n..(p + 1) * n])
-                    - dot(&g[i * rmax..i * rmax + rank], &g[p * rmax..p * rmax + rank]);
-                c / root
-            };
-            g[i * rmax + rank] = gi;
+        // Which candidates join: a small pivoted Cholesky of their residual
+        // covariance S (np × np). A candidate joins while its updated
+        // residual is at least half the largest residual of the pass
+        // (relaxed greedy pivoting: a batch of near-duplicates cannot fill
+        // the rank), so the full columns are computed only for members.
+        let res = |g: &[f64], i: usize, p: usize| {
+            posterior.prior_covariance(&xt[i * d..(i + 1) * d], &xt[p * d..(p + 1) * d])
+                - dot(&wt[i * n..(i + 1) * n], &wt[p * n..(p + 1) * n])
+                - dot(&g[i * rmax..i * rmax + rank], &g[p * rmax..p * rmax + rank])
+        };
+        let top = resid[piv[0]];
+        let mut small = [[0.0; BATCH]; BATCH];
+        let mut members = [0usize; BATCH];
+        let mut nm = 0;
+        for j in 0..np {
+            let mut row = [0.0; BATCH];
+            for a in 0..nm {
+                let mut v = res(g, piv[j], piv[members[a]]);
+                for b in 0..a {
+                    v -= row[b] * small[a][b];
+                }
+                row[a] = v / small[a][a];
+            }
+            let dj = res(g, piv[j], piv[j]) - row[..nm].iter().map(|v| v * v).sum::<f64>();
+            if dj > tol && dj >= 0.5 * top {
+                row[nm] = libm::sqrt(dj);
+                small[nm] = row;
+                members[nm] = j;
+                nm += 1;
+            }
         }
+        // The members' columns in one pass over the trial points' rows.
+        let start = rank;
         for i in 0..m {
-            let gi = g[i * rmax + rank];
-            resid[i] = (resid[i] - gi * gi).max(0.0);
+            let mut gi = [0.0; BATCH];
+            for a in 0..nm {
+                let mut v = res(g, i, piv[members[a]]);
+                for b in 0..a {
+                    v -= gi[b] * small[a][b];
+                }
+                gi[a] = v / small[a][a];
+            }
+            for a in 0..nm {
+                g[i * rmax + start + a] = gi[a];
+                resid[i] = (resid[i] - gi[a] * gi[a]).max(0.0);
+            }
         }
-        resid[p] = 0.0;
-        rank += 1;
+        for &j in &members[..nm] {
+            resid[piv[j]] = 0.0;
+        }
+        rank += nm;
+        if rank == start {
+            break;
+        }
     }
     let residual = resid.iter().fold(0.0f64, |a, &b| a.max(b));
     Ok((
@@ -275,11 +328,11 @@ pub(crate) fn draw(
     Ok(())
 }
 
-/// Index and value of the largest entry (lowest index on ties).
-fn argmax(v: &[f64]) -> (usize, f64) {
+/// Index and value of the largest entry not in `skip` (lowest index on ties).
+fn argmax_excluding(v: &[f64], skip: &[usize]) -> (usize, f64) {
     let mut best = (0, f64::NEG_INFINITY);
     for (i, &x) in v.iter().enumerate() {
-        if x > best.1 {
+        if x > best.1 && !skip.contains(&i) {
             best = (i, x);
         }
     }
