@@ -11,10 +11,14 @@
 extern crate std;
 
 pub mod error;
+pub mod gp;
+pub mod kernel;
+pub mod linalg;
 pub mod optimise;
 pub mod posterior;
 pub mod random;
 pub mod special;
 
 pub use error::Error;
+pub use gp::MAX_DIM;
 pub use posterior::Posterior;

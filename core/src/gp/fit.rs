@@ -1,0 +1,211 @@
+//! Hyperparameter fit: maximum of the log marginal likelihood over the
+//! log-parameters within the configured bounds, by projected L-BFGS
+//! (`crate::optimise::lbfgs`) from a warm start at the current values plus
+//! seeded uniform random starts in the log-box (the reference refits with
+//! one L-BFGS-B run and one random restart; notes §1).
+
+use super::likelihood::{Data, Scratch, log_likelihood_and_gradient};
+use super::model::{GpModel, Storage, kernel_from};
+use super::{GpConfig, MAX_DIM};
+use crate::Error;
+use crate::linalg::packed_len;
+use crate::optimise::lbfgs::minimise;
+use crate::random::Rng;
+
+/// What a fit did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitReport {
+    /// log p(ỹ | θ) of the standardised outputs at the chosen θ.
+    pub log_marginal_likelihood: f64,
+    /// Starts run (warm start + restarts; 0 when the config is `fixed`).
+    pub starts: usize,
+    /// Likelihood evaluations over all starts.
+    pub evaluations: usize,
+    /// Whether the optimiser run that gave the chosen θ met its tolerance.
+    pub converged: bool,
+    /// Jitter of the resulting factor (standardised units).
+    pub jitter: f64,
+}
+
+const PARAMS: usize = MAX_DIM + 2;
+
+impl<S: Storage> GpModel<S> {
+    /// f64 scratch [`Self::fit`] and [`Self::log_marginal_likelihood_gradient`]
+    /// need: two packed capacity² triangles, α, ỹ and the optimiser's workspace.
+    pub fn fit_work_len(config: &GpConfig) -> usize {
+        let cap = config.capacity;
+        packed_len(cap)
+            .unwrap_or(usize::MAX)
+            .saturating_mul(2)
+            .saturating_add(cap.saturating_mul(2))
+            .saturating_add(config.fit.lbfgs.required_len(config.dim + 2))
+    }
+
+    /// θ of the current hyperparameters (unit-box / standardised units).
+    fn log_parameters(&self) -> [f64; PARAMS] {
+        let d = self.config.dim;
+        let mut theta = [0.0; PARAMS];
+        for i in 0..d {
+            theta[i] = libm::log(self.length_scales[i]);
+        }
+        theta[d] = libm::log(self.kernel.signal_variance);
+        theta[d + 1] = libm::log(self.noise);
+        theta
+    }
+
+    /// log p(ỹ | θ) at the current hyperparameters and its gradient in
+    /// θ = (log ℓ_0, …, log ℓ_{d−1}, log σ², log σ_n²) into
+    /// `gradient[..dim + 2]` (log-parameter gradients are the same in user
+    /// and internal units). `work` ≥ [`Self::fit_work_len`].
+    pub fn log_marginal_likelihood_gradient(
+        &self,
+        gradient: &mut [f64],
+        work: &mut [f64],
+    ) -> Result<f64, Error> {
+        let d = self.config.dim;
+        if gradient.len() < d + 2 {
+            return Err(Error::DimensionMismatch {
+                expected: d + 2,
+                found: gradient.len(),
+            });
+        }
+        let theta = self.log_parameters();
+        let (mut scratch, y, _) = self.split_work(work)?;
+        let data = self.data(y);
+        log_likelihood_and_gradient(&data, &theta[..d + 2], &mut scratch, gradient)
+    }
+
+    /// Carves the fit work buffer and fills ỹ; returns the likelihood
+    /// scratch, ỹ and the optimiser's workspace.
+    fn split_work<'w>(
+        &self,
+        work: &'w mut [f64],
+    ) -> Result<(Scratch<'w>, &'w [f64], &'w mut [f64]), Error> {
+        let required = Self::fit_work_len(&self.config);
+        if work.len() < required {
+            return Err(Error::BufferTooSmall {
+                required,
+                provided: work.len(),
+            });
+        }
+        let cap = self.config.capacity;
+        let tri = packed_len(cap).unwrap_or(0);
+        let (l, rest) = work.split_at_mut(tri);
+        let (m, rest) = rest.split_at_mut(tri);
+        let (alpha, rest) = rest.split_at_mut(cap);
+        let (y, rest) = rest.split_at_mut(cap);
+        let view = self.view();
+        for (t, v) in y.iter_mut().zip(&view.y[..self.len]) {
+            *t = (v - self.y_mean) / self.y_scale;
+        }
+        Ok((Scratch { l, m, alpha }, y, rest))
+    }
+
+    fn data<'d>(&'d self, y: &'d [f64]) -> Data<'d> {
+        Data {
+            kind: self.config.kernel,
+            x_unit: self.view().x_unit,
+            y,
+            dim: self.config.dim,
+            n: self.len,
+            base_jitter: self.config.fit.jitter,
+        }
+    }
+
+    /// Fits the hyperparameters (see the module docs). Restarts draw from
+    /// `Rng::new(seed, stream)`, so the result follows from (seed, stream)
+    /// and the data alone. With `fit.fixed` nothing changes.
+    ///
+    /// Errors, with the model unchanged: `NoObservations`, `BufferTooSmall`,
+    /// `NumericalFailure` if no start could be evaluated.
+    pub fn fit(&mut self, seed: u64, stream: u64, work: &mut [f64]) -> Result<FitReport, Error> {
+        let fitc = self.config.fit;
+        if fitc.fixed {
+            return Ok(FitReport {
+                log_marginal_likelihood: self.log_marginal_likelihood(),
+                starts: 0,
+                evaluations: 0,
+                converged: true,
+                jitter: self.jitter,
+            });
+        }
+        if self.len == 0 {
+            return Err(Error::NoObservations);
+        }
+        let d = self.config.dim;
+        let p = d + 2;
+        let mut lower = [0.0; PARAMS];
+        let mut upper = [0.0; PARAMS];
+        let bounds = [
+            fitc.length_scale_bounds,
+            fitc.signal_variance_bounds,
+            fitc.noise_variance_bounds,
+        ];
+        for i in 0..p {
+            let b = bounds[if i < d { 0 } else { i - d + 1 }];
+            lower[i] = libm::log(b[0]);
+            upper[i] = libm::log(b[1]);
+        }
+        let warm = self.log_parameters();
+        let (mut scratch, y, lbfgs_work) = self.split_work(work)?;
+        let data = self.data(y);
+        let n = self.len as f64;
+        let mut rng = Rng::new(seed, stream);
+        let mut best: Option<([f64; PARAMS], f64, bool)> = None;
+        let mut evaluations = 0;
+        for start in 0..=fitc.restarts {
+            let mut theta = [0.0; PARAMS];
+            for i in 0..p {
+                theta[i] = if start == 0 {
+                    warm[i].clamp(lower[i], upper[i])
+                } else {
+                    rng.uniform_in(lower[i], upper[i])
+                };
+            }
+            // Minimise −log p / n: the tolerances then do not scale with n.
+            let objective = |t: &[f64], g: &mut [f64]| match log_likelihood_and_gradient(
+                &data,
+                t,
+                &mut scratch,
+                g,
+            ) {
+                Ok(v) => {
+                    g.iter_mut().for_each(|gi| *gi = -*gi / n);
+                    -v / n
+                }
+                Err(_) => f64::NAN,
+            };
+            let result = minimise(
+                objective,
+                &mut theta[..p],
+                &lower[..p],
+                &upper[..p],
+                &fitc.lbfgs,
+                lbfgs_work,
+            );
+            if let Ok(report) = result {
+                evaluations += report.evaluations;
+                if best.is_none_or(|(_, v, _)| report.value < v) {
+                    best = Some((theta, report.value, report.converged));
+                }
+            } else {
+                evaluations += 1;
+            }
+        }
+        let (theta, _, converged) = best.ok_or(Error::NumericalFailure)?;
+        let mut length_scales = [0.0; MAX_DIM];
+        for i in 0..d {
+            length_scales[i] = libm::exp(theta[i]);
+        }
+        let kernel = kernel_from(&self.config, &length_scales, libm::exp(theta[d]))
+            .ok_or(Error::NumericalFailure)?;
+        self.refactorise(kernel, length_scales, libm::exp(theta[d + 1]))?;
+        Ok(FitReport {
+            log_marginal_likelihood: self.log_marginal_likelihood(),
+            starts: fitc.restarts + 1,
+            evaluations,
+            converged,
+            jitter: self.jitter,
+        })
+    }
+}

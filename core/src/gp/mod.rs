@@ -1,0 +1,203 @@
+//! Gaussian-process regression in a fixed, caller-provided buffer
+//! (Rasmussen & Williams 2006, ch. 2 and 5).
+//!
+//! Inputs are mapped to the unit box [0, 1]^d from the configured bounds and
+//! outputs standardised (ỹ = (y − mean) / std, refreshed on every `add`);
+//! hyperparameters live in those units inside and are converted at the API.
+//! The Cholesky factor L of K + (σ_n² + jitter) I is stored packed and grows
+//! by one row per observation (`crate::linalg`).
+
+// Index loops mirror the formulas (several arrays per index).
+#![allow(clippy::needless_range_loop)]
+
+mod fit;
+mod likelihood;
+mod model;
+
+pub use fit::FitReport;
+pub use model::{Gp, GpModel, OwnedGp, Storage};
+
+use crate::Error;
+pub use crate::kernel::KernelKind;
+use crate::optimise::lbfgs::LbfgsConfig;
+
+/// Bound on the total input dimension (context plus parameters).
+pub const MAX_DIM: usize = 12;
+
+/// Smallest jitter the escalation ladder uses when the base is below it.
+pub const MIN_ESCALATED_JITTER: f64 = 1e-10;
+/// Largest jitter (standardised units) before a factorisation is given up.
+pub const MAX_JITTER: f64 = 1e-2;
+
+/// Kernel hyperparameters in the user's units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hyperparameters {
+    /// Length scale of each input, in that input's units (first `dim` used).
+    pub length_scales: [f64; MAX_DIM],
+    /// Signal variance σ², in output units squared.
+    pub signal_variance: f64,
+    /// Observation noise variance σ_n², in output units squared.
+    pub noise_variance: f64,
+}
+
+/// Hyperparameter fitting: bounds on the parameters (unit-box and
+/// standardised units, searched in log space), restarts and optimiser.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitConfig {
+    /// Never fit; the configured hyperparameters are kept. Outputs are then
+    /// only centred, not scaled, so σ² and σ_n² keep the user's units.
+    pub fixed: bool,
+    /// Random restarts besides the warm start from the current values.
+    pub restarts: usize,
+    /// [min, max] of each length scale in unit-box units.
+    pub length_scale_bounds: [f64; 2],
+    /// [min, max] of σ² in standardised units.
+    pub signal_variance_bounds: [f64; 2],
+    /// [min, max] of σ_n² in standardised units.
+    pub noise_variance_bounds: [f64; 2],
+    /// Optimiser settings for each start.
+    pub lbfgs: LbfgsConfig,
+    /// Base diagonal jitter (standardised units), escalated ×10 on failure.
+    pub jitter: f64,
+}
+
+impl Default for FitConfig {
+    /// One random restart; the bounds of the reference (scikit-learn-style
+    /// normalised targets): ℓ ∈ [0.01, 10], σ² ∈ [0.01, 100],
+    /// σ_n² ∈ [1e-8, 1]; jitter 1e-10 as in the reference.
+    fn default() -> Self {
+        Self {
+            fixed: false,
+            restarts: 1,
+            length_scale_bounds: [1e-2, 1e1],
+            signal_variance_bounds: [1e-2, 1e2],
+            noise_variance_bounds: [1e-8, 1.0],
+            lbfgs: LbfgsConfig {
+                memory: 6,
+                max_iterations: 60,
+                gradient_tolerance: 1e-5,
+                value_tolerance: 1e-9,
+            },
+            jitter: 1e-10,
+        }
+    }
+}
+
+/// Everything that sizes and parameterises a GP; plain data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GpConfig {
+    /// Input dimension d (1..=MAX_DIM).
+    pub dim: usize,
+    /// Lower bounds of the inputs (first `dim` used).
+    pub lower: [f64; MAX_DIM],
+    /// Upper bounds of the inputs (first `dim` used), each above its lower bound.
+    pub upper: [f64; MAX_DIM],
+    /// Maximum number of observations.
+    pub capacity: usize,
+    pub kernel: KernelKind,
+    /// Starting hyperparameters in user units; None: ℓ = 0.25 of each input's
+    /// range, σ² = 1 and σ_n² = 1e-3 in standardised units.
+    pub initial: Option<Hyperparameters>,
+    pub fit: FitConfig,
+}
+
+/// Default length scale in unit-box units.
+pub(crate) const DEFAULT_LENGTH_SCALE: f64 = 0.25;
+/// Default signal variance in standardised units.
+pub(crate) const DEFAULT_SIGNAL_VARIANCE: f64 = 1.0;
+/// Default noise variance in standardised units.
+pub(crate) const DEFAULT_NOISE_VARIANCE: f64 = 1e-3;
+
+impl GpConfig {
+    /// A configuration with default kernel, hyperparameters and fit over the
+    /// box [lower, upper]. Errors as [`GpConfig::validate`].
+    pub fn new(lower: &[f64], upper: &[f64], capacity: usize) -> Result<Self, Error> {
+        if lower.len() != upper.len() {
+            return Err(Error::DimensionMismatch {
+                expected: lower.len(),
+                found: upper.len(),
+            });
+        }
+        if lower.is_empty() || lower.len() > MAX_DIM {
+            return Err(Error::InvalidConfig("dim"));
+        }
+        let mut config = Self {
+            dim: lower.len(),
+            lower: [0.0; MAX_DIM],
+            upper: [1.0; MAX_DIM],
+            capacity,
+            kernel: KernelKind::default(),
+            initial: None,
+            fit: FitConfig::default(),
+        };
+        config.lower[..lower.len()].copy_from_slice(lower);
+        config.upper[..upper.len()].copy_from_slice(upper);
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every field; the error names the first invalid one.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.dim == 0 || self.dim > MAX_DIM {
+            return Err(Error::InvalidConfig("dim"));
+        }
+        for i in 0..self.dim {
+            if !self.lower[i].is_finite() {
+                return Err(Error::InvalidConfig("lower"));
+            }
+            let width = self.upper[i] - self.lower[i];
+            if !(self.upper[i].is_finite() && width > 0.0 && width.is_finite()) {
+                return Err(Error::InvalidConfig("upper"));
+            }
+        }
+        if self.capacity == 0 {
+            return Err(Error::InvalidConfig("capacity"));
+        }
+        if let Some(h) = &self.initial {
+            validate_hyperparameters(h, self.dim).map_err(|_| Error::InvalidConfig("initial"))?;
+        }
+        let fit = &self.fit;
+        let positive_range = |b: [f64; 2]| b[0] > 0.0 && b[0] <= b[1] && b[1].is_finite();
+        if !positive_range(fit.length_scale_bounds) {
+            return Err(Error::InvalidConfig("fit.length_scale_bounds"));
+        }
+        if !positive_range(fit.signal_variance_bounds) {
+            return Err(Error::InvalidConfig("fit.signal_variance_bounds"));
+        }
+        if !positive_range(fit.noise_variance_bounds) {
+            return Err(Error::InvalidConfig("fit.noise_variance_bounds"));
+        }
+        if !(fit.jitter.is_finite() && (0.0..=MAX_JITTER).contains(&fit.jitter)) {
+            return Err(Error::InvalidConfig("fit.jitter"));
+        }
+        let tolerances = [fit.lbfgs.gradient_tolerance, fit.lbfgs.value_tolerance];
+        if tolerances.iter().any(|t| t.is_nan() || *t < 0.0) {
+            return Err(Error::InvalidConfig("fit.lbfgs"));
+        }
+        Ok(())
+    }
+}
+
+/// Length scales positive and finite for the first `dim` inputs, σ² positive
+/// and finite, σ_n² non-negative and finite.
+pub(crate) fn validate_hyperparameters(h: &Hyperparameters, dim: usize) -> Result<(), Error> {
+    let ok_ls = h.length_scales[..dim.min(MAX_DIM)]
+        .iter()
+        .all(|l| l.is_finite() && *l > 0.0);
+    let ok_s = h.signal_variance.is_finite() && h.signal_variance > 0.0;
+    let ok_n = h.noise_variance.is_finite() && h.noise_variance >= 0.0;
+    if ok_ls && ok_s && ok_n {
+        Ok(())
+    } else if h.length_scales[..dim.min(MAX_DIM)]
+        .iter()
+        .chain([&h.signal_variance, &h.noise_variance])
+        .any(|v| !v.is_finite())
+    {
+        Err(Error::NonFinite)
+    } else {
+        Err(Error::OutOfBounds)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,809 @@
+//! The GP model: storage layout, observations, factor and predictions.
+//!
+//! Posterior (Rasmussen & Williams 2006, Alg. 2.1, in standardised units):
+//! with L Lᵀ = K + (σ_n² + jitter) I, z = L⁻¹ ỹ and w(x) = L⁻¹ k(X, x),
+//! μ(x) = w(x)·z and cov(a, b) = k(a, b) − w(a)·w(b).
+
+use super::{
+    DEFAULT_LENGTH_SCALE, DEFAULT_NOISE_VARIANCE, DEFAULT_SIGNAL_VARIANCE, GpConfig,
+    Hyperparameters, MAX_DIM, MAX_JITTER, MIN_ESCALATED_JITTER, validate_hyperparameters,
+};
+use crate::Error;
+use crate::Posterior;
+use crate::kernel::Kernel;
+use crate::linalg::{self, cholesky_append_row, dot, packed_len, solve_lower};
+use crate::random::Rng;
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for &mut [f64] {}
+    impl<const N: usize> Sealed for [f64; N] {}
+}
+
+/// Backing store of a [`GpModel`]: a borrowed slice or an owned array. Sealed,
+/// so its length cannot change behind the model's back.
+pub trait Storage: sealed::Sealed {
+    fn slice(&self) -> &[f64];
+    fn slice_mut(&mut self) -> &mut [f64];
+}
+
+impl Storage for &mut [f64] {
+    fn slice(&self) -> &[f64] {
+        self
+    }
+    fn slice_mut(&mut self) -> &mut [f64] {
+        self
+    }
+}
+
+impl<const N: usize> Storage for [f64; N] {
+    fn slice(&self) -> &[f64] {
+        self
+    }
+    fn slice_mut(&mut self) -> &mut [f64] {
+        self
+    }
+}
+
+/// A GP whose storage is borrowed from a caller buffer of f64.
+pub type Gp<'a> = GpModel<&'a mut [f64]>;
+/// A GP owning an array of N f64 (N ≥ `required_len`), for Rust users.
+pub type OwnedGp<const N: usize> = GpModel<[f64; N]>;
+
+/// Offsets of the parts of the buffer.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Layout {
+    x_user: usize,
+    x_unit: usize,
+    y: usize,
+    z: usize,
+    l: usize,
+    total: usize,
+}
+
+impl Layout {
+    fn new(config: &GpConfig) -> Result<Self, Error> {
+        let overflow = Error::InvalidConfig("capacity");
+        let cap = config.capacity;
+        let xs = cap.checked_mul(config.dim).ok_or(overflow)?;
+        let x_user = 0;
+        let x_unit = xs;
+        let y = x_unit.checked_add(xs).ok_or(overflow)?;
+        let z = y.checked_add(cap).ok_or(overflow)?;
+        let l = z.checked_add(cap).ok_or(overflow)?;
+        let total = l
+            .checked_add(packed_len(cap).ok_or(overflow)?)
+            .ok_or(overflow)?;
+        Ok(Self {
+            x_user,
+            x_unit,
+            y,
+            z,
+            l,
+            total,
+        })
+    }
+}
+
+/// Mutable views of the buffer's parts.
+pub(super) struct Parts<'b> {
+    pub x_user: &'b mut [f64],
+    pub x_unit: &'b mut [f64],
+    pub y: &'b mut [f64],
+    pub z: &'b mut [f64],
+    pub l: &'b mut [f64],
+}
+
+/// Shared views of the buffer's parts.
+#[derive(Clone, Copy)]
+pub(super) struct View<'b> {
+    pub x_user: &'b [f64],
+    pub x_unit: &'b [f64],
+    pub y: &'b [f64],
+    pub z: &'b [f64],
+    pub l: &'b [f64],
+}
+
+impl Layout {
+    // The buffer is at least `total` long (checked in `new`, and `Storage`
+    // cannot change its length), so the splits are in range.
+    fn parts<'b>(&self, buf: &'b mut [f64]) -> Parts<'b> {
+        let (x_user, rest) = buf.split_at_mut(self.x_unit - self.x_user);
+        let (x_unit, rest) = rest.split_at_mut(self.y - self.x_unit);
+        let (y, rest) = rest.split_at_mut(self.z - self.y);
+        let (z, rest) = rest.split_at_mut(self.l - self.z);
+        let (l, _) = rest.split_at_mut(self.total - self.l);
+        Parts {
+            x_user,
+            x_unit,
+            y,
+            z,
+            l,
+        }
+    }
+
+    fn view<'b>(&self, buf: &'b [f64]) -> View<'b> {
+        View {
+            x_user: &buf[self.x_user..self.x_unit],
+            x_unit: &buf[self.x_unit..self.y],
+            y: &buf[self.y..self.z],
+            z: &buf[self.z..self.l],
+            l: &buf[self.l..self.total],
+        }
+    }
+}
+
+/// A Gaussian process over a fixed-capacity buffer (see the module docs).
+pub struct GpModel<S: Storage> {
+    pub(super) config: GpConfig,
+    pub(super) storage: S,
+    pub(super) layout: Layout,
+    pub(super) len: usize,
+    /// Unit-box length scales, standardised signal variance.
+    pub(super) kernel: Kernel,
+    /// Unit-box length scales (kept as given, so they round-trip exactly).
+    pub(super) length_scales: [f64; MAX_DIM],
+    /// Standardised noise variance.
+    pub(super) noise: f64,
+    pub(super) jitter: f64,
+    pub(super) y_mean: f64,
+    pub(super) y_scale: f64,
+}
+
+/// Next rung of the jitter ladder, None past `MAX_JITTER`.
+pub(super) fn next_jitter(jitter: f64) -> Option<f64> {
+    let next = if jitter < MIN_ESCALATED_JITTER {
+        MIN_ESCALATED_JITTER
+    } else {
+        10.0 * jitter
+    };
+    // 1.5: the ladder's products of ten are inexact.
+    (next <= 1.5 * MAX_JITTER).then_some(next)
+}
+
+/// Row i of K + (σ_n² + jitter) I into `row[..=i]`; the one place kernel
+/// rows are formed, so incremental and full factors see identical inputs.
+#[inline]
+pub(super) fn kernel_row(
+    kernel: &Kernel,
+    diagonal_extra: f64,
+    x_unit: &[f64],
+    dim: usize,
+    i: usize,
+    row: &mut [f64],
+) {
+    let xi = &x_unit[i * dim..(i + 1) * dim];
+    for (j, r) in row[..i].iter_mut().enumerate() {
+        *r = kernel.value(xi, &x_unit[j * dim..(j + 1) * dim]);
+    }
+    row[i] = kernel.value(xi, xi) + diagonal_extra;
+}
+
+/// Factorises the n × n kernel matrix row by row at `jitter`, escalating
+/// along the ladder on failure; returns the jitter that succeeded.
+pub(super) fn factorise(
+    kernel: &Kernel,
+    noise: f64,
+    x_unit: &[f64],
+    dim: usize,
+    n: usize,
+    l: &mut [f64],
+    mut jitter: f64,
+) -> Result<f64, Error> {
+    loop {
+        match factorise_at(kernel, noise + jitter, x_unit, dim, n, l) {
+            Ok(()) => return Ok(jitter),
+            Err(Error::NotPositiveDefinite) => {
+                jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+fn factorise_at(
+    kernel: &Kernel,
+    diagonal_extra: f64,
+    x_unit: &[f64],
+    dim: usize,
+    n: usize,
+    l: &mut [f64],
+) -> Result<(), Error> {
+    for i in 0..n {
+        let start = i * (i + 1) / 2;
+        kernel_row(
+            kernel,
+            diagonal_extra,
+            x_unit,
+            dim,
+            i,
+            &mut l[start..=start + i],
+        );
+        cholesky_append_row(l, i)?;
+    }
+    Ok(())
+}
+
+/// Output centring and scaling of y: (mean, std), std = 1 when `fixed` or
+/// when all values are equal; None if the mean or std overflows.
+pub(super) fn standardisation(y: &[f64], fixed: bool) -> Option<(f64, f64)> {
+    if y.is_empty() {
+        return Some((0.0, 1.0));
+    }
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    if !mean.is_finite() {
+        return None;
+    }
+    if fixed {
+        return Some((mean, 1.0));
+    }
+    let std = libm::sqrt(y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n);
+    if !std.is_finite() {
+        return None;
+    }
+    Some((mean, if std > 0.0 { std } else { 1.0 }))
+}
+
+impl<S: Storage> GpModel<S> {
+    /// Number of f64 the storage needs for `config`; validates the config.
+    pub fn required_len(config: &GpConfig) -> Result<usize, Error> {
+        config.validate()?;
+        Ok(Layout::new(config)?.total)
+    }
+
+    /// A model without observations over `storage` (at least
+    /// [`Self::required_len`] long), with the configured or default
+    /// hyperparameters.
+    pub fn new(config: &GpConfig, storage: S) -> Result<Self, Error> {
+        let required = Self::required_len(config)?;
+        let provided = storage.slice().len();
+        if provided < required {
+            return Err(Error::BufferTooSmall { required, provided });
+        }
+        let mut length_scales = [0.0; MAX_DIM];
+        let (signal, noise) = match &config.initial {
+            Some(h) => {
+                for i in 0..config.dim {
+                    length_scales[i] = h.length_scales[i] / (config.upper[i] - config.lower[i]);
+                }
+                (h.signal_variance, h.noise_variance)
+            }
+            None => {
+                length_scales[..config.dim].fill(DEFAULT_LENGTH_SCALE);
+                (DEFAULT_SIGNAL_VARIANCE, DEFAULT_NOISE_VARIANCE)
+            }
+        };
+        let kernel =
+            kernel_from(config, &length_scales, signal).ok_or(Error::InvalidConfig("initial"))?;
+        Ok(Self {
+            config: *config,
+            storage,
+            layout: Layout::new(config)?,
+            len: 0,
+            kernel,
+            length_scales,
+            noise,
+            jitter: config.fit.jitter,
+            y_mean: 0.0,
+            y_scale: 1.0,
+        })
+    }
+
+    pub fn config(&self) -> &GpConfig {
+        &self.config
+    }
+
+    /// Number of observations.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.config.capacity
+    }
+
+    /// Diagonal jitter (standardised units) in the current factor; it rises
+    /// along 1e-10, 1e-9, … ≤ `MAX_JITTER` when a factorisation fails, and
+    /// restarts from the configured base on every full refactorisation.
+    pub fn jitter(&self) -> f64 {
+        self.jitter
+    }
+
+    pub(super) fn view(&self) -> View<'_> {
+        self.layout.view(self.storage.slice())
+    }
+
+    /// Input of observation i in user units.
+    pub fn input(&self, i: usize) -> Option<&[f64]> {
+        if i >= self.len {
+            return None;
+        }
+        let d = self.config.dim;
+        self.view().x_user.get(i * d..(i + 1) * d)
+    }
+
+    /// Output of observation i in user units.
+    pub fn output(&self, i: usize) -> Option<f64> {
+        if i >= self.len {
+            return None;
+        }
+        self.view().y.get(i).copied()
+    }
+
+    /// Current output centring and scale: ỹ = (y − mean) / scale.
+    pub fn output_standardisation(&self) -> (f64, f64) {
+        (self.y_mean, self.y_scale)
+    }
+
+    /// Maps `x` (user units) into the unit box after checking length,
+    /// finiteness and bounds.
+    pub(super) fn to_unit(&self, x: &[f64]) -> Result<[f64; MAX_DIM], Error> {
+        let d = self.config.dim;
+        if x.len() != d {
+            return Err(Error::DimensionMismatch {
+                expected: d,
+                found: x.len(),
+            });
+        }
+        let mut u = [0.0; MAX_DIM];
+        for i in 0..d {
+            if !x[i].is_finite() {
+                return Err(Error::NonFinite);
+            }
+            if x[i] < self.config.lower[i] || x[i] > self.config.upper[i] {
+                return Err(Error::OutOfBounds);
+            }
+            u[i] = unit(&self.config, i, x[i]);
+        }
+        Ok(u)
+    }
+
+    /// Adds the observation (x, y): validates, appends one row to the
+    /// factor (O(n²)) and refreshes the standardisation and z = L⁻¹ỹ (O(n²)).
+    /// If the row fails, the whole factor is rebuilt along the jitter ladder.
+    ///
+    /// Errors, with the model unchanged: `CapacityExhausted`, wrong length,
+    /// `NonFinite`, `OutOfBounds`, `NotPositiveDefinite` beyond `MAX_JITTER`.
+    pub fn add(&mut self, x: &[f64], y: f64) -> Result<(), Error> {
+        let u = self.to_unit(x)?;
+        if !y.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        let n = self.len;
+        if n >= self.config.capacity {
+            return Err(Error::CapacityExhausted);
+        }
+        let d = self.config.dim;
+        let fixed = self.config.fit.fixed;
+        let parts = self.layout.parts(self.storage.slice_mut());
+        // Slot n is unused until `len` grows, so writing it early changes no state.
+        parts.y[n] = y;
+        let (mean, scale) = standardisation(&parts.y[..=n], fixed).ok_or(Error::NonFinite)?;
+        parts.x_user[n * d..(n + 1) * d].copy_from_slice(x);
+        parts.x_unit[n * d..(n + 1) * d].copy_from_slice(&u[..d]);
+        let start = n * (n + 1) / 2;
+        let extra = self.noise + self.jitter;
+        kernel_row(
+            &self.kernel,
+            extra,
+            parts.x_unit,
+            d,
+            n,
+            &mut parts.l[start..=start + n],
+        );
+        let mut jitter = self.jitter;
+        if cholesky_append_row(parts.l, n).is_err() {
+            let escalated = next_jitter(self.jitter).ok_or(Error::NotPositiveDefinite);
+            match escalated.and_then(|j| {
+                factorise(&self.kernel, self.noise, parts.x_unit, d, n + 1, parts.l, j)
+            }) {
+                Ok(j) => jitter = j,
+                Err(e) => {
+                    // Rebuild the previous factor: the same computation, so
+                    // the same bits.
+                    factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
+                    return Err(e);
+                }
+            }
+        }
+        let n = n + 1;
+        for (zi, yi) in parts.z[..n].iter_mut().zip(&parts.y[..n]) {
+            *zi = (yi - mean) / scale;
+        }
+        solve_lower(parts.l, n, parts.z)?;
+        self.len = n;
+        self.jitter = jitter;
+        self.y_mean = mean;
+        self.y_scale = scale;
+        Ok(())
+    }
+
+    /// Posterior mean and latent variance (without noise) at `x`, in user
+    /// units. `scratch` holds at least `len()` f64.
+    pub fn predict(&self, x: &[f64], scratch: &mut [f64]) -> Result<(f64, f64), Error> {
+        let u = self.to_unit(x)?;
+        let (mean, var) = self.predict_unit(&u, scratch)?;
+        Ok((
+            self.y_mean + self.y_scale * mean,
+            self.y_scale * self.y_scale * var,
+        ))
+    }
+
+    /// Standardised mean and variance at a unit-box point; w(x) is left in
+    /// `scratch[..len()]`.
+    fn predict_unit(&self, u: &[f64; MAX_DIM], scratch: &mut [f64]) -> Result<(f64, f64), Error> {
+        let mean = self.whiten_unit(u, scratch)?;
+        let w = &scratch[..self.len];
+        let d = self.config.dim;
+        let prior = self.kernel.value(&u[..d], &u[..d]);
+        Ok((mean, (prior - dot(w, w)).max(0.0)))
+    }
+
+    /// w = L⁻¹ k(X, u) into `w[..len()]`; returns μ = w·z (standardised).
+    fn whiten_unit(&self, u: &[f64; MAX_DIM], w: &mut [f64]) -> Result<f64, Error> {
+        let n = self.len;
+        if w.len() < n {
+            return Err(Error::BufferTooSmall {
+                required: n,
+                provided: w.len(),
+            });
+        }
+        let d = self.config.dim;
+        let view = self.view();
+        for (i, wi) in w[..n].iter_mut().enumerate() {
+            *wi = self.kernel.value(&u[..d], &view.x_unit[i * d..(i + 1) * d]);
+        }
+        solve_lower(view.l, n, w)?;
+        Ok(dot(&w[..n], &view.z[..n]))
+    }
+
+    /// Posterior covariance cov(a, b) of the latent function, user units.
+    /// `scratch` holds at least 2 `len()` f64.
+    pub fn posterior_covariance(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        scratch: &mut [f64],
+    ) -> Result<f64, Error> {
+        let ua = self.to_unit(a)?;
+        let ub = self.to_unit(b)?;
+        let n = self.len;
+        if scratch.len() < 2 * n {
+            return Err(Error::BufferTooSmall {
+                required: 2 * n,
+                provided: scratch.len(),
+            });
+        }
+        let (wa, wb) = scratch.split_at_mut(n);
+        self.whiten_unit(&ua, wa)?;
+        self.whiten_unit(&ub, wb)?;
+        let d = self.config.dim;
+        let c = self.kernel.value(&ua[..d], &ub[..d]) - dot(wa, &wb[..n]);
+        Ok(self.y_scale * self.y_scale * c)
+    }
+
+    /// Scratch for [`Self::joint_posterior`] of m points: m · capacity.
+    pub fn joint_work_len(config: &GpConfig, m: usize) -> usize {
+        m.saturating_mul(config.capacity)
+    }
+
+    /// Number of points in a flat m × d array, checking the shape.
+    fn point_count(&self, points: &[f64]) -> Result<usize, Error> {
+        let d = self.config.dim;
+        let m = points.len() / d;
+        if m * d != points.len() {
+            return Err(Error::DimensionMismatch {
+                expected: (m + 1) * d,
+                found: points.len(),
+            });
+        }
+        Ok(m)
+    }
+
+    /// Joint posterior of m points (row-major m × d in `points`, user units):
+    /// mean into `mean[..m]` and covariance into `cov[..m·m]` (row-major,
+    /// symmetric), user units. `work` ≥ m · len().
+    pub fn joint_posterior(
+        &self,
+        points: &[f64],
+        mean: &mut [f64],
+        cov: &mut [f64],
+        work: &mut [f64],
+    ) -> Result<(), Error> {
+        let m = self.point_count(points)?;
+        check_len(mean.len(), m)?;
+        check_len(cov.len(), m.saturating_mul(m))?;
+        self.joint_standardised(points, m, mean, work, |i, j, c| {
+            cov[i * m + j] = c;
+            cov[j * m + i] = c;
+        })?;
+        let s2 = self.y_scale * self.y_scale;
+        for v in &mut cov[..m * m] {
+            *v *= s2;
+        }
+        for v in &mut mean[..m] {
+            *v = self.y_mean + self.y_scale * *v;
+        }
+        Ok(())
+    }
+
+    /// Standardised joint posterior: mean into `mean[..m]`, each covariance
+    /// (i, j ≤ i) handed to `put`; w vectors in `work[..m·len()]`.
+    fn joint_standardised<F: FnMut(usize, usize, f64)>(
+        &self,
+        points: &[f64],
+        m: usize,
+        mean: &mut [f64],
+        work: &mut [f64],
+        mut put: F,
+    ) -> Result<(), Error> {
+        let n = self.len;
+        let d = self.config.dim;
+        check_len(work.len(), m.saturating_mul(n))?;
+        for p in 0..m {
+            let u = self.to_unit(&points[p * d..(p + 1) * d])?;
+            mean[p] = self.whiten_unit(&u, &mut work[p * n..(p + 1) * n])?;
+        }
+        for i in 0..m {
+            let ui = self.to_unit(&points[i * d..(i + 1) * d])?;
+            for j in 0..=i {
+                let uj = self.to_unit(&points[j * d..(j + 1) * d])?;
+                let c = self.kernel.value(&ui[..d], &uj[..d])
+                    - dot(&work[i * n..(i + 1) * n], &work[j * n..(j + 1) * n]);
+                put(i, j, c);
+            }
+        }
+        Ok(())
+    }
+
+    /// Scratch for [`Self::joint_samples`] of m points: m · capacity for the
+    /// w vectors, m for the mean, m(m+1)/2 for the covariance factor, m draws.
+    pub fn joint_samples_work_len(config: &GpConfig, m: usize) -> usize {
+        Self::joint_work_len(config, m)
+            .saturating_add(m.saturating_mul(2))
+            .saturating_add(packed_len(m).unwrap_or(usize::MAX))
+    }
+
+    /// Joint posterior samples of the latent function at m points: each row
+    /// of `samples` (count × m, count = samples.len() / m) is mean + C ε with
+    /// C Cᵀ the joint covariance (+ jitter) and ε standard normal from `rng`.
+    /// User units. Returns the jitter (standardised units) that made the
+    /// covariance factorisable, escalated from the configured base.
+    pub fn joint_samples(
+        &self,
+        points: &[f64],
+        rng: &mut Rng,
+        samples: &mut [f64],
+        work: &mut [f64],
+    ) -> Result<f64, Error> {
+        let m = self.point_count(points)?;
+        if m == 0 {
+            return Err(Error::DimensionMismatch {
+                expected: self.config.dim,
+                found: 0,
+            });
+        }
+        let count = samples.len() / m;
+        if count * m != samples.len() {
+            return Err(Error::DimensionMismatch {
+                expected: (count + 1) * m,
+                found: samples.len(),
+            });
+        }
+        let required = Self::joint_samples_work_len(&self.config, m);
+        check_len(work.len(), required)?;
+        let (w, rest) = work.split_at_mut(m * self.config.capacity);
+        let (mean, rest) = rest.split_at_mut(m);
+        let (eps, rest) = rest.split_at_mut(m);
+        let chol = &mut rest[..m * (m + 1) / 2];
+        let mut jitter = self.config.fit.jitter;
+        loop {
+            self.joint_standardised(points, m, mean, w, |i, j, c| {
+                chol[i * (i + 1) / 2 + j] = if i == j { c + jitter } else { c };
+            })?;
+            match linalg::cholesky(chol, m) {
+                Ok(()) => break,
+                Err(Error::NotPositiveDefinite) => {
+                    jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        for sample in samples.chunks_exact_mut(m) {
+            for e in eps.iter_mut() {
+                *e = rng.normal();
+            }
+            for (i, s) in sample.iter_mut().enumerate() {
+                let row = &chol[i * (i + 1) / 2..=i * (i + 1) / 2 + i];
+                *s = self.y_mean + self.y_scale * (mean[i] + dot(row, &eps[..=i]));
+            }
+        }
+        Ok(jitter)
+    }
+
+    /// Hyperparameters in user units (σ², σ_n² scaled by the current output
+    /// scale², so they move with the data when outputs are standardised).
+    pub fn hyperparameters(&self) -> Hyperparameters {
+        let mut h = self.standardised_hyperparameters();
+        for i in 0..self.config.dim {
+            h.length_scales[i] *= self.config.upper[i] - self.config.lower[i];
+        }
+        let s2 = self.y_scale * self.y_scale;
+        h.signal_variance *= s2;
+        h.noise_variance *= s2;
+        h
+    }
+
+    /// Hyperparameters as stored: unit-box length scales, standardised
+    /// variances. With [`Self::set_standardised_hyperparameters`] they
+    /// round-trip exactly (for checkpoints).
+    pub fn standardised_hyperparameters(&self) -> Hyperparameters {
+        Hyperparameters {
+            length_scales: self.length_scales,
+            signal_variance: self.kernel.signal_variance,
+            noise_variance: self.noise,
+        }
+    }
+
+    /// Sets hyperparameters given in user units and refactorises (O(n³)),
+    /// jitter from the configured base. On error the model is unchanged.
+    pub fn set_hyperparameters(&mut self, h: &Hyperparameters) -> Result<(), Error> {
+        validate_hyperparameters(h, self.config.dim)?;
+        let mut s = *h;
+        for i in 0..self.config.dim {
+            s.length_scales[i] /= self.config.upper[i] - self.config.lower[i];
+        }
+        let s2 = self.y_scale * self.y_scale;
+        s.signal_variance /= s2;
+        s.noise_variance /= s2;
+        self.set_standardised_hyperparameters(&s)
+    }
+
+    /// Sets hyperparameters in unit-box / standardised units and
+    /// refactorises. On error the model is unchanged.
+    pub fn set_standardised_hyperparameters(&mut self, h: &Hyperparameters) -> Result<(), Error> {
+        validate_hyperparameters(h, self.config.dim)?;
+        let kernel = kernel_from(&self.config, &h.length_scales, h.signal_variance)
+            .ok_or(Error::OutOfBounds)?;
+        self.refactorise(kernel, h.length_scales, h.noise_variance)
+    }
+
+    /// Full refactorisation under new hyperparameters; restores the old
+    /// factor (bit-identically, by recomputing it) on failure.
+    pub(super) fn refactorise(
+        &mut self,
+        kernel: Kernel,
+        length_scales: [f64; MAX_DIM],
+        noise: f64,
+    ) -> Result<(), Error> {
+        let n = self.len;
+        let d = self.config.dim;
+        let base = self.config.fit.jitter;
+        let parts = self.layout.parts(self.storage.slice_mut());
+        let result = factorise(&kernel, noise, parts.x_unit, d, n, parts.l, base).and_then(|j| {
+            let z = &mut parts.z[..n];
+            for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
+                *zi = (yi - self.y_mean) / self.y_scale;
+            }
+            if z.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NumericalFailure);
+            }
+            solve_lower(parts.l, n, z)?;
+            if z.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NumericalFailure);
+            }
+            Ok(j)
+        });
+        match result {
+            Ok(jitter) => {
+                self.kernel = kernel;
+                self.length_scales = length_scales;
+                self.noise = noise;
+                self.jitter = jitter;
+                Ok(())
+            }
+            Err(e) => {
+                let extra = self.noise + self.jitter;
+                factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
+                let z = &mut parts.z[..n];
+                for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
+                    *zi = (yi - self.y_mean) / self.y_scale;
+                }
+                solve_lower(parts.l, n, z)?;
+                Err(e)
+            }
+        }
+    }
+
+    /// log p(ỹ | X, θ) of the standardised outputs at the current
+    /// hyperparameters (R&W eq. 2.30): −½ zᵀz − Σ log L_ii − (n/2) log 2π.
+    /// The user-unit likelihood is this minus n log(scale).
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        let n = self.len;
+        let view = self.view();
+        let z = &view.z[..n];
+        let log_det_half: f64 = (0..n).map(|i| libm::log(view.l[i * (i + 1) / 2 + i])).sum();
+        -0.5 * dot(z, z) - log_det_half - 0.5 * n as f64 * libm::log(2.0 * core::f64::consts::PI)
+    }
+}
+
+fn check_len(len: usize, required: usize) -> Result<(), Error> {
+    if len < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: len,
+        });
+    }
+    Ok(())
+}
+
+#[inline]
+fn unit(config: &GpConfig, i: usize, x: f64) -> f64 {
+    (x - config.lower[i]) / (config.upper[i] - config.lower[i])
+}
+
+/// Kernel in unit-box units; None if a length scale or σ² is not positive
+/// and finite or 1/ℓ² overflows.
+pub(super) fn kernel_from(
+    config: &GpConfig,
+    length_scales: &[f64; MAX_DIM],
+    signal: f64,
+) -> Option<Kernel> {
+    let mut inv = [0.0; MAX_DIM];
+    for i in 0..config.dim {
+        let l = length_scales[i];
+        inv[i] = 1.0 / (l * l);
+        if !(l > 0.0 && l.is_finite() && inv[i].is_finite() && inv[i] > 0.0) {
+            return None;
+        }
+    }
+    (signal > 0.0 && signal.is_finite()).then_some(Kernel {
+        kind: config.kernel,
+        dim: config.dim,
+        inverse_squared_length_scales: inv,
+        signal_variance: signal,
+    })
+}
+
+impl<S: Storage> Posterior for GpModel<S> {
+    fn input_dim(&self) -> usize {
+        self.config.dim
+    }
+
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    fn prior_covariance(&self, a: &[f64], b: &[f64]) -> f64 {
+        let d = self.config.dim;
+        let mut ua = [0.0; MAX_DIM];
+        let mut ub = [0.0; MAX_DIM];
+        for i in 0..d.min(a.len()).min(b.len()) {
+            ua[i] = unit(&self.config, i, a[i]);
+            ub[i] = unit(&self.config, i, b[i]);
+        }
+        self.kernel.value(&ua[..d], &ub[..d])
+    }
+
+    fn noise_variance(&self) -> f64 {
+        self.noise
+    }
+
+    fn whiten(&self, x: &[f64], w: &mut [f64]) -> Result<f64, Error> {
+        let u = self.to_unit(x)?;
+        self.whiten_unit(&u, w)
+    }
+
+    fn length_scale(&self, i: usize) -> f64 {
+        if i < self.config.dim {
+            self.length_scales[i] * (self.config.upper[i] - self.config.lower[i])
+        } else {
+            f64::NAN
+        }
+    }
+}

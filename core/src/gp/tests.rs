@@ -1,0 +1,790 @@
+//! Tests of the GP against a dense, naive reference (std, obviously correct:
+//! kernel from the textbook formula in r, Gaussian elimination with partial
+//! pivoting, no factor reuse).
+
+use super::model::Storage;
+use super::*;
+use crate::Posterior;
+use crate::kernel::KernelKind;
+use crate::linalg::packed_len;
+use crate::random::Rng;
+use std::vec;
+use std::vec::Vec;
+
+const LOWER: [f64; 4] = [-1.0, 2.0, 0.0, -5.0];
+const UPPER: [f64; 4] = [1.0, 5.0, 0.5, 5.0];
+
+fn config(dim: usize, capacity: usize, kernel: KernelKind) -> GpConfig {
+    let mut c = GpConfig::new(&LOWER[..dim], &UPPER[..dim], capacity).unwrap();
+    c.kernel = kernel;
+    c
+}
+
+fn random_point(rng: &mut Rng, c: &GpConfig) -> Vec<f64> {
+    (0..c.dim)
+        .map(|i| rng.uniform_in(c.lower[i], c.upper[i]))
+        .collect()
+}
+
+/// A smooth test function of the unit-box coordinates, in large user units
+/// so that standardisation matters.
+fn target(c: &GpConfig, x: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..c.dim {
+        let u = (x[i] - c.lower[i]) / (c.upper[i] - c.lower[i]);
+        s += (3.0 * u + i as f64).sin() * (1.0 + i as f64);
+    }
+    40.0 + 25.0 * s
+}
+
+fn user_hyperparameters(c: &GpConfig, ls_unit: &[f64], s2: f64, n2: f64) -> Hyperparameters {
+    let mut h = Hyperparameters {
+        length_scales: [1.0; MAX_DIM],
+        signal_variance: s2,
+        noise_variance: n2,
+    };
+    for i in 0..c.dim {
+        h.length_scales[i] = ls_unit[i] * (c.upper[i] - c.lower[i]);
+    }
+    h
+}
+
+/// Everything that makes up a model's state, as bits.
+fn snapshot<S: Storage>(gp: &GpModel<S>) -> Vec<u64> {
+    let n = gp.len();
+    let d = gp.config().dim;
+    let v = gp.view();
+    let h = gp.standardised_hyperparameters();
+    let mut s: Vec<u64> = vec![n as u64];
+    for x in [
+        gp.jitter(),
+        gp.y_mean,
+        gp.y_scale,
+        h.signal_variance,
+        h.noise_variance,
+    ] {
+        s.push(x.to_bits());
+    }
+    s.extend(h.length_scales.iter().map(|x| x.to_bits()));
+    let k = gp.kernel;
+    s.extend(k.inverse_squared_length_scales.iter().map(|x| x.to_bits()));
+    s.push(k.signal_variance.to_bits());
+    for part in [
+        &v.x_user[..n * d],
+        &v.x_unit[..n * d],
+        &v.y[..n],
+        &v.z[..n],
+        &v.l[..packed_len(n).unwrap()],
+    ] {
+        s.extend(part.iter().map(|x| x.to_bits()));
+    }
+    s
+}
+
+// ---- dense reference ----
+
+fn naive_kernel(kind: KernelKind, ls: &[f64], s2: f64, a: &[f64], b: &[f64]) -> f64 {
+    let r = a
+        .iter()
+        .zip(b)
+        .zip(ls)
+        .map(|((x, y), l)| ((x - y) / l).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    s2 * match kind {
+        KernelKind::Matern52 => {
+            let t = 5f64.sqrt() * r;
+            (1.0 + t + t * t / 3.0) * (-t).exp()
+        }
+        KernelKind::Matern32 => {
+            let t = 3f64.sqrt() * r;
+            (1.0 + t) * (-t).exp()
+        }
+        KernelKind::SquaredExponential => (-0.5 * r * r).exp(),
+    }
+}
+
+/// Solves A x = b by Gaussian elimination with partial pivoting; returns x
+/// and log |det A|.
+fn dense_solve(a: &[Vec<f64>], b: &[f64]) -> (Vec<f64>, f64) {
+    let n = b.len();
+    let mut m: Vec<Vec<f64>> = a.to_vec();
+    let mut x = b.to_vec();
+    let mut log_det = 0.0;
+    for col in 0..n {
+        let p = (col..n)
+            .max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))
+            .unwrap();
+        m.swap(col, p);
+        x.swap(col, p);
+        log_det += m[col][col].abs().ln();
+        for r in col + 1..n {
+            let f = m[r][col] / m[col][col];
+            for c in col..n {
+                m[r][c] -= f * m[col][c];
+            }
+            x[r] -= f * x[col];
+        }
+    }
+    for r in (0..n).rev() {
+        let s: f64 = (r + 1..n).map(|c| m[r][c] * x[c]).sum();
+        x[r] = (x[r] - s) / m[r][r];
+    }
+    (x, log_det)
+}
+
+/// The dense model in user units: user-unit length scales, outputs
+/// standardised by the population mean and standard deviation.
+struct Dense {
+    kind: KernelKind,
+    ls: Vec<f64>,
+    s2: f64,
+    n2: f64,
+    x: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    mean: f64,
+    std: f64,
+    jitter: f64,
+}
+
+impl Dense {
+    fn new<S: Storage>(gp: &GpModel<S>) -> Self {
+        let c = gp.config();
+        let n = gp.len();
+        let x: Vec<Vec<f64>> = (0..n).map(|i| gp.input(i).unwrap().to_vec()).collect();
+        let yu: Vec<f64> = (0..n).map(|i| gp.output(i).unwrap()).collect();
+        let mean = yu.iter().sum::<f64>() / n as f64;
+        let std = (yu.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        let h = gp.standardised_hyperparameters();
+        let ls = (0..c.dim)
+            .map(|i| h.length_scales[i] * (c.upper[i] - c.lower[i]))
+            .collect();
+        Self {
+            kind: c.kernel,
+            ls,
+            s2: h.signal_variance,
+            n2: h.noise_variance,
+            y: yu.iter().map(|v| (v - mean) / std).collect(),
+            x,
+            mean,
+            std,
+            jitter: gp.jitter(),
+        }
+    }
+
+    fn k(&self, a: &[f64], b: &[f64]) -> f64 {
+        naive_kernel(self.kind, &self.ls, self.s2, a, b)
+    }
+
+    fn gram(&self) -> Vec<Vec<f64>> {
+        let n = self.x.len();
+        (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        self.k(&self.x[i], &self.x[j])
+                            + if i == j { self.n2 + self.jitter } else { 0.0 }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Mean and covariance of the latent function, user units.
+    fn joint(&self, pts: &[Vec<f64>]) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let kk = self.gram();
+        let (alpha, _) = dense_solve(&kk, &self.y);
+        let ks: Vec<Vec<f64>> = pts
+            .iter()
+            .map(|p| self.x.iter().map(|xi| self.k(xi, p)).collect())
+            .collect();
+        let mean = ks
+            .iter()
+            .map(|k| self.mean + self.std * k.iter().zip(&alpha).map(|(a, b)| a * b).sum::<f64>())
+            .collect();
+        let solved: Vec<Vec<f64>> = ks.iter().map(|k| dense_solve(&kk, k).0).collect();
+        let cov = (0..pts.len())
+            .map(|i| {
+                (0..pts.len())
+                    .map(|j| {
+                        let q: f64 = ks[i].iter().zip(&solved[j]).map(|(a, b)| a * b).sum();
+                        self.std * self.std * (self.k(&pts[i], &pts[j]) - q)
+                    })
+                    .collect()
+            })
+            .collect();
+        (mean, cov)
+    }
+
+    fn log_marginal_likelihood(&self) -> f64 {
+        let (alpha, log_det) = dense_solve(&self.gram(), &self.y);
+        let q: f64 = self.y.iter().zip(&alpha).map(|(a, b)| a * b).sum();
+        let n = self.y.len() as f64;
+        -0.5 * q - 0.5 * log_det - 0.5 * n * (2.0 * std::f64::consts::PI).ln()
+    }
+}
+
+fn relative_error(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(f64::MIN_POSITIVE)
+}
+
+/// A model with n observations of `target` at random points and the given
+/// unit-box hyperparameters (standardised variances), set before the adds.
+fn filled<'b>(
+    c: &GpConfig,
+    buf: &'b mut Vec<f64>,
+    n: usize,
+    seed: u64,
+    ls_unit: &[f64],
+    s2: f64,
+    n2: f64,
+) -> Gp<'b> {
+    let mut rng = Rng::new(seed, 0);
+    buf.resize(Gp::required_len(c).unwrap(), 0.0);
+    let mut gp = Gp::new(c, &mut buf[..]).unwrap();
+    let mut h = gp.standardised_hyperparameters();
+    h.length_scales[..c.dim].copy_from_slice(ls_unit);
+    h.signal_variance = s2;
+    h.noise_variance = n2;
+    gp.set_standardised_hyperparameters(&h).unwrap();
+    for _ in 0..n {
+        let x = random_point(&mut rng, c);
+        gp.add(&x, target(c, &x)).unwrap();
+    }
+    gp
+}
+
+macro_rules! per_kernel {
+    ($($name:ident: $kind:expr,)*) => {$(
+        mod $name {
+            use super::*;
+
+            #[test]
+            fn mean_variance_covariance_and_likelihood_match_the_dense_reference() {
+                let c = config(3, 40, $kind);
+                let mut buf = Vec::new();
+                let gp = filled(&c, &mut buf, 35, 1, &[0.3, 0.5, 0.8], 1.7, 0.02);
+                let dense = Dense::new(&gp);
+                let mut rng = Rng::new(2, 0);
+                let pts: Vec<Vec<f64>> = (0..8).map(|_| random_point(&mut rng, &c)).collect();
+                let (mean, cov) = dense.joint(&pts);
+                let mut scratch = vec![0.0; 2 * gp.len()];
+                for (i, p) in pts.iter().enumerate() {
+                    let (m, v) = gp.predict(p, &mut scratch).unwrap();
+                    assert!(relative_error(m, mean[i]) < 1e-9, "mean {m} vs {}", mean[i]);
+                    assert!(relative_error(v, cov[i][i]) < 1e-9, "var {v} vs {}", cov[i][i]);
+                    let q = &pts[(i + 1) % pts.len()];
+                    let cv = gp.posterior_covariance(p, q, &mut scratch).unwrap();
+                    let r = cov[i][(i + 1) % pts.len()];
+                    // Covariances may be near zero: relative to the variances.
+                    assert!((cv - r).abs() < 1e-9 * (cov[i][i] * cov[(i + 1) % 8][(i + 1) % 8]).sqrt());
+                }
+                let flat: Vec<f64> = pts.iter().flatten().copied().collect();
+                let mut jm = vec![0.0; 8];
+                let mut jc = vec![0.0; 64];
+                let mut work = vec![0.0; Gp::joint_work_len(&c, 8)];
+                gp.joint_posterior(&flat, &mut jm, &mut jc, &mut work).unwrap();
+                for i in 0..8 {
+                    assert!(relative_error(jm[i], mean[i]) < 1e-9);
+                    for j in 0..8 {
+                        let tol = 1e-9 * (cov[i][i] * cov[j][j]).sqrt();
+                        assert!((jc[i * 8 + j] - cov[i][j]).abs() < tol, "cov ({i},{j})");
+                    }
+                }
+                let lml = gp.log_marginal_likelihood();
+                assert!(relative_error(lml, dense.log_marginal_likelihood()) < 1e-9);
+                let mut g = [0.0; 5];
+                let mut fw = vec![0.0; Gp::fit_work_len(&c)];
+                let lml2 = gp.log_marginal_likelihood_gradient(&mut g, &mut fw).unwrap();
+                assert!(relative_error(lml2, dense.log_marginal_likelihood()) < 1e-9);
+            }
+
+            #[test]
+            fn likelihood_gradient_matches_central_differences() {
+                let c = config(3, 30, $kind);
+                let mut buf = Vec::new();
+                let mut gp = filled(&c, &mut buf, 25, 3, &[0.2, 0.7, 0.4], 0.8, 0.05);
+                let theta0 = [0.2f64.ln(), 0.7f64.ln(), 0.4f64.ln(), 0.8f64.ln(), 0.05f64.ln()];
+                let set = |gp: &mut Gp<'_>, t: &[f64; 5]| {
+                    let mut h = gp.standardised_hyperparameters();
+                    for i in 0..3 {
+                        h.length_scales[i] = t[i].exp();
+                    }
+                    h.signal_variance = t[3].exp();
+                    h.noise_variance = t[4].exp();
+                    gp.set_standardised_hyperparameters(&h).unwrap();
+                };
+                set(&mut gp, &theta0);
+                let mut g = [0.0; 5];
+                let mut fw = vec![0.0; Gp::fit_work_len(&c)];
+                let v = gp.log_marginal_likelihood_gradient(&mut g, &mut fw).unwrap();
+                assert!(relative_error(v, gp.log_marginal_likelihood()) < 1e-12);
+                let h = 1e-5;
+                for p in 0..5 {
+                    let mut tp = theta0;
+                    let mut tm = theta0;
+                    tp[p] += h;
+                    tm[p] -= h;
+                    set(&mut gp, &tp);
+                    let fp = gp.log_marginal_likelihood();
+                    set(&mut gp, &tm);
+                    let fm = gp.log_marginal_likelihood();
+                    let fd = (fp - fm) / (2.0 * h);
+                    // O(h²) truncation and O(ε |f| / h) rounding, both < 1e-8 here.
+                    assert!((g[p] - fd).abs() < 1e-6 * (1.0 + fd.abs()), "param {p}: {} vs {fd}", g[p]);
+                }
+            }
+        }
+    )*};
+}
+
+per_kernel! {
+    matern52: KernelKind::Matern52,
+    matern32: KernelKind::Matern32,
+    squared_exponential: KernelKind::SquaredExponential,
+}
+
+#[test]
+fn incremental_factor_equals_a_full_factorisation_bit_for_bit() {
+    let c = config(4, 60, KernelKind::Matern52);
+    let mut rng = Rng::new(11, 0);
+    let xs: Vec<Vec<f64>> = (0..50).map(|_| random_point(&mut rng, &c)).collect();
+    let mut h = Hyperparameters {
+        length_scales: [0.3; MAX_DIM],
+        signal_variance: 1.3,
+        noise_variance: 1e-3,
+    };
+    h.length_scales[1] = 0.7;
+    // Incremental: hyperparameters first, then 50 row appends.
+    let mut a = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut inc = Gp::new(&c, &mut a[..]).unwrap();
+    inc.set_standardised_hyperparameters(&h).unwrap();
+    for x in &xs {
+        inc.add(x, target(&c, x)).unwrap();
+    }
+    // Rebuilt: observations under other hyperparameters, then one full
+    // refactorisation, as after loading a checkpoint.
+    let mut b = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut full = Gp::new(&c, &mut b[..]).unwrap();
+    for i in 0..inc.len() {
+        full.add(inc.input(i).unwrap(), inc.output(i).unwrap())
+            .unwrap();
+    }
+    full.set_standardised_hyperparameters(&h).unwrap();
+    assert_eq!(snapshot(&inc), snapshot(&full));
+}
+
+#[test]
+fn owned_array_storage_behaves_like_a_borrowed_buffer() {
+    let c = config(2, 10, KernelKind::Matern32);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut borrowed = Gp::new(&c, &mut buf[..]).unwrap();
+    assert!(OwnedGp::<200>::required_len(&c).unwrap() <= 200);
+    let mut owned = OwnedGp::<200>::new(&c, [0.0; 200]).unwrap();
+    let mut rng = Rng::new(4, 0);
+    for _ in 0..10 {
+        let x = random_point(&mut rng, &c);
+        borrowed.add(&x, target(&c, &x)).unwrap();
+        owned.add(&x, target(&c, &x)).unwrap();
+    }
+    assert_eq!(snapshot(&borrowed), snapshot(&owned));
+    assert!(matches!(
+        OwnedGp::<10>::new(&c, [0.0; 10]),
+        Err(Error::BufferTooSmall { .. })
+    ));
+}
+
+#[test]
+fn a_full_model_rejects_a_new_point_and_is_unchanged() {
+    let c = config(2, 5, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut rng = Rng::new(5, 0);
+    for _ in 0..5 {
+        let x = random_point(&mut rng, &c);
+        gp.add(&x, target(&c, &x)).unwrap();
+    }
+    let before = snapshot(&gp);
+    let x = random_point(&mut rng, &c);
+    assert_eq!(gp.add(&x, 1.0), Err(Error::CapacityExhausted));
+    assert_eq!(snapshot(&gp), before);
+}
+
+#[test]
+fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
+    let c = config(3, 10, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut rng = Rng::new(6, 0);
+    for _ in 0..4 {
+        let x = random_point(&mut rng, &c);
+        gp.add(&x, target(&c, &x)).unwrap();
+    }
+    let before = snapshot(&gp);
+    let good = [0.0, 3.0, 0.25];
+    let cases: [(&[f64], f64, Error); 8] = [
+        (&[f64::NAN, 3.0, 0.25], 1.0, Error::NonFinite),
+        (&[0.0, f64::INFINITY, 0.25], 1.0, Error::NonFinite),
+        (&[0.0, 3.0, f64::NEG_INFINITY], 1.0, Error::NonFinite),
+        (&good, f64::NAN, Error::NonFinite),
+        (&good, f64::INFINITY, Error::NonFinite),
+        (
+            &[0.0, 3.0],
+            1.0,
+            Error::DimensionMismatch {
+                expected: 3,
+                found: 2,
+            },
+        ),
+        (&[1.5, 3.0, 0.25], 1.0, Error::OutOfBounds),
+        (&[0.0, 3.0, -0.01], 1.0, Error::OutOfBounds),
+    ];
+    let mut scratch = vec![0.0; 20];
+    for (x, y, err) in cases {
+        assert_eq!(gp.add(x, y), Err(err), "{x:?} {y}");
+        assert_eq!(snapshot(&gp), before);
+        if y.is_finite() {
+            assert_eq!(gp.predict(x, &mut scratch), Err(err));
+        }
+    }
+    // Finite but overflowing outputs are rejected, not averaged into inf.
+    assert_eq!(gp.add(&good, f64::MAX), Err(Error::NonFinite));
+    assert_eq!(snapshot(&gp), before);
+    assert!(matches!(
+        gp.predict(&good, &mut scratch[..2]),
+        Err(Error::BufferTooSmall { .. })
+    ));
+    let mut bad = gp.hyperparameters();
+    for (field, value, err) in [
+        (0, f64::NAN, Error::NonFinite),
+        (0, -1.0, Error::OutOfBounds),
+        (0, 0.0, Error::OutOfBounds),
+        (1, 0.0, Error::OutOfBounds),
+        (2, -1e-3, Error::OutOfBounds),
+        (2, f64::INFINITY, Error::NonFinite),
+    ] {
+        let mut h = bad;
+        match field {
+            0 => h.length_scales[1] = value,
+            1 => h.signal_variance = value,
+            _ => h.noise_variance = value,
+        }
+        assert_eq!(gp.set_hyperparameters(&h), Err(err));
+        assert_eq!(snapshot(&gp), before);
+    }
+    // Valid but absurd: every factorisation overflows, so the old factor
+    // must come back.
+    bad = gp.standardised_hyperparameters();
+    bad.signal_variance = f64::MAX;
+    bad.noise_variance = f64::MAX;
+    assert_eq!(
+        gp.set_standardised_hyperparameters(&bad),
+        Err(Error::NotPositiveDefinite)
+    );
+    assert_eq!(snapshot(&gp), before);
+    // The fit's errors leave it unchanged too.
+    let mut small = vec![0.0; 3];
+    assert!(matches!(
+        gp.fit(1, 0, &mut small),
+        Err(Error::BufferTooSmall { .. })
+    ));
+    assert_eq!(snapshot(&gp), before);
+}
+
+#[test]
+fn an_append_that_cannot_be_factorised_leaves_the_model_unchanged() {
+    let c = config(2, 4, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut h = gp.standardised_hyperparameters();
+    h.signal_variance = f64::MAX;
+    h.noise_variance = f64::MAX;
+    gp.set_standardised_hyperparameters(&h).unwrap();
+    let before = snapshot(&gp);
+    assert_eq!(gp.add(&[0.0, 3.0], 1.0), Err(Error::NotPositiveDefinite));
+    assert_eq!(snapshot(&gp), before);
+}
+
+#[test]
+fn invalid_configurations_name_the_field() {
+    let base = config(2, 10, KernelKind::Matern52);
+    let mut c = base;
+    c.dim = 0;
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("dim")));
+    c.dim = MAX_DIM + 1;
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("dim")));
+    let mut c = base;
+    c.upper[1] = c.lower[1];
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("upper")));
+    let mut c = base;
+    c.lower[0] = f64::NAN;
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("lower")));
+    let mut c = base;
+    c.capacity = 0;
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("capacity")));
+    let mut c = base;
+    c.capacity = usize::MAX / 2;
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("capacity")));
+    let mut c = base;
+    c.fit.noise_variance_bounds = [0.0, 1.0];
+    assert_eq!(
+        Gp::required_len(&c),
+        Err(Error::InvalidConfig("fit.noise_variance_bounds"))
+    );
+    let mut c = base;
+    c.initial = Some(user_hyperparameters(&c, &[0.1, f64::NAN], 1.0, 0.1));
+    assert_eq!(Gp::required_len(&c), Err(Error::InvalidConfig("initial")));
+    let mut c = base;
+    c.fit.jitter = -1.0;
+    assert_eq!(
+        Gp::required_len(&c),
+        Err(Error::InvalidConfig("fit.jitter"))
+    );
+}
+
+#[test]
+fn user_units_convert_to_and_from_the_internal_units() {
+    let c = config(2, 10, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut rng = Rng::new(8, 0);
+    for _ in 0..6 {
+        let x = random_point(&mut rng, &c);
+        gp.add(&x, target(&c, &x)).unwrap();
+    }
+    let h = user_hyperparameters(&c, &[0.3, 0.6], 50.0, 0.5);
+    gp.set_hyperparameters(&h).unwrap();
+    let (_, scale) = gp.output_standardisation();
+    let s = gp.standardised_hyperparameters();
+    assert!(relative_error(s.length_scales[0], 0.3) < 1e-15);
+    assert!(relative_error(s.length_scales[1], 0.6) < 1e-15);
+    assert!(relative_error(s.signal_variance, 50.0 / (scale * scale)) < 1e-15);
+    let back = gp.hyperparameters();
+    for i in 0..2 {
+        assert!(relative_error(back.length_scales[i], h.length_scales[i]) < 1e-15);
+        assert!(relative_error(Posterior::length_scale(&gp, i), h.length_scales[i]) < 1e-15);
+    }
+    assert!(relative_error(back.noise_variance, 0.5) < 1e-15);
+}
+
+#[test]
+fn the_posterior_seam_agrees_with_predict() {
+    let c = config(3, 20, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut rng = Rng::new(9, 0);
+    for _ in 0..12 {
+        let x = random_point(&mut rng, &c);
+        gp.add(&x, target(&c, &x)).unwrap();
+    }
+    let (mean, scale) = gp.output_standardisation();
+    let x = random_point(&mut rng, &c);
+    let mut w = vec![0.0; 12];
+    let mu = gp.whiten(&x, &mut w).unwrap();
+    let var = gp.prior_covariance(&x, &x) - w.iter().map(|v| v * v).sum::<f64>();
+    let (pm, pv) = gp.predict(&x, &mut [0.0; 12]).unwrap();
+    assert!(relative_error(mean + scale * mu, pm) < 1e-14);
+    assert!(relative_error(scale * scale * var, pv) < 1e-12);
+    assert_eq!(Posterior::len(&gp), 12);
+    assert_eq!(gp.input_dim(), 3);
+    assert_eq!(
+        gp.noise_variance(),
+        gp.standardised_hyperparameters().noise_variance
+    );
+    assert_eq!(
+        gp.whiten(&x[..2], &mut w),
+        Err(Error::DimensionMismatch {
+            expected: 3,
+            found: 2
+        })
+    );
+}
+
+#[test]
+fn jitter_escalates_deterministically_on_a_duplicated_point() {
+    let mut c = config(2, 6, KernelKind::Matern52);
+    c.fit.fixed = true;
+    c.fit.jitter = 0.0;
+    c.initial = Some(user_hyperparameters(&c, &[0.3, 0.3], 1.0, 0.0));
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    gp.add(&[0.2, 3.0], 1.0).unwrap();
+    assert_eq!(gp.jitter(), 0.0);
+    // Without noise or jitter the duplicate makes K exactly singular.
+    gp.add(&[0.2, 3.0], 1.5).unwrap();
+    assert_eq!(gp.jitter(), MIN_ESCALATED_JITTER);
+    gp.add(&[-0.5, 4.0], -1.0).unwrap();
+    let (m, v) = gp.predict(&[0.2, 3.0], &mut [0.0; 6]).unwrap();
+    assert!(m.is_finite() && v.is_finite() && v >= 0.0);
+    // Two equal observations at jitter ε average: the mean sits between them.
+    assert!(m > 1.0 && m < 1.5, "{m}");
+    // A rebuild from the base jitter climbs the same ladder to the same bits.
+    let before = snapshot(&gp);
+    let h = gp.standardised_hyperparameters();
+    gp.set_standardised_hyperparameters(&h).unwrap();
+    assert_eq!(snapshot(&gp), before);
+}
+
+#[test]
+fn joint_samples_have_the_joint_posterior_moments_and_fixed_bits() {
+    let c = config(2, 20, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut rng = Rng::new(10, 0);
+    for _ in 0..15 {
+        let x = random_point(&mut rng, &c);
+        gp.add(&x, target(&c, &x)).unwrap();
+    }
+    let m = 4;
+    let pts: Vec<f64> = (0..m).flat_map(|_| random_point(&mut rng, &c)).collect();
+    let mut mean = vec![0.0; m];
+    let mut cov = vec![0.0; m * m];
+    let mut work = vec![0.0; Gp::joint_samples_work_len(&c, m)];
+    gp.joint_posterior(&pts, &mut mean, &mut cov, &mut work)
+        .unwrap();
+    let count = 40_000;
+    let mut samples = vec![0.0; count * m];
+    let jitter = gp
+        .joint_samples(&pts, &mut Rng::new(1, 2), &mut samples, &mut work)
+        .unwrap();
+    assert_eq!(jitter, c.fit.jitter);
+    let mut again = vec![0.0; 10 * m];
+    gp.joint_samples(&pts, &mut Rng::new(1, 2), &mut again, &mut work)
+        .unwrap();
+    assert_eq!(
+        again.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        samples[..10 * m]
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    );
+    for i in 0..m {
+        for j in 0..m {
+            let sd = (cov[i * m + i] * cov[j * m + j]).sqrt();
+            let mi: f64 = samples.iter().skip(i).step_by(m).sum::<f64>() / count as f64;
+            let mj: f64 = samples.iter().skip(j).step_by(m).sum::<f64>() / count as f64;
+            let cij: f64 = samples
+                .chunks_exact(m)
+                .map(|s| (s[i] - mi) * (s[j] - mj))
+                .sum::<f64>()
+                / count as f64;
+            // Monte Carlo: mean error σ/√N, covariance error ≈ σᵢσⱼ √2/√N; 5 of each.
+            let n = (count as f64).sqrt();
+            assert!((mi - mean[i]).abs() < 5.0 * cov[i * m + i].sqrt() / n);
+            assert!(
+                (cij - cov[i * m + j]).abs() < 5.0 * 1.5 * sd / n,
+                "({i},{j})"
+            );
+        }
+    }
+    assert!(matches!(
+        gp.joint_samples(&pts, &mut Rng::new(1, 2), &mut samples[..5], &mut work),
+        Err(Error::DimensionMismatch { .. })
+    ));
+}
+
+/// n points in the unit-box-scaled config with outputs drawn from the GP
+/// with unit-box length scales `ls`, σ² = 1 and noise `noise`.
+fn draw_from_gp(
+    c: &GpConfig,
+    n: usize,
+    ls: &[f64],
+    noise: f64,
+    seed: u64,
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut rng = Rng::new(seed, 0);
+    let xs: Vec<Vec<f64>> = (0..n).map(|_| random_point(&mut rng, c)).collect();
+    let user_ls: Vec<f64> = (0..c.dim)
+        .map(|i| ls[i] * (c.upper[i] - c.lower[i]))
+        .collect();
+    let k: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    naive_kernel(c.kernel, &user_ls, 1.0, &xs[i], &xs[j])
+                        + if i == j { noise } else { 0.0 }
+                })
+                .collect()
+        })
+        .collect();
+    // Dense Cholesky (test code): y = L ε.
+    let mut l = vec![vec![0.0; n]; n];
+    for i in 0..n {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|t| l[i][t] * l[j][t]).sum();
+            l[i][j] = if i == j {
+                (k[i][i] - s).sqrt()
+            } else {
+                (k[i][j] - s) / l[j][j]
+            };
+        }
+    }
+    let eps: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+    let ys = (0..n)
+        .map(|i| 3.0 + 10.0 * (0..=i).map(|t| l[i][t] * eps[t]).sum::<f64>())
+        .collect();
+    (xs, ys)
+}
+
+#[test]
+fn the_fit_recovers_known_length_scales() {
+    let mut c = config(2, 200, KernelKind::Matern52);
+    c.fit.restarts = 2;
+    let truth = [0.15, 0.5];
+    let (xs, ys) = draw_from_gp(&c, 200, &truth, 1e-4, 21);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    for (x, y) in xs.iter().zip(&ys) {
+        gp.add(x, *y).unwrap();
+    }
+    let lml_before = gp.log_marginal_likelihood();
+    let mut work = vec![0.0; Gp::fit_work_len(&c)];
+    let report = gp.fit(7, 0, &mut work).unwrap();
+    assert!(report.log_marginal_likelihood > lml_before);
+    assert_eq!(report.starts, 3);
+    let s = gp.standardised_hyperparameters();
+    // One GP draw of 200 points pins the length scales to about ±10 %;
+    // 25 % is allowed.
+    for i in 0..2 {
+        assert!(
+            relative_error(s.length_scales[i], truth[i]) < 0.25,
+            "ℓ_{i} = {} vs {}",
+            s.length_scales[i],
+            truth[i]
+        );
+    }
+    assert!(relative_error(report.log_marginal_likelihood, gp.log_marginal_likelihood()) < 1e-15);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_fit_bit_for_bit() {
+    let c = config(3, 40, KernelKind::Matern52);
+    let run = |seed: u64| {
+        let mut buf = Vec::new();
+        let mut gp = filled(&c, &mut buf, 30, 13, &[0.25, 0.25, 0.25], 1.0, 1e-3);
+        let mut work = vec![0.0; Gp::fit_work_len(&c)];
+        let report = gp.fit(seed, 4, &mut work).unwrap();
+        (snapshot(&gp), report.evaluations)
+    };
+    assert_eq!(run(99), run(99));
+}
+
+#[test]
+fn fitting_without_observations_or_with_fixed_hyperparameters_changes_nothing() {
+    let mut c = config(2, 10, KernelKind::Matern52);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut work = vec![0.0; Gp::fit_work_len(&c)];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    assert_eq!(gp.fit(1, 0, &mut work), Err(Error::NoObservations));
+    c.fit.fixed = true;
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    gp.add(&[0.0, 3.0], 5.0).unwrap();
+    gp.add(&[0.5, 4.0], 9.0).unwrap();
+    let before = snapshot(&gp);
+    let report = gp.fit(1, 0, &mut work).unwrap();
+    assert_eq!(report.starts, 0);
+    assert_eq!(snapshot(&gp), before);
+    // Fixed: outputs are centred, not scaled, so σ² keeps user units.
+    assert_eq!(gp.output_standardisation(), (7.0, 1.0));
+    assert_eq!(gp.hyperparameters().signal_variance, 1.0);
+}

@@ -1,0 +1,347 @@
+//! Dense linear algebra on packed lower-triangular storage, in place, without
+//! allocation.
+//!
+//! A symmetric or lower-triangular n × n matrix is stored row by row, lower
+//! part only: row i occupies `[i(i+1)/2, i(i+1)/2 + i]`, so every row is
+//! contiguous (the inner products below run over contiguous memory) and a
+//! factor grows by appending a row without moving anything.
+//!
+//! The Cholesky factor is computed row by row (Cholesky–Banachiewicz,
+//! Golub & Van Loan 2013, Alg. 4.2.1 in its row-oriented form): with rows
+//! 0..i of L known,
+//! L_ij = (A_ij − Σ_{k<j} L_ik L_jk) / L_jj for j < i and
+//! L_ii = √(A_ii − Σ_{k<i} L_ik²).
+//! A full factorisation is exactly a sequence of row appends, so a factor
+//! built incrementally and one built at once agree bit for bit.
+
+use crate::Error;
+
+/// Elements of a packed n × n lower triangle, n(n+1)/2; None on overflow.
+pub fn packed_len(n: usize) -> Option<usize> {
+    n.checked_add(1)?.checked_mul(n).map(|v| v / 2)
+}
+
+/// Start of row i in packed storage.
+#[inline]
+fn row_start(i: usize) -> usize {
+    i * (i + 1) / 2
+}
+
+fn check_packed(len: usize, n: usize) -> Result<(), Error> {
+    let required = packed_len(n).ok_or(Error::BufferTooSmall {
+        required: usize::MAX,
+        provided: len,
+    })?;
+    if len < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: len,
+        });
+    }
+    Ok(())
+}
+
+fn check_vector(len: usize, n: usize) -> Result<(), Error> {
+    if len < n {
+        return Err(Error::DimensionMismatch {
+            expected: n,
+            found: len,
+        });
+    }
+    Ok(())
+}
+
+/// Σ a_i b_i over the shorter length, with four interleaved partial sums
+/// (so the compiler can vectorise it) combined in a fixed order: the result
+/// depends only on the inputs, never on the call site.
+#[inline]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut s = [0.0f64; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
+    }
+    let mut tail = 0.0;
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        tail += x * y;
+    }
+    ((s[0] + s[1]) + (s[2] + s[3])) + tail
+}
+
+/// y ← y + a x over the shorter length.
+#[inline]
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// Replaces row i of a packed matrix, which holds row i of A (A_i0..A_ii) on
+/// entry, by row i of its Cholesky factor, given rows 0..i of the factor.
+///
+/// Errors: `l` too short; `NotPositiveDefinite` when the pivot
+/// A_ii − Σ L_ik² is not finite or not above ε·A_ii (numerically zero); the
+/// row is then unspecified, rows 0..i are untouched.
+pub fn cholesky_append_row(l: &mut [f64], i: usize) -> Result<(), Error> {
+    check_packed(l.len(), i + 1)?;
+    let start = row_start(i);
+    let (previous, current) = l.split_at_mut(start);
+    let row = &mut current[..=i];
+    for j in 0..i {
+        let lj = &previous[row_start(j)..row_start(j) + j + 1];
+        let s = row[j] - dot(&row[..j], &lj[..j]);
+        row[j] = s / lj[j];
+    }
+    let diagonal = row[i];
+    let pivot = diagonal - dot(&row[..i], &row[..i]);
+    if !(pivot.is_finite() && diagonal.is_finite() && pivot > f64::EPSILON * diagonal) {
+        return Err(Error::NotPositiveDefinite);
+    }
+    row[i] = libm::sqrt(pivot);
+    Ok(())
+}
+
+/// Cholesky factor of the packed n × n matrix in `l`, in place, as n row
+/// appends ([`cholesky_append_row`]). On error the contents are unspecified.
+pub fn cholesky(l: &mut [f64], n: usize) -> Result<(), Error> {
+    check_packed(l.len(), n)?;
+    for i in 0..n {
+        cholesky_append_row(l, i)?;
+    }
+    Ok(())
+}
+
+/// Solves L x = b in place (forward substitution, row-oriented).
+pub fn solve_lower(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
+    check_packed(l.len(), n)?;
+    check_vector(b.len(), n)?;
+    for i in 0..n {
+        let row = &l[row_start(i)..row_start(i) + i + 1];
+        b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
+    }
+    Ok(())
+}
+
+/// Solves Lᵀ x = b in place (back substitution, column-oriented so that the
+/// packed rows are read contiguously).
+pub fn solve_lower_transpose(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
+    check_packed(l.len(), n)?;
+    check_vector(b.len(), n)?;
+    for i in (0..n).rev() {
+        let row = &l[row_start(i)..row_start(i) + i + 1];
+        let xi = b[i] / row[i];
+        b[i] = xi;
+        axpy(-xi, &row[..i], &mut b[..i]);
+    }
+    Ok(())
+}
+
+/// M = L⁻¹ (lower triangular, packed) into `m`: from L M = I, row i of M is
+/// −(1/L_ii) Σ_{k<i} L_ik M_k· with M_ii = 1/L_ii.
+pub fn invert_lower(l: &[f64], n: usize, m: &mut [f64]) -> Result<(), Error> {
+    check_packed(l.len(), n)?;
+    check_packed(m.len(), n)?;
+    for i in 0..n {
+        let start = row_start(i);
+        let (previous, current) = m.split_at_mut(start);
+        let row = &mut current[..=i];
+        row.iter_mut().for_each(|v| *v = 0.0);
+        let li = &l[start..start + i + 1];
+        for k in 0..i {
+            let mk = &previous[row_start(k)..row_start(k) + k + 1];
+            axpy(li[k], mk, &mut row[..=k]);
+        }
+        let inv = 1.0 / li[i];
+        row[..i].iter_mut().for_each(|v| *v *= -inv);
+        row[i] = inv;
+    }
+    Ok(())
+}
+
+/// Mᵀ M (packed lower) into `out` for a packed lower-triangular M; with
+/// M = L⁻¹ this is (L Lᵀ)⁻¹. Entry (i, j), j ≤ i, is Σ_{k≥i} M_ki M_kj,
+/// accumulated row of M by row of M.
+pub fn lower_gram_transpose(m: &[f64], n: usize, out: &mut [f64]) -> Result<(), Error> {
+    check_packed(m.len(), n)?;
+    check_packed(out.len(), n)?;
+    let total = row_start(n);
+    out[..total].iter_mut().for_each(|v| *v = 0.0);
+    for k in 0..n {
+        let mk = &m[row_start(k)..row_start(k) + k + 1];
+        for i in 0..=k {
+            let start = row_start(i);
+            axpy(mk[i], &mk[..=i], &mut out[start..start + i + 1]);
+        }
+    }
+    Ok(())
+}
+
+/// Entry (i, j) of a packed symmetric matrix (either triangle).
+#[inline]
+pub fn packed_get(a: &[f64], i: usize, j: usize) -> Option<f64> {
+    let (r, c) = if j <= i { (i, j) } else { (j, i) };
+    a.get(row_start(r).checked_add(c)?).copied()
+}
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)]
+mod tests {
+    use super::*;
+    use crate::random::Rng;
+    use std::vec;
+    use std::vec::Vec;
+
+    /// A random SPD matrix B Bᵀ + n I as dense rows.
+    fn random_spd(n: usize, seed: u64) -> Vec<Vec<f64>> {
+        let mut rng = Rng::new(seed, 0);
+        let b: Vec<Vec<f64>> = (0..n)
+            .map(|_| (0..n).map(|_| rng.normal()).collect())
+            .collect();
+        (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        let s: f64 = (0..n).map(|k| b[i][k] * b[j][k]).sum();
+                        s + if i == j { n as f64 } else { 0.0 }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn pack(a: &[Vec<f64>]) -> Vec<f64> {
+        let mut p = Vec::new();
+        for (i, row) in a.iter().enumerate() {
+            p.extend_from_slice(&row[..=i]);
+        }
+        p
+    }
+
+    fn unpack_lower(p: &[f64], n: usize) -> Vec<Vec<f64>> {
+        (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| if j <= i { p[row_start(i) + j] } else { 0.0 })
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn factor_times_its_transpose_reproduces_the_matrix() {
+        for (n, seed) in [(1, 1), (2, 2), (7, 3), (40, 4)] {
+            let a = random_spd(n, seed);
+            let mut l = pack(&a);
+            cholesky(&mut l, n).unwrap();
+            let ld = unpack_lower(&l, n);
+            let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            for i in 0..n {
+                for j in 0..n {
+                    let s: f64 = (0..n).map(|k| ld[i][k] * ld[j][k]).sum();
+                    // Backward error of Cholesky: O(n ε ‖A‖).
+                    assert!((s - a[i][j]).abs() <= 1e-13 * scale, "{n}: ({i},{j})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn appending_rows_equals_factorising_at_once_bit_for_bit() {
+        let n = 30;
+        let a = random_spd(n, 9);
+        let mut full = pack(&a);
+        cholesky(&mut full, n).unwrap();
+        let mut inc = vec![0.0; packed_len(n).unwrap()];
+        for i in 0..n {
+            inc[row_start(i)..row_start(i) + i + 1].copy_from_slice(&a[i][..=i]);
+            cholesky_append_row(&mut inc, i).unwrap();
+        }
+        let fb: Vec<u64> = full.iter().map(|v| v.to_bits()).collect();
+        let ib: Vec<u64> = inc.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(fb, ib);
+    }
+
+    #[test]
+    fn triangular_solves_invert_the_products() {
+        let n = 25;
+        let a = random_spd(n, 5);
+        let mut l = pack(&a);
+        cholesky(&mut l, n).unwrap();
+        let ld = unpack_lower(&l, n);
+        let mut rng = Rng::new(6, 0);
+        let x: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        // b = L x, then solve L x' = b.
+        let mut b: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|k| ld[i][k] * x[k]).sum())
+            .collect();
+        solve_lower(&l, n, &mut b).unwrap();
+        for i in 0..n {
+            assert!((b[i] - x[i]).abs() < 1e-12, "forward {i}");
+        }
+        // b = Lᵀ x, then solve Lᵀ x' = b.
+        let mut b: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|k| ld[k][i] * x[k]).sum())
+            .collect();
+        solve_lower_transpose(&l, n, &mut b).unwrap();
+        for i in 0..n {
+            assert!((b[i] - x[i]).abs() < 1e-12, "backward {i}");
+        }
+    }
+
+    #[test]
+    fn inverse_gram_is_the_inverse_of_the_matrix() {
+        let n = 20;
+        let a = random_spd(n, 8);
+        let mut l = pack(&a);
+        cholesky(&mut l, n).unwrap();
+        let mut m = vec![0.0; l.len()];
+        invert_lower(&l, n, &mut m).unwrap();
+        let mut inv = vec![0.0; l.len()];
+        lower_gram_transpose(&m, n, &mut inv).unwrap();
+        for i in 0..n {
+            for j in 0..n {
+                let s: f64 = (0..n)
+                    .map(|k| a[i][k] * packed_get(&inv, k, j).unwrap())
+                    .sum();
+                let e = if i == j { 1.0 } else { 0.0 };
+                assert!((s - e).abs() < 1e-12, "({i},{j}): {s}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_singular_matrix_is_reported_not_factorised() {
+        // Rank one: the second pivot is exactly zero.
+        let mut l = vec![1.0, 1.0, 1.0];
+        assert_eq!(cholesky(&mut l, 2), Err(Error::NotPositiveDefinite));
+        let mut l = vec![1.0, f64::NAN, 1.0];
+        assert_eq!(cholesky(&mut l, 2), Err(Error::NotPositiveDefinite));
+        let mut l = vec![-1.0];
+        assert_eq!(cholesky(&mut l, 1), Err(Error::NotPositiveDefinite));
+    }
+
+    #[test]
+    fn short_buffers_are_errors_not_panics() {
+        let mut l = vec![1.0; 5];
+        assert!(matches!(
+            cholesky(&mut l, 3),
+            Err(Error::BufferTooSmall { required: 6, .. })
+        ));
+        assert!(cholesky_append_row(&mut l, 2).is_err());
+        let mut b = vec![0.0; 2];
+        assert!(solve_lower(&l, 3, &mut b).is_err());
+        let l6 = vec![1.0; 6];
+        assert!(solve_lower_transpose(&l6, 3, &mut b).is_err());
+        let mut m = vec![0.0; 5];
+        assert!(invert_lower(&l6, 3, &mut m).is_err());
+        assert!(lower_gram_transpose(&l6, 3, &mut m).is_err());
+        assert!(packed_len(usize::MAX).is_none());
+        assert_eq!(packed_get(&l6, 9, 9), None);
+    }
+}
