@@ -1,3 +1,49 @@
 //! Benchmarks printed as `bench case=<name> trials=<n> median_us=<x>`.
+//!
+//! Each case module exposes `run(&Filter)`, times single operations with
+//! [`time_us`], takes the [`median`] and prints with [`report`]; add a module and one line in
+//! `main` for a new group. Single thread throughout.
+//!
+//! Usage: `bench [substring]` runs the cases whose name contains it.
 
-fn main() {}
+mod gp;
+
+use std::time::Instant;
+
+/// Which cases to run: those whose name contains the optional argument.
+pub struct Filter(Option<String>);
+
+impl Filter {
+    pub fn wants(&self, case: &str) -> bool {
+        self.0.as_deref().is_none_or(|f| case.contains(f))
+    }
+}
+
+/// Wall time of one call of `f` in µs (its result kept alive past the clock).
+pub fn time_us<R>(f: impl FnOnce() -> R) -> f64 {
+    let start = Instant::now();
+    let r = f();
+    let t = start.elapsed().as_secs_f64() * 1e6;
+    std::hint::black_box(r);
+    t
+}
+
+/// Median of the samples.
+pub fn median(mut samples: Vec<f64>) -> f64 {
+    samples.sort_by(f64::total_cmp);
+    let mid = samples.len() / 2;
+    match samples.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => samples[mid],
+        _ => 0.5 * (samples[mid - 1] + samples[mid]),
+    }
+}
+
+pub fn report(case: &str, trials: usize, median_us: f64) {
+    println!("bench case={case} trials={trials} median_us={median_us:.2}");
+}
+
+fn main() {
+    let filter = Filter(std::env::args().nth(1));
+    gp::run(&filter);
+}

@@ -142,42 +142,44 @@ pub fn solve_lower_transpose(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), E
     Ok(())
 }
 
-/// M = L⁻¹ (lower triangular, packed) into `m`: from L M = I, row i of M is
-/// −(1/L_ii) Σ_{k<i} L_ik M_k· with M_ii = 1/L_ii.
-pub fn invert_lower(l: &[f64], n: usize, m: &mut [f64]) -> Result<(), Error> {
+/// Replaces L by M = L⁻¹ in place: from L M = I, row i of M is
+/// −(1/L_ii) Σ_{k<i} L_ik M_k· with M_ii = 1/L_ii, and rows k < i are
+/// already inverted when row i is formed. `temp` holds n f64 (row i of L).
+pub fn invert_lower_in_place(l: &mut [f64], n: usize, temp: &mut [f64]) -> Result<(), Error> {
     check_packed(l.len(), n)?;
-    check_packed(m.len(), n)?;
+    check_vector(temp.len(), n)?;
     for i in 0..n {
         let start = row_start(i);
-        let (previous, current) = m.split_at_mut(start);
+        let (previous, current) = l.split_at_mut(start);
         let row = &mut current[..=i];
+        temp[..i].copy_from_slice(&row[..i]);
+        let inv = 1.0 / row[i];
         row.iter_mut().for_each(|v| *v = 0.0);
-        let li = &l[start..start + i + 1];
         for k in 0..i {
             let mk = &previous[row_start(k)..row_start(k) + k + 1];
-            axpy(li[k], mk, &mut row[..=k]);
+            axpy(temp[k], mk, &mut row[..=k]);
         }
-        let inv = 1.0 / li[i];
         row[..i].iter_mut().for_each(|v| *v *= -inv);
         row[i] = inv;
     }
     Ok(())
 }
 
-/// Mᵀ M (packed lower) into `out` for a packed lower-triangular M; with
-/// M = L⁻¹ this is (L Lᵀ)⁻¹. Entry (i, j), j ≤ i, is Σ_{k≥i} M_ki M_kj,
-/// accumulated row of M by row of M.
-pub fn lower_gram_transpose(m: &[f64], n: usize, out: &mut [f64]) -> Result<(), Error> {
+/// Replaces a packed lower-triangular M by Mᵀ M (packed lower) in place;
+/// with M = L⁻¹ this is (L Lᵀ)⁻¹. Row i of the result,
+/// (Mᵀ M)_ij = Σ_{k≥i} M_ki M_kj for j ≤ i, reads only rows k ≥ i of M, so
+/// rows can be overwritten in increasing order. `temp` holds n f64.
+pub fn gram_transpose_in_place(m: &mut [f64], n: usize, temp: &mut [f64]) -> Result<(), Error> {
     check_packed(m.len(), n)?;
-    check_packed(out.len(), n)?;
-    let total = row_start(n);
-    out[..total].iter_mut().for_each(|v| *v = 0.0);
-    for k in 0..n {
-        let mk = &m[row_start(k)..row_start(k) + k + 1];
-        for i in 0..=k {
-            let start = row_start(i);
-            axpy(mk[i], &mk[..=i], &mut out[start..start + i + 1]);
+    check_vector(temp.len(), n)?;
+    for i in 0..n {
+        let acc = &mut temp[..=i];
+        acc.iter_mut().for_each(|v| *v = 0.0);
+        for k in i..n {
+            let mk = &m[row_start(k)..row_start(k) + k + 1];
+            axpy(mk[i], &mk[..=i], acc);
         }
+        m[row_start(i)..row_start(i) + i + 1].copy_from_slice(acc);
     }
     Ok(())
 }
@@ -300,10 +302,20 @@ mod tests {
         let a = random_spd(n, 8);
         let mut l = pack(&a);
         cholesky(&mut l, n).unwrap();
-        let mut m = vec![0.0; l.len()];
-        invert_lower(&l, n, &mut m).unwrap();
-        let mut inv = vec![0.0; l.len()];
-        lower_gram_transpose(&m, n, &mut inv).unwrap();
+        let mut temp = vec![0.0; n];
+        let mut inv = l.clone();
+        invert_lower_in_place(&mut inv, n, &mut temp).unwrap();
+        // M L = I for the triangular inverse alone.
+        let ld = unpack_lower(&l, n);
+        let md = unpack_lower(&inv, n);
+        for i in 0..n {
+            for j in 0..n {
+                let s: f64 = (0..n).map(|k| md[i][k] * ld[k][j]).sum();
+                let e = if i == j { 1.0 } else { 0.0 };
+                assert!((s - e).abs() < 1e-12, "M L ({i},{j}): {s}");
+            }
+        }
+        gram_transpose_in_place(&mut inv, n, &mut temp).unwrap();
         for i in 0..n {
             for j in 0..n {
                 let s: f64 = (0..n)
@@ -339,8 +351,12 @@ mod tests {
         let l6 = vec![1.0; 6];
         assert!(solve_lower_transpose(&l6, 3, &mut b).is_err());
         let mut m = vec![0.0; 5];
-        assert!(invert_lower(&l6, 3, &mut m).is_err());
-        assert!(lower_gram_transpose(&l6, 3, &mut m).is_err());
+        let mut temp = vec![0.0; 3];
+        assert!(invert_lower_in_place(&mut m, 3, &mut temp).is_err());
+        assert!(gram_transpose_in_place(&mut m, 3, &mut temp).is_err());
+        let mut m6 = vec![1.0; 6];
+        assert!(invert_lower_in_place(&mut m6, 3, &mut temp[..2]).is_err());
+        assert!(gram_transpose_in_place(&mut m6, 3, &mut temp[..2]).is_err());
         assert!(packed_len(usize::MAX).is_none());
         assert_eq!(packed_get(&l6, 9, 9), None);
     }

@@ -31,13 +31,14 @@ const PARAMS: usize = MAX_DIM + 2;
 
 impl<S: Storage> GpModel<S> {
     /// f64 scratch [`Self::fit`] and [`Self::log_marginal_likelihood_gradient`]
-    /// need: two packed capacity² triangles, α, ỹ and the optimiser's workspace.
+    /// need: two packed capacity² triangles, three capacity vectors (α, a
+    /// row, ỹ) and the optimiser's workspace.
     pub fn fit_work_len(config: &GpConfig) -> usize {
         let cap = config.capacity;
         packed_len(cap)
             .unwrap_or(usize::MAX)
             .saturating_mul(2)
-            .saturating_add(cap.saturating_mul(2))
+            .saturating_add(cap.saturating_mul(3))
             .saturating_add(config.fit.lbfgs.required_len(config.dim + 2))
     }
 
@@ -91,14 +92,24 @@ impl<S: Storage> GpModel<S> {
         let cap = self.config.capacity;
         let tri = packed_len(cap).unwrap_or(0);
         let (l, rest) = work.split_at_mut(tri);
-        let (m, rest) = rest.split_at_mut(tri);
+        let (kappa, rest) = rest.split_at_mut(tri);
         let (alpha, rest) = rest.split_at_mut(cap);
+        let (temp, rest) = rest.split_at_mut(cap);
         let (y, rest) = rest.split_at_mut(cap);
         let view = self.view();
         for (t, v) in y.iter_mut().zip(&view.y[..self.len]) {
             *t = (v - self.y_mean) / self.y_scale;
         }
-        Ok((Scratch { l, m, alpha }, y, rest))
+        Ok((
+            Scratch {
+                l,
+                kappa,
+                alpha,
+                temp,
+            },
+            y,
+            rest,
+        ))
     }
 
     fn data<'d>(&'d self, y: &'d [f64]) -> Data<'d> {

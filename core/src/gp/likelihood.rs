@@ -5,23 +5,29 @@
 //! log p(ỹ | θ) = −½ ỹᵀ K⁻¹ ỹ − ½ log |K| − (n/2) log 2π,
 //! ∂/∂θ_p log p = ½ tr((α αᵀ − K⁻¹) ∂K/∂θ_p), α = K⁻¹ ỹ,
 //!
-//! with K = σ² κ(R) + (σ_n² + jitter) I. Cost: one Cholesky, one triangular
-//! inverse and one product for K⁻¹ (≈ n³/2 multiply-adds in all), then
-//! O(n² d) for the traces; the kernel entries are recomputed rather than
-//! cached, which costs O(n² d) and saves n²/2 f64 of work space.
+//! with K = σ² κ(R) + (σ_n² + jitter) I. Cost: one Cholesky, one in-place
+//! triangular inverse and one in-place product for K⁻¹ (≈ n³/2
+//! multiply-adds in all), and one exponential per pair: the profile values
+//! κ_ij are kept beside the factor and their slopes recovered from them
+//! (`KernelKind::slope_from_value`) for the traces, O(n² d).
 
 use super::MAX_DIM;
-use super::model::factorise;
+use super::model::next_jitter;
 use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
-use crate::linalg::{dot, invert_lower, lower_gram_transpose, solve_lower, solve_lower_transpose};
+use crate::linalg::{
+    cholesky_append_row, dot, gram_transpose_in_place, invert_lower_in_place, solve_lower,
+    solve_lower_transpose,
+};
 
 /// Scratch of one evaluation for n observations: two packed n × n
-/// triangles and α.
+/// triangles (the factor, then K⁻¹; the profile values κ_ij) and two
+/// n-vectors.
 pub(super) struct Scratch<'w> {
     pub l: &'w mut [f64],
-    pub m: &'w mut [f64],
+    pub kappa: &'w mut [f64],
     pub alpha: &'w mut [f64],
+    pub temp: &'w mut [f64],
 }
 
 /// Inputs of an evaluation: unit-box inputs (n × dim) and standardised
@@ -54,8 +60,35 @@ pub(super) fn log_likelihood_and_gradient(
     }
     let kernel = Kernel::from_log_parameters(data.kind, &theta[..=d]);
     let noise = libm::exp(theta[d + 1]);
+    let s2 = kernel.signal_variance;
+    let kappa0 = kernel.kind.profile(0.0).0;
+    // Profile values of the strict lower triangle, one exponential each.
+    let kappa = &mut *scratch.kappa;
+    for i in 0..n {
+        let xi = &data.x_unit[i * d..(i + 1) * d];
+        let start = i * (i + 1) / 2;
+        for j in 0..i {
+            let r2 = kernel.scaled_squared_distance(xi, &data.x_unit[j * d..(j + 1) * d]);
+            kappa[start + j] = kernel.kind.profile(r2).0;
+        }
+    }
+    // Factor of σ² κ + (σ_n² + jitter) I, along the jitter ladder.
     let l = &mut *scratch.l;
-    factorise(&kernel, noise, data.x_unit, d, n, l, data.base_jitter)?;
+    let mut jitter = data.base_jitter;
+    'ladder: loop {
+        for i in 0..n {
+            let start = i * (i + 1) / 2;
+            for j in 0..i {
+                l[start + j] = s2 * kappa[start + j];
+            }
+            l[start + i] = s2 * kappa0 + (noise + jitter);
+            if cholesky_append_row(l, i).is_err() {
+                jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
+                continue 'ladder;
+            }
+        }
+        break;
+    }
 
     let alpha = &mut scratch.alpha[..n];
     alpha.copy_from_slice(&data.y[..n]);
@@ -67,18 +100,18 @@ pub(super) fn log_likelihood_and_gradient(
         -0.5 * quadratic - log_det_half - 0.5 * n as f64 * libm::log(2.0 * core::f64::consts::PI);
 
     // K⁻¹ = L⁻ᵀ L⁻¹, written over L.
-    invert_lower(l, n, scratch.m)?;
-    lower_gram_transpose(scratch.m, n, l)?;
+    invert_lower_in_place(l, n, scratch.temp)?;
+    gram_transpose_in_place(l, n, scratch.temp)?;
 
     // Q = α αᵀ − K⁻¹; off-diagonal pairs count twice, so no ½ there.
     let mut g_length = [0.0f64; MAX_DIM];
     let (mut g_signal, mut g_noise) = (0.0f64, 0.0f64);
     let inv = &kernel.inverse_squared_length_scales;
     let mut diff2 = [0.0f64; MAX_DIM];
-    let kappa0 = kernel.kind.profile(0.0).0;
     for i in 0..n {
         let xi = &data.x_unit[i * d..(i + 1) * d];
-        let row = &l[i * (i + 1) / 2..i * (i + 1) / 2 + i + 1];
+        let start = i * (i + 1) / 2;
+        let row = &l[start..start + i + 1];
         for j in 0..i {
             let xj = &data.x_unit[j * d..(j + 1) * d];
             let mut r2 = 0.0;
@@ -87,10 +120,10 @@ pub(super) fn log_likelihood_and_gradient(
                 diff2[k] = t * t;
                 r2 += diff2[k] * inv[k];
             }
-            let (kappa, slope) = kernel.kind.profile(r2);
+            let kij = kappa[start + j];
             let q = alpha[i] * alpha[j] - row[j];
-            g_signal += q * kappa;
-            let qs = q * slope;
+            g_signal += q * kij;
+            let qs = q * kernel.kind.slope_from_value(r2, kij);
             for k in 0..d {
                 g_length[k] += qs * diff2[k];
             }
@@ -99,7 +132,6 @@ pub(super) fn log_likelihood_and_gradient(
         g_signal += q * kappa0;
         g_noise += q;
     }
-    let s2 = kernel.signal_variance;
     for k in 0..d {
         gradient[k] = -2.0 * s2 * inv[k] * g_length[k];
     }

@@ -62,16 +62,17 @@ pub struct FitConfig {
 }
 
 impl Default for FitConfig {
-    /// One random restart; the bounds of the reference (scikit-learn-style
-    /// normalised targets): ℓ ∈ [0.01, 10], σ² ∈ [0.01, 100],
-    /// σ_n² ∈ [1e-8, 1]; jitter 1e-10 as in the reference.
+    /// One random restart as in the reference; ℓ ∈ [0.01, 10], σ² ∈
+    /// [0.01, 100], σ_n² ∈ [1e-6, 1] (σ_n at least 0.1 % of the output std:
+    /// below that the likelihood is flat in σ_n and the fit crawls along it
+    /// without changing predictions); jitter 1e-10 as in the reference.
     fn default() -> Self {
         Self {
             fixed: false,
             restarts: 1,
             length_scale_bounds: [1e-2, 1e1],
             signal_variance_bounds: [1e-2, 1e2],
-            noise_variance_bounds: [1e-8, 1.0],
+            noise_variance_bounds: [1e-6, 1.0],
             lbfgs: LbfgsConfig {
                 memory: 6,
                 max_iterations: 60,

@@ -34,6 +34,21 @@ impl KernelKind {
             KernelKind::SquaredExponential => squared_exponential(r2),
         }
     }
+
+    /// dκ/dr² recovered from κ = κ(r²) without another exponential:
+    /// Matérn 5/2 −(5/6)(1 + a) κ / (1 + a + a²/3), a = √5 r; Matérn 3/2
+    /// −(3/2) κ / (1 + a), a = √3 r; squared exponential −κ/2.
+    #[inline]
+    pub fn slope_from_value(self, r2: f64, kappa: f64) -> f64 {
+        match self {
+            KernelKind::Matern52 => {
+                let a = libm::sqrt(5.0 * r2);
+                -(5.0 / 6.0) * (1.0 + a) * kappa / (1.0 + a + a * a / 3.0)
+            }
+            KernelKind::Matern32 => -1.5 * kappa / (1.0 + libm::sqrt(3.0 * r2)),
+            KernelKind::SquaredExponential => -0.5 * kappa,
+        }
+    }
 }
 
 /// An ARD kernel over `dim` inputs: profile, inverse squared length scales
@@ -157,6 +172,16 @@ mod tests {
                     let (theta, a, _) = random_case(99, 3);
                     let k = Kernel::from_log_parameters($kind, &theta);
                     assert!((k.value(&a, &a) - theta[3].exp()).abs() < 1e-15 * theta[3].exp());
+                }
+
+                #[test]
+                fn slope_from_value_equals_the_direct_slope() {
+                    for i in 0..50 {
+                        let r2 = 0.01 * (i * i) as f64;
+                        let (k, slope) = $kind.profile(r2);
+                        let s = $kind.slope_from_value(r2, k);
+                        assert!((s - slope).abs() <= 1e-15 * slope.abs().max(1e-300) * 4.0);
+                    }
                 }
 
                 #[test]

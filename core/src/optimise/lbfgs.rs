@@ -235,8 +235,9 @@ fn line_search<F: FnMut(&[f64], &mut [f64]) -> f64>(
 ) -> (Option<f64>, usize) {
     let n = x.len();
     let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    // Without curvature information, first move by at most one unit.
-    let mut t = if count == 0 && dmax > 1.0 {
+    // Without curvature information, first move one unit along the largest
+    // component of d.
+    let mut t = if count == 0 && dmax > 0.0 {
         1.0 / dmax
     } else {
         1.0
