@@ -6,7 +6,9 @@
 //! Alg. 7.4) restricted to F, with H₀ = γI, γ = sᵀy / yᵀy of the newest pair,
 //! and d_B = 0. The step is a projected backtracking line search
 //! (Bertsekas 1982; Kelley 1999, §5.5.2): x(t) = P(x + t d), halving t until
-//! the Armijo condition f(x(t)) ≤ f(x) + c₁ gᵀ(x(t) − x) holds, c₁ = 1e-4.
+//! the Armijo condition f(x(t)) ≤ f(x) + c₁ gᵀ(x(t) − x) holds, c₁ = 1e-4,
+//! from t = 1 or the first breakpoint (a free variable reaching its bound),
+//! whichever comes first.
 //! A non-finite value or gradient counts as a failed trial and halves t.
 //!
 //! Convergence: ‖P(x − g) − x‖_∞ ≤ `gradient_tolerance` (the projected
@@ -78,6 +80,28 @@ const ARMIJO_C1: f64 = 1e-4;
 /// Halvings of the step before a line search gives up: 2⁻⁴⁰ ≈ 1e-12.
 const MAX_BACKTRACKS: usize = 40;
 
+/// A function to minimise whose gradient can be computed apart from its
+/// value, so that trial points the line search rejects cost only a value.
+pub trait Objective {
+    /// f(x). Either writes ∇f(x) into `gradient` and returns `(f, true)`, or
+    /// returns `(f, false)` and leaves the gradient to [`Objective::gradient`].
+    fn value(&mut self, x: &[f64], gradient: &mut [f64]) -> (f64, bool);
+    /// Writes ∇f(x) for the `x` of the latest `value` call.
+    fn gradient(&mut self, x: &[f64], gradient: &mut [f64]);
+}
+
+/// A closure computing value and gradient together.
+struct Joint<F>(F);
+
+impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Joint<F> {
+    fn value(&mut self, x: &[f64], gradient: &mut [f64]) -> (f64, bool) {
+        ((self.0)(x, gradient), true)
+    }
+    fn gradient(&mut self, x: &[f64], gradient: &mut [f64]) {
+        (self.0)(x, gradient);
+    }
+}
+
 /// Minimises f within the box [lower, upper] (entries may be ±inf). `x` holds the start
 /// (projected into the box) and receives the best point found. `f(x, grad)` returns the
 /// value and writes the gradient; a non-finite value or gradient counts as a failed step
@@ -88,7 +112,19 @@ const MAX_BACKTRACKS: usize = 40;
 /// start, an invalid config, or f not finite at the projected start
 /// (`NumericalFailure`).
 pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
-    mut f: F,
+    f: F,
+    x: &mut [f64],
+    lower: &[f64],
+    upper: &[f64],
+    config: &LbfgsConfig,
+    work: &mut [f64],
+) -> Result<LbfgsReport, Error> {
+    minimise_objective(&mut Joint(f), x, lower, upper, config, work)
+}
+
+/// [`minimise`] for an [`Objective`]; `evaluations` counts `value` calls.
+pub fn minimise_objective<O: Objective>(
+    f: &mut O,
     x: &mut [f64],
     lower: &[f64],
     upper: &[f64],
@@ -134,7 +170,10 @@ pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
     for i in 0..n {
         xt[i] = x[i].clamp(lower[i], upper[i]);
     }
-    let mut fx = f(xt, g);
+    let (mut fx, has_gradient) = f.value(xt, g);
+    if fx.is_finite() && !has_gradient {
+        f.gradient(xt, g);
+    }
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
@@ -165,16 +204,16 @@ pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
             count = 0;
             direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
         }
-        let mut trial = line_search(&mut f, x, g, d, xt, gt, fx, count, lower, upper);
-        report.evaluations += trial.1;
-        if trial.0.is_none() && count > 0 {
+        let mut trial = line_search(f, x, g, d, xt, gt, fx, count, lower, upper);
+        report.evaluations += trial.evaluations;
+        if trial.value.is_none() && count > 0 {
             // Retry once with steepest descent.
             count = 0;
             direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
-            trial = line_search(&mut f, x, g, d, xt, gt, fx, count, lower, upper);
-            report.evaluations += trial.1;
+            trial = line_search(f, x, g, d, xt, gt, fx, count, lower, upper);
+            report.evaluations += trial.evaluations;
         }
-        let Some(ft) = trial.0 else {
+        let Some(ft) = trial.value else {
             break;
         };
 
@@ -206,7 +245,9 @@ pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
         fx = ft;
         report.value = fx;
         let scale = f_old.abs().max(fx.abs()).max(1.0);
-        if f_old - fx <= config.value_tolerance * scale {
+        // A step that stopped at a bound may be short by design: it changes
+        // the active set, not necessarily the value.
+        if !trial.at_breakpoint && f_old - fx <= config.value_tolerance * scale {
             report.converged = true;
             break;
         }
@@ -217,12 +258,21 @@ pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
     Ok(report)
 }
 
-/// Projected backtracking along `d` from `x`; the accepted point and its
-/// gradient are left in `xt`, `gt`. Returns f there (None if every trial
-/// failed) and the number of evaluations.
+/// Result of one line search.
+struct Trial {
+    /// f at the accepted point (left in `xt`, `gt`); None if every trial failed.
+    value: Option<f64>,
+    evaluations: usize,
+    /// Whether the accepted point is the first breakpoint (a variable newly
+    /// at a bound).
+    at_breakpoint: bool,
+}
+
+/// Projected backtracking along `d` from `x`, halving t from the first
+/// breakpoint or the initial step, whichever is shorter.
 #[allow(clippy::too_many_arguments)]
-fn line_search<F: FnMut(&[f64], &mut [f64]) -> f64>(
-    f: &mut F,
+fn line_search<O: Objective>(
+    f: &mut O,
     x: &[f64],
     g: &[f64],
     d: &[f64],
@@ -232,7 +282,7 @@ fn line_search<F: FnMut(&[f64], &mut [f64]) -> f64>(
     count: usize,
     lower: &[f64],
     upper: &[f64],
-) -> (Option<f64>, usize) {
+) -> Trial {
     let n = x.len();
     let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     // Without curvature information, first move one unit along the largest
@@ -242,18 +292,52 @@ fn line_search<F: FnMut(&[f64], &mut [f64]) -> f64>(
     } else {
         1.0
     };
+    // First breakpoint: where a variable not yet at a bound reaches one. A
+    // step past it bends the path, which the quasi-Newton step did not
+    // foresee, so the search starts there; that variable is set exactly to
+    // its bound so that the next iteration sees it as active.
+    let mut hit = None;
+    for i in 0..n {
+        let (room, bound) = if d[i] > 0.0 {
+            (upper[i] - x[i], upper[i])
+        } else if d[i] < 0.0 {
+            (lower[i] - x[i], lower[i])
+        } else {
+            continue;
+        };
+        if room != 0.0 && room / d[i] < t {
+            t = room / d[i];
+            hit = Some((i, bound));
+        }
+    }
     for k in 0..MAX_BACKTRACKS {
         for i in 0..n {
             xt[i] = (x[i] + t * d[i]).clamp(lower[i], upper[i]);
         }
-        let ft = f(xt, gt);
+        let at_breakpoint = k == 0 && hit.is_some();
+        if let (true, Some((i, bound))) = (at_breakpoint, hit) {
+            xt[i] = bound;
+        }
+        let (ft, has_gradient) = f.value(xt, gt);
         let decrease: f64 = (0..n).map(|i| g[i] * (xt[i] - x[i])).sum();
-        if ft.is_finite() && gt.iter().all(|v| v.is_finite()) && ft <= fx + ARMIJO_C1 * decrease {
-            return (Some(ft), k + 1);
+        let sufficient = ft.is_finite() && ft <= fx + ARMIJO_C1 * decrease;
+        if sufficient && !has_gradient {
+            f.gradient(xt, gt);
+        }
+        if sufficient && gt.iter().all(|v| v.is_finite()) {
+            return Trial {
+                value: Some(ft),
+                evaluations: k + 1,
+                at_breakpoint,
+            };
         }
         t *= 0.5;
     }
-    (None, MAX_BACKTRACKS)
+    Trial {
+        value: None,
+        evaluations: MAX_BACKTRACKS,
+        at_breakpoint: false,
+    }
 }
 
 fn is_free(x: f64, g: f64, lo: f64, hi: f64) -> bool {
@@ -426,8 +510,9 @@ mod tests {
         assert_eq!(x[0], 1.0);
         assert_eq!(x[2], -1.0);
         let r = kkt_residual(f, &x, &lo, &hi);
-        // f is resolved to ~1e-15 relative, so the gradient to ~1e-10.
-        assert!(r <= 1e-9, "{r:e} {report:?}");
+        // Values resolve x to ~√ε, so the gradient to ~‖H‖ √ε ≈ 1e-8 when the
+        // run stops on stagnation rather than on the gradient.
+        assert!(r <= 1e-8, "{r:e} {report:?}");
     }
 
     #[test]
@@ -459,13 +544,15 @@ mod tests {
         let det = 3.0 * 2.0 - 0.2 * 0.2;
         let y1 = (-2.0 - 0.2) / det;
         let y2 = (3.0 + 0.2) / det;
+        // Armijo on values resolves x to about √ε ≈ 1e-8 near the minimum.
         assert!(
-            (x[1] - y1).abs() < 1e-9 && (x[2] - y2).abs() < 1e-9,
+            (x[1] - y1).abs() < 1e-7 && (x[2] - y2).abs() < 1e-7,
             "{x:?}"
         );
         let r = kkt_residual(f, &x, &lo, &hi);
-        // f is resolved to ~1e-15 relative, so the gradient to ~1e-10.
-        assert!(r <= 1e-9, "{r:e} {report:?}");
+        // Values resolve x to ~√ε, so the gradient to ~‖H‖ √ε ≈ 1e-8 when the
+        // run stops on stagnation rather than on the gradient.
+        assert!(r <= 1e-8, "{r:e} {report:?}");
     }
 
     #[test]
@@ -640,6 +727,49 @@ mod tests {
         let r = minimise(rosenbrock, &mut x, &[-1.0; 2], &[1.0; 2], &bad, &mut work);
         assert_eq!(r, Err(Error::InvalidConfig("gradient_tolerance")));
         assert_eq!(x, start);
+    }
+
+    /// Rosenbrock whose gradient is only computed on request, counting both.
+    struct Lazy {
+        values: usize,
+        gradients: usize,
+    }
+
+    impl Objective for Lazy {
+        fn value(&mut self, x: &[f64], _: &mut [f64]) -> (f64, bool) {
+            self.values += 1;
+            let mut g = vec![0.0; x.len()];
+            (rosenbrock(x, &mut g), false)
+        }
+        fn gradient(&mut self, x: &[f64], g: &mut [f64]) {
+            self.gradients += 1;
+            rosenbrock(x, g);
+        }
+    }
+
+    #[test]
+    fn a_lazy_objective_takes_the_same_path_with_gradients_only_where_accepted() {
+        let lo = [-2.0; 3];
+        let hi = [2.0; 3];
+        let config = LbfgsConfig::default();
+        let mut a = [-1.2, 1.0, -1.2];
+        let mut b = a;
+        let ra = run(rosenbrock, &mut a, &lo, &hi, &config).unwrap();
+        let mut lazy = Lazy {
+            values: 0,
+            gradients: 0,
+        };
+        let mut work = vec![0.0; config.required_len(3)];
+        let rb = minimise_objective(&mut lazy, &mut b, &lo, &hi, &config, &mut work).unwrap();
+        assert_eq!(ra, rb);
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+        assert_eq!(lazy.values, rb.evaluations);
+        // One gradient at the start and one per accepted step.
+        assert_eq!(lazy.gradients, rb.iterations + 1);
+        assert!(
+            rb.evaluations > rb.iterations + 1,
+            "no rejected trial exercised"
+        );
     }
 
     #[test]
