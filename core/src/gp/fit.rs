@@ -4,12 +4,14 @@
 //! seeded uniform random starts in the log-box (the reference refits with
 //! one L-BFGS-B run and one random restart; notes §1).
 
-use super::likelihood::{Data, Scratch, log_likelihood_and_gradient};
+use super::likelihood::{
+    Data, Scratch, log_likelihood, log_likelihood_and_gradient, log_likelihood_gradient,
+};
 use super::model::{GpModel, Storage, kernel_from};
 use super::{GpConfig, MAX_DIM};
 use crate::Error;
 use crate::linalg::packed_len;
-use crate::optimise::lbfgs::minimise;
+use crate::optimise::lbfgs::{Objective, minimise_objective};
 use crate::random::Rng;
 
 /// What a fit did.
@@ -28,6 +30,29 @@ pub struct FitReport {
 }
 
 const PARAMS: usize = MAX_DIM + 2;
+
+/// −log p(ỹ | θ) / n, the fit's objective: per observation, so that the
+/// optimiser's tolerances do not scale with n. The gradient is computed only
+/// for points the line search accepts.
+struct Negative<'a, 'd, 'w> {
+    data: &'a Data<'d>,
+    scratch: &'a mut Scratch<'w>,
+    n: f64,
+}
+
+impl Objective for Negative<'_, '_, '_> {
+    fn value(&mut self, theta: &[f64], _gradient: &mut [f64]) -> (f64, bool) {
+        let v = log_likelihood(self.data, theta, self.scratch).map_or(f64::NAN, |v| -v / self.n);
+        (v, false)
+    }
+
+    fn gradient(&mut self, theta: &[f64], gradient: &mut [f64]) {
+        match log_likelihood_gradient(self.data, theta, self.scratch, gradient) {
+            Ok(()) => gradient.iter_mut().for_each(|g| *g = -*g / self.n),
+            Err(_) => gradient.iter_mut().for_each(|g| *g = f64::NAN),
+        }
+    }
+}
 
 impl<S: Storage> GpModel<S> {
     /// f64 scratch [`Self::fit`] and [`Self::log_marginal_likelihood_gradient`]
@@ -173,21 +198,13 @@ impl<S: Storage> GpModel<S> {
                     rng.uniform_in(lower[i], upper[i])
                 };
             }
-            // Minimise −log p / n: the tolerances then do not scale with n.
-            let objective = |t: &[f64], g: &mut [f64]| match log_likelihood_and_gradient(
-                &data,
-                t,
-                &mut scratch,
-                g,
-            ) {
-                Ok(v) => {
-                    g.iter_mut().for_each(|gi| *gi = -*gi / n);
-                    -v / n
-                }
-                Err(_) => f64::NAN,
+            let mut objective = Negative {
+                data: &data,
+                scratch: &mut scratch,
+                n,
             };
-            let result = minimise(
-                objective,
+            let result = minimise_objective(
+                &mut objective,
                 &mut theta[..p],
                 &lower[..p],
                 &upper[..p],

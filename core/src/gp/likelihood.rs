@@ -51,13 +51,31 @@ pub(super) fn log_likelihood_and_gradient(
     scratch: &mut Scratch<'_>,
     gradient: &mut [f64],
 ) -> Result<f64, Error> {
-    let (d, n) = (data.dim, data.n);
-    if theta.len() != d + 2 || gradient.len() < d + 2 || d > MAX_DIM {
+    let value = log_likelihood(data, theta, scratch)?;
+    log_likelihood_gradient(data, theta, scratch, gradient)?;
+    Ok(value)
+}
+
+fn check_theta(data: &Data<'_>, theta: &[f64]) -> Result<(), Error> {
+    let d = data.dim;
+    if theta.len() != d + 2 || d > MAX_DIM {
         return Err(Error::DimensionMismatch {
             expected: d + 2,
             found: theta.len(),
         });
     }
+    Ok(())
+}
+
+/// log p(ỹ | θ) alone; leaves κ, the factor and α in `scratch` for
+/// [`log_likelihood_gradient`] at the same θ.
+pub(super) fn log_likelihood(
+    data: &Data<'_>,
+    theta: &[f64],
+    scratch: &mut Scratch<'_>,
+) -> Result<f64, Error> {
+    check_theta(data, theta)?;
+    let (d, n) = (data.dim, data.n);
     let kernel = Kernel::from_log_parameters(data.kind, &theta[..=d]);
     let noise = libm::exp(theta[d + 1]);
     let s2 = kernel.signal_variance;
@@ -98,7 +116,35 @@ pub(super) fn log_likelihood_and_gradient(
     solve_lower_transpose(l, n, alpha)?;
     let value =
         -0.5 * quadratic - log_det_half - 0.5 * n as f64 * libm::log(2.0 * core::f64::consts::PI);
+    if !value.is_finite() {
+        return Err(Error::NumericalFailure);
+    }
+    Ok(value)
+}
 
+/// The gradient of log p(ỹ | θ) into `gradient[..dim + 2]`, from the state
+/// [`log_likelihood`] left in `scratch` for the same θ.
+pub(super) fn log_likelihood_gradient(
+    data: &Data<'_>,
+    theta: &[f64],
+    scratch: &mut Scratch<'_>,
+    gradient: &mut [f64],
+) -> Result<(), Error> {
+    check_theta(data, theta)?;
+    let (d, n) = (data.dim, data.n);
+    if gradient.len() < d + 2 {
+        return Err(Error::DimensionMismatch {
+            expected: d + 2,
+            found: gradient.len(),
+        });
+    }
+    let kernel = Kernel::from_log_parameters(data.kind, &theta[..=d]);
+    let noise = libm::exp(theta[d + 1]);
+    let s2 = kernel.signal_variance;
+    let kappa0 = kernel.kind.profile(0.0).0;
+    let l = &mut *scratch.l;
+    let kappa = &*scratch.kappa;
+    let alpha = &*scratch.alpha;
     // K⁻¹ = L⁻ᵀ L⁻¹, written over L.
     invert_lower_in_place(l, n, scratch.temp)?;
     gram_transpose_in_place(l, n, scratch.temp)?;
@@ -137,8 +183,8 @@ pub(super) fn log_likelihood_and_gradient(
     }
     gradient[d] = s2 * g_signal;
     gradient[d + 1] = noise * g_noise;
-    if !value.is_finite() || gradient[..d + 2].iter().any(|g| !g.is_finite()) {
+    if gradient[..d + 2].iter().any(|g| !g.is_finite()) {
         return Err(Error::NumericalFailure);
     }
-    Ok(value)
+    Ok(())
 }
