@@ -15,6 +15,7 @@ pub mod gp;
 pub mod kernel;
 pub mod linalg;
 pub mod optimise;
+pub mod policy;
 pub mod posterior;
 pub mod random;
 pub mod special;

@@ -1,1 +1,10 @@
 //! The COMPI ball-throwing environment and the paper's experiment.
+#![deny(unsafe_code)]
+
+pub mod dmp;
+pub mod mujoco;
+pub mod throw;
+
+pub use throw::{
+    Landing, ModelSource, Outcome, ThrowConfig, ThrowEnvironment, ThrowError, VelocityPenalty,
+};
