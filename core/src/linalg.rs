@@ -9,7 +9,7 @@
 //! The Cholesky factor is computed row by row (Cholesky–Banachiewicz,
 //! Golub & Van Loan 2013, Alg. 4.2.1 in its row-oriented form): with rows
 //! 0..i of L known,
-//! L_ij = (A_ij − Σ_{k<j} L_ik L_jk) / L_jj for j < i and
+//! L_ij = (A_ij − Σ_{k<j} L_ik L_jk) · (1 / L_jj) for j < i and
 //! L_ii = √(A_ii − Σ_{k<i} L_ik²).
 //! A full factorisation is exactly a sequence of row appends, so a factor
 //! built incrementally and one built at once agree bit for bit.
@@ -56,22 +56,39 @@ fn check_vector(len: usize, n: usize) -> Result<(), Error> {
 /// depends only on the inputs, never on the call site.
 #[inline]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
+    dot2(a, a, b).0
+}
+
+/// (a·c, b·c) in one pass over c, each summed exactly as [`dot`] sums it.
+#[inline]
+fn dot2(a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64) {
+    let n = a.len().min(b.len()).min(c.len());
+    let (a, b, c) = (&a[..n], &b[..n], &c[..n]);
     let mut s = [0.0f64; 4];
+    let mut t = [0.0f64; 4];
     let mut ca = a.chunks_exact(4);
     let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        s[0] += x[0] * y[0];
-        s[1] += x[1] * y[1];
-        s[2] += x[2] * y[2];
-        s[3] += x[3] * y[3];
+    let mut cc = c.chunks_exact(4);
+    for ((x, y), z) in (&mut ca).zip(&mut cb).zip(&mut cc) {
+        for k in 0..4 {
+            s[k] += x[k] * z[k];
+            t[k] += y[k] * z[k];
+        }
     }
-    let mut tail = 0.0;
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        tail += x * y;
+    let (mut sa, mut sb) = (0.0, 0.0);
+    for ((x, y), z) in ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .zip(cc.remainder())
+    {
+        sa += x * z;
+        sb += y * z;
     }
-    ((s[0] + s[1]) + (s[2] + s[3])) + tail
+    (
+        ((s[0] + s[1]) + (s[2] + s[3])) + sa,
+        ((t[0] + t[1]) + (t[2] + t[3])) + sb,
+    )
 }
 
 /// y ← y + a x over the shorter length.
@@ -95,26 +112,55 @@ pub fn cholesky_append_row(l: &mut [f64], i: usize) -> Result<(), Error> {
     let row = &mut current[..=i];
     for j in 0..i {
         let lj = &previous[row_start(j)..row_start(j) + j + 1];
-        let s = row[j] - dot(&row[..j], &lj[..j]);
-        row[j] = s / lj[j];
+        // Multiplying by the reciprocal keeps the division off the chain
+        // of dependent entries.
+        let inv = 1.0 / lj[j];
+        row[j] = (row[j] - dot(&row[..j], &lj[..j])) * inv;
     }
-    let diagonal = row[i];
-    let pivot = diagonal - dot(&row[..i], &row[..i]);
-    if !(pivot.is_finite() && diagonal.is_finite() && pivot > f64::EPSILON * diagonal) {
-        return Err(Error::NotPositiveDefinite);
-    }
-    row[i] = libm::sqrt(pivot);
+    row[i] = pivot_root(row[i], dot(&row[..i], &row[..i]))?;
     Ok(())
 }
 
-/// Cholesky factor of the packed n × n matrix in `l`, in place, as n row
-/// appends ([`cholesky_append_row`]). On error the contents are unspecified.
+/// Cholesky factor of the packed n × n matrix in `l`, in place. Rows are
+/// formed two at a time (each row of L_j is then read once for both), with
+/// every entry summed exactly as [`cholesky_append_row`] sums it, so the
+/// result is bit-identical to n row appends. On error the contents are
+/// unspecified.
 pub fn cholesky(l: &mut [f64], n: usize) -> Result<(), Error> {
     check_packed(l.len(), n)?;
-    for i in 0..n {
+    let mut i = 0;
+    while i + 1 < n {
+        let start = row_start(i);
+        let (previous, current) = l.split_at_mut(start);
+        let (ri, ri1) = current.split_at_mut(i + 1);
+        let ri1 = &mut ri1[..i + 2];
+        for j in 0..i {
+            let lj = &previous[row_start(j)..row_start(j) + j + 1];
+            let inv = 1.0 / lj[j];
+            let (s1, s2) = dot2(&ri[..j], &ri1[..j], &lj[..j]);
+            ri[j] = (ri[j] - s1) * inv;
+            ri1[j] = (ri1[j] - s2) * inv;
+        }
+        ri[i] = pivot_root(ri[i], dot(&ri[..i], &ri[..i]))?;
+        ri1[i] = (ri1[i] - dot(&ri1[..i], &ri[..i])) * (1.0 / ri[i]);
+        ri1[i + 1] = pivot_root(ri1[i + 1], dot(&ri1[..i + 1], &ri1[..i + 1]))?;
+        i += 2;
+    }
+    if i < n {
         cholesky_append_row(l, i)?;
     }
     Ok(())
+}
+
+/// √(A_ii − Σ L_ik²), or `NotPositiveDefinite` when the pivot is not finite
+/// or not above ε·A_ii (numerically zero).
+#[inline]
+fn pivot_root(diagonal: f64, sum_of_squares: f64) -> Result<f64, Error> {
+    let pivot = diagonal - sum_of_squares;
+    if !(pivot.is_finite() && diagonal.is_finite() && pivot > f64::EPSILON * diagonal) {
+        return Err(Error::NotPositiveDefinite);
+    }
+    Ok(libm::sqrt(pivot))
 }
 
 /// Solves L x = b in place (forward substitution, row-oriented).
@@ -142,6 +188,15 @@ pub fn solve_lower_transpose(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), E
     Ok(())
 }
 
+/// y ← y + a₁ x₁ + a₂ x₂ over the shortest length: one pass over y for two
+/// rows, so y is loaded and stored half as often as by two `axpy`s.
+#[inline]
+fn axpy2(a1: f64, x1: &[f64], a2: f64, x2: &[f64], y: &mut [f64]) {
+    for ((yi, u), v) in y.iter_mut().zip(x1).zip(x2) {
+        *yi += a1 * u + a2 * v;
+    }
+}
+
 /// Replaces L by M = L⁻¹ in place: from L M = I, row i of M is
 /// −(1/L_ii) Σ_{k<i} L_ik M_k· with M_ii = 1/L_ii, and rows k < i are
 /// already inverted when row i is formed. `temp` holds n f64 (row i of L).
@@ -155,7 +210,16 @@ pub fn invert_lower_in_place(l: &mut [f64], n: usize, temp: &mut [f64]) -> Resul
         temp[..i].copy_from_slice(&row[..i]);
         let inv = 1.0 / row[i];
         row.iter_mut().for_each(|v| *v = 0.0);
-        for k in 0..i {
+        // Rows k and k + 1 together over their common prefix 0..=k.
+        let mut k = 0;
+        while k + 1 < i {
+            let mk = &previous[row_start(k)..row_start(k) + k + 1];
+            let mk1 = &previous[row_start(k + 1)..row_start(k + 1) + k + 2];
+            axpy2(temp[k], mk, temp[k + 1], mk1, &mut row[..=k]);
+            row[k + 1] += temp[k + 1] * mk1[k + 1];
+            k += 2;
+        }
+        if k < i {
             let mk = &previous[row_start(k)..row_start(k) + k + 1];
             axpy(temp[k], mk, &mut row[..=k]);
         }
@@ -175,7 +239,14 @@ pub fn gram_transpose_in_place(m: &mut [f64], n: usize, temp: &mut [f64]) -> Res
     for i in 0..n {
         let acc = &mut temp[..=i];
         acc.iter_mut().for_each(|v| *v = 0.0);
-        for k in i..n {
+        let mut k = i;
+        while k + 1 < n {
+            let mk = &m[row_start(k)..row_start(k) + k + 1];
+            let mk1 = &m[row_start(k + 1)..row_start(k + 1) + k + 2];
+            axpy2(mk[i], &mk[..=i], mk1[i], &mk1[..=i], acc);
+            k += 2;
+        }
+        if k < n {
             let mk = &m[row_start(k)..row_start(k) + k + 1];
             axpy(mk[i], &mk[..=i], acc);
         }

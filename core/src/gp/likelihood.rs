@@ -16,7 +16,7 @@ use super::model::next_jitter;
 use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
-    cholesky_append_row, dot, gram_transpose_in_place, invert_lower_in_place, solve_lower,
+    cholesky, dot, gram_transpose_in_place, invert_lower_in_place, solve_lower,
     solve_lower_transpose,
 };
 
@@ -93,19 +93,21 @@ pub(super) fn log_likelihood(
     // Factor of σ² κ + (σ_n² + jitter) I, along the jitter ladder.
     let l = &mut *scratch.l;
     let mut jitter = data.base_jitter;
-    'ladder: loop {
+    loop {
         for i in 0..n {
             let start = i * (i + 1) / 2;
             for j in 0..i {
                 l[start + j] = s2 * kappa[start + j];
             }
             l[start + i] = s2 * kappa0 + (noise + jitter);
-            if cholesky_append_row(l, i).is_err() {
-                jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
-                continue 'ladder;
-            }
         }
-        break;
+        match cholesky(l, n) {
+            Ok(()) => break,
+            Err(Error::NotPositiveDefinite) => {
+                jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
+            }
+            Err(e) => return Err(e),
+        }
     }
 
     let alpha = &mut scratch.alpha[..n];

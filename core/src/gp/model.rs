@@ -219,9 +219,9 @@ fn factorise_at(
             i,
             &mut l[start..=start + i],
         );
-        cholesky_append_row(l, i)?;
     }
-    Ok(())
+    // Bit-identical to appending the rows one by one (see `linalg::cholesky`).
+    linalg::cholesky(l, n)
 }
 
 /// Output centring and scaling of y: (mean, std), std = 1 when `fixed` or
