@@ -326,18 +326,20 @@ mod tests {
 
     #[test]
     fn appending_rows_equals_factorising_at_once_bit_for_bit() {
-        let n = 30;
-        let a = random_spd(n, 9);
-        let mut full = pack(&a);
-        cholesky(&mut full, n).unwrap();
-        let mut inc = vec![0.0; packed_len(n).unwrap()];
-        for i in 0..n {
-            inc[row_start(i)..row_start(i) + i + 1].copy_from_slice(&a[i][..=i]);
-            cholesky_append_row(&mut inc, i).unwrap();
+        // Odd and even n: the full factorisation works on pairs of rows.
+        for n in [29, 30] {
+            let a = random_spd(n, 9);
+            let mut full = pack(&a);
+            cholesky(&mut full, n).unwrap();
+            let mut inc = vec![0.0; packed_len(n).unwrap()];
+            for i in 0..n {
+                inc[row_start(i)..row_start(i) + i + 1].copy_from_slice(&a[i][..=i]);
+                cholesky_append_row(&mut inc, i).unwrap();
+            }
+            let fb: Vec<u64> = full.iter().map(|v| v.to_bits()).collect();
+            let ib: Vec<u64> = inc.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(fb, ib, "n = {n}");
         }
-        let fb: Vec<u64> = full.iter().map(|v| v.to_bits()).collect();
-        let ib: Vec<u64> = inc.iter().map(|v| v.to_bits()).collect();
-        assert_eq!(fb, ib);
     }
 
     #[test]

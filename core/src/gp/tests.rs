@@ -348,14 +348,15 @@ per_kernel! {
 fn incremental_factor_equals_a_full_factorisation_bit_for_bit() {
     let c = config(4, 60, KernelKind::Matern52);
     let mut rng = Rng::new(11, 0);
-    let xs: Vec<Vec<f64>> = (0..50).map(|_| random_point(&mut rng, &c)).collect();
+    // 51: odd, so the pairwise full factorisation ends on a single row.
+    let xs: Vec<Vec<f64>> = (0..51).map(|_| random_point(&mut rng, &c)).collect();
     let mut h = Hyperparameters {
         length_scales: [0.3; MAX_DIM],
         signal_variance: 1.3,
         noise_variance: 1e-3,
     };
     h.length_scales[1] = 0.7;
-    // Incremental: hyperparameters first, then 50 row appends.
+    // Incremental: hyperparameters first, then 51 row appends.
     let mut a = vec![0.0; Gp::required_len(&c).unwrap()];
     let mut inc = Gp::new(&c, &mut a[..]).unwrap();
     inc.set_standardised_hyperparameters(&h).unwrap();
