@@ -651,7 +651,9 @@ impl<S: Storage> GpModel<S> {
     }
 
     /// Sets hyperparameters given in user units and refactorises (O(n³)),
-    /// jitter from the configured base. On error the model is unchanged.
+    /// jitter from the configured base. Errors (model unchanged): non-finite
+    /// or non-positive values (σ_n² may be 0), values that overflow in
+    /// conversion, a factorisation failing beyond `MAX_JITTER`.
     pub fn set_hyperparameters(&mut self, h: &Hyperparameters) -> Result<(), Error> {
         validate_hyperparameters(h, self.config.dim)?;
         let mut s = *h;
@@ -661,6 +663,10 @@ impl<S: Storage> GpModel<S> {
         let s2 = self.y_scale * self.y_scale;
         s.signal_variance /= s2;
         s.noise_variance /= s2;
+        // Values so large that converting back overflows are refused.
+        if !(s.signal_variance * s2).is_finite() || !(s.noise_variance * s2).is_finite() {
+            return Err(Error::OutOfBounds);
+        }
         self.set_standardised_hyperparameters(&s)
     }
 

@@ -789,3 +789,85 @@ fn fitting_without_observations_or_with_fixed_hyperparameters_changes_nothing() 
     assert_eq!(gp.output_standardisation(), (7.0, 1.0));
     assert_eq!(gp.hyperparameters().signal_variance, 1.0);
 }
+
+/// One of a few awkward values, or an in-range one.
+fn awkward(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
+    match rng.below(8) {
+        0 => f64::NAN,
+        1 => f64::INFINITY,
+        2 => f64::NEG_INFINITY,
+        3 => f64::MAX,
+        4 => -1e-300,
+        5 => hi + 1e-9,
+        _ => rng.uniform_in(lo, hi),
+    }
+}
+
+#[test]
+fn arbitrary_inputs_give_errors_or_finite_results_never_panics() {
+    let c = config(3, 12, KernelKind::Matern32);
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut work = vec![0.0; Gp::fit_work_len(&c)];
+    let mut rng = Rng::new(77, 0);
+    for round in 0..3000 {
+        let len = rng.below(5);
+        let x: Vec<f64> = (0..len)
+            .map(|i| awkward(&mut rng, c.lower[i % 3], c.upper[i % 3]))
+            .collect();
+        let scratch_len = rng.below(30);
+        let mut scratch = vec![0.0; scratch_len];
+        let before = gp.len();
+        match rng.below(7) {
+            0 | 1 => {
+                let y = awkward(&mut rng, -50.0, 50.0);
+                let ok = gp.add(&x, y).is_ok();
+                assert_eq!(gp.len(), before + usize::from(ok));
+            }
+            2 => {
+                if let Ok((m, v)) = gp.predict(&x, &mut scratch) {
+                    assert!(m.is_finite() && v.is_finite() && v >= 0.0);
+                }
+            }
+            3 => {
+                if let Ok(cv) = gp.posterior_covariance(&x, &x, &mut scratch) {
+                    assert!(cv.is_finite());
+                }
+            }
+            4 => {
+                let m = rng.below(3);
+                let mut mean = vec![0.0; rng.below(4)];
+                let mut cov = vec![0.0; rng.below(10)];
+                if gp
+                    .joint_posterior(&x, &mut mean, &mut cov, &mut scratch)
+                    .is_ok()
+                {
+                    assert!(mean.iter().chain(&cov).all(|v| v.is_finite()));
+                }
+                let mut samples = vec![0.0; m * 2];
+                let mut w = vec![0.0; rng.below(200)];
+                if gp
+                    .joint_samples(&x, &mut Rng::new(1, round), &mut samples, &mut w)
+                    .is_ok()
+                {
+                    assert!(samples.iter().all(|v| v.is_finite()));
+                }
+            }
+            5 => {
+                let mut h = gp.hyperparameters();
+                h.length_scales[rng.below(3)] = awkward(&mut rng, 0.1, 2.0);
+                h.noise_variance = awkward(&mut rng, 0.0, 1.0);
+                let _ = gp.set_hyperparameters(&h);
+            }
+            _ => {
+                let cut = rng.below(work.len() + 1);
+                let _ = gp.fit(round, 0, &mut work[..cut]);
+                let _ = gp.fit(round, 0, &mut work);
+            }
+        }
+        assert!(gp.log_marginal_likelihood().is_finite() || gp.is_empty());
+        let h = gp.hyperparameters();
+        assert!(h.signal_variance.is_finite() && h.noise_variance.is_finite());
+    }
+    assert!(!gp.is_empty());
+}
