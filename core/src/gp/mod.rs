@@ -66,6 +66,9 @@ impl Default for FitConfig {
     /// [0.01, 100], σ_n² ∈ [1e-6, 1] (σ_n at least 0.1 % of the output std:
     /// below that the likelihood is flat in σ_n and the fit crawls along it
     /// without changing predictions); jitter 1e-10 as in the reference.
+    /// L-BFGS on −log p / n with 10 pairs (7 % fewer evaluations than 6 on
+    /// the 4-D benchmark), at most 60 iterations per start, projected
+    /// gradient 1e-5, relative decrease 1e-9.
     fn default() -> Self {
         Self {
             fixed: false,
@@ -74,7 +77,7 @@ impl Default for FitConfig {
             signal_variance_bounds: [1e-2, 1e2],
             noise_variance_bounds: [1e-6, 1.0],
             lbfgs: LbfgsConfig {
-                memory: 6,
+                memory: 10,
                 max_iterations: 60,
                 gradient_tolerance: 1e-5,
                 value_tolerance: 1e-9,
