@@ -12,6 +12,9 @@ extern crate std;
 
 pub mod acquisition;
 pub mod error;
+pub mod gp;
+pub mod kernel;
+pub mod linalg;
 pub mod optimise;
 pub mod policy;
 pub mod posterior;
@@ -19,4 +22,5 @@ pub mod random;
 pub mod special;
 
 pub use error::Error;
+pub use gp::MAX_DIM;
 pub use posterior::Posterior;
