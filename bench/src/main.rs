@@ -6,6 +6,7 @@
 //!
 //! Usage: `bench [substring]` runs the cases whose name contains it.
 
+mod engine;
 mod gp;
 
 use std::time::Instant;
@@ -46,4 +47,5 @@ pub fn report(case: &str, trials: usize, median_us: f64) {
 fn main() {
     let filter = Filter(std::env::args().nth(1));
     gp::run(&filter);
+    engine::run(&filter);
 }

@@ -23,10 +23,8 @@ use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
 use super::thompson::{self, ThompsonConfig};
 use crate::random::Rng;
-use crate::{Error, Posterior};
+use crate::{Error, MAX_DIM, Posterior};
 
-/// Largest total input dimension (context + parameters).
-pub const MAX_DIM: usize = 12;
 /// Largest number of contexts whose whitened representers are cached.
 pub const MAX_SLOTS: usize = 64;
 /// Cache slots beyond the N_nn of one query, so that the moving

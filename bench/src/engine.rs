@@ -1,0 +1,185 @@
+//! Engine cases (issue 3) at the paper's settings (N_s = 100, N_θ = 20, 500
+//! trial points, 1000 samples, N_y = 10, 100 inner evaluations) in 4-D
+//! (2 context + 2 parameter inputs) after 50, 100 and 200 trials:
+//! - `select_*`: one `Optimizer::select` (hyperparameters already fitted to
+//!   the trials, so the refit is not in the time);
+//! - `eval_*`: one acquisition evaluation with its contexts prepared;
+//! - `memory case=<config> bytes=<n>`: `Optimizer::required_len` × 8 for the
+//!   reference (ACES_20, 100 trials) and embedded (N_s = 16, N_θ = 10, 100
+//!   trial points, 256 samples, 50 trials) configurations.
+
+use crate::{Filter, median, report, time_us};
+use aces::acquisition::ucb::ucb;
+use aces::acquisition::{Aces, AcesConfig};
+use aces::gp::{Gp, GpConfig};
+use aces::random::Rng;
+use aces::{Config, Optimizer, Strategy};
+use std::hint::black_box;
+
+const CONTEXT_LOWER: [f64; 2] = [1.0, -1.0];
+const CONTEXT_UPPER: [f64; 2] = [2.5, 1.0];
+const PARAM_LOWER: [f64; 2] = [0.4, -1.5];
+const PARAM_UPPER: [f64; 2] = [2.0, 1.5];
+
+/// A smooth contextual reward whose optimum moves with the context.
+fn reward(s: &[f64], th: &[f64]) -> f64 {
+    let best = [0.6 + 0.5 * (s[0] - 1.0), 0.7 * s[1]];
+    -(th[0] - best[0]).powi(2) - 0.5 * (th[1] - best[1]).powi(2) - 0.1 * s[0]
+        + 0.05 * (3.0 * th[0]).sin()
+}
+
+/// n uniform random trials, the same for every case.
+fn trials(n: usize) -> Vec<([f64; 2], [f64; 2], f64)> {
+    let mut rng = Rng::new(2024, 0);
+    (0..n)
+        .map(|_| {
+            let s = [rng.uniform_in(1.0, 2.5), rng.uniform_in(-1.0, 1.0)];
+            let th = [rng.uniform_in(0.4, 2.0), rng.uniform_in(-1.5, 1.5)];
+            (s, th, reward(&s, &th))
+        })
+        .collect()
+}
+
+fn paper(strategy: Strategy, neighbours: usize, capacity: usize) -> Config {
+    let mut c = Config::paper(
+        &CONTEXT_LOWER,
+        &CONTEXT_UPPER,
+        &PARAM_LOWER,
+        &PARAM_UPPER,
+        strategy,
+    )
+    .expect("valid bench config");
+    c.n_neighbours = neighbours;
+    c.capacity = capacity;
+    c
+}
+
+fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize) {
+    let config = paper(strategy, neighbours, n);
+    let mut buffer = vec![0.0; Optimizer::required_len(&config).expect("valid bench config")];
+    let mut opt = Optimizer::new(&config, &mut buffer).expect("buffer sized by required_len");
+    for (s, th, r) in trials(n) {
+        opt.tell(&s, &th, r).expect("in-box trial");
+    }
+    let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+    // The first selection refits the hyperparameters; the timed ones do not
+    // (no new data), and each draws from its own streams.
+    opt.select(&mut s, &mut th).expect("selection");
+    let reps = if strategy == Strategy::Aces { 5 } else { 21 };
+    let times = (0..reps)
+        .map(|_| time_us(|| opt.select(black_box(&mut s), &mut th).expect("selection")))
+        .collect();
+    report(name, n, median(times));
+}
+
+/// A GP holding the n bench trials with fitted hyperparameters.
+fn fitted_gp(buffer: &mut Vec<f64>, n: usize) -> Gp<'_> {
+    let lower = [1.0, -1.0, 0.4, -1.5];
+    let upper = [2.5, 1.0, 2.0, 1.5];
+    let config = GpConfig::new(&lower, &upper, n).expect("valid bench config");
+    let need = Gp::required_len(&config).expect("valid bench config");
+    buffer.resize(need + Gp::fit_work_len(&config), 0.0);
+    let (gp_buf, work) = buffer.split_at_mut(need);
+    let mut gp = Gp::new(&config, gp_buf).expect("buffer sized by required_len");
+    for (s, th, r) in trials(n) {
+        gp.add(&[s[0], s[1], th[0], th[1]], r)
+            .expect("in-box trial");
+    }
+    gp.fit(1, 0, work).expect("fit");
+    gp
+}
+
+fn eval_cases(filter: &Filter, n: usize) {
+    let mut gp_buf = Vec::new();
+    let gp = fitted_gp(&mut gp_buf, n);
+    let x = [1.7, 0.2, 1.1, 0.3];
+    if filter.wants("eval_ucb") {
+        let mut w = vec![0.0; n];
+        // 100 evaluations per sample: one is below the clock's resolution.
+        let times = (0..21)
+            .map(|_| {
+                time_us(|| {
+                    for _ in 0..100 {
+                        black_box(ucb(&gp, black_box(&x), 5.0, &mut w).expect("in-box query"));
+                    }
+                }) / 100.0
+            })
+            .collect();
+        report("eval_ucb", n, median(times));
+    }
+    for (name, contexts, neighbours) in [
+        ("eval_es", 1, 1),
+        ("eval_aces1", 100, 1),
+        ("eval_aces20", 100, 20),
+    ] {
+        if !filter.wants(name) {
+            continue;
+        }
+        let config = AcesConfig {
+            context_dim: 2,
+            param_dim: 2,
+            capacity: n,
+            n_contexts: contexts,
+            n_representers: 20,
+            n_trial_points: 500,
+            n_samples: 1000,
+            n_outcomes: 10,
+            n_neighbours: neighbours,
+        };
+        let mut buf = vec![0.0; config.required_len().expect("valid bench config")];
+        let mut a = Aces::new(&config, &mut buf).expect("buffer sized by required_len");
+        if contexts == 1 {
+            a.begin_at(&gp, &x[..2], &PARAM_LOWER, &PARAM_UPPER, 3, 0)
+                .expect("begin");
+        } else {
+            a.begin(
+                &gp,
+                &CONTEXT_LOWER,
+                &CONTEXT_UPPER,
+                &PARAM_LOWER,
+                &PARAM_UPPER,
+                3,
+                0,
+            )
+            .expect("begin");
+        }
+        // The first evaluation prepares the query's contexts.
+        a.value(&gp, &x).expect("in-box query");
+        let times = (0..21)
+            .map(|_| time_us(|| a.value(&gp, black_box(&x)).expect("in-box query")))
+            .collect();
+        report(name, n, median(times));
+    }
+}
+
+fn memory() {
+    let reference = paper(Strategy::Aces, 20, 100);
+    let mut embedded = paper(Strategy::Aces, 16, 50);
+    embedded.n_contexts = 16;
+    embedded.n_representers = 10;
+    embedded.n_trial_points = 100;
+    embedded.n_samples = 256;
+    for (name, c) in [("reference", reference), ("embedded", embedded)] {
+        let bytes = Optimizer::required_len(&c).expect("valid bench config") * 8;
+        println!("memory case={name} bytes={bytes}");
+    }
+}
+
+pub fn run(filter: &Filter) {
+    if filter.wants("memory") {
+        memory();
+    }
+    for n in [50, 100, 200] {
+        eval_cases(filter, n);
+        for (name, strategy, neighbours) in [
+            ("select_ucb", Strategy::Ucb, 20),
+            ("select_es", Strategy::EntropySearch, 1),
+            ("select_aces1", Strategy::Aces, 1),
+            ("select_aces20", Strategy::Aces, 20),
+        ] {
+            if filter.wants(name) {
+                select_case(name, strategy, neighbours, n);
+            }
+        }
+    }
+}

@@ -1,0 +1,215 @@
+//! The engine's configuration: plain data, validated once.
+
+use crate::Error;
+use crate::gp::{Hyperparameters, KernelKind};
+
+/// Largest context dimension.
+pub const MAX_CONTEXT_DIM: usize = 4;
+/// Largest parameter dimension.
+pub const MAX_PARAM_DIM: usize = 8;
+
+/// How the next trial is chosen (Metzen 2015, §II–IV; notes §3–4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Strategy {
+    /// Uniform random context and parameters.
+    Random,
+    /// BO-CPS with GP-UCB: the context is drawn uniformly by `select()`.
+    Ucb,
+    /// BO-CPS with entropy search: the context is drawn uniformly by `select()`.
+    EntropySearch,
+    /// ACES: context and parameters chosen jointly.
+    Aces,
+}
+
+/// When the GP's hyperparameters are refitted (by maximum marginal
+/// likelihood, at the start of the next selection).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refit {
+    /// After every new observation (the reference).
+    EveryTrial,
+    /// After every k new observations (k ≥ 1).
+    Every(u32),
+    /// Never: the configured (or default) hyperparameters are kept.
+    Fixed,
+}
+
+/// Everything that sizes and parameterises an [`super::Optimizer`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Config {
+    pub context_dim: usize,
+    pub param_dim: usize,
+    pub context_lower: [f64; MAX_CONTEXT_DIM],
+    pub context_upper: [f64; MAX_CONTEXT_DIM],
+    pub param_lower: [f64; MAX_PARAM_DIM],
+    pub param_upper: [f64; MAX_PARAM_DIM],
+    pub strategy: Strategy,
+    /// Maximum number of trials (observations).
+    pub capacity: usize,
+    /// N_s, contexts in the ACES set (100).
+    pub n_contexts: usize,
+    /// N_θ, representers per context (20).
+    pub n_representers: usize,
+    /// Uniform θ per context for the Thompson draws of the representers (500).
+    pub n_trial_points: usize,
+    /// Monte Carlo samples of p_max (1000).
+    pub n_samples: usize,
+    /// N_y fantasised outcomes per query (10).
+    pub n_outcomes: usize,
+    /// N_nn contexts averaged by ACES (20 for ACES_20, 1 for ACES_1).
+    pub n_neighbours: usize,
+    /// κ of GP-UCB (5).
+    pub kappa: f64,
+    /// Evaluation budget of the inner optimiser (CMA-ES or DIRECT; 100).
+    pub inner_evaluations: usize,
+    /// Uniform random trials before the strategy takes over (5).
+    pub initial_random: usize,
+    pub kernel: KernelKind,
+    pub refit: Refit,
+    /// Initial hyperparameters (user units); kept when `refit` is `Fixed`.
+    /// None: the GP's defaults relative to the box.
+    pub hyperparameters: Option<Hyperparameters>,
+    pub seed: u64,
+}
+
+/// Largest N_s: each context's preparation has its own stream below the
+/// selection's next purpose (see `engine::stream`).
+pub(crate) const MAX_CONTEXTS: usize = (1 << 24) - 2;
+
+impl Config {
+    /// The paper's settings (notes §2–4) for the given boxes and strategy:
+    /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
+    /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
+    /// Matérn 5/2, refit every trial, capacity 100, seed 0.
+    pub fn paper(
+        context_lower: &[f64],
+        context_upper: &[f64],
+        param_lower: &[f64],
+        param_upper: &[f64],
+        strategy: Strategy,
+    ) -> Result<Config, Error> {
+        let (ds, dp) = (context_lower.len(), param_lower.len());
+        if ds == 0 || ds > MAX_CONTEXT_DIM || context_upper.len() != ds {
+            return Err(Error::InvalidConfig("context_dim"));
+        }
+        if dp == 0 || dp > MAX_PARAM_DIM || param_upper.len() != dp {
+            return Err(Error::InvalidConfig("param_dim"));
+        }
+        let mut c = Config {
+            context_dim: ds,
+            param_dim: dp,
+            context_lower: [0.0; MAX_CONTEXT_DIM],
+            context_upper: [1.0; MAX_CONTEXT_DIM],
+            param_lower: [0.0; MAX_PARAM_DIM],
+            param_upper: [1.0; MAX_PARAM_DIM],
+            strategy,
+            capacity: 100,
+            n_contexts: 100,
+            n_representers: 20,
+            n_trial_points: 500,
+            n_samples: 1000,
+            n_outcomes: 10,
+            n_neighbours: 20,
+            kappa: 5.0,
+            inner_evaluations: 100,
+            initial_random: 5,
+            kernel: KernelKind::Matern52,
+            refit: Refit::EveryTrial,
+            hyperparameters: None,
+            seed: 0,
+        };
+        c.context_lower[..ds].copy_from_slice(context_lower);
+        c.context_upper[..ds].copy_from_slice(context_upper);
+        c.param_lower[..dp].copy_from_slice(param_lower);
+        c.param_upper[..dp].copy_from_slice(param_upper);
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every field; Err(InvalidConfig(name)) names the first bad one.
+    pub fn validate(&self) -> Result<(), Error> {
+        let (ds, dp) = (self.context_dim, self.param_dim);
+        if ds == 0 || ds > MAX_CONTEXT_DIM {
+            return Err(Error::InvalidConfig("context_dim"));
+        }
+        if dp == 0 || dp > MAX_PARAM_DIM {
+            return Err(Error::InvalidConfig("param_dim"));
+        }
+        check_box(
+            &self.context_lower[..ds],
+            &self.context_upper[..ds],
+            "context_lower",
+            "context_upper",
+        )?;
+        check_box(
+            &self.param_lower[..dp],
+            &self.param_upper[..dp],
+            "param_lower",
+            "param_upper",
+        )?;
+        let fields: [(bool, &'static str); 10] = [
+            (self.capacity >= 1, "capacity"),
+            (
+                self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
+                "n_contexts",
+            ),
+            (self.n_trial_points >= 1, "n_trial_points"),
+            (
+                self.n_representers >= 1
+                    && self.n_representers <= crate::acquisition::es::MAX_REPRESENTERS
+                    && self.n_representers <= self.n_trial_points,
+                "n_representers",
+            ),
+            (
+                self.n_samples >= 1 && self.n_samples <= 1 << 40,
+                "n_samples",
+            ),
+            (self.n_outcomes >= 1, "n_outcomes"),
+            (
+                self.n_neighbours >= 1
+                    && self.n_neighbours <= self.n_contexts
+                    && self.n_neighbours <= crate::acquisition::aces::MAX_SLOTS,
+                "n_neighbours",
+            ),
+            (self.kappa.is_finite() && self.kappa >= 0.0, "kappa"),
+            (self.inner_evaluations >= 1, "inner_evaluations"),
+            (!matches!(self.refit, Refit::Every(0)), "refit"),
+        ];
+        for (ok, name) in fields {
+            if !ok {
+                return Err(Error::InvalidConfig(name));
+            }
+        }
+        if let Some(h) = &self.hyperparameters {
+            let ok = h.length_scales[..ds + dp]
+                .iter()
+                .all(|l| l.is_finite() && *l > 0.0)
+                && h.signal_variance.is_finite()
+                && h.signal_variance > 0.0
+                && h.noise_variance.is_finite()
+                && h.noise_variance > 0.0;
+            if !ok {
+                return Err(Error::InvalidConfig("hyperparameters"));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_box(
+    lower: &[f64],
+    upper: &[f64],
+    lo: &'static str,
+    hi: &'static str,
+) -> Result<(), Error> {
+    if lower.iter().any(|v| !v.is_finite()) {
+        return Err(Error::InvalidConfig(lo));
+    }
+    if upper
+        .iter()
+        .zip(lower)
+        .any(|(u, l)| !u.is_finite() || u <= l)
+    {
+        return Err(Error::InvalidConfig(hi));
+    }
+    Ok(())
+}

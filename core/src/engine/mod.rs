@@ -1,0 +1,657 @@
+//! The ask/tell engine: contextual policy search by Random, BO-CPS-UCB,
+//! BO-CPS-ES or ACES over one GP (Metzen 2015; notes §2–5).
+//!
+//! `select()` returns the next trial's context and parameters, `tell()`
+//! records its reward, `policy()` maps a context to the C-REPS policy's
+//! parameters. All storage is carved from one caller buffer of
+//! [`Optimizer::required_len`] f64.
+//!
+//! Per selection: the first `initial_random` trials, and every trial of the
+//! Random strategy, are uniform. Otherwise the hyperparameters are refitted
+//! first if the [`Refit`] policy says so, then
+//! - UCB: the context is drawn uniformly (the environment's role in BO-CPS),
+//!   θ maximises μ + κσ by DIRECT, refined by bounded L-BFGS with central
+//!   difference gradients (step 1e-6 of each range) and kept only if better;
+//! - ES: the context is drawn uniformly, θ maximises ES in that context by
+//!   CMA-ES from the centre of the parameter box;
+//! - ACES: (s, θ) maximises ACES by CMA-ES over the joint box from its
+//!   centre (`select_params` fixes s and searches θ).
+//!
+//! Randomness: selection t (counted from 0 over successful `select` and
+//! `select_params` calls) draws from Rng(seed, stream(t, purpose)), so the
+//! state to persist is the observations, the hyperparameters and jitter and
+//! the counters; nothing of a generator.
+
+mod config;
+#[cfg(test)]
+mod tests;
+
+pub use config::{Config, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Refit, Strategy};
+
+use crate::Error;
+use crate::acquisition::ucb::ucb;
+use crate::acquisition::{Aces, AcesConfig};
+use crate::gp::{FitConfig, Gp, GpConfig, Hyperparameters, MAX_DIM};
+use crate::optimise::cmaes::{self, CmaesConfig};
+use crate::optimise::direct::{self, DirectConfig};
+use crate::optimise::lbfgs::{self, LbfgsConfig};
+use crate::policy::creps::{self, CrepsConfig};
+use crate::random::Rng;
+
+/// Stream purposes within one selection.
+const RANDOM: u64 = 0;
+const FIT: u64 = 1;
+const ACQUISITION: u64 = 2;
+const INNER: u64 = 3;
+
+/// Stream of `purpose` in selection t. The acquisition uses the 2²⁴
+/// streams from stream(t, ACQUISITION) up (one per context).
+fn stream(t: u64, purpose: u64) -> u64 {
+    (t << 28) | (purpose << 24)
+}
+
+/// Budget of the L-BFGS refinement of the UCB optimum.
+const REFINE: LbfgsConfig = LbfgsConfig {
+    memory: 5,
+    max_iterations: 20,
+    gradient_tolerance: 1e-8,
+    value_tolerance: 1e-12,
+};
+
+/// Relative step of the central differences in the UCB refinement.
+const FD_STEP: f64 = 1e-6;
+
+/// Counters persisted with the observations (for checkpoints).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Counters {
+    /// Successful selections so far: the t of the next one.
+    pub selections: u64,
+    /// Trial count at the last hyperparameter fit.
+    pub fitted_trials: usize,
+}
+
+/// The ask/tell optimiser; storage borrowed from one buffer.
+pub struct Optimizer<'a> {
+    pub(crate) config: Config,
+    pub(crate) gp: Gp<'a>,
+    /// ES / ACES state (None for Random and UCB).
+    pub(crate) acquisition: Option<Aces<'a>>,
+    /// Scratch shared by the fit, the policy's training and the selection.
+    pub(crate) work: &'a mut [f64],
+    /// C-REPS weights W (param_dim × (1 + context_dim)).
+    pub(crate) policy_weights: &'a mut [f64],
+    /// Trial count the policy was trained on (0: never trained).
+    pub(crate) policy_trials: usize,
+    pub(crate) counters: Counters,
+}
+
+fn gp_config(c: &Config) -> GpConfig {
+    let (ds, dp) = (c.context_dim, c.param_dim);
+    let mut lower = [0.0; MAX_DIM];
+    let mut upper = [1.0; MAX_DIM];
+    lower[..ds].copy_from_slice(&c.context_lower[..ds]);
+    lower[ds..ds + dp].copy_from_slice(&c.param_lower[..dp]);
+    upper[..ds].copy_from_slice(&c.context_upper[..ds]);
+    upper[ds..ds + dp].copy_from_slice(&c.param_upper[..dp]);
+    GpConfig {
+        dim: ds + dp,
+        lower,
+        upper,
+        capacity: c.capacity,
+        kernel: c.kernel,
+        initial: c.hyperparameters,
+        fit: FitConfig {
+            fixed: c.refit == Refit::Fixed,
+            ..FitConfig::default()
+        },
+    }
+}
+
+fn aces_config(c: &Config) -> Option<AcesConfig> {
+    let single = c.strategy == Strategy::EntropySearch;
+    matches!(c.strategy, Strategy::EntropySearch | Strategy::Aces).then_some(AcesConfig {
+        context_dim: c.context_dim,
+        param_dim: c.param_dim,
+        capacity: c.capacity,
+        n_contexts: if single { 1 } else { c.n_contexts },
+        n_representers: c.n_representers,
+        n_trial_points: c.n_trial_points,
+        n_samples: c.n_samples,
+        n_outcomes: c.n_outcomes,
+        n_neighbours: if single { 1 } else { c.n_neighbours },
+    })
+}
+
+fn cmaes_config(c: &Config) -> CmaesConfig {
+    CmaesConfig {
+        max_evaluations: c.inner_evaluations,
+        ..CmaesConfig::default()
+    }
+}
+
+/// f64 of scratch each phase needs; the phases never overlap.
+fn work_len(c: &Config, gp: &GpConfig) -> usize {
+    let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
+    let fit = Gp::fit_work_len(gp);
+    let policy =
+        cap * (ds + dp + 1) + CrepsConfig::default().required_len(cap, ds, dp) + dp * (1 + ds);
+    let select = match c.strategy {
+        Strategy::Random => 0,
+        Strategy::Ucb => {
+            DirectConfig {
+                max_evaluations: c.inner_evaluations,
+            }
+            .required_len(dp)
+                + REFINE.required_len(dp)
+                + cap
+        }
+        Strategy::EntropySearch => cmaes_config(c).required_len(dp),
+        Strategy::Aces => cmaes_config(c).required_len(ds + dp),
+    };
+    fit.max(policy).max(select).max(cap)
+}
+
+impl<'a> Optimizer<'a> {
+    /// f64 elements of the buffer [`Optimizer::new`] needs; validates.
+    pub fn required_len(config: &Config) -> Result<usize, Error> {
+        config.validate()?;
+        let gp = gp_config(config);
+        let aces = match aces_config(config) {
+            Some(a) => a.required_len()?,
+            None => 0,
+        };
+        Ok(Gp::required_len(&gp)?
+            + aces
+            + work_len(config, &gp)
+            + config.param_dim * (1 + config.context_dim))
+    }
+
+    /// An optimiser without observations over `buffer`.
+    pub fn new(config: &Config, buffer: &'a mut [f64]) -> Result<Self, Error> {
+        let need = Self::required_len(config)?;
+        if buffer.len() < need {
+            return Err(Error::BufferTooSmall {
+                required: need,
+                provided: buffer.len(),
+            });
+        }
+        let gpc = gp_config(config);
+        let (gp_buf, rest) = buffer.split_at_mut(Gp::required_len(&gpc)?);
+        let gp = Gp::new(&gpc, gp_buf)?;
+        let (acquisition, rest) = match aces_config(config) {
+            Some(a) => {
+                let (buf, rest) = rest.split_at_mut(a.required_len()?);
+                (Some(Aces::new(&a, buf)?), rest)
+            }
+            None => (None, rest),
+        };
+        let (work, rest) = rest.split_at_mut(work_len(config, &gpc));
+        let policy_weights = &mut rest[..config.param_dim * (1 + config.context_dim)];
+        Ok(Optimizer {
+            config: *config,
+            gp,
+            acquisition,
+            work,
+            policy_weights,
+            policy_trials: 0,
+            counters: Counters {
+                selections: 0,
+                fitted_trials: 0,
+            },
+        })
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Rebuilds an optimiser from persisted state without refitting: the
+    /// observations (`inputs` n × (context_dim + param_dim) row-major, as
+    /// the GP's `input(i)`, and `rewards`), the GP's standardised
+    /// hyperparameters and jitter, and the counters. The GP's factor is
+    /// recomputed row by row as `add` appends rows, so the result continues
+    /// bit-identically. Err(CheckpointMismatch) if the refactorisation does
+    /// not reproduce `jitter`.
+    #[allow(dead_code)] // the checkpoint module's entry point
+    pub(crate) fn restore(
+        config: &Config,
+        buffer: &'a mut [f64],
+        inputs: &[f64],
+        rewards: &[f64],
+        hyperparameters: &Hyperparameters,
+        jitter: f64,
+        counters: Counters,
+    ) -> Result<Self, Error> {
+        let d = config.context_dim + config.param_dim;
+        if inputs.len() != rewards.len() * d {
+            return Err(Error::DimensionMismatch {
+                expected: rewards.len() * d,
+                found: inputs.len(),
+            });
+        }
+        if counters.fitted_trials > rewards.len() {
+            return Err(Error::CheckpointMismatch);
+        }
+        let mut opt = Self::new(config, buffer)?;
+        for (x, &y) in inputs.chunks_exact(d).zip(rewards) {
+            opt.gp.add(x, y)?;
+        }
+        opt.gp.set_standardised_hyperparameters(hyperparameters)?;
+        if opt.gp.jitter().to_bits() != jitter.to_bits() {
+            return Err(Error::CheckpointMismatch);
+        }
+        opt.counters = counters;
+        Ok(opt)
+    }
+
+    /// Number of observations told so far.
+    pub fn trial_count(&self) -> usize {
+        self.gp.len()
+    }
+
+    /// The GP's current hyperparameters (user units).
+    pub fn hyperparameters(&self) -> Hyperparameters {
+        self.gp.hyperparameters()
+    }
+
+    /// The next trial: ACES chooses the context; the other strategies draw
+    /// it uniformly. Errors (state unchanged): wrong output lengths, a
+    /// failed fit or acquisition.
+    pub fn select(&mut self, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
+        self.check_lengths(context.len(), params.len())?;
+        let (s, th) = self.choose(None)?;
+        context.copy_from_slice(&s[..self.config.context_dim]);
+        params.copy_from_slice(&th[..self.config.param_dim]);
+        self.counters.selections += 1;
+        Ok(())
+    }
+
+    /// Parameters of the next trial in the context the environment gives.
+    pub fn select_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        self.check_lengths(context.len(), params.len())?;
+        self.check_context(context)?;
+        let (_, th) = self.choose(Some(context))?;
+        params.copy_from_slice(&th[..self.config.param_dim]);
+        self.counters.selections += 1;
+        Ok(())
+    }
+
+    /// Records the reward of a trial. Errors (state unchanged): wrong
+    /// lengths, non-finite values, a context or parameters outside the
+    /// boxes, capacity exhausted.
+    pub fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), Error> {
+        let x = self.joint(context, params)?;
+        if !reward.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        if self.gp.len() >= self.config.capacity {
+            return Err(Error::CapacityExhausted);
+        }
+        self.gp.add(
+            &x[..self.config.context_dim + self.config.param_dim],
+            reward,
+        )
+    }
+
+    /// The C-REPS upper-level policy's parameters for `context` (notes §5),
+    /// retrained on all observations when they changed since the last call.
+    pub fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        let (ds, dp) = (self.config.context_dim, self.config.param_dim);
+        self.check_lengths(context.len(), params.len())?;
+        self.check_context(context)?;
+        let n = self.gp.len();
+        if n == 0 {
+            return Err(Error::NoObservations);
+        }
+        if self.policy_trials != n {
+            let (s, rest) = self.work.split_at_mut(n * ds);
+            let (th, rest) = rest.split_at_mut(n * dp);
+            let (r, rest) = rest.split_at_mut(n);
+            let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
+            for i in 0..n {
+                let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
+                s[i * ds..(i + 1) * ds].copy_from_slice(&x[..ds]);
+                th[i * dp..(i + 1) * dp].copy_from_slice(&x[ds..ds + dp]);
+                r[i] = self.gp.output(i).ok_or(Error::NumericalFailure)?;
+            }
+            creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
+            self.policy_weights.copy_from_slice(w);
+            self.policy_trials = n;
+        }
+        creps::evaluate(
+            self.policy_weights,
+            context,
+            &self.config.param_lower[..dp],
+            &self.config.param_upper[..dp],
+            params,
+        )
+    }
+
+    /// The GP's posterior mean and latent variance of the reward (user units).
+    pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
+        let x = self.joint(context, params)?;
+        let d = self.config.context_dim + self.config.param_dim;
+        self.gp.predict(&x[..d], self.work)
+    }
+
+    fn check_lengths(&self, ds: usize, dp: usize) -> Result<(), Error> {
+        for (found, expected) in [(ds, self.config.context_dim), (dp, self.config.param_dim)] {
+            if found != expected {
+                return Err(Error::DimensionMismatch { expected, found });
+            }
+        }
+        Ok(())
+    }
+
+    fn check_context(&self, context: &[f64]) -> Result<(), Error> {
+        let ds = self.config.context_dim;
+        check_point(
+            context,
+            &self.config.context_lower[..ds],
+            &self.config.context_upper[..ds],
+        )
+    }
+
+    /// (s, θ) as one input after checking lengths, finiteness and bounds.
+    fn joint(&self, context: &[f64], params: &[f64]) -> Result<[f64; MAX_DIM], Error> {
+        let (ds, dp) = (self.config.context_dim, self.config.param_dim);
+        self.check_lengths(context.len(), params.len())?;
+        check_point(
+            context,
+            &self.config.context_lower[..ds],
+            &self.config.context_upper[..ds],
+        )?;
+        check_point(
+            params,
+            &self.config.param_lower[..dp],
+            &self.config.param_upper[..dp],
+        )?;
+        let mut x = [0.0; MAX_DIM];
+        x[..ds].copy_from_slice(context);
+        x[ds..ds + dp].copy_from_slice(params);
+        Ok(x)
+    }
+
+    /// One selection: the refit (rolled back if the selection fails) and the
+    /// strategy's choice.
+    fn choose(
+        &mut self,
+        given: Option<&[f64]>,
+    ) -> Result<([f64; MAX_CONTEXT_DIM], [f64; MAX_PARAM_DIM]), Error> {
+        let t = self.counters.selections;
+        let c = self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let mut rng = Rng::new(c.seed, stream(t, RANDOM));
+        let mut context = [0.0; MAX_CONTEXT_DIM];
+        match given {
+            Some(s) => context[..ds].copy_from_slice(s),
+            None => uniform_in_box(
+                &mut rng,
+                &c.context_lower[..ds],
+                &c.context_upper[..ds],
+                &mut context[..ds],
+            ),
+        }
+        let mut params = [0.0; MAX_PARAM_DIM];
+        if c.strategy == Strategy::Random || self.gp.len() < c.initial_random {
+            uniform_in_box(
+                &mut rng,
+                &c.param_lower[..dp],
+                &c.param_upper[..dp],
+                &mut params[..dp],
+            );
+            return Ok((context, params));
+        }
+        let before = (
+            self.gp.standardised_hyperparameters(),
+            self.counters.fitted_trials,
+        );
+        let refitted = self.refit_if_due(t);
+        // The refit is rolled back if the rest of the selection fails.
+        let result = match c.strategy {
+            Strategy::Random => Ok(()),
+            Strategy::Ucb => self.ucb_params(&context[..ds], &mut params[..dp]),
+            Strategy::EntropySearch => self.es_params(t, &context[..ds], &mut params[..dp]),
+            Strategy::Aces => match given {
+                Some(_) => self.aces_params(t, &context[..ds], &mut params[..dp]),
+                None => self.aces_joint(t, &mut context[..ds], &mut params[..dp]),
+            },
+        };
+        match result {
+            Ok(()) => Ok((context, params)),
+            Err(e) => {
+                if refitted {
+                    self.gp.set_standardised_hyperparameters(&before.0)?;
+                    self.counters.fitted_trials = before.1;
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// Refits the hyperparameters if the policy says so; true if it did. A
+    /// failed fit leaves the GP as it was (its contract) and is not fatal:
+    /// the selection goes on with the previous hyperparameters and the next
+    /// selection tries again.
+    fn refit_if_due(&mut self, t: u64) -> bool {
+        let n = self.gp.len();
+        let since = n.saturating_sub(self.counters.fitted_trials);
+        let due = match self.config.refit {
+            Refit::EveryTrial => since >= 1,
+            Refit::Every(k) => since >= k as usize,
+            Refit::Fixed => false,
+        };
+        if !due
+            || n < 2
+            || self
+                .gp
+                .fit(self.config.seed, stream(t, FIT), self.work)
+                .is_err()
+        {
+            return false;
+        }
+        self.counters.fitted_trials = n;
+        true
+    }
+
+    /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement.
+    fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        let c = &self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let direct_cfg = DirectConfig {
+            max_evaluations: c.inner_evaluations,
+        };
+        let (direct_work, rest) = self.work.split_at_mut(direct_cfg.required_len(dp));
+        let (lbfgs_work, w) = rest.split_at_mut(REFINE.required_len(dp));
+        let gp = &self.gp;
+        let kappa = c.kappa;
+        let mut x = [0.0; MAX_DIM];
+        x[..ds].copy_from_slice(context);
+        let mut value = |theta: &[f64]| -> f64 {
+            x[ds..ds + dp].copy_from_slice(theta);
+            ucb(gp, &x[..ds + dp], kappa, w).unwrap_or(f64::NEG_INFINITY)
+        };
+        let best = direct::maximise(&mut value, lower, upper, &direct_cfg, direct_work, params)?;
+        let mut refined = [0.0; MAX_PARAM_DIM];
+        refined[..dp].copy_from_slice(params);
+        let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
+            let mut probe = [0.0; MAX_PARAM_DIM];
+            probe[..dp].copy_from_slice(theta);
+            for k in 0..dp {
+                let h = FD_STEP * (upper[k] - lower[k]);
+                let (hi, lo) = ((theta[k] + h).min(upper[k]), (theta[k] - h).max(lower[k]));
+                probe[k] = hi;
+                let f_hi = value(&probe[..dp]);
+                probe[k] = lo;
+                let f_lo = value(&probe[..dp]);
+                probe[k] = theta[k];
+                grad[k] = -(f_hi - f_lo) / (hi - lo);
+            }
+            -value(theta)
+        };
+        // The refinement only ever replaces DIRECT's point by a better one.
+        if let Ok(report) = lbfgs::minimise(
+            objective,
+            &mut refined[..dp],
+            lower,
+            upper,
+            &REFINE,
+            lbfgs_work,
+        ) {
+            if -report.value > best {
+                params.copy_from_slice(&refined[..dp]);
+            }
+        }
+        Ok(())
+    }
+
+    /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box.
+    fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        let c = self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let aces = self
+            .acquisition
+            .as_mut()
+            .ok_or(Error::InvalidConfig("strategy"))?;
+        aces.begin_at(
+            &self.gp,
+            context,
+            lower,
+            upper,
+            c.seed,
+            stream(t, ACQUISITION),
+        )?;
+        let gp = &self.gp;
+        let mut x = [0.0; MAX_DIM];
+        x[..ds].copy_from_slice(context);
+        let value = |theta: &[f64]| -> f64 {
+            x[ds..ds + dp].copy_from_slice(theta);
+            aces.entropy_search(gp, 0, &x[..ds + dp])
+                .unwrap_or(f64::NEG_INFINITY)
+        };
+        maximise_from_centre(value, lower, upper, &c, t, self.work, params)
+    }
+
+    /// θ = argmax ACES(s, ·) for a given context.
+    fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        let c = self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let aces = self
+            .acquisition
+            .as_mut()
+            .ok_or(Error::InvalidConfig("strategy"))?;
+        aces.begin(
+            &self.gp,
+            &c.context_lower[..ds],
+            &c.context_upper[..ds],
+            lower,
+            upper,
+            c.seed,
+            stream(t, ACQUISITION),
+        )?;
+        let gp = &self.gp;
+        let mut x = [0.0; MAX_DIM];
+        x[..ds].copy_from_slice(context);
+        let value = |theta: &[f64]| -> f64 {
+            x[ds..ds + dp].copy_from_slice(theta);
+            aces.value(gp, &x[..ds + dp]).unwrap_or(f64::NEG_INFINITY)
+        };
+        maximise_from_centre(value, lower, upper, &c, t, self.work, params)
+    }
+
+    /// (s, θ) = argmax ACES over the joint box.
+    fn aces_joint(&mut self, t: u64, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
+        let c = self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let d = ds + dp;
+        let mut lower = [0.0; MAX_DIM];
+        let mut upper = [0.0; MAX_DIM];
+        lower[..ds].copy_from_slice(&c.context_lower[..ds]);
+        lower[ds..d].copy_from_slice(&c.param_lower[..dp]);
+        upper[..ds].copy_from_slice(&c.context_upper[..ds]);
+        upper[ds..d].copy_from_slice(&c.param_upper[..dp]);
+        let aces = self
+            .acquisition
+            .as_mut()
+            .ok_or(Error::InvalidConfig("strategy"))?;
+        aces.begin(
+            &self.gp,
+            &lower[..ds],
+            &upper[..ds],
+            &lower[ds..d],
+            &upper[ds..d],
+            c.seed,
+            stream(t, ACQUISITION),
+        )?;
+        let gp = &self.gp;
+        let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
+        let mut best = [0.0; MAX_DIM];
+        maximise_from_centre(
+            value,
+            &lower[..d],
+            &upper[..d],
+            &c,
+            t,
+            self.work,
+            &mut best[..d],
+        )?;
+        context.copy_from_slice(&best[..ds]);
+        params.copy_from_slice(&best[ds..d]);
+        Ok(())
+    }
+}
+
+/// CMA-ES (notes §4: unit cube, step 0.1, default population) from the box
+/// centre with the selection's inner stream.
+fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
+    f: F,
+    lower: &[f64],
+    upper: &[f64],
+    c: &Config,
+    t: u64,
+    work: &mut [f64],
+    best: &mut [f64],
+) -> Result<(), Error> {
+    let mut start = [0.0; MAX_DIM];
+    for (k, s) in start[..lower.len()].iter_mut().enumerate() {
+        *s = 0.5 * (lower[k] + upper[k]);
+    }
+    let mut rng = Rng::new(c.seed, stream(t, INNER));
+    let value = cmaes::maximise(
+        f,
+        lower,
+        upper,
+        &start[..lower.len()],
+        &cmaes_config(c),
+        &mut rng,
+        work,
+        best,
+    )?;
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::NumericalFailure)
+    }
+}
+
+fn uniform_in_box(rng: &mut Rng, lower: &[f64], upper: &[f64], out: &mut [f64]) {
+    for ((x, l), u) in out.iter_mut().zip(lower).zip(upper) {
+        *x = rng.uniform_in(*l, *u);
+    }
+}
+
+fn check_point(x: &[f64], lower: &[f64], upper: &[f64]) -> Result<(), Error> {
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    if x.iter()
+        .zip(lower.iter().zip(upper))
+        .any(|(v, (l, u))| v < l || v > u)
+    {
+        return Err(Error::OutOfBounds);
+    }
+    Ok(())
+}

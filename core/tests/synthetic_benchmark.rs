@@ -1,0 +1,80 @@
+//! A synthetic contextual problem without MuJoCo (issue 3): 2-D context,
+//! 2-D parameters, an optimum θ*(s) and a best reward b(s) that both depend
+//! on the context. Averaged over seeds, after 60 trials the C-REPS policy
+//! learned from ACES_20's trials must have clearly lower regret than the
+//! one learned from uniform random trials. Release only (`make test`).
+
+use aces::{Config, Optimizer, Strategy};
+
+/// θ*(s): affine, so the affine C-REPS policy can represent it.
+fn optimum(s: &[f64]) -> [f64; 2] {
+    [0.2 + 0.6 * s[0], 0.8 - 0.5 * s[1]]
+}
+
+/// b(s): the best reward differs by 3 across the box (incommensurable tasks).
+fn best(s: &[f64]) -> f64 {
+    2.0 * s[0] - s[1]
+}
+
+fn curvature(s: &[f64]) -> f64 {
+    4.0 + 4.0 * s[1]
+}
+
+fn reward(s: &[f64], th: &[f64]) -> f64 {
+    let o = optimum(s);
+    best(s) - curvature(s) * ((th[0] - o[0]).powi(2) + (th[1] - o[1]).powi(2))
+}
+
+/// Mean regret b(s) − R(s, π(s)) over a 4 × 4 grid of test contexts.
+fn policy_regret(opt: &mut Optimizer<'_>) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..4 {
+        for j in 0..4 {
+            let s = [(i as f64 + 0.5) / 4.0, (j as f64 + 0.5) / 4.0];
+            let mut th = [0.0; 2];
+            opt.policy(&s, &mut th).expect("policy");
+            sum += best(&s) - reward(&s, &th);
+        }
+    }
+    sum / 16.0
+}
+
+fn regret_after(strategy: Strategy, trials: usize, seed: u64) -> f64 {
+    let mut c =
+        Config::paper(&[0.0, 0.0], &[1.0, 1.0], &[0.0, 0.0], &[1.0, 1.0], strategy).expect("valid");
+    // ACES_20 at reduced Monte Carlo sizes, to keep the test short.
+    c.capacity = trials;
+    c.n_contexts = 40;
+    c.n_representers = 10;
+    c.n_trial_points = 200;
+    c.n_samples = 300;
+    c.seed = seed;
+    let mut buffer = vec![0.0; Optimizer::required_len(&c).expect("valid")];
+    let mut opt = Optimizer::new(&c, &mut buffer).expect("buffer");
+    for _ in 0..trials {
+        let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+        opt.select(&mut s, &mut th).expect("select");
+        opt.tell(&s, &th, reward(&s, &th)).expect("tell");
+    }
+    policy_regret(&mut opt)
+}
+
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "minutes in a debug build; run in release (make test)"
+)]
+fn aces_20_policy_regret_is_clearly_below_random_after_60_trials() {
+    let seeds = 6;
+    let mut aces = 0.0;
+    let mut random = 0.0;
+    for seed in 0..seeds {
+        let a = regret_after(Strategy::Aces, 60, seed);
+        let r = regret_after(Strategy::Random, 60, seed);
+        println!("seed {seed}: ACES_20 regret {a:.4}, Random regret {r:.4}");
+        aces += a / seeds as f64;
+        random += r / seeds as f64;
+    }
+    println!("mean: ACES_20 {aces:.4}, Random {random:.4}");
+    assert!(aces < 0.5 * random, "ACES_20 {aces} vs Random {random}");
+}
