@@ -334,6 +334,13 @@ fn every_bad_tell_is_rejected_and_changes_nothing() {
         assert_eq!(o.tell(s, th, r), Err(e));
         assert_eq!(fingerprint(&mut o), before);
     }
+    // Bad arguments of the other operations change nothing either.
+    let (mut s1, mut th2) = ([0.0; 1], [0.0; 2]);
+    assert!(o.select(&mut s1, &mut th2).is_err());
+    assert!(o.select_params(&[0.5, f64::NAN], &mut th2).is_err());
+    assert!(o.policy(&[0.5, 3.0], &mut th2).is_err());
+    assert!(o.predict(&[0.5, 0.0], &[1.0, 7.0]).is_err());
+    assert_eq!(fingerprint(&mut o), before);
     o.tell(&s, &th, 0.0).unwrap();
     let full = fingerprint(&mut o);
     assert_eq!(o.tell(&s, &th, 0.0), Err(Error::CapacityExhausted));
