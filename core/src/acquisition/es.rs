@@ -28,7 +28,7 @@
 //! Ties go to the lowest index, as in a full scan; only exact ties of
 //! rounded values could resolve differently.
 
-use super::linalg::{cholesky_with_jitter, dot};
+use super::linalg::{cholesky_with_jitter, dot, forward_solve};
 use crate::random::Rng;
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
@@ -65,7 +65,11 @@ impl EsSizes {
     /// f64 elements of the base draws shared by all contexts.
     pub fn base_len(&self) -> usize {
         let s = self.n_samples;
-        s * (self.n_representers + 1) + (s + 1) + self.n_outcomes
+        self.z_len() + s + (s + 1) + self.n_outcomes
+    }
+    /// f64 elements of the base normals z: whole blocks of LANES samples.
+    fn z_len(&self) -> usize {
+        self.n_samples.div_ceil(LANES) * LANES * self.n_representers
     }
     /// f64 elements of scratch for preparing a core.
     pub fn prepare_work_len(&self) -> usize {
@@ -77,14 +81,26 @@ impl EsSizes {
     }
 }
 
-/// Draws the shared base normals (z: S × N, ξ: S), the table c ↦ c ln c for
-/// c = 0..S and the standardised outcome quantiles.
+/// Draws the shared base normals (z: N per sample, ξ: one per sample), the
+/// table c ↦ c ln c for c = 0..S and the standardised outcome quantiles.
+/// z is stored by blocks of LANES samples, each block N × LANES (entry
+/// [k][lane]), so that a block's samples are computed side by side; the
+/// lanes past the last sample hold zeros.
 pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) {
     let (s, n) = (sizes.n_samples, sizes.n_representers);
-    let (z, rest) = base.split_at_mut(s * n);
+    let (z, rest) = base.split_at_mut(sizes.z_len());
     let (xi, rest) = rest.split_at_mut(s);
     let (clnc, q) = rest.split_at_mut(s + 1);
-    for v in z.iter_mut().chain(xi.iter_mut()) {
+    for v in z.iter_mut() {
+        *v = 0.0;
+    }
+    for sample in 0..s {
+        let block = &mut z[(sample / LANES) * n * LANES..];
+        for k in 0..n {
+            block[k * LANES + sample % LANES] = rng.normal();
+        }
+    }
+    for v in xi.iter_mut() {
         *v = rng.normal();
     }
     for (c, v) in clnc.iter_mut().enumerate() {
@@ -105,8 +121,8 @@ struct Base<'b> {
 }
 
 fn split_base<'b>(sizes: &EsSizes, base: &'b [f64]) -> Base<'b> {
-    let (s, n) = (sizes.n_samples, sizes.n_representers);
-    let (z, rest) = base.split_at(s * n);
+    let s = sizes.n_samples;
+    let (z, rest) = base.split_at(sizes.z_len());
     let (xi, rest) = rest.split_at(s);
     let (clnc, q) = rest.split_at(s + 1);
     Base {
@@ -126,9 +142,8 @@ fn entropy(counts: &[f64], clnc: &[f64], s: usize) -> f64 {
     libm::log(s as f64) - sum / s as f64
 }
 
-/// The parts of a core: representers (N × d), mean (N), the factor stored
-/// transposed (Lᵀ row-major, i.e. L by columns, so that L z and L⁻¹ k are
-/// contiguous axpy loops), H0.
+/// The parts of a core: representers (N × d), mean (N), the factor L of Σ
+/// (N × N row-major), H0.
 pub(crate) struct Core<'s> {
     pub reps: &'s mut [f64],
     pub mean: &'s mut [f64],
@@ -197,21 +212,15 @@ pub(crate) fn prepare_core<P: Posterior>(
     if sigma.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
-    // Factor into the core, then transpose in place.
     cholesky_with_jitter(sigma, core.chol, n)?;
-    for i in 0..n {
-        for j in 0..i {
-            core.chol.swap(i * n + j, j * n + i);
-        }
-    }
     let b = split_base(sizes, base);
     let mut counts = [0.0; MAX_REPRESENTERS];
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let zero = [0.0; MAX_REPRESENTERS];
-    for zb in b.z.chunks(LANES * n) {
+    for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
         sample_block(core.mean, core.chol, &zero[..n], zb, &mut fb, &mut az);
-        for lane in 0..zb.len() / n {
+        for lane in 0..xb.len() {
             let mut best = 0;
             let mut top = f64::NEG_INFINITY;
             for (i, fi) in fb[..n].iter().enumerate() {
@@ -231,51 +240,36 @@ pub(crate) fn prepare_core<P: Posterior>(
 /// block, so the inner loops run over lanes and vectorise.
 const LANES: usize = 4;
 
-/// For the up to LANES samples whose normals are the rows of `z` (row-major,
-/// N each): f = m + L z (`lt` = Lᵀ row-major, so column k of L is
-/// lt[k, k..]) and a·z. Each f_i sums m_i, L_i0 z_0, L_i1 z_1, … in that
-/// order whatever the caller, so the base entropy and every outcome see the
-/// same sample values. Lanes past the block's samples hold m.
+/// For the LANES samples of one block of base normals (`zb`, N × LANES):
+/// f = m + L z (L row-major) and a·z. Each f_i sums m_i, L_i0 z_0,
+/// L_i1 z_1, … in that order whatever the caller, so the base entropy and
+/// every outcome see the same sample values.
 #[inline]
 fn sample_block(
     mean: &[f64],
-    lt: &[f64],
+    l: &[f64],
     a: &[f64],
-    z: &[f64],
+    zb: &[f64],
     f: &mut [[f64; LANES]; MAX_REPRESENTERS],
     az: &mut [f64; LANES],
 ) {
     let n = mean.len();
-    for (fi, &m) in f.iter_mut().zip(mean) {
-        *fi = [m; LANES];
-    }
-    *az = [0.0; LANES];
-    for k in 0..n {
-        let mut zk = [0.0; LANES];
-        for (lane, row) in z.chunks_exact(n).enumerate().take(LANES) {
-            zk[lane] = row[k];
-        }
-        for lane in 0..LANES {
-            az[lane] += a[k] * zk[lane];
-        }
-        for (fi, &l) in f[k..n].iter_mut().zip(&lt[k * n + k..(k + 1) * n]) {
+    for (i, fi) in f[..n].iter_mut().enumerate() {
+        let mut acc = [mean[i]; LANES];
+        for (lik, zk) in l[i * n..=i * n + i].iter().zip(zb.chunks_exact(LANES)) {
             for lane in 0..LANES {
-                fi[lane] += l * zk[lane];
+                acc[lane] += lik * zk[lane];
             }
         }
+        *fi = acc;
     }
-}
-
-/// Solves L a = b in place by columns, `lt` = Lᵀ row-major.
-fn solve_by_columns(lt: &[f64], a: &mut [f64]) {
-    let n = a.len();
-    for k in 0..n {
-        let ak = a[k] / lt[k * n + k];
-        a[k] = ak;
-        for (ai, l) in a[k + 1..].iter_mut().zip(&lt[k * n + k + 1..(k + 1) * n]) {
-            *ai -= l * ak;
+    let mut acc = [0.0; LANES];
+    for (ak, zk) in a.iter().zip(zb.chunks_exact(LANES)) {
+        for lane in 0..LANES {
+            acc[lane] += ak * zk[lane];
         }
     }
+    *az = acc;
 }
 
 /// The query's whitened cross-covariance and latent variance, computed once
@@ -321,7 +315,7 @@ pub(crate) fn value<P: Posterior>(
         a[i] = k;
         beta[i] = k;
     }
-    solve_by_columns(chol, a);
+    forward_solve(chol, n, a);
     let sv = libm::sqrt(v);
     let c = libm::sqrt((v - dot(a, a)).max(0.0));
     for bi in beta.iter_mut() {
@@ -340,7 +334,7 @@ pub(crate) fn value<P: Posterior>(
     let mut cand = [0usize; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
-    for (zb, xb) in b.z.chunks(LANES * n).zip(b.xi.chunks(LANES)) {
+    for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
         sample_block(mean, chol, a, zb, &mut fb, &mut az);
         // Standardised deviation of each sample's observation from μ_q.
         let mut e = [0.0; LANES];
@@ -536,8 +530,13 @@ mod tests {
         let sz = sizes(n, 3000, 10);
         let p = prepared(&gp, &sz, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
-        let (z, rest) = p.base.split_at(s * n);
-        let xi = &rest[..s];
+        let bs = split_base(&sz, &p.base);
+        let xi = bs.xi;
+        // Sample-major copy of the blocked base normals.
+        let z: Vec<f64> = (0..s)
+            .flat_map(|smp| (0..n).map(move |k| (smp, k)))
+            .map(|(smp, k)| bs.z[(smp / LANES) * n * LANES + k * LANES + smp % LANES])
+            .collect();
         // Dense joint posterior of (representers, query) from scratch.
         for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
             let mut pts = reps.clone();

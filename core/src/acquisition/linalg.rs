@@ -72,6 +72,14 @@ pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result
     Err(Error::NotPositiveDefinite)
 }
 
+/// Solves L x = b in place for the lower-triangular n × n `l`.
+pub(crate) fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let (done, rest) = b.split_at_mut(i);
+        rest[0] = (rest[0] - dot(&l[i * n..i * n + i], done)) / l[i * n + i];
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,7 +96,7 @@ mod tests {
     }
 
     #[test]
-    fn cholesky_reproduces_the_matrix() {
+    fn cholesky_reproduces_the_matrix_and_solves() {
         let n = 5;
         // A = B Bᵀ + I is positive definite.
         let b: Vec<f64> = (0..n * n)
@@ -108,6 +116,13 @@ mod tests {
                 let llt: f64 = (0..n).map(|k| l[i * n + k] * l[j * n + k]).sum();
                 assert!((llt - a[i * n + j]).abs() < 1e-12, "({i},{j})");
             }
+        }
+        let rhs: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
+        let mut x = rhs.clone();
+        forward_solve(&l, n, &mut x);
+        for i in 0..n {
+            let lx: f64 = (0..n).map(|k| l[i * n + k] * x[k]).sum();
+            assert!((lx - rhs[i]).abs() < 1e-12);
         }
     }
 
