@@ -8,6 +8,7 @@
 
 pub mod cli;
 pub mod compi;
+pub mod engine;
 pub mod environment;
 pub mod error;
 pub mod evaluation;

@@ -1,0 +1,138 @@
+//! The methods as `aces::Optimizer` configurations: one optimiser per run,
+//! its storage one `Vec<f64>` sized by `Optimizer::required_len`.
+
+use aces::{Config, Optimizer, Strategy};
+
+use super::error::ExperimentError;
+use super::learner::{Learner, LearnerFactory, LearnerSpec, Method};
+use super::runner::RunRecord;
+
+/// The paper's settings for a method (reference notes §3–4): BO-CPS-UCB is
+/// GP-UCB with κ = 5 over θ, BO-CPS-ES entropy search over θ, ACES_1 and
+/// ACES_20 ACES with N_nn = 1 and 20; Random draws θ uniformly. Capacity is
+/// the run's episode count, the seed the run's seed.
+pub fn engine_config(spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
+    let strategy = match spec.method {
+        Method::Random => Strategy::Random,
+        Method::BoCpsUcb => Strategy::Ucb,
+        Method::BoCpsEs => Strategy::EntropySearch,
+        Method::Aces1 | Method::Aces20 => Strategy::Aces,
+    };
+    let mut config = Config::paper(
+        spec.context_bounds.lower(),
+        spec.context_bounds.upper(),
+        spec.param_bounds.lower(),
+        spec.param_bounds.upper(),
+        strategy,
+    )?;
+    config.capacity = spec.episodes;
+    config.seed = spec.seed;
+    config.n_neighbours = if spec.method == Method::Aces1 { 1 } else { 20 };
+    config.validate()?;
+    Ok(config)
+}
+
+/// A run's optimiser.
+pub struct EngineLearner<'a>(pub Optimizer<'a>);
+
+impl Learner for EngineLearner<'_> {
+    fn select(&mut self, context: &mut [f64], params: &mut [f64]) -> Result<(), aces::Error> {
+        self.0.select(context, params)
+    }
+    fn select_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), aces::Error> {
+        self.0.select_params(context, params)
+    }
+    fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), aces::Error> {
+        self.0.tell(context, params, reward)
+    }
+    fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), aces::Error> {
+        self.0.policy(context, params)
+    }
+}
+
+/// Builds an [`EngineLearner`] per run from [`engine_config`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EngineLearners;
+
+impl LearnerFactory for EngineLearners {
+    fn with_learner(
+        &self,
+        spec: &LearnerSpec<'_>,
+        run: &mut dyn FnMut(&mut dyn Learner) -> Result<RunRecord, ExperimentError>,
+    ) -> Result<RunRecord, ExperimentError> {
+        let setup = |source| ExperimentError::Learner {
+            method: spec.method,
+            run: spec.run,
+            episode: 0,
+            source,
+        };
+        let config = engine_config(spec).map_err(setup)?;
+        let mut buffer = vec![0.0; Optimizer::required_len(&config).map_err(setup)?];
+        let optimizer = Optimizer::new(&config, &mut buffer).map_err(setup)?;
+        run(&mut EngineLearner(optimizer))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::environment::Bounds;
+
+    fn spec<'a>(method: Method, ctx: &'a Bounds, par: &'a Bounds) -> LearnerSpec<'a> {
+        LearnerSpec {
+            method,
+            run: 3,
+            seed: 77,
+            context_bounds: ctx,
+            param_bounds: par,
+            episodes: 40,
+        }
+    }
+
+    #[test]
+    fn each_method_maps_to_its_strategy_neighbours_seed_and_capacity() {
+        let ctx = Bounds::new(vec![1.0, -1.0], vec![2.5, 1.0]).unwrap();
+        let par = Bounds::new(vec![0.4, -1.5], vec![2.0, 1.5]).unwrap();
+        let expect = [
+            (Method::Random, Strategy::Random, 20),
+            (Method::BoCpsUcb, Strategy::Ucb, 20),
+            (Method::BoCpsEs, Strategy::EntropySearch, 20),
+            (Method::Aces1, Strategy::Aces, 1),
+            (Method::Aces20, Strategy::Aces, 20),
+        ];
+        for (method, strategy, neighbours) in expect {
+            let c = engine_config(&spec(method, &ctx, &par)).unwrap();
+            assert_eq!(c.strategy, strategy, "{method}");
+            assert_eq!(c.n_neighbours, neighbours, "{method}");
+            assert_eq!((c.seed, c.capacity), (77, 40));
+            assert_eq!(c.context_lower[..2], [1.0, -1.0]);
+            assert_eq!(c.param_upper[..2], [2.0, 1.5]);
+            // The rest is the paper's (reference notes §2–4).
+            assert_eq!(
+                (c.n_contexts, c.n_representers, c.n_samples),
+                (100, 20, 1000)
+            );
+            assert_eq!((c.kappa, c.initial_random), (5.0, 5));
+        }
+    }
+
+    #[test]
+    fn too_many_dimensions_are_a_learner_error_naming_the_run() {
+        let ctx = Bounds::new(vec![0.0; 5], vec![1.0; 5]).unwrap();
+        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let err = EngineLearners
+            .with_learner(&spec(Method::Aces20, &ctx, &par), &mut |_| unreachable!())
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ExperimentError::Learner {
+                    run: 3,
+                    source: aces::Error::InvalidConfig(_),
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+}
