@@ -421,19 +421,19 @@ fn failures_name_the_method_run_and_trial_and_keep_the_finished_runs() {
     let short = Factory {
         prior: false,
         prior_outside: false,
-        short: Some((Method::Aces1, 1)),
+        short: Some((Method::Random, 1)),
     };
     let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &short).unwrap_err();
     let text = err.to_string();
     assert!(
-        text.contains("ACES_1 run 0") && text.contains("episode 25"),
+        text.contains("Random run 0") && text.contains("episode 25"),
         "{text}"
     );
-    // One thread runs the tasks in order: the passive methods finished first.
+    // One thread runs the costliest methods first: the others finished.
     let runs = out.join("runs");
-    assert!(runs.join("evaluations-random-0000.csv").is_file());
+    assert!(runs.join("evaluations-aces-1-0000.csv").is_file());
     assert!(runs.join("evaluations-bo-cps-ucb-0000.csv").is_file());
-    assert!(!runs.join("evaluations-aces-1-0000.csv").exists());
+    assert!(!runs.join("evaluations-random-0000.csv").exists());
     fs::remove_dir_all(&out).unwrap();
 }
 

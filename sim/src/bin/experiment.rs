@@ -28,7 +28,7 @@ fn main() -> ExitCode {
         None => cli
             .run
             .settings()
-            .and_then(|settings| pipeline::run(&settings, &Compi::paper, &EngineLearners)),
+            .and_then(|settings| pipeline::run(&settings, &Compi::paper, &EngineLearners::PAPER)),
     };
     match result {
         Ok(report) => {

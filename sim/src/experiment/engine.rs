@@ -50,9 +50,17 @@ impl Learner for EngineLearner<'_> {
     }
 }
 
-/// Builds an [`EngineLearner`] per run from [`engine_config`].
-#[derive(Clone, Copy, Debug, Default)]
-pub struct EngineLearners;
+/// Builds an [`EngineLearner`] per run from [`engine_config`], changed by
+/// `adjust` (the identity for the paper's settings).
+#[derive(Clone, Copy, Debug)]
+pub struct EngineLearners {
+    pub adjust: fn(&mut Config),
+}
+
+impl EngineLearners {
+    /// The paper's settings, unchanged.
+    pub const PAPER: EngineLearners = EngineLearners { adjust: |_| {} };
+}
 
 impl LearnerFactory for EngineLearners {
     fn with_learner(
@@ -66,7 +74,9 @@ impl LearnerFactory for EngineLearners {
             episode: 0,
             source,
         };
-        let config = engine_config(spec).map_err(setup)?;
+        let mut config = engine_config(spec).map_err(setup)?;
+        (self.adjust)(&mut config);
+        config.validate().map_err(setup)?;
         let mut buffer = vec![0.0; Optimizer::required_len(&config).map_err(setup)?];
         let optimizer = Optimizer::new(&config, &mut buffer).map_err(setup)?;
         run(&mut EngineLearner(optimizer))
@@ -117,10 +127,32 @@ mod tests {
     }
 
     #[test]
+    fn an_invalid_adjustment_is_refused_before_the_run() {
+        let ctx = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let bad = EngineLearners {
+            adjust: |c| c.n_samples = 0,
+        };
+        let err = bad
+            .with_learner(&spec(Method::Aces1, &ctx, &par), &mut |_| unreachable!())
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ExperimentError::Learner {
+                    source: aces::Error::InvalidConfig("n_samples"),
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn too_many_dimensions_are_a_learner_error_naming_the_run() {
         let ctx = Bounds::new(vec![0.0; 5], vec![1.0; 5]).unwrap();
         let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
-        let err = EngineLearners
+        let err = EngineLearners::PAPER
             .with_learner(&spec(Method::Aces20, &ctx, &par), &mut |_| unreachable!())
             .unwrap_err();
         assert!(

@@ -184,9 +184,10 @@ pub fn tasks(methods: &[Method], runs: Range<usize>) -> Vec<(Method, usize)> {
 }
 
 /// Runs the (method, run) `tasks` in parallel on the current rayon pool,
-/// one environment per worker job, handing each finished run to `finished`
-/// at once (so a later failure keeps it). Records come back in task order,
-/// whatever the thread count.
+/// one environment per worker job, the paper's last (costliest) methods
+/// first, handing each finished run to `finished` at once (so a later
+/// failure keeps it). Records come back in task order, whatever the thread
+/// count.
 pub fn run_experiment<E, F, L>(
     make_env: &F,
     learners: &L,
@@ -208,9 +209,14 @@ where
             protocol.runs
         )));
     }
-    tasks
+    // Costliest methods first (ACES_20 takes most of the time), so that no
+    // long run is left to one thread at the end; results go back in order.
+    let mut order: Vec<usize> = (0..tasks.len()).collect();
+    order.sort_by_key(|&i| (std::cmp::Reverse(tasks[i].0), tasks[i].1));
+    let mut records = order
         .par_iter()
-        .map_init(make_env, |env, &(method, run)| {
+        .map_init(make_env, |env, &i| {
+            let (method, run) = tasks[i];
             let env = env
                 .as_mut()
                 .map_err(|e| ExperimentError::EnvironmentSetup(e.to_string().into()))?;
@@ -234,9 +240,11 @@ where
                     source: Box::new(e),
                 })?;
             finished(&record)?;
-            Ok(record)
+            Ok((i, record))
         })
-        .collect()
+        .collect::<Result<Vec<_>, ExperimentError>>()?;
+    records.sort_by_key(|(i, _)| *i);
+    Ok(records.into_iter().map(|(_, r)| r).collect())
 }
 
 #[cfg(test)]
