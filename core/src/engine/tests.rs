@@ -477,3 +477,26 @@ fn a_restored_optimizer_continues_bit_identically() {
         );
     }
 }
+
+#[test]
+fn every_strategy_selects_from_the_prior_without_initial_random_trials() {
+    for strategy in [Strategy::Ucb, Strategy::EntropySearch, Strategy::Aces] {
+        let c = Config {
+            initial_random: 0,
+            ..small(strategy)
+        };
+        let bits = with_optimizer(&c, |o| run(o, 3));
+        let random = with_optimizer(
+            &Config {
+                initial_random: 0,
+                ..small(Strategy::Random)
+            },
+            |o| run(o, 3),
+        );
+        assert_eq!(bits.len(), 12, "{strategy:?}");
+        assert_ne!(
+            bits, random,
+            "{strategy:?} should not fall back to random draws"
+        );
+    }
+}
