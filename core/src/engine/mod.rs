@@ -70,6 +70,24 @@ pub(crate) struct Counters {
     pub fitted_trials: usize,
 }
 
+#[allow(dead_code)] // used by the checkpoint module
+impl Counters {
+    /// Words of a checkpoint.
+    pub(crate) const WORDS: usize = 2;
+
+    pub(crate) fn to_words(self) -> [u64; Self::WORDS] {
+        [self.selections, self.fitted_trials as u64]
+    }
+
+    /// None if the trial count does not fit a usize.
+    pub(crate) fn from_words(words: [u64; Self::WORDS]) -> Option<Self> {
+        Some(Counters {
+            selections: words[0],
+            fitted_trials: usize::try_from(words[1]).ok()?,
+        })
+    }
+}
+
 /// The ask/tell optimiser; storage borrowed from one buffer.
 pub struct Optimizer<'a> {
     pub(crate) config: Config,
@@ -205,36 +223,36 @@ impl<'a> Optimizer<'a> {
         &self.config
     }
 
-    /// Rebuilds an optimiser from persisted state without refitting: the
-    /// observations (`inputs` n × (context_dim + param_dim) row-major, as
-    /// the GP's `input(i)`, and `rewards`), the GP's standardised
-    /// hyperparameters and jitter, and the counters. The GP's factor is
+    /// Rebuilds an optimiser from persisted state without refitting: `n`
+    /// observations, each written by `next` (the joint input (s, θ) into
+    /// its slice, as the GP's `input(i)`, and the reward returned, as
+    /// `output(i)`), the GP's standardised hyperparameters
+    /// (`gp.standardised_hyperparameters()`, which round-trip exactly; the
+    /// user-unit ones do not) and jitter, and the counters. The factor is
     /// recomputed row by row as `add` appends rows, so the result continues
-    /// bit-identically. Err(CheckpointMismatch) if the refactorisation does
-    /// not reproduce `jitter`.
+    /// bit-identically. Errors: those of `next` and of the GP's `add`;
+    /// Err(CheckpointMismatch) if the counters do not fit `n` or the
+    /// refactorisation does not reproduce `jitter`.
     #[allow(dead_code)] // the checkpoint module's entry point
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn restore(
         config: &Config,
         buffer: &'a mut [f64],
-        inputs: &[f64],
-        rewards: &[f64],
+        n: usize,
+        mut next: impl FnMut(&mut [f64]) -> Result<f64, Error>,
         hyperparameters: &Hyperparameters,
         jitter: f64,
         counters: Counters,
     ) -> Result<Self, Error> {
-        let d = config.context_dim + config.param_dim;
-        if inputs.len() != rewards.len() * d {
-            return Err(Error::DimensionMismatch {
-                expected: rewards.len() * d,
-                found: inputs.len(),
-            });
-        }
-        if counters.fitted_trials > rewards.len() {
+        if counters.fitted_trials > n {
             return Err(Error::CheckpointMismatch);
         }
         let mut opt = Self::new(config, buffer)?;
-        for (x, &y) in inputs.chunks_exact(d).zip(rewards) {
-            opt.gp.add(x, y)?;
+        let d = config.context_dim + config.param_dim;
+        let mut x = [0.0; MAX_DIM];
+        for _ in 0..n {
+            let y = next(&mut x[..d])?;
+            opt.gp.add(&x[..d], y)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {

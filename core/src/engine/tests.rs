@@ -435,6 +435,16 @@ fn the_policy_is_retrained_only_when_data_changed() {
     });
 }
 
+/// The observations as a checkpoint reader hands them out.
+fn feed(rows: &[(Vec<f64>, f64)]) -> impl FnMut(&mut [f64]) -> Result<f64, Error> + '_ {
+    let mut it = rows.iter();
+    move |x: &mut [f64]| {
+        let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
+        x.copy_from_slice(xi);
+        Ok(*yi)
+    }
+}
+
 #[test]
 fn a_restored_optimizer_continues_bit_identically() {
     for strategy in [Strategy::Ucb, Strategy::Aces] {
@@ -448,22 +458,21 @@ fn a_restored_optimizer_continues_bit_identically() {
         run(&mut live, 8);
         let d = 4;
         let n = live.trial_count();
-        let inputs: Vec<f64> = (0..n)
-            .flat_map(|i| live.gp.input(i).unwrap()[..d].to_vec())
+        let rows: Vec<(Vec<f64>, f64)> = (0..n)
+            .map(|i| {
+                (
+                    live.gp.input(i).unwrap()[..d].to_vec(),
+                    live.gp.output(i).unwrap(),
+                )
+            })
             .collect();
-        let rewards: Vec<f64> = (0..n).map(|i| live.gp.output(i).unwrap()).collect();
         let h = live.gp.standardised_hyperparameters();
+        let jitter = live.gp.jitter();
+        let counters = Counters::from_words(live.counters.to_words()).unwrap();
+        assert_eq!(counters, live.counters);
         let mut buf2 = vec![0.0; len];
-        let mut restored = Optimizer::restore(
-            &c,
-            &mut buf2,
-            &inputs,
-            &rewards,
-            &h,
-            live.gp.jitter(),
-            live.counters,
-        )
-        .unwrap();
+        let mut restored =
+            Optimizer::restore(&c, &mut buf2, n, feed(&rows), &h, jitter, counters).unwrap();
         assert_eq!(
             fingerprint(&mut restored),
             fingerprint(&mut live),
@@ -471,10 +480,10 @@ fn a_restored_optimizer_continues_bit_identically() {
         );
         assert_eq!(run(&mut restored, 4), run(&mut live, 4), "{strategy:?}");
         let mut buf3 = vec![0.0; len];
-        assert_eq!(
-            Optimizer::restore(&c, &mut buf3, &inputs, &rewards, &h, 0.5, live.counters).err(),
-            Some(Error::CheckpointMismatch)
-        );
+        let wrong_jitter = Optimizer::restore(&c, &mut buf3, n, feed(&rows), &h, 0.5, counters);
+        assert_eq!(wrong_jitter.err(), Some(Error::CheckpointMismatch));
+        let short = Optimizer::restore(&c, &mut buf3, n + 1, feed(&rows), &h, jitter, counters);
+        assert_eq!(short.err(), Some(Error::CheckpointTruncated));
     }
 }
 
