@@ -24,9 +24,11 @@
 //! line on top at both ends is on top at every outcome (the common case
 //! once the update is small against the samples' spread). Otherwise a line
 //! whose larger end value is below the best smaller end value can never be
-//! on top, and only the remaining lines are scanned at the inner outcomes.
-//! Ties go to the lowest index, as in a full scan; only exact ties of
-//! rounded values could resolve differently.
+//! on top; the envelope of the others (monotone-chain hull in slope order)
+//! is walked along the ascending outcomes, O(N + N_y) instead of O(N·N_y).
+//! Ties go to the lowest index in the end test and to the steeper line on
+//! the envelope; only exact ties of rounded values can differ from a full
+//! scan.
 
 use super::linalg::{cholesky_with_jitter, dot, forward_solve};
 use crate::random::Rng;
@@ -325,13 +327,24 @@ pub(crate) fn value<P: Posterior>(
     for cnt in counts.iter_mut() {
         *cnt = 0.0;
     }
+    // Lines by ascending slope (ties by index), for the envelopes below.
+    let mut order = [0usize; MAX_REPRESENTERS];
+    for (i, o) in order[..n].iter_mut().enumerate() {
+        *o = i;
+    }
+    for i in 1..n {
+        let mut j = i;
+        while j > 0 && beta[order[j - 1]] > beta[order[j]] {
+            order.swap(j - 1, j);
+            j -= 1;
+        }
+    }
 
     let inv_sv = 1.0 / sv;
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let mut lo = [0.0; MAX_REPRESENTERS];
     let mut hi = [0.0; MAX_REPRESENTERS];
-    let mut cand = [0usize; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
     for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
@@ -374,27 +387,51 @@ pub(crate) fn value<P: Posterior>(
                 let low = if l < h { l } else { h };
                 bound = if low > bound { low } else { bound };
             }
-            // Branch-free candidate list (MAX_REPRESENTERS is a power of two).
-            let mut nc = 0;
-            for i in 0..n {
+            // Upper envelope of the candidate lines, in slope order (the
+            // monotone-chain convex hull of (β_i, f_i)): a line leaves when
+            // the next one overtakes its predecessor no later than it does.
+            let mut hull = [0usize; MAX_REPRESENTERS];
+            let mut h = 0;
+            for &i in &order[..n] {
                 let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
-                cand[nc & (MAX_REPRESENTERS - 1)] = i;
-                nc += (high >= bound) as usize;
-            }
-            counts[i_lo] += 1.0;
-            counts[(ny - 1) * n + i_hi] += 1.0;
-            for (j, &qj) in b.q.iter().enumerate().take(ny - 1).skip(1) {
-                let t = qj - e[lane];
-                let mut best = cand[0];
-                let mut top = f64::NEG_INFINITY;
-                for &i in &cand[..nc] {
-                    let val = fb[i][lane] + beta[i] * t;
-                    if val > top {
-                        top = val;
-                        best = i;
+                if high < bound {
+                    continue;
+                }
+                let (fi, bi) = (fb[i][lane], beta[i]);
+                if h > 0 && beta[hull[h - 1]] == bi {
+                    // Equal slopes: the higher line (the earlier on a tie) wins.
+                    if fi > fb[hull[h - 1]][lane] {
+                        h -= 1;
+                    } else {
+                        continue;
                     }
                 }
-                counts[j * n + best] += 1.0;
+                while h >= 2 {
+                    let (a, b) = (hull[h - 2], hull[h - 1]);
+                    let (fa, ba, fb_, bb) = (fb[a][lane], beta[a], fb[b][lane], beta[b]);
+                    // i overtakes a at or before b does (slopes ascend).
+                    if (fa - fi) * (bb - ba) <= (fa - fb_) * (bi - ba) {
+                        h -= 1;
+                    } else {
+                        break;
+                    }
+                }
+                hull[h & (MAX_REPRESENTERS - 1)] = i;
+                h += 1;
+            }
+            // Walk the outcomes, which ascend in t, along the envelope.
+            let mut at = 0;
+            for (j, &qj) in b.q.iter().enumerate() {
+                let t = qj - e[lane];
+                while at + 1 < h {
+                    let (cur, next) = (hull[at], hull[at + 1]);
+                    if fb[next][lane] + beta[next] * t >= fb[cur][lane] + beta[cur] * t {
+                        at += 1;
+                    } else {
+                        break;
+                    }
+                }
+                counts[j * n + hull[at]] += 1.0;
             }
         }
     }
@@ -523,7 +560,7 @@ mod tests {
     }
 
     #[test]
-    fn pruned_argmax_and_matheron_update_equal_a_full_scan_with_the_same_draws() {
+    fn shortcut_argmax_and_matheron_update_equal_a_full_scan_with_the_same_draws() {
         let gp = DenseGp::toy(2, 10, 7);
         let n = 8;
         let reps = slice_reps(n);
