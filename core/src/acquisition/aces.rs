@@ -355,6 +355,8 @@ impl<'a> Aces<'a> {
     }
 
     /// ACES(x): the mean of ES over the N_nn contexts nearest to x's context.
+    /// `posterior` must be the one the selection began with (its size is
+    /// checked; its contents are the caller's promise).
     pub fn value<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
         self.check_query(posterior, x)?;
         let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];

@@ -219,6 +219,7 @@ impl<'a> Optimizer<'a> {
         })
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &Config {
         &self.config
     }
@@ -274,7 +275,9 @@ impl<'a> Optimizer<'a> {
 
     /// The next trial: ACES chooses the context; the other strategies draw
     /// it uniformly. Errors (state unchanged): wrong output lengths, a
-    /// failed fit or acquisition.
+    /// failed acquisition (a refit made for this selection is then rolled
+    /// back). A failed refit is not an error: the previous hyperparameters
+    /// stay and the next selection tries again.
     pub fn select(&mut self, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
         self.check_lengths(context.len(), params.len())?;
         let (s, th) = self.choose(None)?;
