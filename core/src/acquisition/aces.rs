@@ -25,6 +25,9 @@ use super::thompson::{self, ThompsonConfig};
 use crate::random::Rng;
 use crate::{Error, MAX_DIM, Posterior};
 
+/// Largest number of Monte Carlo samples: counts are kept in f64, exact to
+/// 2⁵³, with a wide margin.
+pub const MAX_SAMPLES: u64 = 1 << 40;
 /// Largest number of contexts whose whitened representers are cached.
 pub const MAX_SLOTS: usize = 64;
 /// Cache slots beyond the N_nn of one query, so that the moving
@@ -77,7 +80,7 @@ impl AcesConfig {
         {
             return Err(Error::InvalidConfig("n_representers"));
         }
-        if self.n_samples == 0 || self.n_samples > (1 << 40) {
+        if self.n_samples == 0 || self.n_samples as u64 > MAX_SAMPLES {
             return Err(Error::InvalidConfig("n_samples"));
         }
         if self.n_outcomes == 0 {

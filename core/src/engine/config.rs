@@ -160,7 +160,8 @@ impl Config {
                 "n_representers",
             ),
             (
-                self.n_samples >= 1 && self.n_samples <= 1 << 40,
+                self.n_samples >= 1
+                    && self.n_samples as u64 <= crate::acquisition::aces::MAX_SAMPLES,
                 "n_samples",
             ),
             (self.n_outcomes >= 1, "n_outcomes"),
