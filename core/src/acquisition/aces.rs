@@ -123,15 +123,43 @@ impl AcesConfig {
         }
     }
 
-    /// f64 elements of storage [`Aces::new`] needs; validates first.
+    /// f64 elements of storage [`Aces::new`] needs; validates first. A
+    /// size beyond the address space is Err(InvalidConfig) naming the
+    /// field that drives it.
     pub fn required_len(&self) -> Result<usize, Error> {
         self.validate()?;
         let s = self.sizes();
-        let prep = s.prepare_work_len() + self.thompson().work_len();
-        Ok(self.n_contexts * (self.context_dim + 1 + s.core_len())
-            + s.base_len()
-            + self.n_slots() * s.whitened_len()
-            + prep.max(s.eval_work_len()))
+        let contexts = self.n_contexts.saturating_mul(
+            self.context_dim
+                .saturating_add(1)
+                .saturating_add(s.core_len()),
+        );
+        let base = s.base_len();
+        let slots = self.n_slots().saturating_mul(s.whitened_len());
+        let prepare = s
+            .prepare_work_len()
+            .saturating_add(self.thompson().work_len());
+        let eval = s.eval_work_len();
+        for (len, field) in [
+            (contexts, "n_contexts"),
+            (base, "n_samples"),
+            (slots, "capacity"),
+            (prepare, "n_trial_points"),
+            (eval, "n_outcomes"),
+        ] {
+            if len == usize::MAX {
+                return Err(Error::InvalidConfig(field));
+            }
+        }
+        // Preparation and evaluation share one scratch region.
+        let total = contexts
+            .saturating_add(base)
+            .saturating_add(slots)
+            .saturating_add(prepare.max(eval));
+        if total == usize::MAX {
+            return Err(Error::InvalidConfig("capacity"));
+        }
+        Ok(total)
     }
 }
 
@@ -439,7 +467,7 @@ impl<'a> Aces<'a> {
         x: &[f64],
         contexts: &[usize],
     ) -> Result<f64, Error> {
-        self.stamp += 1;
+        self.stamp = self.stamp.wrapping_add(1);
         let mut slot_of = [0usize; MAX_SLOTS];
         for (k, &c) in contexts.iter().enumerate() {
             slot_of[k] = self.slot(posterior, c)?;

@@ -53,33 +53,45 @@ pub struct EsSizes {
     pub n_outcomes: usize,
 }
 
+// Sizes saturate instead of overflowing: a saturated size exceeds every
+// buffer, so it fails as a configuration error, never as a wrapped index.
 impl EsSizes {
     /// f64 elements of one context's prepared core: representers (N × d),
     /// their posterior mean (N), the factor L of Σ (N × N) and H0.
     pub fn core_len(&self) -> usize {
         let n = self.n_representers;
-        n * (self.input_dim + 1 + n) + 1
+        n.saturating_mul(self.input_dim.saturating_add(1).saturating_add(n))
+            .saturating_add(1)
     }
     /// f64 elements of one context's whitened representers (N × capacity).
     pub fn whitened_len(&self) -> usize {
-        self.n_representers * self.capacity
+        self.n_representers.saturating_mul(self.capacity)
     }
     /// f64 elements of the base draws shared by all contexts.
     pub fn base_len(&self) -> usize {
         let s = self.n_samples;
-        self.z_len() + s + (s + 1) + self.n_outcomes
+        self.z_len()
+            .saturating_add(s.saturating_mul(2))
+            .saturating_add(1)
+            .saturating_add(self.n_outcomes)
     }
     /// f64 elements of the base normals z: whole blocks of LANES samples.
     fn z_len(&self) -> usize {
-        self.n_samples.div_ceil(LANES) * LANES * self.n_representers
+        self.n_samples
+            .div_ceil(LANES)
+            .saturating_mul(LANES)
+            .saturating_mul(self.n_representers)
     }
     /// f64 elements of scratch for preparing a core.
     pub fn prepare_work_len(&self) -> usize {
-        self.n_representers * self.n_representers
+        self.n_representers.saturating_mul(self.n_representers)
     }
     /// f64 elements of scratch for one evaluation.
     pub fn eval_work_len(&self) -> usize {
-        self.capacity.max(1) + 2 * self.n_representers + self.n_outcomes * self.n_representers
+        self.capacity
+            .max(1)
+            .saturating_add(self.n_representers.saturating_mul(2))
+            .saturating_add(self.n_outcomes.saturating_mul(self.n_representers))
     }
 }
 

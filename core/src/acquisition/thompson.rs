@@ -53,10 +53,17 @@ pub struct ThompsonConfig {
 }
 
 impl ThompsonConfig {
-    /// f64 elements of scratch that [`representers`] needs.
+    /// f64 elements of scratch that [`representers`] needs (saturating, so
+    /// an impossible size fails as a too-small buffer, never wraps).
     pub fn work_len(&self) -> usize {
-        let m = self.n_trial_points;
-        m * (self.input_dim + self.capacity + self.max_rank + 3) + self.max_rank.max(1)
+        let row = self
+            .input_dim
+            .saturating_add(self.capacity)
+            .saturating_add(self.max_rank)
+            .saturating_add(3);
+        self.n_trial_points
+            .saturating_mul(row)
+            .saturating_add(self.max_rank.max(1))
     }
 }
 

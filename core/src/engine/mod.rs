@@ -147,22 +147,23 @@ fn cmaes_config(c: &Config) -> CmaesConfig {
     }
 }
 
-/// f64 of scratch each phase needs; the phases never overlap.
+/// f64 of scratch each phase needs; the phases never overlap. Saturating:
+/// an impossible size fails as a configuration error.
 fn work_len(c: &Config, gp: &GpConfig) -> usize {
     let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
     let fit = Gp::fit_work_len(gp);
-    let policy =
-        cap * (ds + dp + 1) + CrepsConfig::default().required_len(cap, ds, dp) + dp * (1 + ds);
+    let policy = cap
+        .saturating_mul(ds + dp + 1)
+        .saturating_add(CrepsConfig::default().required_len(cap, ds, dp))
+        .saturating_add(dp * (1 + ds));
     let select = match c.strategy {
         Strategy::Random => 0,
-        Strategy::Ucb => {
-            DirectConfig {
-                max_evaluations: c.inner_evaluations,
-            }
-            .required_len(dp)
-                + REFINE.required_len(dp)
-                + cap
+        Strategy::Ucb => DirectConfig {
+            max_evaluations: c.inner_evaluations,
         }
+        .required_len(dp)
+        .saturating_add(REFINE.required_len(dp))
+        .saturating_add(cap),
         Strategy::EntropySearch => cmaes_config(c).required_len(dp),
         Strategy::Aces => cmaes_config(c).required_len(ds + dp),
     };
@@ -178,10 +179,14 @@ impl<'a> Optimizer<'a> {
             Some(a) => a.required_len()?,
             None => 0,
         };
-        Ok(Gp::required_len(&gp)?
-            + aces
-            + work_len(config, &gp)
-            + config.param_dim * (1 + config.context_dim))
+        let total = Gp::required_len(&gp)?
+            .saturating_add(aces)
+            .saturating_add(work_len(config, &gp))
+            .saturating_add(config.param_dim * (1 + config.context_dim));
+        if total == usize::MAX {
+            return Err(Error::InvalidConfig("capacity"));
+        }
+        Ok(total)
     }
 
     /// An optimiser without observations over `buffer`.
@@ -283,7 +288,7 @@ impl<'a> Optimizer<'a> {
         let (s, th) = self.choose(None)?;
         context.copy_from_slice(&s[..self.config.context_dim]);
         params.copy_from_slice(&th[..self.config.param_dim]);
-        self.counters.selections += 1;
+        self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
     }
 
@@ -293,7 +298,7 @@ impl<'a> Optimizer<'a> {
         self.check_context(context)?;
         let (_, th) = self.choose(Some(context))?;
         params.copy_from_slice(&th[..self.config.param_dim]);
-        self.counters.selections += 1;
+        self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
     }
 

@@ -509,3 +509,62 @@ fn every_strategy_selects_from_the_prior_without_initial_random_trials() {
         );
     }
 }
+
+#[test]
+fn impossible_sizes_are_configuration_errors_not_panics() {
+    let ok = small(Strategy::Aces);
+    let huge = [
+        Config {
+            capacity: usize::MAX,
+            ..ok
+        },
+        Config {
+            capacity: usize::MAX / 3,
+            ..ok
+        },
+        Config {
+            n_trial_points: usize::MAX,
+            ..ok
+        },
+        Config {
+            n_outcomes: usize::MAX,
+            ..ok
+        },
+        Config {
+            inner_evaluations: usize::MAX,
+            ..ok
+        },
+        Config {
+            capacity: 1 << 31,
+            n_trial_points: 1 << 31,
+            ..ok
+        },
+    ];
+    for c in huge {
+        for strategy in [
+            Strategy::Random,
+            Strategy::Ucb,
+            Strategy::EntropySearch,
+            Strategy::Aces,
+        ] {
+            let c = Config { strategy, ..c };
+            match Optimizer::required_len(&c) {
+                Err(Error::InvalidConfig(_)) => {}
+                // Fields a strategy does not use may be anything.
+                Ok(n) if n < 1 << 24 => {
+                    let mut buf = vec![0.0; n];
+                    let mut o = Optimizer::new(&c, &mut buf).unwrap();
+                    run(&mut o, 2);
+                }
+                Ok(_) => {
+                    let mut buf = vec![0.0; 64];
+                    assert!(matches!(
+                        Optimizer::new(&c, &mut buf),
+                        Err(Error::BufferTooSmall { .. })
+                    ));
+                }
+                Err(e) => panic!("{e:?}"),
+            }
+        }
+    }
+}
