@@ -568,3 +568,91 @@ fn impossible_sizes_are_configuration_errors_not_panics() {
         }
     }
 }
+
+#[test]
+fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing() {
+    let pool = [
+        0.0,
+        0.5,
+        1.0,
+        -1.0,
+        2.0,
+        1e-300,
+        1e300,
+        -1e300,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::MIN_POSITIVE,
+    ];
+    for strategy in [
+        Strategy::Random,
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+    ] {
+        let c = Config {
+            capacity: 10,
+            initial_random: 2,
+            ..small(strategy)
+        };
+        let mut buf = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut o = Optimizer::new(&c, &mut buf).unwrap();
+        let mut rng = Rng::new(99, strategy as u64);
+        // Half the values valid in every box coordinate, half from the pool.
+        let pick = |rng: &mut Rng| {
+            if rng.below(2) == 0 {
+                rng.uniform()
+            } else {
+                pool[rng.below(pool.len())]
+            }
+        };
+        let mut told = 0;
+        for _ in 0..300 {
+            let len = |rng: &mut Rng| {
+                if rng.below(8) == 0 {
+                    1 + rng.below(3)
+                } else {
+                    2
+                }
+            };
+            let s: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
+            let th: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
+            let before = fingerprint(&mut o);
+            let failed = match rng.below(5) {
+                0 => {
+                    let (mut s2, mut t2) = (vec![0.0; s.len()], vec![0.0; th.len()]);
+                    o.select(&mut s2, &mut t2).is_err()
+                }
+                1 => {
+                    let mut t2 = vec![0.0; th.len()];
+                    o.select_params(&s, &mut t2).is_err()
+                }
+                2 => {
+                    // Rewards: mostly ordinary, sometimes from the pool.
+                    let reward = if rng.below(4) == 0 {
+                        pool[rng.below(pool.len())]
+                    } else {
+                        rng.uniform_in(-5.0, 5.0)
+                    };
+                    let r = o.tell(&s, &th, reward);
+                    told += r.is_ok() as usize;
+                    r.is_err()
+                }
+                3 => {
+                    let mut t2 = vec![0.0; th.len()];
+                    o.policy(&s, &mut t2).is_err()
+                }
+                _ => o.predict(&s, &th).is_err(),
+            };
+            if failed {
+                assert_eq!(fingerprint(&mut o), before, "{strategy:?}");
+            }
+            assert!(o.trial_count() <= c.capacity);
+        }
+        assert!(
+            told >= 5,
+            "{strategy:?}: only {told} observations were accepted"
+        );
+    }
+}
