@@ -262,6 +262,83 @@ pub fn packed_get(a: &[f64], i: usize, j: usize) -> Option<f64> {
     a.get(row_start(r).checked_add(c)?).copied()
 }
 
+/// Maximum number of Jacobi sweeps; convergence is quadratic, a handful
+/// suffice for the small matrices here.
+const MAX_SWEEPS: usize = 60;
+
+/// Eigendecomposition A = V Λ Vᵀ of the symmetric n × n row-major matrix `a`
+/// by the cyclic Jacobi method (Golub & Van Loan, Matrix Computations, 4th
+/// ed., Alg. 8.5.2–8.5.3): rotations J(p, q, θ) with tan θ = t, t the
+/// smaller root of t² + 2τt − 1 = 0, τ = (a_qq − a_pp) / (2 a_pq), zero
+/// a_pq in turn until the off-diagonal mass is below ε² ‖A‖_F².
+///
+/// On return the diagonal of `a` holds the eigenvalues (unsorted) and the
+/// columns of `v` the matching orthonormal eigenvectors. The caller
+/// guarantees `a.len() ≥ n²` and `v.len() ≥ n²`; non-finite entries give
+/// non-finite output, never a panic.
+pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
+    let (Some(a), Some(v)) = (a.get_mut(..n * n), v.get_mut(..n * n)) else {
+        return;
+    };
+    for i in 0..n {
+        for j in 0..n {
+            v[i * n + j] = if i == j { 1.0 } else { 0.0 };
+        }
+    }
+    for _ in 0..MAX_SWEEPS {
+        let mut off = 0.0;
+        let mut total = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let x = a[i * n + j] * a[i * n + j];
+                total += x;
+                if i != j {
+                    off += x;
+                }
+            }
+        }
+        // NaN entries stop the sweeps too: nothing more can be learnt.
+        if off <= f64::EPSILON * f64::EPSILON * total || off.is_nan() {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a[p * n + q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let tau = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
+                let t = if tau >= 0.0 {
+                    1.0 / (tau + libm::hypot(1.0, tau))
+                } else {
+                    -1.0 / (-tau + libm::hypot(1.0, tau))
+                };
+                let c = 1.0 / libm::sqrt(1.0 + t * t);
+                let s = t * c;
+                // A ← Jᵀ A J: columns p, q, then rows p, q.
+                for k in 0..n {
+                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
+                    a[k * n + p] = c * akp - s * akq;
+                    a[k * n + q] = s * akp + c * akq;
+                }
+                for k in 0..n {
+                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
+                    a[p * n + k] = c * apk - s * aqk;
+                    a[q * n + k] = s * apk + c * aqk;
+                }
+                // Exact zero where rounding left a trace.
+                a[p * n + q] = 0.0;
+                a[q * n + p] = 0.0;
+                for k in 0..n {
+                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
+                    v[k * n + p] = c * vkp - s * vkq;
+                    v[k * n + q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::needless_range_loop)]
 mod tests {
@@ -432,5 +509,55 @@ mod tests {
         assert!(gram_transpose_in_place(&mut m6, 3, &mut temp[..2]).is_err());
         assert!(packed_len(usize::MAX).is_none());
         assert_eq!(packed_get(&l6, 9, 9), None);
+    }
+
+    #[test]
+    fn jacobi_diagonalises_random_symmetric_matrices_to_1e_12() {
+        let mut rng = Rng::new(11, 0);
+        for n in 1..=7 {
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let x = rng.uniform_in(-3.0, 3.0);
+                    a[i * n + j] = x;
+                    a[j * n + i] = x;
+                }
+            }
+            let original = a.clone();
+            let mut v = vec![0.0; n * n];
+            symmetric_eigen(&mut a, &mut v, n);
+            let scale = original.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for i in 0..n {
+                for j in 0..n {
+                    // V Λ Vᵀ = A and Vᵀ V = I, entry by entry.
+                    let rebuilt: f64 = (0..n)
+                        .map(|k| v[i * n + k] * a[k * n + k] * v[j * n + k])
+                        .sum();
+                    assert!(
+                        (rebuilt - original[i * n + j]).abs() < 1e-12 * scale,
+                        "n={n}"
+                    );
+                    let gram: f64 = (0..n).map(|k| v[k * n + i] * v[k * n + j]).sum();
+                    let eye = if i == j { 1.0 } else { 0.0 };
+                    assert!((gram - eye).abs() < 1e-12, "n={n}");
+                    if i != j {
+                        assert!(a[i * n + j].abs() < 1e-12 * scale);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn jacobi_matches_the_closed_form_eigenvalues_of_a_2x2_matrix() {
+        // [[a, b], [b, c]]: (a + c)/2 ± √(((a − c)/2)² + b²).
+        let (p, b, c) = (2.0, -1.5, -0.5);
+        let mut m = [p, b, b, c];
+        let mut v = [0.0; 4];
+        symmetric_eigen(&mut m, &mut v, 2);
+        let r = libm::sqrt(((p - c) / 2.0) * ((p - c) / 2.0) + b * b);
+        let (hi, lo) = ((p + c) / 2.0 + r, (p + c) / 2.0 - r);
+        let (e0, e1) = (m[0].max(m[3]), m[0].min(m[3]));
+        assert!((e0 - hi).abs() < 1e-14 && (e1 - lo).abs() < 1e-14);
     }
 }

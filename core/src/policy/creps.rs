@@ -27,7 +27,7 @@
 //! the baseline's offset is absorbed by the log-sum-exp.
 
 use crate::Error;
-use crate::optimise::cmaes::symmetric_eigen;
+use crate::linalg::symmetric_eigen;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
 
 /// Settings of [`fit`].
