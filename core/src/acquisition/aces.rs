@@ -25,6 +25,9 @@ use super::thompson::{self, ThompsonConfig};
 use crate::random::Rng;
 use crate::{Error, MAX_DIM, Posterior};
 
+/// Largest number of Monte Carlo samples: counts are kept in f64, exact to
+/// 2⁵³, with a wide margin.
+pub const MAX_SAMPLES: u64 = 1 << 40;
 /// Largest number of contexts whose whitened representers are cached.
 pub const MAX_SLOTS: usize = 64;
 /// Cache slots beyond the N_nn of one query, so that the moving
@@ -77,7 +80,7 @@ impl AcesConfig {
         {
             return Err(Error::InvalidConfig("n_representers"));
         }
-        if self.n_samples == 0 || self.n_samples > (1 << 40) {
+        if self.n_samples == 0 || self.n_samples as u64 > MAX_SAMPLES {
             return Err(Error::InvalidConfig("n_samples"));
         }
         if self.n_outcomes == 0 {
@@ -120,15 +123,43 @@ impl AcesConfig {
         }
     }
 
-    /// f64 elements of storage [`Aces::new`] needs; validates first.
+    /// f64 elements of storage [`Aces::new`] needs; validates first. A
+    /// size beyond the address space is Err(InvalidConfig) naming the
+    /// field that drives it.
     pub fn required_len(&self) -> Result<usize, Error> {
         self.validate()?;
         let s = self.sizes();
-        let prep = s.prepare_work_len() + self.thompson().work_len();
-        Ok(self.n_contexts * (self.context_dim + 1 + s.core_len())
-            + s.base_len()
-            + self.n_slots() * s.whitened_len()
-            + prep.max(s.eval_work_len()))
+        let contexts = self.n_contexts.saturating_mul(
+            self.context_dim
+                .saturating_add(1)
+                .saturating_add(s.core_len()),
+        );
+        let base = s.base_len();
+        let slots = self.n_slots().saturating_mul(s.whitened_len());
+        let prepare = s
+            .prepare_work_len()
+            .saturating_add(self.thompson().work_len());
+        let eval = s.eval_work_len();
+        for (len, field) in [
+            (contexts, "n_contexts"),
+            (base, "n_samples"),
+            (slots, "capacity"),
+            (prepare, "n_trial_points"),
+            (eval, "n_outcomes"),
+        ] {
+            if len == usize::MAX {
+                return Err(Error::InvalidConfig(field));
+            }
+        }
+        // Preparation and evaluation share one scratch region.
+        let total = contexts
+            .saturating_add(base)
+            .saturating_add(slots)
+            .saturating_add(prepare.max(eval));
+        if total == usize::MAX {
+            return Err(Error::InvalidConfig("capacity"));
+        }
+        Ok(total)
     }
 }
 
@@ -355,6 +386,8 @@ impl<'a> Aces<'a> {
     }
 
     /// ACES(x): the mean of ES over the N_nn contexts nearest to x's context.
+    /// `posterior` must be the one the selection began with (its size is
+    /// checked; its contents are the caller's promise).
     pub fn value<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
         self.check_query(posterior, x)?;
         let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];
@@ -434,7 +467,7 @@ impl<'a> Aces<'a> {
         x: &[f64],
         contexts: &[usize],
     ) -> Result<f64, Error> {
-        self.stamp += 1;
+        self.stamp = self.stamp.wrapping_add(1);
         let mut slot_of = [0usize; MAX_SLOTS];
         for (k, &c) in contexts.iter().enumerate() {
             slot_of[k] = self.slot(posterior, c)?;

@@ -14,7 +14,10 @@
 //! Matheron's rule the representers conditioned on y = y_j are exactly
 //! f^(s) + (k / v)(y_j − y^(s)) in distribution (mean shift k(y_j − μ_q)/v,
 //! covariance Σ − k kᵀ/v: notes §2.3). No refit and no new factorisation:
-//! O(N² + S·N·(N + N_y)) per context and query, no per-outcome factor.
+//! per context and query O(n·N + N²) for k and a, O(S·N²/2) to regenerate
+//! the samples f^(s) = m + L z^(s) from the shared normals (they are not
+//! stored per context: memory), and O(S·(N + N_y)) for the argmaxes of all
+//! outcomes (below); nothing per outcome beyond the argmax.
 //! Outcomes on the midpoint quantile grid y_j = μ_q + √v Φ⁻¹((2j − 1)/(2N_y))
 //! (notes §2.4); ES(x_q) = H0 − (1/N_y) Σ_j H_j (§2.5), in nats.
 //!
@@ -24,9 +27,11 @@
 //! line on top at both ends is on top at every outcome (the common case
 //! once the update is small against the samples' spread). Otherwise a line
 //! whose larger end value is below the best smaller end value can never be
-//! on top, and only the remaining lines are scanned at the inner outcomes.
-//! Ties go to the lowest index, as in a full scan; only exact ties of
-//! rounded values could resolve differently.
+//! on top; the envelope of the others (monotone-chain hull in slope order)
+//! is walked along the ascending outcomes, O(N + N_y) instead of O(N·N_y).
+//! Ties go to the lowest index in the end test and to the steeper line on
+//! the envelope; only exact ties of rounded values can differ from a full
+//! scan.
 
 use super::linalg::{cholesky_with_jitter, dot, forward_solve};
 use crate::random::Rng;
@@ -51,33 +56,45 @@ pub struct EsSizes {
     pub n_outcomes: usize,
 }
 
+// Sizes saturate instead of overflowing: a saturated size exceeds every
+// buffer, so it fails as a configuration error, never as a wrapped index.
 impl EsSizes {
     /// f64 elements of one context's prepared core: representers (N × d),
     /// their posterior mean (N), the factor L of Σ (N × N) and H0.
     pub fn core_len(&self) -> usize {
         let n = self.n_representers;
-        n * (self.input_dim + 1 + n) + 1
+        n.saturating_mul(self.input_dim.saturating_add(1).saturating_add(n))
+            .saturating_add(1)
     }
     /// f64 elements of one context's whitened representers (N × capacity).
     pub fn whitened_len(&self) -> usize {
-        self.n_representers * self.capacity
+        self.n_representers.saturating_mul(self.capacity)
     }
     /// f64 elements of the base draws shared by all contexts.
     pub fn base_len(&self) -> usize {
         let s = self.n_samples;
-        self.z_len() + s + (s + 1) + self.n_outcomes
+        self.z_len()
+            .saturating_add(s.saturating_mul(2))
+            .saturating_add(1)
+            .saturating_add(self.n_outcomes)
     }
     /// f64 elements of the base normals z: whole blocks of LANES samples.
     fn z_len(&self) -> usize {
-        self.n_samples.div_ceil(LANES) * LANES * self.n_representers
+        self.n_samples
+            .div_ceil(LANES)
+            .saturating_mul(LANES)
+            .saturating_mul(self.n_representers)
     }
     /// f64 elements of scratch for preparing a core.
     pub fn prepare_work_len(&self) -> usize {
-        self.n_representers * self.n_representers
+        self.n_representers.saturating_mul(self.n_representers)
     }
     /// f64 elements of scratch for one evaluation.
     pub fn eval_work_len(&self) -> usize {
-        self.capacity.max(1) + 2 * self.n_representers + self.n_outcomes * self.n_representers
+        self.capacity
+            .max(1)
+            .saturating_add(self.n_representers.saturating_mul(2))
+            .saturating_add(self.n_outcomes.saturating_mul(self.n_representers))
     }
 }
 
@@ -325,13 +342,24 @@ pub(crate) fn value<P: Posterior>(
     for cnt in counts.iter_mut() {
         *cnt = 0.0;
     }
+    // Lines by ascending slope (ties by index), for the envelopes below.
+    let mut order = [0usize; MAX_REPRESENTERS];
+    for (i, o) in order[..n].iter_mut().enumerate() {
+        *o = i;
+    }
+    for i in 1..n {
+        let mut j = i;
+        while j > 0 && beta[order[j - 1]] > beta[order[j]] {
+            order.swap(j - 1, j);
+            j -= 1;
+        }
+    }
 
     let inv_sv = 1.0 / sv;
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let mut lo = [0.0; MAX_REPRESENTERS];
     let mut hi = [0.0; MAX_REPRESENTERS];
-    let mut cand = [0usize; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
     for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
@@ -374,27 +402,51 @@ pub(crate) fn value<P: Posterior>(
                 let low = if l < h { l } else { h };
                 bound = if low > bound { low } else { bound };
             }
-            // Branch-free candidate list (MAX_REPRESENTERS is a power of two).
-            let mut nc = 0;
-            for i in 0..n {
+            // Upper envelope of the candidate lines, in slope order (the
+            // monotone-chain convex hull of (β_i, f_i)): a line leaves when
+            // the next one overtakes its predecessor no later than it does.
+            let mut hull = [0usize; MAX_REPRESENTERS];
+            let mut h = 0;
+            for &i in &order[..n] {
                 let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
-                cand[nc & (MAX_REPRESENTERS - 1)] = i;
-                nc += (high >= bound) as usize;
-            }
-            counts[i_lo] += 1.0;
-            counts[(ny - 1) * n + i_hi] += 1.0;
-            for (j, &qj) in b.q.iter().enumerate().take(ny - 1).skip(1) {
-                let t = qj - e[lane];
-                let mut best = cand[0];
-                let mut top = f64::NEG_INFINITY;
-                for &i in &cand[..nc] {
-                    let val = fb[i][lane] + beta[i] * t;
-                    if val > top {
-                        top = val;
-                        best = i;
+                if high < bound {
+                    continue;
+                }
+                let (fi, bi) = (fb[i][lane], beta[i]);
+                if h > 0 && beta[hull[h - 1]] == bi {
+                    // Equal slopes: the higher line (the earlier on a tie) wins.
+                    if fi > fb[hull[h - 1]][lane] {
+                        h -= 1;
+                    } else {
+                        continue;
                     }
                 }
-                counts[j * n + best] += 1.0;
+                while h >= 2 {
+                    let (a, b) = (hull[h - 2], hull[h - 1]);
+                    let (fa, ba, fb_, bb) = (fb[a][lane], beta[a], fb[b][lane], beta[b]);
+                    // i overtakes a at or before b does (slopes ascend).
+                    if (fa - fi) * (bb - ba) <= (fa - fb_) * (bi - ba) {
+                        h -= 1;
+                    } else {
+                        break;
+                    }
+                }
+                hull[h & (MAX_REPRESENTERS - 1)] = i;
+                h += 1;
+            }
+            // Walk the outcomes, which ascend in t, along the envelope.
+            let mut at = 0;
+            for (j, &qj) in b.q.iter().enumerate() {
+                let t = qj - e[lane];
+                while at + 1 < h {
+                    let (cur, next) = (hull[at], hull[at + 1]);
+                    if fb[next][lane] + beta[next] * t >= fb[cur][lane] + beta[cur] * t {
+                        at += 1;
+                    } else {
+                        break;
+                    }
+                }
+                counts[j * n + hull[at]] += 1.0;
             }
         }
     }
@@ -523,7 +575,7 @@ mod tests {
     }
 
     #[test]
-    fn pruned_argmax_and_matheron_update_equal_a_full_scan_with_the_same_draws() {
+    fn shortcut_argmax_and_matheron_update_equal_a_full_scan_with_the_same_draws() {
         let gp = DenseGp::toy(2, 10, 7);
         let n = 8;
         let reps = slice_reps(n);

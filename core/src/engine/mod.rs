@@ -70,6 +70,24 @@ pub(crate) struct Counters {
     pub fitted_trials: usize,
 }
 
+#[allow(dead_code)] // used by the checkpoint module
+impl Counters {
+    /// Words of a checkpoint.
+    pub(crate) const WORDS: usize = 2;
+
+    pub(crate) fn to_words(self) -> [u64; Self::WORDS] {
+        [self.selections, self.fitted_trials as u64]
+    }
+
+    /// None if the trial count does not fit a usize.
+    pub(crate) fn from_words(words: [u64; Self::WORDS]) -> Option<Self> {
+        Some(Counters {
+            selections: words[0],
+            fitted_trials: usize::try_from(words[1]).ok()?,
+        })
+    }
+}
+
 /// The ask/tell optimiser; storage borrowed from one buffer.
 pub struct Optimizer<'a> {
     pub(crate) config: Config,
@@ -129,22 +147,23 @@ fn cmaes_config(c: &Config) -> CmaesConfig {
     }
 }
 
-/// f64 of scratch each phase needs; the phases never overlap.
+/// f64 of scratch each phase needs; the phases never overlap. Saturating:
+/// an impossible size fails as a configuration error.
 fn work_len(c: &Config, gp: &GpConfig) -> usize {
     let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
     let fit = Gp::fit_work_len(gp);
-    let policy =
-        cap * (ds + dp + 1) + CrepsConfig::default().required_len(cap, ds, dp) + dp * (1 + ds);
+    let policy = cap
+        .saturating_mul(ds + dp + 1)
+        .saturating_add(CrepsConfig::default().required_len(cap, ds, dp))
+        .saturating_add(dp * (1 + ds));
     let select = match c.strategy {
         Strategy::Random => 0,
-        Strategy::Ucb => {
-            DirectConfig {
-                max_evaluations: c.inner_evaluations,
-            }
-            .required_len(dp)
-                + REFINE.required_len(dp)
-                + cap
+        Strategy::Ucb => DirectConfig {
+            max_evaluations: c.inner_evaluations,
         }
+        .required_len(dp)
+        .saturating_add(REFINE.required_len(dp))
+        .saturating_add(cap),
         Strategy::EntropySearch => cmaes_config(c).required_len(dp),
         Strategy::Aces => cmaes_config(c).required_len(ds + dp),
     };
@@ -160,10 +179,14 @@ impl<'a> Optimizer<'a> {
             Some(a) => a.required_len()?,
             None => 0,
         };
-        Ok(Gp::required_len(&gp)?
-            + aces
-            + work_len(config, &gp)
-            + config.param_dim * (1 + config.context_dim))
+        let total = Gp::required_len(&gp)?
+            .saturating_add(aces)
+            .saturating_add(work_len(config, &gp))
+            .saturating_add(config.param_dim * (1 + config.context_dim));
+        if total == usize::MAX {
+            return Err(Error::InvalidConfig("capacity"));
+        }
+        Ok(total)
     }
 
     /// An optimiser without observations over `buffer`.
@@ -201,40 +224,41 @@ impl<'a> Optimizer<'a> {
         })
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &Config {
         &self.config
     }
 
-    /// Rebuilds an optimiser from persisted state without refitting: the
-    /// observations (`inputs` n × (context_dim + param_dim) row-major, as
-    /// the GP's `input(i)`, and `rewards`), the GP's standardised
-    /// hyperparameters and jitter, and the counters. The GP's factor is
+    /// Rebuilds an optimiser from persisted state without refitting: `n`
+    /// observations, each written by `next` (the joint input (s, θ) into
+    /// its slice, as the GP's `input(i)`, and the reward returned, as
+    /// `output(i)`), the GP's standardised hyperparameters
+    /// (`gp.standardised_hyperparameters()`, which round-trip exactly; the
+    /// user-unit ones do not) and jitter, and the counters. The factor is
     /// recomputed row by row as `add` appends rows, so the result continues
-    /// bit-identically. Err(CheckpointMismatch) if the refactorisation does
-    /// not reproduce `jitter`.
+    /// bit-identically. Errors: those of `next` and of the GP's `add`;
+    /// Err(CheckpointMismatch) if the counters do not fit `n` or the
+    /// refactorisation does not reproduce `jitter`.
     #[allow(dead_code)] // the checkpoint module's entry point
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn restore(
         config: &Config,
         buffer: &'a mut [f64],
-        inputs: &[f64],
-        rewards: &[f64],
+        n: usize,
+        mut next: impl FnMut(&mut [f64]) -> Result<f64, Error>,
         hyperparameters: &Hyperparameters,
         jitter: f64,
         counters: Counters,
     ) -> Result<Self, Error> {
-        let d = config.context_dim + config.param_dim;
-        if inputs.len() != rewards.len() * d {
-            return Err(Error::DimensionMismatch {
-                expected: rewards.len() * d,
-                found: inputs.len(),
-            });
-        }
-        if counters.fitted_trials > rewards.len() {
+        if counters.fitted_trials > n {
             return Err(Error::CheckpointMismatch);
         }
         let mut opt = Self::new(config, buffer)?;
-        for (x, &y) in inputs.chunks_exact(d).zip(rewards) {
-            opt.gp.add(x, y)?;
+        let d = config.context_dim + config.param_dim;
+        let mut x = [0.0; MAX_DIM];
+        for _ in 0..n {
+            let y = next(&mut x[..d])?;
+            opt.gp.add(&x[..d], y)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -256,13 +280,15 @@ impl<'a> Optimizer<'a> {
 
     /// The next trial: ACES chooses the context; the other strategies draw
     /// it uniformly. Errors (state unchanged): wrong output lengths, a
-    /// failed fit or acquisition.
+    /// failed acquisition (a refit made for this selection is then rolled
+    /// back). A failed refit is not an error: the previous hyperparameters
+    /// stay and the next selection tries again.
     pub fn select(&mut self, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
         self.check_lengths(context.len(), params.len())?;
         let (s, th) = self.choose(None)?;
         context.copy_from_slice(&s[..self.config.context_dim]);
         params.copy_from_slice(&th[..self.config.param_dim]);
-        self.counters.selections += 1;
+        self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
     }
 
@@ -272,7 +298,7 @@ impl<'a> Optimizer<'a> {
         self.check_context(context)?;
         let (_, th) = self.choose(Some(context))?;
         params.copy_from_slice(&th[..self.config.param_dim]);
-        self.counters.selections += 1;
+        self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
     }
 

@@ -435,6 +435,16 @@ fn the_policy_is_retrained_only_when_data_changed() {
     });
 }
 
+/// The observations as a checkpoint reader hands them out.
+fn feed(rows: &[(Vec<f64>, f64)]) -> impl FnMut(&mut [f64]) -> Result<f64, Error> + '_ {
+    let mut it = rows.iter();
+    move |x: &mut [f64]| {
+        let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
+        x.copy_from_slice(xi);
+        Ok(*yi)
+    }
+}
+
 #[test]
 fn a_restored_optimizer_continues_bit_identically() {
     for strategy in [Strategy::Ucb, Strategy::Aces] {
@@ -448,22 +458,21 @@ fn a_restored_optimizer_continues_bit_identically() {
         run(&mut live, 8);
         let d = 4;
         let n = live.trial_count();
-        let inputs: Vec<f64> = (0..n)
-            .flat_map(|i| live.gp.input(i).unwrap()[..d].to_vec())
+        let rows: Vec<(Vec<f64>, f64)> = (0..n)
+            .map(|i| {
+                (
+                    live.gp.input(i).unwrap()[..d].to_vec(),
+                    live.gp.output(i).unwrap(),
+                )
+            })
             .collect();
-        let rewards: Vec<f64> = (0..n).map(|i| live.gp.output(i).unwrap()).collect();
         let h = live.gp.standardised_hyperparameters();
+        let jitter = live.gp.jitter();
+        let counters = Counters::from_words(live.counters.to_words()).unwrap();
+        assert_eq!(counters, live.counters);
         let mut buf2 = vec![0.0; len];
-        let mut restored = Optimizer::restore(
-            &c,
-            &mut buf2,
-            &inputs,
-            &rewards,
-            &h,
-            live.gp.jitter(),
-            live.counters,
-        )
-        .unwrap();
+        let mut restored =
+            Optimizer::restore(&c, &mut buf2, n, feed(&rows), &h, jitter, counters).unwrap();
         assert_eq!(
             fingerprint(&mut restored),
             fingerprint(&mut live),
@@ -471,9 +480,179 @@ fn a_restored_optimizer_continues_bit_identically() {
         );
         assert_eq!(run(&mut restored, 4), run(&mut live, 4), "{strategy:?}");
         let mut buf3 = vec![0.0; len];
-        assert_eq!(
-            Optimizer::restore(&c, &mut buf3, &inputs, &rewards, &h, 0.5, live.counters).err(),
-            Some(Error::CheckpointMismatch)
+        let wrong_jitter = Optimizer::restore(&c, &mut buf3, n, feed(&rows), &h, 0.5, counters);
+        assert_eq!(wrong_jitter.err(), Some(Error::CheckpointMismatch));
+        let short = Optimizer::restore(&c, &mut buf3, n + 1, feed(&rows), &h, jitter, counters);
+        assert_eq!(short.err(), Some(Error::CheckpointTruncated));
+    }
+}
+
+#[test]
+fn every_strategy_selects_from_the_prior_without_initial_random_trials() {
+    for strategy in [Strategy::Ucb, Strategy::EntropySearch, Strategy::Aces] {
+        let c = Config {
+            initial_random: 0,
+            ..small(strategy)
+        };
+        let bits = with_optimizer(&c, |o| run(o, 3));
+        let random = with_optimizer(
+            &Config {
+                initial_random: 0,
+                ..small(Strategy::Random)
+            },
+            |o| run(o, 3),
+        );
+        assert_eq!(bits.len(), 12, "{strategy:?}");
+        assert_ne!(
+            bits, random,
+            "{strategy:?} should not fall back to random draws"
+        );
+    }
+}
+
+#[test]
+fn impossible_sizes_are_configuration_errors_not_panics() {
+    let ok = small(Strategy::Aces);
+    let huge = [
+        Config {
+            capacity: usize::MAX,
+            ..ok
+        },
+        Config {
+            capacity: usize::MAX / 3,
+            ..ok
+        },
+        Config {
+            n_trial_points: usize::MAX,
+            ..ok
+        },
+        Config {
+            n_outcomes: usize::MAX,
+            ..ok
+        },
+        Config {
+            inner_evaluations: usize::MAX,
+            ..ok
+        },
+        Config {
+            capacity: 1 << 31,
+            n_trial_points: 1 << 31,
+            ..ok
+        },
+    ];
+    for c in huge {
+        for strategy in [
+            Strategy::Random,
+            Strategy::Ucb,
+            Strategy::EntropySearch,
+            Strategy::Aces,
+        ] {
+            let c = Config { strategy, ..c };
+            match Optimizer::required_len(&c) {
+                Err(Error::InvalidConfig(_)) => {}
+                // Fields a strategy does not use may be anything.
+                Ok(n) if n < 1 << 24 => {
+                    let mut buf = vec![0.0; n];
+                    let mut o = Optimizer::new(&c, &mut buf).unwrap();
+                    run(&mut o, 2);
+                }
+                Ok(_) => {
+                    let mut buf = vec![0.0; 64];
+                    assert!(matches!(
+                        Optimizer::new(&c, &mut buf),
+                        Err(Error::BufferTooSmall { .. })
+                    ));
+                }
+                Err(e) => panic!("{e:?}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing() {
+    let pool = [
+        0.0,
+        0.5,
+        1.0,
+        -1.0,
+        2.0,
+        1e-300,
+        1e300,
+        -1e300,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::MIN_POSITIVE,
+    ];
+    for strategy in [
+        Strategy::Random,
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+    ] {
+        let c = Config {
+            capacity: 10,
+            initial_random: 2,
+            ..small(strategy)
+        };
+        let mut buf = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut o = Optimizer::new(&c, &mut buf).unwrap();
+        let mut rng = Rng::new(99, strategy as u64);
+        // Half the values valid in every box coordinate, half from the pool.
+        let pick = |rng: &mut Rng| {
+            if rng.below(2) == 0 {
+                rng.uniform()
+            } else {
+                pool[rng.below(pool.len())]
+            }
+        };
+        let mut told = 0;
+        for _ in 0..300 {
+            let len = |rng: &mut Rng| {
+                if rng.below(8) == 0 {
+                    1 + rng.below(3)
+                } else {
+                    2
+                }
+            };
+            let s: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
+            let th: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
+            let before = fingerprint(&mut o);
+            let failed = match rng.below(5) {
+                0 => {
+                    let (mut s2, mut t2) = (vec![0.0; s.len()], vec![0.0; th.len()]);
+                    o.select(&mut s2, &mut t2).is_err()
+                }
+                1 => {
+                    let mut t2 = vec![0.0; th.len()];
+                    o.select_params(&s, &mut t2).is_err()
+                }
+                2 => {
+                    // Rewards: mostly ordinary, sometimes from the pool.
+                    let reward = if rng.below(4) == 0 {
+                        pool[rng.below(pool.len())]
+                    } else {
+                        rng.uniform_in(-5.0, 5.0)
+                    };
+                    let r = o.tell(&s, &th, reward);
+                    told += r.is_ok() as usize;
+                    r.is_err()
+                }
+                3 => {
+                    let mut t2 = vec![0.0; th.len()];
+                    o.policy(&s, &mut t2).is_err()
+                }
+                _ => o.predict(&s, &th).is_err(),
+            };
+            if failed {
+                assert_eq!(fingerprint(&mut o), before, "{strategy:?}");
+            }
+            assert!(o.trial_count() <= c.capacity);
+        }
+        assert!(
+            told >= 5,
+            "{strategy:?}: only {told} observations were accepted"
         );
     }
 }
