@@ -10,6 +10,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod checkpoint;
 pub mod error;
 pub mod posterior;
 pub mod random;
