@@ -9,11 +9,16 @@ ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 || need_apt+=(libclang-dev)
 command -v gcc >/dev/null 2>&1 || need_apt+=(gcc)
 command -v g++ >/dev/null 2>&1 || need_apt+=(g++)
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
-if [ ${#need_apt[@]} -gt 0 ]; then
+# The embedded check runs the Cortex-M4F programs under QEMU; its
+# recommendations (display, audio) are not needed.
+need_apt_bare=()
+command -v qemu-system-arm >/dev/null 2>&1 || need_apt_bare+=(qemu-system-arm)
+if [ ${#need_apt[@]} -gt 0 ] || [ ${#need_apt_bare[@]} -gt 0 ]; then
   sudo=""
   [ "$(id -u)" -eq 0 ] || sudo="sudo"
   $sudo apt-get update
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y "${need_apt[@]}"
+  [ ${#need_apt[@]} -eq 0 ] || DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y "${need_apt[@]}"
+  [ ${#need_apt_bare[@]} -eq 0 ] || DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y --no-install-recommends "${need_apt_bare[@]}"
 fi
 
 for target in thumbv7em-none-eabihf; do
