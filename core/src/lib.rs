@@ -12,6 +12,8 @@ extern crate std;
 
 pub mod checkpoint;
 pub mod error;
+pub mod optimise;
+pub mod policy;
 pub mod posterior;
 pub mod random;
 pub mod special;
