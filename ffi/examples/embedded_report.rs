@@ -1,7 +1,8 @@
 //! Host side of `make embedded`: the code and static-data size of each
 //! bare-metal program given (read from its ELF section headers), and, with
-//! `--gp OUTPUT`, the check that the `gp` program computed on the Cortex-M4F
-//! (under QEMU) the same bits as the host.
+//! `--gp OUTPUT`, the bytes of the GP of 100 trials in 4-D and the check
+//! that the `gp` program computed on the Cortex-M4F (under QEMU) the same
+//! bits as the host.
 //!
 //! Usage: embedded_report [--gp OUTPUT] ELF...
 
@@ -9,6 +10,11 @@ use std::process::ExitCode;
 
 use aces_core::random::Rng;
 use aces_core::special::inverse_normal_cdf;
+
+#[path = "../../tests/embedded/src/digest.rs"]
+mod digest;
+#[path = "../../tests/embedded/src/gp_run.rs"]
+mod gp_run;
 
 const SHF_WRITE: u32 = 1;
 const SHF_ALLOC: u32 = 2;
@@ -73,8 +79,43 @@ fn hex(output: &str, key: &str) -> Option<u64> {
     u64::from_str_radix(v.strip_prefix("0x")?, 16).ok()
 }
 
-/// What `tests/embedded/src/bin/gp.rs` computes.
-fn gp_program_on_host() -> f64 {
+/// Prints one comparison of target and host bits; true when identical.
+fn compare(name: &str, target: Option<u64>, host: u64) -> bool {
+    let same = target == Some(host);
+    println!(
+        "embedded cross_check={name} target={} host=0x{host:016x} identical={}",
+        target.map_or("missing".to_owned(), |t| format!("0x{t:016x}")),
+        u8::from(same)
+    );
+    same
+}
+
+/// The GP of 100 trials in 4-D: its bytes, and the `gp` program's digest
+/// against the same run on the host.
+fn gp_cross_check(output: &str) -> bool {
+    let Ok((storage_len, work_len)) = gp_run::required_len() else {
+        eprintln!("GP configuration invalid");
+        return false;
+    };
+    println!(
+        "embedded config=gp trials={} dim={} storage_bytes={} fit_work_bytes={}",
+        gp_run::TRIALS,
+        gp_run::DIM,
+        storage_len * 8,
+        work_len * 8
+    );
+    let (mut storage, mut work) = (vec![0.0; storage_len], vec![0.0; work_len]);
+    match gp_run::run(&mut storage, &mut work) {
+        Ok(digest) => compare("gp_digest", hex(output, "gp_digest"), digest.0),
+        Err(e) => {
+            eprintln!("host GP run failed: {e}");
+            false
+        }
+    }
+}
+
+/// What the first part of `tests/embedded/src/bin/gp.rs` computes.
+fn normal_sum_on_host() -> f64 {
     let mut rng = Rng::new(1, 0);
     let mut acc = 0.0;
     for _ in 0..100 {
@@ -111,15 +152,12 @@ fn main() -> ExitCode {
     }
     if let Some(path) = gp_output {
         let output = std::fs::read_to_string(&path).unwrap_or_default();
-        let target = hex(&output, "normal_sum");
-        let host = gp_program_on_host().to_bits();
-        let same = target == Some(host);
-        println!(
-            "embedded cross_check=normal_sum target={} host=0x{host:016x} identical={}",
-            target.map_or("missing".to_owned(), |t| format!("0x{t:016x}")),
-            u8::from(same)
+        ok &= compare(
+            "normal_sum",
+            hex(&output, "normal_sum"),
+            normal_sum_on_host().to_bits(),
         );
-        ok &= same;
+        ok &= gp_cross_check(&output);
     }
     if ok {
         ExitCode::SUCCESS

@@ -4,6 +4,9 @@
 //! and semihosting output for runs under QEMU.
 #![no_std]
 
+pub mod digest;
+pub mod gp_run;
+
 // Reset: enable the FPU (CPACR, CP10 and CP11 full access) before any
 // floating-point instruction, copy .data from flash, zero .bss, run main.
 core::arch::global_asm!(
