@@ -2,6 +2,7 @@
 #![deny(unsafe_code)]
 
 pub mod dmp;
+pub mod experiment;
 pub mod mujoco;
 pub mod throw;
 
