@@ -279,6 +279,289 @@ impl<'b> Reader<'b> {
     }
 }
 
+// ---------------------------------------------------------------------------
+// The optimiser's checkpoint (format version 1). Payload, every word a
+// little-endian u64 (f64 by its bits):
+//
+// 1. the configuration, field by field in declaration order, only the used
+//    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
+//    kernel code, refit code and period, hyperparameters flag and values,
+//    seed ([`config_words`]);
+// 2. the state: trial count n, the engine's counters, the GP's
+//    hyperparameters (user units) and jitter;
+// 3. the n observations, each context, parameters, reward.
+//
+// No generator state is stored: every random stream is derived from the
+// seed and the counters (`crate::random`).
+
+use crate::engine::{Config, Counters, Optimizer, Refit, Strategy};
+use crate::gp::{Hyperparameters, KernelKind, MAX_DIM};
+
+/// Engine counters stored: selections so far, trial count at the last fit.
+const COUNTERS: usize = Counters::WORDS;
+
+/// Calls `each` with every word of the configuration, in format order. The
+/// writer and the comparison on load share this one definition.
+fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> Result<(), Error> {
+    let dims = (c.context_dim, c.param_dim);
+    each(dims.0 as u64)?;
+    each(dims.1 as u64)?;
+    let bounds = [
+        c.context_lower.get(..dims.0),
+        c.context_upper.get(..dims.0),
+        c.param_lower.get(..dims.1),
+        c.param_upper.get(..dims.1),
+    ];
+    for b in bounds {
+        for v in b.ok_or(Error::InvalidConfig("context_dim"))? {
+            each(v.to_bits())?;
+        }
+    }
+    each(match c.strategy {
+        Strategy::Random => 0,
+        Strategy::Ucb => 1,
+        Strategy::EntropySearch => 2,
+        Strategy::Aces => 3,
+    })?;
+    for n in [
+        c.capacity,
+        c.n_contexts,
+        c.n_representers,
+        c.n_trial_points,
+        c.n_samples,
+        c.n_outcomes,
+        c.n_neighbours,
+    ] {
+        each(n as u64)?;
+    }
+    each(c.kappa.to_bits())?;
+    each(c.inner_evaluations as u64)?;
+    each(c.initial_random as u64)?;
+    each(match c.kernel {
+        KernelKind::Matern52 => 0,
+        KernelKind::Matern32 => 1,
+        KernelKind::SquaredExponential => 2,
+    })?;
+    let (refit, every) = match c.refit {
+        Refit::EveryTrial => (0, 0),
+        Refit::Every(k) => (1, u64::from(k)),
+        Refit::Fixed => (2, 0),
+    };
+    each(refit)?;
+    each(every)?;
+    match &c.hyperparameters {
+        None => each(0)?,
+        Some(h) => {
+            each(1)?;
+            hyperparameter_words(h, dims.0 + dims.1, &mut each)?;
+        }
+    }
+    each(c.seed)
+}
+
+fn hyperparameter_words(
+    h: &Hyperparameters,
+    dim: usize,
+    each: &mut impl FnMut(u64) -> Result<(), Error>,
+) -> Result<(), Error> {
+    for l in h
+        .length_scales
+        .get(..dim)
+        .ok_or(Error::InvalidConfig("param_dim"))?
+    {
+        each(l.to_bits())?;
+    }
+    each(h.signal_variance.to_bits())?;
+    each(h.noise_variance.to_bits())
+}
+
+fn count_words(c: &Config) -> Result<usize, Error> {
+    let mut n = 0;
+    config_words(c, |_| {
+        n += 1;
+        Ok(())
+    })?;
+    Ok(n)
+}
+
+/// Words of the state before the observations: n, the counters, the
+/// hyperparameters (length scales, σ², σ_n²), the jitter.
+fn state_words(dim: usize) -> usize {
+    1 + COUNTERS + dim + 2 + 1
+}
+
+fn corrupt_unless(ok: bool) -> Result<(), Error> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::CheckpointCorrupt)
+    }
+}
+
+/// A checkpoint's state, checked against a configuration; the
+/// observations are still to be read.
+struct State<'b> {
+    trials: usize,
+    counters: Counters,
+    hyperparameters: Hyperparameters,
+    jitter: f64,
+    observations: Reader<'b>,
+}
+
+/// Checks everything of a checkpoint that can be checked without building
+/// an optimiser (see [`Optimizer::load`]).
+fn parse<'b>(c: &Config, bytes: &'b [u8]) -> Result<State<'b>, Error> {
+    let (dc, dp) = (c.context_dim, c.param_dim);
+    let mut r = Reader::open(bytes)?;
+    config_words(c, |x| {
+        if r.u64()? == x {
+            Ok(())
+        } else {
+            Err(Error::CheckpointMismatch)
+        }
+    })?;
+    let trials = r.usize()?;
+    corrupt_unless(trials <= c.capacity)?;
+    let mut words = [0u64; COUNTERS];
+    for w in &mut words {
+        *w = r.u64()?;
+    }
+    let counters = Counters::from_words(words).ok_or(Error::CheckpointCorrupt)?;
+    corrupt_unless(counters.fitted_trials <= trials)?;
+    let mut h = Hyperparameters {
+        length_scales: [0.0; MAX_DIM],
+        signal_variance: 0.0,
+        noise_variance: 0.0,
+    };
+    r.f64s(
+        h.length_scales
+            .get_mut(..dc + dp)
+            .ok_or(Error::CheckpointCorrupt)?,
+    )?;
+    h.signal_variance = r.f64()?;
+    h.noise_variance = r.f64()?;
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    corrupt_unless(
+        h.length_scales[..dc + dp].iter().all(|&l| positive(l))
+            && positive(h.signal_variance)
+            && h.noise_variance.is_finite()
+            && h.noise_variance >= 0.0,
+    )?;
+    let jitter = r.f64()?;
+    corrupt_unless(jitter.is_finite() && jitter >= 0.0)?;
+    let observations = r.clone();
+    let in_box = |v: f64, lo: f64, hi: f64| v.is_finite() && lo <= v && v <= hi;
+    for _ in 0..trials {
+        for i in 0..dc {
+            corrupt_unless(in_box(r.f64()?, c.context_lower[i], c.context_upper[i]))?;
+        }
+        for i in 0..dp {
+            corrupt_unless(in_box(r.f64()?, c.param_lower[i], c.param_upper[i]))?;
+        }
+        corrupt_unless(r.f64()?.is_finite())?;
+    }
+    r.finish()?;
+    Ok(State {
+        trials,
+        counters,
+        hyperparameters: h,
+        jitter,
+        observations,
+    })
+}
+
+impl<'a> Optimizer<'a> {
+    /// Bytes [`Optimizer::save`] writes now; it grows by
+    /// 8 (context_dim + param_dim + 1) bytes per trial.
+    pub fn checkpoint_len(&self) -> usize {
+        let c = self.config();
+        let row = c.context_dim + c.param_dim + 1;
+        let words = count_words(c).unwrap_or(0)
+            + state_words(c.context_dim + c.param_dim)
+            + self.trial_count() * row;
+        envelope_len(8 * words)
+    }
+
+    /// Writes a checkpoint of the whole state into `out` and returns its
+    /// length ([`Optimizer::checkpoint_len`]): the configuration, the
+    /// observations, the GP's hyperparameters (in its internal standardised
+    /// units, so that nothing is rounded) and jitter, and the counters that
+    /// derive every random stream. A run saved on one platform continues on
+    /// any other.
+    ///
+    /// Errors: `out` shorter than `checkpoint_len()` (`BufferTooSmall`);
+    /// nothing is written then.
+    pub fn save(&self, out: &mut [u8]) -> Result<usize, Error> {
+        let c = *self.config();
+        let dim = c.context_dim + c.param_dim;
+        let total = self.checkpoint_len();
+        let mut w = Writer::begin(out, total - envelope_len(0))?;
+        config_words(&c, |x| w.u64(x))?;
+        w.usize(self.trial_count())?;
+        for k in self.counters.to_words() {
+            w.u64(k)?;
+        }
+        let h = self.gp.standardised_hyperparameters();
+        hyperparameter_words(&h, dim, &mut |x| w.u64(x))?;
+        w.f64(self.gp.jitter())?;
+        for i in 0..self.trial_count() {
+            let x = self.gp.input(i).and_then(|x| x.get(..dim));
+            let y = self.gp.output(i);
+            let (x, y) = x.zip(y).ok_or(Error::NumericalFailure)?;
+            w.f64s(x)?;
+            w.f64(y)?;
+        }
+        w.finish()
+    }
+
+    /// Checks a checkpoint against `config` without building anything:
+    /// `Ok` means [`Optimizer::load`] gets past every check but the
+    /// rebuild itself.
+    pub fn check_checkpoint(config: &Config, bytes: &[u8]) -> Result<(), Error> {
+        config.validate()?;
+        parse(config, bytes).map(|_| ())
+    }
+
+    /// An optimiser over `buffer` (as for [`Optimizer::new`]) restored from
+    /// a checkpoint that [`Optimizer::save`] wrote for the same `config`;
+    /// it continues bit-identically to the one that was saved. The GP is
+    /// rebuilt from the observations row by row and refactorised once under
+    /// the saved hyperparameters, without refitting.
+    ///
+    /// Checked before `buffer` is touched: the envelope
+    /// (`CheckpointTruncated`, `CheckpointCorrupt`, `CheckpointVersion`),
+    /// the configuration, every field bit for bit (`CheckpointMismatch`),
+    /// then the shape and values of the state (`CheckpointCorrupt`: a count
+    /// beyond the capacity, impossible counters, non-finite or non-positive
+    /// hyperparameters, observations outside the boxes, a word too many or
+    /// too few). Last, a rebuild that does not reproduce the saved jitter is
+    /// `CheckpointCorrupt` too: only a checkpoint altered with its checksum
+    /// recomputed gets there.
+    pub fn load(config: &Config, buffer: &'a mut [f64], bytes: &[u8]) -> Result<Self, Error> {
+        config.validate()?;
+        let state = parse(config, bytes)?;
+        let mut obs = state.observations;
+        Optimizer::restore(
+            config,
+            buffer,
+            state.trials,
+            |x| {
+                obs.f64s(x)?;
+                obs.f64()
+            },
+            &state.hyperparameters,
+            state.jitter,
+            state.counters,
+        )
+        .map_err(|e| match e {
+            e @ (Error::BufferTooSmall { .. } | Error::InvalidConfig(_)) => e,
+            // The configuration matched and every value passed its check:
+            // a state that still does not rebuild was altered.
+            _ => Error::CheckpointCorrupt,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -438,5 +721,245 @@ mod tests {
         let mut w = Writer::begin(&mut buf, 4).unwrap();
         w.u8(1).unwrap();
         assert!(w.finish().is_err());
+    }
+
+    // ---- the optimiser's checkpoint ----
+
+    use crate::engine::{Config, Optimizer, Strategy};
+
+    /// A small ACES configuration: every part of the state is exercised,
+    /// fast enough for a debug build.
+    fn small_config(seed: u64) -> Config {
+        let mut c =
+            Config::paper(&[0.0, -1.0], &[1.0, 1.0], &[0.0], &[2.0], Strategy::Aces).unwrap();
+        c.capacity = 14;
+        c.n_contexts = 4;
+        c.n_neighbours = 2;
+        c.n_representers = 5;
+        c.n_trial_points = 20;
+        c.n_samples = 32;
+        c.inner_evaluations = 16;
+        c.initial_random = 3;
+        c.seed = seed;
+        c.validate().unwrap();
+        c
+    }
+
+    fn reward(s: &[f64], t: &[f64]) -> f64 {
+        -(t[0] - 1.0 - 0.5 * s[0]).powi(2) - 0.1 * s[1] * s[1]
+    }
+
+    /// Runs `trials` trials; returns every selected number and reward.
+    fn run(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
+        let mut bits = Vec::new();
+        for _ in 0..trials {
+            let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+            opt.select(&mut s, &mut t).unwrap();
+            let r = reward(&s, &t);
+            opt.tell(&s, &t, r).unwrap();
+            bits.extend([s[0], s[1], t[0], r].map(f64::to_bits));
+        }
+        bits
+    }
+
+    fn save(opt: &Optimizer<'_>) -> Vec<u8> {
+        let mut buf = vec![0u8; opt.checkpoint_len()];
+        assert_eq!(opt.save(&mut buf).unwrap(), buf.len());
+        buf
+    }
+
+    /// Recomputes the CRC after a deliberate change of the contents.
+    fn reseal(buf: &mut [u8]) {
+        let n = buf.len();
+        let crc = crc32(&buf[..n - TRAILER_LEN]);
+        buf[n - TRAILER_LEN..].copy_from_slice(&crc.to_le_bytes());
+    }
+
+    /// A saved optimiser of `small_config(seed)` after `trials` trials.
+    fn saved(seed: u64, trials: usize) -> (Config, Vec<u8>) {
+        let c = small_config(seed);
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut a = Optimizer::new(&c, &mut m).unwrap();
+        run(&mut a, trials);
+        (c, save(&a))
+    }
+
+    /// Loads into a buffer of NaN sentinels; on failure the buffer must be
+    /// untouched.
+    fn load_fresh(c: &Config, bytes: &[u8]) -> Result<(), Error> {
+        let len = Optimizer::required_len(c).unwrap();
+        let mut m = vec![f64::from_bits(0x7FF8_DEAD_BEEF_0001); len];
+        let r = Optimizer::load(c, &mut m, bytes).map(|_| ());
+        if r.is_err() {
+            assert!(m.iter().all(|v| v.to_bits() == 0x7FF8_DEAD_BEEF_0001));
+        }
+        r
+    }
+
+    #[test]
+    fn a_loaded_optimiser_continues_bit_identically_to_one_that_never_stopped() {
+        for strategy in [
+            Strategy::Random,
+            Strategy::Ucb,
+            Strategy::EntropySearch,
+            Strategy::Aces,
+        ] {
+            let c = Config {
+                strategy,
+                ..small_config(5)
+            };
+            let len = Optimizer::required_len(&c).unwrap();
+            let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+            let mut a = Optimizer::new(&c, &mut ma).unwrap();
+            run(&mut a, 6);
+            let checkpoint = save(&a);
+            let mut b = Optimizer::load(&c, &mut mb, &checkpoint).unwrap();
+            assert_eq!(b.trial_count(), 6);
+            assert_eq!(
+                save(&b),
+                checkpoint,
+                "{strategy:?}: the loaded state saves to the same bytes"
+            );
+            assert_eq!(run(&mut a, 5), run(&mut b, 5), "{strategy:?}");
+            assert_eq!(
+                a.predict(&[0.5, 0.0], &[1.2]).unwrap(),
+                b.predict(&[0.5, 0.0], &[1.2]).unwrap()
+            );
+            let (mut pa, mut pb) = ([0.0], [0.0]);
+            a.policy(&[0.5, 0.0], &mut pa).unwrap();
+            b.policy(&[0.5, 0.0], &mut pb).unwrap();
+            assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
+            assert_eq!(save(&a), save(&b), "{strategy:?}");
+        }
+    }
+
+    #[test]
+    fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
+        let (c, good) = saved(5, 4);
+        let mut truncated = good.clone();
+        truncated.pop();
+        let mut altered = good.clone();
+        altered[HEADER_LEN + 40] ^= 0x04;
+        let mut version = good.clone();
+        version[4..8].copy_from_slice(&2u32.to_le_bytes());
+        reseal(&mut version);
+        let other = Config { kappa: 4.0, ..c };
+        for (bytes, config, err) in [
+            (&truncated[..], c, Error::CheckpointTruncated),
+            (&good[..10], c, Error::CheckpointTruncated),
+            (&altered[..], c, Error::CheckpointCorrupt),
+            (&version[..], c, Error::CheckpointVersion),
+            (&good[..], other, Error::CheckpointMismatch),
+            (
+                &good[..],
+                Config { seed: 6, ..c },
+                Error::CheckpointMismatch,
+            ),
+        ] {
+            assert_eq!(load_fresh(&config, bytes), Err(err));
+            assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
+        }
+        assert_eq!(load_fresh(&c, &good), Ok(()));
+    }
+
+    #[test]
+    fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
+        let (c, good) = saved(5, 3);
+        let state = HEADER_LEN + 8 * count_words(&c).unwrap();
+        let obs = state + 8 * state_words(3);
+        let n = good.len();
+        let mut cases: Vec<(&str, Vec<u8>)> = Vec::new();
+        let mut set = |name, at: usize, v: u64| {
+            let mut bad = good.clone();
+            bad[at..at + 8].copy_from_slice(&v.to_le_bytes());
+            reseal(&mut bad);
+            cases.push((name, bad));
+        };
+        set("count beyond capacity", state, c.capacity as u64 + 1);
+        set("count beyond the data", state, 3 + 1);
+        set("fitted beyond the count", state + 16, 4);
+        set(
+            "NaN length scale",
+            state + 8 * (1 + COUNTERS),
+            f64::NAN.to_bits(),
+        );
+        set(
+            "negative noise",
+            state + 8 * (1 + COUNTERS + 4),
+            (-1.0f64).to_bits(),
+        );
+        set(
+            "another jitter",
+            state + 8 * (1 + COUNTERS + 5),
+            0.5f64.to_bits(),
+        );
+        set("context outside its box", obs, 2.0f64.to_bits());
+        set("infinite reward", obs + 8 * 3, f64::INFINITY.to_bits());
+        let mut longer = good[..n - TRAILER_LEN].to_vec();
+        longer.extend_from_slice(&[0u8; 8 + TRAILER_LEN]);
+        let total = longer.len() as u64;
+        longer[8..16].copy_from_slice(&total.to_le_bytes());
+        reseal(&mut longer);
+        cases.push(("a word too many", longer));
+        for (name, bytes) in &cases {
+            let len = Optimizer::required_len(&c).unwrap();
+            let mut m = vec![0.0; len];
+            assert_eq!(
+                Optimizer::load(&c, &mut m, bytes).err(),
+                Some(Error::CheckpointCorrupt),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn random_resealed_mutations_never_panic() {
+        let (c, good) = saved(9, 4);
+        let len = Optimizer::required_len(&c).unwrap();
+        let mut m = vec![0.0; len];
+        let mut rng = crate::random::Rng::new(3, 3);
+        for _ in 0..300 {
+            let mut bad = good.clone();
+            for _ in 0..1 + rng.below(3) {
+                let at = HEADER_LEN + rng.below(good.len() - HEADER_LEN - TRAILER_LEN);
+                bad[at] = rng.next_u64() as u8;
+            }
+            reseal(&mut bad);
+            let checked = Optimizer::check_checkpoint(&c, &bad);
+            let loaded = Optimizer::load(&c, &mut m, &bad).map(|_| ());
+            // A failed check means a failed load with the same error.
+            if checked.is_err() {
+                assert_eq!(loaded, checked);
+            }
+        }
+    }
+
+    #[test]
+    fn save_refuses_a_short_buffer_without_writing() {
+        let c = small_config(1);
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut a = Optimizer::new(&c, &mut m).unwrap();
+        run(&mut a, 2);
+        let need = a.checkpoint_len();
+        let mut buf = vec![0xA5u8; need - 1];
+        assert_eq!(
+            a.save(&mut buf),
+            Err(Error::BufferTooSmall {
+                required: need,
+                provided: need - 1
+            })
+        );
+        assert!(buf.iter().all(|&b| b == 0xA5));
+    }
+
+    #[test]
+    fn checkpoint_length_grows_by_one_row_per_trial() {
+        let c = small_config(1);
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut a = Optimizer::new(&c, &mut m).unwrap();
+        let empty = a.checkpoint_len();
+        run(&mut a, 3);
+        assert_eq!(a.checkpoint_len(), empty + 3 * 8 * (2 + 1 + 1));
+        assert_eq!(save(&a).len(), a.checkpoint_len());
     }
 }
