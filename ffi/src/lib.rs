@@ -1,15 +1,149 @@
 //! C ABI over the `aces` crate; the header is `include/aces.h`, generated
 //! from this crate by cbindgen.
 //!
-//! Hosted builds (feature `std`, on by default) link the standard library;
-//! the bare-metal build is `no_std` with no allocator.
+//! Memory stays in the caller's hands: `aces_init` places the optimiser and
+//! all its storage in one caller-provided block of `aces_required_bytes`
+//! bytes aligned to `aces_required_align()`. Every call checks its pointers
+//! for null and alignment, its lengths against the configuration and its
+//! numbers for finiteness and bounds before anything changes; a failed call
+//! returns its code and leaves the optimiser and every output exactly as they
+//! were. Hosted builds (feature `std`, on by default) also catch a panic at
+//! the boundary and return `ACES_ERR_PANIC`; the bare-metal build is
+//! `no_std` with no allocator and has no `aces_new`/`aces_free`.
 #![cfg_attr(not(feature = "std"), no_std)]
 
+mod config;
 mod status;
 
-use core::ffi::{c_char, c_int};
+use core::ffi::{c_char, c_int, c_void};
+use core::mem::{align_of, size_of};
 
+use aces_core::{Error, Optimizer};
+
+pub use config::{
+    ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, aces_config, aces_gp_hyperparameters,
+    aces_kernel, aces_refit, aces_strategy,
+};
 pub use status::aces_status;
+use status::aces_status::*;
+
+/// An optimiser, opaque to C. It lives at the start of the block given to
+/// `aces_init` (or allocated by `aces_new`); its storage follows it.
+#[allow(non_camel_case_types)]
+pub struct aces_optimizer {
+    // 'static stands for "as long as the caller keeps the block".
+    inner: Optimizer<'static>,
+    // Size of the block when `aces_new` allocated it; 0 for `aces_init`.
+    #[cfg_attr(not(feature = "std"), allow(dead_code))]
+    allocated: usize,
+}
+
+/// Bytes before the f64 storage: the handle, rounded up to f64 alignment.
+const HANDLE_BYTES: usize = size_of::<aces_optimizer>().next_multiple_of(align_of::<f64>());
+const ALIGN: usize = if align_of::<aces_optimizer>() > align_of::<f64>() {
+    align_of::<aces_optimizer>()
+} else {
+    align_of::<f64>()
+};
+
+type Status = Result<(), aces_status>;
+
+fn done(r: Status) -> aces_status {
+    r.err().unwrap_or(ACES_OK)
+}
+
+/// Runs one call; hosted builds turn a panic into `ACES_ERR_PANIC`.
+fn guard<T>(on_panic: T, f: impl FnOnce() -> T) -> T {
+    #[cfg(feature = "std")]
+    {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or(on_panic)
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        let _ = on_panic;
+        f()
+    }
+}
+
+fn check_ptr<T>(p: *const T) -> Status {
+    if p.is_null() {
+        Err(ACES_ERR_NULL_POINTER)
+    } else if !p.is_aligned() {
+        Err(ACES_ERR_MISALIGNED)
+    } else {
+        Ok(())
+    }
+}
+
+/// `len` doubles at `p`, after the pointer and length checks.
+///
+/// # Safety
+/// A non-null aligned `p` must point to `len` readable doubles.
+unsafe fn input<'x>(p: *const f64, len: usize, expected: usize) -> Result<&'x [f64], aces_status> {
+    check_ptr(p)?;
+    if len != expected {
+        return Err(Error::DimensionMismatch {
+            expected,
+            found: len,
+        }
+        .into());
+    }
+    // SAFETY: non-null, aligned, and the caller vouches for `len` elements.
+    Ok(unsafe { core::slice::from_raw_parts(p, len) })
+}
+
+/// Checks an output array before the call computes into a local copy.
+fn output(p: *mut f64, len: usize, expected: usize) -> Status {
+    check_ptr(p.cast_const())?;
+    if len != expected {
+        return Err(Error::DimensionMismatch {
+            expected,
+            found: len,
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// Copies a computed result out; written only after the call succeeded.
+///
+/// # Safety
+/// `p` must have passed [`output`] for `src.len()` writable doubles.
+unsafe fn write_out(p: *mut f64, src: &[f64]) {
+    // SAFETY: checked by `output`; `src` is a local array, so no overlap.
+    unsafe { core::ptr::copy_nonoverlapping(src.as_ptr(), p, src.len()) }
+}
+
+/// # Safety
+/// `opt` null or a pointer from `aces_init`/`aces_new`.
+unsafe fn handle<'x>(opt: *mut aces_optimizer) -> Result<&'x mut aces_optimizer, aces_status> {
+    check_ptr(opt.cast_const())?;
+    // SAFETY: the caller passes a live optimiser.
+    Ok(unsafe { &mut *opt })
+}
+
+/// # Safety
+/// As [`handle`].
+unsafe fn handle_ref<'x>(opt: *const aces_optimizer) -> Result<&'x aces_optimizer, aces_status> {
+    check_ptr(opt)?;
+    // SAFETY: the caller passes a live optimiser.
+    Ok(unsafe { &*opt })
+}
+
+/// # Safety
+/// `config` null or pointing to an `aces_config`.
+unsafe fn read_config(config: *const aces_config) -> Result<aces_core::Config, aces_status> {
+    check_ptr(config)?;
+    // SAFETY: non-null and aligned; the caller vouches for the struct. A
+    // copy, so later changes by the caller cannot reach the optimiser.
+    let c = unsafe { *config };
+    Ok(c.to_config()?)
+}
+
+fn dims(opt: &aces_optimizer) -> (usize, usize) {
+    let c = opt.inner.config();
+    (c.context_dim, c.param_dim)
+}
 
 /// The library version as a NUL-terminated string.
 #[unsafe(no_mangle)]
@@ -24,11 +158,622 @@ pub extern "C" fn aces_status_str(status: c_int) -> *const c_char {
     status::message(status).as_ptr().cast()
 }
 
+/// Writes the paper's defaults into `*out`: the throwing task's boxes
+/// (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
+/// [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
+/// 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
+/// trials, Matérn 5/2 refitted after every trial, seed 0.
+///
+/// # Safety
+/// `out` null or pointing to writable memory for an `aces_config`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_config_default(out: *mut aces_config) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            check_ptr(out.cast_const())?;
+            let half_pi = core::f64::consts::FRAC_PI_2;
+            let c = aces_core::Config::paper(
+                &[1.0, -1.0],
+                &[2.5, 1.0],
+                &[0.4, -half_pi],
+                &[2.0, half_pi],
+                aces_core::Strategy::Aces,
+            )?;
+            let c = aces_config::from_config(&c)?;
+            // SAFETY: checked non-null and aligned.
+            unsafe { out.write(c) };
+            Ok(())
+        })())
+    })
+}
+
+/// Validates a configuration. On `ACES_ERR_INVALID_CONFIG`, `*field` (when
+/// `field` is not null) receives the offending field's name as a static C
+/// string.
+///
+/// # Safety
+/// `config` null or pointing to an `aces_config`; `field` null or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_config_validate(
+    config: *const aces_config,
+    field: *mut *const c_char,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        check_ptr(config).map_or_else(
+            |e| e,
+            |()| {
+                // SAFETY: checked non-null and aligned.
+                let c = unsafe { *config };
+                match c.to_config() {
+                    Ok(_) => ACES_OK,
+                    Err(e) => {
+                        if let Error::InvalidConfig(name) = e {
+                            if !field.is_null() && field.is_aligned() {
+                                // SAFETY: checked non-null and aligned.
+                                unsafe { field.write(field_name(name)) };
+                            }
+                        }
+                        e.into()
+                    }
+                }
+            },
+        )
+    })
+}
+
+/// Field names as C strings; the Rust names carry no NUL.
+fn field_name(name: &'static str) -> *const c_char {
+    macro_rules! names {
+        ($($n:literal),* $(,)?) => {
+            match name {
+                $($n => concat!($n, "\0").as_ptr().cast(),)*
+                _ => "(field)\0".as_ptr().cast(),
+            }
+        };
+    }
+    names!(
+        "context_dim",
+        "param_dim",
+        "context_lower",
+        "context_upper",
+        "param_lower",
+        "param_upper",
+        "strategy",
+        "capacity",
+        "n_contexts",
+        "n_representers",
+        "n_trial_points",
+        "n_samples",
+        "n_outcomes",
+        "n_neighbours",
+        "kappa",
+        "inner_evaluations",
+        "initial_random",
+        "kernel",
+        "refit",
+        "refit_every",
+        "has_hyperparameters",
+        "hyperparameters",
+        "seed",
+    )
+}
+
+/// Bytes of the block `aces_init` needs for `config`; 0 when `config` is
+/// null or invalid (`aces_config_validate` says why).
+///
+/// # Safety
+/// `config` null or pointing to an `aces_config`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_required_bytes(config: *const aces_config) -> usize {
+    guard(0, || {
+        // SAFETY: forwarded contract.
+        let Ok(c) = (unsafe { read_config(config) }) else {
+            return 0;
+        };
+        Optimizer::required_len(&c)
+            .ok()
+            .and_then(|n| n.checked_mul(size_of::<f64>()))
+            .and_then(|n| n.checked_add(HANDLE_BYTES))
+            .unwrap_or(0)
+    })
+}
+
+/// Alignment in bytes that the block of `aces_init` must have.
+#[unsafe(no_mangle)]
+pub extern "C" fn aces_required_align() -> usize {
+    ALIGN
+}
+
+/// Builds an optimiser inside `mem` (`len` bytes, at least
+/// `aces_required_bytes(config)`, aligned to `aces_required_align()`) and
+/// stores its address, which lies inside `mem`, in `*out`. The block must
+/// outlive the optimiser; nothing needs freeing. `*out` is written only on
+/// success.
+///
+/// # Safety
+/// `mem` null or `len` writable bytes not used for anything else while the
+/// optimiser lives; `config` null or an `aces_config`; `out` null or
+/// writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_init(
+    mem: *mut c_void,
+    len: usize,
+    config: *const aces_config,
+    out: *mut *mut aces_optimizer,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        // SAFETY: forwarded contract.
+        done(unsafe { init(mem, len, config, out, 0) })
+    })
+}
+
+/// # Safety
+/// As [`aces_init`].
+unsafe fn init(
+    mem: *mut c_void,
+    len: usize,
+    config: *const aces_config,
+    out: *mut *mut aces_optimizer,
+    allocated: usize,
+) -> Status {
+    if mem.is_null() || out.is_null() {
+        return Err(ACES_ERR_NULL_POINTER);
+    }
+    if (mem as usize) % ALIGN != 0 || !out.is_aligned() {
+        return Err(ACES_ERR_MISALIGNED);
+    }
+    // SAFETY: forwarded contract.
+    let c = unsafe { read_config(config) }?;
+    let n = Optimizer::required_len(&c)?;
+    let required = n
+        .checked_mul(size_of::<f64>())
+        .and_then(|b| b.checked_add(HANDLE_BYTES))
+        .ok_or(ACES_ERR_INVALID_CONFIG)?;
+    if len < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: len,
+        }
+        .into());
+    }
+    let base = mem.cast::<u8>();
+    // SAFETY: `required ≤ len` bytes are the caller's; HANDLE_BYTES is a
+    // multiple of f64's alignment and `mem` is aligned to ALIGN ≥ that.
+    let storage: &'static mut [f64] = unsafe {
+        let p = base.add(HANDLE_BYTES).cast::<f64>();
+        // Zeroed first: a reference must not point at uninitialised memory.
+        core::ptr::write_bytes(p, 0, n);
+        core::slice::from_raw_parts_mut(p, n)
+    };
+    let inner = Optimizer::new(&c, storage)?;
+    let h = base.cast::<aces_optimizer>();
+    // SAFETY: the first HANDLE_BYTES bytes are free and aligned for the handle.
+    unsafe {
+        h.write(aces_optimizer { inner, allocated });
+        out.write(h);
+    }
+    Ok(())
+}
+
+/// Allocates and builds an optimiser with the system allocator (hosted
+/// builds only); release it with `aces_free`. `*out` is written only on
+/// success.
+///
+/// # Safety
+/// `config` null or an `aces_config`; `out` null or writable.
+#[cfg(feature = "std")]
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_new(
+    config: *const aces_config,
+    out: *mut *mut aces_optimizer,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            check_ptr(out.cast_const())?;
+            // SAFETY: forwarded contract.
+            unsafe { read_config(config) }?;
+            // SAFETY: forwarded contract.
+            let bytes = unsafe { aces_required_bytes(config) };
+            let layout = std::alloc::Layout::from_size_align(bytes, ALIGN)
+                .map_err(|_| ACES_ERR_OUT_OF_MEMORY)?;
+            // SAFETY: the layout is non-zero-sized (it holds the handle).
+            let mem = unsafe { std::alloc::alloc(layout) };
+            if mem.is_null() {
+                return Err(ACES_ERR_OUT_OF_MEMORY);
+            }
+            // SAFETY: a fresh block of `bytes` bytes aligned to ALIGN.
+            let r = unsafe { init(mem.cast(), bytes, config, out, bytes) };
+            if r.is_err() {
+                // SAFETY: allocated above with this layout, not handed out.
+                unsafe { std::alloc::dealloc(mem, layout) };
+            }
+            r
+        })())
+    })
+}
+
+/// Releases an optimiser made by `aces_new`. Null, or an optimiser made by
+/// `aces_init` (whose memory is the caller's), is left alone.
+///
+/// # Safety
+/// `opt` null or a live optimiser, not used afterwards.
+#[cfg(feature = "std")]
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_free(opt: *mut aces_optimizer) {
+    guard((), || {
+        if opt.is_null() || !opt.is_aligned() {
+            return;
+        }
+        // SAFETY: a live optimiser by contract.
+        let bytes = unsafe { (*opt).allocated };
+        if bytes == 0 {
+            return;
+        }
+        if let Ok(layout) = std::alloc::Layout::from_size_align(bytes, ALIGN) {
+            // SAFETY: allocated by `aces_new` with this layout.
+            unsafe {
+                core::ptr::drop_in_place(opt);
+                std::alloc::dealloc(opt.cast(), layout);
+            }
+        }
+    })
+}
+
+/// Chooses the next trial: context (`context_len` = `context_dim`) and
+/// parameters (`params_len` = `param_dim`). Strategies that do not choose
+/// the context (random, UCB, entropy search) draw it uniformly.
+///
+/// # Safety
+/// `opt` null or live; each array null or holding its stated length.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_select(
+    opt: *mut aces_optimizer,
+    context: *mut f64,
+    context_len: usize,
+    params: *mut f64,
+    params_len: usize,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            output(context, context_len, dc)?;
+            output(params, params_len, dp)?;
+            let mut s = [0.0; ACES_MAX_CONTEXT_DIM];
+            let mut t = [0.0; ACES_MAX_PARAM_DIM];
+            o.inner.select(&mut s[..dc], &mut t[..dp])?;
+            // SAFETY: both checked by `output`.
+            unsafe {
+                write_out(context, &s[..dc]);
+                write_out(params, &t[..dp]);
+            }
+            Ok(())
+        })())
+    })
+}
+
+/// Chooses parameters for the given context (from the environment).
+///
+/// # Safety
+/// As [`aces_select`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_select_params(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *mut f64,
+    params_len: usize,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            // SAFETY: forwarded contract.
+            let s = unsafe { input(context, context_len, dc) }?;
+            output(params, params_len, dp)?;
+            let mut t = [0.0; ACES_MAX_PARAM_DIM];
+            o.inner.select_params(s, &mut t[..dp])?;
+            // SAFETY: checked by `output`.
+            unsafe { write_out(params, &t[..dp]) };
+            Ok(())
+        })())
+    })
+}
+
+/// Records the outcome of a trial: the reward observed at context and
+/// parameters (both within their boxes, all finite).
+///
+/// # Safety
+/// As [`aces_select`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_tell(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *const f64,
+    params_len: usize,
+    reward: f64,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            // SAFETY: forwarded contract.
+            let (s, t) = unsafe {
+                (
+                    input(context, context_len, dc)?,
+                    input(params, params_len, dp)?,
+                )
+            };
+            Ok(o.inner.tell(s, t, reward)?)
+        })())
+    })
+}
+
+/// Number of trials told so far; 0 for a null or misaligned pointer.
+///
+/// # Safety
+/// `opt` null or live.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_trial_count(opt: *const aces_optimizer) -> usize {
+    guard(0, || {
+        // SAFETY: forwarded contract.
+        unsafe { handle_ref(opt) }.map_or(0, |o| o.inner.trial_count())
+    })
+}
+
+/// The upper-level policy's parameters for a context (C-REPS trained on all
+/// trials so far).
+///
+/// # Safety
+/// As [`aces_select`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_policy(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *mut f64,
+    params_len: usize,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            // SAFETY: forwarded contract.
+            let s = unsafe { input(context, context_len, dc) }?;
+            output(params, params_len, dp)?;
+            let mut t = [0.0; ACES_MAX_PARAM_DIM];
+            o.inner.policy(s, &mut t[..dp])?;
+            // SAFETY: checked by `output`.
+            unsafe { write_out(params, &t[..dp]) };
+            Ok(())
+        })())
+    })
+}
+
+/// The GP's posterior mean and variance of the reward at context and
+/// parameters, in reward units.
+///
+/// # Safety
+/// As [`aces_select`]; `mean` and `variance` null or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_predict(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *const f64,
+    params_len: usize,
+    mean: *mut f64,
+    variance: *mut f64,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            // SAFETY: forwarded contract.
+            let (s, t) = unsafe {
+                (
+                    input(context, context_len, dc)?,
+                    input(params, params_len, dp)?,
+                )
+            };
+            output(mean, 1, 1)?;
+            output(variance, 1, 1)?;
+            let (m, v) = o.inner.predict(s, t)?;
+            // SAFETY: both checked by `output`.
+            unsafe {
+                mean.write(m);
+                variance.write(v);
+            }
+            Ok(())
+        })())
+    })
+}
+
+/// The GP's current hyperparameters, in user units.
+///
+/// # Safety
+/// `opt` null or live; `out` null or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_hyperparameters(
+    opt: *const aces_optimizer,
+    out: *mut aces_gp_hyperparameters,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle_ref(opt) }?;
+            check_ptr(out.cast_const())?;
+            let h = aces_gp_hyperparameters::from_rust(&o.inner.hyperparameters());
+            // SAFETY: checked non-null and aligned.
+            unsafe { out.write(h) };
+            Ok(())
+        })())
+    })
+}
+
+/// The optimiser's configuration.
+///
+/// # Safety
+/// `opt` null or live; `out` null or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_get_config(
+    opt: *const aces_optimizer,
+    out: *mut aces_config,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle_ref(opt) }?;
+            check_ptr(out.cast_const())?;
+            let c = aces_config::from_config(o.inner.config())?;
+            // SAFETY: checked non-null and aligned.
+            unsafe { out.write(c) };
+            Ok(())
+        })())
+    })
+}
+
+/// Bytes `aces_save` writes now (it grows with the trials); 0 for null.
+///
+/// # Safety
+/// `opt` null or live.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_checkpoint_bytes(opt: *const aces_optimizer) -> usize {
+    guard(0, || {
+        // SAFETY: forwarded contract.
+        unsafe { handle_ref(opt) }.map_or(0, |o| o.inner.checkpoint_len())
+    })
+}
+
+/// Writes a checkpoint (versioned, little-endian, CRC-32) into `buf` and
+/// its length into `*written` (when not null). The format is the same on
+/// every platform: a run saved on a robot continues on a PC and back.
+///
+/// # Safety
+/// `opt` null or live; `buf` null or `len` writable bytes; `written` null
+/// or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_save(
+    opt: *const aces_optimizer,
+    buf: *mut c_void,
+    len: usize,
+    written: *mut usize,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle_ref(opt) }?;
+            if buf.is_null() {
+                return Err(ACES_ERR_NULL_POINTER);
+            }
+            if !written.is_null() && !written.is_aligned() {
+                return Err(ACES_ERR_MISALIGNED);
+            }
+            // SAFETY: non-null; the caller vouches for `len` bytes (a slice
+            // may not exceed isize::MAX bytes; no checkpoint comes near).
+            let bytes = unsafe {
+                core::slice::from_raw_parts_mut(buf.cast::<u8>(), len.min(isize::MAX as usize))
+            };
+            let n = o.inner.save(bytes)?;
+            if !written.is_null() {
+                // SAFETY: checked non-null and aligned.
+                unsafe { written.write(n) };
+            }
+            Ok(())
+        })())
+    })
+}
+
+/// Restores the state saved by `aces_save` into an optimiser of the same
+/// configuration, which then continues exactly as the saved one would have.
+/// Rejected, changing nothing: a truncated buffer
+/// (`ACES_ERR_CHECKPOINT_TRUNCATED`), altered bytes
+/// (`ACES_ERR_CHECKPOINT_CORRUPT`), another format version
+/// (`ACES_ERR_CHECKPOINT_VERSION`), another configuration
+/// (`ACES_ERR_CHECKPOINT_MISMATCH`). One case changes the optimiser: a
+/// checkpoint altered together with its checksum so that it passes every
+/// check but does not rebuild (`ACES_ERR_CHECKPOINT_CORRUPT`); the
+/// optimiser is then empty, as after `aces_init`, never half-loaded.
+///
+/// # Safety
+/// `opt` null or live; `buf` null or `len` readable bytes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_load(
+    opt: *mut aces_optimizer,
+    buf: *const c_void,
+    len: usize,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            check_ptr(opt.cast_const())?;
+            if buf.is_null() {
+                return Err(ACES_ERR_NULL_POINTER);
+            }
+            // SAFETY: non-null; the caller vouches for `len` bytes (at most
+            // isize::MAX are looked at; bytes past a checkpoint are ignored).
+            let bytes = unsafe {
+                core::slice::from_raw_parts(buf.cast::<u8>(), len.min(isize::MAX as usize))
+            };
+            // SAFETY: a live optimiser by contract.
+            let config = unsafe { *(*opt).inner.config() };
+            Optimizer::check_checkpoint(&config, bytes)?;
+            // The rebuild reuses the optimiser's own storage, the block
+            // after the handle (the layout of `init`); the old state is
+            // not used again.
+            let n = Optimizer::required_len(&config)?;
+            let storage = || -> &'static mut [f64] {
+                // SAFETY: `init` placed `n` f64 of storage HANDLE_BYTES
+                // after the handle; only one slice over it is live at a time.
+                unsafe {
+                    let p = opt.cast::<u8>().add(HANDLE_BYTES).cast::<f64>();
+                    core::slice::from_raw_parts_mut(p, n)
+                }
+            };
+            let (inner, result) = match Optimizer::load(&config, storage(), bytes) {
+                Ok(o) => (o, Ok(())),
+                Err(e) => (Optimizer::new(&config, storage())?, Err(e.into())),
+            };
+            // SAFETY: live handle; the old `inner` has no destructor.
+            unsafe { core::ptr::addr_of_mut!((*opt).inner).write(inner) };
+            result
+        })())
+    })
+}
+
 /// Bare metal: a panic (a bug; none is reachable from checked inputs) halts.
 #[cfg(all(not(feature = "std"), not(test)))]
 #[panic_handler]
 fn halt(_: &core::panic::PanicInfo) -> ! {
     loop {
         core::hint::spin_loop();
+    }
+}
+
+#[cfg(all(test, feature = "std"))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panic_inside_a_call_becomes_the_panic_status() {
+        // The panic's message on stderr is expected.
+        let status = guard(ACES_ERR_PANIC, || -> aces_status {
+            panic!("a simulated bug")
+        });
+        assert_eq!(status, ACES_ERR_PANIC);
+        assert_eq!(guard(ACES_ERR_PANIC, || ACES_OK), ACES_OK);
+    }
+
+    #[test]
+    fn handle_and_storage_are_laid_out_within_the_reported_alignment() {
+        assert_eq!(HANDLE_BYTES % align_of::<f64>(), 0);
+        assert!(HANDLE_BYTES >= size_of::<aces_optimizer>());
+        assert!(ALIGN.is_power_of_two() && ALIGN >= align_of::<aces_optimizer>());
+        assert_eq!(aces_required_align(), ALIGN);
     }
 }

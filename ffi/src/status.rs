@@ -35,7 +35,8 @@ pub enum aces_status {
     ACES_ERR_NUMERICAL_FAILURE = 11,
     /// A checkpoint is shorter than its header says.
     ACES_ERR_CHECKPOINT_TRUNCATED = 12,
-    /// A checkpoint's magic or checksum is wrong: it was altered.
+    /// A checkpoint was altered: its magic or checksum is wrong, or its
+    /// contents are impossible for the configuration.
     ACES_ERR_CHECKPOINT_CORRUPT = 13,
     /// A checkpoint was written by another format version.
     ACES_ERR_CHECKPOINT_VERSION = 14,
@@ -111,7 +112,7 @@ const MESSAGES: [(aces_status, &str); 18] = [
     ),
     (
         aces_status::ACES_ERR_CHECKPOINT_CORRUPT,
-        "checkpoint corrupt (bad magic or checksum)\0",
+        "checkpoint corrupt (altered bytes)\0",
     ),
     (
         aces_status::ACES_ERR_CHECKPOINT_VERSION,

@@ -1,0 +1,316 @@
+//! The configuration as a plain C struct, and its conversion to and from
+//! `aces_core::Config`.
+
+use aces_core::gp::{Hyperparameters, KernelKind};
+use aces_core::{Config, Error, Refit, Strategy};
+
+/// Bound on the total input dimension (context + parameters).
+pub const ACES_MAX_DIM: usize = 12;
+/// Bound on the context dimension.
+pub const ACES_MAX_CONTEXT_DIM: usize = 4;
+/// Bound on the parameter dimension.
+pub const ACES_MAX_PARAM_DIM: usize = 8;
+
+// cbindgen writes the literals above into the header; they must be the
+// library's.
+const _: () = assert!(ACES_MAX_DIM == aces_core::MAX_DIM);
+const _: () = assert!(ACES_MAX_CONTEXT_DIM == aces_core::MAX_CONTEXT_DIM);
+const _: () = assert!(ACES_MAX_PARAM_DIM == aces_core::MAX_PARAM_DIM);
+
+/// How the next trial is chosen (`aces_config.strategy`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_strategy {
+    /// Uniform random context and parameters.
+    ACES_STRATEGY_RANDOM = 0,
+    /// BO-CPS with GP-UCB: parameters maximising μ + κσ for a given context.
+    ACES_STRATEGY_UCB = 1,
+    /// BO-CPS with entropy search over the parameters of a given context.
+    ACES_STRATEGY_ENTROPY_SEARCH = 2,
+    /// Active contextual entropy search: chooses context and parameters.
+    ACES_STRATEGY_ACES = 3,
+}
+
+/// Covariance function of the GP (`aces_config.kernel`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_kernel {
+    /// Matérn ν = 5/2 (the paper's).
+    ACES_KERNEL_MATERN52 = 0,
+    /// Matérn ν = 3/2.
+    ACES_KERNEL_MATERN32 = 1,
+    /// Squared exponential.
+    ACES_KERNEL_SQUARED_EXPONENTIAL = 2,
+}
+
+/// When the GP's hyperparameters are refitted (`aces_config.refit`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_refit {
+    /// After every trial (the paper's).
+    ACES_REFIT_EVERY_TRIAL = 0,
+    /// After every `refit_every` trials.
+    ACES_REFIT_EVERY = 1,
+    /// Never: `hyperparameters` are used as given.
+    ACES_REFIT_FIXED = 2,
+}
+
+/// GP hyperparameters in user units.
+#[repr(C)]
+#[allow(non_camel_case_types)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct aces_gp_hyperparameters {
+    /// One length scale per input, context first, in that input's units;
+    /// entries past `context_dim + param_dim` are ignored.
+    pub length_scales: [f64; ACES_MAX_DIM],
+    /// Signal variance, in reward units squared.
+    pub signal_variance: f64,
+    /// Observation noise variance, in reward units squared.
+    pub noise_variance: f64,
+}
+
+/// Everything that defines an optimiser; plain data. Start from
+/// `aces_config_default` and change what differs. Enumerations are stored
+/// as `uint32_t` so that any value can be checked: `strategy` holds an
+/// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`.
+#[repr(C)]
+#[allow(non_camel_case_types)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct aces_config {
+    /// Context dimension, 1 to `ACES_MAX_CONTEXT_DIM`.
+    pub context_dim: u32,
+    /// Parameter dimension, 1 to `ACES_MAX_PARAM_DIM`.
+    pub param_dim: u32,
+    /// Lower bounds of the context box (first `context_dim` used).
+    pub context_lower: [f64; ACES_MAX_CONTEXT_DIM],
+    /// Upper bounds of the context box.
+    pub context_upper: [f64; ACES_MAX_CONTEXT_DIM],
+    /// Lower bounds of the parameter box (first `param_dim` used).
+    pub param_lower: [f64; ACES_MAX_PARAM_DIM],
+    /// Upper bounds of the parameter box.
+    pub param_upper: [f64; ACES_MAX_PARAM_DIM],
+    /// An `aces_strategy`.
+    pub strategy: u32,
+    /// Maximum number of trials.
+    pub capacity: u32,
+    /// N_s, contexts in the set ACES averages over (paper: 100).
+    pub n_contexts: u32,
+    /// N_θ, representer points per context (paper: 20).
+    pub n_representers: u32,
+    /// Uniform candidates per Thompson draw of a representer (paper: 500).
+    pub n_trial_points: u32,
+    /// Joint posterior samples for the maximiser's distribution (paper: 1000).
+    pub n_samples: u32,
+    /// N_y, predictive-outcome quantiles per query (paper: 10).
+    pub n_outcomes: u32,
+    /// N_nn, nearest contexts ACES averages over (ACES_20: 20, ACES_1: 1).
+    pub n_neighbours: u32,
+    /// κ of GP-UCB (paper: 5).
+    pub kappa: f64,
+    /// Budget of acquisition evaluations of the inner optimiser (100).
+    pub inner_evaluations: u32,
+    /// Uniform random trials before the model is used (paper: 5).
+    pub initial_random: u32,
+    /// An `aces_kernel`.
+    pub kernel: u32,
+    /// An `aces_refit`.
+    pub refit: u32,
+    /// The period of `ACES_REFIT_EVERY`, in trials; ignored otherwise.
+    pub refit_every: u32,
+    /// 1: `hyperparameters` holds the initial (or, with `ACES_REFIT_FIXED`,
+    /// the fixed) values; 0: defaults relative to the boxes.
+    pub has_hyperparameters: u32,
+    /// See `has_hyperparameters`.
+    pub hyperparameters: aces_gp_hyperparameters,
+    /// Seed of every random stream: same seed, same run, bit for bit.
+    pub seed: u64,
+}
+
+fn count(v: u32) -> usize {
+    // u32 always fits in usize on the 32- and 64-bit targets supported.
+    v as usize
+}
+
+fn narrow(v: usize, field: &'static str) -> Result<u32, Error> {
+    u32::try_from(v).map_err(|_| Error::InvalidConfig(field))
+}
+
+impl aces_gp_hyperparameters {
+    pub(crate) fn from_rust(h: &Hyperparameters) -> Self {
+        aces_gp_hyperparameters {
+            length_scales: h.length_scales,
+            signal_variance: h.signal_variance,
+            noise_variance: h.noise_variance,
+        }
+    }
+
+    fn to_rust(self) -> Hyperparameters {
+        Hyperparameters {
+            length_scales: self.length_scales,
+            signal_variance: self.signal_variance,
+            noise_variance: self.noise_variance,
+        }
+    }
+}
+
+impl aces_config {
+    /// The Rust configuration, validated: an error names the offending field.
+    pub fn to_config(&self) -> Result<Config, Error> {
+        let strategy = match self.strategy {
+            0 => Strategy::Random,
+            1 => Strategy::Ucb,
+            2 => Strategy::EntropySearch,
+            3 => Strategy::Aces,
+            _ => return Err(Error::InvalidConfig("strategy")),
+        };
+        let kernel = match self.kernel {
+            0 => KernelKind::Matern52,
+            1 => KernelKind::Matern32,
+            2 => KernelKind::SquaredExponential,
+            _ => return Err(Error::InvalidConfig("kernel")),
+        };
+        let refit = match self.refit {
+            0 => Refit::EveryTrial,
+            1 => Refit::Every(self.refit_every),
+            2 => Refit::Fixed,
+            _ => return Err(Error::InvalidConfig("refit")),
+        };
+        let hyperparameters = match self.has_hyperparameters {
+            0 => None,
+            1 => Some(self.hyperparameters.to_rust()),
+            _ => return Err(Error::InvalidConfig("has_hyperparameters")),
+        };
+        let config = Config {
+            context_dim: count(self.context_dim),
+            param_dim: count(self.param_dim),
+            context_lower: self.context_lower,
+            context_upper: self.context_upper,
+            param_lower: self.param_lower,
+            param_upper: self.param_upper,
+            strategy,
+            capacity: count(self.capacity),
+            n_contexts: count(self.n_contexts),
+            n_representers: count(self.n_representers),
+            n_trial_points: count(self.n_trial_points),
+            n_samples: count(self.n_samples),
+            n_outcomes: count(self.n_outcomes),
+            n_neighbours: count(self.n_neighbours),
+            kappa: self.kappa,
+            inner_evaluations: count(self.inner_evaluations),
+            initial_random: count(self.initial_random),
+            kernel,
+            refit,
+            hyperparameters,
+            seed: self.seed,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The C view of a Rust configuration; a size beyond `u32` is invalid.
+    pub fn from_config(c: &Config) -> Result<Self, Error> {
+        let (refit, refit_every) = match c.refit {
+            Refit::EveryTrial => (aces_refit::ACES_REFIT_EVERY_TRIAL, 0),
+            Refit::Every(k) => (aces_refit::ACES_REFIT_EVERY, k),
+            Refit::Fixed => (aces_refit::ACES_REFIT_FIXED, 0),
+        };
+        let strategy = match c.strategy {
+            Strategy::Random => aces_strategy::ACES_STRATEGY_RANDOM,
+            Strategy::Ucb => aces_strategy::ACES_STRATEGY_UCB,
+            Strategy::EntropySearch => aces_strategy::ACES_STRATEGY_ENTROPY_SEARCH,
+            Strategy::Aces => aces_strategy::ACES_STRATEGY_ACES,
+        };
+        let kernel = match c.kernel {
+            KernelKind::Matern52 => aces_kernel::ACES_KERNEL_MATERN52,
+            KernelKind::Matern32 => aces_kernel::ACES_KERNEL_MATERN32,
+            KernelKind::SquaredExponential => aces_kernel::ACES_KERNEL_SQUARED_EXPONENTIAL,
+        };
+        let zero = aces_gp_hyperparameters {
+            length_scales: [0.0; ACES_MAX_DIM],
+            signal_variance: 0.0,
+            noise_variance: 0.0,
+        };
+        Ok(aces_config {
+            context_dim: narrow(c.context_dim, "context_dim")?,
+            param_dim: narrow(c.param_dim, "param_dim")?,
+            context_lower: c.context_lower,
+            context_upper: c.context_upper,
+            param_lower: c.param_lower,
+            param_upper: c.param_upper,
+            strategy: strategy as u32,
+            capacity: narrow(c.capacity, "capacity")?,
+            n_contexts: narrow(c.n_contexts, "n_contexts")?,
+            n_representers: narrow(c.n_representers, "n_representers")?,
+            n_trial_points: narrow(c.n_trial_points, "n_trial_points")?,
+            n_samples: narrow(c.n_samples, "n_samples")?,
+            n_outcomes: narrow(c.n_outcomes, "n_outcomes")?,
+            n_neighbours: narrow(c.n_neighbours, "n_neighbours")?,
+            kappa: c.kappa,
+            inner_evaluations: narrow(c.inner_evaluations, "inner_evaluations")?,
+            initial_random: narrow(c.initial_random, "initial_random")?,
+            kernel: kernel as u32,
+            refit: refit as u32,
+            refit_every,
+            has_hyperparameters: u32::from(c.hyperparameters.is_some()),
+            hyperparameters: c
+                .hyperparameters
+                .as_ref()
+                .map_or(zero, aces_gp_hyperparameters::from_rust),
+            seed: c.seed,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> Config {
+        Config::paper(
+            &[1.0, -1.0],
+            &[2.5, 1.0],
+            &[0.4, -1.5],
+            &[2.0, 1.5],
+            Strategy::Aces,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn c_config_round_trips_every_field() {
+        let mut c = paper();
+        c.refit = Refit::Every(3);
+        c.kernel = KernelKind::Matern32;
+        c.seed = u64::MAX - 5;
+        c.hyperparameters = Some(Hyperparameters {
+            length_scales: [0.5; aces_core::MAX_DIM],
+            signal_variance: 2.0,
+            noise_variance: 0.01,
+        });
+        assert_eq!(
+            aces_config::from_config(&c).unwrap().to_config().unwrap(),
+            c
+        );
+    }
+
+    #[test]
+    fn unknown_enumeration_values_name_their_field() {
+        let good = aces_config::from_config(&paper()).unwrap();
+        for (field, set) in [
+            (
+                "strategy",
+                (|c: &mut aces_config| c.strategy = 4) as fn(&mut aces_config),
+            ),
+            ("kernel", |c| c.kernel = 3),
+            ("refit", |c| c.refit = 7),
+            ("has_hyperparameters", |c| c.has_hyperparameters = 2),
+        ] {
+            let mut c = good;
+            set(&mut c);
+            assert_eq!(c.to_config(), Err(Error::InvalidConfig(field)));
+        }
+    }
+}
