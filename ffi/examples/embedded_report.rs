@@ -1,13 +1,23 @@
-//! Host side of `make embedded`: the code and static-data size of each
-//! bare-metal program given (read from its ELF section headers), and, with
-//! `--gp OUTPUT`, the bytes of the GP of 100 trials in 4-D and the check
-//! that the `gp` program computed on the Cortex-M4F (under QEMU) the same
-//! bits as the host.
+//! Host side of `make embedded`.
 //!
-//! Usage: embedded_report [--gp OUTPUT] ELF...
+//! - The code and static-data size of each bare-metal program given (read
+//!   from its ELF section headers), and the bytes the embedded configuration
+//!   of the engine needs.
+//! - `--gp OUTPUT`: the `gp` program must have computed on the Cortex-M4F
+//!   (under QEMU) the same bits as the host.
+//! - `--ffi OUTPUT CHECKPOINT`: the output of the `ffi` program and the
+//!   checkpoint it wrote on the way. The same workload runs here on the host
+//!   library; the digests of both halves and the final policy reward must be
+//!   bit-identical, and a host optimiser loaded from the Cortex-M4F's
+//!   checkpoint must continue exactly as the uninterrupted run did.
+//!
+//! Usage: embedded_report [--gp OUTPUT] [--ffi OUTPUT CHECKPOINT] ELF...
 
+use std::mem::{offset_of, size_of};
 use std::process::ExitCode;
 
+use aces::{aces_config, aces_gp_hyperparameters};
+use aces_core::Optimizer;
 use aces_core::random::Rng;
 use aces_core::special::inverse_normal_cdf;
 
@@ -15,6 +25,11 @@ use aces_core::special::inverse_normal_cdf;
 mod digest;
 #[path = "../../tests/embedded/src/gp_run.rs"]
 mod gp_run;
+#[path = "../../tests/embedded/src/workload.rs"]
+mod workload;
+
+use digest::Digest;
+use workload::{CHECKPOINT_AT, RUN, Session, TRIALS};
 
 const SHF_WRITE: u32 = 1;
 const SHF_ALLOC: u32 = 2;
@@ -71,12 +86,15 @@ fn sizes(elf: &[u8]) -> Option<Sizes> {
     Some(s)
 }
 
-/// The value of `key=0x...` in a bare-metal program's output.
-fn hex(output: &str, key: &str) -> Option<u64> {
-    let v = output
+/// The value of `key=...` in a bare-metal program's output.
+fn value<'a>(output: &'a str, key: &str) -> Option<&'a str> {
+    output
         .lines()
-        .find_map(|l| l.strip_prefix(key)?.strip_prefix('='))?;
-    u64::from_str_radix(v.strip_prefix("0x")?, 16).ok()
+        .find_map(|l| l.strip_prefix(key)?.strip_prefix('='))
+}
+
+fn hex(output: &str, key: &str) -> Option<u64> {
+    u64::from_str_radix(value(output, key)?.strip_prefix("0x")?, 16).ok()
 }
 
 /// Prints one comparison of target and host bits; true when identical.
@@ -114,6 +132,111 @@ fn gp_cross_check(output: &str) -> bool {
     }
 }
 
+/// A zeroed 8-byte-aligned block of at least `len` bytes.
+fn block(len: usize) -> Vec<u64> {
+    vec![0u64; len.div_ceil(8)]
+}
+
+fn bytes(words: &mut [u64]) -> &mut [u8] {
+    // SAFETY: u64 storage viewed as bytes, within its length.
+    unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), words.len() * 8) }
+}
+
+/// The `ffi` program's workload on the host, uninterrupted and resumed
+/// from the Cortex-M4F's `checkpoint`.
+fn ffi_cross_check(output: &str, checkpoint: &[u8]) -> Result<bool, i32> {
+    let config = workload::embedded_config()?;
+    let need = workload::required_bytes(&config);
+    let mut mem = block(need);
+    let mut host = Session::new(bytes(&mut mem), &config)?;
+    let (mut first, mut second) = (Digest::new(), Digest::new());
+    host.run(1, CHECKPOINT_AT, &mut first)?;
+    let mut saved = vec![0u8; checkpoint.len().max(1 << 16)];
+    let n = host.save(&mut saved)?;
+    host.run(CHECKPOINT_AT + 1, RUN, &mut second)?;
+    let reward = host.policy_reward()?;
+
+    let mut mem2 = block(need);
+    let mut resumed = Session::new(bytes(&mut mem2), &config)?;
+    resumed.load(checkpoint)?;
+    let mut second_resumed = Digest::new();
+    resumed.run(CHECKPOINT_AT + 1, RUN, &mut second_resumed)?;
+    let reward_resumed = resumed.policy_reward()?;
+
+    let mut ok = compare(
+        "digest_before_checkpoint",
+        hex(output, "digest_before_checkpoint"),
+        first.0,
+    );
+    // The format does not depend on the platform: the same bytes.
+    let same_bytes = saved[..n] == *checkpoint;
+    println!(
+        "embedded cross_check=checkpoint target_bytes={} host_bytes={n} identical={}",
+        checkpoint.len(),
+        u8::from(same_bytes)
+    );
+    ok &= same_bytes;
+    ok &= compare(
+        "digest_after_checkpoint",
+        hex(output, "digest_after_checkpoint"),
+        second.0,
+    );
+    ok &= compare(
+        "policy_reward",
+        hex(output, "policy_reward"),
+        reward.to_bits(),
+    );
+    ok &= compare(
+        "resumed_on_host_after_checkpoint",
+        Some(second.0),
+        second_resumed.0,
+    );
+    ok &= compare(
+        "resumed_on_host_policy_reward",
+        Some(reward.to_bits()),
+        reward_resumed.to_bits(),
+    );
+    println!("embedded policy_reward={reward:.6}");
+    Ok(ok)
+}
+
+/// The embedded configuration's bytes: the f64 storage (the same on every
+/// target) and the whole block on this host and on the target.
+fn print_required_bytes(ffi_output: Option<&str>) -> bool {
+    // The workload's view of the C structs must be the library's.
+    assert_eq!(size_of::<workload::Config>(), size_of::<aces_config>());
+    assert_eq!(
+        offset_of!(workload::Config, kappa),
+        offset_of!(aces_config, kappa)
+    );
+    assert_eq!(
+        offset_of!(workload::Config, seed),
+        offset_of!(aces_config, seed)
+    );
+    assert_eq!(
+        size_of::<workload::Hyperparameters>(),
+        size_of::<aces_gp_hyperparameters>()
+    );
+    let Ok(config) = workload::embedded_config() else {
+        eprintln!("aces_config_default failed");
+        return false;
+    };
+    // SAFETY: both are the header's `aces_config`, checked above.
+    let c: aces_config = unsafe { std::mem::transmute(config) };
+    let storage = c
+        .to_config()
+        .and_then(|rc| Optimizer::required_len(&rc))
+        .map_or(0, |n| n * 8);
+    let target = ffi_output
+        .and_then(|o| value(o, "required_bytes"))
+        .unwrap_or("not run");
+    println!(
+        "embedded config=engine_embedded contexts=16 neighbours=16 representers=10 trial_points=100 samples=256 capacity={TRIALS} run={RUN} storage_bytes={storage} host_required_bytes={} target_required_bytes={target}",
+        workload::required_bytes(&config)
+    );
+    storage > 0
+}
+
 /// What the first part of `tests/embedded/src/bin/gp.rs` computes.
 fn normal_sum_on_host() -> f64 {
     let mut rng = Rng::new(1, 0);
@@ -126,11 +249,12 @@ fn normal_sum_on_host() -> f64 {
 
 fn main() -> ExitCode {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let gp_output = if args.first().map(String::as_str) == Some("--gp") && args.len() >= 2 {
-        Some(args.drain(..2).nth(1).unwrap_or_default())
-    } else {
-        None
+    let mut option = |name: &str, n: usize| -> Option<Vec<String>> {
+        let i = args.iter().position(|a| a == name)?;
+        (i + n < args.len()).then(|| args.drain(i..=i + n).skip(1).collect())
     };
+    let gp_output = option("--gp", 1).map(|v| v[0].clone());
+    let ffi_run = option("--ffi", 2);
     let mut ok = true;
     for path in &args {
         let name = path.rsplit('/').next().unwrap_or(path);
@@ -158,6 +282,20 @@ fn main() -> ExitCode {
             normal_sum_on_host().to_bits(),
         );
         ok &= gp_cross_check(&output);
+    }
+    let ffi_output = ffi_run
+        .as_ref()
+        .map(|v| std::fs::read_to_string(&v[0]).unwrap_or_default());
+    ok &= print_required_bytes(ffi_output.as_deref());
+    if let (Some(v), Some(output)) = (&ffi_run, &ffi_output) {
+        let checkpoint = std::fs::read(&v[1]).unwrap_or_default();
+        match ffi_cross_check(output, &checkpoint) {
+            Ok(same) => ok &= same,
+            Err(status) => {
+                eprintln!("host run failed with status {status}");
+                ok = false;
+            }
+        }
     }
     if ok {
         ExitCode::SUCCESS

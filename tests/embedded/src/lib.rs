@@ -6,6 +6,7 @@
 
 pub mod digest;
 pub mod gp_run;
+pub mod workload;
 
 // Reset: enable the FPU (CPACR, CP10 and CP11 full access) before any
 // floating-point instruction, copy .data from flash, zero .bss, run main.
