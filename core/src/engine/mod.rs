@@ -70,7 +70,6 @@ pub(crate) struct Counters {
     pub fitted_trials: usize,
 }
 
-#[allow(dead_code)] // used by the checkpoint module
 impl Counters {
     /// Words of a checkpoint.
     pub(crate) const WORDS: usize = 2;
@@ -239,7 +238,6 @@ impl<'a> Optimizer<'a> {
     /// bit-identically. Errors: those of `next` and of the GP's `add`;
     /// Err(CheckpointMismatch) if the counters do not fit `n` or the
     /// refactorisation does not reproduce `jitter`.
-    #[allow(dead_code)] // the checkpoint module's entry point
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn restore(
         config: &Config,
