@@ -453,6 +453,36 @@ pub unsafe extern "C" fn aces_select(
     })
 }
 
+/// The shape `aces_select_params` and `aces_policy` share: a context in,
+/// parameters out, written only on success.
+///
+/// # Safety
+/// As [`aces_select`].
+unsafe fn context_to_params(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *mut f64,
+    params_len: usize,
+    f: impl FnOnce(&mut Optimizer<'static>, &[f64], &mut [f64]) -> Result<(), Error>,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            // SAFETY: forwarded contract.
+            let s = unsafe { input(context, context_len, dc) }?;
+            output(params, params_len, dp)?;
+            let mut t = [0.0; ACES_MAX_PARAM_DIM];
+            f(&mut o.inner, s, &mut t[..dp])?;
+            // SAFETY: checked by `output`.
+            unsafe { write_out(params, &t[..dp]) };
+            Ok(())
+        })())
+    })
+}
+
 /// Chooses parameters for the given context (from the environment).
 ///
 /// # Safety
@@ -465,21 +495,12 @@ pub unsafe extern "C" fn aces_select_params(
     params: *mut f64,
     params_len: usize,
 ) -> aces_status {
-    guard(ACES_ERR_PANIC, || {
-        done((|| {
-            // SAFETY: forwarded contract.
-            let o = unsafe { handle(opt) }?;
-            let (dc, dp) = dims(o);
-            // SAFETY: forwarded contract.
-            let s = unsafe { input(context, context_len, dc) }?;
-            output(params, params_len, dp)?;
-            let mut t = [0.0; ACES_MAX_PARAM_DIM];
-            o.inner.select_params(s, &mut t[..dp])?;
-            // SAFETY: checked by `output`.
-            unsafe { write_out(params, &t[..dp]) };
-            Ok(())
-        })())
-    })
+    // SAFETY: forwarded contract.
+    unsafe {
+        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
+            o.select_params(s, t)
+        })
+    }
 }
 
 /// Records the outcome of a trial: the reward observed at context and
@@ -538,21 +559,12 @@ pub unsafe extern "C" fn aces_policy(
     params: *mut f64,
     params_len: usize,
 ) -> aces_status {
-    guard(ACES_ERR_PANIC, || {
-        done((|| {
-            // SAFETY: forwarded contract.
-            let o = unsafe { handle(opt) }?;
-            let (dc, dp) = dims(o);
-            // SAFETY: forwarded contract.
-            let s = unsafe { input(context, context_len, dc) }?;
-            output(params, params_len, dp)?;
-            let mut t = [0.0; ACES_MAX_PARAM_DIM];
-            o.inner.policy(s, &mut t[..dp])?;
-            // SAFETY: checked by `output`.
-            unsafe { write_out(params, &t[..dp]) };
-            Ok(())
-        })())
-    })
+    // SAFETY: forwarded contract.
+    unsafe {
+        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
+            o.policy(s, t)
+        })
+    }
 }
 
 /// The GP's posterior mean and variance of the reward at context and
