@@ -95,6 +95,28 @@ impl AcesConfig {
         Ok(())
     }
 
+    /// Whether each context keeps its Monte Carlo samples f = m + L z
+    /// (N × S f64, 160 kB at the paper's settings) so that an evaluation
+    /// reads them instead of regenerating them (S·N²/2 multiply-adds).
+    /// Only plain ES (one context) does: N_s contexts would need N_s times
+    /// that, beyond the memory target of the reference configuration.
+    pub fn keeps_samples(&self) -> bool {
+        self.n_contexts == 1
+    }
+
+    /// f64 elements of one context's kept samples (0 unless kept).
+    fn kept_per_context(&self) -> usize {
+        if self.keeps_samples() {
+            self.sizes().samples_len()
+        } else {
+            0
+        }
+    }
+
+    fn kept_len(&self) -> usize {
+        self.n_contexts.saturating_mul(self.kept_per_context())
+    }
+
     /// Number of contexts whose whitened representers are cached.
     pub fn n_slots(&self) -> usize {
         self.n_contexts
@@ -140,9 +162,11 @@ impl AcesConfig {
             .prepare_work_len()
             .saturating_add(self.thompson().work_len());
         let eval = s.eval_work_len();
+        let kept = self.kept_len();
         for (len, field) in [
             (contexts, "n_contexts"),
             (base, "n_samples"),
+            (kept, "n_samples"),
             (slots, "capacity"),
             (prepare, "n_trial_points"),
             (eval, "n_outcomes"),
@@ -154,6 +178,7 @@ impl AcesConfig {
         // Preparation and evaluation share one scratch region.
         let total = contexts
             .saturating_add(base)
+            .saturating_add(kept)
             .saturating_add(slots)
             .saturating_add(prepare.max(eval));
         if total == usize::MAX {
@@ -171,6 +196,8 @@ pub struct Aces<'a> {
     pub(crate) prepared: &'a mut [f64],
     pub(crate) cores: &'a mut [f64],
     pub(crate) base: &'a mut [f64],
+    /// Kept samples of each context (empty unless `keeps_samples`).
+    pub(crate) kept: &'a mut [f64],
     /// Whitened representers of up to n_slots contexts.
     pub(crate) slots: &'a mut [f64],
     pub(crate) work: &'a mut [f64],
@@ -207,6 +234,7 @@ impl<'a> Aces<'a> {
         let (prepared, rest) = rest.split_at_mut(ns);
         let (cores, rest) = rest.split_at_mut(ns * s.core_len());
         let (base, rest) = rest.split_at_mut(s.base_len());
+        let (kept, rest) = rest.split_at_mut(config.kept_len());
         let (slots, rest) = rest.split_at_mut(config.n_slots() * s.whitened_len());
         Ok(Aces {
             config: *config,
@@ -214,6 +242,7 @@ impl<'a> Aces<'a> {
             prepared,
             cores,
             base,
+            kept,
             slots,
             work: rest,
             n_active: 0,
@@ -474,6 +503,7 @@ impl<'a> Aces<'a> {
         }
         let sizes = self.config.sizes();
         let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
+        let kept_len = self.config.kept_per_context();
         let cap = self.config.capacity.max(1);
         let (wq, rest) = self.work.split_at_mut(cap);
         let mean = posterior.whiten(x, wq)?;
@@ -487,7 +517,8 @@ impl<'a> Aces<'a> {
         for (&c, &s) in contexts.iter().zip(&slot_of) {
             let core = &self.cores[c * core_len..(c + 1) * core_len];
             let wr = &self.slots[s * wr_len..(s + 1) * wr_len];
-            sum += es::value(posterior, &sizes, self.base, core, wr, &query, rest);
+            let kept = &self.kept[c * kept_len..(c + 1) * kept_len];
+            sum += es::value(posterior, &sizes, self.base, core, wr, kept, &query, rest);
         }
         Ok(sum / contexts.len() as f64)
     }
@@ -533,7 +564,9 @@ impl<'a> Aces<'a> {
                 core,
             )?;
             es::whiten_representers(posterior, &sizes, core, wr)?;
-            es::prepare_core(posterior, &sizes, self.base, core, wr, sigma_work)?;
+            let kept_len = self.config.kept_per_context();
+            let kept = &mut self.kept[c * kept_len..(c + 1) * kept_len];
+            es::prepare_core(posterior, &sizes, self.base, core, wr, sigma_work, kept)?;
             self.prepared[c] = 1.0;
         } else {
             es::whiten_representers(posterior, &sizes, core, wr)?;
@@ -684,6 +717,20 @@ mod tests {
             a.entropy_search(&gp, 0, &x).unwrap()
         );
         assert!(a.entropy_search(&gp, 1, &x).is_err());
+    }
+
+    #[test]
+    fn only_a_single_context_keeps_its_samples() {
+        let one = config(1, 1);
+        let many = config(8, 1);
+        assert!(one.keeps_samples() && !many.keeps_samples());
+        let s = one.sizes();
+        // Compared with the same sizes without kept samples.
+        let per_context = one.context_dim + 1 + s.core_len();
+        assert_eq!(
+            many.required_len().unwrap() - one.required_len().unwrap() + s.samples_len(),
+            7 * per_context + (many.n_slots() - one.n_slots()) * s.whitened_len()
+        );
     }
 
     #[test]

@@ -78,6 +78,11 @@ impl EsSizes {
             .saturating_add(1)
             .saturating_add(self.n_outcomes)
     }
+    /// f64 elements of one context's kept samples f = m + L z (the layout
+    /// of z: whole blocks of LANES samples).
+    pub fn samples_len(&self) -> usize {
+        self.z_len()
+    }
     /// f64 elements of the base normals z: whole blocks of LANES samples.
     fn z_len(&self) -> usize {
         self.n_samples
@@ -204,6 +209,8 @@ pub(crate) fn whiten_representers<P: Posterior>(
 
 /// Completes a core whose representers are whitened: the joint posterior
 /// covariance Σ = K_RR − W_Rᵀ W_R, its factor and the base entropy H0.
+/// With `keep` of `samples_len()` elements the samples f = m + L z are
+/// written there for [`value`] (an empty `keep` keeps nothing).
 pub(crate) fn prepare_core<P: Posterior>(
     posterior: &P,
     sizes: &EsSizes,
@@ -211,6 +218,7 @@ pub(crate) fn prepare_core<P: Posterior>(
     core: &mut [f64],
     wr: &[f64],
     work: &mut [f64],
+    keep: &mut [f64],
 ) -> Result<(), Error> {
     let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
     let nobs = posterior.len();
@@ -235,8 +243,14 @@ pub(crate) fn prepare_core<P: Posterior>(
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let zero = [0.0; MAX_REPRESENTERS];
+    let mut kept = keep.chunks_exact_mut(LANES * n);
     for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
         sample_block(core.mean, core.chol, &zero[..n], zb, &mut fb, &mut az);
+        if let Some(out) = kept.next() {
+            for (o, fi) in out.chunks_exact_mut(LANES).zip(&fb[..n]) {
+                o.copy_from_slice(fi);
+            }
+        }
         for lane in 0..xb.len() {
             let mut best = 0;
             let mut top = f64::NEG_INFINITY;
@@ -280,13 +294,19 @@ fn sample_block(
         }
         *fi = acc;
     }
+    *az = project(a, zb);
+}
+
+/// a·z for the LANES samples of one block of base normals.
+#[inline]
+fn project(a: &[f64], zb: &[f64]) -> [f64; LANES] {
     let mut acc = [0.0; LANES];
     for (ak, zk) in a.iter().zip(zb.chunks_exact(LANES)) {
         for lane in 0..LANES {
             acc[lane] += ak * zk[lane];
         }
     }
-    *az = acc;
+    acc
 }
 
 /// The query's whitened cross-covariance and latent variance, computed once
@@ -299,13 +319,17 @@ pub(crate) struct Query<'q> {
 
 /// ES(x_q) = H0 − mean_j H_j for a prepared core and its whitened
 /// representers (formulas in the module documentation). `work` holds
-/// `eval_work_len() − capacity` elements.
+/// `eval_work_len() − capacity` elements. `kept` holds the samples that
+/// [`prepare_core`] kept, or is empty: then they are regenerated
+/// (S·N²/2 multiply-adds), with the same bits.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn value<P: Posterior>(
     posterior: &P,
     sizes: &EsSizes,
     base: &[f64],
     core: &[f64],
     wr: &[f64],
+    kept: &[f64],
     query: &Query<'_>,
     work: &mut [f64],
 ) -> f64 {
@@ -362,8 +386,16 @@ pub(crate) fn value<P: Posterior>(
     let mut hi = [0.0; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
+    let mut kept = kept.chunks_exact(LANES * n);
     for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
-        sample_block(mean, chol, a, zb, &mut fb, &mut az);
+        if let Some(fk) = kept.next() {
+            for (fi, k) in fb[..n].iter_mut().zip(fk.chunks_exact(LANES)) {
+                fi.copy_from_slice(k);
+            }
+            az = project(a, zb);
+        } else {
+            sample_block(mean, chol, a, zb, &mut fb, &mut az);
+        }
         // Standardised deviation of each sample's observation from μ_q.
         let mut e = [0.0; LANES];
         for (lane, &xi) in xb.iter().enumerate() {
@@ -496,7 +528,7 @@ mod tests {
         let mut wr = std::vec![0.0; sz.whitened_len()];
         let mut work = std::vec![0.0; sz.prepare_work_len()];
         whiten_representers(gp, sz, &mut core, &mut wr).unwrap();
-        prepare_core(gp, sz, &base, &mut core, &wr, &mut work).unwrap();
+        prepare_core(gp, sz, &base, &mut core, &wr, &mut work, &mut []).unwrap();
         Prepared { base, core, wr }
     }
 
@@ -505,7 +537,7 @@ mod tests {
         let (_, var) = mean_variance(gp, x, &mut w).unwrap();
         let mut work = std::vec![0.0; sz.eval_work_len()];
         let q = Query { x, w: &w, var };
-        value(gp, sz, &p.base, &p.core, &p.wr, &q, &mut work)
+        value(gp, sz, &p.base, &p.core, &p.wr, &[], &q, &mut work)
     }
 
     /// Entropy of p_max under the dense joint posterior of `gp` at `reps`,
@@ -562,6 +594,30 @@ mod tests {
         }
         // The test can fail: the values are clearly positive near the slice.
         assert!(es_at(&gp, &sz, &p, &[0.4, 0.45]) > 0.1);
+    }
+
+    #[test]
+    fn kept_samples_give_the_bits_of_regenerated_ones() {
+        let gp = DenseGp::toy(2, 9, 6);
+        // 7 representers and 1001 samples: odd sizes, a partial last block.
+        let reps = slice_reps(7);
+        let sz = sizes(7, 1001, 9);
+        let p = prepared(&gp, &sz, &reps, 4);
+        let mut core = p.core.clone();
+        let mut kept = std::vec![f64::NAN; sz.samples_len()];
+        let mut work = std::vec![0.0; sz.prepare_work_len()];
+        prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
+        assert_eq!(core, p.core, "keeping samples changes nothing else");
+        for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
+            let mut w = std::vec![0.0; sz.capacity];
+            let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
+            let q = Query { x: &x, w: &w, var };
+            let mut work = std::vec![0.0; sz.eval_work_len()];
+            let with = value(&gp, &sz, &p.base, &core, &p.wr, &kept, &q, &mut work);
+            let without = es_at(&gp, &sz, &p, &x);
+            assert!(with > 0.0);
+            assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");
+        }
     }
 
     #[test]
