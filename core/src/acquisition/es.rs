@@ -15,9 +15,11 @@
 //! f^(s) + (k / v)(y_j − y^(s)) in distribution (mean shift k(y_j − μ_q)/v,
 //! covariance Σ − k kᵀ/v: notes §2.3). No refit and no new factorisation:
 //! per context and query O(n·N + N²) for k and a, O(S·N²/2) to regenerate
-//! the samples f^(s) = m + L z^(s) from the shared normals (they are not
-//! stored per context: memory), and O(S·(N + N_y)) for the argmaxes of all
-//! outcomes (below); nothing per outcome beyond the argmax.
+//! the samples f^(s) = m + L z^(s) from the shared normals (with many
+//! contexts they are not stored: memory; a single context keeps them, and
+//! then it is O(S·N) to read them and form a·z), and O(S·(N + N_y)) for
+//! the argmaxes of all outcomes (below); nothing per outcome beyond the
+//! argmax.
 //! Outcomes on the midpoint quantile grid y_j = μ_q + √v Φ⁻¹((2j − 1)/(2N_y))
 //! (notes §2.4); ES(x_q) = H0 − (1/N_y) Σ_j H_j (§2.5), in nats.
 //!
