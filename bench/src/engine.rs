@@ -169,7 +169,7 @@ pub fn run(filter: &Filter) {
     if filter.wants("memory") {
         memory();
     }
-    for n in [50, 100, 200] {
+    for n in filter.trials() {
         eval_cases(filter, n);
         for (name, strategy, neighbours) in [
             ("select_ucb", Strategy::Ucb, 20),

@@ -39,7 +39,7 @@ fn filled<'a>(c: &GpConfig, buf: &'a mut [f64], n: usize, stream: u64) -> Gp<'a>
 }
 
 pub fn run(filter: &Filter) {
-    for trials in [50, 100, 200] {
+    for trials in filter.trials() {
         let c = config(trials);
         let len = Gp::required_len(&c).expect("valid bench config");
         if filter.wants("gp_append") {

@@ -4,19 +4,30 @@
 //! [`time_us`], takes the [`median`] and prints with [`report`]; add a module and one line in
 //! `main` for a new group. Single thread throughout.
 //!
-//! Usage: `bench [substring]` runs the cases whose name contains it.
+//! Usage: `bench [substring] [trials]` runs the cases whose name contains
+//! the substring, at the given number of trials only (50, 100 and 200 if
+//! none is given).
 
 mod engine;
 mod gp;
 
 use std::time::Instant;
 
-/// Which cases to run: those whose name contains the optional argument.
-pub struct Filter(Option<String>);
+/// Which cases to run: those whose name contains the optional substring,
+/// at the optional number of trials.
+pub struct Filter {
+    name: Option<String>,
+    trials: Option<usize>,
+}
 
 impl Filter {
     pub fn wants(&self, case: &str) -> bool {
-        self.0.as_deref().is_none_or(|f| case.contains(f))
+        self.name.as_deref().is_none_or(|f| case.contains(f))
+    }
+
+    /// The trial counts to run: 50, 100 and 200, or the one asked for.
+    pub fn trials(&self) -> Vec<usize> {
+        self.trials.map_or_else(|| vec![50, 100, 200], |n| vec![n])
     }
 }
 
@@ -45,7 +56,12 @@ pub fn report(case: &str, trials: usize, median_us: f64) {
 }
 
 fn main() {
-    let filter = Filter(std::env::args().nth(1));
+    let mut args = std::env::args().skip(1);
+    let name = args.next();
+    let trials = args
+        .next()
+        .map(|t| t.parse().expect("trials: a positive integer"));
+    let filter = Filter { name, trials };
     gp::run(&filter);
     engine::run(&filter);
 }
