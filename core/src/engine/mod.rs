@@ -533,8 +533,7 @@ impl<'a> Optimizer<'a> {
     /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box.
     fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         let c = self.config;
-        let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let dp = c.param_dim;
         let aces = self
             .acquisition
             .as_mut()
@@ -542,27 +541,25 @@ impl<'a> Optimizer<'a> {
         aces.begin_at(
             &self.gp,
             context,
-            lower,
-            upper,
+            &c.param_lower[..dp],
+            &c.param_upper[..dp],
             c.seed,
             stream(t, ACQUISITION),
         )?;
-        let gp = &self.gp;
-        let mut x = [0.0; MAX_DIM];
-        x[..ds].copy_from_slice(context);
-        let value = |theta: &[f64]| -> f64 {
-            x[ds..ds + dp].copy_from_slice(theta);
-            aces.entropy_search(gp, 0, &x[..ds + dp])
-                .unwrap_or(f64::NEG_INFINITY)
-        };
-        maximise_from_centre(value, lower, upper, &c, t, self.work, params)
+        maximise_in_context(
+            |x| aces.entropy_search(&self.gp, 0, x),
+            context,
+            &c,
+            t,
+            self.work,
+            params,
+        )
     }
 
     /// θ = argmax ACES(s, ·) for a given context.
     fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         let c = self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
         let aces = self
             .acquisition
             .as_mut()
@@ -571,19 +568,19 @@ impl<'a> Optimizer<'a> {
             &self.gp,
             &c.context_lower[..ds],
             &c.context_upper[..ds],
-            lower,
-            upper,
+            &c.param_lower[..dp],
+            &c.param_upper[..dp],
             c.seed,
             stream(t, ACQUISITION),
         )?;
-        let gp = &self.gp;
-        let mut x = [0.0; MAX_DIM];
-        x[..ds].copy_from_slice(context);
-        let value = |theta: &[f64]| -> f64 {
-            x[ds..ds + dp].copy_from_slice(theta);
-            aces.value(gp, &x[..ds + dp]).unwrap_or(f64::NEG_INFINITY)
-        };
-        maximise_from_centre(value, lower, upper, &c, t, self.work, params)
+        maximise_in_context(
+            |x| aces.value(&self.gp, x),
+            context,
+            &c,
+            t,
+            self.work,
+            params,
+        )
     }
 
     /// (s, θ) = argmax ACES over the joint box.
@@ -626,6 +623,35 @@ impl<'a> Optimizer<'a> {
         params.copy_from_slice(&best[ds..d]);
         Ok(())
     }
+}
+
+/// θ = argmax over the parameter box of `value((context, θ))`, an
+/// acquisition already prepared for the selection; failed evaluations count
+/// as −∞.
+fn maximise_in_context(
+    mut value: impl FnMut(&[f64]) -> Result<f64, Error>,
+    context: &[f64],
+    c: &Config,
+    t: u64,
+    work: &mut [f64],
+    params: &mut [f64],
+) -> Result<(), Error> {
+    let (ds, dp) = (c.context_dim, c.param_dim);
+    let mut x = [0.0; MAX_DIM];
+    x[..ds].copy_from_slice(context);
+    let objective = |theta: &[f64]| -> f64 {
+        x[ds..ds + dp].copy_from_slice(theta);
+        value(&x[..ds + dp]).unwrap_or(f64::NEG_INFINITY)
+    };
+    maximise_from_centre(
+        objective,
+        &c.param_lower[..dp],
+        &c.param_upper[..dp],
+        c,
+        t,
+        work,
+        params,
+    )
 }
 
 /// CMA-ES (notes §4: unit cube, step 0.1, default population) from the box
