@@ -6,6 +6,7 @@ use super::model::Storage;
 use super::*;
 use crate::Posterior;
 use crate::kernel::KernelKind;
+use crate::kernel::tests::reference as kernel_reference;
 use crate::linalg::packed_len;
 use crate::random::Rng;
 use std::vec;
@@ -83,27 +84,6 @@ fn snapshot<S: Storage>(gp: &GpModel<S>) -> Vec<u64> {
 
 // ---- dense reference ----
 
-fn naive_kernel(kind: KernelKind, ls: &[f64], s2: f64, a: &[f64], b: &[f64]) -> f64 {
-    let r = a
-        .iter()
-        .zip(b)
-        .zip(ls)
-        .map(|((x, y), l)| ((x - y) / l).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    s2 * match kind {
-        KernelKind::Matern52 => {
-            let t = 5f64.sqrt() * r;
-            (1.0 + t + t * t / 3.0) * (-t).exp()
-        }
-        KernelKind::Matern32 => {
-            let t = 3f64.sqrt() * r;
-            (1.0 + t) * (-t).exp()
-        }
-        KernelKind::SquaredExponential => (-0.5 * r * r).exp(),
-    }
-}
-
 /// Solves A x = b by Gaussian elimination with partial pivoting; returns x
 /// and log |det A|.
 fn dense_solve(a: &[Vec<f64>], b: &[f64]) -> (Vec<f64>, f64) {
@@ -173,7 +153,7 @@ impl Dense {
     }
 
     fn k(&self, a: &[f64], b: &[f64]) -> f64 {
-        naive_kernel(self.kind, &self.ls, self.s2, a, b)
+        kernel_reference(self.kind, &self.ls, self.s2, a, b)
     }
 
     fn gram(&self) -> Vec<Vec<f64>> {
@@ -702,7 +682,7 @@ fn draw_from_gp(
         .map(|i| {
             (0..n)
                 .map(|j| {
-                    naive_kernel(c.kernel, &user_ls, 1.0, &xs[i], &xs[j])
+                    kernel_reference(c.kernel, &user_ls, 1.0, &xs[i], &xs[j])
                         + if i == j { noise } else { 0.0 }
                 })
                 .collect()

@@ -123,13 +123,14 @@ impl Kernel {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::random::Rng;
     use std::vec::Vec;
 
-    /// Textbook formulas in r (not r²), written independently of the profiles.
-    fn reference(kind: KernelKind, ls: &[f64], s2: f64, a: &[f64], b: &[f64]) -> f64 {
+    /// Textbook formulas in r (not r²), written independently of the profiles;
+    /// also the GP tests' dense reference kernel.
+    pub(crate) fn reference(kind: KernelKind, ls: &[f64], s2: f64, a: &[f64], b: &[f64]) -> f64 {
         let r = a
             .iter()
             .zip(b)
