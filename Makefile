@@ -1,5 +1,5 @@
 # The two commands of the README: `make reproduce` and `make test`.
-.PHONY: setup reproduce test lint bench embedded
+.PHONY: setup setup-selftest reproduce test lint bench embedded
 
 setup:
 	@tools/setup.sh
@@ -8,10 +8,18 @@ setup:
 reproduce: setup
 	cargo run --release -p sim --bin experiment -- --out results
 
-## Every test: unit and integration tests, the C/C++ checks, the embedded
-## build, formatting and lints.
-test: setup lint embedded
+## Every test: unit and integration tests (release, then the core's and the
+## ffi's again in debug so that overflow checks run), the C/C++ checks, the
+## embedded build, formatting, lints and the opt-in set-up self-test.
+test: setup lint embedded setup-selftest
 	cargo test --workspace --release
+	cargo test -p aces -p aces-ffi --profile checked
+
+## Proves tools/setup.sh on this machine by removing the packages it installs
+## and running it again; only as root with ACES_SETUP_SELFTEST=1 (it
+## uninstalls system packages), otherwise it says so and does nothing.
+setup-selftest:
+	@tools/setup-selftest.sh
 
 lint:
 	cargo fmt --all -- --check
@@ -24,21 +32,26 @@ lint:
 ## computed the same bits as the host, and continues on the host from the
 ## checkpoint the Cortex-M4F wrote.
 EMBEDDED_TARGET := thumbv7em-none-eabihf
-EMBEDDED_BIN := tests/embedded/target/$(EMBEDDED_TARGET)/release
-EMBEDDED_RUN := tests/embedded/target/run
+# Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
+# (or a build.target-dir setting) is honoured.
+target_dir = $(shell cd $(1) && cargo metadata --format-version 1 --no-deps \
+	| python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
+EMBEDDED_LIB = $(call target_dir,.)/$(EMBEDDED_TARGET)/release
+EMBEDDED_BIN = $(call target_dir,tests/embedded)/$(EMBEDDED_TARGET)/release
+EMBEDDED_RUN = $(call target_dir,tests/embedded)/run
 # Runs program $(1) on QEMU's mps2-an386, a Cortex-M4F board that maps the
 # memory of memory.x; its semihosting output goes to $(1).out.
 qemu = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographic \
 	-monitor none -chardev file,id=out,path=$(1).out \
 	-semihosting-config enable=on,target=native,chardev=out \
-	-kernel ../$(EMBEDDED_TARGET)/release/$(1)
+	-kernel $(EMBEDDED_BIN)/$(1)
 
 embedded: setup
 	cargo clippy -p aces-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
-	cd tests/embedded && cargo fmt --check && cargo clippy --release -- -D warnings
+	cd tests/embedded && cargo fmt --check && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo clippy --release -- -D warnings
 	CARGO_PROFILE_RELEASE_OPT_LEVEL=z cargo rustc --release -p aces-ffi --lib \
 		--target $(EMBEDDED_TARGET) --no-default-features --crate-type staticlib
-	cd tests/embedded && cargo build --release
+	cd tests/embedded && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo build --release
 	mkdir -p $(EMBEDDED_RUN)
 	$(call qemu,gp)
 	$(call qemu,ffi)

@@ -17,6 +17,20 @@ fn main() {
     let header = PathBuf::from(&include).join("mujoco").join("mujoco.h");
     println!("cargo:rerun-if-changed={}", header.display());
 
+    if !header.is_file() {
+        fail(&format!(
+            "{} not found: install Debian's libmujoco-dev (`make setup` does), \
+             or set MUJOCO_INCLUDE_DIR",
+            header.display()
+        ));
+    }
+    if let Err(e) = clang_sys::load() {
+        fail(&format!(
+            "bindgen needs libclang, which is not installed: install Debian's libclang-dev \
+             (`make setup` does), or set LIBCLANG_PATH ({e})"
+        ));
+    }
+
     if let Ok(dir) = env::var("MUJOCO_LIB_DIR") {
         println!("cargo:rustc-link-search=native={dir}");
     }
@@ -35,15 +49,16 @@ fn main() {
         .derive_default(false)
         .layout_tests(true)
         .generate()
-        .unwrap_or_else(|e| {
-            panic!(
-                "bindgen failed on {} (is libmujoco-dev installed, and libclang?): {e}",
-                header.display()
-            )
-        });
+        .unwrap_or_else(|e| fail(&format!("bindgen failed on {}: {e}", header.display())));
 
     let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("mujoco.rs");
     bindings
         .write_to_file(&out)
         .unwrap_or_else(|e| panic!("cannot write {}: {e}", out.display()));
+}
+
+/// Stops the build with one line on stderr, without a backtrace.
+fn fail(message: &str) -> ! {
+    eprintln!("error: {message}");
+    std::process::exit(1)
 }

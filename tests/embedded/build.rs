@@ -1,6 +1,6 @@
 //! Puts the linker scripts on the linker's path, and links the `ffi` program
 //! against the bare-metal build of the ffi static library (built first by
-//! `make embedded`; `ACES_FFI_LIB_DIR` overrides where it is).
+//! `make embedded`, which passes its directory in `ACES_FFI_LIB_DIR`).
 use std::path::PathBuf;
 
 fn main() {
@@ -8,10 +8,16 @@ fn main() {
     println!("cargo:rustc-link-search={}", here.display());
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed=link.x");
+    // `make embedded` passes the directory cargo reports; by hand, the main
+    // workspace's target directory (CARGO_TARGET_DIR if set) is assumed.
+    let main_target = std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| here.join("../../target"));
     let lib_dir = std::env::var("ACES_FFI_LIB_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|_| here.join("../../target/thumbv7em-none-eabihf/release"));
+        .unwrap_or_else(|_| main_target.join("thumbv7em-none-eabihf/release"));
     println!("cargo:rerun-if-env-changed=ACES_FFI_LIB_DIR");
+    println!("cargo:rerun-if-env-changed=CARGO_TARGET_DIR");
     println!(
         "cargo:rerun-if-changed={}",
         lib_dir.join("libaces.a").display()

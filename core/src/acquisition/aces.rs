@@ -727,9 +727,12 @@ mod tests {
         let s = one.sizes();
         // Compared with the same sizes without kept samples.
         let per_context = one.context_dim + 1 + s.core_len();
+        // Kept samples make the single context's buffer the larger one.
         assert_eq!(
-            many.required_len().unwrap() - one.required_len().unwrap() + s.samples_len(),
-            7 * per_context + (many.n_slots() - one.n_slots()) * s.whitened_len()
+            many.required_len().unwrap() + s.samples_len(),
+            one.required_len().unwrap()
+                + 7 * per_context
+                + (many.n_slots() - one.n_slots()) * s.whitened_len()
         );
     }
 

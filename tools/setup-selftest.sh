@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Proves tools/setup.sh on a machine without the packages the build needs:
+# removes them (libclang-dev with every libclang1-N, libmujoco-dev,
+# qemu-system-arm), runs the set-up, then builds what needs each of them:
+# `sim` (bindgen loads libclang, links MuJoCo) and the embedded programs
+# under QEMU (`make embedded`).
+#
+# It uninstalls system packages, so it runs only as root with
+# ACES_SETUP_SELFTEST=1; otherwise it says how to run it and succeeds.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if [ "${ACES_SETUP_SELFTEST:-0}" != 1 ] || [ "$(id -u)" -ne 0 ]; then
+  echo "setup-selftest: skipped (run as root with ACES_SETUP_SELFTEST=1 to remove the build's packages and reinstall them with tools/setup.sh)"
+  exit 0
+fi
+
+installed() {
+  [ "$(dpkg-query -W -f='${Status}' "$1" 2>/dev/null)" = "install ok installed" ]
+}
+
+mapfile -t libclang1 < <(dpkg-query -W -f='${Package}\n' 'libclang1-*' 2>/dev/null || true)
+remove=(libclang-dev libmujoco-dev qemu-system-arm "${libclang1[@]}")
+echo "setup-selftest: removing ${remove[*]}"
+DEBIAN_FRONTEND=noninteractive apt-get remove -y "${remove[@]}"
+for package in "${remove[@]}"; do
+  if installed "$package"; then
+    echo "setup-selftest: $package is still installed" >&2
+    exit 1
+  fi
+done
+
+tools/setup.sh
+for package in libclang-dev libmujoco-dev qemu-system-arm; do
+  if ! installed "$package"; then
+    echo "setup-selftest: tools/setup.sh did not install $package" >&2
+    exit 1
+  fi
+done
+
+# Rebuild from the reinstalled packages, not from an earlier build's output.
+cargo clean -p sim --release
+cargo build --release -p sim
+make --no-print-directory embedded
+echo "setup-selftest: passed (removed ${remove[*]}; tools/setup.sh reinstalled them; sim and the embedded programs built and ran)"
