@@ -11,7 +11,9 @@ use super::{
 use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
-use crate::linalg::{self, cholesky_append_row, dot, packed_len, solve_lower};
+use crate::linalg::{
+    self, cholesky_append_row, dot, packed_len, solve_lower, solve_lower_transpose,
+};
 use crate::random::Rng;
 
 mod sealed {
@@ -432,6 +434,66 @@ impl<S: Storage> GpModel<S> {
             self.y_mean + self.y_scale * mean,
             self.y_scale * self.y_scale * var,
         ))
+    }
+
+    /// The mean's weights α = L⁻ᵀ z = (K + σ_n² I)⁻¹ ỹ (Rasmussen & Williams
+    /// 2006, Alg. 2.1, line 3) into `alpha[..len()]`, O(n²); with them
+    /// [`Self::mean_with_gradient`] costs O(n d) per point instead of the
+    /// O(n²) solve of [`Self::predict`]. Valid until the model changes (an
+    /// `add` or new hyperparameters). Errors: `alpha` shorter than `len()`
+    /// (`BufferTooSmall`), with `alpha` untouched.
+    pub fn mean_weights(&self, alpha: &mut [f64]) -> Result<(), Error> {
+        let n = self.len;
+        check_len(alpha.len(), n)?;
+        let view = self.view();
+        alpha[..n].copy_from_slice(&view.z[..n]);
+        solve_lower_transpose(view.l, n, &mut alpha[..n])
+    }
+
+    /// Posterior mean μ(x) = mean + scale · Σ_i α_i k(x, x_i) in user units,
+    /// and its gradient ∂μ/∂x_j = scale · Σ_i α_i ∂k(x, x_i)/∂x_j (user
+    /// units, the chain rule through the unit box) written to
+    /// `gradient[..dim]`, from weights `alpha` that [`Self::mean_weights`]
+    /// wrote for the model as it is. O(n d).
+    ///
+    /// Errors, with `gradient` untouched: `x` of the wrong length, not
+    /// finite or outside the box; `alpha` shorter than `len()`
+    /// (`BufferTooSmall`); `gradient` shorter than `dim`.
+    pub fn mean_with_gradient(
+        &self,
+        alpha: &[f64],
+        x: &[f64],
+        gradient: &mut [f64],
+    ) -> Result<f64, Error> {
+        let u = self.to_unit(x)?;
+        let (n, d) = (self.len, self.config.dim);
+        check_len(alpha.len(), n)?;
+        if gradient.len() < d {
+            return Err(Error::DimensionMismatch {
+                expected: d,
+                found: gradient.len(),
+            });
+        }
+        let view = self.view();
+        let mut sum = 0.0;
+        let mut total = [0.0; MAX_DIM];
+        let mut g = [0.0; MAX_DIM];
+        for (i, a) in alpha[..n].iter().enumerate() {
+            let k = self.kernel.value_and_input_gradient(
+                &u[..d],
+                &view.x_unit[i * d..(i + 1) * d],
+                &mut g[..d],
+            );
+            sum += a * k;
+            for (t, gj) in total[..d].iter_mut().zip(&g[..d]) {
+                *t += a * gj;
+            }
+        }
+        for j in 0..d {
+            let width = self.config.upper[j] - self.config.lower[j];
+            gradient[j] = self.y_scale * total[j] / width;
+        }
+        Ok(self.y_mean + self.y_scale * sum)
     }
 
     /// Standardised mean and variance at a unit-box point; w(x) is left in

@@ -851,3 +851,90 @@ fn arbitrary_inputs_give_errors_or_finite_results_never_panics() {
     }
     assert!(!gp.is_empty());
 }
+
+#[test]
+fn the_mean_from_its_weights_matches_predict_and_its_gradient_central_differences() {
+    for kind in [
+        KernelKind::Matern52,
+        KernelKind::Matern32,
+        KernelKind::SquaredExponential,
+    ] {
+        let c = config(3, 20, kind);
+        let mut buf = Vec::new();
+        let gp = filled(&c, &mut buf, 15, 4, &[0.3, 0.5, 0.4], 1.3, 1e-3);
+        let mut alpha = vec![0.0; 15];
+        gp.mean_weights(&mut alpha).unwrap();
+        // α against the dense reference: (K + σ_n² I)⁻¹ ỹ by elimination.
+        let dense = Dense::new(&gp);
+        let (want, _) = dense_solve(&dense.gram(), &dense.y);
+        for (a, w) in alpha.iter().zip(&want) {
+            assert!(
+                (a - w).abs() <= 1e-9 * (1.0 + w.abs()),
+                "{kind:?}: {a} vs {w}"
+            );
+        }
+        let mut rng = Rng::new(8, 1);
+        let mut scratch = vec![0.0; 15];
+        for _ in 0..10 {
+            let x = random_point(&mut rng, &c);
+            let mut g = [0.0; 3];
+            let m = gp.mean_with_gradient(&alpha, &x, &mut g).unwrap();
+            let (pm, _) = gp.predict(&x, &mut scratch).unwrap();
+            // Two orders of the same sums: rounding only.
+            assert!(relative_error(m, pm) < 1e-12, "{kind:?}: {m} vs {pm}");
+            for j in 0..3 {
+                let h = 1e-6 * (c.upper[j] - c.lower[j]);
+                let (mut xp, mut xm) = (x.clone(), x.clone());
+                xp[j] = (x[j] + h).min(c.upper[j]);
+                xm[j] = (x[j] - h).max(c.lower[j]);
+                let fd = (gp.predict(&xp, &mut scratch).unwrap().0
+                    - gp.predict(&xm, &mut scratch).unwrap().0)
+                    / (xp[j] - xm[j]);
+                // O(h²) truncation, O(ε |μ| / h) rounding (|μ| ~ 100).
+                assert!(
+                    (g[j] - fd).abs() <= 1e-5 * (1.0 + fd.abs()),
+                    "{kind:?} input {j}: {} vs {fd}",
+                    g[j]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn mean_weights_and_mean_reject_bad_arguments_without_writing() {
+    let c = config(2, 10, KernelKind::Matern52);
+    let mut buf = Vec::new();
+    let gp = filled(&c, &mut buf, 6, 2, &[0.3, 0.5], 1.0, 1e-3);
+    let mut short = [7.0; 5];
+    assert!(matches!(
+        gp.mean_weights(&mut short),
+        Err(Error::BufferTooSmall { .. })
+    ));
+    assert_eq!(short, [7.0; 5]);
+    let mut alpha = [0.0; 6];
+    gp.mean_weights(&mut alpha).unwrap();
+    let mut g = [7.0; 2];
+    for (x, e) in [
+        (
+            vec![0.0, 3.0, 1.0],
+            Error::DimensionMismatch {
+                expected: 2,
+                found: 3,
+            },
+        ),
+        (vec![f64::NAN, 3.0], Error::NonFinite),
+        (vec![2.0, 3.0], Error::OutOfBounds),
+    ] {
+        assert_eq!(gp.mean_with_gradient(&alpha, &x, &mut g), Err(e));
+    }
+    assert!(
+        gp.mean_with_gradient(&alpha[..5], &[0.0, 3.0], &mut g)
+            .is_err()
+    );
+    assert!(
+        gp.mean_with_gradient(&alpha, &[0.0, 3.0], &mut g[..1])
+            .is_err()
+    );
+    assert_eq!(g, [7.0; 2]);
+}

@@ -120,6 +120,24 @@ impl Kernel {
         }
         s * kappa
     }
+
+    /// k(a, b), and its gradient in the first argument written to
+    /// `gradient[..dim]` (as far as `gradient` reaches):
+    /// ∂k/∂a_i = 2 σ² κ'(r²) (a_i − b_i) / ℓ_i² (finite at r = 0 for every
+    /// profile here, so the gradient is 0 there).
+    pub fn value_and_input_gradient(&self, a: &[f64], b: &[f64], gradient: &mut [f64]) -> f64 {
+        let (kappa, slope) = self.kind.profile(self.scaled_squared_distance(a, b));
+        let s = self.signal_variance;
+        for (((g, x), y), w) in gradient
+            .iter_mut()
+            .zip(a)
+            .zip(b)
+            .zip(&self.inverse_squared_length_scales[..self.dim])
+        {
+            *g = 2.0 * s * slope * (x - y) * w;
+        }
+        s * kappa
+    }
 }
 
 #[cfg(test)]
@@ -212,6 +230,45 @@ pub(crate) mod tests {
                 }
             }
         )*};
+    }
+
+    #[test]
+    fn input_gradient_matches_central_differences_of_the_textbook_formula() {
+        for kind in [
+            KernelKind::Matern52,
+            KernelKind::Matern32,
+            KernelKind::SquaredExponential,
+        ] {
+            for seed in 0..20 {
+                let (theta, a, b) = random_case(seed + 200, 3);
+                let k = Kernel::from_log_parameters(kind, &theta);
+                let ls: Vec<f64> = theta[..3].iter().map(|t| t.exp()).collect();
+                let s2 = theta[3].exp();
+                let mut g = [0.0; 3];
+                let v = k.value_and_input_gradient(&a, &b, &mut g);
+                assert_eq!(v.to_bits(), k.value(&a, &b).to_bits());
+                let h = 1e-6;
+                for i in 0..3 {
+                    let (mut ap, mut am) = (a.clone(), a.clone());
+                    ap[i] += h;
+                    am[i] -= h;
+                    let fd = (reference(kind, &ls, s2, &ap, &b)
+                        - reference(kind, &ls, s2, &am, &b))
+                        / (2.0 * h);
+                    // O(h²) truncation, O(ε/h) rounding.
+                    assert!(
+                        (g[i] - fd).abs() <= 1e-7 * (1.0 + fd.abs()),
+                        "{kind:?} seed {seed} input {i}: {} vs {fd}",
+                        g[i]
+                    );
+                }
+            }
+            // At a = b the gradient vanishes (κ' is finite at r = 0).
+            let k = Kernel::from_log_parameters(kind, &[0.0, 0.0, 0.0]);
+            let mut g = [1.0; 2];
+            k.value_and_input_gradient(&[0.3, 0.4], &[0.3, 0.4], &mut g);
+            assert_eq!(g, [0.0, 0.0], "{kind:?}");
+        }
     }
 
     kernel_tests! {
