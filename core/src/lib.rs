@@ -62,4 +62,5 @@ pub mod special;
 pub use engine::{Config, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, Refit, Strategy};
 pub use error::Error;
 pub use gp::{Hyperparameters, KernelKind, MAX_DIM};
+pub use policy::PolicyKind;
 pub use posterior::Posterior;

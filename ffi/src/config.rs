@@ -2,7 +2,7 @@
 //! `aces_core::Config`.
 
 use aces_core::gp::{Hyperparameters, KernelKind};
-use aces_core::{Config, Error, Refit, Strategy};
+use aces_core::{Config, Error, PolicyKind, Refit, Strategy};
 
 /// Bound on the total input dimension (context + parameters).
 pub const ACES_MAX_DIM: usize = 12;
@@ -205,6 +205,7 @@ impl aces_config {
             refit,
             hyperparameters,
             seed: self.seed,
+            policy: PolicyKind::Creps,
         };
         config.validate()?;
         Ok(config)

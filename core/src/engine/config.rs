@@ -2,6 +2,7 @@
 
 use crate::Error;
 use crate::gp::{Hyperparameters, KernelKind};
+use crate::policy::PolicyKind;
 
 /// Largest context dimension.
 pub const MAX_CONTEXT_DIM: usize = 4;
@@ -69,6 +70,8 @@ pub struct Config {
     /// None: the GP's defaults relative to the box.
     pub hyperparameters: Option<Hyperparameters>,
     pub seed: u64,
+    /// What [`super::Optimizer::policy`] returns (the paper's: `Creps`).
+    pub policy: PolicyKind,
 }
 
 /// Largest N_s: each context's preparation has its own stream below the
@@ -79,7 +82,8 @@ impl Config {
     /// The paper's settings (notes §2–4) for the given boxes and strategy:
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
-    /// Matérn 5/2, refit every trial, capacity 100, seed 0.
+    /// Matérn 5/2, refit every trial, capacity 100, seed 0, the C-REPS
+    /// policy on the observed trials.
     pub fn paper(
         context_lower: &[f64],
         context_upper: &[f64],
@@ -116,6 +120,7 @@ impl Config {
             refit: Refit::EveryTrial,
             hyperparameters: None,
             seed: 0,
+            policy: PolicyKind::Creps,
         };
         c.context_lower[..ds].copy_from_slice(context_lower);
         c.context_upper[..ds].copy_from_slice(context_upper);

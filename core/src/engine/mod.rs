@@ -2,9 +2,9 @@
 //! BO-CPS-ES or ACES over one GP (Metzen 2015; notes §2–5).
 //!
 //! `select()` returns the next trial's context and parameters, `tell()`
-//! records its reward, `policy()` maps a context to the C-REPS policy's
-//! parameters. All storage is carved from one caller buffer of
-//! [`Optimizer::required_len`] f64.
+//! records its reward, `policy()` maps a context to the parameters of the
+//! configured upper-level policy ([`PolicyKind`]). All storage is carved from
+//! one caller buffer of [`Optimizer::required_len`] f64.
 //!
 //! Per selection: the first `initial_random` trials, and every trial of the
 //! Random strategy, are uniform. Otherwise the hyperparameters are refitted
@@ -23,6 +23,9 @@
 //! the counters; nothing of a generator.
 
 mod config;
+mod policy;
+#[cfg(test)]
+mod policy_tests;
 #[cfg(test)]
 mod tests;
 
@@ -35,8 +38,10 @@ use crate::gp::{FitConfig, Gp, GpConfig, Hyperparameters, MAX_DIM};
 use crate::optimise::cmaes::{self, CmaesConfig};
 use crate::optimise::direct::{self, DirectConfig};
 use crate::optimise::lbfgs::{self, LbfgsConfig};
-use crate::policy::creps::{self, CrepsConfig};
+use crate::policy::creps::CrepsConfig;
+use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
+use policy::ModelStamp;
 
 /// Stream purposes within one selection.
 const RANDOM: u64 = 0;
@@ -99,6 +104,14 @@ pub struct Optimizer<'a> {
     pub(crate) policy_weights: &'a mut [f64],
     /// Trial count the policy was trained on (0: never trained).
     pub(crate) policy_trials: usize,
+    /// The GP mean's weights α (capacity), valid for the model state
+    /// `mean_stamp` (None: not computed).
+    pub(crate) mean_weights: &'a mut [f64],
+    pub(crate) mean_stamp: Option<ModelStamp>,
+    /// C-REPS weights trained on the model's predictions, valid for
+    /// `model_policy_stamp`.
+    pub(crate) model_policy_weights: &'a mut [f64],
+    pub(crate) model_policy_stamp: Option<ModelStamp>,
     pub(crate) counters: Counters,
 }
 
@@ -151,22 +164,33 @@ fn cmaes_config(c: &Config) -> CmaesConfig {
 fn work_len(c: &Config, gp: &GpConfig) -> usize {
     let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
     let fit = Gp::fit_work_len(gp);
-    let policy = cap
-        .saturating_mul(ds + dp + 1)
-        .saturating_add(CrepsConfig::default().required_len(cap, ds, dp))
-        .saturating_add(dp * (1 + ds));
+    // Every policy kind can be read whatever the configured one.
+    let creps_on = |m: usize| {
+        m.saturating_mul(ds + dp + 1)
+            .saturating_add(CrepsConfig::default().required_len(m, ds, dp))
+            .saturating_add(dp * (1 + ds))
+    };
+    let direct = DirectConfig {
+        max_evaluations: c.inner_evaluations,
+    }
+    .required_len(dp)
+    .saturating_add(REFINE.required_len(dp));
+    let synthetic =
+        creps_on(SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS).saturating_add(SYNTHETIC_CONTEXTS * ds);
+    let policy = creps_on(cap).max(direct).max(synthetic);
     let select = match c.strategy {
         Strategy::Random => 0,
-        Strategy::Ucb => DirectConfig {
-            max_evaluations: c.inner_evaluations,
-        }
-        .required_len(dp)
-        .saturating_add(REFINE.required_len(dp))
-        .saturating_add(cap),
+        Strategy::Ucb => direct.saturating_add(cap),
         Strategy::EntropySearch => cmaes_config(c).required_len(dp),
         Strategy::Aces => cmaes_config(c).required_len(ds + dp),
     };
     fit.max(policy).max(select).max(cap)
+}
+
+/// f64 kept between calls besides the GP and the acquisition: the C-REPS
+/// weights on the trials and on the model, the mean's weights α.
+fn persistent_len(c: &Config) -> usize {
+    (2 * c.param_dim * (1 + c.context_dim)).saturating_add(c.capacity)
 }
 
 impl<'a> Optimizer<'a> {
@@ -181,7 +205,7 @@ impl<'a> Optimizer<'a> {
         let total = Gp::required_len(&gp)?
             .saturating_add(aces)
             .saturating_add(work_len(config, &gp))
-            .saturating_add(config.param_dim * (1 + config.context_dim));
+            .saturating_add(persistent_len(config));
         if total == usize::MAX {
             return Err(Error::InvalidConfig("capacity"));
         }
@@ -208,7 +232,10 @@ impl<'a> Optimizer<'a> {
             None => (None, rest),
         };
         let (work, rest) = rest.split_at_mut(work_len(config, &gpc));
-        let policy_weights = &mut rest[..config.param_dim * (1 + config.context_dim)];
+        let w = config.param_dim * (1 + config.context_dim);
+        let (policy_weights, rest) = rest.split_at_mut(w);
+        let (model_policy_weights, rest) = rest.split_at_mut(w);
+        let mean_weights = &mut rest[..config.capacity];
         Ok(Optimizer {
             config: *config,
             gp,
@@ -216,6 +243,10 @@ impl<'a> Optimizer<'a> {
             work,
             policy_weights,
             policy_trials: 0,
+            mean_weights,
+            mean_stamp: None,
+            model_policy_weights,
+            model_policy_stamp: None,
             counters: Counters {
                 selections: 0,
                 fitted_trials: 0,
@@ -314,40 +345,6 @@ impl<'a> Optimizer<'a> {
         self.gp.add(
             &x[..self.config.context_dim + self.config.param_dim],
             reward,
-        )
-    }
-
-    /// The C-REPS upper-level policy's parameters for `context` (notes §5),
-    /// retrained on all observations when they changed since the last call.
-    pub fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
-        let (ds, dp) = (self.config.context_dim, self.config.param_dim);
-        self.check_lengths(context.len(), params.len())?;
-        self.check_context(context)?;
-        let n = self.gp.len();
-        if n == 0 {
-            return Err(Error::NoObservations);
-        }
-        if self.policy_trials != n {
-            let (s, rest) = self.work.split_at_mut(n * ds);
-            let (th, rest) = rest.split_at_mut(n * dp);
-            let (r, rest) = rest.split_at_mut(n);
-            let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
-            for i in 0..n {
-                let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
-                s[i * ds..(i + 1) * ds].copy_from_slice(&x[..ds]);
-                th[i * dp..(i + 1) * dp].copy_from_slice(&x[ds..ds + dp]);
-                r[i] = self.gp.output(i).ok_or(Error::NumericalFailure)?;
-            }
-            creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
-            self.policy_weights.copy_from_slice(w);
-            self.policy_trials = n;
-        }
-        creps::evaluate(
-            self.policy_weights,
-            context,
-            &self.config.param_lower[..dp],
-            &self.config.param_upper[..dp],
-            params,
         )
     }
 

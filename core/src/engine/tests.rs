@@ -1,9 +1,10 @@
 use super::*;
+use crate::policy::PolicyKind;
 use std::vec;
 use std::vec::Vec;
 
 /// A small, fast configuration over s ∈ [0, 1] × [−1, 1], θ ∈ [0, 2] × [0, 1].
-fn small(strategy: Strategy) -> Config {
+pub(super) fn small(strategy: Strategy) -> Config {
     let mut c = Config::paper(
         &[0.0, -1.0],
         &[1.0, 1.0],
@@ -25,12 +26,12 @@ fn small(strategy: Strategy) -> Config {
     c
 }
 
-fn reward(s: &[f64], th: &[f64]) -> f64 {
+pub(super) fn reward(s: &[f64], th: &[f64]) -> f64 {
     -(th[0] - 0.5 - s[0]).powi(2) - (th[1] - 0.5 - 0.3 * s[1]).powi(2) + 0.5 * s[1]
 }
 
 /// Runs `trials` select/tell rounds and returns the selections' bits.
-fn run(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
+pub(super) fn run(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
     let (ds, dp) = (opt.config.context_dim, opt.config.param_dim);
     let mut bits = Vec::new();
     for _ in 0..trials {
@@ -43,7 +44,7 @@ fn run(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
     bits
 }
 
-fn with_optimizer<R>(config: &Config, f: impl FnOnce(&mut Optimizer<'_>) -> R) -> R {
+pub(super) fn with_optimizer<R>(config: &Config, f: impl FnOnce(&mut Optimizer<'_>) -> R) -> R {
     let mut buf = vec![0.0; Optimizer::required_len(config).unwrap()];
     let mut opt = Optimizer::new(config, &mut buf).unwrap();
     f(&mut opt)
@@ -267,7 +268,7 @@ fn select_params_keeps_the_given_context_and_checks_it() {
 }
 
 /// Bits of everything observable about an optimiser.
-fn fingerprint(o: &mut Optimizer<'_>) -> Vec<u64> {
+pub(super) fn fingerprint(o: &mut Optimizer<'_>) -> Vec<u64> {
     let mut v = vec![
         o.trial_count() as u64,
         o.counters.selections,
@@ -641,7 +642,8 @@ fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing
                 }
                 3 => {
                     let mut t2 = vec![0.0; th.len()];
-                    o.policy(&s, &mut t2).is_err()
+                    let kinds = [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel];
+                    o.policy_of(kinds[rng.below(3)], &s, &mut t2).is_err()
                 }
                 _ => o.predict(&s, &th).is_err(),
             };

@@ -1,0 +1,269 @@
+//! The upper-level policy of an optimiser, in the three kinds of
+//! [`PolicyKind`]: C-REPS on the trials (Metzen 2015, §IV; notes §5), the
+//! maximiser of the GP's mean (the footnote to §IV), and C-REPS on rewards
+//! predicted by the GP.
+//!
+//! A policy read never changes what the optimiser selects next. Creps reads
+//! change nothing but caches. Model reads by Random, whose selections never
+//! refit, first refit the hyperparameters if the refit policy says they are
+//! due (with the stream the next selection would use; Random's selections
+//! draw from none of it); the other strategies' reads use the GP as their
+//! latest selection left it.
+
+use super::{MAX_PARAM_DIM, Optimizer, REFINE, Strategy, stream, uniform_in_box};
+use crate::Error;
+use crate::acquisition::contexts::space_filling;
+use crate::gp::{Gp, MAX_DIM};
+use crate::optimise::direct::{self, DirectConfig};
+use crate::optimise::lbfgs;
+use crate::policy::creps::{self, CrepsConfig};
+use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
+use crate::random::Rng;
+
+/// Stream purpose of the synthetic data of [`PolicyKind::CrepsModel`], past
+/// the selection's purposes (`engine::stream`); its t is the trial count.
+const SYNTHETIC: u64 = 4;
+
+/// The GP state a cache was computed for, as bits: the trial count, the
+/// standardised hyperparameters and the jitter (the data only grow, so
+/// these fix the factor).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct ModelStamp {
+    trials: usize,
+    bits: [u64; MAX_DIM + 3],
+}
+
+impl ModelStamp {
+    fn of(gp: &Gp<'_>) -> Self {
+        let h = gp.standardised_hyperparameters();
+        let mut bits = [0; MAX_DIM + 3];
+        for (b, l) in bits.iter_mut().zip(&h.length_scales) {
+            *b = l.to_bits();
+        }
+        bits[MAX_DIM] = h.signal_variance.to_bits();
+        bits[MAX_DIM + 1] = h.noise_variance.to_bits();
+        bits[MAX_DIM + 2] = gp.jitter().to_bits();
+        ModelStamp {
+            trials: gp.len(),
+            bits,
+        }
+    }
+}
+
+impl<'a> Optimizer<'a> {
+    /// The configured policy's parameters for `context` ([`Config::policy`]
+    /// (super::Config::policy); see [`Optimizer::policy_of`]).
+    pub fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        self.policy_of(self.config.policy, context, params)
+    }
+
+    /// The parameters policy `kind` gives for `context`, whatever kind is
+    /// configured (so one run can be evaluated under every kind). Caches:
+    /// the C-REPS weights until the trial count changes, α and the
+    /// C-REPS-on-model weights until the model changes. The next selection
+    /// is the same whether or not policies were read (module doc).
+    ///
+    /// Errors, with `params` and the state unchanged (a refit made for the
+    /// read is rolled back): wrong lengths, a non-finite context or one
+    /// outside its box, no trials (`NoObservations`), a failed C-REPS fit
+    /// or maximisation.
+    pub fn policy_of(
+        &mut self,
+        kind: PolicyKind,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<(), Error> {
+        let dp = self.config.param_dim;
+        self.check_lengths(context.len(), params.len())?;
+        self.check_context(context)?;
+        if self.gp.is_empty() {
+            return Err(Error::NoObservations);
+        }
+        let mut out = [0.0; MAX_PARAM_DIM];
+        match kind {
+            PolicyKind::Creps => self.creps_policy(context, &mut out[..dp])?,
+            PolicyKind::Model | PolicyKind::CrepsModel => {
+                let before = (
+                    self.gp.standardised_hyperparameters(),
+                    self.counters.fitted_trials,
+                );
+                let refitted = self.config.strategy == Strategy::Random
+                    && self.refit_if_due(self.counters.selections);
+                let result = if kind == PolicyKind::Model {
+                    self.model_policy(context, &mut out[..dp])
+                } else {
+                    self.creps_model_policy(context, &mut out[..dp])
+                };
+                if let Err(e) = result {
+                    if refitted {
+                        self.gp.set_standardised_hyperparameters(&before.0)?;
+                        self.counters.fitted_trials = before.1;
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        params.copy_from_slice(&out[..dp]);
+        Ok(())
+    }
+
+    /// C-REPS on the observed trials, retrained when they changed.
+    fn creps_policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        let (ds, dp) = (self.config.context_dim, self.config.param_dim);
+        let n = self.gp.len();
+        if self.policy_trials != n {
+            let (s, rest) = self.work.split_at_mut(n * ds);
+            let (th, rest) = rest.split_at_mut(n * dp);
+            let (r, rest) = rest.split_at_mut(n);
+            let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
+            for i in 0..n {
+                let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
+                s[i * ds..(i + 1) * ds].copy_from_slice(&x[..ds]);
+                th[i * dp..(i + 1) * dp].copy_from_slice(&x[ds..ds + dp]);
+                r[i] = self.gp.output(i).ok_or(Error::NumericalFailure)?;
+            }
+            creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
+            self.policy_weights.copy_from_slice(w);
+            self.policy_trials = n;
+        }
+        creps::evaluate(
+            self.policy_weights,
+            context,
+            &self.config.param_lower[..dp],
+            &self.config.param_upper[..dp],
+            params,
+        )
+    }
+
+    /// Recomputes α when the model changed since it was computed.
+    fn refresh_mean_weights(&mut self) -> Result<(), Error> {
+        let stamp = ModelStamp::of(&self.gp);
+        if self.mean_stamp != Some(stamp) {
+            self.mean_stamp = None;
+            self.gp.mean_weights(self.mean_weights)?;
+            self.mean_stamp = Some(stamp);
+        }
+        Ok(())
+    }
+
+    /// θ = argmax_θ μ(s, θ): DIRECT over the parameter box with the inner
+    /// budget, then a bounded L-BFGS from its point with the analytic
+    /// gradient, kept only if better (as UCB's selection).
+    fn model_policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        self.refresh_mean_weights()?;
+        let c = &self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let d = ds + dp;
+        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let direct_cfg = DirectConfig {
+            max_evaluations: c.inner_evaluations,
+        };
+        let (direct_work, rest) = self.work.split_at_mut(direct_cfg.required_len(dp));
+        let lbfgs_work = &mut rest[..REFINE.required_len(dp)];
+        let gp = &self.gp;
+        let alpha = &self.mean_weights[..gp.len()];
+        let mut x = [0.0; MAX_DIM];
+        x[..ds].copy_from_slice(context);
+        // μ(s, θ) and ∂μ/∂θ; a failed evaluation counts as −∞ (none fails
+        // in the box).
+        let mut mean = |theta: &[f64], grad: &mut [f64]| -> f64 {
+            x[ds..d].copy_from_slice(theta);
+            let mut g = [0.0; MAX_DIM];
+            match gp.mean_with_gradient(alpha, &x[..d], &mut g[..d]) {
+                Ok(m) => {
+                    grad.copy_from_slice(&g[ds..d]);
+                    m
+                }
+                Err(_) => f64::NEG_INFINITY,
+            }
+        };
+        let mut theta = [0.0; MAX_PARAM_DIM];
+        let best = direct::maximise(
+            |th: &[f64]| mean(th, &mut [0.0; MAX_PARAM_DIM][..dp]),
+            lower,
+            upper,
+            &direct_cfg,
+            direct_work,
+            &mut theta[..dp],
+        )?;
+        if !best.is_finite() {
+            return Err(Error::NumericalFailure);
+        }
+        let mut refined = theta;
+        let objective = |th: &[f64], grad: &mut [f64]| -> f64 {
+            let v = mean(th, grad);
+            for g in grad.iter_mut() {
+                *g = -*g;
+            }
+            -v
+        };
+        if let Ok(report) = lbfgs::minimise(
+            objective,
+            &mut refined[..dp],
+            lower,
+            upper,
+            &REFINE,
+            lbfgs_work,
+        ) {
+            if -report.value > best {
+                theta = refined;
+            }
+        }
+        params.copy_from_slice(&theta[..dp]);
+        Ok(())
+    }
+
+    /// C-REPS on [`SYNTHETIC_CONTEXTS`] × [`SYNTHETIC_PARAMS`] predicted
+    /// samples, retrained when the model changed. The draws come from
+    /// Rng(seed, stream(n, SYNTHETIC)): the lattice's shift (ds draws), then
+    /// θ row by row, context by context; sample k·M + j has the lattice's
+    /// context k, a uniform θ and reward μ(s, θ).
+    fn creps_model_policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+        let stamp = ModelStamp::of(&self.gp);
+        let c = self.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        if self.model_policy_stamp != Some(stamp) {
+            self.refresh_mean_weights()?;
+            self.model_policy_stamp = None;
+            let m = SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS;
+            let (lattice, rest) = self.work.split_at_mut(SYNTHETIC_CONTEXTS * ds);
+            let (s, rest) = rest.split_at_mut(m * ds);
+            let (th, rest) = rest.split_at_mut(m * dp);
+            let (r, rest) = rest.split_at_mut(m);
+            let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
+            let n = self.gp.len();
+            let mut rng = Rng::new(c.seed, stream(n as u64, SYNTHETIC));
+            space_filling(
+                &c.context_lower[..ds],
+                &c.context_upper[..ds],
+                SYNTHETIC_CONTEXTS,
+                &mut rng,
+                lattice,
+            )?;
+            let alpha = &self.mean_weights[..n];
+            let mut x = [0.0; MAX_DIM];
+            let mut g = [0.0; MAX_DIM];
+            for i in 0..m {
+                let k = i / SYNTHETIC_PARAMS;
+                let (si, ti) = (&mut s[i * ds..(i + 1) * ds], &mut th[i * dp..(i + 1) * dp]);
+                si.copy_from_slice(&lattice[k * ds..(k + 1) * ds]);
+                uniform_in_box(&mut rng, &c.param_lower[..dp], &c.param_upper[..dp], ti);
+                x[..ds].copy_from_slice(si);
+                x[ds..ds + dp].copy_from_slice(ti);
+                r[i] = self
+                    .gp
+                    .mean_with_gradient(alpha, &x[..ds + dp], &mut g[..ds + dp])?;
+            }
+            creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
+            self.model_policy_weights.copy_from_slice(w);
+            self.model_policy_stamp = Some(stamp);
+        }
+        creps::evaluate(
+            self.model_policy_weights,
+            context,
+            &c.param_lower[..dp],
+            &c.param_upper[..dp],
+            params,
+        )
+    }
+}
