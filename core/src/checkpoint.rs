@@ -24,7 +24,7 @@ use crate::Error;
 /// The first four bytes of every checkpoint.
 pub const MAGIC: [u8; 4] = *b"ACES";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
 /// Bytes after the payload: the CRC-32.
@@ -280,13 +280,13 @@ impl<'b> Reader<'b> {
 }
 
 // ---------------------------------------------------------------------------
-// The optimiser's checkpoint (format version 1). Payload, every word a
+// The optimiser's checkpoint (format version 2). Payload, every word a
 // little-endian u64 (f64 by its bits):
 //
 // 1. the configuration, field by field in declaration order, only the used
 //    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //    kernel code, refit code and period, hyperparameters flag and values,
-//    seed ([`config_words`]);
+//    seed, policy code ([`config_words`]);
 // 2. the state: trial count n, the engine's counters, the GP's
 //    hyperparameters (user units) and jitter;
 // 3. the n observations, each context, parameters, reward.
@@ -296,6 +296,7 @@ impl<'b> Reader<'b> {
 
 use crate::engine::{Config, Counters, Optimizer, Refit, Strategy};
 use crate::gp::{Hyperparameters, KernelKind, MAX_DIM};
+use crate::policy::PolicyKind;
 
 /// Engine counters stored: selections so far, trial count at the last fit.
 const COUNTERS: usize = Counters::WORDS;
@@ -356,7 +357,13 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
             hyperparameter_words(h, dims.0 + dims.1, &mut each)?;
         }
     }
-    each(c.seed)
+    each(c.seed)?;
+    // Since format version 2.
+    each(match c.policy {
+        PolicyKind::Creps => 0,
+        PolicyKind::Model => 1,
+        PolicyKind::CrepsModel => 2,
+    })
 }
 
 fn hyperparameter_words(
@@ -841,7 +848,7 @@ mod tests {
         let mut altered = good.clone();
         altered[HEADER_LEN + 40] ^= 0x04;
         let mut version = good.clone();
-        version[4..8].copy_from_slice(&2u32.to_le_bytes());
+        version[4..8].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
         reseal(&mut version);
         let other = Config { kappa: 4.0, ..c };
         for (bytes, config, err) in [
@@ -855,11 +862,76 @@ mod tests {
                 Config { seed: 6, ..c },
                 Error::CheckpointMismatch,
             ),
+            (
+                &good[..],
+                Config {
+                    policy: PolicyKind::Model,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
         ] {
             assert_eq!(load_fresh(&config, bytes), Err(err));
             assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
         }
         assert_eq!(load_fresh(&c, &good), Ok(()));
+    }
+
+    /// The checkpoint format version 1 wrote for the state of `v2`: the
+    /// same words without the policy code (the last configuration word).
+    fn version_1_of(c: &Config, v2: &[u8]) -> Vec<u8> {
+        let policy_word = HEADER_LEN + 8 * (count_words(c).unwrap() - 1);
+        let mut v1 = v2[..policy_word].to_vec();
+        v1.extend_from_slice(&v2[policy_word + 8..]);
+        v1[4..8].copy_from_slice(&1u32.to_le_bytes());
+        let total = v1.len() as u64;
+        v1[8..16].copy_from_slice(&total.to_le_bytes());
+        reseal(&mut v1);
+        v1
+    }
+
+    #[test]
+    fn a_version_1_checkpoint_is_refused_as_another_version() {
+        let (c, good) = saved(5, 4);
+        // The policy code is where version 1 ended its configuration.
+        let policy_word = HEADER_LEN + 8 * (count_words(&c).unwrap() - 1);
+        assert_eq!(good[policy_word..policy_word + 8], 0u64.to_le_bytes());
+        let v1 = version_1_of(&c, &good);
+        assert_eq!(v1.len(), good.len() - 8);
+        assert_eq!(Reader::open(&v1).err(), Some(Error::CheckpointVersion));
+        assert_eq!(load_fresh(&c, &v1), Err(Error::CheckpointVersion));
+        assert_eq!(
+            Optimizer::check_checkpoint(&c, &v1),
+            Err(Error::CheckpointVersion)
+        );
+    }
+
+    #[test]
+    fn the_policy_kind_is_saved_and_must_match() {
+        for policy in [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel] {
+            let c = Config {
+                policy,
+                ..small_config(5)
+            };
+            let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+            let mut a = Optimizer::new(&c, &mut m).unwrap();
+            run(&mut a, 4);
+            let bytes = save(&a);
+            assert_eq!(load_fresh(&c, &bytes), Ok(()), "{policy:?}");
+            let other = Config {
+                policy: if policy == PolicyKind::Creps {
+                    PolicyKind::CrepsModel
+                } else {
+                    PolicyKind::Creps
+                },
+                ..c
+            };
+            assert_eq!(
+                load_fresh(&other, &bytes),
+                Err(Error::CheckpointMismatch),
+                "{policy:?}"
+            );
+        }
     }
 
     #[test]
