@@ -100,6 +100,17 @@ typedef enum aces_refit {
   ACES_REFIT_FIXED = 2,
 } aces_refit;
 
+// The upper-level policy `aces_policy` reads (`aces_config.policy`, and
+// the `kind` of `aces_policy_kind`).
+typedef enum aces_policy_type {
+  // C-REPS trained on the observed trials (the paper's).
+  ACES_POLICY_CREPS = 0,
+  // The parameters maximising the GP's posterior mean in the context.
+  ACES_POLICY_MODEL = 1,
+  // C-REPS trained on rewards the GP predicts at spread-out samples.
+  ACES_POLICY_CREPS_MODEL = 2,
+} aces_policy_type;
+
 // An optimiser, opaque to C. It lives at the start of the block given to
 // `aces_init` (or allocated by `aces_new`); its storage follows it.
 typedef struct aces_optimizer aces_optimizer;
@@ -118,7 +129,8 @@ typedef struct aces_gp_hyperparameters {
 // Everything that defines an optimiser; plain data. Start from
 // `aces_config_default` and change what differs. Enumerations are stored
 // as `uint32_t` so that any value can be checked: `strategy` holds an
-// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`.
+// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
+// `policy` an `aces_policy_type`.
 typedef struct aces_config {
   // Context dimension, 1 to `ACES_MAX_CONTEXT_DIM`.
   uint32_t context_dim;
@@ -167,6 +179,9 @@ typedef struct aces_config {
   struct aces_gp_hyperparameters hyperparameters;
   // Seed of every random stream: same seed, same run, bit for bit.
   uint64_t seed;
+  // An `aces_policy_type`: what `aces_policy` returns (the paper's:
+  // `ACES_POLICY_CREPS`).
+  uint32_t policy;
 } aces_config;
 
 #ifdef __cplusplus
@@ -184,7 +199,8 @@ const char *aces_status_str(int status);
 // (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
 // [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 // 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
-// trials, Matérn 5/2 refitted after every trial, seed 0.
+// trials, Matérn 5/2 refitted after every trial, seed 0, the C-REPS policy
+// on the observed trials.
 //
 // # Safety
 // `out` null or pointing to writable memory for an `aces_config`.
@@ -278,8 +294,11 @@ enum aces_status aces_tell(struct aces_optimizer *opt,
 // `opt` null or live.
 size_t aces_trial_count(const struct aces_optimizer *opt);
 
-// The upper-level policy's parameters for a context (C-REPS trained on all
-// trials so far).
+// The parameters the configured upper-level policy (`aces_config.policy`)
+// gives for a context. A read never changes what `aces_select` chooses
+// next; a model policy read by the random strategy may refit the GP's
+// hyperparameters first when they are due (its selections never use
+// them).
 //
 // # Safety
 // As [`aces_select`].
@@ -288,6 +307,19 @@ enum aces_status aces_policy(struct aces_optimizer *opt,
                              size_t context_len,
                              double *params,
                              size_t params_len);
+
+// As `aces_policy`, for the policy `kind` (an `aces_policy_type`) instead
+// of the configured one, so one run can be evaluated under every kind. An
+// unknown `kind` is `ACES_ERR_INVALID_CONFIG`.
+//
+// # Safety
+// As [`aces_select`].
+enum aces_status aces_policy_kind(struct aces_optimizer *opt,
+                                  uint32_t kind,
+                                  const double *context,
+                                  size_t context_len,
+                                  double *params,
+                                  size_t params_len);
 
 // The GP's posterior mean and variance of the reward at context and
 // parameters, in reward units.

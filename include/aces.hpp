@@ -11,6 +11,7 @@
 #define ACES_HPP
 
 #include <cstddef>
+#include <cstdint>
 #include <iterator>
 #include <stdexcept>
 #include <utility>
@@ -102,11 +103,18 @@ class Optimizer {
 
     std::size_t trial_count() const noexcept { return aces_trial_count(opt_); }
 
-    // The upper-level policy's parameters for a context.
+    // The configured upper-level policy's parameters for a context.
     template <class Context, class Params>
     void policy(const Context& context, Params& params) {
         check(aces_policy(opt_, std::data(context), std::size(context), std::data(params),
                           std::size(params)));
+    }
+
+    // The parameters of policy `kind` for a context, whatever kind is configured.
+    template <class Context, class Params>
+    void policy(aces_policy_type kind, const Context& context, Params& params) {
+        check(aces_policy_kind(opt_, static_cast<std::uint32_t>(kind), std::data(context),
+                               std::size(context), std::data(params), std::size(params)));
     }
 
     template <class Context, class Params>

@@ -26,13 +26,19 @@ alignas(16) unsigned char g_mem[8u << 20];
 using Context = std::array<double, 2>;
 using Params = std::array<double, 2>;
 
-double policy_reward(aces::Optimizer& opt) {
+// Mean reward over the 4 x 4 grid of test targets of the configured policy
+// (kind < 0) or of the given kind.
+double policy_reward(aces::Optimizer& opt, int kind = -1) {
     double sum = 0.0;
     for (int i = 0; i < 4; ++i) {
         for (int j = 0; j < 4; ++j) {
             const Context s{1.0 + 1.5 * (i + 0.5) / 4.0, -1.0 + 2.0 * (j + 0.5) / 4.0};
             Params theta{};
-            opt.policy(s, theta);
+            if (kind < 0) {
+                opt.policy(s, theta);
+            } else {
+                opt.policy(static_cast<aces_policy_type>(kind), s, theta);
+            }
             sum += throw_reward(s.data(), theta.data());
         }
     }
@@ -93,6 +99,11 @@ int main() {
         }
         std::printf("trials %zu resumed_trials %zu resumed_identical %d\n", opt.trial_count(),
                     resumed.trial_count(), identical ? 1 : 0);
+        // The same run under each policy kind.
+        std::printf("kinds policy_reward_creps %.6f policy_reward_model %.6f "
+                    "policy_reward_creps_model %.6f\n",
+                    policy_reward(opt, ACES_POLICY_CREPS), policy_reward(opt, ACES_POLICY_MODEL),
+                    policy_reward(opt, ACES_POLICY_CREPS_MODEL));
         return identical ? 0 : 1;
     } catch (const aces::Error& e) {
         std::printf("error %s (%d)\n", e.what(), static_cast<int>(e.status()));

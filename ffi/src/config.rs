@@ -58,6 +58,30 @@ pub enum aces_refit {
     ACES_REFIT_FIXED = 2,
 }
 
+/// The upper-level policy `aces_policy` reads (`aces_config.policy`, and
+/// the `kind` of `aces_policy_kind`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_policy_type {
+    /// C-REPS trained on the observed trials (the paper's).
+    ACES_POLICY_CREPS = 0,
+    /// The parameters maximising the GP's posterior mean in the context.
+    ACES_POLICY_MODEL = 1,
+    /// C-REPS trained on rewards the GP predicts at spread-out samples.
+    ACES_POLICY_CREPS_MODEL = 2,
+}
+
+/// The Rust policy kind of an `aces_policy_type` value.
+pub(crate) fn policy_kind(v: u32) -> Result<PolicyKind, Error> {
+    match v {
+        0 => Ok(PolicyKind::Creps),
+        1 => Ok(PolicyKind::Model),
+        2 => Ok(PolicyKind::CrepsModel),
+        _ => Err(Error::InvalidConfig("policy")),
+    }
+}
+
 /// GP hyperparameters in user units.
 #[repr(C)]
 #[allow(non_camel_case_types)]
@@ -75,7 +99,8 @@ pub struct aces_gp_hyperparameters {
 /// Everything that defines an optimiser; plain data. Start from
 /// `aces_config_default` and change what differs. Enumerations are stored
 /// as `uint32_t` so that any value can be checked: `strategy` holds an
-/// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`.
+/// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
+/// `policy` an `aces_policy_type`.
 #[repr(C)]
 #[allow(non_camel_case_types)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -127,6 +152,9 @@ pub struct aces_config {
     pub hyperparameters: aces_gp_hyperparameters,
     /// Seed of every random stream: same seed, same run, bit for bit.
     pub seed: u64,
+    /// An `aces_policy_type`: what `aces_policy` returns (the paper's:
+    /// `ACES_POLICY_CREPS`).
+    pub policy: u32,
 }
 
 fn count(v: u32) -> usize {
@@ -183,6 +211,7 @@ impl aces_config {
             1 => Some(self.hyperparameters.to_rust()),
             _ => return Err(Error::InvalidConfig("has_hyperparameters")),
         };
+        let policy = policy_kind(self.policy)?;
         let config = Config {
             context_dim: count(self.context_dim),
             param_dim: count(self.param_dim),
@@ -205,7 +234,7 @@ impl aces_config {
             refit,
             hyperparameters,
             seed: self.seed,
-            policy: PolicyKind::Creps,
+            policy,
         };
         config.validate()?;
         Ok(config)
@@ -228,6 +257,11 @@ impl aces_config {
             KernelKind::Matern52 => aces_kernel::ACES_KERNEL_MATERN52,
             KernelKind::Matern32 => aces_kernel::ACES_KERNEL_MATERN32,
             KernelKind::SquaredExponential => aces_kernel::ACES_KERNEL_SQUARED_EXPONENTIAL,
+        };
+        let policy = match c.policy {
+            PolicyKind::Creps => aces_policy_type::ACES_POLICY_CREPS,
+            PolicyKind::Model => aces_policy_type::ACES_POLICY_MODEL,
+            PolicyKind::CrepsModel => aces_policy_type::ACES_POLICY_CREPS_MODEL,
         };
         let zero = aces_gp_hyperparameters {
             length_scales: [0.0; ACES_MAX_DIM],
@@ -261,6 +295,7 @@ impl aces_config {
                 .as_ref()
                 .map_or(zero, aces_gp_hyperparameters::from_rust),
             seed: c.seed,
+            policy: policy as u32,
         })
     }
 }
@@ -286,6 +321,7 @@ mod tests {
         c.refit = Refit::Every(3);
         c.kernel = KernelKind::Matern32;
         c.seed = u64::MAX - 5;
+        c.policy = PolicyKind::CrepsModel;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
             signal_variance: 2.0,
@@ -308,6 +344,8 @@ mod tests {
             ("kernel", |c| c.kernel = 3),
             ("refit", |c| c.refit = 7),
             ("has_hyperparameters", |c| c.has_hyperparameters = 2),
+            ("policy", |c| c.policy = 3),
+            ("policy", |c| c.policy = u32::MAX),
         ] {
             let mut c = good;
             set(&mut c);

@@ -22,7 +22,7 @@ use aces_core::{Error, Optimizer};
 
 pub use config::{
     ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, aces_config, aces_gp_hyperparameters,
-    aces_kernel, aces_refit, aces_strategy,
+    aces_kernel, aces_policy_type, aces_refit, aces_strategy,
 };
 pub use status::aces_status;
 use status::aces_status::*;
@@ -162,7 +162,8 @@ pub extern "C" fn aces_status_str(status: c_int) -> *const c_char {
 /// (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
 /// [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 /// 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
-/// trials, Matérn 5/2 refitted after every trial, seed 0.
+/// trials, Matérn 5/2 refitted after every trial, seed 0, the C-REPS policy
+/// on the observed trials.
 ///
 /// # Safety
 /// `out` null or pointing to writable memory for an `aces_config`.
@@ -255,6 +256,7 @@ fn field_name(name: &'static str) -> *const c_char {
         "has_hyperparameters",
         "hyperparameters",
         "seed",
+        "policy",
     )
 }
 
@@ -453,8 +455,8 @@ pub unsafe extern "C" fn aces_select(
     })
 }
 
-/// The shape `aces_select_params` and `aces_policy` share: a context in,
-/// parameters out, written only on success.
+/// The shape `aces_select_params`, `aces_policy` and `aces_policy_kind`
+/// share: a context in, parameters out, written only on success.
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -546,8 +548,11 @@ pub unsafe extern "C" fn aces_trial_count(opt: *const aces_optimizer) -> usize {
     })
 }
 
-/// The upper-level policy's parameters for a context (C-REPS trained on all
-/// trials so far).
+/// The parameters the configured upper-level policy (`aces_config.policy`)
+/// gives for a context. A read never changes what `aces_select` chooses
+/// next; a model policy read by the random strategy may refit the GP's
+/// hyperparameters first when they are due (its selections never use
+/// them).
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -563,6 +568,29 @@ pub unsafe extern "C" fn aces_policy(
     unsafe {
         context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
             o.policy(s, t)
+        })
+    }
+}
+
+/// As `aces_policy`, for the policy `kind` (an `aces_policy_type`) instead
+/// of the configured one, so one run can be evaluated under every kind. An
+/// unknown `kind` is `ACES_ERR_INVALID_CONFIG`.
+///
+/// # Safety
+/// As [`aces_select`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_policy_kind(
+    opt: *mut aces_optimizer,
+    kind: u32,
+    context: *const f64,
+    context_len: usize,
+    params: *mut f64,
+    params_len: usize,
+) -> aces_status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
+            o.policy_of(config::policy_kind(kind)?, s, t)
         })
     }
 }

@@ -129,6 +129,14 @@ fn cpp_example_learns_throws_on_bad_input_and_matches_the_c_run() {
         "throw_cpp",
     ));
     let rewards = check_learning_run(&cpp);
+    // Every policy kind reads the run; Creps is the configured one.
+    let kinds: Vec<f64> = ["creps", "model", "creps_model"]
+        .iter()
+        .flat_map(|k| field(&cpp, "kinds", &format!("policy_reward_{k}")))
+        .collect();
+    assert_eq!(kinds.len(), 3, "{cpp}");
+    assert!(kinds.iter().all(|r| r.is_finite() && *r < 0.0), "{cpp}");
+    assert_eq!(kinds[0], rewards[rewards.len() - 1], "{cpp}");
     // NaN reward: ACES_ERR_NON_FINITE, trial count 1 before and after.
     assert!(
         cpp.lines()

@@ -81,6 +81,11 @@ int main(void) {
     st = aces_config_validate(&bad, &field);
     report("config_validate strategy=9", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "strategy") == 0);
     bad = cfg;
+    bad.policy = 3;
+    st = aces_config_validate(&bad, &field);
+    report("config_validate policy=3", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "policy") == 0);
+    CHECK_INIT("init policy=3", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    bad = cfg;
     bad.context_lower[0] = NAN;
     report("config_validate context_lower=NaN", aces_config_validate(&bad, NULL),
            ACES_ERR_INVALID_CONFIG, 1);
@@ -102,6 +107,8 @@ int main(void) {
 
     /* Before any trial. */
     CHECK("policy with no trials", ACES_ERR_NO_OBSERVATIONS, aces_policy(opt, s, 2, out2, 2));
+    CHECK("policy_kind model with no trials", ACES_ERR_NO_OBSERVATIONS,
+          aces_policy_kind(opt, ACES_POLICY_MODEL, s, 2, out2, 2));
     for (i = 0; i < 3; i++) {
         double a[2], b[2];
         if (aces_select(opt, a, 2, b, 2) != ACES_OK) return 1;
@@ -133,9 +140,18 @@ int main(void) {
     CHECK("select params_len=1", ACES_ERR_DIMENSION_MISMATCH, aces_select(opt, out2, 2, out2, 1));
     CHECK("select context=NULL", ACES_ERR_NULL_POINTER, aces_select(opt, NULL, 2, out2, 2));
     CHECK("policy params_len=3", ACES_ERR_DIMENSION_MISMATCH, aces_policy(opt, s, 2, out2, 3));
+    CHECK("policy_kind kind=3", ACES_ERR_INVALID_CONFIG, aces_policy_kind(opt, 3, s, 2, out2, 2));
+    CHECK("policy_kind kind=UINT32_MAX", ACES_ERR_INVALID_CONFIG,
+          aces_policy_kind(opt, UINT32_MAX, s, 2, out2, 2));
+    CHECK("policy_kind opt=NULL", ACES_ERR_NULL_POINTER,
+          aces_policy_kind(NULL, ACES_POLICY_MODEL, s, 2, out2, 2));
+    CHECK("policy_kind creps_model params_len=1", ACES_ERR_DIMENSION_MISMATCH,
+          aces_policy_kind(opt, ACES_POLICY_CREPS_MODEL, s, 2, out2, 1));
     {
         double s_nan[2] = {NAN, 0.0};
         CHECK("policy context=NaN", ACES_ERR_NON_FINITE, aces_policy(opt, s_nan, 2, out2, 2));
+        CHECK("policy_kind model context=NaN", ACES_ERR_NON_FINITE,
+              aces_policy_kind(opt, ACES_POLICY_MODEL, s_nan, 2, out2, 2));
         CHECK("predict context=NaN", ACES_ERR_NON_FINITE, aces_predict(opt, s_nan, 2, theta, 2, &mean, &var));
     }
     CHECK("predict mean=NULL", ACES_ERR_NULL_POINTER, aces_predict(opt, s, 2, theta, 2, NULL, &var));
@@ -143,6 +159,7 @@ int main(void) {
     all_untouched = out2[0] == -7.0 && out2[1] == -7.0;
     report("failed calls leave outputs untouched", ACES_OK, ACES_OK, all_untouched);
     CHECK("hyperparameters ok", ACES_OK, aces_hyperparameters(opt, &hp));
+    CHECK("policy_kind creps ok", ACES_OK, aces_policy_kind(opt, ACES_POLICY_CREPS, s, 2, out2, 2));
 
     /* Checkpoints. */
     CHECK("save len=10", ACES_ERR_BUFFER_TOO_SMALL, aces_save(opt, ckpt.bytes, 10, &n));
