@@ -4,6 +4,11 @@
 //! - `select_*`: one `Optimizer::select` (hyperparameters already fitted to
 //!   the trials, so the refit is not in the time);
 //! - `eval_*`: one acquisition evaluation with its contexts prepared;
+//! - `policy_*`: the first `Optimizer::policy_of` read of each kind after
+//!   the trials changed (C-REPS or α and the C-REPS-on-model fit included;
+//!   UCB's optimiser with its hyperparameters fitted, restored from a
+//!   checkpoint before each sample); `policy_model_cached`: the same Model
+//!   read again, α already computed;
 //! - `memory case=<config> bytes=<n>`: `Optimizer::required_len` × 8 for the
 //!   reference (ACES_20, 100 trials) and embedded (N_s = 16, N_θ = 10, 100
 //!   trial points, 256 samples, 50 trials) configurations.
@@ -13,7 +18,7 @@ use aces::acquisition::ucb::ucb;
 use aces::acquisition::{Aces, AcesConfig};
 use aces::gp::{Gp, GpConfig};
 use aces::random::Rng;
-use aces::{Config, Optimizer, Strategy};
+use aces::{Config, Optimizer, PolicyKind, Strategy};
 use std::hint::black_box;
 
 const CONTEXT_LOWER: [f64; 2] = [1.0, -1.0];
@@ -70,6 +75,51 @@ fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize) {
         .map(|_| time_us(|| opt.select(black_box(&mut s), &mut th).expect("selection")))
         .collect();
     report(name, n, median(times));
+}
+
+fn policy_cases(filter: &Filter, n: usize) {
+    let cases = [
+        ("policy_creps", PolicyKind::Creps),
+        ("policy_model", PolicyKind::Model),
+        ("policy_creps_model", PolicyKind::CrepsModel),
+    ];
+    let cached = filter.wants("policy_model_cached");
+    if !cached && !cases.iter().any(|(name, _)| filter.wants(name)) {
+        return;
+    }
+    let config = paper(Strategy::Ucb, 20, n);
+    let len = Optimizer::required_len(&config).expect("valid bench config");
+    let mut buffer = vec![0.0; len];
+    let mut opt = Optimizer::new(&config, &mut buffer).expect("buffer sized by required_len");
+    for (s, th, r) in trials(n) {
+        opt.tell(&s, &th, r).expect("in-box trial");
+    }
+    // The selection fits the hyperparameters to the trials.
+    let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+    opt.select(&mut s, &mut th).expect("selection");
+    let mut checkpoint = vec![0u8; opt.checkpoint_len()];
+    opt.save(&mut checkpoint).expect("checkpoint");
+    let mut fresh = vec![0.0; len];
+    let mut sample = |kind: PolicyKind, again: bool| {
+        let mut o = Optimizer::load(&config, &mut fresh, &checkpoint).expect("own checkpoint");
+        if again {
+            o.policy_of(kind, &[1.7, 0.2], &mut th).expect("policy");
+        }
+        time_us(|| {
+            o.policy_of(kind, black_box(&[1.7, 0.2]), &mut th)
+                .expect("policy")
+        })
+    };
+    for (name, kind) in cases {
+        if filter.wants(name) {
+            let times = (0..21).map(|_| sample(kind, false)).collect();
+            report(name, n, median(times));
+        }
+    }
+    if cached {
+        let times = (0..21).map(|_| sample(PolicyKind::Model, true)).collect();
+        report("policy_model_cached", n, median(times));
+    }
 }
 
 /// A GP holding the n bench trials with fitted hyperparameters.
@@ -171,6 +221,7 @@ pub fn run(filter: &Filter) {
     }
     for n in filter.trials() {
         eval_cases(filter, n);
+        policy_cases(filter, n);
         for (name, strategy, neighbours) in [
             ("select_ucb", Strategy::Ucb, 20),
             ("select_es", Strategy::EntropySearch, 1),

@@ -3,8 +3,8 @@
 //!
 //! `select()` returns the next trial's context and parameters, `tell()`
 //! records its reward, `policy()` maps a context to the parameters of the
-//! configured upper-level policy ([`PolicyKind`]). All storage is carved from
-//! one caller buffer of [`Optimizer::required_len`] f64.
+//! configured upper-level policy ([`crate::PolicyKind`]). All storage is
+//! carved from one caller buffer of [`Optimizer::required_len`] f64.
 //!
 //! Per selection: the first `initial_random` trials, and every trial of the
 //! Random strategy, are uniform. Otherwise the hyperparameters are refitted

@@ -51,8 +51,8 @@ impl ModelStamp {
 }
 
 impl<'a> Optimizer<'a> {
-    /// The configured policy's parameters for `context` ([`Config::policy`]
-    /// (super::Config::policy); see [`Optimizer::policy_of`]).
+    /// The parameters the configured policy ([`Config::policy`](super::Config::policy))
+    /// gives for `context`; see [`Optimizer::policy_of`].
     pub fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         self.policy_of(self.config.policy, context, params)
     }

@@ -3,28 +3,33 @@
 pub mod creps;
 
 /// How [`crate::Optimizer::policy`] maps a context s to parameters θ. Costs
-/// for n trials, input dimension d = ds + dp, E = `inner_evaluations`.
+/// for n trials, input dimension d = ds + dp, E = `inner_evaluations`; a
+/// mean evaluation is O(n d) (one kernel row against the cached α).
+/// Measured by `bench policy` (release, n = 100, d = 4, E = 100): Creps
+/// 43 µs, Model 230 µs, CrepsModel 1.2 ms for the first read after new
+/// trials.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PolicyKind {
     /// The paper's (Metzen 2015, §IV): the affine C-REPS policy
     /// θ = clip(W φ(s)) trained on the observed trials (s_i, θ_i, R_i).
-    /// Training after new trials: one C-REPS fit over n samples (a bounded
-    /// L-BFGS on the 2 + ds dual variables, O(n ds) per dual evaluation);
-    /// a read with unchanged trials: W φ(s), O(dp ds).
+    /// After new trials: one C-REPS fit over the n samples (bounded L-BFGS
+    /// on the 2 + ds dual variables, O(n ds) per dual evaluation); a read
+    /// with unchanged trials: W φ(s), O(dp ds).
     Creps,
     /// The policy on the surrogate (the paper's footnote to §IV):
     /// θ(s) = argmax_θ μ(s, θ) over the parameter box, by DIRECT with E
-    /// evaluations and a bounded L-BFGS refinement (analytic gradient of
-    /// μ; at most 20 iterations), kept only if better; deterministic. Per
-    /// read: O(E + refinement evaluations) mean evaluations of O(n d)
-    /// each, plus α = (K + σ_n² I)⁻¹ ỹ, O(n²), once per model state.
+    /// mean evaluations, then a bounded L-BFGS from its point with the
+    /// analytic gradient (at most 20 iterations, a few evaluations each),
+    /// kept only if better; deterministic. Every read pays the
+    /// maximisation (about E + 20 mean evaluations); α = (K + σ_n² I)⁻¹ ỹ,
+    /// O(n²), once per model state (a few per cent of a read).
     Model,
     /// C-REPS trained on rewards predicted by the GP instead of observed
     /// ones: [`SYNTHETIC_CONTEXTS`] contexts spread over the context box
     /// (the shifted lattice of the ACES context set), [`SYNTHETIC_PARAMS`]
-    /// uniform θ for each, reward μ(s, θ). Training once per model state:
-    /// α (O(n²)), 500 mean evaluations of O(n d) and one C-REPS fit over
-    /// 500 samples; a read with unchanged model: W φ(s).
+    /// uniform θ for each, reward μ(s, θ). Once per model state: α, 500 mean
+    /// evaluations and one C-REPS fit over 500 samples (16–18 dual evaluations
+    /// on the bench task); a read with unchanged model: W φ(s).
     CrepsModel,
 }
 
