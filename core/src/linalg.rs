@@ -163,6 +163,94 @@ fn pivot_root(diagonal: f64, sum_of_squares: f64) -> Result<f64, Error> {
     Ok(libm::sqrt(pivot))
 }
 
+/// Smallest jitter any rung after a ladder's first may have. Far below any
+/// variance that matters and far above the subnormal range, so a rung
+/// computed from it (or from a relative jitter raised to it) never
+/// underflows to 0 and a ladder always climbs.
+pub const JITTER_FLOOR: f64 = 1e-300;
+
+/// Most factorisations any ladder attempts, whatever its fields say.
+pub const MAX_JITTER_RUNGS: u32 = 16;
+
+/// The one rule by which every factorisation in the crate escalates its
+/// diagonal jitter when a Cholesky factorisation fails (adding a small
+/// multiple of I, Rasmussen & Williams 2006, §3.4.3 and §A.4).
+///
+/// Rungs: j₀ = `first`; j_{k+1} = f if j_k < f, else max(`factor` · j_k, f),
+/// with f = max(`floor`, [`JITTER_FLOOR`]). A rung is tried only while
+/// 0 ≤ j_k ≤ `ceiling`, and at most min(`rungs`, [`MAX_JITTER_RUNGS`]) rungs
+/// are tried: the bound on the work of [`JitterLadder::climb`] holds for every
+/// input, NaN, 0 and subnormal scales included (a NaN rung or ceiling stops
+/// the climb, it never loops).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JitterLadder {
+    pub first: f64,
+    pub floor: f64,
+    pub factor: f64,
+    pub ceiling: f64,
+    pub rungs: u32,
+}
+
+impl JitterLadder {
+    /// A ladder relative to a matrix's scale (its mean diagonal d̄): from
+    /// `low` · d̄ to `high` · d̄, × `factor` per rung, `rungs` rungs; both
+    /// ends are raised to [`JITTER_FLOOR`], so a d̄ so small that `low` · d̄
+    /// underflows still gets one rung of 1e-300 instead of a ladder of
+    /// zeros that never grows.
+    pub fn relative(scale: f64, low: f64, high: f64, factor: f64, rungs: u32) -> Self {
+        let first = (low * scale).max(JITTER_FLOOR);
+        JitterLadder {
+            first,
+            floor: first,
+            factor,
+            ceiling: (high * scale).max(JITTER_FLOOR),
+            rungs,
+        }
+    }
+
+    /// The rung after `jitter`.
+    pub fn next(&self, jitter: f64) -> f64 {
+        let floor = self.floor.max(JITTER_FLOOR);
+        if jitter < floor {
+            floor
+        } else {
+            (self.factor * jitter).max(floor)
+        }
+    }
+
+    /// The same ladder started at the rung after `jitter` (for a factor
+    /// that failed at `jitter`).
+    pub fn after(&self, jitter: f64) -> Self {
+        JitterLadder {
+            first: self.next(jitter),
+            ..*self
+        }
+    }
+
+    /// Calls `attempt(j)` on the rungs in turn until it returns anything but
+    /// Err(NotPositiveDefinite); returns its value with the rung that
+    /// succeeded, or Err(NotPositiveDefinite) after the last rung. At most
+    /// min(`rungs`, [`MAX_JITTER_RUNGS`]) calls.
+    pub fn climb<T>(
+        &self,
+        mut attempt: impl FnMut(f64) -> Result<T, Error>,
+    ) -> Result<(T, f64), Error> {
+        let mut jitter = self.first;
+        // Bound: at most MAX_JITTER_RUNGS iterations.
+        for _ in 0..self.rungs.min(MAX_JITTER_RUNGS) {
+            if !(0.0 <= jitter && jitter <= self.ceiling) {
+                break;
+            }
+            match attempt(jitter) {
+                Ok(v) => return Ok((v, jitter)),
+                Err(Error::NotPositiveDefinite) => jitter = self.next(jitter),
+                Err(e) => return Err(e),
+            }
+        }
+        Err(Error::NotPositiveDefinite)
+    }
+}
+
 /// Solves L x = b in place (forward substitution, row-oriented).
 pub fn solve_lower(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
     check_packed(l.len(), n)?;
@@ -509,6 +597,91 @@ mod tests {
         assert!(gram_transpose_in_place(&mut m6, 3, &mut temp[..2]).is_err());
         assert!(packed_len(usize::MAX).is_none());
         assert_eq!(packed_get(&l6, 9, 9), None);
+    }
+
+    /// The rungs a ladder tries when every attempt fails.
+    fn rungs_tried(ladder: JitterLadder) -> Vec<f64> {
+        let mut tried = Vec::new();
+        let r: Result<((), f64), Error> = ladder.climb(|j| {
+            tried.push(j);
+            Err(Error::NotPositiveDefinite)
+        });
+        assert_eq!(r, Err(Error::NotPositiveDefinite));
+        tried
+    }
+
+    #[test]
+    fn a_relative_ladder_climbs_by_its_factor_between_its_ends() {
+        let tried = rungs_tried(JitterLadder::relative(2.0, 1e-10, 1e-2, 100.0, 5));
+        let mut want = vec![2e-10];
+        while want.len() < 5 && want[want.len() - 1] * 100.0 <= 2e-2 {
+            want.push(want[want.len() - 1] * 100.0);
+        }
+        assert_eq!(tried, want);
+        assert!(tried.len() >= 4);
+    }
+
+    #[test]
+    fn a_ladder_on_a_subnormal_scale_tries_the_floor_instead_of_stalling_at_zero() {
+        // 1e-10 × 4.9e-324 underflows to 0, and 0 × 100 never grows: the
+        // rule raises the rung to the floor, and the count bounds it anyway.
+        let tried = rungs_tried(JitterLadder::relative(4.9e-324, 1e-10, 1e-2, 100.0, 5));
+        assert_eq!(tried, vec![JITTER_FLOOR]);
+        let ok = JitterLadder::relative(4.9e-324, 1e-10, 1e-2, 100.0, 5).climb(|j| {
+            if j > 0.0 {
+                Ok(j)
+            } else {
+                Err(Error::NotPositiveDefinite)
+            }
+        });
+        assert_eq!(ok, Ok((JITTER_FLOOR, JITTER_FLOOR)));
+    }
+
+    #[test]
+    fn every_ladder_stops_within_its_bound_whatever_its_fields() {
+        for factor in [0.0, 1.0, -3.0, f64::NAN, 1e300, f64::INFINITY] {
+            for (first, floor, ceiling) in [
+                (0.0, 0.0, f64::INFINITY),
+                (f64::NAN, f64::NAN, f64::INFINITY),
+                (0.0, 1e-10, f64::MAX),
+                (-1.0, -1.0, f64::NAN),
+            ] {
+                let tried = rungs_tried(JitterLadder {
+                    first,
+                    floor,
+                    factor,
+                    ceiling,
+                    rungs: u32::MAX,
+                });
+                assert!(tried.len() <= MAX_JITTER_RUNGS as usize);
+                assert!(tried.iter().all(|&j| j >= 0.0));
+                // After the first, every rung is at least the floor or not
+                // tried at all (a NaN rung stops the climb).
+                assert!(tried.iter().skip(1).all(|&j| j >= JITTER_FLOOR));
+            }
+        }
+    }
+
+    #[test]
+    fn a_ladder_after_a_rung_starts_at_the_next_one_and_passes_other_errors_on() {
+        let ladder = JitterLadder {
+            first: 0.0,
+            floor: 1e-10,
+            factor: 10.0,
+            ceiling: 1.5e-2,
+            rungs: 10,
+        };
+        let tried = rungs_tried(ladder);
+        assert_eq!(tried.len(), 10);
+        assert_eq!((tried[0], tried[1], tried[2]), (0.0, 1e-10, 1e-9));
+        assert_eq!(rungs_tried(ladder.after(1e-3)), vec![1e-2]);
+        assert!(rungs_tried(ladder.after(1e-2)).is_empty());
+        let mut calls = 0;
+        let r: Result<((), f64), Error> = ladder.climb(|_| {
+            calls += 1;
+            Err(Error::NumericalFailure)
+        });
+        assert_eq!((r, calls), (Err(Error::NumericalFailure), 1));
     }
 
     #[test]

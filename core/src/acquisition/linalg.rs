@@ -3,6 +3,7 @@
 //! configuration), so the index arithmetic here stays in bounds.
 
 use crate::Error;
+use crate::linalg::JitterLadder;
 
 /// a·b over the common length, with four partial sums so that the loop
 /// vectorises; the summation order is fixed, so results are reproducible.
@@ -49,27 +50,26 @@ pub(crate) fn cholesky(a: &mut [f64], n: usize) -> Result<(), Error> {
     Ok(())
 }
 
-/// Factorises the symmetric matrix `a` (n × n) into `l`, adding jitter
-/// 1e-10 × mean diagonal to the diagonal and multiplying it by 100 on each
-/// failure, up to 1e-2 × mean diagonal (Rasmussen & Williams 2006, §A.4).
+/// Factorises the symmetric matrix `a` (n × n) into `l`, adding to the
+/// diagonal a jitter relative to its mean diagonal d̄ along the crate's one
+/// ladder ([`JitterLadder::relative`]): 1e-10 d̄, ×100 per rung, up to
+/// 1e-2 d̄, so at most five factorisations (Rasmussen & Williams 2006,
+/// §A.4). For a d̄ so small that 1e-10 d̄ underflows the one rung is 1e-300.
 /// Returns the jitter used; `a` is left unchanged.
 pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result<f64, Error> {
     let mean_diag = (0..n).map(|i| a[i * n + i]).sum::<f64>() / n.max(1) as f64;
     if !(mean_diag > 0.0 && mean_diag.is_finite()) {
         return Err(Error::NotPositiveDefinite);
     }
-    let mut jitter = 1e-10 * mean_diag;
-    while jitter <= 1e-2 * mean_diag {
+    let ladder = JitterLadder::relative(mean_diag, 1e-10, 1e-2, 100.0, 5);
+    let ((), jitter) = ladder.climb(|jitter| {
         l[..n * n].copy_from_slice(&a[..n * n]);
         for i in 0..n {
             l[i * n + i] += jitter;
         }
-        if cholesky(l, n).is_ok() {
-            return Ok(jitter);
-        }
-        jitter *= 100.0;
-    }
-    Err(Error::NotPositiveDefinite)
+        cholesky(l, n)
+    })?;
+    Ok(jitter)
 }
 
 /// Solves L x = b in place for the lower-triangular n × n `l`.
@@ -135,5 +135,16 @@ mod tests {
         assert!(jitter > 0.0 && jitter <= 1e-2);
         assert_eq!(a, [1.0, 1.0, 1.0, 1.0]);
         assert!(cholesky_with_jitter(&[-1.0], &mut l, 1).is_err());
+    }
+
+    #[test]
+    fn a_matrix_of_subnormal_variances_is_factorised_at_the_floor_not_looped_on() {
+        // The covariance of a GP with σ² = 4.9e-324: 1e-10 × mean diagonal
+        // underflows to 0 (the ladder used to multiply 0 by 100 forever).
+        let a = [4.9e-324, 4.9e-324, 4.9e-324, 4.9e-324];
+        let mut l = [0.0; 4];
+        let jitter = cholesky_with_jitter(&a, &mut l, 2).unwrap();
+        assert_eq!(jitter, crate::linalg::JITTER_FLOOR);
+        assert!(l.iter().all(|v| v.is_finite()) && l[0] > 0.0 && l[3] > 0.0);
     }
 }

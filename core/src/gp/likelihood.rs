@@ -12,7 +12,7 @@
 //! (`KernelKind::slope_from_value`) for the traces, O(n² d).
 
 use super::MAX_DIM;
-use super::model::next_jitter;
+use super::model::ladder;
 use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
@@ -92,8 +92,7 @@ pub(super) fn log_likelihood(
     }
     // Factor of σ² κ + (σ_n² + jitter) I, along the jitter ladder.
     let l = &mut *scratch.l;
-    let mut jitter = data.base_jitter;
-    loop {
+    ladder(data.base_jitter).climb(|jitter| {
         for i in 0..n {
             let start = i * (i + 1) / 2;
             for j in 0..i {
@@ -101,14 +100,8 @@ pub(super) fn log_likelihood(
             }
             l[start + i] = s2 * kappa0 + (noise + jitter);
         }
-        match cholesky(l, n) {
-            Ok(()) => break,
-            Err(Error::NotPositiveDefinite) => {
-                jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
-            }
-            Err(e) => return Err(e),
-        }
-    }
+        cholesky(l, n)
+    })?;
 
     let alpha = &mut scratch.alpha[..n];
     alpha.copy_from_slice(&data.y[..n]);

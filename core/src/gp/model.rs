@@ -11,7 +11,7 @@ use super::{
 use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
-use crate::linalg::{self, cholesky_append_row, dot, packed_len, solve_lower};
+use crate::linalg::{self, JitterLadder, cholesky_append_row, dot, packed_len, solve_lower};
 use crate::random::Rng;
 
 mod sealed {
@@ -150,15 +150,19 @@ pub struct GpModel<S: Storage> {
     pub(super) y_scale: f64,
 }
 
-/// Next rung of the jitter ladder, None past `MAX_JITTER`.
-pub(super) fn next_jitter(jitter: f64) -> Option<f64> {
-    let next = if jitter < MIN_ESCALATED_JITTER {
-        MIN_ESCALATED_JITTER
-    } else {
-        10.0 * jitter
-    };
-    // 1.5: the ladder's products of ten are inexact.
-    (next <= 1.5 * MAX_JITTER).then_some(next)
+/// The GP's jitter ladder in standardised units ([`JitterLadder`], the
+/// crate's one escalation rule): from `base` (the configured jitter, which
+/// may be 0), raised to `MIN_ESCALATED_JITTER`, ×10 per rung, up to
+/// `MAX_JITTER` (×1.5: the products of ten are inexact). At most ten
+/// factorisations: the base, then 1e-10, 1e-9, …, 1e-2.
+pub(super) fn ladder(base: f64) -> JitterLadder {
+    JitterLadder {
+        first: base,
+        floor: MIN_ESCALATED_JITTER,
+        factor: 10.0,
+        ceiling: 1.5 * MAX_JITTER,
+        rungs: 10,
+    }
 }
 
 /// Row i of K + (σ_n² + jitter) I into `row[..=i]`; the one place kernel
@@ -179,8 +183,8 @@ pub(super) fn kernel_row(
     row[i] = kernel.value(xi, xi) + diagonal_extra;
 }
 
-/// Factorises the n × n kernel matrix row by row at `jitter`, escalating
-/// along the ladder on failure; returns the jitter that succeeded.
+/// Factorises the n × n kernel matrix row by row along `ladder`; returns
+/// the jitter that succeeded.
 pub(super) fn factorise(
     kernel: &Kernel,
     noise: f64,
@@ -188,17 +192,11 @@ pub(super) fn factorise(
     dim: usize,
     n: usize,
     l: &mut [f64],
-    mut jitter: f64,
+    ladder: JitterLadder,
 ) -> Result<f64, Error> {
-    loop {
-        match factorise_at(kernel, noise + jitter, x_unit, dim, n, l) {
-            Ok(()) => return Ok(jitter),
-            Err(Error::NotPositiveDefinite) => {
-                jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
-            }
-            Err(e) => return Err(e),
-        }
-    }
+    let ((), jitter) =
+        ladder.climb(|jitter| factorise_at(kernel, noise + jitter, x_unit, dim, n, l))?;
+    Ok(jitter)
 }
 
 fn factorise_at(
@@ -398,10 +396,16 @@ impl<S: Storage> GpModel<S> {
         );
         let mut jitter = self.jitter;
         if cholesky_append_row(parts.l, n).is_err() {
-            let escalated = next_jitter(self.jitter).ok_or(Error::NotPositiveDefinite);
-            match escalated.and_then(|j| {
-                factorise(&self.kernel, self.noise, parts.x_unit, d, n + 1, parts.l, j)
-            }) {
+            let escalation = ladder(self.config.fit.jitter).after(self.jitter);
+            match factorise(
+                &self.kernel,
+                self.noise,
+                parts.x_unit,
+                d,
+                n + 1,
+                parts.l,
+                escalation,
+            ) {
                 Ok(j) => jitter = j,
                 Err(e) => {
                     // Rebuild the previous factor: the same computation, so
@@ -601,19 +605,12 @@ impl<S: Storage> GpModel<S> {
         let (mean, rest) = rest.split_at_mut(m);
         let (eps, rest) = rest.split_at_mut(m);
         let chol = &mut rest[..m * (m + 1) / 2];
-        let mut jitter = self.config.fit.jitter;
-        loop {
+        let ((), jitter) = ladder(self.config.fit.jitter).climb(|jitter| {
             self.joint_standardised(points, m, mean, w, |i, j, c| {
                 chol[i * (i + 1) / 2 + j] = if i == j { c + jitter } else { c };
             })?;
-            match linalg::cholesky(chol, m) {
-                Ok(()) => break,
-                Err(Error::NotPositiveDefinite) => {
-                    jitter = next_jitter(jitter).ok_or(Error::NotPositiveDefinite)?;
-                }
-                Err(e) => return Err(e),
-            }
-        }
+            linalg::cholesky(chol, m)
+        })?;
         for sample in samples.chunks_exact_mut(m) {
             for e in eps.iter_mut() {
                 *e = rng.normal();
@@ -691,20 +688,21 @@ impl<S: Storage> GpModel<S> {
         let d = self.config.dim;
         let base = self.config.fit.jitter;
         let parts = self.layout.parts(self.storage.slice_mut());
-        let result = factorise(&kernel, noise, parts.x_unit, d, n, parts.l, base).and_then(|j| {
-            let z = &mut parts.z[..n];
-            for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
-                *zi = (yi - self.y_mean) / self.y_scale;
-            }
-            if z.iter().any(|v| !v.is_finite()) {
-                return Err(Error::NumericalFailure);
-            }
-            solve_lower(parts.l, n, z)?;
-            if z.iter().any(|v| !v.is_finite()) {
-                return Err(Error::NumericalFailure);
-            }
-            Ok(j)
-        });
+        let result =
+            factorise(&kernel, noise, parts.x_unit, d, n, parts.l, ladder(base)).and_then(|j| {
+                let z = &mut parts.z[..n];
+                for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
+                    *zi = (yi - self.y_mean) / self.y_scale;
+                }
+                if z.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NumericalFailure);
+                }
+                solve_lower(parts.l, n, z)?;
+                if z.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NumericalFailure);
+                }
+                Ok(j)
+            });
         match result {
             Ok(jitter) => {
                 self.kernel = kernel;
