@@ -50,6 +50,7 @@ const CRC_TABLE: [u32; 256] = crc_table();
 const fn crc_table() -> [u32; 256] {
     let mut table = [0u32; 256];
     let mut i = 0;
+    // Bound: 256 × 8 steps (a `while`: `for` is not allowed in a const fn).
     while i < 256 {
         let mut c = i as u32;
         let mut k = 0;

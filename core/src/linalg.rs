@@ -129,6 +129,7 @@ pub fn cholesky_append_row(l: &mut [f64], i: usize) -> Result<(), Error> {
 pub fn cholesky(l: &mut [f64], n: usize) -> Result<(), Error> {
     check_packed(l.len(), n)?;
     let mut i = 0;
+    // Bound: i rises by two up to n.
     while i + 1 < n {
         let start = row_start(i);
         let (previous, current) = l.split_at_mut(start);
@@ -300,6 +301,7 @@ pub fn invert_lower_in_place(l: &mut [f64], n: usize, temp: &mut [f64]) -> Resul
         row.iter_mut().for_each(|v| *v = 0.0);
         // Rows k and k + 1 together over their common prefix 0..=k.
         let mut k = 0;
+        // Bound: k rises by two up to i.
         while k + 1 < i {
             let mk = &previous[row_start(k)..row_start(k) + k + 1];
             let mk1 = &previous[row_start(k + 1)..row_start(k + 1) + k + 2];
@@ -328,6 +330,7 @@ pub fn gram_transpose_in_place(m: &mut [f64], n: usize, temp: &mut [f64]) -> Res
         let acc = &mut temp[..=i];
         acc.iter_mut().for_each(|v| *v = 0.0);
         let mut k = i;
+        // Bound: k rises by two up to n.
         while k + 1 < n {
             let mk = &m[row_start(k)..row_start(k) + k + 1];
             let mk1 = &m[row_start(k + 1)..row_start(k + 1) + k + 2];

@@ -442,6 +442,7 @@ impl<'a> Aces<'a> {
             } else {
                 continue;
             };
+            // Bound: j < k ≤ MAX_SLOTS and falls by one per step.
             while j > 0 && d2 < near[j - 1].0 {
                 near[j] = near[j - 1];
                 j -= 1;

@@ -375,6 +375,7 @@ pub(crate) fn value<P: Posterior>(
     }
     for i in 1..n {
         let mut j = i;
+        // Bound: j ≤ i < N ≤ MAX_REPRESENTERS and falls by one per step.
         while j > 0 && beta[order[j - 1]] > beta[order[j]] {
             order.swap(j - 1, j);
             j -= 1;
@@ -455,6 +456,7 @@ pub(crate) fn value<P: Posterior>(
                         continue;
                     }
                 }
+                // Bound: each step pops a line, and at most N were pushed.
                 while h >= 2 {
                     let (a, b) = (hull[h - 2], hull[h - 1]);
                     let (fa, ba, fb_, bb) = (fb[a][lane], beta[a], fb[b][lane], beta[b]);
@@ -472,6 +474,7 @@ pub(crate) fn value<P: Posterior>(
             let mut at = 0;
             for (j, &qj) in b.q.iter().enumerate() {
                 let t = qj - e[lane];
+                // Bound: `at` only rises, below h ≤ N over all outcomes.
                 while at + 1 < h {
                     let (cur, next) = (hull[at], hull[at + 1]);
                     if fb[next][lane] + beta[next] * t >= fb[cur][lane] + beta[cur] * t {

@@ -208,11 +208,14 @@ pub(crate) fn factorise<P: Posterior>(
     // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
     let tol = RELATIVE_TOLERANCE * largest;
     let mut rank = 0;
+    // Bound: each pass adds a member to the rank or stops (below), so at
+    // most rmax passes.
     while rank < rmax {
         // Candidates: the largest residual variances above the tolerance.
         let want = BATCH.min(rmax - rank);
         let mut piv = [0usize; BATCH];
         let mut np = 0;
+        // Bound: np rises by one per step up to want ≤ BATCH.
         while np < want {
             let (p, dp) = argmax_excluding(resid, &piv[..np]);
             if dp <= tol {

@@ -327,6 +327,8 @@ impl<'a> State<'a> {
         let mut best_value = sanitise(f(start));
         let mut evaluations = 1;
         let mut generation = 0u32;
+        // Bound: every pass evaluates count ≥ 1 candidates (or stops), so at
+        // most max_evaluations − 1 passes.
         while evaluations < config.max_evaluations {
             let count = self.lambda.min(config.max_evaluations - evaluations);
             for k in 0..count {

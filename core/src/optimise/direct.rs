@@ -210,6 +210,8 @@ impl<'a> Search<'a> {
         self.rects[2 * d] = g;
         self.rects[2 * d + 1] = 0.0;
         self.count = 1;
+        // Bound: a pass that evaluates nothing stops (below), so at most
+        // `capacity` passes.
         while self.evaluations < self.capacity {
             let selected = self.select();
             let before = self.evaluations;
@@ -272,6 +274,7 @@ impl<'a> Search<'a> {
                 continue;
             }
             let (x, y) = (self.size(t), self.value(c as usize));
+            // Bound: each step pops a hull point; at most one is pushed per class.
             while top >= 2 {
                 let (ta, tb) = (self.hull[top - 2] as usize, self.hull[top - 1] as usize);
                 let (xa, ya) = (self.size(ta), self.point_value(ta));

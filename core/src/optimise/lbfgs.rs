@@ -189,6 +189,8 @@ pub fn minimise_objective<O: Objective>(
     let mut head = 0usize;
     let mut count = 0usize;
 
+    // Bound: `iterations` rises by one per pass (or the pass stops), so at
+    // most max_iterations passes.
     while report.iterations < config.max_iterations {
         if projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance {
             report.converged = true;
