@@ -32,6 +32,9 @@ pub trait Posterior {
     ///
     /// Errors: `x` of the wrong length or not finite, `w` too short.
     fn whiten(&self, x: &[f64], w: &mut [f64]) -> Result<f64, Error>;
-    /// Length scale of input dimension `i`, in that input's user units.
-    fn length_scale(&self, i: usize) -> f64;
+    /// Σ ((a_i − b_i) / ℓ_i)² over the first min(|a|, |b|) inputs: the
+    /// squared distance in length scales, which no unit of an input changes.
+    /// Computed in the model's own normalised coordinates, so that it
+    /// neither underflows nor overflows for boxes of any width.
+    fn squared_distance_in_length_scales(&self, a: &[f64], b: &[f64]) -> f64;
 }

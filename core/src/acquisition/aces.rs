@@ -422,17 +422,12 @@ impl<'a> Aces<'a> {
         let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];
         let k = self.config.n_neighbours.min(self.n_active);
         let ds = self.config.context_dim;
-        let mut inv_l2 = [0.0; MAX_DIM];
-        for (i, v) in inv_l2[..ds].iter_mut().enumerate() {
-            let l = posterior.length_scale(i);
-            *v = 1.0 / (l * l);
-        }
         let mut filled = 0;
+        // Distances in length scales, formed by the model in its unit box:
+        // a context box of any width (1e-300 as well as 1e300) ranks alike.
         for c in 0..self.n_active {
             let sc = &self.contexts[c * ds..(c + 1) * ds];
-            let d2: f64 = (0..ds)
-                .map(|i| (x[i] - sc[i]) * (x[i] - sc[i]) * inv_l2[i])
-                .sum();
+            let d2 = posterior.squared_distance_in_length_scales(&x[..ds], sc);
             // Insertion into the sorted k best; strict < keeps lower indices first.
             let mut j = if filled < k {
                 filled += 1;

@@ -192,7 +192,11 @@ impl Posterior for DenseGp {
             .map(|(a, b)| a * b)
             .sum())
     }
-    fn length_scale(&self, i: usize) -> f64 {
-        self.length_scales[i]
+    fn squared_distance_in_length_scales(&self, a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .zip(&self.length_scales)
+            .map(|((x, y), l)| ((x - y) / l).powi(2))
+            .sum()
     }
 }

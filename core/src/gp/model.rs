@@ -803,11 +803,17 @@ impl<S: Storage> Posterior for GpModel<S> {
         self.whiten_unit(&u, w)
     }
 
-    fn length_scale(&self, i: usize) -> f64 {
-        if i < self.config.dim {
-            self.length_scales[i] * (self.config.upper[i] - self.config.lower[i])
-        } else {
-            f64::NAN
+    /// In unit-box coordinates with the unit-box length scales: for the
+    /// first k = min(|a|, |b|, d) inputs, Σ (u(a_i) − u(b_i))² / ℓ̃_i², the
+    /// kernel's own scaled distance on those inputs.
+    fn squared_distance_in_length_scales(&self, a: &[f64], b: &[f64]) -> f64 {
+        let k = self.config.dim.min(a.len()).min(b.len());
+        let mut ua = [0.0; MAX_DIM];
+        let mut ub = [0.0; MAX_DIM];
+        for i in 0..k {
+            ua[i] = unit(&self.config, i, a[i]);
+            ub[i] = unit(&self.config, i, b[i]);
         }
+        self.kernel.scaled_squared_distance(&ua[..k], &ub[..k])
     }
 }

@@ -543,8 +543,15 @@ fn user_units_convert_to_and_from_the_internal_units() {
     let back = gp.hyperparameters();
     for i in 0..2 {
         assert!(relative_error(back.length_scales[i], h.length_scales[i]) < 1e-15);
-        assert!(relative_error(Posterior::length_scale(&gp, i), h.length_scales[i]) < 1e-15);
     }
+    // The seam's distance is in the user's length scales.
+    let (a, b) = ([0.5, 2.5], [-0.25, 4.0]);
+    let want =
+        ((a[0] - b[0]) / h.length_scales[0]).powi(2) + ((a[1] - b[1]) / h.length_scales[1]).powi(2);
+    let got = Posterior::squared_distance_in_length_scales(&gp, &a, &b);
+    assert!(relative_error(got, want) < 1e-14, "{got} vs {want}");
+    let first = Posterior::squared_distance_in_length_scales(&gp, &a[..1], &b);
+    assert!(relative_error(first, ((a[0] - b[0]) / h.length_scales[0]).powi(2)) < 1e-14);
     assert!(relative_error(back.noise_variance, 0.5) < 1e-15);
 }
 
