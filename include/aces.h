@@ -66,6 +66,11 @@ typedef enum aces_status {
   ACES_ERR_OUT_OF_MEMORY = 16,
   // The library panicked; a bug. Hosted builds catch it at the boundary.
   ACES_ERR_PANIC = 17,
+  // A reward too far from the others to be represented: with
+  // `ACES_REFIT_FIXED` rewards are only centred, and |reward − mean|
+  // must stay below DBL_MAX (about ±8.9e307 always passes). Fitted
+  // hyperparameters accept every finite reward.
+  ACES_ERR_REWARD_RANGE = 18,
 } aces_status;
 
 // How the next trial is chosen (`aces_config.strategy`).
@@ -198,8 +203,9 @@ enum aces_status aces_config_default(struct aces_config *out);
 // `config` null or pointing to an `aces_config`; `field` null or writable.
 enum aces_status aces_config_validate(const struct aces_config *config, const char **field);
 
-// Bytes of the block `aces_init` needs for `config`; 0 when `config` is
-// null or invalid (`aces_config_validate` says why).
+// Bytes of the block `aces_init` needs for `config`; 0 exactly when
+// `config` is null or `aces_config_validate` refuses it (and says why):
+// validation includes the sizing.
 //
 // # Safety
 // `config` null or pointing to an `aces_config`.
@@ -240,7 +246,10 @@ void aces_free(struct aces_optimizer *opt);
 
 // Chooses the next trial: context (`context_len` = `context_dim`) and
 // parameters (`params_len` = `param_dim`). Strategies that do not choose
-// the context (random, UCB, entropy search) draw it uniformly.
+// the context (random, UCB, entropy search) draw it uniformly. Refuses
+// with `ACES_ERR_CAPACITY_EXHAUSTED` when `capacity` trials were told (the
+// trial could not be told). On `ACES_OK` every value is finite and inside
+// its box.
 //
 // # Safety
 // `opt` null or live; each array null or holding its stated length.
@@ -250,7 +259,8 @@ enum aces_status aces_select(struct aces_optimizer *opt,
                              double *params,
                              size_t params_len);
 
-// Chooses parameters for the given context (from the environment).
+// Chooses parameters for the given context (from the environment); errors
+// as `aces_select`.
 //
 // # Safety
 // As [`aces_select`].
@@ -261,7 +271,9 @@ enum aces_status aces_select_params(struct aces_optimizer *opt,
                                     size_t params_len);
 
 // Records the outcome of a trial: the reward observed at context and
-// parameters (both within their boxes, all finite).
+// parameters (both within their boxes, all finite). Every finite reward is
+// accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
+// the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
 //
 // # Safety
 // As [`aces_select`].
@@ -279,7 +291,7 @@ enum aces_status aces_tell(struct aces_optimizer *opt,
 size_t aces_trial_count(const struct aces_optimizer *opt);
 
 // The upper-level policy's parameters for a context (C-REPS trained on all
-// trials so far).
+// trials so far); on `ACES_OK` finite and inside the parameter box.
 //
 // # Safety
 // As [`aces_select`].
@@ -290,7 +302,9 @@ enum aces_status aces_policy(struct aces_optimizer *opt,
                              size_t params_len);
 
 // The GP's posterior mean and variance of the reward at context and
-// parameters, in reward units.
+// parameters, in reward units: finite on `ACES_OK`, and
+// `ACES_ERR_NUMERICAL_FAILURE` when either exceeds DBL_MAX (the variance
+// of rewards of order 1e154 and above).
 //
 // # Safety
 // As [`aces_select`]; `mean` and `variance` null or writable.
@@ -302,7 +316,9 @@ enum aces_status aces_predict(struct aces_optimizer *opt,
                               double *mean,
                               double *variance);
 
-// The GP's current hyperparameters, in user units.
+// The GP's current hyperparameters, in user units: finite on `ACES_OK`,
+// and `ACES_ERR_NUMERICAL_FAILURE` when the signal or noise variance
+// exceeds DBL_MAX in reward units (rewards of order 1e154 and above).
 //
 // # Safety
 // `opt` null or live; `out` null or writable.

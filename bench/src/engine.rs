@@ -55,7 +55,8 @@ fn paper(strategy: Strategy, neighbours: usize, capacity: usize) -> Config {
 }
 
 fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize) {
-    let config = paper(strategy, neighbours, n);
+    // Room for one more trial: a full optimiser refuses to select.
+    let config = paper(strategy, neighbours, n + 1);
     let mut buffer = vec![0.0; Optimizer::required_len(&config).expect("valid bench config")];
     let mut opt = Optimizer::new(&config, &mut buffer).expect("buffer sized by required_len");
     for (s, th, r) in trials(n) {

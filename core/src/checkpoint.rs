@@ -441,13 +441,8 @@ fn parse<'b>(c: &Config, bytes: &'b [u8]) -> Result<State<'b>, Error> {
     )?;
     h.signal_variance = r.f64()?;
     h.noise_variance = r.f64()?;
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    corrupt_unless(
-        h.length_scales[..dc + dp].iter().all(|&l| positive(l))
-            && positive(h.signal_variance)
-            && h.noise_variance.is_finite()
-            && h.noise_variance >= 0.0,
-    )?;
+    // The GP's one hyperparameter rule, in its stored units.
+    corrupt_unless(crate::gp::validate_hyperparameters(&h, dc + dp).is_ok())?;
     let jitter = r.f64()?;
     corrupt_unless(jitter.is_finite() && jitter >= 0.0)?;
     let observations = r.clone();
@@ -911,6 +906,59 @@ mod tests {
                 "{name}"
             );
         }
+    }
+
+    #[test]
+    fn a_resealed_subnormal_signal_variance_loads_and_selects_in_bounded_time() {
+        // σ² = 4.9e-324 with the fit not due: the next ACES selection reached
+        // the jitter loop that never ended.
+        let (c, good) = saved(5, 6);
+        let state = HEADER_LEN + 8 * count_words(&c).unwrap();
+        let mut bad = good.clone();
+        bad[state + 16..state + 24].copy_from_slice(&6u64.to_le_bytes());
+        let s2 = state + 8 * (1 + COUNTERS + 3);
+        bad[s2..s2 + 8].copy_from_slice(&4.9e-324f64.to_bits().to_le_bytes());
+        reseal(&mut bad);
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
+        assert_eq!(
+            o.gp.standardised_hyperparameters().signal_variance,
+            4.9e-324
+        );
+        let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+        o.select(&mut s, &mut t).unwrap();
+        assert!(t[0].is_finite() && (0.0..=2.0).contains(&t[0]));
+    }
+
+    #[test]
+    fn a_resealed_checkpoint_whose_variance_overflows_predicts_an_error_not_infinity() {
+        // σ² = 1e300 in standardised units and rewards a million times
+        // larger: the variance in reward units is beyond f64::MAX, and
+        // `predict` returned it as inf.
+        let (c, good) = saved(5, 6);
+        let state = HEADER_LEN + 8 * count_words(&c).unwrap();
+        let obs = state + 8 * state_words(3);
+        let mut bad = good.clone();
+        let s2 = state + 8 * (1 + COUNTERS + 3);
+        bad[s2..s2 + 8].copy_from_slice(&1e300f64.to_bits().to_le_bytes());
+        for i in 0..6 {
+            let at = obs + 8 * (4 * i + 3);
+            let r = f64::from_le_bytes(bad[at..at + 8].try_into().unwrap());
+            bad[at..at + 8].copy_from_slice(&(r * 1e6).to_bits().to_le_bytes());
+        }
+        reseal(&mut bad);
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
+        let (_, scale) = o.gp.output_standardisation();
+        assert!(
+            scale * scale * 1e300 > f64::MAX,
+            "the test needs an overflow"
+        );
+        assert_eq!(
+            o.predict(&[1.0, 1.0], &[2.0]).err(),
+            Some(Error::NumericalFailure)
+        );
+        assert_eq!(o.hyperparameters().err(), Some(Error::NumericalFailure));
     }
 
     #[test]

@@ -32,6 +32,12 @@ pub enum Error {
     CheckpointVersion,
     /// A checkpoint was written for a different configuration.
     CheckpointMismatch,
+    /// A reward too far from the others to be represented: with fixed
+    /// hyperparameters outputs are only centred, so |y − ȳ| must not
+    /// exceed f64::MAX (rewards up to about ±8.9e307 always pass). Fitted
+    /// hyperparameters standardise the outputs and accept every finite
+    /// reward.
+    RewardRange,
 }
 
 impl fmt::Display for Error {
@@ -58,6 +64,7 @@ impl fmt::Display for Error {
             Error::CheckpointMismatch => {
                 f.write_str("checkpoint written for another configuration")
             }
+            Error::RewardRange => f.write_str("reward too far from the others to be represented"),
         }
     }
 }

@@ -47,6 +47,7 @@
 extern crate std;
 
 pub mod acquisition;
+mod bounds;
 pub mod checkpoint;
 pub mod engine;
 pub mod error;

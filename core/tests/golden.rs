@@ -111,7 +111,7 @@ fn run(config: &Config, trials: usize) -> Digests {
         let (mean, variance) = opt.predict(&s, &th).expect("predict");
         predictions.f64s(&[mean, variance]);
     }
-    let h = opt.hyperparameters();
+    let h = opt.hyperparameters().expect("hyperparameters");
     predictions.f64s(&h.length_scales[..4]);
     predictions.f64s(&[h.signal_variance, h.noise_variance]);
 

@@ -258,8 +258,9 @@ fn field_name(name: &'static str) -> *const c_char {
     )
 }
 
-/// Bytes of the block `aces_init` needs for `config`; 0 when `config` is
-/// null or invalid (`aces_config_validate` says why).
+/// Bytes of the block `aces_init` needs for `config`; 0 exactly when
+/// `config` is null or `aces_config_validate` refuses it (and says why):
+/// validation includes the sizing.
 ///
 /// # Safety
 /// `config` null or pointing to an `aces_config`.
@@ -421,7 +422,10 @@ pub unsafe extern "C" fn aces_free(opt: *mut aces_optimizer) {
 
 /// Chooses the next trial: context (`context_len` = `context_dim`) and
 /// parameters (`params_len` = `param_dim`). Strategies that do not choose
-/// the context (random, UCB, entropy search) draw it uniformly.
+/// the context (random, UCB, entropy search) draw it uniformly. Refuses
+/// with `ACES_ERR_CAPACITY_EXHAUSTED` when `capacity` trials were told (the
+/// trial could not be told). On `ACES_OK` every value is finite and inside
+/// its box.
 ///
 /// # Safety
 /// `opt` null or live; each array null or holding its stated length.
@@ -483,7 +487,8 @@ unsafe fn context_to_params(
     })
 }
 
-/// Chooses parameters for the given context (from the environment).
+/// Chooses parameters for the given context (from the environment); errors
+/// as `aces_select`.
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -504,7 +509,9 @@ pub unsafe extern "C" fn aces_select_params(
 }
 
 /// Records the outcome of a trial: the reward observed at context and
-/// parameters (both within their boxes, all finite).
+/// parameters (both within their boxes, all finite). Every finite reward is
+/// accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
+/// the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -547,7 +554,7 @@ pub unsafe extern "C" fn aces_trial_count(opt: *const aces_optimizer) -> usize {
 }
 
 /// The upper-level policy's parameters for a context (C-REPS trained on all
-/// trials so far).
+/// trials so far); on `ACES_OK` finite and inside the parameter box.
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -568,7 +575,9 @@ pub unsafe extern "C" fn aces_policy(
 }
 
 /// The GP's posterior mean and variance of the reward at context and
-/// parameters, in reward units.
+/// parameters, in reward units: finite on `ACES_OK`, and
+/// `ACES_ERR_NUMERICAL_FAILURE` when either exceeds DBL_MAX (the variance
+/// of rewards of order 1e154 and above).
 ///
 /// # Safety
 /// As [`aces_select`]; `mean` and `variance` null or writable.
@@ -607,7 +616,9 @@ pub unsafe extern "C" fn aces_predict(
     })
 }
 
-/// The GP's current hyperparameters, in user units.
+/// The GP's current hyperparameters, in user units: finite on `ACES_OK`,
+/// and `ACES_ERR_NUMERICAL_FAILURE` when the signal or noise variance
+/// exceeds DBL_MAX in reward units (rewards of order 1e154 and above).
 ///
 /// # Safety
 /// `opt` null or live; `out` null or writable.
@@ -621,7 +632,7 @@ pub unsafe extern "C" fn aces_hyperparameters(
             // SAFETY: forwarded contract.
             let o = unsafe { handle_ref(opt) }?;
             check_ptr(out.cast_const())?;
-            let h = aces_gp_hyperparameters::from_rust(&o.inner.hyperparameters());
+            let h = aces_gp_hyperparameters::from_rust(&o.inner.hyperparameters()?);
             // SAFETY: checked non-null and aligned.
             unsafe { out.write(h) };
             Ok(())
@@ -779,6 +790,62 @@ mod tests {
         });
         assert_eq!(status, ACES_ERR_PANIC);
         assert_eq!(guard(ACES_ERR_PANIC, || ACES_OK), ACES_OK);
+    }
+
+    #[test]
+    fn validation_succeeds_exactly_when_required_bytes_is_nonzero() {
+        let mut base = core::mem::MaybeUninit::<aces_config>::uninit();
+        // SAFETY: a valid pointer to writable memory for the struct.
+        assert_eq!(unsafe { aces_config_default(base.as_mut_ptr()) }, ACES_OK);
+        // SAFETY: initialised by the call above.
+        let base = unsafe { base.assume_init() };
+        let counts = [0, 1, 7, 1 << 16, 1 << 24, u32::MAX / 2, u32::MAX];
+        let mut configs = vec![base];
+        for &v in &counts {
+            for set in [
+                (|c: &mut aces_config, v| c.capacity = v) as fn(&mut aces_config, u32),
+                |c, v| c.n_contexts = v,
+                |c, v| c.n_trial_points = v,
+                |c, v| c.n_samples = v,
+                |c, v| c.n_outcomes = v,
+                |c, v| c.inner_evaluations = v,
+                |c, v| c.strategy = v % 5,
+            ] {
+                let mut c = base;
+                set(&mut c, v);
+                configs.push(c);
+                c.strategy = 1;
+                configs.push(c);
+            }
+        }
+        for (lo, hi) in [(-1e308, 1e308), (0.0, 1e-300), (1.0, 1.0)] {
+            let mut c = base;
+            c.context_lower[0] = lo;
+            c.context_upper[0] = hi;
+            configs.push(c);
+        }
+        let (mut valid, mut invalid) = (0, 0);
+        for c in &configs {
+            let mut field: *const c_char = core::ptr::null();
+            // SAFETY: valid pointers to a config and a writable field.
+            let status = unsafe { aces_config_validate(c, &mut field) };
+            // SAFETY: as above.
+            let bytes = unsafe { aces_required_bytes(c) };
+            assert_eq!(status == ACES_OK, bytes > 0, "{c:?}");
+            if status == ACES_OK {
+                valid += 1;
+            } else {
+                assert_eq!(status, ACES_ERR_INVALID_CONFIG);
+                // SAFETY: a static NUL-terminated name from `field_name`.
+                let name = unsafe { core::ffi::CStr::from_ptr(field) };
+                assert_ne!(name.to_bytes(), b"(field)", "{c:?}");
+                invalid += 1;
+            }
+        }
+        assert!(
+            valid > 10 && invalid > 10,
+            "{valid} valid, {invalid} invalid"
+        );
     }
 
     #[test]

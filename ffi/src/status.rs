@@ -46,6 +46,11 @@ pub enum aces_status {
     ACES_ERR_OUT_OF_MEMORY = 16,
     /// The library panicked; a bug. Hosted builds catch it at the boundary.
     ACES_ERR_PANIC = 17,
+    /// A reward too far from the others to be represented: with
+    /// `ACES_REFIT_FIXED` rewards are only centred, and |reward − mean|
+    /// must stay below DBL_MAX (about ±8.9e307 always passes). Fitted
+    /// hyperparameters accept every finite reward.
+    ACES_ERR_REWARD_RANGE = 18,
 }
 
 impl From<Error> for aces_status {
@@ -64,12 +69,13 @@ impl From<Error> for aces_status {
             Error::CheckpointCorrupt => aces_status::ACES_ERR_CHECKPOINT_CORRUPT,
             Error::CheckpointVersion => aces_status::ACES_ERR_CHECKPOINT_VERSION,
             Error::CheckpointMismatch => aces_status::ACES_ERR_CHECKPOINT_MISMATCH,
+            Error::RewardRange => aces_status::ACES_ERR_REWARD_RANGE,
         }
     }
 }
 
 /// Every status with its message, in code order; the messages are C strings.
-const MESSAGES: [(aces_status, &str); 18] = [
+const MESSAGES: [(aces_status, &str); 19] = [
     (aces_status::ACES_OK, "ok\0"),
     (
         aces_status::ACES_ERR_NULL_POINTER,
@@ -127,6 +133,10 @@ const MESSAGES: [(aces_status, &str); 18] = [
         aces_status::ACES_ERR_PANIC,
         "internal error (panic caught)\0",
     ),
+    (
+        aces_status::ACES_ERR_REWARD_RANGE,
+        "reward too far from the others to be represented\0",
+    ),
 ];
 
 /// The message of a status code as a C string; any other integer gives
@@ -174,6 +184,7 @@ mod tests {
             Error::CheckpointCorrupt,
             Error::CheckpointVersion,
             Error::CheckpointMismatch,
+            Error::RewardRange,
         ];
         let codes: std::vec::Vec<i32> = errors
             .iter()

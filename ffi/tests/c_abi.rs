@@ -165,7 +165,7 @@ fn every_bad_input_gives_its_code_and_changes_nothing() {
         "{out}"
     );
     // Each failure code of the API is exercised at least once.
-    for code in [1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 13, 14, 15] {
+    for code in [1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 12, 13, 14, 15, 18] {
         let needle = format!("expected {code} ");
         assert!(
             checks.iter().any(|l| l.contains(&needle)),

@@ -3,6 +3,7 @@
  * trial count did not change and that the whole state did not change (the
  * checkpoint bytes before and after are equal). Prints one line per check
  * and "N passed, M failed"; exits non-zero on any failure. C99, no malloc. */
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -13,7 +14,7 @@
 #define MEM_BYTES (1u << 20)
 #define SNAP_BYTES (16u << 10)
 
-static union { double align; unsigned char bytes[MEM_BYTES]; } mem, mem_other;
+static union { double align; unsigned char bytes[MEM_BYTES]; } mem, mem_other, mem_big;
 static union { double align; unsigned char bytes[SNAP_BYTES]; } before, after, ckpt;
 static union { double align; unsigned char bytes[64]; } unaligned;
 
@@ -93,6 +94,34 @@ int main(void) {
     CHECK_INIT("init len=required-1", ACES_ERR_BUFFER_TOO_SMALL, aces_init(mem.bytes, need - 1, &cfg, out));
     CHECK_INIT("init invalid config", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
 
+    /* Validation and sizing agree: what validates can be sized, and what
+     * cannot be sized names its field. */
+    bad = cfg;
+    bad.capacity = UINT32_MAX;
+    field = "";
+    st = aces_config_validate(&bad, &field);
+    report("config_validate capacity=UINT32_MAX", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "capacity") == 0);
+    report("required_bytes capacity=UINT32_MAX is 0", aces_required_bytes(&bad) == 0 ? ACES_OK : ACES_ERR_PANIC,
+           ACES_OK, 1);
+    CHECK_INIT("init capacity=UINT32_MAX", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    bad = cfg;
+    bad.context_lower[0] = -1e308; /* the width overflows */
+    bad.context_upper[0] = 1e308;
+    field = "";
+    st = aces_config_validate(&bad, &field);
+    report("config_validate context box [-1e308, 1e308]", st, ACES_ERR_INVALID_CONFIG,
+           strcmp(field, "context_upper") == 0);
+    report("required_bytes context box [-1e308, 1e308] is 0",
+           aces_required_bytes(&bad) == 0 ? ACES_OK : ACES_ERR_PANIC, ACES_OK, 1);
+    bad = cfg;
+    bad.has_hyperparameters = 1;
+    for (i = 0; i < ACES_MAX_DIM; i++) bad.hyperparameters.length_scales[i] = 0.5;
+    bad.hyperparameters.signal_variance = 1.0;
+    bad.hyperparameters.noise_variance = 0.0;
+    field = "";
+    st = aces_config_validate(&bad, &field);
+    report("config_validate noise_variance=0", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "hyperparameters") == 0);
+
     /* Hosted allocation: a valid configuration larger than any memory. */
     bad = cfg;
     bad.capacity = 200000;
@@ -144,6 +173,35 @@ int main(void) {
     report("failed calls leave outputs untouched", ACES_OK, ACES_OK, all_untouched);
     CHECK("hyperparameters ok", ACES_OK, aces_hyperparameters(opt, &hp));
 
+    /* Rewards of any finite size are accepted; results that overflow in
+     * reward units are an error, never infinity. */
+    {
+        aces_optimizer *big = NULL;
+        double a[2], b[2];
+        if (aces_init(mem_big.bytes, MEM_BYTES, &cfg, &big) != ACES_OK) return 1;
+        for (i = 0; i < 2; i++) {
+            if (aces_select(big, a, 2, b, 2) != ACES_OK) return 1;
+            st = aces_tell(big, a, 2, b, 2, i == 0 ? 1e155 : -1e155);
+            report("tell reward=1e155 accepted", st, ACES_OK, 1);
+        }
+        {
+            aces_optimizer *opt = big; /* for CHECK */
+            CHECK("hyperparameters beyond DBL_MAX", ACES_ERR_NUMERICAL_FAILURE, aces_hyperparameters(opt, &hp));
+            CHECK("predict variance beyond DBL_MAX", ACES_ERR_NUMERICAL_FAILURE,
+                  aces_predict(opt, s, 2, theta, 2, &mean, &var));
+        }
+    }
+    {
+        aces_config fixed = cfg;
+        aces_optimizer *opt = NULL;
+        fixed.refit = ACES_REFIT_FIXED;
+        if (aces_init(mem_big.bytes, MEM_BYTES, &fixed, &opt) != ACES_OK) return 1;
+        if (aces_tell(opt, s, 2, theta, 2, DBL_MAX) != ACES_OK) return 1;
+        if (aces_tell(opt, s, 2, theta, 2, DBL_MAX) != ACES_OK) return 1;
+        CHECK("tell fixed hyperparameters, reward -DBL_MAX after two DBL_MAX", ACES_ERR_REWARD_RANGE,
+              aces_tell(opt, s, 2, theta, 2, -DBL_MAX));
+    }
+
     /* Checkpoints. */
     CHECK("save len=10", ACES_ERR_BUFFER_TOO_SMALL, aces_save(opt, ckpt.bytes, 10, &n));
     CHECK("save buf=NULL", ACES_ERR_NULL_POINTER, aces_save(opt, NULL, SNAP_BYTES, &n));
@@ -173,6 +231,15 @@ int main(void) {
         if (aces_tell(opt, s, 2, theta, 2, -1.0) != ACES_OK) return 1;
     }
     CHECK("tell beyond capacity", ACES_ERR_CAPACITY_EXHAUSTED, aces_tell(opt, s, 2, theta, 2, -1.0));
+    out2[0] = out2[1] = -7.0;
+    {
+        double a[2] = {-7.0, -7.0};
+        CHECK("select on a full optimiser", ACES_ERR_CAPACITY_EXHAUSTED, aces_select(opt, a, 2, out2, 2));
+        CHECK("select_params on a full optimiser", ACES_ERR_CAPACITY_EXHAUSTED,
+              aces_select_params(opt, s, 2, out2, 2));
+        report("refused selections leave outputs untouched", ACES_OK, ACES_OK,
+               a[0] == -7.0 && out2[0] == -7.0 && out2[1] == -7.0);
+    }
 
     /* Calls without an optimiser. */
     report("trial_count NULL is 0", aces_trial_count(NULL) == 0 ? ACES_OK : ACES_ERR_PANIC, ACES_OK, 1);

@@ -150,42 +150,59 @@ impl AcesConfig {
     /// field that drives it.
     pub fn required_len(&self) -> Result<usize, Error> {
         self.validate()?;
+        let parts = self.parts();
+        for (len, field) in parts {
+            if len == usize::MAX {
+                return Err(Error::InvalidConfig(field));
+            }
+        }
+        let total = parts
+            .iter()
+            .fold(0usize, |t, (len, _)| t.saturating_add(*len));
+        if total == usize::MAX {
+            return Err(Error::InvalidConfig(largest(&parts)));
+        }
+        Ok(total)
+    }
+
+    /// The parts of the storage (saturating sizes), each with the field
+    /// that drives it: the contexts and their cores, the base draws, the
+    /// kept samples, the whitened representers of the slots, and one
+    /// scratch region shared by preparation and evaluation.
+    pub(crate) fn parts(&self) -> [(usize, &'static str); 5] {
         let s = self.sizes();
         let contexts = self.n_contexts.saturating_mul(
             self.context_dim
                 .saturating_add(1)
                 .saturating_add(s.core_len()),
         );
-        let base = s.base_len();
-        let slots = self.n_slots().saturating_mul(s.whitened_len());
         let prepare = s
             .prepare_work_len()
             .saturating_add(self.thompson().work_len());
         let eval = s.eval_work_len();
-        let kept = self.kept_len();
-        for (len, field) in [
+        let scratch = if prepare >= eval {
+            (prepare, "n_trial_points")
+        } else {
+            (eval, "n_outcomes")
+        };
+        [
             (contexts, "n_contexts"),
-            (base, "n_samples"),
-            (kept, "n_samples"),
-            (slots, "capacity"),
-            (prepare, "n_trial_points"),
-            (eval, "n_outcomes"),
-        ] {
-            if len == usize::MAX {
-                return Err(Error::InvalidConfig(field));
-            }
-        }
-        // Preparation and evaluation share one scratch region.
-        let total = contexts
-            .saturating_add(base)
-            .saturating_add(kept)
-            .saturating_add(slots)
-            .saturating_add(prepare.max(eval));
-        if total == usize::MAX {
-            return Err(Error::InvalidConfig("capacity"));
-        }
-        Ok(total)
+            (s.base_len(), "n_samples"),
+            (self.kept_len(), "n_samples"),
+            (self.n_slots().saturating_mul(s.whitened_len()), "capacity"),
+            scratch,
+        ]
     }
+}
+
+/// The field of the largest part (the first of equals).
+pub(crate) fn largest(parts: &[(usize, &'static str)]) -> &'static str {
+    parts
+        .iter()
+        .fold((0, "capacity"), |best, &(len, field)| {
+            if len > best.0 { (len, field) } else { best }
+        })
+        .1
 }
 
 /// ACES / ES acquisition state for one selection; storage borrowed.

@@ -1,6 +1,7 @@
 //! The engine's configuration: plain data, validated once.
 
 use crate::Error;
+use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
 
 /// Largest context dimension.
@@ -66,7 +67,9 @@ pub struct Config {
     pub kernel: KernelKind,
     pub refit: Refit,
     /// Initial hyperparameters (user units); kept when `refit` is `Fixed`.
-    /// None: the GP's defaults relative to the box.
+    /// None: the GP's defaults relative to the box. Every value finite and
+    /// positive (σ_n² included) and each length scale usable over its box
+    /// (the GP's one rule, `validate`).
     pub hyperparameters: Option<Hyperparameters>,
     pub seed: u64,
 }
@@ -125,8 +128,18 @@ impl Config {
         Ok(c)
     }
 
-    /// Checks every field; Err(InvalidConfig(name)) names the first bad one.
+    /// Checks every field and that the storage it needs can exist:
+    /// Ok exactly when [`super::Optimizer::required_len`] is Ok, because it
+    /// is that computation. Err(InvalidConfig(name)) names the first bad
+    /// field, always one of this struct's (as the C header spells them).
     pub fn validate(&self) -> Result<(), Error> {
+        super::Optimizer::required_len(self).map(|_| ())
+    }
+
+    /// The rules on the fields themselves, before any sizing: dimensions,
+    /// the boxes (the crate's one box rule, [`crate::bounds::check`]), the
+    /// counts.
+    pub(super) fn check_fields(&self) -> Result<(), Error> {
         let (ds, dp) = (self.context_dim, self.param_dim);
         if ds == 0 || ds > MAX_CONTEXT_DIM {
             return Err(Error::InvalidConfig("context_dim"));
@@ -180,18 +193,8 @@ impl Config {
                 return Err(Error::InvalidConfig(name));
             }
         }
-        if let Some(h) = &self.hyperparameters {
-            let ok = h.length_scales[..ds + dp]
-                .iter()
-                .all(|l| l.is_finite() && *l > 0.0)
-                && h.signal_variance.is_finite()
-                && h.signal_variance > 0.0
-                && h.noise_variance.is_finite()
-                && h.noise_variance > 0.0;
-            if !ok {
-                return Err(Error::InvalidConfig("hyperparameters"));
-            }
-        }
+        // The hyperparameters are checked by the GP's rule where the GP's
+        // configuration is sized (`Optimizer::required_len`).
         Ok(())
     }
 }
@@ -202,15 +205,10 @@ fn check_box(
     lo: &'static str,
     hi: &'static str,
 ) -> Result<(), Error> {
-    if lower.iter().any(|v| !v.is_finite()) {
-        return Err(Error::InvalidConfig(lo));
-    }
-    if upper
-        .iter()
-        .zip(lower)
-        .any(|(u, l)| !u.is_finite() || u <= l)
-    {
-        return Err(Error::InvalidConfig(hi));
-    }
-    Ok(())
+    crate::bounds::check(lower, upper).map_err(|f| {
+        Error::InvalidConfig(match f {
+            Fault::Lower => lo,
+            Fault::Upper => hi,
+        })
+    })
 }

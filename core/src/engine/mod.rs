@@ -146,9 +146,10 @@ fn cmaes_config(c: &Config) -> CmaesConfig {
     }
 }
 
-/// f64 of scratch each phase needs; the phases never overlap. Saturating:
-/// an impossible size fails as a configuration error.
-fn work_len(c: &Config, gp: &GpConfig) -> usize {
+/// f64 of scratch each phase needs (the phases never overlap), with the
+/// field that drives it. Saturating: an impossible size fails as a
+/// configuration error.
+fn work_len(c: &Config, gp: &GpConfig) -> (usize, &'static str) {
     let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
     let fit = Gp::fit_work_len(gp);
     let policy = cap
@@ -166,24 +167,67 @@ fn work_len(c: &Config, gp: &GpConfig) -> usize {
         Strategy::EntropySearch => cmaes_config(c).required_len(dp),
         Strategy::Aces => cmaes_config(c).required_len(ds + dp),
     };
-    fit.max(policy).max(select).max(cap)
+    if select > fit.max(policy).max(cap) {
+        (select, "inner_evaluations")
+    } else {
+        (fit.max(policy).max(cap), "capacity")
+    }
+}
+
+/// Most f64 one optimiser's buffer may hold: a quarter of the address
+/// space in bytes (2^59 f64 on 64-bit targets, 2^27 = 1 GiB on 32-bit
+/// ones). A Rust slice cannot exceed isize::MAX bytes, and the C ABI's
+/// block adds its handle to 8 bytes per f64, which must not overflow either.
+pub const MAX_BUFFER_LEN: usize = (isize::MAX as usize) / 2 / size_of::<f64>();
+
+/// The engine's name for a field of the GP configuration it builds: the
+/// GP's box is the engine's boxes (checked first by the same rule, so never
+/// reported from here), its capacity the engine's, its initial
+/// hyperparameters the engine's `hyperparameters`; its fit settings follow
+/// from `refit`.
+fn engine_field(e: Error) -> Error {
+    match e {
+        Error::InvalidConfig(field) => Error::InvalidConfig(match field {
+            "initial" => "hyperparameters",
+            "capacity" => "capacity",
+            "dim" => "param_dim",
+            "lower" => "param_lower",
+            "upper" => "param_upper",
+            _ => "refit",
+        }),
+        e => e,
+    }
 }
 
 impl<'a> Optimizer<'a> {
-    /// f64 elements of the buffer [`Optimizer::new`] needs; validates.
+    /// f64 elements of the buffer [`Optimizer::new`] needs; validates (it
+    /// is the computation behind [`Config::validate`]). A size of more than
+    /// [`MAX_BUFFER_LEN`] f64 is Err(InvalidConfig) naming the field that
+    /// drives the largest part.
     pub fn required_len(config: &Config) -> Result<usize, Error> {
-        config.validate()?;
+        config.check_fields()?;
         let gp = gp_config(config);
+        let gp_len = Gp::required_len(&gp).map_err(engine_field)?;
         let aces = match aces_config(config) {
-            Some(a) => a.required_len()?,
-            None => 0,
+            Some(a) => {
+                let len = a.required_len()?;
+                (len, crate::acquisition::aces::largest(&a.parts()))
+            }
+            None => (0, "strategy"),
         };
-        let total = Gp::required_len(&gp)?
-            .saturating_add(aces)
-            .saturating_add(work_len(config, &gp))
-            .saturating_add(config.param_dim * (1 + config.context_dim));
-        if total == usize::MAX {
-            return Err(Error::InvalidConfig("capacity"));
+        let parts = [
+            (gp_len, "capacity"),
+            aces,
+            work_len(config, &gp),
+            (config.param_dim * (1 + config.context_dim), "param_dim"),
+        ];
+        let total = parts
+            .iter()
+            .fold(0usize, |t, (len, _)| t.saturating_add(*len));
+        if total > MAX_BUFFER_LEN {
+            return Err(Error::InvalidConfig(crate::acquisition::aces::largest(
+                &parts,
+            )));
         }
         Ok(total)
     }
@@ -207,7 +251,7 @@ impl<'a> Optimizer<'a> {
             }
             None => (None, rest),
         };
-        let (work, rest) = rest.split_at_mut(work_len(config, &gpc));
+        let (work, rest) = rest.split_at_mut(work_len(config, &gpc).0);
         let policy_weights = &mut rest[..config.param_dim * (1 + config.context_dim)];
         Ok(Optimizer {
             config: *config,
@@ -271,18 +315,24 @@ impl<'a> Optimizer<'a> {
         self.gp.len()
     }
 
-    /// The GP's current hyperparameters (user units).
-    pub fn hyperparameters(&self) -> Hyperparameters {
+    /// The GP's current hyperparameters (user units). Err(NumericalFailure)
+    /// when one is not finite in those units (σ² of rewards of order 1e154
+    /// and above exceeds f64::MAX; the model itself works in standardised
+    /// units and is unaffected).
+    pub fn hyperparameters(&self) -> Result<Hyperparameters, Error> {
         self.gp.hyperparameters()
     }
 
     /// The next trial: ACES chooses the context; the other strategies draw
-    /// it uniformly. Errors (state unchanged): wrong output lengths, a
-    /// failed acquisition (a refit made for this selection is then rolled
-    /// back). A failed refit is not an error: the previous hyperparameters
-    /// stay and the next selection tries again.
+    /// it uniformly. Errors (state unchanged): wrong output lengths,
+    /// `CapacityExhausted` when the trial could not be told, a failed
+    /// acquisition (a refit made for this selection is then rolled back).
+    /// A failed refit is not an error: the previous hyperparameters stay and
+    /// the next selection tries again. On success the outputs are finite and
+    /// inside the boxes.
     pub fn select(&mut self, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
         self.check_lengths(context.len(), params.len())?;
+        self.check_capacity()?;
         let (s, th) = self.choose(None)?;
         context.copy_from_slice(&s[..self.config.context_dim]);
         params.copy_from_slice(&th[..self.config.param_dim]);
@@ -290,27 +340,29 @@ impl<'a> Optimizer<'a> {
         Ok(())
     }
 
-    /// Parameters of the next trial in the context the environment gives.
+    /// Parameters of the next trial in the context the environment gives;
+    /// errors as [`Optimizer::select`].
     pub fn select_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         self.check_lengths(context.len(), params.len())?;
         self.check_context(context)?;
+        self.check_capacity()?;
         let (_, th) = self.choose(Some(context))?;
         params.copy_from_slice(&th[..self.config.param_dim]);
         self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
     }
 
-    /// Records the reward of a trial. Errors (state unchanged): wrong
-    /// lengths, non-finite values, a context or parameters outside the
-    /// boxes, capacity exhausted.
+    /// Records the reward of a trial; any finite reward is accepted.
+    /// Errors (state unchanged): wrong lengths, non-finite values, a context
+    /// or parameters outside the boxes, capacity exhausted, and with
+    /// `Refit::Fixed` a reward farther than f64::MAX from the mean of the
+    /// rewards (`RewardRange`, see [`Error::RewardRange`]).
     pub fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), Error> {
         let x = self.joint(context, params)?;
         if !reward.is_finite() {
             return Err(Error::NonFinite);
         }
-        if self.gp.len() >= self.config.capacity {
-            return Err(Error::CapacityExhausted);
-        }
+        self.check_capacity()?;
         self.gp.add(
             &x[..self.config.context_dim + self.config.param_dim],
             reward,
@@ -319,6 +371,7 @@ impl<'a> Optimizer<'a> {
 
     /// The C-REPS upper-level policy's parameters for `context` (notes §5),
     /// retrained on all observations when they changed since the last call.
+    /// On success the parameters are finite and inside the box.
     pub fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         let (ds, dp) = (self.config.context_dim, self.config.param_dim);
         self.check_lengths(context.len(), params.len())?;
@@ -342,20 +395,39 @@ impl<'a> Optimizer<'a> {
             self.policy_weights.copy_from_slice(w);
             self.policy_trials = n;
         }
+        let mut out = [0.0; MAX_PARAM_DIM];
         creps::evaluate(
             self.policy_weights,
             context,
             &self.config.param_lower[..dp],
             &self.config.param_upper[..dp],
-            params,
+            &mut out[..dp],
+        )?;
+        check_point(
+            &out[..dp],
+            &self.config.param_lower[..dp],
+            &self.config.param_upper[..dp],
         )
+        .map_err(|_| Error::NumericalFailure)?;
+        params.copy_from_slice(&out[..dp]);
+        Ok(())
     }
 
-    /// The GP's posterior mean and latent variance of the reward (user units).
+    /// The GP's posterior mean and latent variance of the reward (user
+    /// units); Err(NumericalFailure) when either is not finite in those
+    /// units (the variance of rewards of order 1e154 and above).
     pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
         let x = self.joint(context, params)?;
         let d = self.config.context_dim + self.config.param_dim;
         self.gp.predict(&x[..d], self.work)
+    }
+
+    /// A selection is only worth making when its trial can be told.
+    fn check_capacity(&self) -> Result<(), Error> {
+        if self.gp.len() >= self.config.capacity {
+            return Err(Error::CapacityExhausted);
+        }
+        Ok(())
     }
 
     fn check_lengths(&self, ds: usize, dp: usize) -> Result<(), Error> {
@@ -440,7 +512,21 @@ impl<'a> Optimizer<'a> {
                 Some(_) => self.aces_params(t, &context[..ds], &mut params[..dp]),
                 None => self.aces_joint(t, &mut context[..ds], &mut params[..dp]),
             },
-        };
+        }
+        .and_then(|()| {
+            // The inner optimisers stay in the boxes; this makes it a promise.
+            check_point(
+                &context[..ds],
+                &c.context_lower[..ds],
+                &c.context_upper[..ds],
+            )
+            .and(check_point(
+                &params[..dp],
+                &c.param_lower[..dp],
+                &c.param_upper[..dp],
+            ))
+            .map_err(|_| Error::NumericalFailure)
+        });
         match result {
             Ok(()) => Ok((context, params)),
             Err(e) => {

@@ -1,4 +1,5 @@
 use super::*;
+use std::boxed::Box;
 use std::vec;
 use std::vec::Vec;
 
@@ -273,16 +274,28 @@ fn fingerprint(o: &mut Optimizer<'_>) -> Vec<u64> {
         o.counters.selections,
         o.counters.fitted_trials as u64,
     ];
-    let h = o.hyperparameters();
+    // The state as stored (user-unit values of huge rewards may overflow).
+    let h = o.gp.standardised_hyperparameters();
     v.extend(h.length_scales.iter().map(|x| x.to_bits()));
     v.push(h.signal_variance.to_bits());
     v.push(h.noise_variance.to_bits());
     v.push(o.gp.jitter().to_bits());
+    let (mean, scale) = o.gp.output_standardisation();
+    v.extend([mean.to_bits(), scale.to_bits()]);
     if o.trial_count() > 0 {
-        let (m, var) = o.predict(&[0.5, 0.0], &[1.0, 0.5]).unwrap();
-        v.extend([m.to_bits(), var.to_bits()]);
+        match o.predict(&[0.5, 0.0], &[1.0, 0.5]) {
+            Ok((m, var)) => v.extend([m.to_bits(), var.to_bits()]),
+            Err(e) => v.push(error_code(e)),
+        }
     }
     v
+}
+
+/// A number standing for an error in a fingerprint.
+fn error_code(e: Error) -> u64 {
+    let text = std::format!("{e:?}");
+    text.bytes()
+        .fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(u64::from(b)))
 }
 
 #[test]
@@ -655,4 +668,385 @@ fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing
             "{strategy:?}: only {told} observations were accepted"
         );
     }
+}
+
+// Regressions of the hostile-caller review: no hang, no silent infinity,
+// one validation path.
+
+/// The throwing task's boxes (those of `aces_config_default`).
+fn throwing(strategy: Strategy) -> Config {
+    let h = core::f64::consts::FRAC_PI_2;
+    Config::paper(&[1.0, -1.0], &[2.5, 1.0], &[0.4, -h], &[2.0, h], strategy).unwrap()
+}
+
+fn in_boxes(c: &Config, s: &[f64], th: &[f64]) -> bool {
+    check_point(
+        s,
+        &c.context_lower[..c.context_dim],
+        &c.context_upper[..c.context_dim],
+    )
+    .is_ok()
+        && check_point(
+            th,
+            &c.param_lower[..c.param_dim],
+            &c.param_upper[..c.param_dim],
+        )
+        .is_ok()
+}
+
+#[test]
+fn a_subnormal_signal_variance_with_fixed_hyperparameters_selects_in_bounded_time() {
+    // σ² = 4.9e-324: the representers' covariance has a subnormal mean
+    // diagonal, and the sixth selection (the first by ES or ACES) used to
+    // multiply a jitter of 0 by 100 forever.
+    for strategy in [Strategy::EntropySearch, Strategy::Aces] {
+        let c = Config {
+            refit: Refit::Fixed,
+            hyperparameters: Some(Hyperparameters {
+                length_scales: [0.5; MAX_DIM],
+                signal_variance: 4.9e-324,
+                noise_variance: 0.01,
+            }),
+            initial_random: 5,
+            ..small(strategy)
+        };
+        with_optimizer(&c, |o| {
+            for t in 0..8 {
+                let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+                o.select(&mut s, &mut th).unwrap();
+                assert!(in_boxes(&c, &s, &th), "{strategy:?} trial {t}");
+                o.tell(&s, &th, reward(&s, &th)).unwrap();
+            }
+        });
+    }
+}
+
+#[test]
+fn rewards_of_order_1e153_give_finite_results_or_a_numerical_failure_never_infinity() {
+    // UCB, seed 1: from trial 12 σ² in user units (standardised σ² times
+    // the reward scale²) exceeds f64::MAX; it was returned as inf.
+    let c = Config {
+        seed: 1,
+        ..throwing(Strategy::Ucb)
+    };
+    let mut overflowed = 0;
+    with_optimizer(&c, |o| {
+        for _ in 0..16 {
+            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+            o.select(&mut s, &mut th).unwrap();
+            assert!(in_boxes(&c, &s, &th));
+            o.tell(&s, &th, 4e153 * (th[0] - s[0] + 0.3 * th[1] * s[1]))
+                .unwrap();
+            match o.hyperparameters() {
+                Ok(h) => assert!(h.signal_variance.is_finite() && h.noise_variance.is_finite()),
+                Err(e) => {
+                    assert_eq!(e, Error::NumericalFailure);
+                    overflowed += 1;
+                }
+            }
+            match o.predict(&s, &th) {
+                Ok((m, v)) => assert!(m.is_finite() && v.is_finite() && v >= 0.0),
+                Err(e) => assert_eq!(e, Error::NumericalFailure),
+            }
+            let mut p = [0.0; 2];
+            o.policy(&s, &mut p).unwrap();
+            assert!(in_boxes(&c, &s, &p));
+        }
+    });
+    assert!(overflowed > 0, "the run should reach σ² beyond f64::MAX");
+}
+
+#[test]
+fn finite_rewards_of_any_magnitude_are_told_and_learnt_from() {
+    // 1e155 used to be NonFinite: Σ(y − ȳ)² overflowed.
+    for strategy in [Strategy::Ucb, Strategy::Aces] {
+        let c = small(strategy);
+        with_optimizer(&c, |o| {
+            for (t, scale) in [1e155, -1e155, f64::MAX, -f64::MAX, 1e300, 0.0, 1e-300]
+                .into_iter()
+                .enumerate()
+            {
+                let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+                o.select(&mut s, &mut th).unwrap();
+                assert!(in_boxes(&c, &s, &th), "{strategy:?} trial {t}");
+                o.tell(&s, &th, scale).unwrap();
+                let (mean, std) = o.gp.output_standardisation();
+                assert!(mean.is_finite() && std.is_finite() && std > 0.0);
+            }
+        });
+    }
+}
+
+#[test]
+fn with_fixed_hyperparameters_a_reward_beyond_the_centred_range_has_its_own_error() {
+    let c = Config {
+        refit: Refit::Fixed,
+        ..small(Strategy::Ucb)
+    };
+    with_optimizer(&c, |o| {
+        o.tell(&[0.5, 0.0], &[1.0, 0.5], f64::MAX).unwrap();
+        o.tell(&[0.2, 0.1], &[1.5, 0.5], f64::MAX).unwrap();
+        let before = fingerprint(o);
+        assert_eq!(
+            o.tell(&[0.7, 0.1], &[0.5, 0.5], -f64::MAX),
+            Err(Error::RewardRange)
+        );
+        assert_eq!(fingerprint(o), before);
+    });
+}
+
+#[test]
+fn a_full_optimiser_refuses_to_select_and_changes_nothing() {
+    // A selection whose trial cannot be told would make the caller run a
+    // real trial for nothing.
+    for strategy in [Strategy::Random, Strategy::Ucb, Strategy::Aces] {
+        let c = Config {
+            capacity: 4,
+            ..small(strategy)
+        };
+        with_optimizer(&c, |o| {
+            run(o, 4);
+            let before = fingerprint(o);
+            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+            assert_eq!(o.select(&mut s, &mut th), Err(Error::CapacityExhausted));
+            assert_eq!(
+                o.select_params(&[0.5, 0.0], &mut th),
+                Err(Error::CapacityExhausted)
+            );
+            assert_eq!((s, th), ([0.0; 2], [0.0; 2]));
+            assert_eq!(fingerprint(o), before);
+            // Argument errors still come first.
+            assert!(matches!(
+                o.select(&mut s[..1], &mut th),
+                Err(Error::DimensionMismatch { .. })
+            ));
+        });
+    }
+}
+
+#[test]
+fn a_context_box_scaled_by_a_power_of_two_selects_the_same_points_scaled() {
+    // The model and ACES work in the unit box, so the unit of a context is
+    // irrelevant: [0, 2⁻¹⁰⁰⁰] gives the selections of [0, 1] times 2⁻¹⁰⁰⁰,
+    // bit for bit. With the distances in user units (ℓ² underflowing to
+    // 0) every ACES selection in a box this narrow was NumericalFailure.
+    let unit = Config {
+        capacity: 10,
+        ..small(Strategy::Aces)
+    };
+    let mut narrow = unit;
+    narrow.context_upper[0] = libm::scalbn(1.0, -1000);
+    let scaled_reward = |s: &[f64], th: &[f64]| reward(&[libm::scalbn(s[0], 1000), s[1]], th);
+    let a = with_optimizer(&unit, |o| {
+        let mut v = Vec::new();
+        for _ in 0..8 {
+            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+            o.select(&mut s, &mut th).unwrap();
+            o.tell(&s, &th, reward(&s, &th)).unwrap();
+            v.push([s[0], s[1], th[0], th[1]]);
+        }
+        v
+    });
+    let b = with_optimizer(&narrow, |o| {
+        let mut v = Vec::new();
+        for _ in 0..8 {
+            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+            o.select(&mut s, &mut th).unwrap();
+            o.tell(&s, &th, scaled_reward(&s, &th)).unwrap();
+            v.push([libm::scalbn(s[0], 1000), s[1], th[0], th[1]]);
+        }
+        v
+    });
+    assert_eq!(a, b);
+    // A width that is no power of two works too (the review's 1e-300).
+    let mut odd = unit;
+    odd.context_upper[0] = 1e-300;
+    with_optimizer(&odd, |o| {
+        for _ in 0..8 {
+            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+            o.select(&mut s, &mut th).unwrap();
+            assert!(in_boxes(&odd, &s, &th));
+            o.tell(&s, &th, reward(&[s[0] * 1e300, s[1]], &th)).unwrap();
+        }
+    });
+}
+
+/// Every field of `Config`, as `Error::InvalidConfig` may name it.
+const CONFIG_FIELDS: [&str; 21] = [
+    "context_dim",
+    "param_dim",
+    "context_lower",
+    "context_upper",
+    "param_lower",
+    "param_upper",
+    "strategy",
+    "capacity",
+    "n_contexts",
+    "n_representers",
+    "n_trial_points",
+    "n_samples",
+    "n_outcomes",
+    "n_neighbours",
+    "kappa",
+    "inner_evaluations",
+    "initial_random",
+    "kernel",
+    "refit",
+    "hyperparameters",
+    "seed",
+];
+
+/// One change of a configuration.
+type Change = Box<dyn Fn(&mut Config)>;
+
+/// Extreme values of every sized field, of the boxes and of the
+/// hyperparameters, each applied alone and in pairs to `base`.
+fn extreme_configs(base: Config) -> Vec<Config> {
+    let big = [
+        0,
+        1,
+        2,
+        1 << 16,
+        u32::MAX as usize,
+        1 << 40,
+        usize::MAX / 3,
+        usize::MAX,
+    ];
+    let h = Hyperparameters {
+        length_scales: [0.5; MAX_DIM],
+        signal_variance: 1.0,
+        noise_variance: 0.01,
+    };
+    let mut one: Vec<Change> = Vec::new();
+    for &v in &big {
+        one.push(Box::new(move |c| c.capacity = v));
+        one.push(Box::new(move |c| c.n_contexts = v));
+        one.push(Box::new(move |c| c.n_trial_points = v));
+        one.push(Box::new(move |c| c.n_samples = v));
+        one.push(Box::new(move |c| c.n_outcomes = v));
+        one.push(Box::new(move |c| c.inner_evaluations = v));
+        one.push(Box::new(move |c| c.n_representers = v.min(100)));
+        one.push(Box::new(move |c| c.n_neighbours = v.min(100)));
+        one.push(Box::new(move |c| c.initial_random = v));
+    }
+    for (lo, hi) in [
+        (-1e308, 1e308),
+        (-f64::MAX, 0.0),
+        (0.0, 1e-300),
+        (0.0, f64::from_bits(1)),
+        (1.0, 1.0),
+        (f64::NAN, 1.0),
+        (0.0, f64::INFINITY),
+    ] {
+        one.push(Box::new(move |c| {
+            c.context_lower[0] = lo;
+            c.context_upper[0] = hi;
+        }));
+        one.push(Box::new(move |c| {
+            c.param_lower[1] = lo;
+            c.param_upper[1] = hi;
+        }));
+    }
+    for (ls, s2, n2) in [
+        (0.5, 1.0, 0.0),
+        (0.5, 4.9e-324, 0.01),
+        (1e300, 1.0, 0.01),
+        (1e-300, 1.0, 0.01),
+        (0.5, f64::MAX, f64::MAX),
+        (0.5, f64::INFINITY, 0.01),
+        (-0.5, 1.0, 0.01),
+    ] {
+        one.push(Box::new(move |c| {
+            c.hyperparameters = Some(Hyperparameters {
+                length_scales: [ls; MAX_DIM],
+                signal_variance: s2,
+                noise_variance: n2,
+            })
+        }));
+    }
+    one.push(Box::new(move |c| {
+        // Usable in [0, 1], not once the box is 1e-300 wide: ℓ / width = 5e299.
+        c.context_upper[0] = 1e-300;
+        c.hyperparameters = Some(h);
+    }));
+    one.push(Box::new(|c| c.kappa = f64::INFINITY));
+    one.push(Box::new(|c| c.refit = Refit::Every(0)));
+    let mut configs = vec![base];
+    for (i, f) in one.iter().enumerate() {
+        let mut c = base;
+        f(&mut c);
+        configs.push(c);
+        // Pairs with a stride, to keep the sweep quick.
+        for g in one.iter().skip(i + 1).step_by(7) {
+            let mut d = c;
+            g(&mut d);
+            configs.push(d);
+        }
+    }
+    configs
+}
+
+#[test]
+fn validation_succeeds_exactly_when_sizing_does_and_names_a_real_field() {
+    let mut ok = 0;
+    let mut refused = 0;
+    for strategy in [
+        Strategy::Random,
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+    ] {
+        for c in extreme_configs(small(strategy)) {
+            let v = c.validate();
+            let r = Optimizer::required_len(&c);
+            assert_eq!(v.is_ok(), r.is_ok(), "{c:?}");
+            match r {
+                Ok(n) => {
+                    assert!(n <= MAX_BUFFER_LEN);
+                    ok += 1;
+                }
+                Err(Error::InvalidConfig(field)) => {
+                    assert!(CONFIG_FIELDS.contains(&field), "{field} is no field");
+                    assert_eq!(v, Err(Error::InvalidConfig(field)));
+                    refused += 1;
+                }
+                Err(e) => panic!("{e:?} for {c:?}"),
+            }
+        }
+    }
+    assert!(ok > 100 && refused > 100, "{ok} valid, {refused} refused");
+}
+
+#[test]
+fn the_reviews_inconsistent_configurations_are_refused_by_validation_with_their_field() {
+    let base = throwing(Strategy::Aces);
+    let named = |c: Config| {
+        let e = c.validate().err();
+        assert_eq!(Optimizer::required_len(&c).err(), e);
+        e
+    };
+    let capacity = Config {
+        capacity: u32::MAX as usize,
+        ..base
+    };
+    assert_eq!(named(capacity), Some(Error::InvalidConfig("capacity")));
+    let mut wide = base;
+    wide.context_lower[0] = -1e308;
+    wide.context_upper[0] = 1e308;
+    assert_eq!(named(wide), Some(Error::InvalidConfig("context_upper")));
+    let noiseless = Config {
+        hyperparameters: Some(Hyperparameters {
+            length_scales: [0.5; MAX_DIM],
+            signal_variance: 1.0,
+            noise_variance: 0.0,
+        }),
+        ..base
+    };
+    assert_eq!(
+        named(noiseless),
+        Some(Error::InvalidConfig("hyperparameters"))
+    );
+    // The GP applies the same rule to the same σ_n² = 0.
+    let gp = gp_config(&noiseless);
+    assert_eq!(gp.validate(), Err(Error::InvalidConfig("initial")));
 }

@@ -7,7 +7,7 @@
 use super::likelihood::{
     Data, Scratch, log_likelihood, log_likelihood_and_gradient, log_likelihood_gradient,
 };
-use super::model::{GpModel, Storage, kernel_from};
+use super::model::{GpModel, Storage, kernel_from, standardised};
 use super::{GpConfig, MAX_DIM};
 use crate::Error;
 use crate::linalg::packed_len;
@@ -123,7 +123,7 @@ impl<S: Storage> GpModel<S> {
         let (y, rest) = rest.split_at_mut(cap);
         let view = self.view();
         for (t, v) in y.iter_mut().zip(&view.y[..self.len]) {
-            *t = (v - self.y_mean) / self.y_scale;
+            *t = standardised(*v, self.y_mean, self.y_scale);
         }
         Ok((
             Scratch {

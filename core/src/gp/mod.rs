@@ -18,6 +18,7 @@ pub use fit::FitReport;
 pub use model::{Gp, GpModel, OwnedGp, Storage};
 
 use crate::Error;
+use crate::bounds::Fault;
 pub use crate::kernel::KernelKind;
 use crate::optimise::lbfgs::LbfgsConfig;
 
@@ -145,20 +146,21 @@ impl GpConfig {
         if self.dim == 0 || self.dim > MAX_DIM {
             return Err(Error::InvalidConfig("dim"));
         }
-        for i in 0..self.dim {
-            if !self.lower[i].is_finite() {
-                return Err(Error::InvalidConfig("lower"));
-            }
-            let width = self.upper[i] - self.lower[i];
-            if !(self.upper[i].is_finite() && width > 0.0 && width.is_finite()) {
-                return Err(Error::InvalidConfig("upper"));
-            }
-        }
+        crate::bounds::check(&self.lower[..self.dim], &self.upper[..self.dim]).map_err(|f| {
+            Error::InvalidConfig(match f {
+                Fault::Lower => "lower",
+                Fault::Upper => "upper",
+            })
+        })?;
         if self.capacity == 0 {
             return Err(Error::InvalidConfig("capacity"));
         }
         if let Some(h) = &self.initial {
-            validate_hyperparameters(h, self.dim).map_err(|_| Error::InvalidConfig("initial"))?;
+            // The rule, and the conversion to the unit box must succeed.
+            validate_hyperparameters(h, self.dim)
+                .ok()
+                .and_then(|()| model::initial_kernel(self, h))
+                .ok_or(Error::InvalidConfig("initial"))?;
         }
         let fit = &self.fit;
         let positive_range = |b: [f64; 2]| b[0] > 0.0 && b[0] <= b[1] && b[1].is_finite();
@@ -182,14 +184,18 @@ impl GpConfig {
     }
 }
 
-/// Length scales positive and finite for the first `dim` inputs, σ² positive
-/// and finite, σ_n² non-negative and finite.
+/// The one hyperparameter rule (configurations, `set_hyperparameters` and
+/// checkpoints): length scales of the first `dim` inputs, σ² and σ_n² all
+/// finite and positive. σ_n² = 0 is refused: the reward of a physical trial
+/// is always noisy, and entropy search divides by the predictive variance
+/// σ²(x) + σ_n², which must not vanish at an observed point.
+/// Err(NonFinite) if a value is not finite, else Err(OutOfBounds).
 pub(crate) fn validate_hyperparameters(h: &Hyperparameters, dim: usize) -> Result<(), Error> {
     let ok_ls = h.length_scales[..dim.min(MAX_DIM)]
         .iter()
         .all(|l| l.is_finite() && *l > 0.0);
     let ok_s = h.signal_variance.is_finite() && h.signal_variance > 0.0;
-    let ok_n = h.noise_variance.is_finite() && h.noise_variance >= 0.0;
+    let ok_n = h.noise_variance.is_finite() && h.noise_variance > 0.0;
     if ok_ls && ok_s && ok_n {
         Ok(())
     } else if h.length_scales[..dim.min(MAX_DIM)]

@@ -222,25 +222,54 @@ fn factorise_at(
     linalg::cholesky(l, n)
 }
 
-/// Output centring and scaling of y: (mean, std), std = 1 when `fixed` or
-/// when all values are equal; None if the mean or std overflows.
+/// Output centring and scaling of y: the population mean ȳ and standard
+/// deviation σ_y, σ_y replaced by 1 when `fixed` or when all values are
+/// equal.
+///
+/// Both are computed on the values scaled by 2⁻ᵉ, 2ᵉ the binary order of
+/// max |y| (`libm::frexp`), and scaled back: multiplying by a power of two
+/// is exact, so the bits are those of the unscaled two-pass formulas
+/// whenever those do not overflow (values more than 2¹⁰²² times smaller
+/// than the largest aside, which scaling flushes towards 0 but which add
+/// nothing at the largest value's precision), while Σy and Σ(y − ȳ)² of the
+/// scaled values stay below 4n: every finite y is accepted, and |ȳ| and σ_y
+/// are at most max |y|. None only if that somehow fails.
 pub(super) fn standardisation(y: &[f64], fixed: bool) -> Option<(f64, f64)> {
     if y.is_empty() {
         return Some((0.0, 1.0));
     }
+    let largest = y.iter().fold(0.0f64, |m, v| m.max(libm::fabs(*v)));
+    let e = libm::frexp(largest).1;
     let n = y.len() as f64;
-    let mean = y.iter().sum::<f64>() / n;
+    let mean = y.iter().map(|v| libm::scalbn(*v, -e)).sum::<f64>() / n;
     if !mean.is_finite() {
         return None;
     }
     if fixed {
-        return Some((mean, 1.0));
+        return Some((libm::scalbn(mean, e), 1.0));
     }
-    let std = libm::sqrt(y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n);
+    let squares = y
+        .iter()
+        .map(|v| {
+            let d = libm::scalbn(*v, -e) - mean;
+            d * d
+        })
+        .sum::<f64>();
+    let std = libm::scalbn(libm::sqrt(squares / n), e);
     if !std.is_finite() {
         return None;
     }
-    Some((mean, if std > 0.0 { std } else { 1.0 }))
+    Some((libm::scalbn(mean, e), if std > 0.0 { std } else { 1.0 }))
+}
+
+/// ỹ = (y − ȳ) / σ_y, computed on the three values scaled by 2⁻ᵉ, 2ᵉ the
+/// binary order of σ_y: the same bits as the plain formula where that does
+/// not overflow, and finite for every finite y when σ_y is the population
+/// standard deviation (|ỹ| ≤ √n). With fixed hyperparameters σ_y = 1 and ỹ
+/// overflows when |y − ȳ| exceeds f64::MAX.
+pub(super) fn standardised(y: f64, mean: f64, scale: f64) -> f64 {
+    let e = libm::frexp(scale).1;
+    (libm::scalbn(y, -e) - libm::scalbn(mean, -e)) / libm::scalbn(scale, -e)
 }
 
 impl<S: Storage> GpModel<S> {
@@ -262,9 +291,7 @@ impl<S: Storage> GpModel<S> {
         let mut length_scales = [0.0; MAX_DIM];
         let (signal, noise) = match &config.initial {
             Some(h) => {
-                for i in 0..config.dim {
-                    length_scales[i] = h.length_scales[i] / (config.upper[i] - config.lower[i]);
-                }
+                length_scales = unit_length_scales(config, h);
                 (h.signal_variance, h.noise_variance)
             }
             None => {
@@ -365,8 +392,11 @@ impl<S: Storage> GpModel<S> {
     /// factor (O(n²)) and refreshes the standardisation and z = L⁻¹ỹ (O(n²)).
     /// If the row fails, the whole factor is rebuilt along the jitter ladder.
     ///
-    /// Errors, with the model unchanged: `CapacityExhausted`, wrong length,
-    /// `NonFinite`, `OutOfBounds`, `NotPositiveDefinite` beyond `MAX_JITTER`.
+    /// Every finite y is accepted (see [`standardisation`]). Errors, with the
+    /// model unchanged: `CapacityExhausted`, wrong length, `NonFinite`,
+    /// `OutOfBounds`, `NotPositiveDefinite` beyond `MAX_JITTER`, and with
+    /// `fit.fixed` (outputs only centred) `RewardRange` when some |y − ȳ|
+    /// exceeds f64::MAX.
     pub fn add(&mut self, x: &[f64], y: f64) -> Result<(), Error> {
         let u = self.to_unit(x)?;
         if !y.is_finite() {
@@ -381,7 +411,15 @@ impl<S: Storage> GpModel<S> {
         let parts = self.layout.parts(self.storage.slice_mut());
         // Slot n is unused until `len` grows, so writing it early changes no state.
         parts.y[n] = y;
-        let (mean, scale) = standardisation(&parts.y[..=n], fixed).ok_or(Error::NonFinite)?;
+        let (mean, scale) =
+            standardisation(&parts.y[..=n], fixed).ok_or(Error::NumericalFailure)?;
+        // Only centred outputs (fixed hyperparameters) can leave the range.
+        if parts.y[..=n]
+            .iter()
+            .any(|&v| !standardised(v, mean, scale).is_finite())
+        {
+            return Err(Error::RewardRange);
+        }
         parts.x_user[n * d..(n + 1) * d].copy_from_slice(x);
         parts.x_unit[n * d..(n + 1) * d].copy_from_slice(&u[..d]);
         let start = n * (n + 1) / 2;
@@ -417,7 +455,7 @@ impl<S: Storage> GpModel<S> {
         }
         let n = n + 1;
         for (zi, yi) in parts.z[..n].iter_mut().zip(&parts.y[..n]) {
-            *zi = (yi - mean) / scale;
+            *zi = standardised(*yi, mean, scale);
         }
         solve_lower(parts.l, n, parts.z)?;
         self.len = n;
@@ -429,13 +467,16 @@ impl<S: Storage> GpModel<S> {
 
     /// Posterior mean and latent variance (without noise) at `x`, in user
     /// units. `scratch` holds at least `len()` f64.
+    ///
+    /// Err(NumericalFailure) when either is not finite in user units (a
+    /// variance beyond f64::MAX: rewards of order 1e154 and above).
     pub fn predict(&self, x: &[f64], scratch: &mut [f64]) -> Result<(f64, f64), Error> {
         let u = self.to_unit(x)?;
         let (mean, var) = self.predict_unit(&u, scratch)?;
-        Ok((
+        finite2(
             self.y_mean + self.y_scale * mean,
-            self.y_scale * self.y_scale * var,
-        ))
+            times_square(var, self.y_scale),
+        )
     }
 
     /// Standardised mean and variance at a unit-box point; w(x) is left in
@@ -488,7 +529,7 @@ impl<S: Storage> GpModel<S> {
         self.whiten_unit(&ub, wb)?;
         let d = self.config.dim;
         let c = self.kernel.value(&ua[..d], &ub[..d]) - dot(wa, &wb[..n]);
-        Ok(self.y_scale * self.y_scale * c)
+        finite(times_square(c, self.y_scale))
     }
 
     /// Scratch for [`Self::joint_posterior`] of m points: m · capacity.
@@ -511,7 +552,8 @@ impl<S: Storage> GpModel<S> {
 
     /// Joint posterior of m points (row-major m × d in `points`, user units):
     /// mean into `mean[..m]` and covariance into `cov[..m·m]` (row-major,
-    /// symmetric), user units. `work` ≥ m · len().
+    /// symmetric), user units. `work` ≥ m · len(). Err(NumericalFailure)
+    /// when a value is not finite in user units.
     pub fn joint_posterior(
         &self,
         points: &[f64],
@@ -526,14 +568,17 @@ impl<S: Storage> GpModel<S> {
             cov[i * m + j] = c;
             cov[j * m + i] = c;
         })?;
-        let s2 = self.y_scale * self.y_scale;
         for v in &mut cov[..m * m] {
-            *v *= s2;
+            *v = times_square(*v, self.y_scale);
         }
         for v in &mut mean[..m] {
             *v = self.y_mean + self.y_scale * *v;
         }
-        Ok(())
+        if mean[..m].iter().chain(&cov[..m * m]).all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(Error::NumericalFailure)
+        }
     }
 
     /// Standardised joint posterior: mean into `mean[..m]`, each covariance
@@ -578,6 +623,7 @@ impl<S: Storage> GpModel<S> {
     /// C Cᵀ the joint covariance (+ jitter) and ε standard normal from `rng`.
     /// User units. Returns the jitter (standardised units) that made the
     /// covariance factorisable, escalated from the configured base.
+    /// Err(NumericalFailure) when a sample is not finite in user units.
     pub fn joint_samples(
         &self,
         points: &[f64],
@@ -620,20 +666,32 @@ impl<S: Storage> GpModel<S> {
                 *s = self.y_mean + self.y_scale * (mean[i] + dot(row, &eps[..=i]));
             }
         }
-        Ok(jitter)
+        if samples.iter().all(|v| v.is_finite()) {
+            Ok(jitter)
+        } else {
+            Err(Error::NumericalFailure)
+        }
     }
 
     /// Hyperparameters in user units (σ², σ_n² scaled by the current output
     /// scale², so they move with the data when outputs are standardised).
-    pub fn hyperparameters(&self) -> Hyperparameters {
+    /// Err(NumericalFailure) when one is not finite in user units: σ² of
+    /// rewards of order 1e154 and above exceeds f64::MAX.
+    pub fn hyperparameters(&self) -> Result<Hyperparameters, Error> {
         let mut h = self.standardised_hyperparameters();
         for i in 0..self.config.dim {
             h.length_scales[i] *= self.config.upper[i] - self.config.lower[i];
         }
-        let s2 = self.y_scale * self.y_scale;
-        h.signal_variance *= s2;
-        h.noise_variance *= s2;
-        h
+        h.signal_variance = times_square(h.signal_variance, self.y_scale);
+        h.noise_variance = times_square(h.noise_variance, self.y_scale);
+        let values = h.length_scales[..self.config.dim]
+            .iter()
+            .chain([&h.signal_variance, &h.noise_variance]);
+        if values.into_iter().all(|v| v.is_finite()) {
+            Ok(h)
+        } else {
+            Err(Error::NumericalFailure)
+        }
     }
 
     /// Hyperparameters as stored: unit-box length scales, standardised
@@ -649,7 +707,7 @@ impl<S: Storage> GpModel<S> {
 
     /// Sets hyperparameters given in user units and refactorises (O(n³)),
     /// jitter from the configured base. Errors (model unchanged): non-finite
-    /// or non-positive values (σ_n² may be 0), values that overflow in
+    /// or non-positive values (σ_n² included), values that overflow in
     /// conversion, a factorisation failing beyond `MAX_JITTER`.
     pub fn set_hyperparameters(&mut self, h: &Hyperparameters) -> Result<(), Error> {
         validate_hyperparameters(h, self.config.dim)?;
@@ -657,11 +715,12 @@ impl<S: Storage> GpModel<S> {
         for i in 0..self.config.dim {
             s.length_scales[i] /= self.config.upper[i] - self.config.lower[i];
         }
-        let s2 = self.y_scale * self.y_scale;
-        s.signal_variance /= s2;
-        s.noise_variance /= s2;
+        s.signal_variance = over_square(s.signal_variance, self.y_scale);
+        s.noise_variance = over_square(s.noise_variance, self.y_scale);
         // Values so large that converting back overflows are refused.
-        if !(s.signal_variance * s2).is_finite() || !(s.noise_variance * s2).is_finite() {
+        if !times_square(s.signal_variance, self.y_scale).is_finite()
+            || !times_square(s.noise_variance, self.y_scale).is_finite()
+        {
             return Err(Error::OutOfBounds);
         }
         self.set_standardised_hyperparameters(&s)
@@ -692,7 +751,7 @@ impl<S: Storage> GpModel<S> {
             factorise(&kernel, noise, parts.x_unit, d, n, parts.l, ladder(base)).and_then(|j| {
                 let z = &mut parts.z[..n];
                 for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
-                    *zi = (yi - self.y_mean) / self.y_scale;
+                    *zi = standardised(*yi, self.y_mean, self.y_scale);
                 }
                 if z.iter().any(|v| !v.is_finite()) {
                     return Err(Error::NumericalFailure);
@@ -716,7 +775,7 @@ impl<S: Storage> GpModel<S> {
                 factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
                 let z = &mut parts.z[..n];
                 for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
-                    *zi = (yi - self.y_mean) / self.y_scale;
+                    *zi = standardised(*yi, self.y_mean, self.y_scale);
                 }
                 solve_lower(parts.l, n, z)?;
                 Err(e)
@@ -736,6 +795,33 @@ impl<S: Storage> GpModel<S> {
     }
 }
 
+/// v · s², formed as (f² v) · 2^(2e) with s = f · 2^e (`frexp`): the same
+/// bits as (s · s) · v wherever s² does not overflow, and finite whenever
+/// the product is (a variance in user units of rewards beyond 1e154).
+pub(super) fn times_square(v: f64, s: f64) -> f64 {
+    let (f, e) = libm::frexp(s);
+    libm::scalbn(f * f * v, 2 * e)
+}
+
+/// v / s², as [`times_square`]: the bits of v / (s · s) where s² does not
+/// overflow.
+pub(super) fn over_square(v: f64, s: f64) -> f64 {
+    let (f, e) = libm::frexp(s);
+    libm::scalbn(v / (f * f), -2 * e)
+}
+
+fn finite(v: f64) -> Result<f64, Error> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::NumericalFailure)
+    }
+}
+
+fn finite2(a: f64, b: f64) -> Result<(f64, f64), Error> {
+    Ok((finite(a)?, finite(b)?))
+}
+
 fn check_len(len: usize, required: usize) -> Result<(), Error> {
     if len < required {
         return Err(Error::BufferTooSmall {
@@ -749,6 +835,22 @@ fn check_len(len: usize, required: usize) -> Result<(), Error> {
 #[inline]
 fn unit(config: &GpConfig, i: usize, x: f64) -> f64 {
     (x - config.lower[i]) / (config.upper[i] - config.lower[i])
+}
+
+/// User-unit length scales of `h` in unit-box units, ℓ / (upper − lower).
+fn unit_length_scales(config: &GpConfig, h: &Hyperparameters) -> [f64; MAX_DIM] {
+    let mut ls = [0.0; MAX_DIM];
+    for i in 0..config.dim {
+        ls[i] = h.length_scales[i] / (config.upper[i] - config.lower[i]);
+    }
+    ls
+}
+
+/// The kernel of initial hyperparameters `h` (user units) over the
+/// configured box; None if their unit-box values are unusable (a length
+/// scale so long against its input's width that 1/ℓ² underflows to 0).
+pub(super) fn initial_kernel(config: &GpConfig, h: &Hyperparameters) -> Option<Kernel> {
+    kernel_from(config, &unit_length_scales(config, h), h.signal_variance)
 }
 
 /// Kernel in unit-box units; None if a length scale or σ² is not positive

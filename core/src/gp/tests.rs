@@ -428,14 +428,11 @@ fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
             assert_eq!(gp.predict(x, &mut scratch), Err(err));
         }
     }
-    // Finite but overflowing outputs are rejected, not averaged into inf.
-    assert_eq!(gp.add(&good, f64::MAX), Err(Error::NonFinite));
-    assert_eq!(snapshot(&gp), before);
     assert!(matches!(
         gp.predict(&good, &mut scratch[..2]),
         Err(Error::BufferTooSmall { .. })
     ));
-    let mut bad = gp.hyperparameters();
+    let mut bad = gp.hyperparameters().unwrap();
     for (field, value, err) in [
         (0, f64::NAN, Error::NonFinite),
         (0, -1.0, Error::OutOfBounds),
@@ -540,7 +537,7 @@ fn user_units_convert_to_and_from_the_internal_units() {
     assert!(relative_error(s.length_scales[0], 0.3) < 1e-15);
     assert!(relative_error(s.length_scales[1], 0.6) < 1e-15);
     assert!(relative_error(s.signal_variance, 50.0 / (scale * scale)) < 1e-15);
-    let back = gp.hyperparameters();
+    let back = gp.hyperparameters().unwrap();
     for i in 0..2 {
         assert!(relative_error(back.length_scales[i], h.length_scales[i]) < 1e-15);
     }
@@ -593,12 +590,13 @@ fn jitter_escalates_deterministically_on_a_duplicated_point() {
     let mut c = config(2, 6, KernelKind::Matern52);
     c.fit.fixed = true;
     c.fit.jitter = 0.0;
-    c.initial = Some(user_hyperparameters(&c, &[0.3, 0.3], 1.0, 0.0));
+    // σ_n² = 1e-300 (the rule wants it positive) is lost against k(x, x) = 1.
+    c.initial = Some(user_hyperparameters(&c, &[0.3, 0.3], 1.0, 1e-300));
     let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
     let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
     gp.add(&[0.2, 3.0], 1.0).unwrap();
     assert_eq!(gp.jitter(), 0.0);
-    // Without noise or jitter the duplicate makes K exactly singular.
+    // Without jitter the duplicate makes K numerically singular.
     gp.add(&[0.2, 3.0], 1.5).unwrap();
     assert_eq!(gp.jitter(), MIN_ESCALATED_JITTER);
     gp.add(&[-0.5, 4.0], -1.0).unwrap();
@@ -774,7 +772,7 @@ fn fitting_without_observations_or_with_fixed_hyperparameters_changes_nothing() 
     assert_eq!(snapshot(&gp), before);
     // Fixed: outputs are centred, not scaled, so σ² keeps user units.
     assert_eq!(gp.output_standardisation(), (7.0, 1.0));
-    assert_eq!(gp.hyperparameters().signal_variance, 1.0);
+    assert_eq!(gp.hyperparameters().unwrap().signal_variance, 1.0);
 }
 
 /// One of a few awkward values, or an in-range one.
@@ -841,10 +839,11 @@ fn arbitrary_inputs_give_errors_or_finite_results_never_panics() {
                 }
             }
             5 => {
-                let mut h = gp.hyperparameters();
-                h.length_scales[rng.below(3)] = awkward(&mut rng, 0.1, 2.0);
-                h.noise_variance = awkward(&mut rng, 0.0, 1.0);
-                let _ = gp.set_hyperparameters(&h);
+                if let Ok(mut h) = gp.hyperparameters() {
+                    h.length_scales[rng.below(3)] = awkward(&mut rng, 0.1, 2.0);
+                    h.noise_variance = awkward(&mut rng, 0.0, 1.0);
+                    let _ = gp.set_hyperparameters(&h);
+                }
             }
             _ => {
                 let cut = rng.below(work.len() + 1);
@@ -853,8 +852,162 @@ fn arbitrary_inputs_give_errors_or_finite_results_never_panics() {
             }
         }
         assert!(gp.log_marginal_likelihood().is_finite() || gp.is_empty());
-        let h = gp.hyperparameters();
-        assert!(h.signal_variance.is_finite() && h.noise_variance.is_finite());
+        match gp.hyperparameters() {
+            Ok(h) => assert!(h.signal_variance.is_finite() && h.noise_variance.is_finite()),
+            // Only user-unit variances of rewards beyond 1e154 overflow.
+            Err(e) => {
+                assert_eq!(e, Error::NumericalFailure);
+                assert!(gp.output_standardisation().1 > 1e150);
+            }
+        }
     }
     assert!(!gp.is_empty());
+}
+
+/// The two-pass formulas as they were before the scaling: Σy / n and
+/// √(Σ(y − ȳ)² / n), plain.
+fn plain_standardisation(y: &[f64]) -> (f64, f64) {
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let std = (y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
+    (mean, if std > 0.0 { std } else { 1.0 })
+}
+
+#[test]
+fn scaled_standardisation_has_the_bits_of_the_plain_formulas_on_ordinary_rewards() {
+    let mut rng = Rng::new(41, 0);
+    for round in 0..2000 {
+        let n = 1 + rng.below(40);
+        let magnitude = 10f64.powf(rng.uniform_in(-6.0, 6.0));
+        let offset = if round % 3 == 0 {
+            0.0
+        } else {
+            rng.normal() * 1e3
+        };
+        let y: Vec<f64> = (0..n).map(|_| offset + magnitude * rng.normal()).collect();
+        let (mean, std) = plain_standardisation(&y);
+        let got = model::standardisation(&y, false).unwrap();
+        assert_eq!(
+            (got.0.to_bits(), got.1.to_bits()),
+            (mean.to_bits(), std.to_bits())
+        );
+        let fixed = model::standardisation(&y, true).unwrap();
+        assert_eq!((fixed.0.to_bits(), fixed.1), (mean.to_bits(), 1.0));
+        for v in &y {
+            let plain = (v - mean) / std;
+            assert_eq!(
+                model::standardised(*v, mean, std).to_bits(),
+                plain.to_bits()
+            );
+            assert_eq!(
+                model::standardised(*v, mean, 1.0).to_bits(),
+                (v - mean).to_bits()
+            );
+            let var = rng.uniform() * 3.0;
+            assert_eq!(
+                model::times_square(var, std).to_bits(),
+                (std * std * var).to_bits()
+            );
+            assert_eq!(
+                model::over_square(var, std).to_bits(),
+                (var / (std * std)).to_bits()
+            );
+        }
+    }
+}
+
+#[test]
+fn rewards_of_any_finite_magnitude_are_standardised_without_overflow() {
+    // Σy and Σ(y − ȳ)² of these overflow unscaled; the scaled statistics are
+    // those of y / 1e300 times 1e300 (relative 1e-15).
+    let y = [1e308, -1e308, 5e307, f64::MAX, -f64::MAX, 0.0];
+    let (mean, std) = model::standardisation(&y, false).unwrap();
+    let small: Vec<f64> = y.iter().map(|v| v / 1e300).collect();
+    let (m_ref, s_ref) = plain_standardisation(&small);
+    assert!((mean - m_ref * 1e300).abs() <= 1e-15 * (std));
+    assert!((std / (s_ref * 1e300) - 1.0).abs() < 1e-15);
+    for v in y {
+        let z = model::standardised(v, mean, std);
+        assert!(z.is_finite() && z.abs() <= (y.len() as f64).sqrt());
+    }
+    assert_eq!(
+        model::standardisation(&[f64::MAX, f64::MAX], false),
+        Some((f64::MAX, 1.0))
+    );
+}
+
+#[test]
+fn rewards_scaled_by_a_power_of_two_give_the_same_model_bit_for_bit() {
+    // Standardisation makes the model invariant under y → 2ᵏ y, exactly:
+    // the factor, z and the standardised posterior are the same bits, the
+    // user-unit predictions 2ᵏ μ and 4ᵏ σ², or Err(NumericalFailure) when
+    // 4ᵏ σ² exceeds f64::MAX. Before the scaling, k = 1000 was NonFinite.
+    let c = config(2, 12, KernelKind::Matern52);
+    let mut rng = Rng::new(8, 0);
+    let xs: Vec<Vec<f64>> = (0..10).map(|_| random_point(&mut rng, &c)).collect();
+    let queries: Vec<Vec<f64>> = (0..5).map(|_| random_point(&mut rng, &c)).collect();
+    let build = |k: i32| {
+        let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+        {
+            let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+            for x in &xs {
+                gp.add(x, libm::scalbn(target(&c, x), k)).unwrap();
+            }
+        }
+        buf
+    };
+    let reference = build(0);
+    for k in [-1000, -60, 60, 500, 1000] {
+        let mut buf = build(k);
+        let gp = Gp::new(&c, &mut buf[..]).unwrap();
+        let mut rebuilt = gp;
+        for x in &xs {
+            rebuilt.add(x, libm::scalbn(target(&c, x), k)).unwrap();
+        }
+        let mut ref_buf = reference.clone();
+        let mut gp0 = Gp::new(&c, &mut ref_buf[..]).unwrap();
+        for x in &xs {
+            gp0.add(x, target(&c, x)).unwrap();
+        }
+        let (v0, v1) = (gp0.view(), rebuilt.view());
+        assert_eq!(v0.l, v1.l, "factor, k = {k}");
+        assert_eq!(v0.z, v1.z, "z, k = {k}");
+        let mut w = vec![0.0; 12];
+        for q in &queries {
+            let (m0, s0) = gp0.predict(q, &mut w).unwrap();
+            let mean = libm::scalbn(m0, k);
+            let var = libm::scalbn(s0, 2 * k);
+            match rebuilt.predict(q, &mut w) {
+                Ok((m, s)) => assert_eq!((m, s), (mean, var), "k = {k}"),
+                Err(e) => {
+                    assert_eq!(e, Error::NumericalFailure);
+                    assert!(!var.is_finite(), "k = {k}: {var} is representable");
+                }
+            }
+        }
+        let h0 = gp0.hyperparameters().unwrap();
+        match rebuilt.hyperparameters() {
+            Ok(h) => assert_eq!(h.signal_variance, libm::scalbn(h0.signal_variance, 2 * k)),
+            Err(e) => {
+                assert_eq!(e, Error::NumericalFailure);
+                assert!(!libm::scalbn(h0.signal_variance, 2 * k).is_finite());
+            }
+        }
+    }
+}
+
+#[test]
+fn centred_rewards_beyond_the_range_are_refused_with_their_own_error() {
+    // Fixed hyperparameters only centre: |y − ȳ| must stay below f64::MAX.
+    let mut c = config(2, 6, KernelKind::Matern52);
+    c.fit.fixed = true;
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    gp.add(&[0.0, 3.0], f64::MAX).unwrap();
+    gp.add(&[0.5, 4.0], f64::MAX).unwrap();
+    let before = snapshot(&gp);
+    // ȳ would be MAX / 3, and −MAX − ȳ overflows.
+    assert_eq!(gp.add(&[0.2, 2.5], -f64::MAX), Err(Error::RewardRange));
+    assert_eq!(snapshot(&gp), before);
+    gp.add(&[0.2, 2.5], 1.0).unwrap();
 }

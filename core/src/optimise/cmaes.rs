@@ -66,8 +66,9 @@ impl CmaesConfig {
     }
 }
 
-/// Checks a search box: equal lengths, finite, lower < upper in every
-/// coordinate. Shared by the optimisers of this module's siblings.
+/// Checks a search box: equal lengths and the crate's box rule
+/// ([`crate::bounds::check`]: finite bounds, finite positive widths).
+/// Shared by the optimisers of this module's siblings.
 pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
     if lower.is_empty() {
         return Err(Error::InvalidConfig("dimension"));
@@ -81,10 +82,7 @@ pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
     if lower.iter().chain(upper).any(|v| !v.is_finite()) {
         return Err(Error::NonFinite);
     }
-    if lower.iter().zip(upper).any(|(l, u)| l >= u) {
-        return Err(Error::InvalidConfig("bounds"));
-    }
-    Ok(())
+    crate::bounds::check(lower, upper).map_err(|_| Error::InvalidConfig("bounds"))
 }
 
 /// Maps a unit-cube point to user units, clamped so rounding cannot leave

@@ -44,7 +44,7 @@ pub fn run(storage: &mut [f64], work: &mut [f64]) -> Result<Digest, Error> {
     }
     gp.fit(2015, 8, work)?;
     let mut digest = Digest::new();
-    let h = gp.hyperparameters();
+    let h = gp.hyperparameters()?;
     for v in h.length_scales[..DIM]
         .iter()
         .chain([&h.signal_variance, &h.noise_variance])

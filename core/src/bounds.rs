@@ -1,0 +1,51 @@
+//! The one rule for a box of inputs, shared by every validator: the GP's
+//! input box, the engine's context and parameter boxes and the inner
+//! optimisers' search boxes.
+
+/// The bound of a box that breaks the rule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Fault {
+    Lower,
+    Upper,
+}
+
+/// Every lower bound finite, every upper bound finite, and every width
+/// upper − lower finite and positive, so that the map to the unit box,
+/// u = (x − lower) / width, and its inverse lower + u · width are finite
+/// everywhere in the box. Any positive width is accepted: the model and the
+/// acquisitions work in unit-box coordinates, so the unit of an input never
+/// matters (a context in [0, 1e-300] behaves as one in [0, 1]). A width
+/// that overflows (lower = −1e308, upper = 1e308) is the upper bound's
+/// fault. Lengths are the caller's: pairs beyond the shorter are ignored.
+pub(crate) fn check(lower: &[f64], upper: &[f64]) -> Result<(), Fault> {
+    for (l, u) in lower.iter().zip(upper) {
+        if !l.is_finite() {
+            return Err(Fault::Lower);
+        }
+        let width = u - l;
+        if !(u.is_finite() && width.is_finite() && width > 0.0) {
+            return Err(Fault::Upper);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_must_be_finite_and_widths_finite_and_positive() {
+        assert_eq!(check(&[0.0, -1.0], &[1.0, 1.0]), Ok(()));
+        assert_eq!(check(&[0.0], &[1e-300]), Ok(()));
+        assert_eq!(check(&[0.0], &[f64::from_bits(1)]), Ok(()));
+        assert_eq!(check(&[-1e308], &[1e308]), Err(Fault::Upper));
+        assert_eq!(check(&[-f64::MAX], &[0.0]), Ok(()));
+        assert_eq!(check(&[1.0], &[1.0]), Err(Fault::Upper));
+        assert_eq!(check(&[1.0], &[0.5]), Err(Fault::Upper));
+        assert_eq!(check(&[f64::NAN], &[1.0]), Err(Fault::Lower));
+        assert_eq!(check(&[f64::NEG_INFINITY], &[1.0]), Err(Fault::Lower));
+        assert_eq!(check(&[0.0], &[f64::INFINITY]), Err(Fault::Upper));
+        assert_eq!(check(&[0.0, 0.0], &[1.0, f64::NAN]), Err(Fault::Upper));
+    }
+}
