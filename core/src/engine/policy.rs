@@ -10,7 +10,7 @@
 //! draw from none of it); the other strategies' reads use the GP as their
 //! latest selection left it.
 
-use super::{MAX_PARAM_DIM, Optimizer, REFINE, Strategy, stream, uniform_in_box};
+use super::{Config, MAX_PARAM_DIM, Optimizer, REFINE, Strategy, stream, uniform_in_box};
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::{Gp, MAX_DIM};
@@ -81,7 +81,10 @@ impl<'a> Optimizer<'a> {
         }
         let mut out = [0.0; MAX_PARAM_DIM];
         match kind {
-            PolicyKind::Creps => self.creps_policy(context, &mut out[..dp])?,
+            PolicyKind::Creps => {
+                self.creps_policy(context, &mut out[..dp])?;
+                finite_in_box(&out[..dp], &self.config)?;
+            }
             PolicyKind::Model | PolicyKind::CrepsModel => {
                 let before = (
                     self.gp.standardised_hyperparameters(),
@@ -94,6 +97,7 @@ impl<'a> Optimizer<'a> {
                 } else {
                     self.creps_model_policy(context, &mut out[..dp])
                 };
+                let result = result.and_then(|()| finite_in_box(&out[..dp], &self.config));
                 if let Err(e) = result {
                     if refitted {
                         self.gp.set_standardised_hyperparameters(&before.0)?;
@@ -266,4 +270,12 @@ impl<'a> Optimizer<'a> {
             params,
         )
     }
+}
+
+/// Err(NumericalFailure) unless every parameter is finite and inside the
+/// parameter box: a policy never hands out a θ the caller cannot run.
+fn finite_in_box(params: &[f64], c: &Config) -> Result<(), Error> {
+    let dp = c.param_dim;
+    super::check_point(params, &c.param_lower[..dp], &c.param_upper[..dp])
+        .map_err(|_| Error::NumericalFailure)
 }

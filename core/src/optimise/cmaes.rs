@@ -66,8 +66,9 @@ impl CmaesConfig {
     }
 }
 
-/// Checks a search box: equal lengths, finite, lower < upper in every
-/// coordinate. Shared by the optimisers of this module's siblings.
+/// Checks a search box: equal lengths and the crate's box rule
+/// ([`crate::bounds::check`]: finite bounds, finite positive widths).
+/// Shared by the optimisers of this module's siblings.
 pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
     if lower.is_empty() {
         return Err(Error::InvalidConfig("dimension"));
@@ -81,10 +82,7 @@ pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
     if lower.iter().chain(upper).any(|v| !v.is_finite()) {
         return Err(Error::NonFinite);
     }
-    if lower.iter().zip(upper).any(|(l, u)| l >= u) {
-        return Err(Error::InvalidConfig("bounds"));
-    }
-    Ok(())
+    crate::bounds::check(lower, upper).map_err(|_| Error::InvalidConfig("bounds"))
 }
 
 /// Maps a unit-cube point to user units, clamped so rounding cannot leave
@@ -327,6 +325,8 @@ impl<'a> State<'a> {
         let mut best_value = sanitise(f(start));
         let mut evaluations = 1;
         let mut generation = 0u32;
+        // Bound: every pass evaluates count ≥ 1 candidates (or stops), so at
+        // most max_evaluations − 1 passes.
         while evaluations < config.max_evaluations {
             let count = self.lambda.min(config.max_evaluations - evaluations);
             for k in 0..count {
