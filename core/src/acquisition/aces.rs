@@ -728,7 +728,7 @@ mod tests {
         // Compared with the same sizes without kept samples.
         let per_context = one.context_dim + 1 + s.core_len();
         assert_eq!(
-            many.required_len().unwrap() - one.required_len().unwrap() + s.samples_len(),
+            many.required_len().unwrap() + s.samples_len() - one.required_len().unwrap(),
             7 * per_context + (many.n_slots() - one.n_slots()) * s.whitened_len()
         );
     }
