@@ -78,6 +78,10 @@ typedef enum aces_strategy {
   ACES_STRATEGY_ENTROPY_SEARCH = 2,
   // Active contextual entropy search: chooses context and parameters.
   ACES_STRATEGY_ACES = 3,
+  // ACES_local: chooses context and parameters by entropy search in the
+  // query's own context, prepared afresh at each query's context with
+  // `n_local_representers` representers.
+  ACES_STRATEGY_ACES_LOCAL = 4,
 } aces_strategy;
 
 // Covariance function of the GP (`aces_config.kernel`).
@@ -167,6 +171,10 @@ typedef struct aces_config {
   struct aces_gp_hyperparameters hyperparameters;
   // Seed of every random stream: same seed, same run, bit for bit.
   uint64_t seed;
+  // Representers per evaluation of `ACES_STRATEGY_ACES_LOCAL` (default
+  // 10); its Thompson draws use min(`n_trial_points`, 25 × this)
+  // candidates. Validated always, used by that strategy only.
+  uint32_t n_local_representers;
 } aces_config;
 
 #ifdef __cplusplus
@@ -184,7 +192,8 @@ const char *aces_status_str(int status);
 // (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
 // [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 // 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
-// trials, Matérn 5/2 refitted after every trial, seed 0.
+// trials, Matérn 5/2 refitted after every trial, seed 0, 10 representers
+// per evaluation of ACES_local.
 //
 // # Safety
 // `out` null or pointing to writable memory for an `aces_config`.

@@ -23,8 +23,10 @@ use crate::Error;
 
 /// The first four bytes of every checkpoint.
 pub const MAGIC: [u8; 4] = *b"ACES";
-/// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version this crate writes and reads. Version 2 added
+/// `n_local_representers` to the configuration (and the strategy code 4,
+/// ACES_local); a version-1 checkpoint is refused, not misread.
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
 /// Bytes after the payload: the CRC-32.
@@ -280,13 +282,13 @@ impl<'b> Reader<'b> {
 }
 
 // ---------------------------------------------------------------------------
-// The optimiser's checkpoint (format version 1). Payload, every word a
+// The optimiser's checkpoint (format version 2). Payload, every word a
 // little-endian u64 (f64 by its bits):
 //
 // 1. the configuration, field by field in declaration order, only the used
 //    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //    kernel code, refit code and period, hyperparameters flag and values,
-//    seed ([`config_words`]);
+//    seed, n_local_representers ([`config_words`]);
 // 2. the state: trial count n, the engine's counters, the GP's
 //    hyperparameters (user units) and jitter;
 // 3. the n observations, each context, parameters, reward.
@@ -322,6 +324,7 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
         Strategy::Ucb => 1,
         Strategy::EntropySearch => 2,
         Strategy::Aces => 3,
+        Strategy::AcesLocal => 4,
     })?;
     for n in [
         c.capacity,
@@ -356,7 +359,8 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
             hyperparameter_words(h, dims.0 + dims.1, &mut each)?;
         }
     }
-    each(c.seed)
+    each(c.seed)?;
+    each(c.n_local_representers as u64)
 }
 
 fn hyperparameter_words(
@@ -803,6 +807,7 @@ mod tests {
             Strategy::Ucb,
             Strategy::EntropySearch,
             Strategy::Aces,
+            Strategy::AcesLocal,
         ] {
             let c = Config {
                 strategy,
@@ -841,7 +846,7 @@ mod tests {
         let mut altered = good.clone();
         altered[HEADER_LEN + 40] ^= 0x04;
         let mut version = good.clone();
-        version[4..8].copy_from_slice(&2u32.to_le_bytes());
+        version[4..8].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
         reseal(&mut version);
         let other = Config { kappa: 4.0, ..c };
         for (bytes, config, err) in [
@@ -855,11 +860,51 @@ mod tests {
                 Config { seed: 6, ..c },
                 Error::CheckpointMismatch,
             ),
+            (
+                &good[..],
+                Config {
+                    n_local_representers: c.n_local_representers + 1,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
         ] {
             assert_eq!(load_fresh(&config, bytes), Err(err));
             assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
         }
         assert_eq!(load_fresh(&c, &good), Ok(()));
+    }
+
+    /// The checkpoint `bytes` as format version 1 wrote it: the same
+    /// payload without the configuration's last word (n_local_representers,
+    /// added in version 2).
+    fn as_version_1(c: &Config, bytes: &[u8]) -> Vec<u8> {
+        let last_config_word = HEADER_LEN + 8 * (count_words(c).unwrap() - 1);
+        let mut v1 = bytes[..last_config_word].to_vec();
+        v1.extend_from_slice(&bytes[last_config_word + 8..]);
+        v1[4..8].copy_from_slice(&1u32.to_le_bytes());
+        let total = v1.len() as u64;
+        v1[8..16].copy_from_slice(&total.to_le_bytes());
+        reseal(&mut v1);
+        v1
+    }
+
+    #[test]
+    fn a_version_1_checkpoint_is_refused_as_another_version() {
+        let (c, good) = saved(5, 4);
+        let v1 = as_version_1(&c, &good);
+        assert_eq!(v1.len(), good.len() - 8);
+        assert_eq!(load_fresh(&c, &v1), Err(Error::CheckpointVersion));
+        assert_eq!(
+            Optimizer::check_checkpoint(&c, &v1),
+            Err(Error::CheckpointVersion)
+        );
+        // Read as version 2 it would be misread: the trial count would
+        // stand where n_local_representers is.
+        let mut relabelled = v1.clone();
+        relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+        reseal(&mut relabelled);
+        assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
     }
 
     #[test]

@@ -30,6 +30,10 @@ pub enum aces_strategy {
     ACES_STRATEGY_ENTROPY_SEARCH = 2,
     /// Active contextual entropy search: chooses context and parameters.
     ACES_STRATEGY_ACES = 3,
+    /// ACES_local: chooses context and parameters by entropy search in the
+    /// query's own context, prepared afresh at each query's context with
+    /// `n_local_representers` representers.
+    ACES_STRATEGY_ACES_LOCAL = 4,
 }
 
 /// Covariance function of the GP (`aces_config.kernel`).
@@ -127,6 +131,10 @@ pub struct aces_config {
     pub hyperparameters: aces_gp_hyperparameters,
     /// Seed of every random stream: same seed, same run, bit for bit.
     pub seed: u64,
+    /// Representers per evaluation of `ACES_STRATEGY_ACES_LOCAL` (default
+    /// 10); its Thompson draws use min(`n_trial_points`, 25 × this)
+    /// candidates. Validated always, used by that strategy only.
+    pub n_local_representers: u32,
 }
 
 fn count(v: u32) -> usize {
@@ -164,6 +172,7 @@ impl aces_config {
             1 => Strategy::Ucb,
             2 => Strategy::EntropySearch,
             3 => Strategy::Aces,
+            4 => Strategy::AcesLocal,
             _ => return Err(Error::InvalidConfig("strategy")),
         };
         let kernel = match self.kernel {
@@ -205,6 +214,7 @@ impl aces_config {
             refit,
             hyperparameters,
             seed: self.seed,
+            n_local_representers: count(self.n_local_representers),
         };
         config.validate()?;
         Ok(config)
@@ -222,6 +232,7 @@ impl aces_config {
             Strategy::Ucb => aces_strategy::ACES_STRATEGY_UCB,
             Strategy::EntropySearch => aces_strategy::ACES_STRATEGY_ENTROPY_SEARCH,
             Strategy::Aces => aces_strategy::ACES_STRATEGY_ACES,
+            Strategy::AcesLocal => aces_strategy::ACES_STRATEGY_ACES_LOCAL,
         };
         let kernel = match c.kernel {
             KernelKind::Matern52 => aces_kernel::ACES_KERNEL_MATERN52,
@@ -260,6 +271,7 @@ impl aces_config {
                 .as_ref()
                 .map_or(zero, aces_gp_hyperparameters::from_rust),
             seed: c.seed,
+            n_local_representers: narrow(c.n_local_representers, "n_local_representers")?,
         })
     }
 }
@@ -285,6 +297,7 @@ mod tests {
         c.refit = Refit::Every(3);
         c.kernel = KernelKind::Matern32;
         c.seed = u64::MAX - 5;
+        c.n_local_representers = 7;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
             signal_variance: 2.0,
@@ -302,7 +315,7 @@ mod tests {
         for (field, set) in [
             (
                 "strategy",
-                (|c: &mut aces_config| c.strategy = 4) as fn(&mut aces_config),
+                (|c: &mut aces_config| c.strategy = 5) as fn(&mut aces_config),
             ),
             ("kernel", |c| c.kernel = 3),
             ("refit", |c| c.refit = 7),

@@ -162,7 +162,8 @@ pub extern "C" fn aces_status_str(status: c_int) -> *const c_char {
 /// (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
 /// [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 /// 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
-/// trials, Matérn 5/2 refitted after every trial, seed 0.
+/// trials, Matérn 5/2 refitted after every trial, seed 0, 10 representers
+/// per evaluation of ACES_local.
 ///
 /// # Safety
 /// `out` null or pointing to writable memory for an `aces_config`.
@@ -255,6 +256,7 @@ fn field_name(name: &'static str) -> *const c_char {
         "has_hyperparameters",
         "hyperparameters",
         "seed",
+        "n_local_representers",
     )
 }
 

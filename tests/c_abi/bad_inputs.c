@@ -81,6 +81,11 @@ int main(void) {
     st = aces_config_validate(&bad, &field);
     report("config_validate strategy=9", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "strategy") == 0);
     bad = cfg;
+    bad.n_local_representers = 0;
+    st = aces_config_validate(&bad, &field);
+    report("config_validate n_local_representers=0", st, ACES_ERR_INVALID_CONFIG,
+           strcmp(field, "n_local_representers") == 0);
+    bad = cfg;
     bad.context_lower[0] = NAN;
     report("config_validate context_lower=NaN", aces_config_validate(&bad, NULL),
            ACES_ERR_INVALID_CONFIG, 1);

@@ -24,7 +24,8 @@ class Config(C.Structure):
                                   "n_neighbours")] + [("kappa", C.c_double)] + [
         (n, C.c_uint32) for n in ("inner_evaluations", "initial_random", "kernel", "refit",
                                   "refit_every", "has_hyperparameters")] + [
-        ("hyperparameters", Hyper), ("seed", C.c_uint64)]
+        ("hyperparameters", Hyper), ("seed", C.c_uint64),
+        ("n_local_representers", C.c_uint32)]
 
 
 def main(path):
@@ -48,6 +49,7 @@ def main(path):
     cfg = Config()
     assert lib.aces_config_default(C.byref(cfg)) == 0
     assert cfg.context_dim == 2 and cfg.param_dim == 2 and cfg.kappa == 5.0, "layout"
+    assert cfg.n_local_representers == 10, "layout of the last field"
     cfg.strategy, cfg.capacity, cfg.seed = 0, 10, 3
     assert lib.aces_required_bytes(C.byref(cfg)) > 0
     opt = opt_p()

@@ -18,6 +18,21 @@
 //! stream Rng(seed, stream + 1 + c), so the values depend neither on the
 //! order of queries nor on the cache. With N_nn = 1 this is ACES_1; with a
 //! single context set to the given one it is plain ES (BO-CPS-ES).
+//!
+//! Local mode ([`Aces::begin_local`], ACES_local): ES_{s_q}(s_q, θ_q), entropy
+//! search in the query's own context, i.e. the loss L^{s_q}(s_q, θ_q) of
+//! §III's "straightforward extension of ES to active learning" (ACES_local
+//! of the draft list in §IV: only the uncertainty in the query's own task
+//! counts).
+//! The one context of the set follows the query: an evaluation whose
+//! context differs (bitwise) from the prepared one prepares it afresh at
+//! s_q (Thompson representers, their posterior, H0), always from the same
+//! streams Rng(seed, stream) for the base draws and Rng(seed, stream + 1)
+//! for the Thompson draws. So the value at (s, θ) is bit for bit plain ES
+//! begun at s with the same seed and stream, a deterministic function of
+//! (s, θ) within the selection (common random numbers: the same trial θ
+//! and the same normals at every s). It is not continuous in s: a
+//! representer jumps when another trial point wins a Thompson draw.
 
 use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
@@ -213,6 +228,8 @@ pub struct Aces<'a> {
     pub(crate) param_upper: [f64; MAX_DIM],
     pub(crate) seed: u64,
     pub(crate) stream: u64,
+    /// Local mode: the one context follows each query's context.
+    pub(crate) local: bool,
 }
 
 /// Slot bookkeeping value for "holds no context".
@@ -255,6 +272,7 @@ impl<'a> Aces<'a> {
             param_upper: [0.0; MAX_DIM],
             seed: 0,
             stream: 0,
+            local: false,
         })
     }
 
@@ -339,6 +357,33 @@ impl<'a> Aces<'a> {
         Ok(())
     }
 
+    /// Starts a selection in local mode (module documentation): every
+    /// [`Aces::value`] is ES in the query's own context, prepared there
+    /// when the context changes. Base draws from Rng(seed, stream), as
+    /// [`Aces::begin_at`]; nothing is prepared yet.
+    pub fn begin_local<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        param_lower: &[f64],
+        param_upper: &[f64],
+        seed: u64,
+        stream: u64,
+    ) -> Result<(), Error> {
+        self.check_setup(posterior, param_lower, param_upper)?;
+        let mut rng = Rng::new(seed, stream);
+        self.start(
+            posterior,
+            param_lower,
+            param_upper,
+            1,
+            seed,
+            stream,
+            &mut rng,
+        );
+        self.local = true;
+        Ok(())
+    }
+
     fn check_setup<P: Posterior>(
         &self,
         posterior: &P,
@@ -396,6 +441,7 @@ impl<'a> Aces<'a> {
         self.stamp = 0;
         self.seed = seed;
         self.stream = stream;
+        self.local = false;
         self.ready = true;
     }
 
@@ -414,11 +460,16 @@ impl<'a> Aces<'a> {
         }
     }
 
-    /// ACES(x): the mean of ES over the N_nn contexts nearest to x's context.
-    /// `posterior` must be the one the selection began with (its size is
-    /// checked; its contents are the caller's promise).
+    /// ACES(x): the mean of ES over the N_nn contexts nearest to x's context;
+    /// in local mode ES in x's own context. `posterior` must be the one the
+    /// selection began with (its size is checked; its contents are the
+    /// caller's promise).
     pub fn value<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
         self.check_query(posterior, x)?;
+        if self.local {
+            self.follow(&x[..self.config.context_dim]);
+            return self.evaluate(posterior, x, &[0]);
+        }
         let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];
         let k = self.config.n_neighbours.min(self.n_active);
         let ds = self.config.context_dim;
@@ -470,6 +521,23 @@ impl<'a> Aces<'a> {
             return Err(Error::OutOfBounds);
         }
         self.evaluate(posterior, x, &[c])
+    }
+
+    /// Local mode: makes `context` the set's one context, to be prepared by
+    /// the next evaluation unless it is the prepared one already (bitwise,
+    /// so a repeated context reuses its preparation with the same bits).
+    fn follow(&mut self, context: &[f64]) {
+        let ds = self.config.context_dim;
+        let same = self.prepared[0] != 0.0
+            && self.contexts[..ds]
+                .iter()
+                .zip(context)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if !same {
+            self.contexts[..ds].copy_from_slice(context);
+            self.prepared[0] = 0.0;
+            self.slot_context = [EMPTY; MAX_SLOTS];
+        }
     }
 
     fn check_query<P: Posterior>(&self, posterior: &P, x: &[f64]) -> Result<(), Error> {
@@ -717,6 +785,111 @@ mod tests {
             a.entropy_search(&gp, 0, &x).unwrap()
         );
         assert!(a.entropy_search(&gp, 1, &x).is_err());
+    }
+
+    /// Plain ES begun at context `s` from seed 7 and `stream`, at x.
+    fn plain_es_at(cfg: &AcesConfig, gp: &DenseGp, stream: u64, x: &[f64; 3]) -> f64 {
+        let mut buf = std::vec![0.0; cfg.required_len().unwrap()];
+        let mut a = Aces::new(cfg, &mut buf).unwrap();
+        a.begin_at(gp, &x[..2], &[0.0], &[1.0], 7, stream).unwrap();
+        a.entropy_search(gp, 0, x).unwrap()
+    }
+
+    fn local<'b>(cfg: &AcesConfig, gp: &DenseGp, buf: &'b mut Vec<f64>, stream: u64) -> Aces<'b> {
+        buf.resize(cfg.required_len().unwrap(), 0.0);
+        let mut a = Aces::new(cfg, buf).unwrap();
+        a.begin_local(gp, &[0.0], &[1.0], 7, stream).unwrap();
+        a
+    }
+
+    #[test]
+    fn local_mode_is_plain_es_prepared_at_the_query_context_bit_for_bit() {
+        let gp = gp();
+        let cfg = config(1, 1);
+        let mut buf = Vec::new();
+        let mut a = local(&cfg, &gp, &mut buf, 4);
+        // Contexts change from query to query, and come back.
+        let queries = [
+            QUERIES[0],
+            QUERIES[1],
+            [0.2, 0.3, 0.1],
+            QUERIES[2],
+            QUERIES[0],
+        ];
+        let mut values = Vec::new();
+        for x in queries {
+            let v = a.value(&gp, &x).unwrap();
+            assert_eq!(
+                v.to_bits(),
+                plain_es_at(&cfg, &gp, 4, &x).to_bits(),
+                "{x:?}"
+            );
+            assert_eq!(a.context(0), Some(&x[..2]));
+            values.push(v);
+        }
+        // The test can fail: the values are positive and differ with s.
+        assert!(values.iter().all(|&v| v > 0.0), "{values:?}");
+        assert_ne!(values[0], values[1]);
+    }
+
+    #[test]
+    fn local_values_are_a_function_of_the_query_within_a_selection() {
+        let gp = gp();
+        let cfg = config(1, 1);
+        let (mut b1, mut b2, mut b3) = (Vec::new(), Vec::new(), Vec::new());
+        let mut a = local(&cfg, &gp, &mut b1, 5);
+        let mut b = local(&cfg, &gp, &mut b2, 5);
+        let mut c = local(&cfg, &gp, &mut b3, 6);
+        let forward: Vec<u64> = QUERIES
+            .iter()
+            .map(|x| a.value(&gp, x).unwrap().to_bits())
+            .collect();
+        // Another order, each query twice in a row: the same bits.
+        let mut backward: Vec<u64> = QUERIES
+            .iter()
+            .rev()
+            .map(|x| {
+                let v = b.value(&gp, x).unwrap().to_bits();
+                assert_eq!(b.value(&gp, x).unwrap().to_bits(), v);
+                v
+            })
+            .collect();
+        backward.reverse();
+        assert_eq!(forward, backward);
+        let again: Vec<u64> = QUERIES
+            .iter()
+            .map(|x| a.value(&gp, x).unwrap().to_bits())
+            .collect();
+        assert_eq!(forward, again);
+        // Another stream, other representers and draws.
+        for (x, bits) in QUERIES.iter().zip(&forward) {
+            assert_ne!(c.value(&gp, x).unwrap().to_bits(), *bits);
+        }
+    }
+
+    #[test]
+    fn local_mode_refuses_bad_queries_and_values_stay_the_same() {
+        let gp = gp();
+        let cfg = config(1, 1);
+        let mut buf = Vec::new();
+        let mut a = local(&cfg, &gp, &mut buf, 2);
+        let x = QUERIES[1];
+        let want = a.value(&gp, &x).unwrap().to_bits();
+        assert_eq!(a.value(&gp, &[0.5, f64::NAN, 0.5]), Err(Error::NonFinite));
+        assert!(a.value(&gp, &[0.5, 0.5]).is_err());
+        assert!(a.value(&gp.with_observation(&x, 0.0), &x).is_err());
+        assert_eq!(a.context(0), Some(&x[..2]), "a refused query moves nothing");
+        assert_eq!(a.value(&gp, &x).unwrap().to_bits(), want);
+        assert!(a.begin_local(&gp, &[1.0], &[0.0], 7, 2).is_err());
+        assert!(a.begin_local(&gp, &[0.0, 0.0], &[1.0, 1.0], 7, 2).is_err());
+        // begin() and begin_at() leave local mode.
+        a.begin_at(&gp, &[0.3, 0.6], &[0.0], &[1.0], 7, 2).unwrap();
+        let y = [0.8, 0.1, 0.5];
+        assert_eq!(
+            a.value(&gp, &y).unwrap(),
+            a.entropy_search(&gp, 0, &y).unwrap()
+        );
+        assert_eq!(a.context(0), Some(&[0.3, 0.6][..]));
     }
 
     #[test]

@@ -19,6 +19,12 @@ pub enum Strategy {
     EntropySearch,
     /// ACES: context and parameters chosen jointly.
     Aces,
+    /// ACES_local: context and parameters chosen jointly by entropy search
+    /// in the query's own context, argmax L^{s}(s, θ) (Metzen 2015, §III's
+    /// "straightforward extension"; ACES_local in §IV's draft list),
+    /// prepared afresh at each query's s with `n_local_representers`
+    /// representers.
+    AcesLocal,
 }
 
 /// When the GP's hyperparameters are refitted (by maximum marginal
@@ -69,7 +75,15 @@ pub struct Config {
     /// None: the GP's defaults relative to the box.
     pub hyperparameters: Option<Hyperparameters>,
     pub seed: u64,
+    /// N_θ of `AcesLocal`, representers per evaluation (10); its Thompson
+    /// draws use [`Config::local_trial_points`]. Validated for every
+    /// strategy, used by `AcesLocal` only.
+    pub n_local_representers: usize,
 }
+
+/// Thompson trial points per representer of `AcesLocal`: the paper's ratio
+/// 500 / 20 (§III).
+pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
 
 /// Largest N_s: each context's preparation has its own stream below the
 /// selection's next purpose (see `engine::stream`).
@@ -79,7 +93,9 @@ impl Config {
     /// The paper's settings (notes §2–4) for the given boxes and strategy:
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
-    /// Matérn 5/2, refit every trial, capacity 100, seed 0.
+    /// Matérn 5/2, refit every trial, capacity 100, seed 0; ACES_local with
+    /// 10 representers per evaluation (so 250 trial points): its
+    /// per-evaluation preparation is the cost (see `Strategy::AcesLocal`).
     pub fn paper(
         context_lower: &[f64],
         context_upper: &[f64],
@@ -116,6 +132,7 @@ impl Config {
             refit: Refit::EveryTrial,
             hyperparameters: None,
             seed: 0,
+            n_local_representers: 10,
         };
         c.context_lower[..ds].copy_from_slice(context_lower);
         c.context_upper[..ds].copy_from_slice(context_upper);
@@ -146,7 +163,7 @@ impl Config {
             "param_lower",
             "param_upper",
         )?;
-        let fields: [(bool, &'static str); 10] = [
+        let fields: [(bool, &'static str); 11] = [
             (self.capacity >= 1, "capacity"),
             (
                 self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
@@ -174,6 +191,12 @@ impl Config {
             (self.kappa.is_finite() && self.kappa >= 0.0, "kappa"),
             (self.inner_evaluations >= 1, "inner_evaluations"),
             (!matches!(self.refit, Refit::Every(0)), "refit"),
+            (
+                self.n_local_representers >= 1
+                    && self.n_local_representers <= crate::acquisition::es::MAX_REPRESENTERS
+                    && self.n_local_representers <= self.n_trial_points,
+                "n_local_representers",
+            ),
         ];
         for (ok, name) in fields {
             if !ok {
@@ -193,6 +216,16 @@ impl Config {
             }
         }
         Ok(())
+    }
+
+    /// Uniform θ per Thompson draw of `AcesLocal`:
+    /// min(n_trial_points, 25 × n_local_representers), the paper's 25
+    /// candidates per representer; fewer points than the other strategies'
+    /// 500 make its per-evaluation preparation cheaper (the whitening and
+    /// the pivoted Cholesky scale with the trial points).
+    pub fn local_trial_points(&self) -> usize {
+        self.n_trial_points
+            .min(LOCAL_TRIAL_POINTS_PER_REPRESENTER.saturating_mul(self.n_local_representers))
     }
 }
 

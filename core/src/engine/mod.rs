@@ -1,5 +1,5 @@
 //! The ask/tell engine: contextual policy search by Random, BO-CPS-UCB,
-//! BO-CPS-ES or ACES over one GP (Metzen 2015; notes §2–5).
+//! BO-CPS-ES, ACES or ACES_local over one GP (Metzen 2015; notes §2–5).
 //!
 //! `select()` returns the next trial's context and parameters, `tell()`
 //! records its reward, `policy()` maps a context to the C-REPS policy's
@@ -15,7 +15,12 @@
 //! - ES: the context is drawn uniformly, θ maximises ES in that context by
 //!   CMA-ES from the centre of the parameter box;
 //! - ACES: (s, θ) maximises ACES by CMA-ES over the joint box from its
-//!   centre (`select_params` fixes s and searches θ).
+//!   centre (`select_params` fixes s and searches θ);
+//! - ACES_local: (s, θ) maximises ES_s(s, θ), entropy search prepared in the
+//!   query's own context at each evaluation, by the same CMA-ES; the
+//!   representers and base draws of every evaluation come from the
+//!   selection's acquisition streams, so the objective is a deterministic
+//!   function of (s, θ). `select_params` is then plain ES at the given s.
 //!
 //! Randomness: selection t (counted from 0 over successful `select` and
 //! `select_params` calls) draws from Rng(seed, stream(t, purpose)), so the
@@ -124,19 +129,34 @@ fn gp_config(c: &Config) -> GpConfig {
     }
 }
 
+/// The acquisition's sizes: ACES over the context set; one context for ES
+/// and ACES_local (which has its own representer and trial-point counts).
 fn aces_config(c: &Config) -> Option<AcesConfig> {
-    let single = c.strategy == Strategy::EntropySearch;
-    matches!(c.strategy, Strategy::EntropySearch | Strategy::Aces).then_some(AcesConfig {
+    let one = AcesConfig {
         context_dim: c.context_dim,
         param_dim: c.param_dim,
         capacity: c.capacity,
-        n_contexts: if single { 1 } else { c.n_contexts },
+        n_contexts: 1,
         n_representers: c.n_representers,
         n_trial_points: c.n_trial_points,
         n_samples: c.n_samples,
         n_outcomes: c.n_outcomes,
-        n_neighbours: if single { 1 } else { c.n_neighbours },
-    })
+        n_neighbours: 1,
+    };
+    match c.strategy {
+        Strategy::Random | Strategy::Ucb => None,
+        Strategy::EntropySearch => Some(one),
+        Strategy::Aces => Some(AcesConfig {
+            n_contexts: c.n_contexts,
+            n_neighbours: c.n_neighbours,
+            ..one
+        }),
+        Strategy::AcesLocal => Some(AcesConfig {
+            n_representers: c.n_local_representers,
+            n_trial_points: c.local_trial_points(),
+            ..one
+        }),
+    }
 }
 
 fn cmaes_config(c: &Config) -> CmaesConfig {
@@ -164,7 +184,7 @@ fn work_len(c: &Config, gp: &GpConfig) -> usize {
         .saturating_add(REFINE.required_len(dp))
         .saturating_add(cap),
         Strategy::EntropySearch => cmaes_config(c).required_len(dp),
-        Strategy::Aces => cmaes_config(c).required_len(ds + dp),
+        Strategy::Aces | Strategy::AcesLocal => cmaes_config(c).required_len(ds + dp),
     };
     fit.max(policy).max(select).max(cap)
 }
@@ -276,7 +296,7 @@ impl<'a> Optimizer<'a> {
         self.gp.hyperparameters()
     }
 
-    /// The next trial: ACES chooses the context; the other strategies draw
+    /// The next trial: ACES and ACES_local choose the context; the other strategies draw
     /// it uniformly. Errors (state unchanged): wrong output lengths, a
     /// failed acquisition (a refit made for this selection is then rolled
     /// back). A failed refit is not an error: the previous hyperparameters
@@ -438,7 +458,11 @@ impl<'a> Optimizer<'a> {
             Strategy::EntropySearch => self.es_params(t, &context[..ds], &mut params[..dp]),
             Strategy::Aces => match given {
                 Some(_) => self.aces_params(t, &context[..ds], &mut params[..dp]),
-                None => self.aces_joint(t, &mut context[..ds], &mut params[..dp]),
+                None => self.aces_joint(t, false, &mut context[..ds], &mut params[..dp]),
+            },
+            Strategy::AcesLocal => match given {
+                Some(_) => self.es_params(t, &context[..ds], &mut params[..dp]),
+                None => self.aces_joint(t, true, &mut context[..ds], &mut params[..dp]),
             },
         };
         match result {
@@ -583,8 +607,15 @@ impl<'a> Optimizer<'a> {
         )
     }
 
-    /// (s, θ) = argmax ACES over the joint box.
-    fn aces_joint(&mut self, t: u64, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
+    /// (s, θ) = argmax over the joint box of ACES, or with `local` of
+    /// ES_s(s, θ) in the query's own context.
+    fn aces_joint(
+        &mut self,
+        t: u64,
+        local: bool,
+        context: &mut [f64],
+        params: &mut [f64],
+    ) -> Result<(), Error> {
         let c = self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
@@ -598,15 +629,25 @@ impl<'a> Optimizer<'a> {
             .acquisition
             .as_mut()
             .ok_or(Error::InvalidConfig("strategy"))?;
-        aces.begin(
-            &self.gp,
-            &lower[..ds],
-            &upper[..ds],
-            &lower[ds..d],
-            &upper[ds..d],
-            c.seed,
-            stream(t, ACQUISITION),
-        )?;
+        if local {
+            aces.begin_local(
+                &self.gp,
+                &lower[ds..d],
+                &upper[ds..d],
+                c.seed,
+                stream(t, ACQUISITION),
+            )?;
+        } else {
+            aces.begin(
+                &self.gp,
+                &lower[..ds],
+                &upper[..ds],
+                &lower[ds..d],
+                &upper[ds..d],
+                c.seed,
+                stream(t, ACQUISITION),
+            )?;
+        }
         let gp = &self.gp;
         let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
         let mut best = [0.0; MAX_DIM];

@@ -167,6 +167,28 @@ fn every_invalid_config_field_is_named() {
             },
             "hyperparameters",
         ),
+        (
+            Config {
+                n_local_representers: 0,
+                ..ok
+            },
+            "n_local_representers",
+        ),
+        (
+            Config {
+                n_local_representers: 41,
+                ..ok
+            },
+            "n_local_representers",
+        ),
+        (
+            Config {
+                n_local_representers: 65,
+                n_trial_points: 100,
+                ..ok
+            },
+            "n_local_representers",
+        ),
     ];
     for (config, field) in cases {
         assert_eq!(
@@ -194,6 +216,7 @@ fn same_seed_gives_bit_identical_selections_and_seeds_differ() {
         Strategy::Ucb,
         Strategy::EntropySearch,
         Strategy::Aces,
+        Strategy::AcesLocal,
     ] {
         let c = small(strategy);
         let a = with_optimizer(&c, |o| run(o, 7));
@@ -211,6 +234,7 @@ fn selections_stay_in_the_boxes_and_only_aces_leaves_the_context_uniform_draw() 
         Strategy::Ucb,
         Strategy::EntropySearch,
         Strategy::Aces,
+        Strategy::AcesLocal,
     ] {
         let c = small(strategy);
         with_optimizer(&c, |o| {
@@ -236,6 +260,96 @@ fn selections_stay_in_the_boxes_and_only_aces_leaves_the_context_uniform_draw() 
         context_of(Strategy::Random)
     );
     assert_ne!(context_of(Strategy::Aces), context_of(Strategy::Random));
+    assert_ne!(
+        context_of(Strategy::AcesLocal),
+        context_of(Strategy::Random)
+    );
+}
+
+#[test]
+fn aces_local_sizes_its_own_representers_and_trial_points() {
+    let c = Config {
+        n_trial_points: 500,
+        ..small(Strategy::AcesLocal)
+    };
+    assert_eq!((c.n_local_representers, c.local_trial_points()), (10, 250));
+    let a = aces_config(&c).unwrap();
+    assert_eq!(
+        (a.n_contexts, a.n_representers, a.n_trial_points),
+        (1, 10, 250)
+    );
+    // At most the configured trial points.
+    let few = Config {
+        n_trial_points: 40,
+        ..c
+    };
+    assert_eq!(few.local_trial_points(), 40);
+    // The other strategies ignore it: any valid value sizes nothing.
+    for strategy in [Strategy::Ucb, Strategy::EntropySearch, Strategy::Aces] {
+        let one = Config { strategy, ..c };
+        let two = Config {
+            n_local_representers: 3,
+            ..one
+        };
+        assert_eq!(
+            Optimizer::required_len(&one),
+            Optimizer::required_len(&two),
+            "{strategy:?}"
+        );
+    }
+}
+
+#[test]
+fn aces_local_select_params_is_plain_es_with_its_sizes() {
+    let local = Config {
+        n_local_representers: 4,
+        ..small(Strategy::AcesLocal)
+    };
+    let es = Config {
+        n_representers: 4,
+        n_trial_points: local.local_trial_points(),
+        ..small(Strategy::EntropySearch)
+    };
+    let params = |c: &Config| {
+        with_optimizer(c, |o| {
+            let mut rng = Rng::new(8, 0);
+            for _ in 0..6 {
+                let s = [rng.uniform(), rng.uniform_in(-1.0, 1.0)];
+                let th = [rng.uniform_in(0.0, 2.0), rng.uniform()];
+                o.tell(&s, &th, reward(&s, &th)).unwrap();
+            }
+            let mut th = [0.0; 2];
+            o.select_params(&[0.3, -0.4], &mut th).unwrap();
+            th.map(f64::to_bits)
+        })
+    };
+    let got = params(&local);
+    assert_eq!(got, params(&es));
+    assert_ne!(got, params(&small(Strategy::EntropySearch)));
+}
+
+#[test]
+fn aces_local_select_climbs_es_in_the_query_context_from_the_centre() {
+    let c = small(Strategy::AcesLocal);
+    with_optimizer(&c, |o| {
+        run(o, 5);
+        let t = o.counters.selections;
+        let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+        o.select(&mut s, &mut th).unwrap();
+        // The objective rebuilt from the selection's streams, over the GP
+        // as the selection left it (refitted).
+        let a = aces_config(&c).unwrap();
+        let mut buf = vec![0.0; a.required_len().unwrap()];
+        let mut acq = Aces::new(&a, &mut buf).unwrap();
+        let (lo, hi) = (&c.param_lower[..2], &c.param_upper[..2]);
+        acq.begin_local(&o.gp, lo, hi, c.seed, stream(t, ACQUISITION))
+            .unwrap();
+        let chosen = acq.value(&o.gp, &[s[0], s[1], th[0], th[1]]).unwrap();
+        let centre = acq.value(&o.gp, &[0.5, 0.0, 1.0, 0.5]).unwrap();
+        // CMA-ES evaluates the centre first and returns its best point.
+        assert!(chosen >= centre && chosen > 0.0, "{chosen} vs {centre}");
+        assert_ne!(s, [0.5, 0.0], "the search moved the context");
+    });
 }
 
 #[test]
@@ -245,6 +359,7 @@ fn select_params_keeps_the_given_context_and_checks_it() {
         Strategy::Ucb,
         Strategy::EntropySearch,
         Strategy::Aces,
+        Strategy::AcesLocal,
     ] {
         with_optimizer(&small(strategy), |o| {
             run(o, 4);
@@ -351,7 +466,12 @@ fn every_bad_tell_is_rejected_and_changes_nothing() {
 fn the_first_trials_are_uniform_whatever_the_strategy() {
     let bits = |strategy| with_optimizer(&small(strategy), |o| run(o, 3));
     let random = bits(Strategy::Random);
-    for strategy in [Strategy::Ucb, Strategy::EntropySearch, Strategy::Aces] {
+    for strategy in [
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+        Strategy::AcesLocal,
+    ] {
         assert_eq!(bits(strategy), random, "{strategy:?}");
     }
 }
@@ -447,7 +567,7 @@ fn feed(rows: &[(Vec<f64>, f64)]) -> impl FnMut(&mut [f64]) -> Result<f64, Error
 
 #[test]
 fn a_restored_optimizer_continues_bit_identically() {
-    for strategy in [Strategy::Ucb, Strategy::Aces] {
+    for strategy in [Strategy::Ucb, Strategy::Aces, Strategy::AcesLocal] {
         let c = Config {
             refit: Refit::Every(2),
             ..small(strategy)
@@ -489,7 +609,12 @@ fn a_restored_optimizer_continues_bit_identically() {
 
 #[test]
 fn every_strategy_selects_from_the_prior_without_initial_random_trials() {
-    for strategy in [Strategy::Ucb, Strategy::EntropySearch, Strategy::Aces] {
+    for strategy in [
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+        Strategy::AcesLocal,
+    ] {
         let c = Config {
             initial_random: 0,
             ..small(strategy)
@@ -546,6 +671,7 @@ fn impossible_sizes_are_configuration_errors_not_panics() {
             Strategy::Ucb,
             Strategy::EntropySearch,
             Strategy::Aces,
+            Strategy::AcesLocal,
         ] {
             let c = Config { strategy, ..c };
             match Optimizer::required_len(&c) {
@@ -590,6 +716,7 @@ fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing
         Strategy::Ucb,
         Strategy::EntropySearch,
         Strategy::Aces,
+        Strategy::AcesLocal,
     ] {
         let c = Config {
             capacity: 10,
