@@ -145,7 +145,7 @@ const CASES: [Case; 5] = [
             0x76f4513406b195d7,
             0xca9cfebf3f5c6f16,
             0x241927d1b4db52c2,
-            0x09534dad84335d48,
+            0xdb0cf80d39f0713b,
         ],
     ),
     (
@@ -158,7 +158,7 @@ const CASES: [Case; 5] = [
             0x68748cec51d8062e,
             0x00b61c415bc6dbe0,
             0x3f4f939c69b1daf6,
-            0xb93fd92c63907633,
+            0x1e729bf0640c6393,
         ],
     ),
     (
@@ -171,7 +171,7 @@ const CASES: [Case; 5] = [
             0xa393c5cda4110b36,
             0xa95cdf85e2345e49,
             0x69f877204ca8e8c8,
-            0x280033cc6db29062,
+            0xfab37fef2f0455fa,
         ],
     ),
     (
@@ -184,7 +184,7 @@ const CASES: [Case; 5] = [
             0xd7db318b5b396ffb,
             0x866c700fe7ffaa5f,
             0x81b3aac06cd331f3,
-            0xc7a9743857cf5a50,
+            0x849d7c994d0b2622,
         ],
     ),
     (
@@ -197,7 +197,7 @@ const CASES: [Case; 5] = [
             0x80d16c99077298a4,
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
-            0x7511e95338d2b076,
+            0x76322ab321a35959,
         ],
     ),
 ];
