@@ -134,7 +134,7 @@ type Case = (&'static str, Strategy, usize, u64, usize, [u64; 4]);
 
 /// Trials per case: the 5 uniform ones and at least five chosen by the
 /// strategy, within a debug build's patience for ACES_20.
-const CASES: [Case; 5] = [
+const CASES: [Case; 6] = [
     (
         "random",
         Strategy::Random,
@@ -198,6 +198,19 @@ const CASES: [Case; 5] = [
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
             0x76322ab321a35959,
+        ],
+    ),
+    (
+        "aces_local",
+        Strategy::AcesLocal,
+        20,
+        16,
+        10,
+        [
+            0x11b8ac8b182742db,
+            0x2c1adb727e40e815,
+            0xd98dde24f5219c38,
+            0xf840c8803dd0713e,
         ],
     ),
 ];
