@@ -1,7 +1,7 @@
 //! The paper's experiment on the simulated COMPI arm (Metzen 2015, section 4).
 //!
 //! ```text
-//! experiment [--methods random,bo-cps-ucb,bo-cps-es,aces-1,aces-20]
+//! experiment [--methods random,bo-cps-ucb,bo-cps-es,aces-1,aces-20,aces-local]
 //!            [--runs R] [--episodes E] [--full] [--seed S] [--out DIR]
 //!            [--run-range A..B] [--threads N] [--resume] [--quiet]
 //! experiment merge --out DIR PART_DIR...

@@ -45,7 +45,8 @@ pub struct MergeArgs {
 
 #[derive(Args, Debug, PartialEq)]
 pub struct RunArgs {
-    /// Methods to compare, comma-separated.
+    /// Methods to compare, comma-separated: the paper's five by default;
+    /// `aces-local` (ACES_local) on request.
     #[arg(
         long,
         value_delimiter = ',',
@@ -160,10 +161,11 @@ mod tests {
     }
 
     #[test]
-    fn defaults_are_the_quick_protocol_with_every_method_into_results() {
+    fn defaults_are_the_quick_protocol_with_the_papers_methods_into_results() {
         let s = parse(&[]).unwrap().run.settings().unwrap();
         assert_eq!(s.protocol, Protocol::quick(0));
-        assert_eq!(s.methods, Method::ALL);
+        assert_eq!(s.methods, Method::ALL[..5]);
+        assert!(!s.methods.contains(&Method::AcesLocal));
         assert_eq!(s.runs, 0..5);
         assert_eq!(s.out, PathBuf::from("results"));
         assert!(s.progress && !s.resume);
@@ -185,7 +187,7 @@ mod tests {
     fn every_option_reaches_the_settings() {
         let cli = parse(&[
             "--methods",
-            "ACES_20,random,aces-20",
+            "ACES_20,random,aces-local,aces-20",
             "--runs",
             "8",
             "--episodes",
@@ -209,7 +211,10 @@ mod tests {
         ])
         .unwrap();
         let s = cli.run.settings().unwrap();
-        assert_eq!(s.methods, [Method::Random, Method::Aces20]);
+        assert_eq!(
+            s.methods,
+            [Method::Random, Method::Aces20, Method::AcesLocal]
+        );
         assert_eq!(
             s.protocol,
             Protocol {

@@ -9,7 +9,8 @@ use super::runner::RunRecord;
 
 /// The paper's settings for a method (reference notes §3–4): BO-CPS-UCB is
 /// GP-UCB with κ = 5 over θ, BO-CPS-ES entropy search over θ, ACES_1 and
-/// ACES_20 ACES with N_nn = 1 and 20; Random draws θ uniformly. Capacity is
+/// ACES_20 ACES with N_nn = 1 and 20, ACES_local the engine's AcesLocal
+/// (its default representer count); Random draws θ uniformly. Capacity is
 /// the run's episode count, the seed the run's seed.
 pub fn engine_config(spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
     let strategy = match spec.method {
@@ -17,6 +18,7 @@ pub fn engine_config(spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
         Method::BoCpsUcb => Strategy::Ucb,
         Method::BoCpsEs => Strategy::EntropySearch,
         Method::Aces1 | Method::Aces20 => Strategy::Aces,
+        Method::AcesLocal => Strategy::AcesLocal,
     };
     let mut config = Config::paper(
         spec.context_bounds.lower(),
@@ -109,6 +111,7 @@ mod tests {
             (Method::BoCpsEs, Strategy::EntropySearch, 20),
             (Method::Aces1, Strategy::Aces, 1),
             (Method::Aces20, Strategy::Aces, 20),
+            (Method::AcesLocal, Strategy::AcesLocal, 20),
         ];
         for (method, strategy, neighbours) in expect {
             let c = engine_config(&spec(method, &ctx, &par)).unwrap();

@@ -9,7 +9,8 @@ use super::environment::Bounds;
 use super::error::ExperimentError;
 use super::runner::RunRecord;
 
-/// The methods compared in the paper (section 4).
+/// The methods compared in the paper (section 4), and ACES_local (the
+/// paper's draft list: entropy search in the query's own context).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Method {
     /// Uniform random parameters in an environment-drawn context.
@@ -22,15 +23,19 @@ pub enum Method {
     Aces1,
     /// ACES with twenty nearest contexts of the set (N_nn = 20).
     Aces20,
+    /// ACES_local: context and θ by entropy search in the query's own context.
+    AcesLocal,
 }
 
 impl Method {
-    pub const ALL: [Method; 5] = [
+    /// Every method, in the order of tables and plots.
+    pub const ALL: [Method; 6] = [
         Method::Random,
         Method::BoCpsUcb,
         Method::BoCpsEs,
         Method::Aces1,
         Method::Aces20,
+        Method::AcesLocal,
     ];
 
     /// The paper's name, used in tables, plots and CSV rows.
@@ -41,6 +46,7 @@ impl Method {
             Method::BoCpsEs => "BO-CPS-ES",
             Method::Aces1 => "ACES_1",
             Method::Aces20 => "ACES_20",
+            Method::AcesLocal => "ACES_local",
         }
     }
 
@@ -52,13 +58,14 @@ impl Method {
             Method::BoCpsEs => "bo-cps-es",
             Method::Aces1 => "aces-1",
             Method::Aces20 => "aces-20",
+            Method::AcesLocal => "aces-local",
         }
     }
 
     /// Active methods choose the context of each trial; passive ones are
     /// given a context drawn by the environment.
     pub fn is_active(self) -> bool {
-        matches!(self, Method::Aces1 | Method::Aces20)
+        matches!(self, Method::Aces1 | Method::Aces20 | Method::AcesLocal)
     }
 }
 
@@ -143,6 +150,6 @@ mod tests {
     #[test]
     fn only_aces_chooses_its_contexts() {
         let active: Vec<Method> = Method::ALL.into_iter().filter(|m| m.is_active()).collect();
-        assert_eq!(active, [Method::Aces1, Method::Aces20]);
+        assert_eq!(active, [Method::Aces1, Method::Aces20, Method::AcesLocal]);
     }
 }

@@ -27,6 +27,7 @@ fn colour(method: Method) -> RGBColor {
         Method::BoCpsEs => RGBColor(44, 160, 44),
         Method::Aces1 => RGBColor(255, 127, 14),
         Method::Aces20 => RGBColor(214, 39, 40),
+        Method::AcesLocal => RGBColor(148, 103, 189),
     }
 }
 
