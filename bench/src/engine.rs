@@ -2,7 +2,9 @@
 //! trial points, 1000 samples, N_y = 10, 100 inner evaluations) in 4-D
 //! (2 context + 2 parameter inputs) after 50, 100 and 200 trials:
 //! - `select_*`: one `Optimizer::select` (hyperparameters already fitted to
-//!   the trials, so the refit is not in the time);
+//!   the trials, so the refit is not in the time); `select_aceslocal` at
+//!   the paper default of ACES_local (10 representers and 250 trial points
+//!   per evaluation);
 //! - `eval_*`: one acquisition evaluation with its contexts prepared;
 //! - `memory case=<config> bytes=<n>`: `Optimizer::required_len` × 8 for the
 //!   reference (ACES_20, 100 trials) and embedded (N_s = 16, N_θ = 10, 100
@@ -65,7 +67,11 @@ fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize) {
     // The first selection refits the hyperparameters; the timed ones do not
     // (no new data), and each draws from its own streams.
     opt.select(&mut s, &mut th).expect("selection");
-    let reps = if strategy == Strategy::Aces { 5 } else { 21 };
+    let reps = if matches!(strategy, Strategy::Aces | Strategy::AcesLocal) {
+        5
+    } else {
+        21
+    };
     let times = (0..reps)
         .map(|_| time_us(|| opt.select(black_box(&mut s), &mut th).expect("selection")))
         .collect();
@@ -176,6 +182,7 @@ pub fn run(filter: &Filter) {
             ("select_es", Strategy::EntropySearch, 1),
             ("select_aces1", Strategy::Aces, 1),
             ("select_aces20", Strategy::Aces, 20),
+            ("select_aceslocal", Strategy::AcesLocal, 1),
         ] {
             if filter.wants(name) {
                 select_case(name, strategy, neighbours, n);

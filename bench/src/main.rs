@@ -6,8 +6,10 @@
 //!
 //! Usage: `bench [substring] [trials]` runs the cases whose name contains
 //! the substring, at the given number of trials only (50, 100 and 200 if
-//! none is given).
+//! none is given). `bench edge_share [trials]` (where active strategies put
+//! their contexts, minutes) runs only when named.
 
+mod edges;
 mod engine;
 mod gp;
 
@@ -23,6 +25,16 @@ pub struct Filter {
 impl Filter {
     pub fn wants(&self, case: &str) -> bool {
         self.name.as_deref().is_none_or(|f| case.contains(f))
+    }
+
+    /// Whether the case was asked for by its whole name.
+    pub fn names(&self, case: &str) -> bool {
+        self.name.as_deref() == Some(case)
+    }
+
+    /// The trial count given, if any.
+    pub fn trial_count(&self) -> Option<usize> {
+        self.trials
     }
 
     /// The trial counts to run: 50, 100 and 200, or the one asked for.
@@ -64,4 +76,5 @@ fn main() {
     let filter = Filter { name, trials };
     gp::run(&filter);
     engine::run(&filter);
+    edges::run_cases(&filter);
 }
