@@ -1,8 +1,9 @@
 //! A synthetic contextual problem without MuJoCo (issue 3): 2-D context,
 //! 2-D parameters, an optimum θ*(s) and a best reward b(s) that both depend
 //! on the context. Averaged over seeds, after 60 trials the C-REPS policy
-//! learned from ACES_20's trials must have clearly lower regret than the
-//! one learned from uniform random trials. Release only (`make test`).
+//! learned from ACES_20's (and from ACES_local's) trials must have clearly
+//! lower regret than the one learned from uniform random trials. Release
+//! only (`make test`).
 
 use aces::{Config, Optimizer, Strategy};
 
@@ -42,7 +43,8 @@ fn policy_regret(opt: &mut Optimizer<'_>) -> f64 {
 fn regret_after(strategy: Strategy, trials: usize, seed: u64) -> f64 {
     let mut c =
         Config::paper(&[0.0, 0.0], &[1.0, 1.0], &[0.0, 0.0], &[1.0, 1.0], strategy).expect("valid");
-    // ACES_20 at reduced Monte Carlo sizes, to keep the test short.
+    // ACES_20 at reduced Monte Carlo sizes, to keep the test short
+    // (ACES_local keeps its default 10 representers, on 200 trial points).
     c.capacity = trials;
     c.n_contexts = 40;
     c.n_representers = 10;
@@ -59,22 +61,41 @@ fn regret_after(strategy: Strategy, trials: usize, seed: u64) -> f64 {
     policy_regret(&mut opt)
 }
 
+/// Mean regrets (strategy, Random) over 6 seeds after 60 trials.
+fn mean_regrets(strategy: Strategy, name: &str) -> (f64, f64) {
+    let seeds = 6;
+    let mut active = 0.0;
+    let mut random = 0.0;
+    for seed in 0..seeds {
+        let a = regret_after(strategy, 60, seed);
+        let r = regret_after(Strategy::Random, 60, seed);
+        println!("seed {seed}: {name} regret {a:.4}, Random regret {r:.4}");
+        active += a / seeds as f64;
+        random += r / seeds as f64;
+    }
+    println!("mean: {name} {active:.4}, Random {random:.4}");
+    (active, random)
+}
+
 #[test]
 #[cfg_attr(
     debug_assertions,
     ignore = "minutes in a debug build; run in release (make test)"
 )]
 fn aces_20_policy_regret_is_clearly_below_random_after_60_trials() {
-    let seeds = 6;
-    let mut aces = 0.0;
-    let mut random = 0.0;
-    for seed in 0..seeds {
-        let a = regret_after(Strategy::Aces, 60, seed);
-        let r = regret_after(Strategy::Random, 60, seed);
-        println!("seed {seed}: ACES_20 regret {a:.4}, Random regret {r:.4}");
-        aces += a / seeds as f64;
-        random += r / seeds as f64;
-    }
-    println!("mean: ACES_20 {aces:.4}, Random {random:.4}");
+    let (aces, random) = mean_regrets(Strategy::Aces, "ACES_20");
     assert!(aces < 0.5 * random, "ACES_20 {aces} vs Random {random}");
+}
+
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "minutes in a debug build; run in release (make test)"
+)]
+fn aces_local_policy_regret_is_clearly_below_random_after_60_trials() {
+    let (local, random) = mean_regrets(Strategy::AcesLocal, "ACES_local");
+    assert!(
+        local < 0.5 * random,
+        "ACES_local {local} vs Random {random}"
+    );
 }
