@@ -83,6 +83,10 @@ typedef enum aces_strategy {
   ACES_STRATEGY_ENTROPY_SEARCH = 2,
   // Active contextual entropy search: chooses context and parameters.
   ACES_STRATEGY_ACES = 3,
+  // ACES_local: chooses context and parameters by entropy search in the
+  // query's own context, prepared afresh at each query's context with
+  // `n_local_representers` representers.
+  ACES_STRATEGY_ACES_LOCAL = 4,
 } aces_strategy;
 
 // Covariance function of the GP (`aces_config.kernel`).
@@ -187,6 +191,10 @@ typedef struct aces_config {
   // An `aces_policy_type`: what `aces_policy` returns (the paper's:
   // `ACES_POLICY_CREPS`).
   uint32_t policy;
+  // Representers per evaluation of `ACES_STRATEGY_ACES_LOCAL` (default
+  // 10); its Thompson draws use min(`n_trial_points`, 25 × this)
+  // candidates. Validated always, used by that strategy only.
+  uint32_t n_local_representers;
 } aces_config;
 
 #ifdef __cplusplus
@@ -205,7 +213,7 @@ const char *aces_status_str(int status);
 // [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 // 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
 // trials, Matérn 5/2 refitted after every trial, seed 0, the C-REPS policy
-// on the observed trials.
+// on the observed trials, 10 representers per evaluation of ACES_local.
 //
 // # Safety
 // `out` null or pointing to writable memory for an `aces_config`.

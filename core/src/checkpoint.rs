@@ -23,7 +23,10 @@ use crate::Error;
 
 /// The first four bytes of every checkpoint.
 pub const MAGIC: [u8; 4] = *b"ACES";
-/// The format version this crate writes and reads.
+/// The format version this crate writes and reads. Version 2 appended the
+/// configuration words of the fields added since version 1 (the policy kind,
+/// n_local_representers; strategy code 4 is ACES_local); a version-1
+/// checkpoint is refused, not misread.
 pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
@@ -287,7 +290,7 @@ impl<'b> Reader<'b> {
 // 1. the configuration, field by field in declaration order, only the used
 //    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //    kernel code, refit code and period, hyperparameters flag and values,
-//    seed, policy code ([`config_words`]);
+//    seed, policy code, n_local_representers ([`config_words`]);
 // 2. the state: trial count n, the engine's counters, the GP's
 //    hyperparameters (user units) and jitter;
 // 3. the n observations, each context, parameters, reward.
@@ -324,6 +327,7 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
         Strategy::Ucb => 1,
         Strategy::EntropySearch => 2,
         Strategy::Aces => 3,
+        Strategy::AcesLocal => 4,
     })?;
     for n in [
         c.capacity,
@@ -364,7 +368,8 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
         PolicyKind::Creps => 0,
         PolicyKind::Model => 1,
         PolicyKind::CrepsModel => 2,
-    })
+    })?;
+    each(c.n_local_representers as u64)
 }
 
 fn hyperparameter_words(
@@ -806,6 +811,7 @@ mod tests {
             Strategy::Ucb,
             Strategy::EntropySearch,
             Strategy::Aces,
+            Strategy::AcesLocal,
         ] {
             let c = Config {
                 strategy,
@@ -866,6 +872,14 @@ mod tests {
                 },
                 Error::CheckpointMismatch,
             ),
+            (
+                &good[..],
+                Config {
+                    n_local_representers: c.n_local_representers + 1,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
         ] {
             assert_eq!(load_fresh(&config, bytes), Err(err));
             assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
@@ -873,12 +887,17 @@ mod tests {
         assert_eq!(load_fresh(&c, &good), Ok(()));
     }
 
+    /// Configuration words format version 2 appended to version 1's.
+    const WORDS_SINCE_VERSION_1: usize = 2;
+
     /// The checkpoint format version 1 wrote for the state of `v2`: the
-    /// same words without the policy code (the last configuration word).
+    /// same words without those appended since (the configuration's last
+    /// [`WORDS_SINCE_VERSION_1`]).
     fn version_1_of(c: &Config, v2: &[u8]) -> Vec<u8> {
-        let policy_word = HEADER_LEN + 8 * (count_words(c).unwrap() - 1);
-        let mut v1 = v2[..policy_word].to_vec();
-        v1.extend_from_slice(&v2[policy_word + 8..]);
+        let first_new = HEADER_LEN + 8 * (count_words(c).unwrap() - WORDS_SINCE_VERSION_1);
+        let end_new = first_new + 8 * WORDS_SINCE_VERSION_1;
+        let mut v1 = v2[..first_new].to_vec();
+        v1.extend_from_slice(&v2[end_new..]);
         v1[4..8].copy_from_slice(&1u32.to_le_bytes());
         let total = v1.len() as u64;
         v1[8..16].copy_from_slice(&total.to_le_bytes());
@@ -889,17 +908,20 @@ mod tests {
     #[test]
     fn a_version_1_checkpoint_is_refused_as_another_version() {
         let (c, good) = saved(5, 4);
-        // The policy code is where version 1 ended its configuration.
-        let policy_word = HEADER_LEN + 8 * (count_words(&c).unwrap() - 1);
-        assert_eq!(good[policy_word..policy_word + 8], 0u64.to_le_bytes());
         let v1 = version_1_of(&c, &good);
-        assert_eq!(v1.len(), good.len() - 8);
+        assert_eq!(v1.len(), good.len() - 8 * WORDS_SINCE_VERSION_1);
         assert_eq!(Reader::open(&v1).err(), Some(Error::CheckpointVersion));
         assert_eq!(load_fresh(&c, &v1), Err(Error::CheckpointVersion));
         assert_eq!(
             Optimizer::check_checkpoint(&c, &v1),
             Err(Error::CheckpointVersion)
         );
+        // Read as version 2 it would be misread: the trial count would
+        // stand where the new configuration words are.
+        let mut relabelled = v1.clone();
+        relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+        reseal(&mut relabelled);
+        assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
     }
 
     #[test]

@@ -65,6 +65,7 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         hyperparameters: None,
         seed,
         policy: PolicyKind::Creps,
+        n_local_representers: 10,
     }
 }
 
@@ -136,7 +137,7 @@ type Case = (&'static str, Strategy, usize, u64, usize, [u64; 4]);
 
 /// Trials per case: the 5 uniform ones and at least five chosen by the
 /// strategy, within a debug build's patience for ACES_20.
-const CASES: [Case; 5] = [
+const CASES: [Case; 6] = [
     (
         "random",
         Strategy::Random,
@@ -147,7 +148,7 @@ const CASES: [Case; 5] = [
             0x76f4513406b195d7,
             0xca9cfebf3f5c6f16,
             0x241927d1b4db52c2,
-            0x6e71beac776cf848,
+            0x160a773895f1dd5a,
         ],
     ),
     (
@@ -160,7 +161,7 @@ const CASES: [Case; 5] = [
             0x68748cec51d8062e,
             0x00b61c415bc6dbe0,
             0x3f4f939c69b1daf6,
-            0x25229cb8cbd3496b,
+            0x4aebaecc065b268f,
         ],
     ),
     (
@@ -173,7 +174,7 @@ const CASES: [Case; 5] = [
             0xa393c5cda4110b36,
             0xa95cdf85e2345e49,
             0x69f877204ca8e8c8,
-            0x8372702a109ea91b,
+            0xeb435bd6aaa79198,
         ],
     ),
     (
@@ -186,7 +187,7 @@ const CASES: [Case; 5] = [
             0xd7db318b5b396ffb,
             0x866c700fe7ffaa5f,
             0x81b3aac06cd331f3,
-            0xa624958b668f315e,
+            0x8180780155cf3478,
         ],
     ),
     (
@@ -199,7 +200,20 @@ const CASES: [Case; 5] = [
             0x80d16c99077298a4,
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
-            0xf720a62b3a9e67b5,
+            0xa23e2e582f0e19d8,
+        ],
+    ),
+    (
+        "aces_local",
+        Strategy::AcesLocal,
+        20,
+        16,
+        10,
+        [
+            0x11b8ac8b182742db,
+            0x2c1adb727e40e815,
+            0xd98dde24f5219c38,
+            0x416b8d1b1c7b8e46,
         ],
     ),
 ];

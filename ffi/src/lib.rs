@@ -163,7 +163,7 @@ pub extern "C" fn aces_status_str(status: c_int) -> *const c_char {
 /// [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 /// 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
 /// trials, Matérn 5/2 refitted after every trial, seed 0, the C-REPS policy
-/// on the observed trials.
+/// on the observed trials, 10 representers per evaluation of ACES_local.
 ///
 /// # Safety
 /// `out` null or pointing to writable memory for an `aces_config`.
@@ -257,6 +257,7 @@ fn field_name(name: &'static str) -> *const c_char {
         "hyperparameters",
         "seed",
         "policy",
+        "n_local_representers",
     )
 }
 

@@ -87,6 +87,11 @@ int main(void) {
     report("config_validate policy=3", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "policy") == 0);
     CHECK_INIT("init policy=3", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
     bad = cfg;
+    bad.n_local_representers = 0;
+    st = aces_config_validate(&bad, &field);
+    report("config_validate n_local_representers=0", st, ACES_ERR_INVALID_CONFIG,
+           strcmp(field, "n_local_representers") == 0);
+    bad = cfg;
     bad.context_lower[0] = NAN;
     report("config_validate context_lower=NaN", aces_config_validate(&bad, NULL),
            ACES_ERR_INVALID_CONFIG, 1);

@@ -50,6 +50,7 @@ pub struct Config {
     pub hyperparameters: Hyperparameters,
     pub seed: u64,
     pub policy: u32,
+    pub n_local_representers: u32,
 }
 
 /// `aces_optimizer`, opaque.
