@@ -62,6 +62,7 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         refit: Refit::EveryTrial,
         hyperparameters: None,
         seed,
+        inner_restarts: 0,
     }
 }
 

@@ -69,7 +69,17 @@ pub struct Config {
     /// None: the GP's defaults relative to the box.
     pub hyperparameters: Option<Hyperparameters>,
     pub seed: u64,
+    /// CMA-ES runs of ES and ACES besides the first one from the centre of
+    /// the search box: each starts at a uniform draw in the box and has the
+    /// full `inner_evaluations` budget; the best point of all runs wins
+    /// (0: the reference's single centre start, notes §4). At most
+    /// [`MAX_INNER_RESTARTS`].
+    pub inner_restarts: usize,
 }
+
+/// Largest `inner_restarts`: each run draws from its own stream below the
+/// selection's next purpose (see `engine::stream`).
+pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
 
 /// Largest N_s: each context's preparation has its own stream below the
 /// selection's next purpose (see `engine::stream`).
@@ -79,7 +89,8 @@ impl Config {
     /// The paper's settings (notes §2–4) for the given boxes and strategy:
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
-    /// Matérn 5/2, refit every trial, capacity 100, seed 0.
+    /// Matérn 5/2, refit every trial, capacity 100, seed 0, one CMA-ES run
+    /// from the centre (no inner restarts).
     pub fn paper(
         context_lower: &[f64],
         context_upper: &[f64],
@@ -116,6 +127,7 @@ impl Config {
             refit: Refit::EveryTrial,
             hyperparameters: None,
             seed: 0,
+            inner_restarts: 0,
         };
         c.context_lower[..ds].copy_from_slice(context_lower);
         c.context_upper[..ds].copy_from_slice(context_upper);
@@ -146,7 +158,7 @@ impl Config {
             "param_lower",
             "param_upper",
         )?;
-        let fields: [(bool, &'static str); 10] = [
+        let fields: [(bool, &'static str); 11] = [
             (self.capacity >= 1, "capacity"),
             (
                 self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
@@ -174,6 +186,7 @@ impl Config {
             (self.kappa.is_finite() && self.kappa >= 0.0, "kappa"),
             (self.inner_evaluations >= 1, "inner_evaluations"),
             (!matches!(self.refit, Refit::Every(0)), "refit"),
+            (self.inner_restarts <= MAX_INNER_RESTARTS, "inner_restarts"),
         ];
         for (ok, name) in fields {
             if !ok {

@@ -15,10 +15,13 @@
 //! - ES: the context is drawn uniformly, θ maximises ES in that context by
 //!   CMA-ES from the centre of the parameter box;
 //! - ACES: (s, θ) maximises ACES by CMA-ES over the joint box from its
-//!   centre (`select_params` fixes s and searches θ).
+//!   centre (`select_params` fixes s and searches θ);
+//! - for ES and ACES, `inner_restarts` further CMA-ES runs start at uniform
+//!   draws in the box, each with the full budget, and the best point wins.
 //!
 //! Randomness: selection t (counted from 0 over successful `select` and
-//! `select_params` calls) draws from Rng(seed, stream(t, purpose)), so the
+//! `select_params` calls) draws from Rng(seed, stream(t, purpose)) (CMA-ES
+//! run r from stream(t, INNER) + r), so the
 //! state to persist is the observations, the hyperparameters and jitter and
 //! the counters; nothing of a generator.
 
@@ -26,7 +29,7 @@ mod config;
 #[cfg(test)]
 mod tests;
 
-pub use config::{Config, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Refit, Strategy};
+pub use config::{Config, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Refit, Strategy};
 
 use crate::Error;
 use crate::acquisition::ucb::ucb;
@@ -60,6 +63,10 @@ const REFINE: LbfgsConfig = LbfgsConfig {
 
 /// Relative step of the central differences in the UCB refinement.
 const FD_STEP: f64 = 1e-6;
+
+/// A selection's context, parameters and acquisition value (None: drawn
+/// uniformly).
+type Choice = ([f64; MAX_CONTEXT_DIM], [f64; MAX_PARAM_DIM], Option<f64>);
 
 /// Counters persisted with the observations (for checkpoints).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -282,19 +289,34 @@ impl<'a> Optimizer<'a> {
     /// back). A failed refit is not an error: the previous hyperparameters
     /// stay and the next selection tries again.
     pub fn select(&mut self, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
+        self.select_scored(context, params).map(|_| ())
+    }
+
+    /// [`Optimizer::select`], also returning the acquisition value the inner
+    /// search reached at the chosen point (None for a uniform draw). A
+    /// measurement hook: two optimisers holding the same observations and
+    /// configurations that differ only in `inner_evaluations` and
+    /// `inner_restarts` prepare the same acquisition (same refit, same
+    /// common random numbers), so their values compare inner searches.
+    #[doc(hidden)]
+    pub fn select_scored(
+        &mut self,
+        context: &mut [f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
         self.check_lengths(context.len(), params.len())?;
-        let (s, th) = self.choose(None)?;
+        let (s, th, value) = self.choose(None)?;
         context.copy_from_slice(&s[..self.config.context_dim]);
         params.copy_from_slice(&th[..self.config.param_dim]);
         self.counters.selections = self.counters.selections.wrapping_add(1);
-        Ok(())
+        Ok(value)
     }
 
     /// Parameters of the next trial in the context the environment gives.
     pub fn select_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         self.check_lengths(context.len(), params.len())?;
         self.check_context(context)?;
-        let (_, th) = self.choose(Some(context))?;
+        let (_, th, _) = self.choose(Some(context))?;
         params.copy_from_slice(&th[..self.config.param_dim]);
         self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
@@ -397,11 +419,8 @@ impl<'a> Optimizer<'a> {
     }
 
     /// One selection: the refit (rolled back if the selection fails) and the
-    /// strategy's choice.
-    fn choose(
-        &mut self,
-        given: Option<&[f64]>,
-    ) -> Result<([f64; MAX_CONTEXT_DIM], [f64; MAX_PARAM_DIM]), Error> {
+    /// strategy's choice with its acquisition value (None: a uniform draw).
+    fn choose(&mut self, given: Option<&[f64]>) -> Result<Choice, Error> {
         let t = self.counters.selections;
         let c = self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
@@ -424,7 +443,7 @@ impl<'a> Optimizer<'a> {
                 &c.param_upper[..dp],
                 &mut params[..dp],
             );
-            return Ok((context, params));
+            return Ok((context, params, None));
         }
         let before = (
             self.gp.standardised_hyperparameters(),
@@ -433,16 +452,19 @@ impl<'a> Optimizer<'a> {
         let refitted = self.refit_if_due(t);
         // The refit is rolled back if the rest of the selection fails.
         let result = match c.strategy {
-            Strategy::Random => Ok(()),
-            Strategy::Ucb => self.ucb_params(&context[..ds], &mut params[..dp]),
-            Strategy::EntropySearch => self.es_params(t, &context[..ds], &mut params[..dp]),
+            Strategy::Random => Ok(None),
+            Strategy::Ucb => self.ucb_params(&context[..ds], &mut params[..dp]).map(Some),
+            Strategy::EntropySearch => self
+                .es_params(t, &context[..ds], &mut params[..dp])
+                .map(Some),
             Strategy::Aces => match given {
                 Some(_) => self.aces_params(t, &context[..ds], &mut params[..dp]),
                 None => self.aces_joint(t, &mut context[..ds], &mut params[..dp]),
-            },
+            }
+            .map(Some),
         };
         match result {
-            Ok(()) => Ok((context, params)),
+            Ok(value) => Ok((context, params, value)),
             Err(e) => {
                 if refitted {
                     self.gp.set_standardised_hyperparameters(&before.0)?;
@@ -478,8 +500,9 @@ impl<'a> Optimizer<'a> {
         true
     }
 
-    /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement.
-    fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+    /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement;
+    /// returns UCB at θ.
+    fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
@@ -525,13 +548,15 @@ impl<'a> Optimizer<'a> {
         ) {
             if -report.value > best {
                 params.copy_from_slice(&refined[..dp]);
+                return Ok(-report.value);
             }
         }
-        Ok(())
+        Ok(best)
     }
 
-    /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box.
-    fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+    /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
+    /// (and the restarts); returns ES at θ.
+    fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
         let dp = c.param_dim;
         let aces = self
@@ -556,8 +581,8 @@ impl<'a> Optimizer<'a> {
         )
     }
 
-    /// θ = argmax ACES(s, ·) for a given context.
-    fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
+    /// θ = argmax ACES(s, ·) for a given context; returns ACES at (s, θ).
+    fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let aces = self
@@ -583,8 +608,13 @@ impl<'a> Optimizer<'a> {
         )
     }
 
-    /// (s, θ) = argmax ACES over the joint box.
-    fn aces_joint(&mut self, t: u64, context: &mut [f64], params: &mut [f64]) -> Result<(), Error> {
+    /// (s, θ) = argmax ACES over the joint box; returns ACES there.
+    fn aces_joint(
+        &mut self,
+        t: u64,
+        context: &mut [f64],
+        params: &mut [f64],
+    ) -> Result<f64, Error> {
         let c = self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
@@ -610,7 +640,7 @@ impl<'a> Optimizer<'a> {
         let gp = &self.gp;
         let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
         let mut best = [0.0; MAX_DIM];
-        maximise_from_centre(
+        let best_value = maximise_from_centre(
             value,
             &lower[..d],
             &upper[..d],
@@ -621,13 +651,13 @@ impl<'a> Optimizer<'a> {
         )?;
         context.copy_from_slice(&best[..ds]);
         params.copy_from_slice(&best[ds..d]);
-        Ok(())
+        Ok(best_value)
     }
 }
 
 /// θ = argmax over the parameter box of `value((context, θ))`, an
 /// acquisition already prepared for the selection; failed evaluations count
-/// as −∞.
+/// as −∞. Returns the value at θ.
 fn maximise_in_context(
     mut value: impl FnMut(&[f64]) -> Result<f64, Error>,
     context: &[f64],
@@ -635,7 +665,7 @@ fn maximise_in_context(
     t: u64,
     work: &mut [f64],
     params: &mut [f64],
-) -> Result<(), Error> {
+) -> Result<f64, Error> {
     let (ds, dp) = (c.context_dim, c.param_dim);
     let mut x = [0.0; MAX_DIM];
     x[..ds].copy_from_slice(context);
@@ -655,33 +685,52 @@ fn maximise_in_context(
 }
 
 /// CMA-ES (notes §4: unit cube, step 0.1, default population) from the box
-/// centre with the selection's inner stream.
+/// centre with the selection's inner stream, then `inner_restarts` more runs
+/// from uniform starts in the box, run r drawing its start and its samples
+/// from stream(t, INNER) + r; every run has the full `inner_evaluations`.
+/// The best point of all runs (the earliest on ties) goes to `best` and its
+/// value is returned. Run r's result depends on r alone, so more restarts
+/// never give a worse value; with none this is the reference's single run.
 fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
-    f: F,
+    mut f: F,
     lower: &[f64],
     upper: &[f64],
     c: &Config,
     t: u64,
     work: &mut [f64],
     best: &mut [f64],
-) -> Result<(), Error> {
+) -> Result<f64, Error> {
+    let d = lower.len();
     let mut start = [0.0; MAX_DIM];
-    for (k, s) in start[..lower.len()].iter_mut().enumerate() {
+    for (k, s) in start[..d].iter_mut().enumerate() {
         *s = 0.5 * (lower[k] + upper[k]);
     }
-    let mut rng = Rng::new(c.seed, stream(t, INNER));
-    let value = cmaes::maximise(
-        f,
-        lower,
-        upper,
-        &start[..lower.len()],
-        &cmaes_config(c),
-        &mut rng,
-        work,
-        best,
-    )?;
-    if value.is_finite() {
-        Ok(())
+    let mut found = [0.0; MAX_DIM];
+    let mut best_value = f64::NEG_INFINITY;
+    // Bounded by the validated inner_restarts ≤ MAX_INNER_RESTARTS < 2²⁴, so
+    // the streams stay below the next purpose's.
+    for run in 0..=c.inner_restarts {
+        let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
+        if run > 0 {
+            uniform_in_box(&mut rng, lower, upper, &mut start[..d]);
+        }
+        let value = cmaes::maximise(
+            &mut f,
+            lower,
+            upper,
+            &start[..d],
+            &cmaes_config(c),
+            &mut rng,
+            work,
+            &mut found[..d],
+        )?;
+        if run == 0 || value > best_value {
+            best_value = value;
+            best.copy_from_slice(&found[..d]);
+        }
+    }
+    if best_value.is_finite() {
+        Ok(best_value)
     } else {
         Err(Error::NumericalFailure)
     }

@@ -162,6 +162,13 @@ fn every_invalid_config_field_is_named() {
         ),
         (
             Config {
+                inner_restarts: MAX_INNER_RESTARTS + 1,
+                ..ok
+            },
+            "inner_restarts",
+        ),
+        (
+            Config {
                 hyperparameters: Some(h),
                 ..ok
             },
@@ -201,6 +208,101 @@ fn same_seed_gives_bit_identical_selections_and_seeds_differ() {
         assert_eq!(a, b, "{strategy:?}");
         let other = with_optimizer(&Config { seed: 18, ..c }, |o| run(o, 7));
         assert_ne!(a, other, "{strategy:?}");
+    }
+}
+
+/// The observations of `trials` rounds of `config` without restarts.
+fn observations(config: &Config, trials: usize) -> Vec<(Vec<f64>, Vec<f64>, f64)> {
+    let base = Config {
+        inner_restarts: 0,
+        ..*config
+    };
+    let bits = with_optimizer(&base, |o| run(o, trials));
+    let (ds, dp) = (config.context_dim, config.param_dim);
+    bits.chunks(ds + dp)
+        .map(|x| {
+            let v: Vec<f64> = x.iter().map(|b| f64::from_bits(*b)).collect();
+            let (s, th) = v.split_at(ds);
+            (s.to_vec(), th.to_vec(), reward(s, th))
+        })
+        .collect()
+}
+
+/// The scored selection of a fresh optimiser of `config` told `rows`; the
+/// value is checked against the prepared acquisition at the chosen point.
+fn scored(config: &Config, rows: &[(Vec<f64>, Vec<f64>, f64)]) -> (Vec<f64>, Vec<f64>, f64) {
+    with_optimizer(config, |o| {
+        for (s, th, r) in rows {
+            o.tell(s, th, *r).unwrap();
+        }
+        let mut s = vec![0.0; config.context_dim];
+        let mut th = vec![0.0; config.param_dim];
+        let value = o.select_scored(&mut s, &mut th).unwrap().unwrap();
+        let x: Vec<f64> = s.iter().chain(&th).copied().collect();
+        let a = o.acquisition.as_mut().unwrap();
+        let at_point = match config.strategy {
+            Strategy::EntropySearch => a.entropy_search(&o.gp, 0, &x),
+            _ => a.value(&o.gp, &x),
+        };
+        assert_eq!(at_point.unwrap().to_bits(), value.to_bits());
+        (s, th, value)
+    })
+}
+
+#[test]
+fn more_inner_restarts_never_reach_a_lower_acquisition_value() {
+    let mut improved = 0;
+    for strategy in [Strategy::EntropySearch, Strategy::Aces] {
+        for (seed, trials) in [(17, 6), (18, 9), (19, 12)] {
+            let c = Config {
+                seed,
+                inner_evaluations: 20,
+                ..small(strategy)
+            };
+            let rows = observations(&c, trials);
+            let (_, _, base) = scored(&c, &rows);
+            let mut last = base;
+            for restarts in [1, 3, 6] {
+                let (s, th, value) = scored(
+                    &Config {
+                        inner_restarts: restarts,
+                        ..c
+                    },
+                    &rows,
+                );
+                assert!(value >= last, "{strategy:?} {seed}: {restarts} restarts");
+                improved += usize::from(value > last);
+                last = value;
+                // The value is the acquisition's at the returned point.
+                assert!(s.iter().chain(&th).all(|v| v.is_finite()));
+            }
+        }
+    }
+    // Restarts that never find anything better would be wasted work.
+    assert!(improved > 0);
+}
+
+#[test]
+fn inner_restarts_are_deterministic_by_seed() {
+    for strategy in [Strategy::EntropySearch, Strategy::Aces] {
+        let c = Config {
+            inner_restarts: 3,
+            ..small(strategy)
+        };
+        let a = with_optimizer(&c, |o| run(o, 6));
+        assert_eq!(a, with_optimizer(&c, |o| run(o, 6)), "{strategy:?}");
+        let other = with_optimizer(&Config { seed: 18, ..c }, |o| run(o, 6));
+        assert_ne!(a, other, "{strategy:?}");
+        // The restarts change the search: the selections differ from a
+        // single run's.
+        let single = with_optimizer(
+            &Config {
+                inner_restarts: 0,
+                ..c
+            },
+            |o| run(o, 6),
+        );
+        assert_ne!(a, single, "{strategy:?}");
     }
 }
 
