@@ -167,6 +167,9 @@ typedef struct aces_config {
   struct aces_gp_hyperparameters hyperparameters;
   // Seed of every random stream: same seed, same run, bit for bit.
   uint64_t seed;
+  // CMA-ES runs of ES and ACES from uniform starts besides the one from
+  // the box centre, each with `inner_evaluations` (paper: 0).
+  uint32_t inner_restarts;
 } aces_config;
 
 #ifdef __cplusplus

@@ -214,6 +214,10 @@ fn print_required_bytes(ffi_output: Option<&str>) -> bool {
         offset_of!(aces_config, seed)
     );
     assert_eq!(
+        offset_of!(workload::Config, inner_restarts),
+        offset_of!(aces_config, inner_restarts)
+    );
+    assert_eq!(
         size_of::<workload::Hyperparameters>(),
         size_of::<aces_gp_hyperparameters>()
     );

@@ -127,6 +127,9 @@ pub struct aces_config {
     pub hyperparameters: aces_gp_hyperparameters,
     /// Seed of every random stream: same seed, same run, bit for bit.
     pub seed: u64,
+    /// CMA-ES runs of ES and ACES from uniform starts besides the one from
+    /// the box centre, each with `inner_evaluations` (paper: 0).
+    pub inner_restarts: u32,
 }
 
 fn count(v: u32) -> usize {
@@ -205,6 +208,7 @@ impl aces_config {
             refit,
             hyperparameters,
             seed: self.seed,
+            inner_restarts: count(self.inner_restarts),
         };
         config.validate()?;
         Ok(config)
@@ -260,6 +264,7 @@ impl aces_config {
                 .as_ref()
                 .map_or(zero, aces_gp_hyperparameters::from_rust),
             seed: c.seed,
+            inner_restarts: narrow(c.inner_restarts, "inner_restarts")?,
         })
     }
 }
@@ -285,6 +290,7 @@ mod tests {
         c.refit = Refit::Every(3);
         c.kernel = KernelKind::Matern32;
         c.seed = u64::MAX - 5;
+        c.inner_restarts = 7;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
             signal_variance: 2.0,

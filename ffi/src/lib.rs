@@ -255,6 +255,7 @@ fn field_name(name: &'static str) -> *const c_char {
         "has_hyperparameters",
         "hyperparameters",
         "seed",
+        "inner_restarts",
     )
 }
 

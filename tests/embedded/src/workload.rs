@@ -49,6 +49,7 @@ pub struct Config {
     pub has_hyperparameters: u32,
     pub hyperparameters: Hyperparameters,
     pub seed: u64,
+    pub inner_restarts: u32,
 }
 
 /// `aces_optimizer`, opaque.
