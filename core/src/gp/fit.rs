@@ -2,13 +2,14 @@
 //! log-parameters within the configured bounds, by projected L-BFGS
 //! (`crate::optimise::lbfgs`) from a warm start at the current values plus
 //! seeded uniform random starts in the log-box (the reference refits with
-//! one L-BFGS-B run and one random restart; notes §1).
+//! one L-BFGS-B run and one random restart; notes §1). With a
+//! [`LogNormalPrior`] the objective adds the log prior density of θ (MAP).
 
 use super::likelihood::{
     Data, Scratch, log_likelihood, log_likelihood_and_gradient, log_likelihood_gradient,
 };
 use super::model::{GpModel, Storage, kernel_from};
-use super::{GpConfig, MAX_DIM};
+use super::{GpConfig, LogNormalPrior, MAX_DIM};
 use crate::Error;
 use crate::linalg::packed_len;
 use crate::optimise::lbfgs::{Objective, minimise_objective};
@@ -19,6 +20,9 @@ use crate::random::Rng;
 pub struct FitReport {
     /// log p(ỹ | θ) of the standardised outputs at the chosen θ.
     pub log_marginal_likelihood: f64,
+    /// log p(θ), the prior's log density at the chosen θ (0 without a
+    /// prior); the fit maximised the sum of the two.
+    pub log_prior: f64,
     /// Starts run (warm start + restarts; 0 when the config is `fixed`).
     pub starts: usize,
     /// Likelihood evaluations over all starts.
@@ -31,24 +35,65 @@ pub struct FitReport {
 
 const PARAMS: usize = MAX_DIM + 2;
 
-/// −log p(ỹ | θ) / n, the fit's objective: per observation, so that the
-/// optimiser's tolerances do not scale with n. The gradient is computed only
-/// for points the line search accepts.
-struct Negative<'a, 'd, 'w> {
-    data: &'a Data<'d>,
-    scratch: &'a mut Scratch<'w>,
-    n: f64,
+/// log p(θ) = Σ_p log N(θ_p; log m_p, s_p²) for θ = (log ℓ_0, …,
+/// log ℓ_{d−1}, log σ², log σ_n²) (`theta.len()` = d + 2), with [m, s] the
+/// prior's entry of the parameter; adds ∂ log p / ∂θ_p = −(θ_p − log m_p) /
+/// s_p² into `gradient` when given (same length as `theta`).
+pub(super) fn log_prior(
+    prior: &LogNormalPrior,
+    theta: &[f64],
+    mut gradient: Option<&mut [f64]>,
+) -> f64 {
+    let d = theta.len().saturating_sub(2);
+    let half_log_two_pi = 0.5 * libm::log(2.0 * core::f64::consts::PI);
+    let mut sum = 0.0;
+    for (p, t) in theta.iter().enumerate() {
+        let [median, sd] = if p < d {
+            prior.length_scale
+        } else if p == d {
+            prior.signal_variance
+        } else {
+            prior.noise_variance
+        };
+        let z = (t - libm::log(median)) / sd;
+        sum += -0.5 * z * z - libm::log(sd) - half_log_two_pi;
+        if let Some(g) = gradient.as_deref_mut().and_then(|g| g.get_mut(p)) {
+            *g += -z / sd;
+        }
+    }
+    sum
+}
+
+/// −(log p(ỹ | θ) + log p(θ)) / n, the fit's objective (without a prior,
+/// log p(θ) = 0): per observation, so that the optimiser's tolerances do not
+/// scale with n. The gradient is computed only for points the line search
+/// accepts.
+pub(super) struct Negative<'a, 'd, 'w> {
+    pub data: &'a Data<'d>,
+    pub scratch: &'a mut Scratch<'w>,
+    pub n: f64,
+    pub prior: Option<LogNormalPrior>,
 }
 
 impl Objective for Negative<'_, '_, '_> {
     fn value(&mut self, theta: &[f64], _gradient: &mut [f64]) -> (f64, bool) {
-        let v = log_likelihood(self.data, theta, self.scratch).map_or(f64::NAN, |v| -v / self.n);
+        let prior = self
+            .prior
+            .as_ref()
+            .map_or(0.0, |p| log_prior(p, theta, None));
+        let v = log_likelihood(self.data, theta, self.scratch)
+            .map_or(f64::NAN, |v| -(v + prior) / self.n);
         (v, false)
     }
 
     fn gradient(&mut self, theta: &[f64], gradient: &mut [f64]) {
         match log_likelihood_gradient(self.data, theta, self.scratch, gradient) {
-            Ok(()) => gradient.iter_mut().for_each(|g| *g = -*g / self.n),
+            Ok(()) => {
+                if let Some(p) = &self.prior {
+                    log_prior(p, theta, Some(gradient));
+                }
+                gradient.iter_mut().for_each(|g| *g = -*g / self.n);
+            }
             Err(_) => gradient.iter_mut().for_each(|g| *g = f64::NAN),
         }
     }
@@ -159,6 +204,7 @@ impl<S: Storage> GpModel<S> {
         if fitc.fixed {
             return Ok(FitReport {
                 log_marginal_likelihood: self.log_marginal_likelihood(),
+                log_prior: 0.0,
                 starts: 0,
                 evaluations: 0,
                 converged: true,
@@ -202,6 +248,7 @@ impl<S: Storage> GpModel<S> {
                 data: &data,
                 scratch: &mut scratch,
                 n,
+                prior: fitc.prior,
             };
             let result = minimise_objective(
                 &mut objective,
@@ -230,6 +277,9 @@ impl<S: Storage> GpModel<S> {
         self.refactorise(kernel, length_scales, libm::exp(theta[d + 1]))?;
         Ok(FitReport {
             log_marginal_likelihood: self.log_marginal_likelihood(),
+            log_prior: fitc
+                .prior
+                .map_or(0.0, |prior| log_prior(&prior, &theta[..p], None)),
             starts: fitc.restarts + 1,
             evaluations,
             converged,

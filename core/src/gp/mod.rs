@@ -59,6 +59,52 @@ pub struct FitConfig {
     pub lbfgs: LbfgsConfig,
     /// Base diagonal jitter (standardised units), escalated ×10 on failure.
     pub jitter: f64,
+    /// None: maximum likelihood within the bounds (the reference's, notes
+    /// §1). Some: maximum a posteriori under this prior.
+    pub prior: Option<LogNormalPrior>,
+}
+
+/// Independent normal priors on the log-hyperparameters (log-normal on the
+/// hyperparameters), in the fit's units: length scales in unit-box widths,
+/// variances in standardised output units. Each entry is [median, standard
+/// deviation of the natural log]. The fit then maximises
+/// log p(ỹ | θ) + Σ_p log N(θ_p; log median_p, sd_p²) over the same bounds,
+/// i.e. the MAP estimate, as current GP libraries do (BoTorch, GPyTorch:
+/// priors on the hyperparameters of a GP on standardised outputs and
+/// unit-cube inputs).
+///
+/// Why (issue 9): on smooth deterministic rewards such as the throw's, the
+/// likelihood keeps rising along a ridge of long length scales and large
+/// signal variance (the kernel tends to a low-order polynomial one whose
+/// scale is not identified) and with vanishing noise, so plain ML stops on
+/// the bounds (σ² = 100 times the output variance, σ_n² on its floor,
+/// context length scales of 5–10 box widths) and the posterior variance away
+/// from the data is inflated accordingly. A prior on σ² centred on the
+/// standardised outputs' variance cuts the ridge.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LogNormalPrior {
+    /// [median, log-sd] of every length scale (unit-box widths).
+    pub length_scale: [f64; 2],
+    /// [median, log-sd] of σ² (standardised units).
+    pub signal_variance: [f64; 2],
+    /// [median, log-sd] of σ_n² (standardised units).
+    pub noise_variance: [f64; 2],
+}
+
+impl Default for LogNormalPrior {
+    /// Weak priors: ℓ median 0.5 box widths and σ_n² median 1e-3 (σ_n about
+    /// 3 % of the outputs' standard deviation), log-sd 1.5 (central 95 %: a
+    /// factor 19 either way); σ² median 1, the standardised outputs'
+    /// variance, log-sd 1 (central 95 %: 0.14 to 7). On the throw-like
+    /// reward of the tests (60 and 100 uniform trials) a log-sd of 1.5 for
+    /// σ² still let 100 trials reach the bound; 1 keeps σ² at 18–57 there.
+    fn default() -> Self {
+        Self {
+            length_scale: [0.5, 1.5],
+            signal_variance: [1.0, 1.0],
+            noise_variance: [1e-3, 1.5],
+        }
+    }
 }
 
 impl Default for FitConfig {
@@ -83,6 +129,7 @@ impl Default for FitConfig {
                 value_tolerance: 1e-9,
             },
             jitter: 1e-10,
+            prior: None,
         }
     }
 }
@@ -173,6 +220,19 @@ impl GpConfig {
         }
         if !(fit.jitter.is_finite() && (0.0..=MAX_JITTER).contains(&fit.jitter)) {
             return Err(Error::InvalidConfig("fit.jitter"));
+        }
+        if let Some(prior) = &fit.prior {
+            let ok = |p: [f64; 2]| p[0].is_finite() && p[0] > 0.0 && p[1].is_finite() && p[1] > 0.0;
+            if ![
+                prior.length_scale,
+                prior.signal_variance,
+                prior.noise_variance,
+            ]
+            .into_iter()
+            .all(ok)
+            {
+                return Err(Error::InvalidConfig("fit.prior"));
+            }
         }
         let tolerances = [fit.lbfgs.gradient_tolerance, fit.lbfgs.value_tolerance];
         if tolerances.iter().any(|t| t.is_nan() || *t < 0.0) {

@@ -2,6 +2,7 @@
 //! kernel from the textbook formula in r, Gaussian elimination with partial
 //! pivoting, no factor reuse).
 
+use super::fit::log_prior;
 use super::model::Storage;
 use super::*;
 use crate::Posterior;
@@ -521,6 +522,26 @@ fn invalid_configurations_name_the_field() {
         Gp::required_len(&c),
         Err(Error::InvalidConfig("fit.jitter"))
     );
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        for entry in 0..6 {
+            let mut prior = LogNormalPrior::default();
+            let fields = [
+                &mut prior.length_scale,
+                &mut prior.signal_variance,
+                &mut prior.noise_variance,
+            ];
+            if let Some(v) = fields.into_iter().flatten().nth(entry) {
+                *v = bad;
+            }
+            let mut c = base;
+            c.fit.prior = Some(prior);
+            assert_eq!(
+                Gp::required_len(&c),
+                Err(Error::InvalidConfig("fit.prior")),
+                "{entry} = {bad}"
+            );
+        }
+    }
 }
 
 #[test]
@@ -850,4 +871,159 @@ fn arbitrary_inputs_give_errors_or_finite_results_never_panics() {
         assert!(h.signal_variance.is_finite() && h.noise_variance.is_finite());
     }
     assert!(!gp.is_empty());
+}
+
+/// The analytic throw of the C examples (a stand-in for the paper's COMPI
+/// throw): landing distance from τ, bearing g0, reward −‖s − b‖² − 0.01 v².
+fn throw(s: &[f64], th: &[f64]) -> f64 {
+    let u = ((2.0 - th[0]) / 1.6f64).max(0.0);
+    let d = 0.8 + 3.7 * u.powf(1.5);
+    let (dx, dy) = (s[0] - d * th[1].cos(), s[1] - d * th[1].sin());
+    let v = 2.0 / th[0];
+    -(dx * dx + dy * dy) - 0.01 * v * v
+}
+
+/// A GP over the COMPI boxes holding n uniform throws.
+fn throws<'b>(buf: &'b mut Vec<f64>, n: usize, prior: Option<LogNormalPrior>) -> Gp<'b> {
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let lower = [1.0, -1.0, 0.4, -half_pi];
+    let upper = [2.5, 1.0, 2.0, half_pi];
+    let mut c = GpConfig::new(&lower, &upper, n).unwrap();
+    c.fit.prior = prior;
+    buf.resize(Gp::required_len(&c).unwrap(), 0.0);
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut rng = Rng::new(0, 5);
+    for _ in 0..n {
+        let x: Vec<f64> = (0..4).map(|i| rng.uniform_in(lower[i], upper[i])).collect();
+        gp.add(&x, throw(&x[..2], &x[2..])).unwrap();
+    }
+    gp
+}
+
+#[test]
+fn log_prior_gradient_matches_central_differences() {
+    let prior = LogNormalPrior {
+        length_scale: [0.3, 1.2],
+        signal_variance: [2.0, 0.7],
+        noise_variance: [1e-2, 2.0],
+    };
+    let theta = [0.1f64, -1.5, 0.8, 2.0, 0.3, -6.0];
+    let mut g = [0.0; 6];
+    let v = log_prior(&prior, &theta, Some(&mut g));
+    // The slow reference: the normal log density written out.
+    let reference: f64 = theta
+        .iter()
+        .enumerate()
+        .map(|(p, t)| {
+            let [m, s] = match p {
+                0..=3 => prior.length_scale,
+                4 => prior.signal_variance,
+                _ => prior.noise_variance,
+            };
+            -(t - m.ln()).powi(2) / (2.0 * s * s) - (s * (2.0 * std::f64::consts::PI).sqrt()).ln()
+        })
+        .sum();
+    assert!(relative_error(v, reference) < 1e-14);
+    let h = 1e-5;
+    for p in 0..6 {
+        let (mut tp, mut tm) = (theta, theta);
+        tp[p] += h;
+        tm[p] -= h;
+        let fd = (log_prior(&prior, &tp, None) - log_prior(&prior, &tm, None)) / (2.0 * h);
+        // A quadratic: central differences are exact up to rounding,
+        // O(ε |f| / h) ≈ 1e-10 here.
+        assert!((g[p] - fd).abs() < 1e-8, "param {p}: {} vs {fd}", g[p]);
+    }
+}
+
+/// θ = log of the standardised hyperparameters of a d-input GP.
+fn log_theta(gp: &Gp<'_>) -> Vec<f64> {
+    let h = gp.standardised_hyperparameters();
+    let d = gp.config().dim;
+    let mut t: Vec<f64> = h.length_scales[..d].iter().map(|l| l.ln()).collect();
+    t.push(h.signal_variance.ln());
+    t.push(h.noise_variance.ln());
+    t
+}
+
+#[test]
+fn with_the_log_normal_prior_the_fit_leaves_the_bounds_that_ml_pins() {
+    // 60 uniform throws: smooth and deterministic, so plain ML runs along
+    // the ridge of long length scales and large σ² to the bounds.
+    let n = 60;
+    let fit = |prior| {
+        let mut buf = Vec::new();
+        let mut gp = throws(&mut buf, n, prior);
+        let mut work = vec![0.0; Gp::fit_work_len(gp.config())];
+        let report = gp.fit(1, 0, &mut work).unwrap();
+        let h = gp.standardised_hyperparameters();
+        std::println!(
+            "{}: ℓ (box widths) {:.3?}, σ² {:.3}, σ_n² {:.2e} (standardised), \
+             log p(y|θ) {:.3}, log p(θ) {:.3}",
+            if prior.is_some() { "MAP" } else { "ML" },
+            &h.length_scales[..4],
+            h.signal_variance,
+            h.noise_variance,
+            report.log_marginal_likelihood,
+            report.log_prior
+        );
+        // The stationarity of the objective the fit maximised.
+        let mut g = [0.0; 6];
+        gp.log_marginal_likelihood_gradient(&mut g, &mut work)
+            .unwrap();
+        let theta = log_theta(&gp);
+        if let Some(p) = &prior {
+            log_prior(p, &theta, Some(&mut g));
+        }
+        (h, report, g, theta)
+    };
+    let bounds = FitConfig::default();
+    let (ml, ml_report, _, _) = fit(None);
+    // On the bound up to the exp(log b) round trip.
+    assert!(relative_error(ml.signal_variance, bounds.signal_variance_bounds[1]) < 1e-12);
+    assert!(relative_error(ml.noise_variance, bounds.noise_variance_bounds[0]) < 1e-12);
+    let (map, map_report, g, theta) = fit(Some(LogNormalPrior::default()));
+    let inside = |v: f64, b: [f64; 2]| v > 1.5 * b[0] && v < b[1] / 1.5;
+    assert!(inside(map.signal_variance, bounds.signal_variance_bounds));
+    assert!(inside(map.noise_variance, bounds.noise_variance_bounds));
+    for l in &map.length_scales[..4] {
+        assert!(inside(*l, bounds.length_scale_bounds));
+    }
+    // An interior optimum of log p(y|θ) + log p(θ): its gradient vanishes
+    // to the optimiser's tolerance (projected gradient 1e-5 on the
+    // objective / n, a few times that after the final refactorisation).
+    for (p, gp) in g.iter().enumerate() {
+        assert!(gp.abs() < 1e-3 * n as f64, "∂_{p} = {gp} at θ = {theta:?}");
+    }
+    // ML has the higher likelihood, MAP the higher posterior.
+    assert!(ml_report.log_marginal_likelihood > map_report.log_marginal_likelihood);
+    let ml_prior = log_prior(
+        &LogNormalPrior::default(),
+        &[
+            ml.length_scales[0].ln(),
+            ml.length_scales[1].ln(),
+            ml.length_scales[2].ln(),
+            ml.length_scales[3].ln(),
+            ml.signal_variance.ln(),
+            ml.noise_variance.ln(),
+        ],
+        None,
+    );
+    assert!(
+        map_report.log_marginal_likelihood + map_report.log_prior
+            > ml_report.log_marginal_likelihood + ml_prior
+    );
+}
+
+#[test]
+fn a_failed_fit_with_the_prior_leaves_the_model_unchanged() {
+    let mut buf = Vec::new();
+    let mut gp = throws(&mut buf, 12, Some(LogNormalPrior::default()));
+    let before = snapshot(&gp);
+    let mut short = vec![0.0; Gp::fit_work_len(gp.config()) - 1];
+    assert!(matches!(
+        gp.fit(1, 0, &mut short),
+        Err(Error::BufferTooSmall { .. })
+    ));
+    assert_eq!(snapshot(&gp), before);
 }
