@@ -100,6 +100,14 @@ typedef enum aces_refit {
   ACES_REFIT_FIXED = 2,
 } aces_refit;
 
+// What the hyperparameter fit maximises (`aces_config.hyperprior`).
+typedef enum aces_hyperprior {
+  // The log marginal likelihood (the paper's maximum likelihood).
+  ACES_HYPERPRIOR_FLAT = 0,
+  // Plus weak log-normal priors on the hyperparameters (MAP).
+  ACES_HYPERPRIOR_LOG_NORMAL = 1,
+} aces_hyperprior;
+
 // An optimiser, opaque to C. It lives at the start of the block given to
 // `aces_init` (or allocated by `aces_new`); its storage follows it.
 typedef struct aces_optimizer aces_optimizer;
@@ -118,7 +126,8 @@ typedef struct aces_gp_hyperparameters {
 // Everything that defines an optimiser; plain data. Start from
 // `aces_config_default` and change what differs. Enumerations are stored
 // as `uint32_t` so that any value can be checked: `strategy` holds an
-// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`.
+// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
+// `hyperprior` an `aces_hyperprior`.
 typedef struct aces_config {
   // Context dimension, 1 to `ACES_MAX_CONTEXT_DIM`.
   uint32_t context_dim;
@@ -170,6 +179,8 @@ typedef struct aces_config {
   // CMA-ES runs of ES and ACES from uniform starts besides the one from
   // the box centre, each with `inner_evaluations` (paper: 0).
   uint32_t inner_restarts;
+  // An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
+  uint32_t hyperprior;
 } aces_config;
 
 #ifdef __cplusplus

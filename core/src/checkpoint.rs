@@ -24,7 +24,8 @@ use crate::Error;
 /// The first four bytes of every checkpoint.
 pub const MAGIC: [u8; 4] = *b"ACES";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2 added the configuration's `inner_restarts` and `hyperprior`.
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
 /// Bytes after the payload: the CRC-32.
@@ -280,13 +281,13 @@ impl<'b> Reader<'b> {
 }
 
 // ---------------------------------------------------------------------------
-// The optimiser's checkpoint (format version 1). Payload, every word a
+// The optimiser's checkpoint (format version 2). Payload, every word a
 // little-endian u64 (f64 by its bits):
 //
 // 1. the configuration, field by field in declaration order, only the used
 //    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //    kernel code, refit code and period, hyperparameters flag and values,
-//    seed ([`config_words`]);
+//    seed, inner restarts, hyperprior code ([`config_words`]);
 // 2. the state: trial count n, the engine's counters, the GP's
 //    hyperparameters (user units) and jitter;
 // 3. the n observations, each context, parameters, reward.
@@ -294,7 +295,7 @@ impl<'b> Reader<'b> {
 // No generator state is stored: every random stream is derived from the
 // seed and the counters (`crate::random`).
 
-use crate::engine::{Config, Counters, Optimizer, Refit, Strategy};
+use crate::engine::{Config, Counters, Hyperprior, Optimizer, Refit, Strategy};
 use crate::gp::{Hyperparameters, KernelKind, MAX_DIM};
 
 /// Engine counters stored: selections so far, trial count at the last fit.
@@ -356,7 +357,12 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
             hyperparameter_words(h, dims.0 + dims.1, &mut each)?;
         }
     }
-    each(c.seed)
+    each(c.seed)?;
+    each(c.inner_restarts as u64)?;
+    each(match c.hyperprior {
+        Hyperprior::Flat => 0,
+        Hyperprior::LogNormal => 1,
+    })
 }
 
 fn hyperparameter_words(
@@ -841,7 +847,7 @@ mod tests {
         let mut altered = good.clone();
         altered[HEADER_LEN + 40] ^= 0x04;
         let mut version = good.clone();
-        version[4..8].copy_from_slice(&2u32.to_le_bytes());
+        version[4..8].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
         reseal(&mut version);
         let other = Config { kappa: 4.0, ..c };
         for (bytes, config, err) in [
@@ -855,11 +861,50 @@ mod tests {
                 Config { seed: 6, ..c },
                 Error::CheckpointMismatch,
             ),
+            (
+                &good[..],
+                Config {
+                    inner_restarts: 1,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
+            (
+                &good[..],
+                Config {
+                    hyperprior: Hyperprior::LogNormal,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
         ] {
             assert_eq!(load_fresh(&config, bytes), Err(err));
             assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
         }
         assert_eq!(load_fresh(&c, &good), Ok(()));
+    }
+
+    #[test]
+    fn a_version_1_checkpoint_is_rejected_as_another_version() {
+        // Version 1 had the same layout without the two configuration words
+        // after the seed (inner restarts, hyperprior).
+        let (c, good) = saved(5, 4);
+        let after_seed = HEADER_LEN + 8 * count_words(&c).unwrap();
+        let mut old = good[..after_seed - 16].to_vec();
+        old.extend_from_slice(&good[after_seed..]);
+        old[4..8].copy_from_slice(&1u32.to_le_bytes());
+        let total = old.len() as u64;
+        old[8..16].copy_from_slice(&total.to_le_bytes());
+        reseal(&mut old);
+        assert_eq!(load_fresh(&c, &old), Err(Error::CheckpointVersion));
+        assert_eq!(
+            Optimizer::check_checkpoint(&c, &old),
+            Err(Error::CheckpointVersion)
+        );
+        // Read as version 2 its shorter configuration cannot match.
+        old[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+        reseal(&mut old);
+        assert!(load_fresh(&c, &old).is_err());
     }
 
     #[test]

@@ -59,7 +59,10 @@ pub mod posterior;
 pub mod random;
 pub mod special;
 
-pub use engine::{Config, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, Refit, Strategy};
+pub use engine::{
+    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Optimizer, Refit,
+    Strategy,
+};
 pub use error::Error;
 pub use gp::{Hyperparameters, KernelKind, MAX_DIM};
 pub use posterior::Posterior;

@@ -8,7 +8,9 @@
 //! so it depends on nothing but the numbers. On a mismatch the test prints
 //! every digest it computed, ready to paste.
 
-use aces::{Config, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, Refit, Strategy};
+use aces::{
+    Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, Refit, Strategy,
+};
 
 /// FNV-1a, 64 bit.
 struct Digest(u64);
@@ -63,6 +65,7 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         hyperparameters: None,
         seed,
         inner_restarts: 0,
+        hyperprior: Hyperprior::Flat,
     }
 }
 

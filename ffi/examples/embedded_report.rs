@@ -218,6 +218,10 @@ fn print_required_bytes(ffi_output: Option<&str>) -> bool {
         offset_of!(aces_config, inner_restarts)
     );
     assert_eq!(
+        offset_of!(workload::Config, hyperprior),
+        offset_of!(aces_config, hyperprior)
+    );
+    assert_eq!(
         size_of::<workload::Hyperparameters>(),
         size_of::<aces_gp_hyperparameters>()
     );

@@ -2,7 +2,7 @@
 //! `aces_core::Config`.
 
 use aces_core::gp::{Hyperparameters, KernelKind};
-use aces_core::{Config, Error, Refit, Strategy};
+use aces_core::{Config, Error, Hyperprior, Refit, Strategy};
 
 /// Bound on the total input dimension (context + parameters).
 pub const ACES_MAX_DIM: usize = 12;
@@ -58,6 +58,17 @@ pub enum aces_refit {
     ACES_REFIT_FIXED = 2,
 }
 
+/// What the hyperparameter fit maximises (`aces_config.hyperprior`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_hyperprior {
+    /// The log marginal likelihood (the paper's maximum likelihood).
+    ACES_HYPERPRIOR_FLAT = 0,
+    /// Plus weak log-normal priors on the hyperparameters (MAP).
+    ACES_HYPERPRIOR_LOG_NORMAL = 1,
+}
+
 /// GP hyperparameters in user units.
 #[repr(C)]
 #[allow(non_camel_case_types)]
@@ -75,7 +86,8 @@ pub struct aces_gp_hyperparameters {
 /// Everything that defines an optimiser; plain data. Start from
 /// `aces_config_default` and change what differs. Enumerations are stored
 /// as `uint32_t` so that any value can be checked: `strategy` holds an
-/// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`.
+/// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
+/// `hyperprior` an `aces_hyperprior`.
 #[repr(C)]
 #[allow(non_camel_case_types)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,6 +142,8 @@ pub struct aces_config {
     /// CMA-ES runs of ES and ACES from uniform starts besides the one from
     /// the box centre, each with `inner_evaluations` (paper: 0).
     pub inner_restarts: u32,
+    /// An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
+    pub hyperprior: u32,
 }
 
 fn count(v: u32) -> usize {
@@ -181,6 +195,11 @@ impl aces_config {
             2 => Refit::Fixed,
             _ => return Err(Error::InvalidConfig("refit")),
         };
+        let hyperprior = match self.hyperprior {
+            0 => Hyperprior::Flat,
+            1 => Hyperprior::LogNormal,
+            _ => return Err(Error::InvalidConfig("hyperprior")),
+        };
         let hyperparameters = match self.has_hyperparameters {
             0 => None,
             1 => Some(self.hyperparameters.to_rust()),
@@ -209,6 +228,7 @@ impl aces_config {
             hyperparameters,
             seed: self.seed,
             inner_restarts: count(self.inner_restarts),
+            hyperprior,
         };
         config.validate()?;
         Ok(config)
@@ -265,6 +285,10 @@ impl aces_config {
                 .map_or(zero, aces_gp_hyperparameters::from_rust),
             seed: c.seed,
             inner_restarts: narrow(c.inner_restarts, "inner_restarts")?,
+            hyperprior: match c.hyperprior {
+                Hyperprior::Flat => aces_hyperprior::ACES_HYPERPRIOR_FLAT,
+                Hyperprior::LogNormal => aces_hyperprior::ACES_HYPERPRIOR_LOG_NORMAL,
+            } as u32,
         })
     }
 }
@@ -291,6 +315,7 @@ mod tests {
         c.kernel = KernelKind::Matern32;
         c.seed = u64::MAX - 5;
         c.inner_restarts = 7;
+        c.hyperprior = Hyperprior::LogNormal;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
             signal_variance: 2.0,
@@ -313,6 +338,7 @@ mod tests {
             ("kernel", |c| c.kernel = 3),
             ("refit", |c| c.refit = 7),
             ("has_hyperparameters", |c| c.has_hyperparameters = 2),
+            ("hyperprior", |c| c.hyperprior = 2),
         ] {
             let mut c = good;
             set(&mut c);

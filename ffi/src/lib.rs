@@ -22,7 +22,7 @@ use aces_core::{Error, Optimizer};
 
 pub use config::{
     ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, aces_config, aces_gp_hyperparameters,
-    aces_kernel, aces_refit, aces_strategy,
+    aces_hyperprior, aces_kernel, aces_refit, aces_strategy,
 };
 pub use status::aces_status;
 use status::aces_status::*;
@@ -256,6 +256,7 @@ fn field_name(name: &'static str) -> *const c_char {
         "hyperparameters",
         "seed",
         "inner_restarts",
+        "hyperprior",
     )
 }
 

@@ -25,7 +25,7 @@ class Config(C.Structure):
         (n, C.c_uint32) for n in ("inner_evaluations", "initial_random", "kernel", "refit",
                                   "refit_every", "has_hyperparameters")] + [
         ("hyperparameters", Hyper), ("seed", C.c_uint64),
-        ("inner_restarts", C.c_uint32)]
+        ("inner_restarts", C.c_uint32), ("hyperprior", C.c_uint32)]
 
 
 def main(path):

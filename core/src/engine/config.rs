@@ -33,6 +33,17 @@ pub enum Refit {
     Fixed,
 }
 
+/// What the hyperparameter fit maximises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hyperprior {
+    /// The log marginal likelihood alone, within the bounds (the
+    /// reference's maximum likelihood, notes §1).
+    Flat,
+    /// The log marginal likelihood plus the log density of the weak
+    /// log-normal priors of [`crate::gp::LogNormalPrior::default`] (MAP).
+    LogNormal,
+}
+
 /// Everything that sizes and parameterises an [`super::Optimizer`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
@@ -75,6 +86,8 @@ pub struct Config {
     /// (0: the reference's single centre start, notes §4). At most
     /// [`MAX_INNER_RESTARTS`].
     pub inner_restarts: usize,
+    /// Prior of the hyperparameter fit (`Flat`: the paper's plain ML).
+    pub hyperprior: Hyperprior,
 }
 
 /// Largest `inner_restarts`: each run draws from its own stream below the
@@ -90,7 +103,7 @@ impl Config {
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
     /// Matérn 5/2, refit every trial, capacity 100, seed 0, one CMA-ES run
-    /// from the centre (no inner restarts).
+    /// from the centre (no inner restarts), maximum-likelihood fit.
     pub fn paper(
         context_lower: &[f64],
         context_upper: &[f64],
@@ -128,6 +141,7 @@ impl Config {
             hyperparameters: None,
             seed: 0,
             inner_restarts: 0,
+            hyperprior: Hyperprior::Flat,
         };
         c.context_lower[..ds].copy_from_slice(context_lower);
         c.context_upper[..ds].copy_from_slice(context_upper);

@@ -29,12 +29,14 @@ mod config;
 #[cfg(test)]
 mod tests;
 
-pub use config::{Config, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Refit, Strategy};
+pub use config::{
+    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Refit, Strategy,
+};
 
 use crate::Error;
 use crate::acquisition::ucb::ucb;
 use crate::acquisition::{Aces, AcesConfig};
-use crate::gp::{FitConfig, Gp, GpConfig, Hyperparameters, MAX_DIM};
+use crate::gp::{FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM};
 use crate::optimise::cmaes::{self, CmaesConfig};
 use crate::optimise::direct::{self, DirectConfig};
 use crate::optimise::lbfgs::{self, LbfgsConfig};
@@ -126,6 +128,10 @@ fn gp_config(c: &Config) -> GpConfig {
         initial: c.hyperparameters,
         fit: FitConfig {
             fixed: c.refit == Refit::Fixed,
+            prior: match c.hyperprior {
+                Hyperprior::Flat => None,
+                Hyperprior::LogNormal => Some(LogNormalPrior::default()),
+            },
             ..FitConfig::default()
         },
     }

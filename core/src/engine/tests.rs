@@ -758,3 +758,38 @@ fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing
         );
     }
 }
+
+#[test]
+fn the_log_normal_hyperprior_changes_the_fit_and_flat_is_plain_maximum_likelihood() {
+    let c = small(Strategy::Ucb);
+    let fitted = |config: &Config| {
+        with_optimizer(config, |o| {
+            run(o, 8);
+            o.hyperparameters()
+        })
+    };
+    let flat = fitted(&c);
+    let map = fitted(&Config {
+        hyperprior: Hyperprior::LogNormal,
+        ..c
+    });
+    assert_ne!(flat, map);
+    // Flat is the GP's plain maximum likelihood, LogNormal its default prior.
+    let gpc = gp_config(&c);
+    assert_eq!(
+        gpc.fit,
+        FitConfig {
+            prior: None,
+            ..FitConfig::default()
+        }
+    );
+    let mut map_config = gpc;
+    map_config.fit.prior = Some(LogNormalPrior::default());
+    assert_eq!(
+        gp_config(&Config {
+            hyperprior: Hyperprior::LogNormal,
+            ..c
+        }),
+        map_config
+    );
+}

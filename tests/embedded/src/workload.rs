@@ -50,6 +50,7 @@ pub struct Config {
     pub hyperparameters: Hyperparameters,
     pub seed: u64,
     pub inner_restarts: u32,
+    pub hyperprior: u32,
 }
 
 /// `aces_optimizer`, opaque.
