@@ -6,10 +6,12 @@
 //!
 //! Usage: `bench [substring] [trials]` runs the cases whose name contains
 //! the substring, at the given number of trials only (50, 100 and 200 if
-//! none is given).
+//! none is given); the inner-search cases (`inner_*`, `inner` module) run on
+//! recorded states, which `bench --record-inner-states` rewrites.
 
 mod engine;
 mod gp;
+mod inner;
 
 use std::time::Instant;
 
@@ -58,10 +60,15 @@ pub fn report(case: &str, trials: usize, median_us: f64) {
 fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next();
+    if name.as_deref() == Some("--record-inner-states") {
+        inner::record();
+        return;
+    }
     let trials = args
         .next()
         .map(|t| t.parse().expect("trials: a positive integer"));
     let filter = Filter { name, trials };
     gp::run(&filter);
     engine::run(&filter);
+    inner::run(&filter);
 }
