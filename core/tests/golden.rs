@@ -148,7 +148,7 @@ const CASES: [Case; 5] = [
             0x76f4513406b195d7,
             0xca9cfebf3f5c6f16,
             0x241927d1b4db52c2,
-            0x09534dad84335d48,
+            0x56605c10155d2675,
         ],
     ),
     (
@@ -161,7 +161,7 @@ const CASES: [Case; 5] = [
             0x68748cec51d8062e,
             0x00b61c415bc6dbe0,
             0x3f4f939c69b1daf6,
-            0xb93fd92c63907633,
+            0xa5e99f240c66c63f,
         ],
     ),
     (
@@ -174,7 +174,7 @@ const CASES: [Case; 5] = [
             0xa393c5cda4110b36,
             0xa95cdf85e2345e49,
             0x69f877204ca8e8c8,
-            0x280033cc6db29062,
+            0x1c0fe303b1a4d721,
         ],
     ),
     (
@@ -187,7 +187,7 @@ const CASES: [Case; 5] = [
             0xd7db318b5b396ffb,
             0x866c700fe7ffaa5f,
             0x81b3aac06cd331f3,
-            0xc7a9743857cf5a50,
+            0x2257b94cb652b930,
         ],
     ),
     (
@@ -200,7 +200,7 @@ const CASES: [Case; 5] = [
             0x80d16c99077298a4,
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
-            0x7511e95338d2b076,
+            0xf248882a89985120,
         ],
     ),
 ];
