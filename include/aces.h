@@ -120,6 +120,14 @@ typedef enum aces_policy_type {
   ACES_POLICY_CREPS_MODEL = 2,
 } aces_policy_type;
 
+// What the hyperparameter fit maximises (`aces_config.hyperprior`).
+typedef enum aces_hyperprior {
+  // The log marginal likelihood (the paper's maximum likelihood).
+  ACES_HYPERPRIOR_FLAT = 0,
+  // Plus weak log-normal priors on the hyperparameters (MAP).
+  ACES_HYPERPRIOR_LOG_NORMAL = 1,
+} aces_hyperprior;
+
 // An optimiser, opaque to C. It lives at the start of the block given to
 // `aces_init` (or allocated by `aces_new`); its storage follows it.
 typedef struct aces_optimizer aces_optimizer;
@@ -139,7 +147,7 @@ typedef struct aces_gp_hyperparameters {
 // `aces_config_default` and change what differs. Enumerations are stored
 // as `uint32_t` so that any value can be checked: `strategy` holds an
 // `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
-// `policy` an `aces_policy_type`.
+// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`.
 typedef struct aces_config {
   // Context dimension, 1 to `ACES_MAX_CONTEXT_DIM`.
   uint32_t context_dim;
@@ -195,6 +203,11 @@ typedef struct aces_config {
   // 10); its Thompson draws use min(`n_trial_points`, 25 × this)
   // candidates. Validated always, used by that strategy only.
   uint32_t n_local_representers;
+  // CMA-ES runs of ES and ACES from uniform starts besides the one from
+  // the box centre, each with `inner_evaluations` (paper: 0).
+  uint32_t inner_restarts;
+  // An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
+  uint32_t hyperprior;
 } aces_config;
 
 #ifdef __cplusplus

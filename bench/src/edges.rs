@@ -170,7 +170,8 @@ fn run(config: &Config, trials: usize) -> (Share, Share) {
             chosen.add(&s);
         }
         if (i + 1) % 10 == 0 {
-            grid.add(&grid_argmax(config, &data, &opt.hyperparameters()));
+            let h = opt.hyperparameters().expect("finite hyperparameters");
+            grid.add(&grid_argmax(config, &data, &h));
         }
     }
     (chosen, grid)

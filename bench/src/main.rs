@@ -6,12 +6,15 @@
 //!
 //! Usage: `bench [substring] [trials]` runs the cases whose name contains
 //! the substring, at the given number of trials only (50, 100 and 200 if
-//! none is given). `bench edge_share [trials]` (where active strategies put
-//! their contexts, minutes) runs only when named.
+//! none is given); the inner-search cases (`inner_*`, `inner` module) run on
+//! recorded states, which `bench --record-inner-states` rewrites. `bench
+//! edge_share [trials]` (where active strategies put their contexts,
+//! minutes) runs only when named.
 
 mod edges;
 mod engine;
 mod gp;
+mod inner;
 
 use std::time::Instant;
 
@@ -70,6 +73,10 @@ pub fn report(case: &str, trials: usize, median_us: f64) {
 fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next();
+    if name.as_deref() == Some("--record-inner-states") {
+        inner::record();
+        return;
+    }
     let trials = args
         .next()
         .map(|t| t.parse().expect("trials: a positive integer"));
@@ -77,4 +84,5 @@ fn main() {
     gp::run(&filter);
     engine::run(&filter);
     edges::run_cases(&filter);
+    inner::run(&filter);
 }

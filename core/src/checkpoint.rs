@@ -25,8 +25,8 @@ use crate::Error;
 pub const MAGIC: [u8; 4] = *b"ACES";
 /// The format version this crate writes and reads. Version 2 appended the
 /// configuration words of the fields added since version 1 (the policy kind,
-/// n_local_representers; strategy code 4 is ACES_local); a version-1
-/// checkpoint is refused, not misread.
+/// n_local_representers, inner_restarts, the hyperprior; strategy code 4 is
+/// ACES_local); a version-1 checkpoint is refused, not misread.
 pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
@@ -290,7 +290,8 @@ impl<'b> Reader<'b> {
 // 1. the configuration, field by field in declaration order, only the used
 //    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //    kernel code, refit code and period, hyperparameters flag and values,
-//    seed, policy code, n_local_representers ([`config_words`]);
+//    seed, policy code, n_local_representers, inner restarts, hyperprior
+//    code ([`config_words`]);
 // 2. the state: trial count n, the engine's counters, the GP's
 //    hyperparameters (user units) and jitter;
 // 3. the n observations, each context, parameters, reward.
@@ -298,7 +299,7 @@ impl<'b> Reader<'b> {
 // No generator state is stored: every random stream is derived from the
 // seed and the counters (`crate::random`).
 
-use crate::engine::{Config, Counters, Optimizer, Refit, Strategy};
+use crate::engine::{Config, Counters, Hyperprior, Optimizer, Refit, Strategy};
 use crate::gp::{Hyperparameters, KernelKind, MAX_DIM};
 use crate::policy::PolicyKind;
 
@@ -369,7 +370,12 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
         PolicyKind::Model => 1,
         PolicyKind::CrepsModel => 2,
     })?;
-    each(c.n_local_representers as u64)
+    each(c.n_local_representers as u64)?;
+    each(c.inner_restarts as u64)?;
+    each(match c.hyperprior {
+        Hyperprior::Flat => 0,
+        Hyperprior::LogNormal => 1,
+    })
 }
 
 fn hyperparameter_words(
@@ -875,7 +881,23 @@ mod tests {
             (
                 &good[..],
                 Config {
+                    inner_restarts: 1,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
+            (
+                &good[..],
+                Config {
                     n_local_representers: c.n_local_representers + 1,
+                    ..c
+                },
+                Error::CheckpointMismatch,
+            ),
+            (
+                &good[..],
+                Config {
+                    hyperprior: Hyperprior::LogNormal,
                     ..c
                 },
                 Error::CheckpointMismatch,
@@ -888,7 +910,7 @@ mod tests {
     }
 
     /// Configuration words format version 2 appended to version 1's.
-    const WORDS_SINCE_VERSION_1: usize = 2;
+    const WORDS_SINCE_VERSION_1: usize = 4;
 
     /// The checkpoint format version 1 wrote for the state of `v2`: the
     /// same words without those appended since (the configuration's last

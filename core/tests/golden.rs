@@ -9,7 +9,8 @@
 //! every digest it computed, ready to paste.
 
 use aces::{
-    Config, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, Refit, Strategy,
+    Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, Refit,
+    Strategy,
 };
 
 /// FNV-1a, 64 bit.
@@ -66,6 +67,8 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         seed,
         policy: PolicyKind::Creps,
         n_local_representers: 10,
+        inner_restarts: 0,
+        hyperprior: Hyperprior::Flat,
     }
 }
 
@@ -148,7 +151,7 @@ const CASES: [Case; 6] = [
             0x76f4513406b195d7,
             0xca9cfebf3f5c6f16,
             0x241927d1b4db52c2,
-            0x160a773895f1dd5a,
+            0x5772039a1348501a,
         ],
     ),
     (
@@ -161,7 +164,7 @@ const CASES: [Case; 6] = [
             0x68748cec51d8062e,
             0x00b61c415bc6dbe0,
             0x3f4f939c69b1daf6,
-            0x4aebaecc065b268f,
+            0xb7acedd6ddd48320,
         ],
     ),
     (
@@ -174,7 +177,7 @@ const CASES: [Case; 6] = [
             0xa393c5cda4110b36,
             0xa95cdf85e2345e49,
             0x69f877204ca8e8c8,
-            0xeb435bd6aaa79198,
+            0xf3251b0c87eb7dee,
         ],
     ),
     (
@@ -187,7 +190,7 @@ const CASES: [Case; 6] = [
             0xd7db318b5b396ffb,
             0x866c700fe7ffaa5f,
             0x81b3aac06cd331f3,
-            0x8180780155cf3478,
+            0x821b99f3f2951c21,
         ],
     ),
     (
@@ -200,7 +203,7 @@ const CASES: [Case; 6] = [
             0x80d16c99077298a4,
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
-            0xa23e2e582f0e19d8,
+            0xe18bcedafee30192,
         ],
     ),
     (
@@ -213,7 +216,7 @@ const CASES: [Case; 6] = [
             0x11b8ac8b182742db,
             0x2c1adb727e40e815,
             0xd98dde24f5219c38,
-            0x416b8d1b1c7b8e46,
+            0x11841d240e9acc7a,
         ],
     ),
 ];

@@ -2,7 +2,7 @@
 //! `aces_core::Config`.
 
 use aces_core::gp::{Hyperparameters, KernelKind};
-use aces_core::{Config, Error, PolicyKind, Refit, Strategy};
+use aces_core::{Config, Error, Hyperprior, PolicyKind, Refit, Strategy};
 
 /// Bound on the total input dimension (context + parameters).
 pub const ACES_MAX_DIM: usize = 12;
@@ -86,6 +86,17 @@ pub(crate) fn policy_kind(v: u32) -> Result<PolicyKind, Error> {
     }
 }
 
+/// What the hyperparameter fit maximises (`aces_config.hyperprior`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_hyperprior {
+    /// The log marginal likelihood (the paper's maximum likelihood).
+    ACES_HYPERPRIOR_FLAT = 0,
+    /// Plus weak log-normal priors on the hyperparameters (MAP).
+    ACES_HYPERPRIOR_LOG_NORMAL = 1,
+}
+
 /// GP hyperparameters in user units.
 #[repr(C)]
 #[allow(non_camel_case_types)]
@@ -104,7 +115,7 @@ pub struct aces_gp_hyperparameters {
 /// `aces_config_default` and change what differs. Enumerations are stored
 /// as `uint32_t` so that any value can be checked: `strategy` holds an
 /// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
-/// `policy` an `aces_policy_type`.
+/// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`.
 #[repr(C)]
 #[allow(non_camel_case_types)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -163,6 +174,11 @@ pub struct aces_config {
     /// 10); its Thompson draws use min(`n_trial_points`, 25 × this)
     /// candidates. Validated always, used by that strategy only.
     pub n_local_representers: u32,
+    /// CMA-ES runs of ES and ACES from uniform starts besides the one from
+    /// the box centre, each with `inner_evaluations` (paper: 0).
+    pub inner_restarts: u32,
+    /// An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
+    pub hyperprior: u32,
 }
 
 fn count(v: u32) -> usize {
@@ -215,6 +231,11 @@ impl aces_config {
             2 => Refit::Fixed,
             _ => return Err(Error::InvalidConfig("refit")),
         };
+        let hyperprior = match self.hyperprior {
+            0 => Hyperprior::Flat,
+            1 => Hyperprior::LogNormal,
+            _ => return Err(Error::InvalidConfig("hyperprior")),
+        };
         let hyperparameters = match self.has_hyperparameters {
             0 => None,
             1 => Some(self.hyperparameters.to_rust()),
@@ -245,6 +266,8 @@ impl aces_config {
             seed: self.seed,
             policy,
             n_local_representers: count(self.n_local_representers),
+            inner_restarts: count(self.inner_restarts),
+            hyperprior,
         };
         config.validate()?;
         Ok(config)
@@ -308,6 +331,11 @@ impl aces_config {
             seed: c.seed,
             policy: policy as u32,
             n_local_representers: narrow(c.n_local_representers, "n_local_representers")?,
+            inner_restarts: narrow(c.inner_restarts, "inner_restarts")?,
+            hyperprior: match c.hyperprior {
+                Hyperprior::Flat => aces_hyperprior::ACES_HYPERPRIOR_FLAT,
+                Hyperprior::LogNormal => aces_hyperprior::ACES_HYPERPRIOR_LOG_NORMAL,
+            } as u32,
         })
     }
 }
@@ -335,6 +363,8 @@ mod tests {
         c.seed = u64::MAX - 5;
         c.policy = PolicyKind::CrepsModel;
         c.n_local_representers = 7;
+        c.inner_restarts = 7;
+        c.hyperprior = Hyperprior::LogNormal;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
             signal_variance: 2.0,
@@ -359,6 +389,7 @@ mod tests {
             ("has_hyperparameters", |c| c.has_hyperparameters = 2),
             ("policy", |c| c.policy = 3),
             ("policy", |c| c.policy = u32::MAX),
+            ("hyperprior", |c| c.hyperprior = 2),
         ] {
             let mut c = good;
             set(&mut c);

@@ -22,7 +22,7 @@ use aces_core::{Error, Optimizer};
 
 pub use config::{
     ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, aces_config, aces_gp_hyperparameters,
-    aces_kernel, aces_policy_type, aces_refit, aces_strategy,
+    aces_hyperprior, aces_kernel, aces_policy_type, aces_refit, aces_strategy,
 };
 pub use status::aces_status;
 use status::aces_status::*;
@@ -258,6 +258,8 @@ fn field_name(name: &'static str) -> *const c_char {
         "seed",
         "policy",
         "n_local_representers",
+        "inner_restarts",
+        "hyperprior",
     )
 }
 

@@ -41,6 +41,17 @@ pub enum Refit {
     Fixed,
 }
 
+/// What the hyperparameter fit maximises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hyperprior {
+    /// The log marginal likelihood alone, within the bounds (the
+    /// reference's maximum likelihood, notes §1).
+    Flat,
+    /// The log marginal likelihood plus the log density of the weak
+    /// log-normal priors of [`crate::gp::LogNormalPrior::default`] (MAP).
+    LogNormal,
+}
+
 /// Everything that sizes and parameterises an [`super::Optimizer`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
@@ -85,11 +96,23 @@ pub struct Config {
     /// draws use [`Config::local_trial_points`]. Validated for every
     /// strategy, used by `AcesLocal` only.
     pub n_local_representers: usize,
+    /// CMA-ES runs of ES and ACES besides the first one from the centre of
+    /// the search box: each starts at a uniform draw in the box and has the
+    /// full `inner_evaluations` budget; the best point of all runs wins
+    /// (0: the reference's single centre start, notes §4). At most
+    /// [`MAX_INNER_RESTARTS`].
+    pub inner_restarts: usize,
+    /// Prior of the hyperparameter fit (`Flat`: the paper's plain ML).
+    pub hyperprior: Hyperprior,
 }
 
 /// Thompson trial points per representer of `AcesLocal`: the paper's ratio
 /// 500 / 20 (§III).
 pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
+
+/// Largest `inner_restarts`: each run draws from its own stream below the
+/// selection's next purpose (see `engine::stream`).
+pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
 
 /// Largest N_s: each context's preparation has its own stream below the
 /// selection's next purpose (see `engine::stream`).
@@ -100,9 +123,10 @@ impl Config {
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
     /// Matérn 5/2, refit every trial, capacity 100, seed 0, the C-REPS
-    /// policy on the observed trials; ACES_local with 10 representers per
-    /// evaluation (so 250 trial points): its per-evaluation preparation is
-    /// the cost (see `Strategy::AcesLocal`).
+    /// policy on the observed trials, one CMA-ES run from the centre (no
+    /// inner restarts), maximum-likelihood fit; ACES_local with 10
+    /// representers per evaluation (so 250 trial points): its
+    /// per-evaluation preparation is the cost (see `Strategy::AcesLocal`).
     pub fn paper(
         context_lower: &[f64],
         context_upper: &[f64],
@@ -141,6 +165,8 @@ impl Config {
             seed: 0,
             policy: PolicyKind::Creps,
             n_local_representers: 10,
+            inner_restarts: 0,
+            hyperprior: Hyperprior::Flat,
         };
         c.context_lower[..ds].copy_from_slice(context_lower);
         c.context_upper[..ds].copy_from_slice(context_upper);
@@ -181,7 +207,7 @@ impl Config {
             "param_lower",
             "param_upper",
         )?;
-        let fields: [(bool, &'static str); 11] = [
+        let fields: [(bool, &'static str); 12] = [
             (self.capacity >= 1, "capacity"),
             (
                 self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
@@ -215,6 +241,7 @@ impl Config {
                     && self.n_local_representers <= self.n_trial_points,
                 "n_local_representers",
             ),
+            (self.inner_restarts <= MAX_INNER_RESTARTS, "inner_restarts"),
         ];
         for (ok, name) in fields {
             if !ok {

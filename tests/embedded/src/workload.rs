@@ -51,6 +51,8 @@ pub struct Config {
     pub seed: u64,
     pub policy: u32,
     pub n_local_representers: u32,
+    pub inner_restarts: u32,
+    pub hyperprior: u32,
 }
 
 /// `aces_optimizer`, opaque.
