@@ -1,5 +1,5 @@
 # The two commands of the README: `make reproduce` and `make test`.
-.PHONY: setup setup-selftest reproduce test lint bench embedded
+.PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded
 
 setup:
 	@tools/setup.sh
@@ -62,3 +62,8 @@ embedded: setup
 
 bench: setup
 	cargo run --release -p bench
+
+## The inner search's quality on recorded states against a 180-run search
+## (tens of minutes; not part of `bench`).
+bench-inner: setup
+	cargo run --release -p bench -- inner

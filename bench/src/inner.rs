@@ -133,13 +133,13 @@ pub fn run(filter: &Filter) {
     ];
     if !cases
         .iter()
-        .any(|(n, ..)| filter.wants(&format!("inner_{n}")))
+        .any(|(n, ..)| filter.asks_for(&format!("inner_{n}")))
     {
         return;
     }
     let states = states();
     for (name, strategy, neighbours) in cases {
-        if !filter.wants(&format!("inner_{name}")) {
+        if !filter.asks_for(&format!("inner_{name}")) {
             continue;
         }
         let base = paper(strategy, neighbours);

@@ -6,8 +6,9 @@
 //!
 //! Usage: `bench [substring] [trials]` runs the cases whose name contains
 //! the substring, at the given number of trials only (50, 100 and 200 if
-//! none is given); the inner-search cases (`inner_*`, `inner` module) run on
-//! recorded states, which `bench --record-inner-states` rewrites. `bench
+//! none is given); the inner-search cases (`inner_*`, `inner` module, tens
+//! of minutes: `make bench-inner`) run on recorded states, which `bench
+//! --record-inner-states` rewrites, and only when a name selects them. `bench
 //! edge_share [trials]` (where active strategies put their contexts,
 //! minutes) runs only when named.
 
@@ -28,6 +29,12 @@ pub struct Filter {
 impl Filter {
     pub fn wants(&self, case: &str) -> bool {
         self.name.as_deref().is_none_or(|f| case.contains(f))
+    }
+
+    /// Whether a substring was given and the case's name contains it: for
+    /// the cases too slow for a plain `make bench`.
+    pub fn asks_for(&self, case: &str) -> bool {
+        self.name.is_some() && self.wants(case)
     }
 
     /// Whether the case was asked for by its whole name.
