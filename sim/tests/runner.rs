@@ -11,7 +11,7 @@ use sim::experiment::cli::Cli;
 use sim::experiment::pipeline::{self, RunSettings};
 use sim::experiment::{
     Bounds, BoxError, Environment, ExperimentError, Learner, LearnerFactory, LearnerSpec, Method,
-    OptimumSearch, Protocol, RunRecord, TestSet,
+    OptimumSearch, Protocol, Readout, RunRecord, TestSet,
 };
 
 /// A throw in closed form: the best θ is τ*(s) = 0.4 + 0.6 (s₀ − 1) and
@@ -108,7 +108,7 @@ impl Learner for NearestBest {
         self.trials.push((c.to_vec(), p.to_vec(), r));
         Ok(())
     }
-    fn policy(&mut self, c: &[f64], p: &mut [f64]) -> Result<(), aces::Error> {
+    fn policy(&mut self, _: Readout, c: &[f64], p: &mut [f64]) -> Result<(), aces::Error> {
         if self.trials.is_empty() {
             if !self.prior {
                 return Err(aces::Error::NoObservations);
@@ -237,17 +237,27 @@ fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
         "selected_contexts.csv",
         "timing.csv",
         "summary.md",
-        "learning_curves.svg",
-        "regret_curves.svg",
+        "learning_curves-creps.svg",
+        "regret_curves-creps.svg",
+        "learning_curves-model.svg",
+        "regret_curves-model.svg",
+        "learning_curves-creps-model.svg",
+        "regret_curves-creps-model.svg",
         "selected_contexts.svg",
     ] {
         assert!(out.join(name).is_file(), "{name}");
     }
-    // No policy before the first trial: evaluations after episodes 10, 20, 25.
+    // No policy before the first trial: evaluations after episodes 10, 20,
+    // 25, each with the three readouts.
     let evals = csv_rows(&out.join("evaluations.csv"));
-    assert_eq!(evals.len(), 3 * 4 * 3);
-    let episodes: Vec<&str> = evals.iter().take(3).map(|r| r[2].as_str()).collect();
-    assert_eq!(episodes, ["10", "20", "25"]);
+    assert_eq!(evals.len(), 3 * 4 * 3 * 3);
+    let episodes: Vec<&str> = evals.iter().take(9).map(|r| r[3].as_str()).collect();
+    assert_eq!(
+        episodes,
+        ["10", "10", "10", "20", "20", "20", "25", "25", "25"]
+    );
+    let readouts: Vec<&str> = evals.iter().take(3).map(|r| r[2].as_str()).collect();
+    assert_eq!(readouts, ["creps", "model", "creps-model"]);
     assert_eq!(evals[0][..2], ["Random".to_string(), "0".to_string()]);
     assert_eq!(
         evals.last().unwrap()[..2],
@@ -261,8 +271,9 @@ fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| Method"))
         .collect();
-    assert_eq!(rows.len(), 3);
-    assert!(rows[2].starts_with("| ACES_1 | 4 | 25 |"), "{}", rows[2]);
+    // One table per readout, one row per method.
+    assert_eq!(rows.len(), 3 * 3);
+    assert!(rows[2].starts_with("| ACES_1 | 4 | "), "{}", rows[2]);
     assert_eq!(report.summary, summary);
     fs::remove_dir_all(&out).unwrap();
 }
@@ -277,7 +288,12 @@ fn a_learner_with_a_prior_policy_is_also_evaluated_at_episode_zero() {
     };
     pipeline::run(&settings(&out, 0..1, 1), &make_env, &prior).unwrap();
     let evals = csv_rows(&out.join("evaluations.csv"));
-    let episodes: Vec<&str> = evals.iter().take(4).map(|r| r[2].as_str()).collect();
+    let episodes: Vec<&str> = evals
+        .iter()
+        .step_by(3)
+        .take(4)
+        .map(|r| r[3].as_str())
+        .collect();
     assert_eq!(episodes, ["0", "10", "20", "25"]);
     fs::remove_dir_all(&out).unwrap();
 }
@@ -344,8 +360,8 @@ fn resume_runs_only_the_missing_runs_and_gives_the_same_files() {
     let mut s = settings(&resumed, 0..2, 2);
     s.methods = vec![Method::Random];
     pipeline::run(&s, &counted, &PLAIN).unwrap();
-    // One run: 25 trials and 3 evaluations at 16 contexts.
-    let per_run = 25 + 3 * 16;
+    // One run: 25 trials and 3 evaluations of 3 readouts at 16 contexts.
+    let per_run = 25 + 3 * 3 * 16;
     let before = COUNT.load(Ordering::Relaxed);
     s.methods = settings(&resumed, 0..2, 2).methods;
     s.resume = true;
@@ -403,9 +419,9 @@ fn regret_is_the_optimum_minus_the_policy_reward() {
     pipeline::run(&settings(&out, 0..1, 1), &make_env, &PLAIN).unwrap();
     for row in csv_rows(&out.join("evaluations.csv")) {
         let (reward, regret, max_regret): (f64, f64, f64) = (
-            row[3].parse().unwrap(),
             row[4].parse().unwrap(),
             row[5].parse().unwrap(),
+            row[6].parse().unwrap(),
         );
         // Mean optimum over the 16 cell centres: −0.05 · mean s₀ = −0.05 · 1.75;
         // the test search's final spacing (side / 16 / 2⁴) misses it by < 1e-4.
@@ -507,7 +523,7 @@ fn the_command_line_drives_a_split_run_and_its_merge() {
     let report = pipeline::merge(&[p1.clone(), p2.clone()], &merged).unwrap();
     assert_eq!(report.runs, 2);
     assert!(
-        report.summary.contains("| Random | 2 | 10 |"),
+        report.summary.contains("| Random | 2 | "),
         "{}",
         report.summary
     );

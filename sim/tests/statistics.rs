@@ -10,7 +10,7 @@ use sim::experiment::compi::Compi;
 use sim::experiment::engine::EngineLearners;
 use sim::experiment::pipeline::{self, RunSettings};
 use sim::experiment::summary::curve;
-use sim::experiment::{ExperimentInfo, Method, OptimumSearch, Protocol};
+use sim::experiment::{ExperimentInfo, Method, OptimumSearch, Protocol, Readout};
 
 const LIGHT: EngineLearners = EngineLearners {
     adjust: |c| {
@@ -19,6 +19,8 @@ const LIGHT: EngineLearners = EngineLearners {
         c.n_samples = 200;
         c.inner_evaluations = 60;
     },
+    inner_restarts: None,
+    hyperprior: None,
 };
 
 #[test]
@@ -50,7 +52,8 @@ fn aces_20_and_bo_cps_ucb_beat_random_after_30_episodes_over_3_seeds() {
     pipeline::run(&settings, &Compi::paper, &LIGHT).unwrap();
     let info = ExperimentInfo::read(&out).unwrap();
     let records = sim::experiment::output::read_runs(&out.join("runs"), &info).unwrap();
-    let final_reward = |m| curve(&records, m).last().unwrap().reward;
+    // The paper's policy: C-REPS on the observed trials.
+    let final_reward = |m| curve(&records, m, Readout::Creps).last().unwrap().reward;
     let (random, random_se) = final_reward(Method::Random);
     for method in [Method::BoCpsUcb, Method::Aces20] {
         let (mean, se) = final_reward(method);

@@ -3,7 +3,8 @@
 //! ```text
 //! experiment [--methods random,bo-cps-ucb,bo-cps-es,aces-1,aces-20,aces-local]
 //!            [--runs R] [--episodes E] [--full] [--seed S] [--out DIR]
-//!            [--run-range A..B] [--threads N] [--resume] [--quiet]
+//!            [--run-range A..B] [--threads N] [--inner-restarts N]
+//!            [--hyperprior flat|log-normal] [--resume] [--quiet]
 //! experiment merge --out DIR PART_DIR...
 //! ```
 //!
@@ -25,10 +26,14 @@ fn main() -> ExitCode {
     let start = Instant::now();
     let result = match &cli.command {
         Some(Command::Merge(args)) => pipeline::merge(&args.parts, &args.out),
-        None => cli
-            .run
-            .settings()
-            .and_then(|settings| pipeline::run(&settings, &Compi::paper, &EngineLearners::PAPER)),
+        None => cli.run.settings().and_then(|settings| {
+            let learners = EngineLearners {
+                inner_restarts: cli.run.inner_restarts,
+                hyperprior: cli.run.hyperprior,
+                ..EngineLearners::PAPER
+            };
+            pipeline::run(&settings, &Compi::paper, &learners)
+        }),
     };
     match result {
         Ok(report) => {

@@ -6,6 +6,7 @@
 use std::ops::Range;
 use std::path::PathBuf;
 
+use aces::Hyperprior;
 use clap::{Args, Parser, Subcommand};
 
 use super::error::ExperimentError;
@@ -90,6 +91,22 @@ pub struct RunArgs {
     /// Skip runs whose files OUT already holds (after an interrupted job).
     #[arg(long)]
     pub resume: bool,
+    /// Restarts of the inner search (CMA-ES for ES and ACES, DIRECT/L-BFGS
+    /// for UCB) [default: the library's].
+    #[arg(long)]
+    pub inner_restarts: Option<usize>,
+    /// Prior of the hyperparameter fit: `flat` (the paper's maximum
+    /// likelihood) or `log-normal` (MAP) [default: the library's].
+    #[arg(long, value_parser = parse_hyperprior)]
+    pub hyperprior: Option<Hyperprior>,
+}
+
+fn parse_hyperprior(text: &str) -> Result<Hyperprior, String> {
+    match text {
+        "flat" => Ok(Hyperprior::Flat),
+        "log-normal" => Ok(Hyperprior::LogNormal),
+        _ => Err(format!("`{text}` is not flat or log-normal")),
+    }
 }
 
 /// Parses `a..b` with a < b.
@@ -208,6 +225,10 @@ mod tests {
             "c",
             "--quiet",
             "--resume",
+            "--inner-restarts",
+            "4",
+            "--hyperprior",
+            "log-normal",
         ])
         .unwrap();
         let s = cli.run.settings().unwrap();
@@ -230,6 +251,8 @@ mod tests {
         assert_eq!(s.cache_dir, Some(PathBuf::from("c")));
         assert_eq!(s.threads, Some(3));
         assert!(!s.progress && s.resume);
+        assert_eq!(cli.run.inner_restarts, Some(4));
+        assert_eq!(cli.run.hyperprior, Some(Hyperprior::LogNormal));
     }
 
     #[test]

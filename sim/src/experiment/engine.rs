@@ -1,10 +1,10 @@
 //! The methods as `aces::Optimizer` configurations: one optimiser per run,
 //! its storage one `Vec<f64>` sized by `Optimizer::required_len`.
 
-use aces::{Config, Optimizer, Strategy};
+use aces::{Config, Hyperprior, Optimizer, PolicyKind, Strategy};
 
 use super::error::ExperimentError;
-use super::learner::{Learner, LearnerFactory, LearnerSpec, Method};
+use super::learner::{Learner, LearnerFactory, LearnerSpec, Method, Readout};
 use super::runner::RunRecord;
 
 /// The paper's settings for a method (reference notes §3–4): BO-CPS-UCB is
@@ -34,6 +34,15 @@ pub fn engine_config(spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
     Ok(config)
 }
 
+/// The engine's policy kind behind a readout.
+pub fn policy_kind(readout: Readout) -> PolicyKind {
+    match readout {
+        Readout::Creps => PolicyKind::Creps,
+        Readout::Model => PolicyKind::Model,
+        Readout::CrepsModel => PolicyKind::CrepsModel,
+    }
+}
+
 /// A run's optimiser.
 pub struct EngineLearner<'a>(pub Optimizer<'a>);
 
@@ -47,24 +56,65 @@ impl Learner for EngineLearner<'_> {
     fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), aces::Error> {
         self.0.tell(context, params, reward)
     }
-    fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), aces::Error> {
-        self.0.policy(context, params)
+    fn policy(
+        &mut self,
+        readout: Readout,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<(), aces::Error> {
+        self.0.policy_of(policy_kind(readout), context, params)
     }
 }
 
 /// Builds an [`EngineLearner`] per run from [`engine_config`], changed by
-/// `adjust` (the identity for the paper's settings).
+/// `adjust` (the identity for the paper's settings), then given
+/// `inner_restarts` if set.
 #[derive(Clone, Copy, Debug)]
 pub struct EngineLearners {
     pub adjust: fn(&mut Config),
+    /// CMA-ES restarts of the inner search; `None` keeps the
+    /// configuration's.
+    pub inner_restarts: Option<usize>,
+    /// The hyperparameter fit's prior; `None` keeps the configuration's.
+    pub hyperprior: Option<Hyperprior>,
 }
 
 impl EngineLearners {
     /// The paper's settings, unchanged.
-    pub const PAPER: EngineLearners = EngineLearners { adjust: |_| {} };
+    pub const PAPER: EngineLearners = EngineLearners {
+        adjust: |_| {},
+        inner_restarts: None,
+        hyperprior: None,
+    };
+
+    /// The configuration of `spec`'s run.
+    pub fn config(&self, spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
+        let mut config = engine_config(spec)?;
+        (self.adjust)(&mut config);
+        if let Some(restarts) = self.inner_restarts {
+            config.inner_restarts = restarts;
+        }
+        if let Some(prior) = self.hyperprior {
+            config.hyperprior = prior;
+        }
+        config.validate()?;
+        Ok(config)
+    }
 }
 
 impl LearnerFactory for EngineLearners {
+    fn description(&self) -> String {
+        let restarts = self
+            .inner_restarts
+            .map_or("as configured".to_string(), |r| r.to_string());
+        let prior = match self.hyperprior {
+            None => "as configured",
+            Some(Hyperprior::Flat) => "flat (maximum likelihood)",
+            Some(Hyperprior::LogNormal) => "log-normal (MAP)",
+        };
+        format!("aces engine, paper settings; inner_restarts {restarts}; hyperprior {prior}")
+    }
+
     fn with_learner(
         &self,
         spec: &LearnerSpec<'_>,
@@ -76,9 +126,7 @@ impl LearnerFactory for EngineLearners {
             episode: 0,
             source,
         };
-        let mut config = engine_config(spec).map_err(setup)?;
-        (self.adjust)(&mut config);
-        config.validate().map_err(setup)?;
+        let config = self.config(spec).map_err(setup)?;
         let mut buffer = vec![0.0; Optimizer::required_len(&config).map_err(setup)?];
         let optimizer = Optimizer::new(&config, &mut buffer).map_err(setup)?;
         run(&mut EngineLearner(optimizer))
@@ -135,6 +183,8 @@ mod tests {
         let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
         let bad = EngineLearners {
             adjust: |c| c.n_samples = 0,
+            inner_restarts: None,
+            hyperprior: None,
         };
         let err = bad
             .with_learner(&spec(Method::Aces1, &ctx, &par), &mut |_| unreachable!())

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::environment::{Bounds, Environment, run_episode};
 use super::error::{BoxError, ExperimentError};
-use super::learner::{Learner, Method};
+use super::learner::{Learner, Method, Readout};
 use super::optimum::{self, Optimum, OptimumSearch, search_optima};
 use super::runner::check_proposal;
 
@@ -77,9 +77,11 @@ impl TestSet {
     }
 }
 
-/// One offline evaluation of a run's policy.
+/// One offline evaluation of a run's policy, read one way.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Evaluation {
+    /// How the policy was read off the learner.
+    pub readout: Readout,
     /// Trials told before the evaluation.
     pub episode: usize,
     /// Mean over test contexts of r(s, π(s)).
@@ -91,11 +93,31 @@ pub struct Evaluation {
     pub max_regret: f64,
 }
 
-/// Evaluates the learner's policy at every test context. `None` if the
-/// learner has no policy yet (`NoObservations`, before the first trial).
+/// Evaluates the learner's policy at every test context, once per readout
+/// (in [`Readout::ALL`] order). Empty if the learner has no policy yet
+/// (`NoObservations`, before the first trial).
 pub fn evaluate<E: Environment>(
     env: &mut E,
     learner: &mut dyn Learner,
+    tests: &TestSet,
+    method: Method,
+    run: usize,
+    episode: usize,
+) -> Result<Vec<Evaluation>, ExperimentError> {
+    let mut evaluations = Vec::with_capacity(Readout::ALL.len());
+    for readout in Readout::ALL {
+        match evaluate_readout(env, learner, readout, tests, method, run, episode)? {
+            Some(e) => evaluations.push(e),
+            None => return Ok(Vec::new()),
+        }
+    }
+    Ok(evaluations)
+}
+
+fn evaluate_readout<E: Environment>(
+    env: &mut E,
+    learner: &mut dyn Learner,
+    readout: Readout,
     tests: &TestSet,
     method: Method,
     run: usize,
@@ -104,7 +126,7 @@ pub fn evaluate<E: Environment>(
     let mut params = vec![0.0; env.param_bounds().dim()];
     let (mut reward_sum, mut regret_sum, mut max_regret) = (0.0, 0.0, f64::NEG_INFINITY);
     for (context, optimum) in tests.contexts.iter().zip(&tests.optima) {
-        match learner.policy(context, &mut params) {
+        match learner.policy(readout, context, &mut params) {
             Ok(()) => {}
             Err(aces::Error::NoObservations) if episode == 0 => return Ok(None),
             Err(source) => {
@@ -125,6 +147,7 @@ pub fn evaluate<E: Environment>(
     }
     let n = tests.contexts.len() as f64;
     Ok(Some(Evaluation {
+        readout,
         episode,
         mean_reward: reward_sum / n,
         mean_regret: regret_sum / n,

@@ -90,6 +90,53 @@ impl FromStr for Method {
     }
 }
 
+/// How the upper-level policy θ = π(s) is read off a learner (the
+/// engine's policy kinds): every evaluation reads all of them from the same
+/// run, so they are compared on identical trials.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Readout {
+    /// C-REPS on the observed trials (the paper's, §IV).
+    Creps,
+    /// θ maximising the GP's posterior mean in the context.
+    Model,
+    /// C-REPS on rewards predicted by the GP over the context box (the
+    /// paper's footnote in §IV).
+    CrepsModel,
+}
+
+impl Readout {
+    pub const ALL: [Readout; 3] = [Readout::Creps, Readout::Model, Readout::CrepsModel];
+
+    /// The name used in tables and plots.
+    pub fn name(self) -> &'static str {
+        match self {
+            Readout::Creps => "C-REPS",
+            Readout::Model => "model",
+            Readout::CrepsModel => "C-REPS on the model",
+        }
+    }
+
+    /// The name used in CSV rows and file names.
+    pub fn slug(self) -> &'static str {
+        match self {
+            Readout::Creps => "creps",
+            Readout::Model => "model",
+            Readout::CrepsModel => "creps-model",
+        }
+    }
+}
+
+impl FromStr for Readout {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        Readout::ALL
+            .into_iter()
+            .find(|r| s.eq_ignore_ascii_case(r.slug()))
+            .ok_or_else(|| format!("unknown policy readout `{s}`"))
+    }
+}
+
 /// One method's state during one run. Slices have the environment's context
 /// and parameter dimensions.
 pub trait Learner {
@@ -103,10 +150,16 @@ pub trait Learner {
     /// Records the reward of a trial.
     fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), aces::Error>;
 
-    /// The upper-level policy's parameters for a context. May fail with
-    /// `NoObservations` before the first trial; the runner then skips the
-    /// evaluation at episode 0.
-    fn policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), aces::Error>;
+    /// The upper-level policy's parameters for a context, read as `readout`
+    /// says. May fail with `NoObservations` before the first trial; the
+    /// runner then skips the evaluation at episode 0. Reading a policy must
+    /// not change what the learner selects next.
+    fn policy(
+        &mut self,
+        readout: Readout,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<(), aces::Error>;
 }
 
 /// What a learner for one run is built from.
@@ -127,6 +180,12 @@ pub struct LearnerSpec<'a> {
 /// the run (the engine's buffer), so it is lent to the run for its duration
 /// rather than returned.
 pub trait LearnerFactory: Sync {
+    /// The learners' settings, recorded with the results (parts of a split
+    /// experiment must agree on it) and printed in the summary.
+    fn description(&self) -> String {
+        String::new()
+    }
+
     fn with_learner(
         &self,
         spec: &LearnerSpec<'_>,
@@ -145,6 +204,14 @@ mod tests {
             assert_eq!(m.slug().to_uppercase().parse::<Method>(), Ok(m));
         }
         assert!("aces".parse::<Method>().is_err());
+    }
+
+    #[test]
+    fn readouts_parse_from_their_slugs() {
+        for r in Readout::ALL {
+            assert_eq!(r.slug().parse::<Readout>(), Ok(r));
+        }
+        assert!("policy".parse::<Readout>().is_err());
     }
 
     #[test]

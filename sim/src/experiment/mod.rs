@@ -23,7 +23,7 @@ pub mod summary;
 pub use environment::{Bounds, Environment};
 pub use error::{BoxError, ExperimentError};
 pub use evaluation::{Evaluation, TestSet};
-pub use learner::{Learner, LearnerFactory, LearnerSpec, Method};
+pub use learner::{Learner, LearnerFactory, LearnerSpec, Method, Readout};
 pub use optimum::{Optimum, OptimumSearch};
 pub use output::ExperimentInfo;
 pub use runner::{Protocol, RunRecord, Trial};

@@ -5,9 +5,9 @@
 //!   merged;
 //! - `runs/evaluations-<method>-<run>.csv`, `runs/trials-<method>-<run>.csv`,
 //!   `runs/timing-<method>-<run>.csv`: one run's results;
-//! - `evaluations.csv` (method, run, episode, mean_reward, mean_regret,
-//!   max_regret): one row per run and evaluation point, the means over the
-//!   test contexts;
+//! - `evaluations.csv` (method, run, policy, episode, mean_reward,
+//!   mean_regret, max_regret): one row per run, evaluation point and policy
+//!   readout, the means over the test contexts;
 //! - `selected_contexts.csv` (method, run, episode, s0.., theta0.., reward):
 //!   every trial;
 //! - `timing.csv` (method, run, seconds) and `timing.md`: wall time, the
@@ -36,9 +36,10 @@ pub const TIMING_FILE: &str = "timing.csv";
 pub const SUMMARY_FILE: &str = "summary.md";
 pub const TIMING_SUMMARY_FILE: &str = "timing.md";
 
-const EVALUATION_HEADER: [&str; 6] = [
+const EVALUATION_HEADER: [&str; 7] = [
     "method",
     "run",
+    "policy",
     "episode",
     "mean_reward",
     "mean_regret",
@@ -50,6 +51,10 @@ const EVALUATION_HEADER: [&str; 6] = [
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExperimentInfo {
     pub description: String,
+    /// The learners' settings ([`LearnerFactory::description`]).
+    ///
+    /// [`LearnerFactory::description`]: super::learner::LearnerFactory::description
+    pub learners: String,
     pub protocol: Protocol,
     pub search: OptimumSearch,
     pub context_bounds: Bounds,
@@ -87,6 +92,7 @@ impl ExperimentInfo {
         let p = &self.protocol;
         vec![
             ("description", self.description.clone()),
+            ("learners", self.learners.clone()),
             ("seed", p.seed.to_string()),
             ("runs", p.runs.to_string()),
             ("episodes", p.episodes.to_string()),
@@ -134,6 +140,7 @@ impl ExperimentInfo {
         let list = |key: &str| parse_list(&path, key, get(key)?);
         let info = ExperimentInfo {
             description: get("description")?.to_string(),
+            learners: get("learners")?.to_string(),
             protocol: Protocol {
                 runs: num("runs")?,
                 episodes: num("episodes")?,
@@ -171,10 +178,11 @@ fn trials_header(context_dim: usize, param_dim: usize) -> Vec<String> {
     h
 }
 
-fn evaluation_row(method: Method, run: usize, e: &Evaluation) -> [String; 6] {
+fn evaluation_row(method: Method, run: usize, e: &Evaluation) -> [String; 7] {
     [
         method.name().to_string(),
         run.to_string(),
+        e.readout.slug().to_string(),
         e.episode.to_string(),
         e.mean_reward.to_string(),
         e.mean_regret.to_string(),
@@ -289,10 +297,11 @@ fn read_run(
     for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
         check_owner(&path, &row, method, run)?;
         evaluations.push(Evaluation {
-            episode: parse(&path, "episode", &row[2])?,
-            mean_reward: parse(&path, "mean_reward", &row[3])?,
-            mean_regret: parse(&path, "mean_regret", &row[4])?,
-            max_regret: parse(&path, "max_regret", &row[5])?,
+            readout: parse(&path, "policy", &row[2])?,
+            episode: parse(&path, "episode", &row[3])?,
+            mean_reward: parse(&path, "mean_reward", &row[4])?,
+            mean_regret: parse(&path, "mean_regret", &row[5])?,
+            max_regret: parse(&path, "max_regret", &row[6])?,
         });
     }
     let path = run_file(runs_dir, "trials", method, run);
@@ -401,6 +410,7 @@ pub fn write_combined(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::experiment::learner::Readout;
 
     pub(crate) fn scratch_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("aces-sim-{name}-{}", std::process::id()));
@@ -412,6 +422,7 @@ pub(crate) mod tests {
     pub(crate) fn info() -> ExperimentInfo {
         ExperimentInfo {
             description: "toy, with a comma".into(),
+            learners: "toy learners, inner_restarts = 2".into(),
             protocol: Protocol::quick(7),
             search: OptimumSearch::default(),
             context_bounds: Bounds::new(vec![1.0, -1.0], vec![2.5, 1.0]).unwrap(),
@@ -430,16 +441,25 @@ pub(crate) mod tests {
             run,
             evaluations: vec![
                 Evaluation {
+                    readout: Readout::Creps,
                     episode: 0,
                     mean_reward: -x / 3.0,
                     mean_regret: x / 7.0,
                     max_regret: x,
                 },
                 Evaluation {
+                    readout: Readout::Creps,
                     episode: 10,
                     mean_reward: -x / 9.0,
                     mean_regret: 1e-17,
                     max_regret: 0.3,
+                },
+                Evaluation {
+                    readout: Readout::Model,
+                    episode: 10,
+                    mean_reward: -x / 8.0,
+                    mean_regret: 2e-3,
+                    max_regret: 0.2,
                 },
             ],
             trials: (1..=3)
@@ -502,12 +522,13 @@ pub(crate) mod tests {
         write_combined(&dir, &info(), &records).unwrap();
         let text = fs::read_to_string(dir.join(EVALUATIONS_FILE)).unwrap();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines.len(), 1 + 4);
+        assert_eq!(lines.len(), 1 + 6);
         assert_eq!(
             lines[0],
-            "method,run,episode,mean_reward,mean_regret,max_regret"
+            "method,run,policy,episode,mean_reward,mean_regret,max_regret"
         );
-        assert!(lines[3].starts_with("BO-CPS-ES,0,0,"));
+        assert!(lines[4].starts_with("BO-CPS-ES,0,creps,0,"));
+        assert!(lines[6].starts_with("BO-CPS-ES,0,model,10,"));
         let text = fs::read_to_string(dir.join(CONTEXTS_FILE)).unwrap();
         assert_eq!(text.lines().count(), 1 + 6);
         assert_eq!(

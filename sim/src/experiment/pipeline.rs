@@ -79,6 +79,7 @@ where
     let env = make_env().map_err(ExperimentError::EnvironmentSetup)?;
     let info = ExperimentInfo {
         description: env.description(),
+        learners: learners.description(),
         protocol: settings.protocol,
         search: settings.search,
         context_bounds: env.context_bounds().clone(),

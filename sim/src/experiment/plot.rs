@@ -8,14 +8,22 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use super::error::ExperimentError;
-use super::learner::Method;
+use super::learner::{Method, Readout};
 use super::output::ExperimentInfo;
 use super::runner::RunRecord;
-use super::summary::{CurvePoint, curve, methods_in, representative_run};
+use super::summary::{CurvePoint, curve, methods_in, readouts_in, representative_run};
 
-pub const LEARNING_CURVES_FILE: &str = "learning_curves.svg";
-pub const REGRET_CURVES_FILE: &str = "regret_curves.svg";
 pub const CONTEXTS_PLOT_FILE: &str = "selected_contexts.svg";
+
+/// `learning_curves-<readout>.svg`: mean reward, policy read as `readout`.
+pub fn learning_curves_file(readout: Readout) -> String {
+    format!("learning_curves-{}.svg", readout.slug())
+}
+
+/// `regret_curves-<readout>.svg`: mean regret, policy read as `readout`.
+pub fn regret_curves_file(readout: Readout) -> String {
+    format!("regret_curves-{}.svg", readout.slug())
+}
 
 /// A method's curve: (episode, mean, standard error) per evaluation point.
 type Curve = (Method, Vec<(usize, f64, f64)>);
@@ -115,11 +123,15 @@ fn draw_curves(
     root.present().map_err(|e| err(&e))
 }
 
-fn curve_points(records: &[RunRecord], pick: fn(&CurvePoint) -> (f64, Option<f64>)) -> Vec<Curve> {
+fn curve_points(
+    records: &[RunRecord],
+    readout: Readout,
+    pick: fn(&CurvePoint) -> (f64, Option<f64>),
+) -> Vec<Curve> {
     methods_in(records)
         .into_iter()
         .map(|m| {
-            let points = curve(records, m)
+            let points = curve(records, m, readout)
                 .iter()
                 .map(|p| {
                     let (mean, se) = pick(p);
@@ -132,11 +144,13 @@ fn curve_points(records: &[RunRecord], pick: fn(&CurvePoint) -> (f64, Option<f64
 }
 
 /// The selected contexts, one panel per method: the first two context
-/// dimensions (or the context against the episode for one dimension).
+/// dimensions (or the context against the episode for one dimension); the
+/// representative run is chosen by the final reward read as `readout`.
 fn draw_contexts(
     path: &Path,
     info: &ExperimentInfo,
     records: &[RunRecord],
+    readout: Readout,
 ) -> Result<(), ExperimentError> {
     let err = plot_error(path);
     let methods = methods_in(records);
@@ -162,7 +176,7 @@ fn draw_contexts(
         }
     };
     for (panel, &method) in root.split_evenly((rows, cols)).iter().zip(&methods) {
-        let representative = representative_run(records, method);
+        let representative = representative_run(records, method, readout);
         let mut chart = ChartBuilder::on(panel)
             .caption(method.name(), ("sans-serif", 18))
             .margin(8)
@@ -198,32 +212,50 @@ fn draw_contexts(
     root.present().map_err(|e| err(&e))
 }
 
-/// Writes the three figures into `dir` and returns their paths.
+/// Writes the figures into `dir` and returns their paths: learning and
+/// regret curves for every readout present, then the selected contexts.
 pub fn write_plots(
     dir: &Path,
     info: &ExperimentInfo,
     records: &[RunRecord],
 ) -> Result<Vec<PathBuf>, ExperimentError> {
     let episodes = info.protocol.episodes;
-    let learning = dir.join(LEARNING_CURVES_FILE);
-    draw_curves(
-        &learning,
-        "Offline performance at the test contexts",
-        "Mean reward",
-        episodes,
-        &curve_points(records, |p| p.reward),
-    )?;
-    let regret = dir.join(REGRET_CURVES_FILE);
-    draw_curves(
-        &regret,
-        "Regret against the per-context optimum",
-        "Mean regret",
-        episodes,
-        &curve_points(records, |p| p.regret),
-    )?;
+    let readouts = readouts_in(records);
+    let mut paths = Vec::new();
+    for &readout in &readouts {
+        let learning = dir.join(learning_curves_file(readout));
+        draw_curves(
+            &learning,
+            &format!(
+                "Offline performance at the test contexts, policy: {}",
+                readout.name()
+            ),
+            "Mean reward",
+            episodes,
+            &curve_points(records, readout, |p| p.reward),
+        )?;
+        let regret = dir.join(regret_curves_file(readout));
+        draw_curves(
+            &regret,
+            &format!(
+                "Regret against the per-context optimum, policy: {}",
+                readout.name()
+            ),
+            "Mean regret",
+            episodes,
+            &curve_points(records, readout, |p| p.regret),
+        )?;
+        paths.extend([learning, regret]);
+    }
     let contexts = dir.join(CONTEXTS_PLOT_FILE);
-    draw_contexts(&contexts, info, records)?;
-    Ok(vec![learning, regret, contexts])
+    draw_contexts(
+        &contexts,
+        info,
+        records,
+        readouts.first().copied().unwrap_or(Readout::Creps),
+    )?;
+    paths.push(contexts);
+    Ok(paths)
 }
 
 #[cfg(test)]
@@ -232,14 +264,15 @@ mod tests {
     use crate::experiment::output::tests::{info, record, scratch_dir};
 
     #[test]
-    fn plots_are_svg_with_one_curve_per_method_and_one_panel_per_method() {
+    fn plots_are_svg_with_one_curve_per_method_and_readout_and_one_panel_per_method() {
         let dir = scratch_dir("plots");
         let recs: Vec<RunRecord> = [Method::Random, Method::Aces1, Method::Aces20]
             .into_iter()
             .flat_map(|m| (0..3).map(move |r| record(m, r)))
             .collect();
         let paths = write_plots(&dir, &info(), &recs).unwrap();
-        assert_eq!(paths.len(), 3);
+        // Learning and regret curves of the two readouts present, contexts.
+        assert_eq!(paths.len(), 5);
         for p in &paths {
             let svg = std::fs::read_to_string(p).unwrap();
             assert!(svg.starts_with("<svg"), "{}", p.display());
@@ -252,7 +285,7 @@ mod tests {
                 "{name}"
             );
         }
-        let contexts = std::fs::read_to_string(&paths[2]).unwrap();
+        let contexts = std::fs::read_to_string(&paths[4]).unwrap();
         // 3 methods × 3 runs × 3 trials blue, plus 3 trials of each representative run red.
         assert_eq!(contexts.matches("<circle").count(), 27 + 9);
         std::fs::remove_dir_all(&dir).unwrap();

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use super::environment::Bounds;
-use super::learner::Method;
+use super::learner::{Method, Readout};
 use super::output::ExperimentInfo;
 use super::runner::RunRecord;
 
@@ -31,12 +31,12 @@ pub struct CurvePoint {
     pub regret: (f64, Option<f64>),
 }
 
-/// A method's learning curve, episode by episode, over the runs that were
-/// evaluated at that episode.
-pub fn curve(records: &[RunRecord], method: Method) -> Vec<CurvePoint> {
+/// A method's learning curve with the policy read as `readout`, episode by
+/// episode, over the runs that were evaluated at that episode.
+pub fn curve(records: &[RunRecord], method: Method, readout: Readout) -> Vec<CurvePoint> {
     let mut by_episode: BTreeMap<usize, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for rec in records.iter().filter(|r| r.method == method) {
-        for e in &rec.evaluations {
+        for e in rec.evaluations.iter().filter(|e| e.readout == readout) {
             let entry = by_episode.entry(e.episode).or_default();
             entry.0.push(e.mean_reward);
             entry.1.push(e.mean_regret);
@@ -68,14 +68,21 @@ pub fn boundary_share(records: &[RunRecord], method: Method, bounds: &Bounds) ->
     near as f64 / all.max(1) as f64
 }
 
-/// The run whose last evaluation has the median mean reward (the lower
-/// median for an even count; ties go to the lower run index): the paper's
-/// "single representative run".
-pub fn representative_run(records: &[RunRecord], method: Method) -> Option<usize> {
+/// The run whose last evaluation (read as `readout`) has the median mean
+/// reward (the lower median for an even count; ties go to the lower run
+/// index): the paper's "single representative run".
+pub fn representative_run(
+    records: &[RunRecord],
+    method: Method,
+    readout: Readout,
+) -> Option<usize> {
     let mut finals: Vec<(f64, usize)> = records
         .iter()
         .filter(|r| r.method == method)
-        .filter_map(|r| r.evaluations.last().map(|e| (e.mean_reward, r.run)))
+        .filter_map(|r| {
+            let last = r.evaluations.iter().rev().find(|e| e.readout == readout)?;
+            Some((last.mean_reward, r.run))
+        })
         .collect();
     finals.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     finals.get(finals.len().checked_sub(1)? / 2).map(|f| f.1)
@@ -87,6 +94,93 @@ pub fn methods_in(records: &[RunRecord]) -> Vec<Method> {
         .into_iter()
         .filter(|m| records.iter().any(|r| r.method == *m))
         .collect()
+}
+
+/// The readouts present in `records`, in [`Readout::ALL`] order.
+pub fn readouts_in(records: &[RunRecord]) -> Vec<Readout> {
+    Readout::ALL
+        .into_iter()
+        .filter(|r| {
+            records
+                .iter()
+                .any(|rec| rec.evaluations.iter().any(|e| e.readout == *r))
+        })
+        .collect()
+}
+
+/// Episodes the ablation tables report regret at (those the protocol has).
+pub const TABLE_EPISODES: [usize; 4] = [10, 20, 50, 100];
+
+/// Per run of `method`, its mean regret over all evaluations read as
+/// `readout`.
+pub fn mean_regret_per_run(records: &[RunRecord], method: Method, readout: Readout) -> Vec<f64> {
+    records
+        .iter()
+        .filter(|r| r.method == method)
+        .filter_map(|r| {
+            let regrets: Vec<f64> = r
+                .evaluations
+                .iter()
+                .filter(|e| e.readout == readout)
+                .map(|e| e.mean_regret)
+                .collect();
+            (!regrets.is_empty()).then(|| regrets.iter().sum::<f64>() / regrets.len() as f64)
+        })
+        .collect()
+}
+
+/// One readout's table: per method the final reward, the regret at
+/// [`TABLE_EPISODES`], the mean regret over evaluations and the boundary
+/// share.
+fn readout_table(info: &ExperimentInfo, records: &[RunRecord], readout: Readout) -> String {
+    let p = &info.protocol;
+    let episodes: Vec<usize> = TABLE_EPISODES
+        .into_iter()
+        .filter(|&e| e <= p.episodes && p.is_evaluation_point(e))
+        .collect();
+    let mut s = format!(
+        "## Policy: {}\n\n| Method | Runs | Final reward |",
+        readout.name()
+    );
+    for e in &episodes {
+        s.push_str(&format!(" Regret ep {e} |"));
+    }
+    s.push_str(" Mean regret | Boundary share |\n|---|---|---|");
+    s.push_str(&"---|".repeat(episodes.len() + 2));
+    s.push('\n');
+    for method in methods_in(records) {
+        let runs = records.iter().filter(|r| r.method == method).count();
+        let runs_text = if runs < p.runs {
+            format!("{runs} of {}", p.runs)
+        } else {
+            runs.to_string()
+        };
+        let points = curve(records, method, readout);
+        let final_reward = points
+            .last()
+            .map_or("–".to_string(), |last| with_error(last.reward));
+        s.push_str(&format!(
+            "| {} | {runs_text} | {final_reward} |",
+            method.name()
+        ));
+        for e in &episodes {
+            let cell = points
+                .iter()
+                .find(|pt| pt.episode == *e)
+                .map_or("–".to_string(), |pt| with_error(pt.regret));
+            s.push_str(&format!(" {cell} |"));
+        }
+        let auc = mean_regret_per_run(records, method, readout);
+        let auc = if auc.is_empty() {
+            "–".to_string()
+        } else {
+            with_error(mean_and_standard_error(&auc))
+        };
+        let share = boundary_share(records, method, &info.context_bounds);
+        s.push_str(&format!(" {auc} | {share:.3} |\n"));
+    }
+    s.push('\n');
+    s
 }
 
 fn with_error((mean, se): (f64, Option<f64>)) -> String {
@@ -105,6 +199,9 @@ pub fn markdown(info: &ExperimentInfo, records: &[RunRecord]) -> String {
     let mut s = String::new();
     s.push_str("# Experiment summary\n\n");
     s.push_str(&format!("Environment: {}.\n\n", info.description));
+    if !info.learners.is_empty() {
+        s.push_str(&format!("Learners: {}.\n\n", info.learners));
+    }
     s.push_str(&format!(
         "Protocol: {} runs × {} episodes per method, seed {}; the policy is evaluated every {} \
          episodes at the {} test contexts (cell centres of a {g} per side grid over the context \
@@ -120,34 +217,16 @@ pub fn markdown(info: &ExperimentInfo, records: &[RunRecord]) -> String {
         info.search.refine_grid,
         g = p.test_grid,
     ));
-    s.push_str("| Method | Runs | Final episode | Final reward (mean ± s.e.) | Final regret (mean ± s.e.) | Boundary share |\n");
-    s.push_str("|---|---|---|---|---|---|\n");
-    for method in methods_in(records) {
-        let runs = records.iter().filter(|r| r.method == method).count();
-        let share = boundary_share(records, method, &info.context_bounds);
-        let runs_text = if runs < p.runs {
-            format!("{runs} of {}", p.runs)
-        } else {
-            runs.to_string()
-        };
-        match curve(records, method).last() {
-            Some(last) => s.push_str(&format!(
-                "| {} | {runs_text} | {} | {} | {} | {share:.3} |\n",
-                method.name(),
-                last.episode,
-                with_error(last.reward),
-                with_error(last.regret),
-            )),
-            None => s.push_str(&format!(
-                "| {} | {runs_text} | – | – | – | {share:.3} |\n",
-                method.name()
-            )),
-        }
+    for readout in readouts_in(records) {
+        s.push_str(&readout_table(info, records, readout));
     }
     s.push_str(&format!(
-        "\nFinal: the last evaluation, mean over the runs. Boundary share: fraction of the \
-         selected contexts (all runs, all episodes) within {:.0} % of a side's width of the \
-         context box's edge; uniform contexts give {uniform:.3}.\n",
+        "Regret: mean over the test contexts of r*(s) − r(s, π(s)), then mean ± standard \
+         error over the runs. Mean regret: each run's regret averaged over all its evaluations \
+         (the area under its regret curve per evaluation), then mean ± s.e. over runs. \
+         Boundary share: fraction of the selected contexts (all runs, all episodes) within \
+         {:.0} % of a side's width of the context box's edge; uniform contexts give \
+         {uniform:.3}. The readouts are of the same runs: only the policy differs.\n",
         BOUNDARY_FRACTION * 100.0
     ));
     s
@@ -199,7 +278,8 @@ mod tests {
             .enumerate()
             .map(|(run, &f)| {
                 let mut r = record(method, run);
-                r.evaluations.last_mut().unwrap().mean_reward = f;
+                // The last C-REPS evaluation.
+                r.evaluations[1].mean_reward = f;
                 r
             })
             .collect()
@@ -209,18 +289,28 @@ mod tests {
     fn representative_run_is_the_lower_median_of_final_rewards() {
         let recs = with_finals(Method::Aces1, &[-3.0, -1.0, -2.0, -5.0]);
         // Sorted: -5 (run 3), -3 (run 0), -2 (run 2), -1 (run 1); lower median run 0.
-        assert_eq!(representative_run(&recs, Method::Aces1), Some(0));
-        assert_eq!(representative_run(&recs, Method::Aces20), None);
+        assert_eq!(
+            representative_run(&recs, Method::Aces1, Readout::Creps),
+            Some(0)
+        );
+        assert_eq!(
+            representative_run(&recs, Method::Aces20, Readout::Creps),
+            None
+        );
     }
 
     #[test]
     fn curve_averages_each_episode_over_runs() {
         let recs = with_finals(Method::Random, &[-1.0, -3.0]);
-        let c = curve(&recs, Method::Random);
+        let c = curve(&recs, Method::Random, Readout::Creps);
         assert_eq!(c.len(), 2);
         assert_eq!(c[1].episode, 10);
         assert_eq!(c[1].runs, 2);
         assert_eq!(c[1].reward, (-2.0, Some(1.0)));
+        // The model readout of the same runs is its own curve.
+        let m = curve(&recs, Method::Random, Readout::Model);
+        assert_eq!(m.len(), 1);
+        assert_eq!(m[0].regret.0, 2e-3);
     }
 
     #[test]
@@ -253,28 +343,46 @@ mod tests {
     }
 
     #[test]
-    fn summary_has_one_row_per_method_in_paper_order() {
+    fn mean_regret_per_run_averages_each_runs_evaluations_of_one_readout() {
+        let recs = [record(Method::BoCpsEs, 0), record(Method::BoCpsEs, 1)];
+        let creps = mean_regret_per_run(&recs, Method::BoCpsEs, Readout::Creps);
+        // Run r: regrets (r + 0.1)/7 at episode 0 and 1e-17 at episode 10.
+        assert_eq!(
+            creps,
+            [(0.1 / 7.0 + 1e-17) / 2.0, (1.1 / 7.0 + 1e-17) / 2.0]
+        );
+        let model = mean_regret_per_run(&recs, Method::BoCpsEs, Readout::Model);
+        assert_eq!(model, [2e-3, 2e-3]);
+        assert!(mean_regret_per_run(&recs, Method::BoCpsEs, Readout::CrepsModel).is_empty());
+    }
+
+    #[test]
+    fn summary_has_one_table_per_readout_and_one_row_per_method_in_paper_order() {
         let mut recs = with_finals(Method::Aces20, &[-1.0, -2.0]);
         recs.insert(0, record(Method::Random, 0));
         recs[0].evaluations = vec![Evaluation {
+            readout: Readout::Creps,
             episode: 50,
             mean_reward: -0.5,
             mean_regret: 0.25,
             max_regret: 1.0,
         }];
         let md = markdown(&info(), &recs);
-        let rows: Vec<&str> = md
+        assert_eq!(md.matches("## Policy: ").count(), 2, "{md}");
+        let creps = md.split("## Policy: model").next().unwrap();
+        let rows: Vec<&str> = creps
             .lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| Method"))
             .collect();
         assert_eq!(rows.len(), 2);
+        // Quick protocol (50 episodes): regret at episodes 10, 20 and 50.
         assert!(
-            rows[0].starts_with("| Random | 1 of 5 | 50 | -0.5000 | 0.2500 |"),
+            rows[0].starts_with("| Random | 1 of 5 | -0.5000 | – | – | 0.2500 | 0.2500 |"),
             "{}",
             rows[0]
         );
         assert!(
-            rows[1].starts_with("| ACES_20 | 2 of 5 | 10 | -1.5000 ± 0.5000 |"),
+            rows[1].starts_with("| ACES_20 | 2 of 5 | -1.5000 ± 0.5000 | 0.0000 ± 0.0000 |"),
             "{}",
             rows[1]
         );
