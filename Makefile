@@ -13,7 +13,7 @@ reproduce: setup
 ## embedded build, formatting, lints and the opt-in set-up self-test.
 test: setup lint embedded setup-selftest
 	cargo test --workspace --release
-	cargo test -p aces -p aces-ffi --profile checked
+	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
 ## Proves tools/setup.sh on this machine by removing the packages it installs
 ## and running it again; only as root with ACES_SETUP_SELFTEST=1 (it
@@ -47,15 +47,15 @@ qemu = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographi
 	-kernel $(EMBEDDED_BIN)/$(1)
 
 embedded: setup
-	cargo clippy -p aces-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
+	cargo clippy -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
 	cd tests/embedded && cargo fmt --check && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo clippy --release -- -D warnings
-	CARGO_PROFILE_RELEASE_OPT_LEVEL=z cargo rustc --release -p aces-ffi --lib \
+	CARGO_PROFILE_RELEASE_OPT_LEVEL=z cargo rustc --release -p aces-bo-ffi --lib \
 		--target $(EMBEDDED_TARGET) --no-default-features --crate-type staticlib
 	cd tests/embedded && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo build --release
 	mkdir -p $(EMBEDDED_RUN)
 	$(call qemu,gp)
 	$(call qemu,ffi)
-	cargo run --release -p aces-ffi --example embedded_report -- \
+	cargo run --release -p aces-bo-ffi --example embedded_report -- \
 		--gp $(EMBEDDED_RUN)/gp.out \
 		--ffi $(EMBEDDED_RUN)/ffi.out $(EMBEDDED_RUN)/aces-embedded.ckpt \
 		$(EMBEDDED_BIN)/gp $(EMBEDDED_BIN)/ffi

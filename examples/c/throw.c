@@ -4,7 +4,7 @@
  * checkpoint, as a robot would before a reboot, restores it into a second
  * optimiser and checks that both continue identically.
  *
- * Build: cargo build --release -p aces-ffi, then
+ * Build: cargo build --release -p aces-bo-ffi, then
  *   cc -std=c99 -Iinclude examples/c/throw.c target/release/libaces.a \
  *      -lm -lpthread -ldl -o throw */
 #include <stdint.h>

@@ -5,7 +5,7 @@
 // nothing; halfway it checkpoints into a second, heap-allocated optimiser
 // and checks that both continue identically.
 //
-// Build: cargo build --release -p aces-ffi, then
+// Build: cargo build --release -p aces-bo-ffi, then
 //   c++ -std=c++17 -Iinclude -Iexamples/c examples/cpp/throw.cpp
 //       target/release/libaces.a -lpthread -ldl -o throw_cpp
 #include <array>

@@ -22,6 +22,6 @@ fn committed_header_matches_a_fresh_generation() {
     assert!(
         committed == fresh,
         "include/aces.h differs from cbindgen's output; regenerate with \
-         `ACES_BLESS=1 cargo test -p aces-ffi --test header`"
+         `ACES_BLESS=1 cargo test -p aces-bo-ffi --test header`"
     );
 }
