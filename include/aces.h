@@ -25,6 +25,21 @@
 // Bound on the parameter dimension.
 #define ACES_MAX_PARAM_DIM 8
 
+// Major version (semver) of the library; the three parts are the crate's
+// version from Cargo.toml.
+#define ACES_VERSION_MAJOR 0
+
+// Minor version; below 100 (see `ACES_VERSION`).
+#define ACES_VERSION_MINOR 1
+
+// Patch version; below 100 (see `ACES_VERSION`).
+#define ACES_VERSION_PATCH 0
+
+// The version as one number, MAJOR * 10000 + MINOR * 100 + PATCH (0.1.0
+// is 100), what `aces_version()` returns; it orders versions as semver
+// does for release versions.
+#define ACES_VERSION (((ACES_VERSION_MAJOR * 10000) + (ACES_VERSION_MINOR * 100)) + ACES_VERSION_PATCH)
+
 // The result of every fallible call. `ACES_OK` is zero; every other value
 // names one kind of failure, and the call that returned it changed nothing.
 typedef enum aces_status {
@@ -172,9 +187,6 @@ typedef struct aces_config {
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
-
-// The library version as a NUL-terminated string.
-const char *aces_version(void);
 
 // A static NUL-terminated message for a status code; any other integer
 // gives "unknown status". Never null.
@@ -347,6 +359,15 @@ enum aces_status aces_save(const struct aces_optimizer *opt,
 // # Safety
 // `opt` null or live; `buf` null or `len` readable bytes.
 enum aces_status aces_load(struct aces_optimizer *opt, const void *buf, size_t len);
+
+// The version of the library the program runs with, as `ACES_VERSION`
+// encodes it: MAJOR * 10000 + MINOR * 100 + PATCH. A program compiled
+// against this header can compare it with `ACES_VERSION`.
+uint32_t aces_version(void);
+
+// The library version as a static NUL-terminated string, e.g. "0.1.0"
+// (with any pre-release or build suffix of the crate's version).
+const char *aces_version_string(void);
 
 #ifdef __cplusplus
 }  // extern "C"

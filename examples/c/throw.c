@@ -72,7 +72,7 @@ int main(void) {
     cfg.seed = 7;
 
     need = aces_required_bytes(&cfg);
-    printf("aces %s required_bytes %lu align %lu\n", aces_version(),
+    printf("aces %s required_bytes %lu align %lu\n", aces_version_string(),
            (unsigned long)need, (unsigned long)aces_required_align());
     if (need == 0 || need > MEM_BYTES) return fail("memory", ACES_ERR_BUFFER_TOO_SMALL);
     st = aces_init(mem_a.bytes, sizeof mem_a.bytes, &cfg, &opt);

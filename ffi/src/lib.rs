@@ -14,6 +14,7 @@
 
 mod config;
 mod status;
+mod version;
 
 use core::ffi::{c_char, c_int, c_void};
 use core::mem::{align_of, size_of};
@@ -26,6 +27,10 @@ pub use config::{
 };
 pub use status::aces_status;
 use status::aces_status::*;
+pub use version::{
+    ACES_VERSION, ACES_VERSION_MAJOR, ACES_VERSION_MINOR, ACES_VERSION_PATCH, aces_version,
+    aces_version_string,
+};
 
 /// An optimiser, opaque to C. It lives at the start of the block given to
 /// `aces_init` (or allocated by `aces_new`); its storage follows it.
@@ -143,12 +148,6 @@ unsafe fn read_config(config: *const aces_config) -> Result<aces_core::Config, a
 fn dims(opt: &aces_optimizer) -> (usize, usize) {
     let c = opt.inner.config();
     (c.context_dim, c.param_dim)
-}
-
-/// The library version as a NUL-terminated string.
-#[unsafe(no_mangle)]
-pub extern "C" fn aces_version() -> *const c_char {
-    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
 }
 
 /// A static NUL-terminated message for a status code; any other integer

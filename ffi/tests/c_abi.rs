@@ -1,6 +1,7 @@
-//! The C and C++ examples and the C ABI checks, built with gcc and g++
-//! against `include/aces.h` and the static library, run, and their output
-//! checked; and a Python ctypes smoke test of the shared library.
+//! The C and C++ examples and the C ABI checks (bad inputs, version), built
+//! with gcc and g++ against `include/aces.h` and the static library, run,
+//! and their output checked; and a Python ctypes smoke test of the shared
+//! library.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -145,6 +146,33 @@ fn cpp_example_learns_throws_on_bad_input_and_matches_the_c_run() {
         rewards,
         field(&c, "trial", "policy_reward"),
         "same seed, same run"
+    );
+}
+
+#[test]
+fn header_version_macros_match_the_library_and_the_crate() {
+    let out = run(&build(
+        "gcc",
+        "-std=c99",
+        &["tests/c_abi/version.c"],
+        "version",
+    ));
+    let triple = format!(
+        "{}.{}.{}",
+        env!("CARGO_PKG_VERSION_MAJOR"),
+        env!("CARGO_PKG_VERSION_MINOR"),
+        env!("CARGO_PKG_VERSION_PATCH")
+    );
+    let number: u32 = triple
+        .split('.')
+        .map(|p| p.parse::<u32>().unwrap())
+        .fold(0, |v, p| v * 100 + p);
+    assert_eq!(
+        out.trim_end(),
+        format!(
+            "version {triple} number {number} string {}",
+            env!("CARGO_PKG_VERSION")
+        )
     );
 }
 

@@ -29,7 +29,8 @@ class Config(C.Structure):
 
 def main(path):
     lib = C.CDLL(path)
-    lib.aces_version.restype = C.c_char_p
+    lib.aces_version.restype = C.c_uint32
+    lib.aces_version_string.restype = C.c_char_p
     lib.aces_status_str.restype = C.c_char_p
     lib.aces_required_bytes.restype = C.c_size_t
     lib.aces_trial_count.restype = C.c_size_t
@@ -73,7 +74,10 @@ def main(path):
     assert list(s) == list(s2) and list(t) == list(t2)
     lib.aces_free(opt)
     lib.aces_free(twin)
-    print("smoke ok", lib.aces_version().decode())
+    version = lib.aces_version_string().decode()
+    major, minor, patch = (int(p) for p in version.split("-")[0].split("+")[0].split("."))
+    assert lib.aces_version() == major * 10000 + minor * 100 + patch
+    print("smoke ok", version)
 
 
 if __name__ == "__main__":
