@@ -1,5 +1,10 @@
 # The two commands of the README: `make reproduce` and `make test`.
-.PHONY: setup setup-selftest reproduce test lint bench embedded
+.PHONY: setup setup-selftest reproduce test lint bench embedded install install-check
+
+# Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
+# (or a build.target-dir setting) is honoured.
+target_dir = $(shell cd $(1) && cargo metadata --format-version 1 --no-deps \
+	| python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 
 setup:
 	@tools/setup.sh
@@ -10,8 +15,9 @@ reproduce: setup
 
 ## Every test: unit and integration tests (release, then the core's and the
 ## ffi's again in debug so that overflow checks run), the C/C++ checks, the
-## embedded build, formatting, lints and the opt-in set-up self-test.
-test: setup lint embedded setup-selftest
+## embedded build, formatting, lints, the opt-in set-up self-test and the
+## installed library used through pkg-config and CMake.
+test: setup lint embedded setup-selftest install-check
 	cargo test --workspace --release
 	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
@@ -32,10 +38,6 @@ lint:
 ## computed the same bits as the host, and continues on the host from the
 ## checkpoint the Cortex-M4F wrote.
 EMBEDDED_TARGET := thumbv7em-none-eabihf
-# Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
-# (or a build.target-dir setting) is honoured.
-target_dir = $(shell cd $(1) && cargo metadata --format-version 1 --no-deps \
-	| python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 EMBEDDED_LIB = $(call target_dir,.)/$(EMBEDDED_TARGET)/release
 EMBEDDED_BIN = $(call target_dir,tests/embedded)/$(EMBEDDED_TARGET)/release
 EMBEDDED_RUN = $(call target_dir,tests/embedded)/run
@@ -62,3 +64,20 @@ embedded: setup
 
 bench: setup
 	cargo run --release -p bench
+
+## The C library: libaces.a, libaces.so.X.Y.Z with its SONAME links,
+## aces.h and aces.hpp, pkg-config's aces.pc and the CMake package
+## (aces::aces) under PREFIX; LIBDIR relative to it (lib/x86_64-linux-gnu
+## for Debian's layout); DESTDIR stages. tools/install.sh says what it writes.
+PREFIX ?= /usr/local
+LIBDIR ?= lib
+RELEASE_DIR = $(call target_dir,.)/release
+install:
+	cargo build --release -p aces-bo-ffi
+	PREFIX='$(PREFIX)' LIBDIR='$(LIBDIR)' DESTDIR='$(DESTDIR)' tools/install.sh '$(RELEASE_DIR)'
+
+## Installs into a temporary DESTDIR, asserts the tree and the SONAME, and
+## builds and runs tests/install/consumer.c through pkg-config and CMake.
+install-check: setup
+	cargo build --release -p aces-bo-ffi
+	tools/install-check.sh '$(RELEASE_DIR)'

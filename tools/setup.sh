@@ -18,8 +18,10 @@ installed() {
 #   gcc, g++       the C/C++ checks against include/aces.h; linking
 #   python3        the ctypes smoke test; the Makefile asks cargo metadata
 #                  for the target directory through it
+#   cmake,         make install-check builds a program against the installed
+#   pkg-config     library through both (readelf comes with gcc's binutils)
 need_apt=()
-for package in libmujoco-dev libclang-dev gcc g++ python3; do
+for package in libmujoco-dev libclang-dev gcc g++ python3 cmake pkg-config; do
   installed "$package" || need_apt+=("$package")
 done
 # The embedded check runs the Cortex-M4F programs under QEMU; its
