@@ -1,5 +1,6 @@
 # The two commands of the README: `make reproduce` and `make test`.
-.PHONY: setup setup-selftest reproduce test lint bench embedded install install-check
+.PHONY: setup setup-selftest reproduce test lint bench embedded install install-check \
+	package-check msrv
 
 # Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
 # (or a build.target-dir setting) is honoured.
@@ -15,9 +16,10 @@ reproduce: setup
 
 ## Every test: unit and integration tests (release, then the core's and the
 ## ffi's again in debug so that overflow checks run), the C/C++ checks, the
-## embedded build, formatting, lints, the opt-in set-up self-test and the
-## installed library used through pkg-config and CMake.
-test: setup lint embedded setup-selftest install-check
+## embedded build, formatting, lints, the opt-in set-up self-test, the
+## installed library used through pkg-config and CMake, the crates packaged
+## for crates.io and the declared minimum Rust version.
+test: setup lint embedded setup-selftest install-check package-check msrv
 	cargo test --workspace --release
 	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
@@ -81,3 +83,20 @@ install:
 install-check: setup
 	cargo build --release -p aces-bo-ffi
 	tools/install-check.sh '$(RELEASE_DIR)'
+
+## The two published crates packaged and verified together (the ffi's
+## dependency on aces-bo resolves to the local package, not crates.io).
+package-check:
+	cargo package -p aces-bo -p aces-bo-ffi --allow-dirty
+
+## The declared rust-version (Cargo.toml; x.y means x.y.0) builds both
+## published crates, hosted and bare-metal.
+MSRV = $(shell cargo metadata --format-version 1 --no-deps | python3 -c 'import json, sys; \
+	v = [p["rust_version"] for p in json.load(sys.stdin)["packages"] if p["name"] == "aces-bo"][0]; \
+	print(v if v.count(".") == 2 else v + ".0")')
+msrv:
+	rustup toolchain list | grep -q '^$(MSRV)-' || rustup toolchain install $(MSRV) --profile minimal
+	rustup target list --installed --toolchain $(MSRV) | grep -qx $(EMBEDDED_TARGET) \
+		|| rustup target add $(EMBEDDED_TARGET) --toolchain $(MSRV)
+	cargo +$(MSRV) check -p aces-bo -p aces-bo-ffi
+	cargo +$(MSRV) check -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features
