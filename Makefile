@@ -1,5 +1,11 @@
 # The two commands of the README: `make reproduce` and `make test`.
-.PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded
+.PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded install \
+	install-check package-check msrv
+
+# Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
+# (or a build.target-dir setting) is honoured.
+target_dir = $(shell cd $(1) && cargo metadata --format-version 1 --no-deps \
+	| python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 
 setup:
 	@tools/setup.sh
@@ -10,10 +16,12 @@ reproduce: setup
 
 ## Every test: unit and integration tests (release, then the core's and the
 ## ffi's again in debug so that overflow checks run), the C/C++ checks, the
-## embedded build, formatting, lints and the opt-in set-up self-test.
-test: setup lint embedded setup-selftest
+## embedded build, formatting, lints, the opt-in set-up self-test, the
+## installed library used through pkg-config and CMake, the crates packaged
+## for crates.io and the declared minimum Rust version.
+test: setup lint embedded setup-selftest install-check package-check msrv
 	cargo test --workspace --release
-	cargo test -p aces -p aces-ffi --profile checked
+	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
 ## Proves tools/setup.sh on this machine by removing the packages it installs
 ## and running it again; only as root with ACES_SETUP_SELFTEST=1 (it
@@ -32,10 +40,6 @@ lint:
 ## computed the same bits as the host, and continues on the host from the
 ## checkpoint the Cortex-M4F wrote.
 EMBEDDED_TARGET := thumbv7em-none-eabihf
-# Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
-# (or a build.target-dir setting) is honoured.
-target_dir = $(shell cd $(1) && cargo metadata --format-version 1 --no-deps \
-	| python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 EMBEDDED_LIB = $(call target_dir,.)/$(EMBEDDED_TARGET)/release
 EMBEDDED_BIN = $(call target_dir,tests/embedded)/$(EMBEDDED_TARGET)/release
 EMBEDDED_RUN = $(call target_dir,tests/embedded)/run
@@ -47,15 +51,15 @@ qemu = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographi
 	-kernel $(EMBEDDED_BIN)/$(1)
 
 embedded: setup
-	cargo clippy -p aces-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
+	cargo clippy -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
 	cd tests/embedded && cargo fmt --check && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo clippy --release -- -D warnings
-	CARGO_PROFILE_RELEASE_OPT_LEVEL=z cargo rustc --release -p aces-ffi --lib \
+	CARGO_PROFILE_RELEASE_OPT_LEVEL=z cargo rustc --release -p aces-bo-ffi --lib \
 		--target $(EMBEDDED_TARGET) --no-default-features --crate-type staticlib
 	cd tests/embedded && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo build --release
 	mkdir -p $(EMBEDDED_RUN)
 	$(call qemu,gp)
 	$(call qemu,ffi)
-	cargo run --release -p aces-ffi --example embedded_report -- \
+	cargo run --release -p aces-bo-ffi --example embedded_report -- \
 		--gp $(EMBEDDED_RUN)/gp.out \
 		--ffi $(EMBEDDED_RUN)/ffi.out $(EMBEDDED_RUN)/aces-embedded.ckpt \
 		$(EMBEDDED_BIN)/gp $(EMBEDDED_BIN)/ffi
@@ -67,3 +71,37 @@ bench: setup
 ## (tens of minutes; not part of `bench`).
 bench-inner: setup
 	cargo run --release -p bench -- inner
+
+## The C library: libaces.a, libaces.so.X.Y.Z with its SONAME links,
+## aces.h and aces.hpp, pkg-config's aces.pc and the CMake package
+## (aces::aces) under PREFIX; LIBDIR relative to it (lib/x86_64-linux-gnu
+## for Debian's layout); DESTDIR stages. tools/install.sh says what it writes.
+PREFIX ?= /usr/local
+LIBDIR ?= lib
+RELEASE_DIR = $(call target_dir,.)/release
+install:
+	cargo build --release -p aces-bo-ffi
+	PREFIX='$(PREFIX)' LIBDIR='$(LIBDIR)' DESTDIR='$(DESTDIR)' tools/install.sh '$(RELEASE_DIR)'
+
+## Installs into a temporary DESTDIR, asserts the tree and the SONAME, and
+## builds and runs tests/install/consumer.c through pkg-config and CMake.
+install-check: setup
+	cargo build --release -p aces-bo-ffi
+	tools/install-check.sh '$(RELEASE_DIR)'
+
+## The two published crates packaged and verified together (the ffi's
+## dependency on aces-bo resolves to the local package, not crates.io).
+package-check:
+	cargo package -p aces-bo -p aces-bo-ffi --allow-dirty
+
+## The declared rust-version (Cargo.toml; x.y means x.y.0) builds both
+## published crates, hosted and bare-metal.
+MSRV = $(shell cargo metadata --format-version 1 --no-deps | python3 -c 'import json, sys; \
+	v = [p["rust_version"] for p in json.load(sys.stdin)["packages"] if p["name"] == "aces-bo"][0]; \
+	print(v if v.count(".") == 2 else v + ".0")')
+msrv:
+	rustup toolchain list | grep -q '^$(MSRV)-' || rustup toolchain install $(MSRV) --profile minimal
+	rustup target list --installed --toolchain $(MSRV) | grep -qx $(EMBEDDED_TARGET) \
+		|| rustup target add $(EMBEDDED_TARGET) --toolchain $(MSRV)
+	cargo +$(MSRV) check -p aces-bo -p aces-bo-ffi
+	cargo +$(MSRV) check -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features
