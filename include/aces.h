@@ -244,6 +244,17 @@ const char *aces_status_str(int status);
 // `out` null or pointing to writable memory for an `aces_config`.
 enum aces_status aces_config_default(struct aces_config *out);
 
+// Writes the recommended settings into `*out`: those of
+// `aces_config_default` with the policy read off the model
+// (`ACES_POLICY_MODEL`), 4 inner restarts and the log-normal hyperprior
+// (`ACES_HYPERPRIOR_LOG_NORMAL`). From about 30 trials on its policy's
+// regret on the paper's experiment is several times lower; selections of
+// ES and ACES cost about five times as much (README, "The experiment").
+//
+// # Safety
+// As [`aces_config_default`].
+enum aces_status aces_config_recommended(struct aces_config *out);
+
 // Validates a configuration. On `ACES_ERR_INVALID_CONFIG`, `*field` (when
 // `field` is not null) receives the offending field's name as a static C
 // string.

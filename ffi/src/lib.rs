@@ -168,11 +168,35 @@ pub extern "C" fn aces_status_str(status: c_int) -> *const c_char {
 /// `out` null or pointing to writable memory for an `aces_config`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn aces_config_default(out: *mut aces_config) -> aces_status {
+    write_throwing_config(out, aces_core::Config::paper)
+}
+
+/// Writes the recommended settings into `*out`: those of
+/// `aces_config_default` with the policy read off the model
+/// (`ACES_POLICY_MODEL`), 4 inner restarts and the log-normal hyperprior
+/// (`ACES_HYPERPRIOR_LOG_NORMAL`). From about 30 trials on its policy's
+/// regret on the paper's experiment is several times lower; selections of
+/// ES and ACES cost about five times as much (README, "The experiment").
+///
+/// # Safety
+/// As [`aces_config_default`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_config_recommended(out: *mut aces_config) -> aces_status {
+    write_throwing_config(out, aces_core::Config::recommended)
+}
+
+/// `Config::paper` or `Config::recommended`.
+type Settings =
+    fn(&[f64], &[f64], &[f64], &[f64], aces_core::Strategy) -> Result<aces_core::Config, Error>;
+
+/// The configuration `settings` gives for the throwing task's boxes and
+/// ACES, written into `*out`.
+fn write_throwing_config(out: *mut aces_config, settings: Settings) -> aces_status {
     guard(ACES_ERR_PANIC, || {
         done((|| {
             check_ptr(out.cast_const())?;
             let half_pi = core::f64::consts::FRAC_PI_2;
-            let c = aces_core::Config::paper(
+            let c = settings(
                 &[1.0, -1.0],
                 &[2.5, 1.0],
                 &[0.4, -half_pi],

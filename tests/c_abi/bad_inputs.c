@@ -72,6 +72,15 @@ int main(void) {
     need = aces_required_bytes(&cfg);
     printf("required_bytes %lu\n", (unsigned long)need);
 
+    /* The recommended settings: the defaults with the model policy,
+       restarts and the log-normal prior; a null output is refused. */
+    report("config_recommended null", aces_config_recommended(NULL), ACES_ERR_NULL_POINTER, 1);
+    st = aces_config_recommended(&bad);
+    report("config_recommended", st, ACES_OK,
+           bad.policy == ACES_POLICY_MODEL && bad.inner_restarts == 4 &&
+               bad.hyperprior == ACES_HYPERPRIOR_LOG_NORMAL &&
+               aces_config_validate(&bad, NULL) == ACES_OK);
+
     /* Configuration and memory. */
     bad = cfg;
     bad.context_dim = 0;

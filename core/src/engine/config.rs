@@ -110,6 +110,12 @@ pub struct Config {
 /// 500 / 20 (§III).
 pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
 
+/// Inner restarts of [`Config::recommended`]: on recorded states the
+/// median share of the best acquisition value found rose from 0.69 (no
+/// restart) to 0.95 for ACES_1 with 4 (0.954 with 8), and from 0.98 to 0.99
+/// for ES (bench `inner_*`).
+pub const RECOMMENDED_INNER_RESTARTS: usize = 4;
+
 /// Largest `inner_restarts`: each run draws from its own stream below the
 /// selection's next purpose (see `engine::stream`).
 pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
@@ -119,6 +125,37 @@ pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
 pub(crate) const MAX_CONTEXTS: usize = (1 << 24) - 2;
 
 impl Config {
+    /// The settings this crate recommends: the paper's ([`Config::paper`])
+    /// with the three changes the ablation of the paper's experiment
+    /// supports (README, "The experiment"): the policy read off the model
+    /// ([`PolicyKind::Model`]: on COMPI about 7× less final regret than
+    /// C-REPS, but worse before about 30 trials), [`RECOMMENDED_INNER_RESTARTS`]
+    /// inner restarts (the acquisition's optimum found far more often, at
+    /// that many times the selection cost) and the log-normal hyperprior
+    /// (a fit off its bounds on smooth, noise-free rewards).
+    pub fn recommended(
+        context_lower: &[f64],
+        context_upper: &[f64],
+        param_lower: &[f64],
+        param_upper: &[f64],
+        strategy: Strategy,
+    ) -> Result<Config, Error> {
+        let c = Config {
+            policy: PolicyKind::Model,
+            inner_restarts: RECOMMENDED_INNER_RESTARTS,
+            hyperprior: Hyperprior::LogNormal,
+            ..Config::paper(
+                context_lower,
+                context_upper,
+                param_lower,
+                param_upper,
+                strategy,
+            )?
+        };
+        c.validate()?;
+        Ok(c)
+    }
+
     /// The paper's settings (notes §2–4) for the given boxes and strategy:
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,

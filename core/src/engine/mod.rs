@@ -38,7 +38,8 @@ mod policy_tests;
 mod tests;
 
 pub use config::{
-    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Refit, Strategy,
+    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM,
+    RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
 };
 
 use crate::Error;

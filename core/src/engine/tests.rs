@@ -52,6 +52,28 @@ pub(super) fn with_optimizer<R>(config: &Config, f: impl FnOnce(&mut Optimizer<'
 }
 
 #[test]
+fn the_recommended_settings_are_the_papers_with_the_model_policy_restarts_and_prior() {
+    let b = ([1.0, -1.0], [2.5, 1.0], [0.4, -1.5], [2.0, 1.5]);
+    for strategy in [Strategy::Random, Strategy::Ucb, Strategy::Aces] {
+        let paper = Config::paper(&b.0, &b.1, &b.2, &b.3, strategy).unwrap();
+        let recommended = Config::recommended(&b.0, &b.1, &b.2, &b.3, strategy).unwrap();
+        assert_eq!(
+            recommended,
+            Config {
+                policy: PolicyKind::Model,
+                inner_restarts: RECOMMENDED_INNER_RESTARTS,
+                hyperprior: Hyperprior::LogNormal,
+                ..paper
+            }
+        );
+    }
+    assert_eq!(
+        Config::recommended(&[0.0], &[0.0], &[0.0], &[1.0], Strategy::Aces),
+        Err(Error::InvalidConfig("context_upper"))
+    );
+}
+
+#[test]
 fn every_invalid_config_field_is_named() {
     let ok = small(Strategy::Aces);
     assert_eq!(ok.validate(), Ok(()));
