@@ -133,7 +133,7 @@ mod tests {
 
     #[test]
     fn midpoint_quantile_grid_of_ten_outcomes() {
-        // The N_y = 10 grid of the reference notes, §2.4.
+        // The N_y = 10 grid of docs/algorithm.md §4.4.
         let want = [-1.6449, -1.0364, -0.6745, -0.3853, -0.1257];
         for (j, w) in want.iter().enumerate() {
             let p = (2.0 * (j as f64 + 1.0) - 1.0) / 20.0;

@@ -55,7 +55,7 @@ pub enum ModelSource {
 
 /// How the penalty's Σ_t v_t² samples the joint velocities. The paper does
 /// not say, and the choice sets the penalty's weight against the distance
-/// term (reference notes §7, for the throws of the parameter box):
+/// term (docs/algorithm.md §8.3, for the throws of the parameter box):
 ///
 /// - over 1 ms physics steps 0.01 Σ v² is 8–133 and swamps the squared
 ///   distance (at most about 10 m²);

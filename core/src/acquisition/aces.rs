@@ -1,4 +1,4 @@
-//! Active contextual entropy search (Metzen 2015, §III; notes §3):
+//! Active contextual entropy search (Metzen 2015, §III; docs/algorithm.md §5):
 //! ACES(s_q, θ_q) = (1/N_nn) Σ_{c ∈ NN(s_q)} ES_c(s_q, θ_q), the mean of
 //! the entropy search values (see [`super::es`]) of the N_nn contexts of the
 //! set {s^c} nearest to s_q.

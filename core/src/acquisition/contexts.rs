@@ -1,4 +1,4 @@
-//! The context set {s^c} of ACES (Metzen 2015, §III; notes §3).
+//! The context set {s^c} of ACES (Metzen 2015, §III; docs/algorithm.md §5.1).
 //!
 //! The reference code takes the k-means centres of 25·N_s uniform draws.
 //! Here: a randomly shifted Kronecker lattice, u_i = frac(δ + i·α) with

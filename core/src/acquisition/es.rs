@@ -1,5 +1,5 @@
 //! Entropy search for one context slice (Hennig & Schuler 2012; Metzen 2015,
-//! §II–III; notes §2), by Monte Carlo over representer points.
+//! §II–III; docs/algorithm.md §4), by Monte Carlo over representer points.
 //!
 //! Prepared once per selection and context (a "core"): the representers
 //! r_1..r_N, their joint posterior mean m and covariance Σ = L Lᵀ, and the
@@ -13,15 +13,16 @@
 //! noisy observation is y^(s) = μ_q + a·z^(s) + √(v − |a|²) ξ^(s), and by
 //! Matheron's rule the representers conditioned on y = y_j are exactly
 //! f^(s) + (k / v)(y_j − y^(s)) in distribution (mean shift k(y_j − μ_q)/v,
-//! covariance Σ − k kᵀ/v: notes §2.3). No refit and no new factorisation:
-//! per context and query O(n·N + N²) for k and a, O(S·N²/2) to regenerate
-//! the samples f^(s) = m + L z^(s) from the shared normals (with many
-//! contexts they are not stored: memory; a single context keeps them, and
-//! then it is O(S·N) to read them and form a·z), and O(S·(N + N_y)) for
-//! the argmaxes of all outcomes (below); nothing per outcome beyond the
-//! argmax.
+//! covariance Σ − k kᵀ/v: docs/algorithm.md §4.3). No refit and no new
+//! factorisation: per context and query O(n·N + N²) for k and a,
+//! O(S·N²/2) to regenerate the samples f^(s) = m + L z^(s) from the shared
+//! normals (with many contexts they are not stored: memory; a single
+//! context keeps them, and then it is O(S·N) to read them and form a·z),
+//! and O(S·(N + N_y)) for the argmaxes of all outcomes (below); nothing per
+//! outcome beyond the argmax.
 //! Outcomes on the midpoint quantile grid y_j = μ_q + √v Φ⁻¹((2j − 1)/(2N_y))
-//! (notes §2.4); ES(x_q) = H0 − (1/N_y) Σ_j H_j (§2.5), in nats.
+//! (docs/algorithm.md §4.4; N_y = 10, Metzen 2015, §III);
+//! ES(x_q) = H0 − (1/N_y) Σ_j H_j (docs/algorithm.md §4.5), in nats.
 //!
 //! Exact shortcuts in the argmax: with t = (y_j − y^(s))/√v the updated
 //! values are f_i + β_i t, β = k/√v, lines in t, and the outcomes lie in

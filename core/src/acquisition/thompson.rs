@@ -1,6 +1,7 @@
 //! Representer points by discretised Thompson sampling (Metzen 2015, §III;
-//! notes §2.1): draw `n_trial_points` uniform θ in the parameter box, draw
-//! joint posterior samples of f(s, ·) over them, keep each sample's argmax.
+//! docs/algorithm.md §4.1): draw `n_trial_points` uniform θ in the
+//! parameter box, draw joint posterior samples of f(s, ·) over them, keep
+//! each sample's argmax.
 //!
 //! Cost. A dense sampler factorises the m × m posterior covariance
 //! C = K_TT − W_Tᵀ W_T (W_T = L⁻¹ K_XT) in O(m³) per draw. Here the draws of

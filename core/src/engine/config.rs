@@ -10,7 +10,7 @@ pub const MAX_CONTEXT_DIM: usize = 4;
 /// Largest parameter dimension.
 pub const MAX_PARAM_DIM: usize = 8;
 
-/// How the next trial is chosen (Metzen 2015, §II–IV; notes §3–4).
+/// How the next trial is chosen (Metzen 2015, §II–IV; docs/algorithm.md §1.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Strategy {
     /// Uniform random context and parameters.
@@ -45,7 +45,7 @@ pub enum Refit {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Hyperprior {
     /// The log marginal likelihood alone, within the bounds (the
-    /// reference's maximum likelihood, notes §1).
+    /// reference code's maximum likelihood, docs/algorithm.md §2.4).
     Flat,
     /// The log marginal likelihood plus the log density of the weak
     /// log-normal priors of [`crate::gp::LogNormalPrior::default`] (MAP).
@@ -99,10 +99,11 @@ pub struct Config {
     /// CMA-ES runs of ES and ACES besides the first one from the centre of
     /// the search box: each starts at a uniform draw in the box and has the
     /// full `inner_evaluations` budget; the best point of all runs wins
-    /// (0: the reference's single centre start, notes §4). At most
-    /// [`MAX_INNER_RESTARTS`].
+    /// (0: the reference code's single centre start, docs/algorithm.md
+    /// §6.1). At most [`MAX_INNER_RESTARTS`].
     pub inner_restarts: usize,
-    /// Prior of the hyperparameter fit (`Flat`: the paper's plain ML).
+    /// Prior of the hyperparameter fit (`Flat`: the reference code's plain
+    /// ML, docs/algorithm.md §2.4).
     pub hyperprior: Hyperprior,
 }
 
@@ -119,7 +120,8 @@ pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
 pub(crate) const MAX_CONTEXTS: usize = (1 << 24) - 2;
 
 impl Config {
-    /// The paper's settings (notes §2–4) for the given boxes and strategy:
+    /// The paper's settings (Metzen 2015, §III–IV; the rest the reference
+    /// code's, docs/algorithm.md §1.5) for the given boxes and strategy:
     /// N_s = 100, N_θ = 20, 500 trial points, 1000 samples, N_y = 10,
     /// N_nn = 20, κ = 5, 100 inner evaluations, 5 initial random trials,
     /// Matérn 5/2, refit every trial, capacity 100, seed 0, the C-REPS

@@ -1,5 +1,6 @@
 //! The ask/tell engine: contextual policy search by Random, BO-CPS-UCB,
-//! BO-CPS-ES, ACES or ACES_local over one GP (Metzen 2015; notes §2–5).
+//! BO-CPS-ES, ACES or ACES_local over one GP (Metzen 2015, §II–IV;
+//! docs/algorithm.md §1.4).
 //!
 //! `select()` returns the next trial's context and parameters, `tell()`
 //! records its reward, `policy()` maps a context to the parameters of the
@@ -801,10 +802,11 @@ fn maximise_in_context(
     )
 }
 
-/// CMA-ES (notes §4: unit cube, step 0.1, default population) from the box
-/// centre with the selection's inner stream, then `inner_restarts` more runs
-/// from uniform starts in the box, run r drawing its start and its samples
-/// from stream(t, INNER) + r; every run has the full `inner_evaluations`.
+/// CMA-ES (Metzen 2015, §III; docs/algorithm.md §6.1: unit cube, step 0.1,
+/// default population) from the box centre with the selection's inner
+/// stream, then `inner_restarts` more runs from uniform starts in the box,
+/// run r drawing its start and its samples from stream(t, INNER) + r; every
+/// run has the full `inner_evaluations`.
 /// The best point of all runs (the earliest on ties) goes to `best` and its
 /// value is returned. Run r's result depends on r alone, so more restarts
 /// never give a worse value; with none this is the reference's single run.

@@ -1,7 +1,7 @@
 //! The upper-level policy of an optimiser, in the three kinds of
-//! [`PolicyKind`]: C-REPS on the trials (Metzen 2015, §IV; notes §5), the
-//! maximiser of the GP's mean (the footnote to §IV), and C-REPS on rewards
-//! predicted by the GP.
+//! [`PolicyKind`]: C-REPS on the trials (Metzen 2015, §IV; docs/algorithm.md
+//! §7), the maximiser of the GP's mean (the footnote to §IV), and C-REPS on
+//! rewards predicted by the GP.
 //!
 //! A policy read never changes what the optimiser selects next. Creps reads
 //! change nothing but caches. Model reads by Random, whose selections never

@@ -2,7 +2,7 @@
 //! log-parameters within the configured bounds, by projected L-BFGS
 //! (`crate::optimise::lbfgs`) from a warm start at the current values plus
 //! seeded uniform random starts in the log-box (the reference refits with
-//! one L-BFGS-B run and one random restart; notes §1). With a
+//! one L-BFGS-B run and one random restart; docs/algorithm.md §2.4). With a
 //! [`LogNormalPrior`] the objective adds the log prior density of θ (MAP).
 
 use super::likelihood::{

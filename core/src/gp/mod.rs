@@ -60,8 +60,9 @@ pub struct FitConfig {
     pub lbfgs: LbfgsConfig,
     /// Base diagonal jitter (standardised units), escalated ×10 on failure.
     pub jitter: f64,
-    /// None: maximum likelihood within the bounds (the reference's, notes
-    /// §1). Some: maximum a posteriori under this prior.
+    /// None: maximum likelihood within the bounds (the reference code's,
+    /// docs/algorithm.md §2.4). Some: maximum a posteriori under this prior
+    /// (§2.5 there).
     pub prior: Option<LogNormalPrior>,
 }
 

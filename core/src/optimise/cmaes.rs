@@ -3,7 +3,7 @@
 //! Evolution Strategy: A Tutorial", arXiv:1604.00772, 2016, Table 1 and
 //! eqs. 9–47 with positive weights only), maximising a closure over a box.
 //!
-//! The search runs in the unit cube of the box (reference notes §4): the
+//! The search runs in the unit cube of the box (docs/algorithm.md §6.1): the
 //! start point and every candidate are mapped by u = (x − lower) / (upper −
 //! lower). Per generation g, with B D² Bᵀ = C:
 //!
@@ -35,7 +35,8 @@ pub struct CmaesConfig {
 }
 
 impl Default for CmaesConfig {
-    /// The reference defaults (reference notes §4): 100 evaluations, step 0.1.
+    /// The reference code's defaults (docs/algorithm.md §6.1): 100
+    /// evaluations, step 0.1.
     fn default() -> Self {
         Self {
             max_evaluations: 100,

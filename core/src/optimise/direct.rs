@@ -42,7 +42,7 @@ pub struct DirectConfig {
 }
 
 impl Default for DirectConfig {
-    /// The reference default (reference notes §4): 100 evaluations.
+    /// The reference code's default (docs/algorithm.md §6.2): 100 evaluations.
     fn default() -> Self {
         Self {
             max_evaluations: 100,

@@ -2,7 +2,8 @@
 //! Altün 2010; Kupcsik et al. 2013, contextual form; Deisenroth, Neumann &
 //! Peters 2013, "A Survey on Policy Search for Robotics", §2.4.3), fitting
 //! the deterministic affine upper-level policy θ = W φ(s), φ(s) = (1, s_1, …,
-//! s_ds), from samples (s_i, θ_i, R_i), i = 1..N (reference notes §5).
+//! s_ds), from samples (s_i, θ_i, R_i), i = 1..N (Metzen 2015, §IV;
+//! docs/algorithm.md §7).
 //!
 //! 1. The dual, with ε the KL bound, φ̄ = (1/N) Σ φ(s_i) and
 //!    a_i = (R_i − νᵀ φ(s_i)) / η:
@@ -42,9 +43,10 @@ pub struct CrepsConfig {
 }
 
 impl Default for CrepsConfig {
-    /// The reference values (reference notes §5): ε = 1, η ≥ 1e-6; the
-    /// L-BFGS defaults with a larger iteration limit, as the dual's
-    /// curvature in η varies over orders of magnitude with the reward scale.
+    /// The reference code's values (docs/algorithm.md §7.1): ε = 1,
+    /// η ≥ 1e-6; the L-BFGS defaults with a larger iteration limit, as the
+    /// dual's curvature in η varies over orders of magnitude with the
+    /// reward scale.
     fn default() -> Self {
         Self {
             epsilon: 1.0,

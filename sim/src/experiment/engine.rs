@@ -7,11 +7,12 @@ use super::error::ExperimentError;
 use super::learner::{Learner, LearnerFactory, LearnerSpec, Method, Readout};
 use super::runner::RunRecord;
 
-/// The paper's settings for a method (reference notes §3–4): BO-CPS-UCB is
-/// GP-UCB with κ = 5 over θ, BO-CPS-ES entropy search over θ, ACES_1 and
-/// ACES_20 ACES with N_nn = 1 and 20, ACES_local the engine's AcesLocal
-/// (its default representer count); Random draws θ uniformly. Capacity is
-/// the run's episode count, the seed the run's seed.
+/// The paper's settings for a method (Metzen 2015, §III–IV;
+/// docs/algorithm.md §1.5 and §8.4): BO-CPS-UCB is GP-UCB with κ = 5 over
+/// θ, BO-CPS-ES entropy search over θ, ACES_1 and ACES_20 ACES with
+/// N_nn = 1 and 20, ACES_local the engine's AcesLocal (its default
+/// representer count); Random draws θ uniformly. Capacity is the run's
+/// episode count, the seed the run's seed.
 pub fn engine_config(spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
     let strategy = match spec.method {
         Method::Random => Strategy::Random,
@@ -168,7 +169,9 @@ mod tests {
             assert_eq!((c.seed, c.capacity), (77, 40));
             assert_eq!(c.context_lower[..2], [1.0, -1.0]);
             assert_eq!(c.param_upper[..2], [2.0, 1.5]);
-            // The rest is the paper's (reference notes §2–4).
+            // The rest is the paper's (Metzen 2015, §III–IV) and, for the
+            // 5 initial random trials, the reference code's
+            // (docs/algorithm.md §1.5).
             assert_eq!(
                 (c.n_contexts, c.n_representers, c.n_samples),
                 (100, 20, 1000)

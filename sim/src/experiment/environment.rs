@@ -102,7 +102,7 @@ pub trait Environment {
     fn run(&mut self, context: &[f64], params: &[f64]) -> Result<f64, Self::Error>;
 
     /// The context a passive method is given: uniform over the context box by
-    /// default (BO-CPS, reference notes §4).
+    /// default (BO-CPS with random context selection, Metzen 2015, §IV).
     fn draw_context(&mut self, rng: &mut Rng, context: &mut [f64]) {
         self.context_bounds().sample(rng, context);
     }
