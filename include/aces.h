@@ -137,7 +137,7 @@ typedef enum aces_policy_type {
 
 // What the hyperparameter fit maximises (`aces_config.hyperprior`).
 typedef enum aces_hyperprior {
-  // The log marginal likelihood (the paper's maximum likelihood).
+  // The log marginal likelihood (the reference code's maximum likelihood).
   ACES_HYPERPRIOR_FLAT = 0,
   // Plus weak log-normal priors on the hyperparameters (MAP).
   ACES_HYPERPRIOR_LOG_NORMAL = 1,

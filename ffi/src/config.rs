@@ -91,7 +91,7 @@ pub(crate) fn policy_kind(v: u32) -> Result<PolicyKind, Error> {
 #[allow(non_camel_case_types, clippy::upper_case_acronyms)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum aces_hyperprior {
-    /// The log marginal likelihood (the paper's maximum likelihood).
+    /// The log marginal likelihood (the reference code's maximum likelihood).
     ACES_HYPERPRIOR_FLAT = 0,
     /// Plus weak log-normal priors on the hyperparameters (MAP).
     ACES_HYPERPRIOR_LOG_NORMAL = 1,

@@ -54,14 +54,16 @@ pub(crate) fn cholesky(a: &mut [f64], n: usize) -> Result<(), Error> {
 /// diagonal a jitter relative to its mean diagonal d̄ along the crate's one
 /// ladder ([`JitterLadder::relative`]): 1e-10 d̄, ×100 per rung, up to
 /// 1e-2 d̄, so at most five factorisations (Rasmussen & Williams 2006,
-/// §A.4). For a d̄ so small that 1e-10 d̄ underflows the one rung is 1e-300.
+/// §A.4); the ceiling is 1.5e-2 d̄ so that rounding in 1e-10 · 100⁴ d̄ cannot
+/// drop the fifth rung. For a d̄ so small that 1e-10 d̄ underflows the one
+/// rung is 1e-300.
 /// Returns the jitter used; `a` is left unchanged.
 pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result<f64, Error> {
     let mean_diag = (0..n).map(|i| a[i * n + i]).sum::<f64>() / n.max(1) as f64;
     if !(mean_diag > 0.0 && mean_diag.is_finite()) {
         return Err(Error::NotPositiveDefinite);
     }
-    let ladder = JitterLadder::relative(mean_diag, 1e-10, 1e-2, 100.0, 5);
+    let ladder = JitterLadder::relative(mean_diag, 1e-10, 1.5e-2, 100.0, 5);
     let ((), jitter) = ladder.climb(|jitter| {
         l[..n * n].copy_from_slice(&a[..n * n]);
         for i in 0..n {

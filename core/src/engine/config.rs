@@ -30,7 +30,8 @@ pub enum Strategy {
 }
 
 /// When the GP's hyperparameters are refitted (by maximum marginal
-/// likelihood, at the start of the next selection).
+/// likelihood, or MAP with [`Hyperprior::LogNormal`], at the start of the
+/// next selection).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Refit {
     /// After every new observation (the reference).
@@ -96,7 +97,7 @@ pub struct Config {
     /// draws use [`Config::local_trial_points`]. Validated for every
     /// strategy, used by `AcesLocal` only.
     pub n_local_representers: usize,
-    /// CMA-ES runs of ES and ACES besides the first one from the centre of
+    /// CMA-ES runs of ES, ACES and ACES_local besides the first one from the centre of
     /// the search box: each starts at a uniform draw in the box and has the
     /// full `inner_evaluations` budget; the best point of all runs wins
     /// (0: the reference code's single centre start, docs/algorithm.md

@@ -22,7 +22,7 @@
 //!   representers and base draws of every evaluation come from the
 //!   selection's acquisition streams, so the objective is a deterministic
 //!   function of (s, θ). `select_params` is then plain ES at the given s.
-//! - for ES and ACES, `inner_restarts` further CMA-ES runs start at uniform
+//! - for ES, ACES and ACES_local, `inner_restarts` further CMA-ES runs start at uniform
 //!   draws in the box, each with the full budget, and the best point wins.
 //!
 //! Randomness: selection t (counted from 0 over successful `select` and

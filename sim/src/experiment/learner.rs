@@ -97,10 +97,10 @@ impl FromStr for Method {
 pub enum Readout {
     /// C-REPS on the observed trials (the paper's, §IV).
     Creps,
-    /// θ maximising the GP's posterior mean in the context.
+    /// θ maximising the GP's posterior mean in the context (the policy on
+    /// the surrogate of the paper's footnote in §IV).
     Model,
-    /// C-REPS on rewards predicted by the GP over the context box (the
-    /// paper's footnote in §IV).
+    /// C-REPS on rewards predicted by the GP over the context box.
     CrepsModel,
 }
 
