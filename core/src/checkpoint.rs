@@ -26,7 +26,8 @@ pub const MAGIC: [u8; 4] = *b"ACES";
 /// The format version this crate writes and reads. Version 2 appended the
 /// configuration words of the fields added since version 1 (the policy kind,
 /// n_local_representers, inner_restarts, the hyperprior; strategy code 4 is
-/// ACES_local); a version-1 checkpoint is refused, not misread.
+/// ACES_local) and a failure flag to every observation; a version-1
+/// checkpoint is refused, not misread.
 pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
@@ -294,7 +295,9 @@ impl<'b> Reader<'b> {
 //    code ([`config_words`]);
 // 2. the state: trial count n, the engine's counters, the GP's
 //    hyperparameters (user units) and jitter;
-// 3. the n observations, each context, parameters, reward.
+// 3. the n observations, each context, parameters, reward and failure flag
+//    (0: told by `tell`; 1: by `tell_failure`, and then the reward word is
+//    +0.0: the imputed reward follows from the other trials on load).
 //
 // No generator state is stored: every random stream is derived from the
 // seed and the counters (`crate::random`).
@@ -409,6 +412,15 @@ fn state_words(dim: usize) -> usize {
     1 + COUNTERS + dim + 2 + 1
 }
 
+/// The failure flag of an observation's last word; None if neither 0 nor 1.
+fn failure_flag(word: u64) -> Option<bool> {
+    match word {
+        0 => Some(false),
+        1 => Some(true),
+        _ => None,
+    }
+}
+
 fn corrupt_unless(ok: bool) -> Result<(), Error> {
     if ok {
         Ok(())
@@ -472,7 +484,13 @@ fn parse<'b>(c: &Config, bytes: &'b [u8]) -> Result<State<'b>, Error> {
         for i in 0..dp {
             corrupt_unless(in_box(r.f64()?, c.param_lower[i], c.param_upper[i]))?;
         }
-        corrupt_unless(r.f64()?.is_finite())?;
+        let reward = r.f64()?;
+        let failed = failure_flag(r.u64()?).ok_or(Error::CheckpointCorrupt)?;
+        corrupt_unless(if failed {
+            reward.to_bits() == 0
+        } else {
+            reward.is_finite()
+        })?;
     }
     r.finish()?;
     Ok(State {
@@ -486,10 +504,10 @@ fn parse<'b>(c: &Config, bytes: &'b [u8]) -> Result<State<'b>, Error> {
 
 impl<'a> Optimizer<'a> {
     /// Bytes [`Optimizer::save`] writes now; it grows by
-    /// 8 (context_dim + param_dim + 1) bytes per trial.
+    /// 8 (context_dim + param_dim + 2) bytes per trial.
     pub fn checkpoint_len(&self) -> usize {
         let c = self.config();
-        let row = c.context_dim + c.param_dim + 1;
+        let row = c.context_dim + c.param_dim + 2;
         let words = count_words(c).unwrap_or(0)
             + state_words(c.context_dim + c.param_dim)
             + self.trial_count() * row;
@@ -498,7 +516,7 @@ impl<'a> Optimizer<'a> {
 
     /// Writes a checkpoint of the whole state into `out` and returns its
     /// length ([`Optimizer::checkpoint_len`]): the configuration, the
-    /// observations, the GP's hyperparameters (in its internal standardised
+    /// observations with their failure flags, the GP's hyperparameters (in its internal standardised
     /// units, so that nothing is rounded) and jitter, and the counters that
     /// derive every random stream. A run saved on one platform continues on
     /// any other.
@@ -522,8 +540,10 @@ impl<'a> Optimizer<'a> {
             let x = self.gp.input(i).and_then(|x| x.get(..dim));
             let y = self.gp.output(i);
             let (x, y) = x.zip(y).ok_or(Error::NumericalFailure)?;
+            let failed = self.is_failure(i);
             w.f64s(x)?;
-            w.f64(y)?;
+            w.f64(if failed { 0.0 } else { y })?;
+            w.u64(u64::from(failed))?;
         }
         w.finish()
     }
@@ -547,8 +567,9 @@ impl<'a> Optimizer<'a> {
     /// the configuration, every field bit for bit (`CheckpointMismatch`),
     /// then the shape and values of the state (`CheckpointCorrupt`: a count
     /// beyond the capacity, impossible counters, non-finite or non-positive
-    /// hyperparameters, observations outside the boxes, a word too many or
-    /// too few). Last, a rebuild that does not reproduce the saved jitter is
+    /// hyperparameters, observations outside the boxes, a failure flag
+    /// other than 0 or 1, a failed trial's reward word other than +0.0, a
+    /// word too many or too few). Last, a rebuild that does not reproduce the saved jitter is
     /// `CheckpointCorrupt` too: only a checkpoint altered with its checksum
     /// recomputed gets there.
     pub fn load(config: &Config, buffer: &'a mut [f64], bytes: &[u8]) -> Result<Self, Error> {
@@ -561,7 +582,9 @@ impl<'a> Optimizer<'a> {
             state.trials,
             |x| {
                 obs.f64s(x)?;
-                obs.f64()
+                let reward = obs.f64()?;
+                let failed = failure_flag(obs.u64()?).ok_or(Error::CheckpointCorrupt)?;
+                Ok((!failed).then_some(reward))
             },
             &state.hyperparameters,
             state.jitter,
@@ -848,6 +871,115 @@ mod tests {
         }
     }
 
+    /// As [`run`], a trial with θ > 1.5 failing (told by `tell_failure`).
+    fn run_failing(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
+        let mut bits = Vec::new();
+        for _ in 0..trials {
+            let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+            opt.select(&mut s, &mut t).unwrap();
+            if t[0] > 1.5 {
+                opt.tell_failure(&s, &t).unwrap();
+            } else {
+                opt.tell(&s, &t, reward(&s, &t)).unwrap();
+            }
+            bits.extend([s[0], s[1], t[0]].map(f64::to_bits));
+        }
+        bits
+    }
+
+    /// A run of `c` over `m`: trials 1, 2 and 4 of the first five fail,
+    /// then `trials` more with the forbidden region.
+    fn failing<'b>(c: &Config, m: &'b mut [f64], trials: usize) -> Optimizer<'b> {
+        let mut o = Optimizer::new(c, m).unwrap();
+        for (i, t) in [0.3, 1.9, 1.7, 0.8, 2.0].into_iter().enumerate() {
+            let s = [0.1 * i as f64, 0.0];
+            if t > 1.5 {
+                o.tell_failure(&s, &[t]).unwrap();
+            } else {
+                o.tell(&s, &[t], reward(&s, &[t])).unwrap();
+            }
+        }
+        run_failing(&mut o, trials);
+        o
+    }
+
+    /// [`failing`] of `strategy` on `small_config(5)`, saved; and its
+    /// failure count.
+    fn saved_with_failures(strategy: Strategy, trials: usize) -> (Config, Vec<u8>, usize) {
+        let c = Config {
+            strategy,
+            ..small_config(5)
+        };
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let a = failing(&c, &mut m, trials);
+        (c, save(&a), a.failure_count())
+    }
+
+    #[test]
+    fn a_checkpoint_keeps_the_failure_flags_and_the_loaded_run_continues_bit_identically() {
+        for strategy in [Strategy::Ucb, Strategy::Aces] {
+            let (c, bytes, failures) = saved_with_failures(strategy, 3);
+            assert!(failures >= 3, "{strategy:?}");
+            let len = Optimizer::required_len(&c).unwrap();
+            let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+            let mut a = Optimizer::load(&c, &mut ma, &bytes).unwrap();
+            assert_eq!(a.failure_count(), failures, "{strategy:?}");
+            assert_eq!(save(&a), bytes, "{strategy:?}: saves to the same bytes");
+            let flags: Vec<bool> = (0..a.trial_count()).map(|i| a.is_failure(i)).collect();
+            assert_eq!(flags[..5], [false, true, true, false, true]);
+            // Against the optimiser that never stopped.
+            let mut b = failing(&c, &mut mb, 3);
+            assert_eq!(
+                run_failing(&mut a, 4),
+                run_failing(&mut b, 4),
+                "{strategy:?}"
+            );
+            assert_eq!(save(&a), save(&b), "{strategy:?}");
+            assert_eq!(
+                a.predict(&[0.5, 0.0], &[1.2]).unwrap(),
+                b.predict(&[0.5, 0.0], &[1.2]).unwrap()
+            );
+            let (mut pa, mut pb) = ([0.0], [0.0]);
+            a.policy(&[0.5, 0.0], &mut pa).unwrap();
+            b.policy(&[0.5, 0.0], &mut pb).unwrap();
+            assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
+        }
+    }
+
+    #[test]
+    fn a_failure_flag_other_than_0_or_1_or_a_failed_trials_reward_is_corrupt() {
+        let (c, good, _) = saved_with_failures(Strategy::Ucb, 0);
+        let dim = c.context_dim + c.param_dim;
+        let obs = HEADER_LEN + 8 * (count_words(&c).unwrap() + state_words(dim));
+        // Trial 1 failed: its reward word (0) and flag (1).
+        let row1 = obs + 8 * (dim + 2);
+        let (reward1, flag1) = (row1 + 8 * dim, row1 + 8 * (dim + 1));
+        let word = |at: usize| u64::from_le_bytes(good[at..at + 8].try_into().unwrap());
+        assert_eq!((word(reward1), word(flag1)), (0, 1));
+        for (name, at, v) in [
+            ("flag 2", flag1, 2),
+            ("flag u64::MAX", flag1, u64::MAX),
+            ("flag 2 of a success", obs + 8 * (dim + 1), 2),
+            ("reward 1.0 of a failure", reward1, 1.0f64.to_bits()),
+            ("reward −0.0 of a failure", reward1, (-0.0f64).to_bits()),
+        ] {
+            let mut bad = good.clone();
+            bad[at..at + 8].copy_from_slice(&v.to_le_bytes());
+            reseal(&mut bad);
+            assert_eq!(
+                load_fresh(&c, &bad),
+                Err(Error::CheckpointCorrupt),
+                "{name}"
+            );
+            assert_eq!(
+                Optimizer::check_checkpoint(&c, &bad),
+                Err(Error::CheckpointCorrupt),
+                "{name}"
+            );
+        }
+        assert_eq!(load_fresh(&c, &good), Ok(()));
+    }
+
     #[test]
     fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
         let (c, good) = saved(5, 4);
@@ -914,12 +1046,18 @@ mod tests {
 
     /// The checkpoint format version 1 wrote for the state of `v2`: the
     /// same words without those appended since (the configuration's last
-    /// [`WORDS_SINCE_VERSION_1`]).
+    /// [`WORDS_SINCE_VERSION_1`] and every observation's failure flag).
     fn version_1_of(c: &Config, v2: &[u8]) -> Vec<u8> {
         let first_new = HEADER_LEN + 8 * (count_words(c).unwrap() - WORDS_SINCE_VERSION_1);
         let end_new = first_new + 8 * WORDS_SINCE_VERSION_1;
+        let dim = c.context_dim + c.param_dim;
+        let rows = HEADER_LEN + 8 * (count_words(c).unwrap() + state_words(dim));
         let mut v1 = v2[..first_new].to_vec();
-        v1.extend_from_slice(&v2[end_new..]);
+        v1.extend_from_slice(&v2[end_new..rows]);
+        for row in v2[rows..v2.len() - TRAILER_LEN].chunks_exact(8 * (dim + 2)) {
+            v1.extend_from_slice(&row[..8 * (dim + 1)]);
+        }
+        v1.extend_from_slice(&[0; TRAILER_LEN]);
         v1[4..8].copy_from_slice(&1u32.to_le_bytes());
         let total = v1.len() as u64;
         v1[8..16].copy_from_slice(&total.to_le_bytes());
@@ -931,7 +1069,7 @@ mod tests {
     fn a_version_1_checkpoint_is_refused_as_another_version() {
         let (c, good) = saved(5, 4);
         let v1 = version_1_of(&c, &good);
-        assert_eq!(v1.len(), good.len() - 8 * WORDS_SINCE_VERSION_1);
+        assert_eq!(v1.len(), good.len() - 8 * (WORDS_SINCE_VERSION_1 + 4));
         assert_eq!(Reader::open(&v1).err(), Some(Error::CheckpointVersion));
         assert_eq!(load_fresh(&c, &v1), Err(Error::CheckpointVersion));
         assert_eq!(
@@ -1007,6 +1145,8 @@ mod tests {
         );
         set("context outside its box", obs, 2.0f64.to_bits());
         set("infinite reward", obs + 8 * 3, f64::INFINITY.to_bits());
+        set("failure flag 2", obs + 8 * 4, 2);
+        set("failure flag of a trial with a reward", obs + 8 * 4, 1);
         let mut longer = good[..n - TRAILER_LEN].to_vec();
         longer.extend_from_slice(&[0u8; 8 + TRAILER_LEN]);
         let total = longer.len() as u64;
@@ -1058,7 +1198,7 @@ mod tests {
         let s2 = state + 8 * (1 + COUNTERS + 3);
         bad[s2..s2 + 8].copy_from_slice(&1e300f64.to_bits().to_le_bytes());
         for i in 0..6 {
-            let at = obs + 8 * (4 * i + 3);
+            let at = obs + 8 * (5 * i + 3);
             let r = f64::from_le_bytes(bad[at..at + 8].try_into().unwrap());
             bad[at..at + 8].copy_from_slice(&(r * 1e6).to_bits().to_le_bytes());
         }
@@ -1124,7 +1264,7 @@ mod tests {
         let mut a = Optimizer::new(&c, &mut m).unwrap();
         let empty = a.checkpoint_len();
         run(&mut a, 3);
-        assert_eq!(a.checkpoint_len(), empty + 3 * 8 * (2 + 1 + 1));
+        assert_eq!(a.checkpoint_len(), empty + 3 * 8 * (2 + 1 + 1 + 1));
         assert_eq!(save(&a).len(), a.checkpoint_len());
     }
 }

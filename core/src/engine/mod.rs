@@ -29,6 +29,27 @@
 //! run r from stream(t, INNER) + r), so the
 //! state to persist is the observations, the hyperparameters and jitter and
 //! the counters; nothing of a generator.
+//!
+//! Failed trials ([`Optimizer::tell_failure`]: a safety stop, a ball that
+//! never lands, a simulation that diverges) are kept with a flag, count
+//! against the capacity and are told to the GP with an imputed reward, one
+//! value for all of them:
+//!
+//!   r_fail = min_i r_i − sd(r),
+//!
+//! the worst successful reward less the population standard deviation of
+//! the successful rewards r (taken as 1 when they are all equal, a single
+//! one included, as in the GP's output standardisation), so about one
+//! standardised unit below the worst success; −f64::MAX if that overflows.
+//! Before the first success r_fail = 0: the stored outputs are then all
+//! equal, standardise to 0 and leave the model at its prior. r_fail is
+//! recomputed from the successes at every tell and written with the new row
+//! in one step of the GP: the factor depends on the inputs only, so the
+//! revision is exact and costs O(n) beyond the row's O(n²). Everything that
+//! reads the trials sees the imputed reward, C-REPS on the trials
+//! ([`PolicyKind::Creps`](crate::PolicyKind::Creps)) included: a failed
+//! trial weighs like a trial worse than every success, consistently with
+//! the model. The paper has no failed trials; the rule is this crate's.
 
 mod config;
 mod policy;
@@ -44,7 +65,9 @@ pub use config::{
 use crate::Error;
 use crate::acquisition::ucb::ucb;
 use crate::acquisition::{Aces, AcesConfig};
-use crate::gp::{FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM};
+use crate::gp::{
+    FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM, standardisation,
+};
 use crate::optimise::cmaes::{self, CmaesConfig};
 use crate::optimise::direct::{self, DirectConfig};
 use crate::optimise::lbfgs::{self, LbfgsConfig};
@@ -127,6 +150,10 @@ pub struct Optimizer<'a> {
     pub(crate) model_policy_weights: &'a mut [f64],
     pub(crate) model_policy_stamp: Option<ModelStamp>,
     pub(crate) counters: Counters,
+    /// Per trial (capacity): 1.0 if it failed (`tell_failure`), else 0.0.
+    pub(crate) failed: &'a mut [f64],
+    /// Number of failed trials, the count of 1.0 in `failed`.
+    pub(crate) failures: usize,
 }
 
 fn gp_config(c: &Config) -> GpConfig {
@@ -251,9 +278,24 @@ fn engine_field(e: Error) -> Error {
 }
 
 /// f64 kept between calls besides the GP and the acquisition: the C-REPS
-/// weights on the trials and on the model, the mean's weights α.
+/// weights on the trials and on the model, the mean's weights α, the
+/// failure flags.
 fn persistent_len(c: &Config) -> usize {
-    (2 * c.param_dim * (1 + c.context_dim)).saturating_add(c.capacity)
+    (2 * c.param_dim * (1 + c.context_dim)).saturating_add(c.capacity.saturating_mul(2))
+}
+
+/// The imputed reward of every failed trial given the successful rewards
+/// (module doc, "Failed trials"): min r − sd(r), sd by the GP's output
+/// standardisation (1 when all are equal); 0 without successes; −f64::MAX
+/// when the difference overflows. Err(NumericalFailure) only if the
+/// standardisation does (it does not for finite rewards).
+fn imputed_reward(successes: impl Iterator<Item = f64> + Clone) -> Result<f64, Error> {
+    let Some(worst) = successes.clone().reduce(f64::min) else {
+        return Ok(0.0);
+    };
+    let (_, spread) = standardisation(successes, false).ok_or(Error::NumericalFailure)?;
+    let r = worst - spread;
+    Ok(if r.is_finite() { r } else { f64::MIN })
 }
 
 impl<'a> Optimizer<'a> {
@@ -312,7 +354,9 @@ impl<'a> Optimizer<'a> {
         let w = config.param_dim * (1 + config.context_dim);
         let (policy_weights, rest) = rest.split_at_mut(w);
         let (model_policy_weights, rest) = rest.split_at_mut(w);
-        let mean_weights = &mut rest[..config.capacity];
+        let (mean_weights, rest) = rest.split_at_mut(config.capacity);
+        let failed = &mut rest[..config.capacity];
+        failed.fill(0.0);
         Ok(Optimizer {
             config: *config,
             gp,
@@ -328,6 +372,8 @@ impl<'a> Optimizer<'a> {
                 selections: 0,
                 fitted_trials: 0,
             },
+            failed,
+            failures: 0,
         })
     }
 
@@ -338,12 +384,14 @@ impl<'a> Optimizer<'a> {
 
     /// Rebuilds an optimiser from persisted state without refitting: `n`
     /// observations, each written by `next` (the joint input (s, θ) into
-    /// its slice, as the GP's `input(i)`, and the reward returned, as
-    /// `output(i)`), the GP's standardised hyperparameters
+    /// its slice, as the GP's `input(i)`, and the reward returned, None for
+    /// a failed trial, whose imputed reward is recomputed as it was told),
+    /// the GP's standardised hyperparameters
     /// (`gp.standardised_hyperparameters()`, which round-trip exactly; the
     /// user-unit ones do not) and jitter, and the counters. The factor is
-    /// recomputed row by row as `add` appends rows, so the result continues
-    /// bit-identically. Errors: those of `next` and of the GP's `add`;
+    /// recomputed row by row as `tell` and `tell_failure` append rows, so the
+    /// result continues bit-identically. Errors: those of `next` and of the
+    /// GP's `add`;
     /// Err(CheckpointMismatch) if the counters do not fit `n` or the
     /// refactorisation does not reproduce `jitter`.
     #[allow(clippy::too_many_arguments)]
@@ -351,7 +399,7 @@ impl<'a> Optimizer<'a> {
         config: &Config,
         buffer: &'a mut [f64],
         n: usize,
-        mut next: impl FnMut(&mut [f64]) -> Result<f64, Error>,
+        mut next: impl FnMut(&mut [f64]) -> Result<Option<f64>, Error>,
         hyperparameters: &Hyperparameters,
         jitter: f64,
         counters: Counters,
@@ -363,8 +411,8 @@ impl<'a> Optimizer<'a> {
         let d = config.context_dim + config.param_dim;
         let mut x = [0.0; MAX_DIM];
         for _ in 0..n {
-            let y = next(&mut x[..d])?;
-            opt.gp.add(&x[..d], y)?;
+            let reward = next(&mut x[..d])?;
+            opt.record(&x[..d], reward)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -374,9 +422,19 @@ impl<'a> Optimizer<'a> {
         Ok(opt)
     }
 
-    /// Number of observations told so far.
+    /// Number of observations told so far, failed trials included.
     pub fn trial_count(&self) -> usize {
         self.gp.len()
+    }
+
+    /// Number of trials told by [`Optimizer::tell_failure`].
+    pub fn failure_count(&self) -> usize {
+        self.failures
+    }
+
+    /// Whether trial i was told by `tell_failure` (false beyond the trials).
+    pub(crate) fn is_failure(&self, i: usize) -> bool {
+        i < self.gp.len() && self.failed.get(i).is_some_and(|&f| f != 0.0)
     }
 
     /// The GP's current hyperparameters (user units). Err(NumericalFailure)
@@ -435,17 +493,61 @@ impl<'a> Optimizer<'a> {
     /// Errors (state unchanged): wrong lengths, non-finite values, a context
     /// or parameters outside the boxes, capacity exhausted, and with
     /// `Refit::Fixed` a reward farther than f64::MAX from the mean of the
-    /// rewards (`RewardRange`, see [`Error::RewardRange`]).
+    /// rewards (`RewardRange`, see [`Error::RewardRange`]). Each success
+    /// revises the imputed reward of the failed trials (module doc, "Failed
+    /// trials").
     pub fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), Error> {
         let x = self.joint(context, params)?;
         if !reward.is_finite() {
             return Err(Error::NonFinite);
         }
         self.check_capacity()?;
-        self.gp.add(
+        self.record(
             &x[..self.config.context_dim + self.config.param_dim],
-            reward,
+            Some(reward),
         )
+    }
+
+    /// Records a trial that gave no reward. It counts against the capacity
+    /// like any trial and the model is told the imputed reward of the
+    /// module doc ("Failed trials"): the worst successful reward less one
+    /// standard deviation of the successful rewards, revised as successes
+    /// arrive, 0 before the first. Errors (state unchanged): wrong lengths,
+    /// non-finite values, a context or parameters outside the boxes,
+    /// capacity exhausted, and with `Refit::Fixed` an imputed reward
+    /// farther than f64::MAX from the mean of the rewards (`RewardRange`).
+    pub fn tell_failure(&mut self, context: &[f64], params: &[f64]) -> Result<(), Error> {
+        let x = self.joint(context, params)?;
+        self.check_capacity()?;
+        self.record(&x[..self.config.context_dim + self.config.param_dim], None)
+    }
+
+    /// Appends trial `x` (joint input) with its reward, None for a failed
+    /// trial, and in the same GP step sets every failed trial's output to
+    /// the imputed reward of the successes including this one. The GP
+    /// checks `x` and the reward; on error nothing changed.
+    fn record(&mut self, x: &[f64], reward: Option<f64>) -> Result<(), Error> {
+        self.check_capacity()?;
+        let n = self.gp.len();
+        // n < capacity, the flags' length, after the check.
+        let failed = self.failed.get(..n).ok_or(Error::CapacityExhausted)?;
+        let gp = &self.gp;
+        let imputed = if self.failures > 0 || reward.is_none() {
+            let successes = (0..n)
+                .filter(|&i| failed.get(i) == Some(&0.0))
+                .filter_map(|i| gp.output(i))
+                .chain(reward);
+            imputed_reward(successes)?
+        } else {
+            0.0
+        };
+        let revise = |i: usize| failed.get(i).is_some_and(|&f| f != 0.0).then_some(imputed);
+        self.gp.add_revising(x, reward.unwrap_or(imputed), revise)?;
+        if let Some(flag) = self.failed.get_mut(n) {
+            *flag = if reward.is_none() { 1.0 } else { 0.0 };
+        }
+        self.failures += usize::from(reward.is_none());
+        Ok(())
     }
 
     /// The GP's posterior mean and latent variance of the reward (user

@@ -25,8 +25,9 @@ use crate::random::Rng;
 const SYNTHETIC: u64 = 4;
 
 /// The GP state a cache was computed for, as bits: the trial count, the
-/// standardised hyperparameters and the jitter (the data only grow, so
-/// these fix the factor).
+/// standardised hyperparameters and the jitter (the data only grow, and the
+/// imputed rewards of failed trials change only with a new trial, so these
+/// fix the model).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct ModelStamp {
     trials: usize,
@@ -111,7 +112,9 @@ impl<'a> Optimizer<'a> {
         Ok(())
     }
 
-    /// C-REPS on the observed trials, retrained when they changed.
+    /// C-REPS on the observed trials, retrained when they changed; a failed
+    /// trial enters with the imputed reward the GP holds (engine module
+    /// doc, "Failed trials").
     fn creps_policy(&mut self, context: &[f64], params: &mut [f64]) -> Result<(), Error> {
         let (ds, dp) = (self.config.context_dim, self.config.param_dim);
         let n = self.gp.len();

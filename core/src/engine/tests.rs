@@ -491,7 +491,10 @@ pub(super) fn fingerprint(o: &mut Optimizer<'_>) -> Vec<u64> {
         o.trial_count() as u64,
         o.counters.selections,
         o.counters.fitted_trials as u64,
+        o.failure_count() as u64,
     ];
+    v.extend((0..o.trial_count()).map(|i| u64::from(o.is_failure(i))));
+    v.extend((0..o.trial_count()).map(|i| o.gp.output(i).unwrap().to_bits()));
     // The state as stored (user-unit values of huge rewards may overflow).
     let h = o.gp.standardised_hyperparameters();
     v.extend(h.length_scales.iter().map(|x| x.to_bits()));
@@ -671,14 +674,30 @@ fn the_policy_is_retrained_only_when_data_changed() {
     });
 }
 
-/// The observations as a checkpoint reader hands them out.
-fn feed(rows: &[(Vec<f64>, f64)]) -> impl FnMut(&mut [f64]) -> Result<f64, Error> + '_ {
+/// The observations as a checkpoint reader hands them out (None: failed).
+fn feed(
+    rows: &[(Vec<f64>, Option<f64>)],
+) -> impl FnMut(&mut [f64]) -> Result<Option<f64>, Error> + '_ {
     let mut it = rows.iter();
     move |x: &mut [f64]| {
         let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
         x.copy_from_slice(xi);
         Ok(*yi)
     }
+}
+
+/// The observations of `o` as a checkpoint holds them.
+fn rows_of(o: &Optimizer<'_>) -> Vec<(Vec<f64>, Option<f64>)> {
+    let d = o.config.context_dim + o.config.param_dim;
+    (0..o.trial_count())
+        .map(|i| {
+            let y = o.gp.output(i).unwrap();
+            (
+                o.gp.input(i).unwrap()[..d].to_vec(),
+                (!o.is_failure(i)).then_some(y),
+            )
+        })
+        .collect()
 }
 
 #[test]
@@ -692,16 +711,12 @@ fn a_restored_optimizer_continues_bit_identically() {
         let mut buf = vec![0.0; len];
         let mut live = Optimizer::new(&c, &mut buf).unwrap();
         run(&mut live, 8);
-        let d = 4;
+        // Failed trials too, the last one a success that revises them.
+        live.tell_failure(&[0.2, 0.3], &[1.9, 0.9]).unwrap();
+        live.tell_failure(&[0.7, -0.3], &[0.1, 0.2]).unwrap();
+        run(&mut live, 1);
         let n = live.trial_count();
-        let rows: Vec<(Vec<f64>, f64)> = (0..n)
-            .map(|i| {
-                (
-                    live.gp.input(i).unwrap()[..d].to_vec(),
-                    live.gp.output(i).unwrap(),
-                )
-            })
-            .collect();
+        let rows = rows_of(&live);
         let h = live.gp.standardised_hyperparameters();
         let jitter = live.gp.jitter();
         let counters = Counters::from_words(live.counters.to_words()).unwrap();
@@ -862,7 +877,7 @@ fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing
             let s: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
             let th: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
             let before = fingerprint(&mut o);
-            let failed = match rng.below(5) {
+            let failed = match rng.below(6) {
                 0 => {
                     let (mut s2, mut t2) = (vec![0.0; s.len()], vec![0.0; th.len()]);
                     o.select(&mut s2, &mut t2).is_err()
@@ -886,6 +901,11 @@ fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing
                     let mut t2 = vec![0.0; th.len()];
                     let kinds = [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel];
                     o.policy_of(kinds[rng.below(3)], &s, &mut t2).is_err()
+                }
+                4 => {
+                    let r = o.tell_failure(&s, &th);
+                    told += r.is_ok() as usize;
+                    r.is_err()
                 }
                 _ => o.predict(&s, &th).is_err(),
             };
@@ -1315,4 +1335,273 @@ fn the_log_normal_hyperprior_changes_the_fit_and_flat_is_plain_maximum_likelihoo
         }),
         map_config
     );
+}
+
+// ---- failed trials ----
+
+/// The imputation rule written out plainly: the worst success less the
+/// population standard deviation (1 when zero), 0 without successes.
+fn imputed_by_hand(successes: &[f64]) -> f64 {
+    if successes.is_empty() {
+        return 0.0;
+    }
+    let n = successes.len() as f64;
+    let mean = successes.iter().sum::<f64>() / n;
+    let sd = (successes.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let worst = successes.iter().copied().fold(f64::INFINITY, f64::min);
+    worst - if sd > 0.0 { sd } else { 1.0 }
+}
+
+/// Outputs the GP holds for the failed trials of `o`.
+fn failed_outputs(o: &Optimizer<'_>) -> Vec<f64> {
+    (0..o.trial_count())
+        .filter(|&i| o.is_failure(i))
+        .map(|i| o.gp.output(i).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_failed_trial_is_imputed_the_worst_success_less_one_standard_deviation() {
+    with_optimizer(&small(Strategy::Ucb), |o| {
+        let (s, th) = ([0.5, 0.0], [1.0, 0.5]);
+        // Before any success: 0.
+        o.tell_failure(&s, &th).unwrap();
+        assert_eq!(failed_outputs(o), [0.0]);
+        // One success: spread 1 (a single reward has none), 3 − 1.
+        o.tell(&s, &[0.2, 0.1], 3.0).unwrap();
+        assert_eq!(failed_outputs(o), [2.0]);
+        // {3, 6}: worst 3, sd 1.5, so 1.5; the new failure gets it too.
+        o.tell(&s, &[1.5, 0.9], 6.0).unwrap();
+        o.tell_failure(&[0.1, 0.9], &[1.9, 0.0]).unwrap();
+        assert_eq!(failed_outputs(o), [1.5, 1.5]);
+        assert_eq!(o.failure_count(), 2);
+        assert_eq!(o.trial_count(), 4);
+        // {3, 6, 4}: sd √(14/9), within 1 ulp of the hand value.
+        o.tell(&s, &[0.7, 0.3], 4.0).unwrap();
+        let expected = 3.0 - (14.0f64 / 9.0).sqrt();
+        for v in failed_outputs(o) {
+            assert!((v - expected).abs() <= 1e-15, "{v} vs {expected}");
+        }
+        // A new worst moves it: {3, 6, 4, −2}.
+        o.tell(&s, &[0.9, 0.6], -2.0).unwrap();
+        let expected = imputed_by_hand(&[3.0, 6.0, 4.0, -2.0]);
+        for v in failed_outputs(o) {
+            assert!((v - expected).abs() <= 1e-14, "{v} vs {expected}");
+        }
+        assert!(expected < -2.0 - 2.9 && expected > -2.0 - 3.0);
+        // Rewards told by `tell` are kept as told.
+        let told: Vec<f64> = (0..o.trial_count())
+            .filter(|&i| !o.is_failure(i))
+            .map(|i| o.gp.output(i).unwrap())
+            .collect();
+        assert_eq!(told, [3.0, 6.0, 4.0, -2.0]);
+    });
+}
+
+#[test]
+fn the_imputed_reward_follows_every_success_as_the_rule_says() {
+    let c = Config {
+        capacity: 40,
+        ..small(Strategy::Random)
+    };
+    with_optimizer(&c, |o| {
+        let mut rng = Rng::new(8, 1);
+        let mut successes = Vec::new();
+        for t in 0..40 {
+            let mut s = [0.0; 2];
+            let mut th = [0.0; 2];
+            o.select(&mut s, &mut th).unwrap();
+            if t % 3 == 1 {
+                o.tell_failure(&s, &th).unwrap();
+            } else {
+                // Spread over orders of magnitude, so the spread matters.
+                let r = rng.uniform_in(-3.0, 3.0) * 10f64.powi(t % 4);
+                o.tell(&s, &th, r).unwrap();
+                successes.push(r);
+            }
+            let expected = imputed_by_hand(&successes);
+            let scale = successes.iter().fold(1.0f64, |m, r| m.max(r.abs()));
+            for v in failed_outputs(o) {
+                assert!(
+                    (v - expected).abs() <= 1e-13 * scale,
+                    "trial {t}: {v} vs {expected}"
+                );
+            }
+        }
+        assert_eq!(o.failure_count(), 13);
+    });
+}
+
+#[test]
+fn failures_give_the_model_and_the_policy_of_a_run_told_the_imputed_rewards() {
+    // Refit::Fixed and no selections: the hyperparameters are the same in
+    // both, so the two GPs hold the same inputs, outputs and factor.
+    let c = Config {
+        refit: Refit::Fixed,
+        ..small(Strategy::Random)
+    };
+    let mut rng = Rng::new(4, 4);
+    let trials: Vec<([f64; 2], [f64; 2], bool)> = (0..12)
+        .map(|_| {
+            let s = [rng.uniform(), rng.uniform_in(-1.0, 1.0)];
+            let th = [rng.uniform_in(0.0, 2.0), rng.uniform()];
+            (s, th, th[0] > 1.4)
+        })
+        .collect();
+    assert!(trials.iter().filter(|t| t.2).count() >= 2);
+    let len = Optimizer::required_len(&c).unwrap();
+    let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+    let mut failing = Optimizer::new(&c, &mut ma).unwrap();
+    for (s, th, fails) in &trials {
+        if *fails {
+            failing.tell_failure(s, th).unwrap();
+        } else {
+            failing.tell(s, th, reward(s, th)).unwrap();
+        }
+    }
+    let imputed = failed_outputs(&failing)[0];
+    let mut direct = Optimizer::new(&c, &mut mb).unwrap();
+    for (s, th, fails) in &trials {
+        let r = if *fails { imputed } else { reward(s, th) };
+        direct.tell(s, th, r).unwrap();
+    }
+    let mut f = fingerprint(&mut failing);
+    let mut d = fingerprint(&mut direct);
+    // Everything but the failure count and flags.
+    let n = trials.len();
+    f.drain(3..4 + n);
+    d.drain(3..4 + n);
+    assert_eq!(f, d);
+    for kind in [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel] {
+        let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+        failing.policy_of(kind, &[0.3, 0.2], &mut a).unwrap();
+        direct.policy_of(kind, &[0.3, 0.2], &mut b).unwrap();
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{kind:?}");
+    }
+}
+
+#[test]
+fn every_strategy_selects_and_reads_policies_after_failed_trials() {
+    for strategy in [
+        Strategy::Random,
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+        Strategy::AcesLocal,
+    ] {
+        let c = Config {
+            capacity: 12,
+            ..small(strategy)
+        };
+        with_optimizer(&c, |o| {
+            // The first trials all fail: the model starts from its prior.
+            let mut fails = 0;
+            for t in 0..10 {
+                let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+                if t % 2 == 0 {
+                    o.select(&mut s, &mut th).unwrap();
+                } else {
+                    o.select_params(&[0.4, -0.2], &mut th).unwrap();
+                    s = [0.4, -0.2];
+                }
+                assert!(in_boxes(&c, &s, &th), "{strategy:?}");
+                // A forbidden region of the parameters.
+                if t < 3 || th[0] > 1.5 {
+                    o.tell_failure(&s, &th).unwrap();
+                    fails += 1;
+                } else {
+                    o.tell(&s, &th, reward(&s, &th)).unwrap();
+                }
+                for kind in [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel] {
+                    let mut p = [0.0; 2];
+                    o.policy_of(kind, &[0.5, 0.5], &mut p).unwrap();
+                    assert!(in_boxes(&c, &[0.5, 0.5], &p), "{strategy:?} {kind:?}");
+                }
+            }
+            assert_eq!(o.failure_count(), fails, "{strategy:?}");
+            assert!(o.predict(&[0.5, 0.0], &[1.0, 0.5]).is_ok());
+        });
+    }
+}
+
+#[test]
+fn every_bad_tell_failure_is_rejected_and_changes_nothing() {
+    let c = Config {
+        capacity: 6,
+        ..small(Strategy::Ucb)
+    };
+    with_optimizer(&c, |o| {
+        run(o, 3);
+        o.tell_failure(&[0.1, 0.1], &[1.9, 0.9]).unwrap();
+        let before = fingerprint(o);
+        let th = [1.0, 0.5];
+        let bad: [(&[f64], &[f64], Error); 6] = [
+            (&[0.5, f64::NAN], &th, Error::NonFinite),
+            (&[0.5, 0.0], &[f64::INFINITY, 0.5], Error::NonFinite),
+            (&[0.5, 0.0], &[2.5, 0.5], Error::OutOfBounds),
+            (&[-0.1, 0.0], &th, Error::OutOfBounds),
+            (
+                &[0.5],
+                &th,
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 1,
+                },
+            ),
+            (
+                &[0.5, 0.0],
+                &[1.0, 0.5, 0.1],
+                Error::DimensionMismatch {
+                    expected: 2,
+                    found: 3,
+                },
+            ),
+        ];
+        for (s, th, e) in bad {
+            assert_eq!(o.tell_failure(s, th), Err(e));
+            assert_eq!(fingerprint(o), before);
+        }
+        o.tell_failure(&[0.5, 0.0], &th).unwrap();
+        o.tell(&[0.5, 0.0], &th, 1.0).unwrap();
+        let full = fingerprint(o);
+        assert_eq!(
+            o.tell_failure(&[0.5, 0.0], &th),
+            Err(Error::CapacityExhausted)
+        );
+        assert_eq!(fingerprint(o), full);
+        assert_eq!(o.failure_count(), 2);
+    });
+}
+
+#[test]
+fn with_fixed_hyperparameters_an_imputed_reward_out_of_range_is_refused_and_changes_nothing() {
+    let c = Config {
+        refit: Refit::Fixed,
+        ..small(Strategy::Random)
+    };
+    with_optimizer(&c, |o| {
+        let (s, th) = ([0.5, 0.0], [1.0, 0.5]);
+        o.tell(&s, &th, f64::MAX).unwrap();
+        o.tell(&s, &th, -f64::MAX / 4.0).unwrap();
+        // Worst −MAX/4 less sd 5/8 MAX: imputed −7/8 MAX, and the first
+        // reward is then 25/24 MAX from the mean of the three.
+        let before = fingerprint(o);
+        assert_eq!(o.tell_failure(&s, &th), Err(Error::RewardRange));
+        assert_eq!(fingerprint(o), before);
+        assert_eq!(o.failure_count(), 0);
+    });
+}
+
+#[test]
+fn an_imputed_reward_that_would_overflow_is_minus_f64_max() {
+    with_optimizer(&small(Strategy::Random), |o| {
+        let (s, th) = ([0.5, 0.0], [1.0, 0.5]);
+        o.tell(&s, &th, f64::MAX).unwrap();
+        o.tell(&s, &th, -f64::MAX).unwrap();
+        // −MAX less sd MAX is −∞ in f64.
+        o.tell_failure(&s, &th).unwrap();
+        assert_eq!(failed_outputs(o), [f64::MIN]);
+        let (mean, scale) = o.gp.output_standardisation();
+        assert!(mean.is_finite() && scale.is_finite());
+    });
 }

@@ -15,6 +15,7 @@ mod likelihood;
 mod model;
 
 pub use fit::FitReport;
+pub(crate) use model::standardisation;
 pub use model::{Gp, GpModel, OwnedGp, Storage};
 
 use crate::Error;

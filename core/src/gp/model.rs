@@ -235,15 +235,20 @@ fn factorise_at(
 /// than the largest aside, which scaling flushes towards 0 but which add
 /// nothing at the largest value's precision), while Σy and Σ(y − ȳ)² of the
 /// scaled values stay below 4n: every finite y is accepted, and |ȳ| and σ_y
-/// are at most max |y|. None only if that somehow fails.
-pub(super) fn standardisation(y: &[f64], fixed: bool) -> Option<(f64, f64)> {
-    if y.is_empty() {
+/// are at most max |y|. None only if that somehow fails. Each pass walks a
+/// clone of `y`, in order.
+pub(crate) fn standardisation(
+    y: impl Iterator<Item = f64> + Clone,
+    fixed: bool,
+) -> Option<(f64, f64)> {
+    let count = y.clone().count();
+    if count == 0 {
         return Some((0.0, 1.0));
     }
-    let largest = y.iter().fold(0.0f64, |m, v| m.max(libm::fabs(*v)));
+    let largest = y.clone().fold(0.0f64, |m, v| m.max(libm::fabs(v)));
     let e = libm::frexp(largest).1;
-    let n = y.len() as f64;
-    let mean = y.iter().map(|v| libm::scalbn(*v, -e)).sum::<f64>() / n;
+    let n = count as f64;
+    let mean = y.clone().map(|v| libm::scalbn(v, -e)).sum::<f64>() / n;
     if !mean.is_finite() {
         return None;
     }
@@ -251,9 +256,8 @@ pub(super) fn standardisation(y: &[f64], fixed: bool) -> Option<(f64, f64)> {
         return Some((libm::scalbn(mean, e), 1.0));
     }
     let squares = y
-        .iter()
         .map(|v| {
-            let d = libm::scalbn(*v, -e) - mean;
+            let d = libm::scalbn(v, -e) - mean;
             d * d
         })
         .sum::<f64>();
@@ -400,25 +404,49 @@ impl<S: Storage> GpModel<S> {
     /// `fit.fixed` (outputs only centred) `RewardRange` when some |y − ȳ|
     /// exceeds f64::MAX.
     pub fn add(&mut self, x: &[f64], y: f64) -> Result<(), Error> {
+        self.add_revising(x, y, |_| None)
+    }
+
+    /// [`Self::add`], revising earlier outputs in the same step: observation
+    /// i < `len()` gets output v where `revised(i)` is Some(v) (the engine's
+    /// imputed rewards of failed trials). The factor depends on the inputs
+    /// only, so a revision costs O(n) on top of `add`'s O(n²): the
+    /// standardisation and z = L⁻¹ỹ are recomputed from every output anyway.
+    /// Errors as `add` (a revised value that is not finite: `NonFinite`),
+    /// checked before anything is written: the model, revised outputs
+    /// included, is unchanged on error.
+    pub(crate) fn add_revising(
+        &mut self,
+        x: &[f64],
+        y: f64,
+        revised: impl Fn(usize) -> Option<f64>,
+    ) -> Result<(), Error> {
         let u = self.to_unit(x)?;
-        if !y.is_finite() {
+        let n = self.len;
+        if !y.is_finite() || (0..n).any(|i| revised(i).is_some_and(|v| !v.is_finite())) {
             return Err(Error::NonFinite);
         }
-        let n = self.len;
         if n >= self.config.capacity {
             return Err(Error::CapacityExhausted);
         }
         let d = self.config.dim;
         let fixed = self.config.fit.fixed;
         let parts = self.layout.parts(self.storage.slice_mut());
-        // Slot n is unused until `len` grows, so writing it early changes no state.
-        parts.y[n] = y;
+        // The outputs after the step, read without writing any.
+        let stored = &*parts.y;
+        let outputs = (0..=n).map(|i| {
+            if i == n {
+                y
+            } else {
+                revised(i).unwrap_or(stored[i])
+            }
+        });
         let (mean, scale) =
-            standardisation(&parts.y[..=n], fixed).ok_or(Error::NumericalFailure)?;
+            standardisation(outputs.clone(), fixed).ok_or(Error::NumericalFailure)?;
         // Only centred outputs (fixed hyperparameters) can leave the range.
-        if parts.y[..=n]
-            .iter()
-            .any(|&v| !standardised(v, mean, scale).is_finite())
+        if outputs
+            .into_iter()
+            .any(|v| !standardised(v, mean, scale).is_finite())
         {
             return Err(Error::RewardRange);
         }
@@ -455,10 +483,17 @@ impl<S: Storage> GpModel<S> {
                 }
             }
         }
+        for (i, yi) in parts.y[..n].iter_mut().enumerate() {
+            if let Some(v) = revised(i) {
+                *yi = v;
+            }
+        }
+        parts.y[n] = y;
         let n = n + 1;
         for (zi, yi) in parts.z[..n].iter_mut().zip(&parts.y[..n]) {
             *zi = standardised(*yi, mean, scale);
         }
+        // Cannot fail: the lengths are the layout's.
         solve_lower(parts.l, n, parts.z)?;
         self.len = n;
         self.jitter = jitter;

@@ -357,6 +357,51 @@ fn incremental_factor_equals_a_full_factorisation_bit_for_bit() {
 }
 
 #[test]
+fn an_add_revising_outputs_equals_the_model_built_with_the_revised_outputs() {
+    for fixed in [false, true] {
+        let mut c = config(3, 12, KernelKind::Matern52);
+        c.fit.fixed = fixed;
+        let mut rng = Rng::new(21, 0);
+        let xs: Vec<Vec<f64>> = (0..8).map(|_| random_point(&mut rng, &c)).collect();
+        let revise = |i: usize| (i % 3 == 1).then_some(-17.5);
+        let (mut a, mut b) = (
+            vec![0.0; Gp::required_len(&c).unwrap()],
+            vec![0.0; Gp::required_len(&c).unwrap()],
+        );
+        let mut revising = Gp::new(&c, &mut a[..]).unwrap();
+        let mut plain = Gp::new(&c, &mut b[..]).unwrap();
+        for (i, x) in xs[..7].iter().enumerate() {
+            revising.add(x, target(&c, x)).unwrap();
+            plain.add(x, revise(i).unwrap_or(target(&c, x))).unwrap();
+        }
+        let last = &xs[7];
+        revising
+            .add_revising(last, target(&c, last), revise)
+            .unwrap();
+        plain.add(last, target(&c, last)).unwrap();
+        // The factor is the same and z is recomputed from the same outputs.
+        assert_eq!(snapshot(&revising), snapshot(&plain), "fixed {fixed}");
+        // Errors change nothing, the outputs to revise included.
+        let before = snapshot(&revising);
+        let x = random_point(&mut rng, &c);
+        let bad = |i: usize| (i == 2).then_some(f64::NAN);
+        assert_eq!(revising.add_revising(&x, 1.0, bad), Err(Error::NonFinite));
+        assert_eq!(snapshot(&revising), before);
+        // Six outputs revised to −MAX: the mean is then below −MAX/2.
+        let huge = |i: usize| (i < 6).then_some(-f64::MAX);
+        let r = revising.add_revising(&x, f64::MAX, huge);
+        if fixed {
+            // Centred only: |y − ȳ| beyond f64::MAX.
+            assert_eq!(r, Err(Error::RewardRange));
+            assert_eq!(snapshot(&revising), before);
+        } else {
+            assert_eq!(r, Ok(()));
+            assert_eq!(revising.output(0), Some(-f64::MAX));
+        }
+    }
+}
+
+#[test]
 fn owned_array_storage_behaves_like_a_borrowed_buffer() {
     let c = config(2, 10, KernelKind::Matern32);
     let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
@@ -907,12 +952,12 @@ fn scaled_standardisation_has_the_bits_of_the_plain_formulas_on_ordinary_rewards
         };
         let y: Vec<f64> = (0..n).map(|_| offset + magnitude * rng.normal()).collect();
         let (mean, std) = plain_standardisation(&y);
-        let got = model::standardisation(&y, false).unwrap();
+        let got = model::standardisation(y.iter().copied(), false).unwrap();
         assert_eq!(
             (got.0.to_bits(), got.1.to_bits()),
             (mean.to_bits(), std.to_bits())
         );
-        let fixed = model::standardisation(&y, true).unwrap();
+        let fixed = model::standardisation(y.iter().copied(), true).unwrap();
         assert_eq!((fixed.0.to_bits(), fixed.1), (mean.to_bits(), 1.0));
         for v in &y {
             let plain = (v - mean) / std;
@@ -942,7 +987,7 @@ fn rewards_of_any_finite_magnitude_are_standardised_without_overflow() {
     // Σy and Σ(y − ȳ)² of these overflow unscaled; the scaled statistics are
     // those of y / 1e300 times 1e300 (relative 1e-15).
     let y = [1e308, -1e308, 5e307, f64::MAX, -f64::MAX, 0.0];
-    let (mean, std) = model::standardisation(&y, false).unwrap();
+    let (mean, std) = model::standardisation(y.iter().copied(), false).unwrap();
     let small: Vec<f64> = y.iter().map(|v| v / 1e300).collect();
     let (m_ref, s_ref) = plain_standardisation(&small);
     assert!((mean - m_ref * 1e300).abs() <= 1e-15 * (std));
@@ -952,7 +997,7 @@ fn rewards_of_any_finite_magnitude_are_standardised_without_overflow() {
         assert!(z.is_finite() && z.abs() <= (y.len() as f64).sqrt());
     }
     assert_eq!(
-        model::standardisation(&[f64::MAX, f64::MAX], false),
+        model::standardisation([f64::MAX, f64::MAX].into_iter(), false),
         Some((f64::MAX, 1.0))
     );
 }

@@ -11,7 +11,8 @@ pub mod creps;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PolicyKind {
     /// The paper's (Metzen 2015, §IV): the affine C-REPS policy
-    /// θ = clip(W φ(s)) trained on the observed trials (s_i, θ_i, R_i).
+    /// θ = clip(W φ(s)) trained on the observed trials (s_i, θ_i, R_i), a
+    /// failed trial with its imputed reward (see [`crate::engine`]).
     /// After new trials: one C-REPS fit over the n samples (bounded L-BFGS
     /// on the 2 + ds dual variables, O(n ds) per dual evaluation); a read
     /// with unchanged trials: W φ(s), O(dp ds).
