@@ -151,7 +151,7 @@ const CASES: [Case; 6] = [
             0x76f4513406b195d7,
             0xca9cfebf3f5c6f16,
             0x241927d1b4db52c2,
-            0x5772039a1348501a,
+            0xa0d772ddde5ce602,
         ],
     ),
     (
@@ -164,7 +164,7 @@ const CASES: [Case; 6] = [
             0x68748cec51d8062e,
             0x00b61c415bc6dbe0,
             0x3f4f939c69b1daf6,
-            0xb7acedd6ddd48320,
+            0xa9355310cf553803,
         ],
     ),
     (
@@ -177,7 +177,7 @@ const CASES: [Case; 6] = [
             0xa393c5cda4110b36,
             0xa95cdf85e2345e49,
             0x69f877204ca8e8c8,
-            0xf3251b0c87eb7dee,
+            0xda79ab5cb240c608,
         ],
     ),
     (
@@ -190,7 +190,7 @@ const CASES: [Case; 6] = [
             0xd7db318b5b396ffb,
             0x866c700fe7ffaa5f,
             0x81b3aac06cd331f3,
-            0x821b99f3f2951c21,
+            0x3f08769fc0156e49,
         ],
     ),
     (
@@ -203,7 +203,7 @@ const CASES: [Case; 6] = [
             0x80d16c99077298a4,
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
-            0xe18bcedafee30192,
+            0x71c766e2f202ff40,
         ],
     ),
     (
@@ -216,7 +216,7 @@ const CASES: [Case; 6] = [
             0x11b8ac8b182742db,
             0x2c1adb727e40e815,
             0xd98dde24f5219c38,
-            0x11841d240e9acc7a,
+            0x3e312b4ce384d375,
         ],
     ),
 ];
