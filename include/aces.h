@@ -333,11 +333,37 @@ enum aces_status aces_tell(struct aces_optimizer *opt,
                            size_t params_len,
                            double reward);
 
-// Number of trials told so far; 0 for a null or misaligned pointer.
+// Records a failed trial, one that gave no reward (a safety stop, a ball
+// that never landed, a simulation that diverged), at context and
+// parameters (both within their boxes, all finite). It counts against
+// `capacity` like any trial; the model is told an imputed reward, the
+// worst successful reward less one standard deviation of the successful
+// rewards (1 when they are all equal), revised as successes arrive, and 0
+// before the first success; C-REPS sees the same value. Errors as
+// `aces_tell`; with `ACES_REFIT_FIXED` an imputed reward farther than
+// DBL_MAX from the mean of the rewards is `ACES_ERR_REWARD_RANGE`.
+//
+// # Safety
+// As [`aces_select`].
+enum aces_status aces_tell_failure(struct aces_optimizer *opt,
+                                   const double *context,
+                                   size_t context_len,
+                                   const double *params,
+                                   size_t params_len);
+
+// Number of trials told so far, failed ones included; 0 for a null or
+// misaligned pointer.
 //
 // # Safety
 // `opt` null or live.
 size_t aces_trial_count(const struct aces_optimizer *opt);
+
+// Number of trials told by `aces_tell_failure`; 0 for a null or
+// misaligned pointer.
+//
+// # Safety
+// `opt` null or live.
+size_t aces_failure_count(const struct aces_optimizer *opt);
 
 // The parameters the configured upper-level policy (`aces_config.policy`)
 // gives for a context. A read never changes what `aces_select` chooses

@@ -101,7 +101,16 @@ class Optimizer {
                         std::size(params), reward));
     }
 
+    // A trial that gave no reward (a safety stop, a ball that never landed):
+    // the model is told an imputed reward below the worst success.
+    template <class Context, class Params>
+    void tell_failure(const Context& context, const Params& params) {
+        check(aces_tell_failure(opt_, std::data(context), std::size(context), std::data(params),
+                                std::size(params)));
+    }
+
     std::size_t trial_count() const noexcept { return aces_trial_count(opt_); }
+    std::size_t failure_count() const noexcept { return aces_failure_count(opt_); }
 
     // The configured upper-level policy's parameters for a context.
     template <class Context, class Params>

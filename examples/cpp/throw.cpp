@@ -1,8 +1,8 @@
 // The learning loop of examples/c/throw.c in C++17 with include/aces.hpp:
 // the optimiser in a static block (no heap), failures as aces::Error. Every
 // 10 trials it prints the mean reward of the learned policy over a 4 x 4
-// grid of test targets; it shows that a bad input throws and changes
-// nothing; halfway it checkpoints into a second, heap-allocated optimiser
+// grid of test targets; it shows that bad inputs (a NaN reward, a failed
+// trial outside the box) throw and change nothing; halfway it checkpoints into a second, heap-allocated optimiser
 // and checks that both continue identically.
 //
 // Build: cargo build --release -p aces-bo-ffi, then
@@ -80,6 +80,14 @@ int main() {
                     std::printf("bad_reward status %d (%s) trials %zu -> %zu\n",
                                 static_cast<int>(e.status()), e.what(), before,
                                 opt.trial_count());
+                }
+                try {
+                    const Params outside{theta[0], 2.0};  // g0 beyond pi/2
+                    opt.tell_failure(s, outside);
+                } catch (const aces::Error& e) {
+                    std::printf("bad_failure status %d (%s) failures %zu trials %zu -> %zu\n",
+                                static_cast<int>(e.status()), e.what(), opt.failure_count(),
+                                before, opt.trial_count());
                 }
             }
             if (t == kTrials / 2) {

@@ -545,7 +545,45 @@ pub unsafe extern "C" fn aces_tell(
     })
 }
 
-/// Number of trials told so far; 0 for a null or misaligned pointer.
+/// Records a failed trial, one that gave no reward (a safety stop, a ball
+/// that never landed, a simulation that diverged), at context and
+/// parameters (both within their boxes, all finite). It counts against
+/// `capacity` like any trial; the model is told an imputed reward, the
+/// worst successful reward less one standard deviation of the successful
+/// rewards (1 when they are all equal), revised as successes arrive, and 0
+/// before the first success; C-REPS sees the same value. Errors as
+/// `aces_tell`; with `ACES_REFIT_FIXED` an imputed reward farther than
+/// DBL_MAX from the mean of the rewards is `ACES_ERR_REWARD_RANGE`.
+///
+/// # Safety
+/// As [`aces_select`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_tell_failure(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *const f64,
+    params_len: usize,
+) -> aces_status {
+    guard(ACES_ERR_PANIC, || {
+        done((|| {
+            // SAFETY: forwarded contract.
+            let o = unsafe { handle(opt) }?;
+            let (dc, dp) = dims(o);
+            // SAFETY: forwarded contract.
+            let (s, t) = unsafe {
+                (
+                    input(context, context_len, dc)?,
+                    input(params, params_len, dp)?,
+                )
+            };
+            Ok(o.inner.tell_failure(s, t)?)
+        })())
+    })
+}
+
+/// Number of trials told so far, failed ones included; 0 for a null or
+/// misaligned pointer.
 ///
 /// # Safety
 /// `opt` null or live.
@@ -554,6 +592,19 @@ pub unsafe extern "C" fn aces_trial_count(opt: *const aces_optimizer) -> usize {
     guard(0, || {
         // SAFETY: forwarded contract.
         unsafe { handle_ref(opt) }.map_or(0, |o| o.inner.trial_count())
+    })
+}
+
+/// Number of trials told by `aces_tell_failure`; 0 for a null or
+/// misaligned pointer.
+///
+/// # Safety
+/// `opt` null or live.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn aces_failure_count(opt: *const aces_optimizer) -> usize {
+    guard(0, || {
+        // SAFETY: forwarded contract.
+        unsafe { handle_ref(opt) }.map_or(0, |o| o.inner.failure_count())
     })
 }
 

@@ -144,6 +144,13 @@ fn cpp_example_learns_throws_on_bad_input_and_matches_the_c_run() {
             .any(|l| l.starts_with("bad_reward status 6 ") && l.ends_with("trials 1 -> 1")),
         "{cpp}"
     );
+    // A failed trial outside the box: ACES_ERR_OUT_OF_BOUNDS, nothing told.
+    assert!(
+        cpp.lines()
+            .any(|l| l.starts_with("bad_failure status 7 ")
+                && l.ends_with("failures 0 trials 1 -> 1")),
+        "{cpp}"
+    );
     let c = run(&build(
         "gcc",
         "-std=c99",

@@ -171,6 +171,23 @@ int main(void) {
     CHECK("tell context=NULL", ACES_ERR_NULL_POINTER, aces_tell(opt, NULL, 2, theta, 2, 0.0));
     CHECK("tell opt=NULL", ACES_ERR_NULL_POINTER, aces_tell(NULL, s, 2, theta, 2, 0.0));
     CHECK("tell params misaligned", ACES_ERR_MISALIGNED, aces_tell(opt, s, 2, misaligned, 2, 0.0));
+    {
+        double t_nan[2] = {1.0, NAN}, s_out[2] = {1.5, 1.5}; /* y beyond 1 */
+        CHECK("tell_failure params=NaN", ACES_ERR_NON_FINITE, aces_tell_failure(opt, s, 2, t_nan, 2));
+        CHECK("tell_failure context out of box", ACES_ERR_OUT_OF_BOUNDS,
+              aces_tell_failure(opt, s_out, 2, theta, 2));
+    }
+    CHECK("tell_failure params_len=1", ACES_ERR_DIMENSION_MISMATCH, aces_tell_failure(opt, s, 2, theta, 1));
+    CHECK("tell_failure context=NULL", ACES_ERR_NULL_POINTER, aces_tell_failure(opt, NULL, 2, theta, 2));
+    CHECK("tell_failure opt=NULL", ACES_ERR_NULL_POINTER, aces_tell_failure(NULL, s, 2, theta, 2));
+    CHECK("tell_failure params misaligned", ACES_ERR_MISALIGNED,
+          aces_tell_failure(opt, s, 2, misaligned, 2));
+    {
+        size_t f0 = aces_failure_count(opt), t0 = aces_trial_count(opt);
+        st = aces_tell_failure(opt, s, 2, theta, 2);
+        report("tell_failure ok counts a failed trial", st, ACES_OK,
+               aces_failure_count(opt) == f0 + 1 && aces_trial_count(opt) == t0 + 1);
+    }
     CHECK("select params_len=1", ACES_ERR_DIMENSION_MISMATCH, aces_select(opt, out2, 2, out2, 1));
     CHECK("select context=NULL", ACES_ERR_NULL_POINTER, aces_select(opt, NULL, 2, out2, 2));
     CHECK("policy params_len=3", ACES_ERR_DIMENSION_MISMATCH, aces_policy(opt, s, 2, out2, 3));
@@ -253,6 +270,7 @@ int main(void) {
         if (aces_tell(opt, s, 2, theta, 2, -1.0) != ACES_OK) return 1;
     }
     CHECK("tell beyond capacity", ACES_ERR_CAPACITY_EXHAUSTED, aces_tell(opt, s, 2, theta, 2, -1.0));
+    CHECK("tell_failure beyond capacity", ACES_ERR_CAPACITY_EXHAUSTED, aces_tell_failure(opt, s, 2, theta, 2));
     out2[0] = out2[1] = -7.0;
     {
         double a[2] = {-7.0, -7.0};
@@ -265,6 +283,7 @@ int main(void) {
 
     /* Calls without an optimiser. */
     report("trial_count NULL is 0", aces_trial_count(NULL) == 0 ? ACES_OK : ACES_ERR_PANIC, ACES_OK, 1);
+    report("failure_count NULL is 0", aces_failure_count(NULL) == 0 ? ACES_OK : ACES_ERR_PANIC, ACES_OK, 1);
     report("checkpoint_bytes NULL is 0", aces_checkpoint_bytes(NULL) == 0 ? ACES_OK : ACES_ERR_PANIC,
            ACES_OK, 1);
     report("status_str unknown code", ACES_OK, ACES_OK,

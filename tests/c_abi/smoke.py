@@ -39,10 +39,13 @@ def main(path):
     lib.aces_checkpoint_bytes.restype = C.c_size_t
     opt_p = C.c_void_p
     lib.aces_trial_count.argtypes = [opt_p]
+    lib.aces_failure_count.restype = C.c_size_t
+    lib.aces_failure_count.argtypes = [opt_p]
     lib.aces_checkpoint_bytes.argtypes = [opt_p]
     D2 = C.c_double * 2
     lib.aces_select.argtypes = [opt_p, D2, C.c_size_t, D2, C.c_size_t]
     lib.aces_tell.argtypes = [opt_p, D2, C.c_size_t, D2, C.c_size_t, C.c_double]
+    lib.aces_tell_failure.argtypes = [opt_p, D2, C.c_size_t, D2, C.c_size_t]
     lib.aces_save.argtypes = [opt_p, C.c_void_p, C.c_size_t, C.POINTER(C.c_size_t)]
     lib.aces_load.argtypes = [opt_p, C.c_void_p, C.c_size_t]
     lib.aces_new.argtypes = [C.POINTER(Config), C.POINTER(opt_p)]
@@ -64,6 +67,10 @@ def main(path):
     code = lib.aces_tell(opt, s, 2, t, 2, math.nan)
     assert code == 6 and lib.aces_status_str(code) == b"input is NaN or infinite", code
     assert lib.aces_trial_count(opt) == 4
+    # A failed trial: counted, and kept by the checkpoint below.
+    assert lib.aces_select(opt, s, 2, t, 2) == 0
+    assert lib.aces_tell_failure(opt, s, 2, t, 2) == 0
+    assert lib.aces_trial_count(opt) == 5 and lib.aces_failure_count(opt) == 1
     n = lib.aces_checkpoint_bytes(opt)
     buf = (C.c_ubyte * n)()
     written = C.c_size_t()
@@ -71,6 +78,7 @@ def main(path):
     twin = opt_p()
     assert lib.aces_new(C.byref(cfg), C.byref(twin)) == 0
     assert lib.aces_load(twin, buf, n) == 0
+    assert lib.aces_failure_count(twin) == 1
     s2, t2 = D2(), D2()
     assert lib.aces_select(opt, s, 2, t, 2) == 0
     assert lib.aces_select(twin, s2, 2, t2, 2) == 0
