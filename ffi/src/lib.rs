@@ -552,21 +552,12 @@ pub unsafe extern "C" fn aces_tell(
     params_len: usize,
     reward: f64,
 ) -> aces_status {
-    guard(ACES_ERR_PANIC, || {
-        done((|| {
-            // SAFETY: forwarded contract.
-            let o = unsafe { handle(opt) }?;
-            let (dc, dp) = dims(o);
-            // SAFETY: forwarded contract.
-            let (s, t) = unsafe {
-                (
-                    input(context, context_len, dc)?,
-                    input(params, params_len, dp)?,
-                )
-            };
-            Ok(o.inner.tell(s, t, reward)?)
-        })())
-    })
+    // SAFETY: forwarded contract.
+    unsafe {
+        tell_with(opt, context, context_len, params, params_len, |o, s, t| {
+            o.tell(s, t, reward)
+        })
+    }
 }
 
 /// Records a failed trial, one that gave no reward (a safety stop, a ball
@@ -589,6 +580,27 @@ pub unsafe extern "C" fn aces_tell_failure(
     params: *const f64,
     params_len: usize,
 ) -> aces_status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        tell_with(opt, context, context_len, params, params_len, |o, s, t| {
+            o.tell_failure(s, t)
+        })
+    }
+}
+
+/// The body of `aces_tell` and `aces_tell_failure`: checks the handle and
+/// the two input arrays, then records the trial with `record`.
+///
+/// # Safety
+/// As [`aces_select`].
+unsafe fn tell_with(
+    opt: *mut aces_optimizer,
+    context: *const f64,
+    context_len: usize,
+    params: *const f64,
+    params_len: usize,
+    record: impl FnOnce(&mut Optimizer<'static>, &[f64], &[f64]) -> Result<(), Error>,
+) -> aces_status {
     guard(ACES_ERR_PANIC, || {
         done((|| {
             // SAFETY: forwarded contract.
@@ -601,7 +613,7 @@ pub unsafe extern "C" fn aces_tell_failure(
                     input(params, params_len, dp)?,
                 )
             };
-            Ok(o.inner.tell_failure(s, t)?)
+            Ok(record(&mut o.inner, s, t)?)
         })())
     })
 }
