@@ -94,7 +94,8 @@ fn policy_cases(filter: &Filter, n: usize) {
     if !cached && !cases.iter().any(|(name, _)| filter.wants(name)) {
         return;
     }
-    let config = paper(Strategy::Ucb, 20, n);
+    // Room for the one selection that fits the hyperparameters.
+    let config = paper(Strategy::Ucb, 20, n + 1);
     let len = Optimizer::required_len(&config).expect("valid bench config");
     let mut buffer = vec![0.0; len];
     let mut opt = Optimizer::new(&config, &mut buffer).expect("buffer sized by required_len");
