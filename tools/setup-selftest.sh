@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Proves tools/setup.sh on a machine without the packages the build needs:
 # removes them (libclang-dev with every libclang1-N, libmujoco-dev,
-# qemu-system-arm), runs the set-up, then builds what needs each of them:
-# `sim` (bindgen loads libclang, links MuJoCo) and the embedded programs
-# under QEMU (`make embedded`).
+# qemu-system-arm, cmake, pkg-config), runs the set-up, then builds what
+# needs each of them: `sim` (bindgen loads libclang, links MuJoCo), the
+# embedded programs under QEMU (`make embedded`) and the installed library
+# through pkg-config and CMake (`make install-check`).
 #
 # It uninstalls system packages, so it runs only as root with
 # ACES_SETUP_SELFTEST=1; otherwise it says how to run it and succeeds.
@@ -20,7 +21,7 @@ installed() {
 }
 
 mapfile -t libclang1 < <(dpkg-query -W -f='${Package}\n' 'libclang1-*' 2>/dev/null || true)
-remove=(libclang-dev libmujoco-dev qemu-system-arm "${libclang1[@]}")
+remove=(libclang-dev libmujoco-dev qemu-system-arm cmake pkg-config "${libclang1[@]}")
 echo "setup-selftest: removing ${remove[*]}"
 DEBIAN_FRONTEND=noninteractive apt-get remove -y "${remove[@]}"
 for package in "${remove[@]}"; do
@@ -31,7 +32,7 @@ for package in "${remove[@]}"; do
 done
 
 tools/setup.sh
-for package in libclang-dev libmujoco-dev qemu-system-arm; do
+for package in libclang-dev libmujoco-dev qemu-system-arm cmake pkg-config; do
   if ! installed "$package"; then
     echo "setup-selftest: tools/setup.sh did not install $package" >&2
     exit 1
@@ -42,4 +43,5 @@ done
 cargo clean -p sim --release
 cargo build --release -p sim
 make --no-print-directory embedded
+make --no-print-directory install-check
 echo "setup-selftest: passed (removed ${remove[*]}; tools/setup.sh reinstalled them; sim and the embedded programs built and ran)"
