@@ -361,16 +361,7 @@ impl<'a> Aces<'a> {
             return Err(Error::NonFinite);
         }
         self.contexts[..ds].copy_from_slice(context);
-        let mut rng = Rng::new(seed, stream);
-        self.start(
-            posterior,
-            param_lower,
-            param_upper,
-            1,
-            seed,
-            stream,
-            &mut rng,
-        );
+        self.start_single(posterior, param_lower, param_upper, seed, stream);
         Ok(())
     }
 
@@ -387,6 +378,21 @@ impl<'a> Aces<'a> {
         stream: u64,
     ) -> Result<(), Error> {
         self.check_setup(posterior, param_lower, param_upper)?;
+        self.start_single(posterior, param_lower, param_upper, seed, stream);
+        self.local = true;
+        Ok(())
+    }
+
+    /// Starts a selection over a set of one context (plain ES and
+    /// ACES_local), its base draws from Rng(seed, stream).
+    fn start_single<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        param_lower: &[f64],
+        param_upper: &[f64],
+        seed: u64,
+        stream: u64,
+    ) {
         let mut rng = Rng::new(seed, stream);
         self.start(
             posterior,
@@ -397,8 +403,6 @@ impl<'a> Aces<'a> {
             stream,
             &mut rng,
         );
-        self.local = true;
-        Ok(())
     }
 
     fn check_setup<P: Posterior>(

@@ -747,18 +747,16 @@ impl<'a> Optimizer<'a> {
             -value(theta)
         };
         // The refinement only ever replaces DIRECT's point by a better one.
-        if let Ok(report) = lbfgs::minimise(
+        if let Some(value) = refine_maximum(
             objective,
             &mut refined[..dp],
+            best,
             lower,
             upper,
-            &REFINE,
             lbfgs_work,
         ) {
-            if -report.value > best {
-                params.copy_from_slice(&refined[..dp]);
-                return Ok(-report.value);
-            }
+            params.copy_from_slice(&refined[..dp]);
+            return Ok(value);
         }
         Ok(best)
     }
@@ -955,6 +953,24 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
         Ok(best_value)
     } else {
         Err(Error::NumericalFailure)
+    }
+}
+
+/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum that DIRECT
+/// found, run on `objective` (−f and its gradient) from `point`: the refined
+/// value if it beats `best` (the refined point is then in `point`), None
+/// otherwise, also when L-BFGS fails.
+pub(crate) fn refine_maximum(
+    objective: impl FnMut(&[f64], &mut [f64]) -> f64,
+    point: &mut [f64],
+    best: f64,
+    lower: &[f64],
+    upper: &[f64],
+    work: &mut [f64],
+) -> Option<f64> {
+    match lbfgs::minimise(objective, point, lower, upper, &REFINE, work) {
+        Ok(report) if -report.value > best => Some(-report.value),
+        _ => None,
     }
 }
 

@@ -10,12 +10,13 @@
 //! draw from none of it); the other strategies' reads use the GP as their
 //! latest selection left it.
 
-use super::{Config, MAX_PARAM_DIM, Optimizer, REFINE, Strategy, stream, uniform_in_box};
+use super::{
+    Config, MAX_PARAM_DIM, Optimizer, REFINE, Strategy, refine_maximum, stream, uniform_in_box,
+};
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::{Gp, MAX_DIM};
 use crate::optimise::direct::{self, DirectConfig};
-use crate::optimise::lbfgs;
 use crate::policy::creps::{self, CrepsConfig};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
@@ -204,17 +205,17 @@ impl<'a> Optimizer<'a> {
             }
             -v
         };
-        if let Ok(report) = lbfgs::minimise(
+        if refine_maximum(
             objective,
             &mut refined[..dp],
+            best,
             lower,
             upper,
-            &REFINE,
             lbfgs_work,
-        ) {
-            if -report.value > best {
-                theta = refined;
-            }
+        )
+        .is_some()
+        {
+            theta = refined;
         }
         params.copy_from_slice(&theta[..dp]);
         Ok(())
