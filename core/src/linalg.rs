@@ -91,6 +91,37 @@ fn dot2(a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64) {
     )
 }
 
+/// [a·b_0, …, a·b_{K−1}] in one pass over `a`, each summed bit for bit as
+/// [`dot`] sums it (four partial sums, the same combination), over the
+/// shortest of all the lengths: the K independent sums keep the adder
+/// pipeline full where one `dot` waits on its own partial sums.
+#[inline]
+pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
+    let n = b.iter().fold(a.len(), |n, bk| n.min(bk.len()));
+    let mut ca = a[..n].chunks_exact(4);
+    let mut cb = b.map(|bk| bk[..n].chunks_exact(4));
+    let mut acc = [[0.0f64; 4]; K];
+    for x in &mut ca {
+        for (acc_k, cb_k) in acc.iter_mut().zip(cb.iter_mut()) {
+            // Every b_k has n entries, so its chunks end with a's.
+            if let Some(y) = cb_k.next() {
+                for l in 0..4 {
+                    acc_k[l] += x[l] * y[l];
+                }
+            }
+        }
+    }
+    let mut out = [0.0; K];
+    for ((o, acc_k), cb_k) in out.iter_mut().zip(&acc).zip(&cb) {
+        let mut tail = 0.0;
+        for (x, y) in ca.remainder().iter().zip(cb_k.remainder()) {
+            tail += x * y;
+        }
+        *o = ((acc_k[0] + acc_k[1]) + (acc_k[2] + acc_k[3])) + tail;
+    }
+    out
+}
+
 /// y ← y + a x over the shorter length.
 #[inline]
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
@@ -259,6 +290,25 @@ pub fn solve_lower(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
     for i in 0..n {
         let row = &l[row_start(i)..row_start(i) + i + 1];
         b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
+    }
+    Ok(())
+}
+
+/// [`solve_lower`] for four right-hand sides at once, each bit for bit as
+/// alone: row i of L is read once for the four dot products.
+pub fn solve_lower4(l: &[f64], n: usize, b: [&mut [f64]; 4]) -> Result<(), Error> {
+    check_packed(l.len(), n)?;
+    for bk in &b {
+        check_vector(bk.len(), n)?;
+    }
+    let [b0, b1, b2, b3] = b;
+    for i in 0..n {
+        let row = &l[row_start(i)..row_start(i) + i + 1];
+        let s = dots(&row[..i], [&b0[..i], &b1[..i], &b2[..i], &b3[..i]]);
+        b0[i] = (b0[i] - s[0]) / row[i];
+        b1[i] = (b1[i] - s[1]) / row[i];
+        b2[i] = (b2[i] - s[2]) / row[i];
+        b3[i] = (b3[i] - s[3]) / row[i];
     }
     Ok(())
 }
@@ -472,6 +522,49 @@ mod tests {
                     .collect()
             })
             .collect()
+    }
+
+    #[test]
+    fn dots_sum_each_product_bit_for_bit_as_dot() {
+        let mut rng = Rng::new(11, 0);
+        for n in 0..19 {
+            let a: Vec<f64> = (0..n).map(|_| rng.normal() * 1e3).collect();
+            let b: Vec<Vec<f64>> = (0..4)
+                .map(|_| (0..n).map(|_| rng.normal()).collect())
+                .collect();
+            let four = dots(&a, [&b[0], &b[1], &b[2], &b[3]]);
+            for (k, bk) in b.iter().enumerate() {
+                assert_eq!(four[k].to_bits(), dot(&a, bk).to_bits(), "n = {n}, k = {k}");
+            }
+            assert_eq!(dots(&a, [&b[1]])[0].to_bits(), dot(&a, &b[1]).to_bits());
+        }
+        // The shortest length rules, as for dot.
+        let (a, b) = ([1.0, 2.0, 3.0], [4.0, 5.0]);
+        assert_eq!(dots(&a, [&b[..], &a[..]]), [14.0, 5.0]);
+    }
+
+    #[test]
+    fn four_right_hand_sides_solve_bit_for_bit_as_one() {
+        for (n, seed) in [(1, 5), (6, 6), (33, 7)] {
+            let mut l = pack(&random_spd(n, seed));
+            cholesky(&mut l, n).unwrap();
+            let mut rng = Rng::new(seed, 1);
+            let rhs: Vec<Vec<f64>> = (0..4)
+                .map(|_| (0..n).map(|_| rng.normal()).collect())
+                .collect();
+            let mut four = rhs.clone();
+            let [b0, b1, b2, b3] = four.get_disjoint_mut([0, 1, 2, 3]).unwrap();
+            solve_lower4(&l, n, [b0, b1, b2, b3]).unwrap();
+            for (one, got) in rhs.iter().zip(&four) {
+                let mut one = one.clone();
+                solve_lower(&l, n, &mut one).unwrap();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&one), bits(got));
+            }
+        }
+        let l = [1.0];
+        let (mut b0, mut b1, mut b2, mut b3) = ([1.0], [1.0], [1.0], [0.0; 0]);
+        assert!(solve_lower4(&l, 1, [&mut b0, &mut b1, &mut b2, &mut b3]).is_err());
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! `Model.posterior`): an acquisition only sees this trait, never the GP's
 //! storage, so it can be tested against a dense reference model.
 
-use crate::Error;
+use crate::{Error, MAX_DIM};
 
 /// The posterior of a Gaussian process over inputs x = (context, parameters).
 ///
@@ -32,6 +32,39 @@ pub trait Posterior {
     ///
     /// Errors: `x` of the wrong length or not finite, `w` too short.
     fn whiten(&self, x: &[f64], w: &mut [f64]) -> Result<f64, Error>;
+    /// [`Posterior::whiten`] of four inputs at once, bit for bit as four
+    /// calls (models override it to share their passes over the factor).
+    fn whiten4(&self, x: [&[f64]; 4], w: [&mut [f64]; 4]) -> Result<[f64; 4], Error> {
+        let [w0, w1, w2, w3] = w;
+        Ok([
+            self.whiten(x[0], w0)?,
+            self.whiten(x[1], w1)?,
+            self.whiten(x[2], w2)?,
+            self.whiten(x[3], w3)?,
+        ])
+    }
+    /// The input in the model's normalised coordinates (entries past
+    /// `input_dim()` are 0), for [`Posterior::prior_covariance_normalised`]:
+    /// a caller that evaluates the covariance of one point many times
+    /// converts it once. The identity unless the model normalises.
+    fn normalise(&self, x: &[f64]) -> [f64; MAX_DIM] {
+        let mut u = [0.0; MAX_DIM];
+        for (ui, xi) in u.iter_mut().zip(x) {
+            *ui = *xi;
+        }
+        u
+    }
+    /// k(a, b) for normalised inputs: bit for bit
+    /// `prior_covariance(a, b)` when ua = normalise(a) and ub = normalise(b).
+    fn prior_covariance_normalised(&self, ua: &[f64], ub: &[f64]) -> f64 {
+        let d = self.input_dim();
+        self.prior_covariance(&ua[..d.min(ua.len())], &ub[..d.min(ub.len())])
+    }
+    /// [`Posterior::prior_covariance_normalised`] of `ua` with four inputs,
+    /// bit for bit as four calls (a model may compute them side by side).
+    fn prior_covariance_normalised4(&self, ua: &[f64], ub: [&[f64]; 4]) -> [f64; 4] {
+        ub.map(|b| self.prior_covariance_normalised(ua, b))
+    }
     /// Σ ((a_i − b_i) / ℓ_i)² over the first min(|a|, |b|) inputs: the
     /// squared distance in length scales, which no unit of an input changes.
     /// Computed in the model's own normalised coordinates, so that it

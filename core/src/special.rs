@@ -1,4 +1,5 @@
-//! Special functions libm lacks: the standard normal CDF and its inverse.
+//! Special functions libm lacks: the standard normal CDF and its inverse,
+//! and libm's exponential for four arguments side by side.
 
 use core::f64::consts::{FRAC_1_SQRT_2, PI};
 
@@ -87,9 +88,104 @@ fn acklam_lower(p: f64) -> f64 {
     }
 }
 
+/// libm's `exp` of four arguments, bit for bit. The common range
+/// 2⁻²⁸ < |x| < 708.39 (every kernel value that is neither 1 nor
+/// underflowing) follows libm's own steps lane by lane, branch-free, so the
+/// four run side by side: k = round(x / ln 2) (0 for |x| ≤ ln 2 / 2; x = k ln 2 + r, ln 2 split into
+/// hi + lo), the same degree-5 rational form for e^r, then e^r · 2^k, which
+/// is one exact multiplication since −1022 ≤ k ≤ 1022 here. Any other
+/// argument is handed to `libm::exp` itself. The test compares every path
+/// against `libm::exp` on millions of arguments and at the range's ends.
+pub fn exp4(x: [f64; 4]) -> [f64; 4] {
+    const LN2HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const INVLN2: f64 = f64::from_bits(0x3ff7_1547_652b_82fe);
+    const P1: f64 = f64::from_bits(0x3fc5_5555_5555_553e);
+    const P2: f64 = f64::from_bits(0xbf66_c16c_16be_bd93);
+    const P3: f64 = f64::from_bits(0x3f11_566a_af25_de2c);
+    const P4: f64 = f64::from_bits(0xbebb_bd41_c5d2_6bf1);
+    const P5: f64 = f64::from_bits(0x3e66_3769_72be_a4d0);
+    let mut y = [0.0; 4];
+    let mut common = [false; 4];
+    for l in 0..4 {
+        let hx = ((x[l].to_bits() >> 32) as u32) & 0x7fff_ffff;
+        let negative = x[l].is_sign_negative();
+        common[l] = hx > 0x3e30_0000 && hx < 0x4086_232b;
+        let half = if negative { -0.5 } else { 0.5 };
+        let near = if negative { -1.0 } else { 1.0 };
+        let k = if hx >= 0x3ff0_a2b2 {
+            (INVLN2 * x[l] + half) as i32 as f64
+        } else if hx > 0x3fd6_2e42 {
+            near
+        } else {
+            0.0
+        };
+        let hi = x[l] - k * LN2HI;
+        let lo = k * LN2LO;
+        let r = hi - lo;
+        let rr = r * r;
+        let c = r - rr * (P1 + rr * (P2 + rr * (P3 + rr * (P4 + rr * P5))));
+        let e = 1.0 + (r * c / (2.0 - c) - lo + hi);
+        // 2^k from its exponent bits; k is clamped only for lanes that are
+        // not common (their value is replaced below).
+        let kb = (k as i64).clamp(-1022, 1023);
+        y[l] = e * f64::from_bits(((0x3ff + kb) as u64) << 52);
+    }
+    for l in 0..4 {
+        if !common[l] {
+            y[l] = libm::exp(x[l]);
+        }
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp4_is_libm_exp_bit_for_bit() {
+        use crate::random::Rng;
+        let check = |x: [f64; 4]| {
+            let y = exp4(x);
+            for l in 0..4 {
+                assert_eq!(y[l].to_bits(), libm::exp(x[l]).to_bits(), "x = {:e}", x[l]);
+            }
+        };
+        let mut rng = Rng::new(3, 0);
+        for _ in 0..500_000 {
+            let scale = [1e-9, 0.3, 2.0, 30.0, 800.0][rng.below(5)];
+            check(core::array::from_fn(|_| rng.uniform_in(-scale, scale)));
+        }
+        // Every branch boundary of libm's exp (thresholds on the high word
+        // of |x|), overflow and underflow, and the special values.
+        let mut edges = std::vec![
+            0.0,
+            1e-300,
+            709.782712893384,
+            709.79,
+            745.1332191019411,
+            745.2,
+            1e308,
+            f64::INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+        ];
+        for hx in [0x3e30_0000u64, 0x3fd6_2e42, 0x3ff0_a2b2, 0x4086_232b] {
+            edges.push(f64::from_bits(hx << 32));
+            edges.push(f64::from_bits((hx << 32) | 0xffff_ffff));
+        }
+        for e in edges {
+            for x in [
+                e,
+                -e,
+                f64::from_bits(e.to_bits() + 1),
+                f64::from_bits(e.to_bits().max(1) - 1),
+            ] {
+                check([x, -x, 0.5 * x, x]);
+            }
+        }
+    }
 
     /// Φ⁻¹ at tabulated probabilities (20-digit values computed with mpmath
     /// by bisection on its arbitrary-precision Φ), kept at full length.

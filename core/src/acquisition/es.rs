@@ -272,7 +272,7 @@ pub(crate) fn prepare_core<P: Posterior>(
 
 /// Samples processed together: lane b of `f[i]` belongs to sample b of a
 /// block, so the inner loops run over lanes and vectorise.
-const LANES: usize = 4;
+const LANES: usize = 8;
 
 /// For the LANES samples of one block of base normals (`zb`, N × LANES):
 /// f = m + L z (L row-major) and a·z. Each f_i sums m_i, L_i0 z_0,

@@ -5,26 +5,7 @@
 use crate::Error;
 use crate::linalg::JitterLadder;
 
-/// a·b over the common length, with four partial sums so that the loop
-/// vectorises; the summation order is fixed, so results are reproducible.
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut tail = 0.0;
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        tail += x * y;
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
+pub(crate) use crate::linalg::dot;
 
 /// In-place Cholesky factorisation A = L Lᵀ of the n × n matrix in `a`
 /// (lower triangle read, L written there, upper triangle zeroed).

@@ -24,7 +24,7 @@
 //! argmax is already a representer takes its best point not yet chosen, so
 //! the N_θ representers are distinct (their joint covariance stays regular).
 
-use super::linalg::dot;
+use crate::linalg::{dot, dots};
 use crate::random::Rng;
 use crate::{Error, Posterior};
 
@@ -59,6 +59,7 @@ impl ThompsonConfig {
     pub fn work_len(&self) -> usize {
         let row = self
             .input_dim
+            .saturating_mul(2)
             .saturating_add(self.capacity)
             .saturating_add(self.max_rank)
             .saturating_add(3);
@@ -140,11 +141,13 @@ pub fn representers<P: Posterior>(
     })
 }
 
-/// The scratch of one run: trial points (m × d), their whitened
-/// cross-covariances (m × n), means, residual variances, chosen flags, the
-/// factor G (m × max_rank) and one draw's normals.
+/// The scratch of one run: trial points (m × d) and the same in the model's
+/// normalised coordinates, their whitened cross-covariances (m × n), means,
+/// residual variances, chosen flags, the factor G (m × max_rank) and one
+/// draw's normals.
 pub(crate) struct Parts<'w> {
     pub xt: &'w mut [f64],
+    pub ut: &'w mut [f64],
     pub wt: &'w mut [f64],
     pub mu: &'w mut [f64],
     pub resid: &'w mut [f64],
@@ -160,6 +163,7 @@ pub(crate) fn split_work<'w>(config: &ThompsonConfig, n: usize, work: &'w mut [f
         config.max_rank.min(config.n_trial_points),
     );
     let (xt, rest) = work.split_at_mut(m * d);
+    let (ut, rest) = rest.split_at_mut(m * d);
     let (wt, rest) = rest.split_at_mut(m * n);
     let (mu, rest) = rest.split_at_mut(m);
     let (resid, rest) = rest.split_at_mut(m);
@@ -167,6 +171,7 @@ pub(crate) fn split_work<'w>(config: &ThompsonConfig, n: usize, work: &'w mut [f
     let (g, rest) = rest.split_at_mut(m * rmax);
     Parts {
         xt,
+        ut,
         wt,
         mu,
         resid,
@@ -189,18 +194,35 @@ pub(crate) fn factorise<P: Posterior>(
     let rmax = config.max_rank.min(m);
     let Parts {
         xt,
+        ut,
         wt,
         mu,
         resid,
         g,
         ..
     } = parts;
+    for (x, u) in xt.chunks_exact(d).zip(ut.chunks_exact_mut(d)).take(m) {
+        u.copy_from_slice(&posterior.normalise(x)[..d]);
+    }
+    // Four trial points per pass over the factor of the observations.
+    let quads = if n > 0 { m / 4 } else { 0 };
+    for q in 0..quads {
+        let xq = &xt[4 * q * d..4 * (q + 1) * d];
+        let x: [&[f64]; 4] = core::array::from_fn(|k| &xq[k * d..(k + 1) * d]);
+        let (w01, w23) = wt[4 * q * n..4 * (q + 1) * n].split_at_mut(2 * n);
+        let (w0, w1) = w01.split_at_mut(n);
+        let (w2, w3) = w23.split_at_mut(n);
+        let means = posterior.whiten4(x, [w0, w1, w2, w3])?;
+        mu[4 * q..4 * (q + 1)].copy_from_slice(&means);
+    }
+    for t in 4 * quads..m {
+        mu[t] = posterior.whiten(&xt[t * d..(t + 1) * d], &mut wt[t * n..(t + 1) * n])?;
+    }
     let mut largest: f64 = 0.0;
     for t in 0..m {
-        let x = &xt[t * d..(t + 1) * d];
-        let w = &mut wt[t * n..(t + 1) * n];
-        mu[t] = posterior.whiten(x, w)?;
-        resid[t] = (posterior.prior_covariance(x, x) - dot(w, w)).max(0.0);
+        let w = &wt[t * n..(t + 1) * n];
+        let u = &ut[t * d..(t + 1) * d];
+        resid[t] = (posterior.prior_covariance_normalised(u, u) - dot(w, w)).max(0.0);
         if !(mu[t].is_finite() && resid[t].is_finite()) {
             return Err(Error::NumericalFailure);
         }
@@ -234,7 +256,7 @@ pub(crate) fn factorise<P: Posterior>(
         // (relaxed greedy pivoting: a batch of near-duplicates cannot fill
         // the rank), so the full columns are computed only for members.
         let res = |g: &[f64], i: usize, p: usize| {
-            posterior.prior_covariance(&xt[i * d..(i + 1) * d], &xt[p * d..(p + 1) * d])
+            posterior.prior_covariance_normalised(&ut[i * d..(i + 1) * d], &ut[p * d..(p + 1) * d])
                 - dot(&wt[i * n..(i + 1) * n], &wt[p * n..(p + 1) * n])
                 - dot(&g[i * rmax..i * rmax + rank], &g[p * rmax..p * rmax + rank])
         };
@@ -261,10 +283,25 @@ pub(crate) fn factorise<P: Posterior>(
         }
         // The members' columns in one pass over the trial points' rows.
         let start = rank;
+        let mut cols = [0usize; BATCH];
+        for (c, &a) in cols.iter_mut().zip(&members[..nm]) {
+            *c = piv[a];
+        }
         for i in 0..m {
+            let mut r = [0.0; BATCH];
+            residual_covariances(
+                posterior,
+                ut,
+                wt,
+                g,
+                (d, n, rmax, rank),
+                i,
+                &cols[..nm],
+                &mut r,
+            );
             let mut gi = [0.0; BATCH];
             for a in 0..nm {
-                let mut v = res(g, i, piv[members[a]]);
+                let mut v = r[a];
                 for b in 0..a {
                     v -= gi[b] * small[a][b];
                 }
@@ -292,6 +329,57 @@ pub(crate) fn factorise<P: Posterior>(
             0.0
         },
     ))
+}
+
+/// The residual covariances C_ij − G_i·G_j (C = K_TT − W_Tᵀ W_T, G of rank
+/// `rank`) of trial point i with the trial points `cols`, into `out`: each
+/// bit for bit as one at a time (k − w_i·w_j − g_i·g_j), four columns per
+/// pass over row i ([`dots`]). `dims` = (d, n, row stride of G, rank).
+#[allow(clippy::too_many_arguments)]
+fn residual_covariances<P: Posterior>(
+    posterior: &P,
+    ut: &[f64],
+    wt: &[f64],
+    g: &[f64],
+    dims: (usize, usize, usize, usize),
+    i: usize,
+    cols: &[usize],
+    out: &mut [f64],
+) {
+    let (d, n, rmax, rank) = dims;
+    let u = |t: usize| &ut[t * d..(t + 1) * d];
+    let w = |t: usize| &wt[t * n..(t + 1) * n];
+    let gr = |t: usize| &g[t * rmax..t * rmax + rank];
+    let mut quads = cols.chunks_exact(4);
+    let mut outs = out.chunks_exact_mut(4);
+    for (p, o) in (&mut quads).zip(&mut outs) {
+        let ww = dots(w(i), [w(p[0]), w(p[1]), w(p[2]), w(p[3])]);
+        let gg = dots(gr(i), [gr(p[0]), gr(p[1]), gr(p[2]), gr(p[3])]);
+        let kk = posterior.prior_covariance_normalised4(u(i), [u(p[0]), u(p[1]), u(p[2]), u(p[3])]);
+        for k in 0..4 {
+            o[k] = kk[k] - ww[k] - gg[k];
+        }
+    }
+    let rest = quads.remainder();
+    let done = cols.len() - rest.len();
+    let (ww, gg): ([f64; 3], [f64; 3]) = match *rest {
+        [p] => {
+            let (ww, gg) = (dots(w(i), [w(p)]), dots(gr(i), [gr(p)]));
+            ([ww[0], 0.0, 0.0], [gg[0], 0.0, 0.0])
+        }
+        [p, q] => {
+            let (ww, gg) = (dots(w(i), [w(p), w(q)]), dots(gr(i), [gr(p), gr(q)]));
+            ([ww[0], ww[1], 0.0], [gg[0], gg[1], 0.0])
+        }
+        [p, q, r] => (
+            dots(w(i), [w(p), w(q), w(r)]),
+            dots(gr(i), [gr(p), gr(q), gr(r)]),
+        ),
+        _ => ([0.0; 3], [0.0; 3]),
+    };
+    for (k, (&p, o)) in rest.iter().zip(&mut out[done..]).enumerate() {
+        *o = posterior.prior_covariance_normalised(u(i), u(p)) - ww[k] - gg[k];
+    }
 }
 
 /// N_θ draws f = μ + G z + √R ξ over the factorised trial set; each keeps
@@ -322,10 +410,24 @@ pub(crate) fn draw(
             *v = rng.normal();
         }
         let mut best = (0usize, f64::NEG_INFINITY);
+        let gr = |t: usize| &g[t * rmax..t * rmax + rank];
+        // G z four rows per pass over z; the normals still in row order.
+        let mut gz = [0.0; 4];
         for t in 0..m {
-            let f = mu[t]
-                + dot(&g[t * rmax..t * rmax + rank], &z[..rank])
-                + libm::sqrt(resid[t]) * rng.normal();
+            if t % 4 == 0 {
+                gz = if t + 4 <= m {
+                    dots(&z[..rank], [gr(t), gr(t + 1), gr(t + 2), gr(t + 3)])
+                } else {
+                    core::array::from_fn(|k| {
+                        if t + k < m {
+                            dot(gr(t + k), &z[..rank])
+                        } else {
+                            0.0
+                        }
+                    })
+                };
+            }
+            let f = mu[t] + gz[t % 4] + libm::sqrt(resid[t]) * rng.normal();
             if chosen[t] == 0.0 && f > best.1 {
                 best = (t, f);
             }

@@ -12,7 +12,8 @@ use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
 use crate::linalg::{
-    self, JitterLadder, cholesky_append_row, dot, packed_len, solve_lower, solve_lower_transpose,
+    self, JitterLadder, cholesky_append_row, dot, dots, packed_len, solve_lower,
+    solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
 
@@ -1000,6 +1001,60 @@ impl<S: Storage> Posterior for GpModel<S> {
     fn whiten(&self, x: &[f64], w: &mut [f64]) -> Result<f64, Error> {
         let u = self.to_unit(x)?;
         self.whiten_unit(&u, w)
+    }
+
+    /// One forward substitution for the four cross-covariances
+    /// ([`solve_lower4`]), the same bits as four [`Posterior::whiten`]s.
+    fn whiten4(&self, x: [&[f64]; 4], w: [&mut [f64]; 4]) -> Result<[f64; 4], Error> {
+        let n = self.len;
+        let d = self.config.dim;
+        let u = [
+            self.to_unit(x[0])?,
+            self.to_unit(x[1])?,
+            self.to_unit(x[2])?,
+            self.to_unit(x[3])?,
+        ];
+        if let Some(short) = w.iter().find(|wk| wk.len() < n) {
+            return Err(Error::BufferTooSmall {
+                required: n,
+                provided: short.len(),
+            });
+        }
+        let view = self.view();
+        let [w0, w1, w2, w3] = w;
+        let (w0, w1, w2, w3) = (&mut w0[..n], &mut w1[..n], &mut w2[..n], &mut w3[..n]);
+        for (i, xi) in view.x_unit.chunks_exact(d).take(n).enumerate() {
+            // k(u, x_i) = k(x_i, u) bit for bit: the distance squares u − x_i.
+            let k = self
+                .kernel
+                .value4(xi, [&u[0][..d], &u[1][..d], &u[2][..d], &u[3][..d]]);
+            w0[i] = k[0];
+            w1[i] = k[1];
+            w2[i] = k[2];
+            w3[i] = k[3];
+        }
+        solve_lower4(view.l, n, [&mut *w0, &mut *w1, &mut *w2, &mut *w3])?;
+        Ok(dots(&view.z[..n], [&*w0, &*w1, &*w2, &*w3]))
+    }
+
+    fn normalise(&self, x: &[f64]) -> [f64; MAX_DIM] {
+        let mut u = [0.0; MAX_DIM];
+        for (i, (ui, xi)) in u.iter_mut().zip(x).take(self.config.dim).enumerate() {
+            *ui = unit(&self.config, i, *xi);
+        }
+        u
+    }
+
+    fn prior_covariance_normalised(&self, ua: &[f64], ub: &[f64]) -> f64 {
+        let d = self.config.dim.min(ua.len()).min(ub.len());
+        self.kernel.value(&ua[..d], &ub[..d])
+    }
+
+    fn prior_covariance_normalised4(&self, ua: &[f64], ub: [&[f64]; 4]) -> [f64; 4] {
+        let d = ub
+            .iter()
+            .fold(self.config.dim.min(ua.len()), |d, b| d.min(b.len()));
+        self.kernel.value4(&ua[..d], ub.map(|b| &b[..d]))
     }
 
     /// In unit-box coordinates with the unit-box length scales: for the

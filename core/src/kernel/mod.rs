@@ -11,6 +11,7 @@ pub use matern::{matern32, matern52};
 pub use squared_exponential::squared_exponential;
 
 use crate::gp::MAX_DIM;
+use crate::special::exp4;
 
 /// The radial profile κ of the covariance.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -98,6 +99,27 @@ impl Kernel {
     #[inline]
     pub fn value(&self, a: &[f64], b: &[f64]) -> f64 {
         self.signal_variance * self.kind.profile(self.scaled_squared_distance(a, b)).0
+    }
+
+    /// [k(a, b_0), …, k(a, b_3)], bit for bit as four [`Kernel::value`]s:
+    /// the four exponentials side by side ([`exp4`]).
+    #[inline]
+    pub fn value4(&self, a: &[f64], b: [&[f64]; 4]) -> [f64; 4] {
+        let r2 = b.map(|bk| self.scaled_squared_distance(a, bk));
+        let kappa = match self.kind {
+            KernelKind::Matern52 => {
+                let t = r2.map(|r2| libm::sqrt(5.0 * r2));
+                let e = exp4(t.map(|t| -t));
+                core::array::from_fn(|l| (1.0 + t[l] + t[l] * t[l] / 3.0) * e[l])
+            }
+            KernelKind::Matern32 => {
+                let t = r2.map(|r2| libm::sqrt(3.0 * r2));
+                let e = exp4(t.map(|t| -t));
+                core::array::from_fn(|l| (1.0 + t[l]) * e[l])
+            }
+            KernelKind::SquaredExponential => exp4(r2.map(|r2| -0.5 * r2)),
+        };
+        kappa.map(|k| self.signal_variance * k)
     }
 
     /// k(a, b), and its gradient in θ = (log ℓ, log σ²) written to
@@ -191,6 +213,25 @@ pub(crate) mod tests {
                     let (theta, a, _) = random_case(99, 3);
                     let k = Kernel::from_log_parameters($kind, &theta);
                     assert!((k.value(&a, &a) - theta[3].exp()).abs() < 1e-15 * theta[3].exp());
+                }
+
+                #[test]
+                fn four_values_at_once_are_four_values_bit_for_bit() {
+                    for seed in 0..200 {
+                        let (theta, a, _) = random_case(seed, 4);
+                        let k = Kernel::from_log_parameters($kind, &theta);
+                        let mut rng = Rng::new(seed, 2);
+                        let b: Vec<Vec<f64>> = (0..4)
+                            .map(|j| match j {
+                                0 => a.clone(),
+                                _ => (0..4).map(|_| rng.uniform_in(-3.0, 3.0)).collect(),
+                            })
+                            .collect();
+                        let four = k.value4(&a, [&b[0], &b[1], &b[2], &b[3]]);
+                        for (v, bj) in four.iter().zip(&b) {
+                            assert_eq!(v.to_bits(), k.value(&a, bj).to_bits());
+                        }
+                    }
                 }
 
                 #[test]
