@@ -25,6 +25,9 @@
 // Bound on the parameter dimension.
 #define ACES_MAX_PARAM_DIM 8
 
+// Bound on `aces_config.threads` in the hosted library.
+#define ACES_MAX_THREADS 8
+
 // Major version (semver) of the library; the three parts are the crate's
 // version from Cargo.toml.
 #define ACES_VERSION_MAJOR 0
@@ -223,6 +226,12 @@ typedef struct aces_config {
   uint32_t inner_restarts;
   // An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
   uint32_t hyperprior;
+  // Threads over which ACES spreads the contexts of each evaluation
+  // (1 to `ACES_MAX_THREADS`; above 1 only in the hosted library, the
+  // bare-metal build takes 1). Every count gives the same bits; each
+  // thread beyond the first adds one scratch region to
+  // `aces_required_bytes`. Not saved in a checkpoint.
+  uint32_t threads;
 } aces_config;
 
 #ifdef __cplusplus

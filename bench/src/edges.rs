@@ -111,6 +111,7 @@ fn grid_argmax(config: &Config, data: &[[f64; 5]], h: &Hyperparameters) -> [f64;
         n_samples: config.n_samples,
         n_outcomes: config.n_outcomes,
         n_neighbours: 1,
+        threads: 1,
     };
     let mut buf = vec![0.0; a.required_len().expect("valid bench config")];
     let mut acq = Aces::new(&a, &mut buf).expect("buffer sized by required_len");

@@ -2,7 +2,9 @@
 //! trial points, 1000 samples, N_y = 10, 100 inner evaluations) in 4-D
 //! (2 context + 2 parameter inputs) after 50, 100 and 200 trials:
 //! - `select_*`: one `Optimizer::select` (hyperparameters already fitted to
-//!   the trials, so the refit is not in the time); `select_aceslocal` at
+//!   the trials, so the refit is not in the time); `select_aces20_2threads`
+//!   with `threads = 2`, `select_aces20_restarts4` with the recommended 4
+//!   inner restarts; `select_aceslocal` at
 //!   the paper default of ACES_local (10 representers and 250 trial points
 //!   per evaluation);
 //! - `eval_*`: one acquisition evaluation with its contexts prepared;
@@ -20,7 +22,7 @@ use aces::acquisition::ucb::ucb;
 use aces::acquisition::{Aces, AcesConfig};
 use aces::gp::{Gp, GpConfig};
 use aces::random::Rng;
-use aces::{Config, Optimizer, PolicyKind, Strategy};
+use aces::{Config, Optimizer, PolicyKind, RECOMMENDED_INNER_RESTARTS, Strategy};
 use std::hint::black_box;
 
 const CONTEXT_LOWER: [f64; 2] = [1.0, -1.0];
@@ -61,9 +63,25 @@ fn paper(strategy: Strategy, neighbours: usize, capacity: usize) -> Config {
     c
 }
 
-fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize) {
+/// How a select case departs from the paper's settings.
+#[derive(Clone, Copy)]
+struct Variant {
+    threads: usize,
+    inner_restarts: usize,
+}
+
+const PAPER: Variant = Variant {
+    threads: 1,
+    inner_restarts: 0,
+};
+
+fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, variant: Variant) {
     // Room for one more trial: a full optimiser refuses to select.
-    let config = paper(strategy, neighbours, n + 1);
+    let config = Config {
+        threads: variant.threads,
+        inner_restarts: variant.inner_restarts,
+        ..paper(strategy, neighbours, n + 1)
+    };
     let mut buffer = vec![0.0; Optimizer::required_len(&config).expect("valid bench config")];
     let mut opt = Optimizer::new(&config, &mut buffer).expect("buffer sized by required_len");
     for (s, th, r) in trials(n) {
@@ -183,6 +201,7 @@ fn eval_cases(filter: &Filter, n: usize) {
             n_samples: 1000,
             n_outcomes: 10,
             n_neighbours: neighbours,
+            threads: 1,
         };
         let mut buf = vec![0.0; config.required_len().expect("valid bench config")];
         let mut a = Aces::new(&config, &mut buf).expect("buffer sized by required_len");
@@ -217,7 +236,15 @@ fn memory() {
     embedded.n_representers = 10;
     embedded.n_trial_points = 100;
     embedded.n_samples = 256;
-    for (name, c) in [("reference", reference), ("embedded", embedded)] {
+    let reference_2threads = Config {
+        threads: 2,
+        ..reference
+    };
+    for (name, c) in [
+        ("reference", reference),
+        ("reference_2threads", reference_2threads),
+        ("embedded", embedded),
+    ] {
         let bytes = Optimizer::required_len(&c).expect("valid bench config") * 8;
         println!("memory case={name} bytes={bytes}");
     }
@@ -230,15 +257,25 @@ pub fn run(filter: &Filter) {
     for n in filter.trials() {
         eval_cases(filter, n);
         policy_cases(filter, n);
-        for (name, strategy, neighbours) in [
-            ("select_ucb", Strategy::Ucb, 20),
-            ("select_es", Strategy::EntropySearch, 1),
-            ("select_aces1", Strategy::Aces, 1),
-            ("select_aces20", Strategy::Aces, 20),
-            ("select_aceslocal", Strategy::AcesLocal, 1),
+        let two = Variant {
+            threads: 2,
+            ..PAPER
+        };
+        let restarts = Variant {
+            inner_restarts: RECOMMENDED_INNER_RESTARTS,
+            ..PAPER
+        };
+        for (name, strategy, neighbours, variant) in [
+            ("select_ucb", Strategy::Ucb, 20, PAPER),
+            ("select_es", Strategy::EntropySearch, 1, PAPER),
+            ("select_aces1", Strategy::Aces, 1, PAPER),
+            ("select_aces20", Strategy::Aces, 20, PAPER),
+            ("select_aces20_2threads", Strategy::Aces, 20, two),
+            ("select_aces20_restarts4", Strategy::Aces, 20, restarts),
+            ("select_aceslocal", Strategy::AcesLocal, 1, PAPER),
         ] {
             if filter.wants(name) {
-                select_case(name, strategy, neighbours, n);
+                select_case(name, strategy, neighbours, n, variant);
             }
         }
     }

@@ -5,6 +5,8 @@
 use crate::{Error, MAX_DIM};
 
 /// The posterior of a Gaussian process over inputs x = (context, parameters).
+/// `Sync`, because the contexts of one evaluation may be worked on by
+/// several threads at once (`AcesConfig::threads`).
 ///
 /// Inputs are in user units. Outputs are in the model's standardised units:
 /// every acquisition here (UCB's argmax, entropy search) is invariant under a
@@ -14,7 +16,7 @@ use crate::{Error, MAX_DIM};
 /// whitened cross-covariance w(x) = L⁻¹ k(X, x) (Rasmussen & Williams 2006,
 /// Alg. 2.1): the posterior mean is μ(x) = w(x)·(L⁻¹ y) and the posterior
 /// covariance of the latent function is cov(a, b) = k(a, b) − w(a)·w(b).
-pub trait Posterior {
+pub trait Posterior: Sync {
     /// Input dimension d.
     fn input_dim(&self) -> usize;
     /// Number of observations n, the length of a whitened vector.

@@ -69,6 +69,7 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         n_local_representers: 10,
         inner_restarts: 0,
         hyperprior: Hyperprior::Flat,
+        threads: 1,
     }
 }
 
@@ -245,4 +246,25 @@ fn the_same_seed_gives_the_same_digests() {
         [a.selections, a.policy, a.predictions, a.checkpoint],
         [b.selections, b.policy, b.predictions, b.checkpoint]
     );
+}
+
+/// ACES spread over threads computes the same bits: the golden digests of
+/// the ACES cases (the checkpoint as well, which does not hold the count).
+#[cfg(feature = "std")]
+#[test]
+fn the_digests_are_the_same_on_two_and_three_threads() {
+    for threads in [2, 3] {
+        for (name, strategy, n_nn, seed, trials, expected) in CASES {
+            if strategy != Strategy::Aces {
+                continue;
+            }
+            let config = Config {
+                threads,
+                ..paper(strategy, n_nn, seed)
+            };
+            let d = run(&config, trials);
+            let got = [d.selections, d.policy, d.predictions, d.checkpoint];
+            assert_eq!(got, expected, "{name} on {threads} threads");
+        }
+    }
 }

@@ -11,8 +11,12 @@ pub const ACES_MAX_CONTEXT_DIM: usize = 4;
 /// Bound on the parameter dimension.
 pub const ACES_MAX_PARAM_DIM: usize = 8;
 
+/// Bound on `aces_config.threads` in the hosted library.
+pub const ACES_MAX_THREADS: usize = 8;
+
 // cbindgen writes the literals above into the header; they must be the
 // library's.
+const _: () = assert!(ACES_MAX_THREADS == aces_core::acquisition::aces::MAX_THREADS);
 const _: () = assert!(ACES_MAX_DIM == aces_core::MAX_DIM);
 const _: () = assert!(ACES_MAX_CONTEXT_DIM == aces_core::MAX_CONTEXT_DIM);
 const _: () = assert!(ACES_MAX_PARAM_DIM == aces_core::MAX_PARAM_DIM);
@@ -179,6 +183,12 @@ pub struct aces_config {
     pub inner_restarts: u32,
     /// An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
     pub hyperprior: u32,
+    /// Threads over which ACES spreads the contexts of each evaluation
+    /// (1 to `ACES_MAX_THREADS`; above 1 only in the hosted library, the
+    /// bare-metal build takes 1). Every count gives the same bits; each
+    /// thread beyond the first adds one scratch region to
+    /// `aces_required_bytes`. Not saved in a checkpoint.
+    pub threads: u32,
 }
 
 fn count(v: u32) -> usize {
@@ -268,6 +278,7 @@ impl aces_config {
             n_local_representers: count(self.n_local_representers),
             inner_restarts: count(self.inner_restarts),
             hyperprior,
+            threads: count(self.threads),
         };
         config.validate()?;
         Ok(config)
@@ -336,6 +347,7 @@ impl aces_config {
                 Hyperprior::Flat => aces_hyperprior::ACES_HYPERPRIOR_FLAT,
                 Hyperprior::LogNormal => aces_hyperprior::ACES_HYPERPRIOR_LOG_NORMAL,
             } as u32,
+            threads: narrow(c.threads, "threads")?,
         })
     }
 }
@@ -365,6 +377,7 @@ mod tests {
         c.n_local_representers = 7;
         c.inner_restarts = 7;
         c.hyperprior = Hyperprior::LogNormal;
+        c.threads = 3;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
             signal_variance: 2.0,

@@ -283,6 +283,7 @@ fn field_name(name: &'static str) -> *const c_char {
         "n_local_representers",
         "inner_restarts",
         "hyperprior",
+        "threads",
     )
 }
 
@@ -928,6 +929,7 @@ mod tests {
                 |c, v| c.n_outcomes = v,
                 |c, v| c.inner_evaluations = v,
                 |c, v| c.strategy = v % 5,
+                |c, v| c.threads = v,
             ] {
                 let mut c = base;
                 set(&mut c, v);
@@ -964,6 +966,49 @@ mod tests {
             valid > 10 && invalid > 10,
             "{valid} valid, {invalid} invalid"
         );
+    }
+
+    /// ACES on two threads through the C ABI: more bytes, the same trials.
+    #[test]
+    fn two_threads_choose_the_same_trials_as_one() {
+        let run = |threads: u32| {
+            let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
+            // SAFETY: a valid pointer to writable memory for the struct.
+            assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
+            // SAFETY: initialised by the call above.
+            let mut c = unsafe { c.assume_init() };
+            (c.n_contexts, c.n_trial_points, c.n_samples, c.capacity) = (12, 60, 200, 10);
+            (c.n_neighbours, c.n_representers, c.inner_evaluations) = (4, 8, 30);
+            c.threads = threads;
+            // SAFETY: a valid config.
+            let bytes = unsafe { aces_required_bytes(&c) };
+            let mut opt: *mut aces_optimizer = core::ptr::null_mut();
+            // SAFETY: valid pointers.
+            assert_eq!(unsafe { aces_new(&c, &mut opt) }, ACES_OK);
+            let mut trials = Vec::new();
+            for _ in 0..8 {
+                let (mut s, mut t) = ([0.0; 2], [0.0; 2]);
+                // SAFETY: a live optimiser and buffers of the stated lengths.
+                let status = unsafe { aces_select(opt, s.as_mut_ptr(), 2, t.as_mut_ptr(), 2) };
+                assert_eq!(status, ACES_OK);
+                let r = -(t[0] - 0.5 * s[0]).powi(2) - (t[1] - s[1]).powi(2);
+                // SAFETY: as above.
+                let status = unsafe { aces_tell(opt, s.as_ptr(), 2, t.as_ptr(), 2, r) };
+                assert_eq!(status, ACES_OK);
+                trials.extend([s, t].iter().flatten().map(|v| v.to_bits()));
+            }
+            // SAFETY: created by aces_new, freed once.
+            unsafe { aces_free(opt) };
+            (bytes, trials)
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(
+            two.0 > one.0,
+            "{} bytes on two threads, {} on one",
+            two.0,
+            one.0
+        );
+        assert_eq!(one.1, two.1);
     }
 
     #[test]

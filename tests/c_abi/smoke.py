@@ -26,7 +26,7 @@ class Config(C.Structure):
                                   "refit_every", "has_hyperparameters")] + [
         ("hyperparameters", Hyper), ("seed", C.c_uint64), ("policy", C.c_uint32),
         ("n_local_representers", C.c_uint32), ("inner_restarts", C.c_uint32),
-        ("hyperprior", C.c_uint32)]
+        ("hyperprior", C.c_uint32), ("threads", C.c_uint32)]
 
 
 def main(path):

@@ -48,6 +48,8 @@ pub const MAX_SLOTS: usize = 64;
 /// Cache slots beyond the N_nn of one query, so that the moving
 /// neighbourhood of an inner optimiser recomputes fewer of them.
 const SPARE_SLOTS: usize = 8;
+/// Largest number of threads an evaluation spreads its contexts over.
+pub const MAX_THREADS: usize = 8;
 /// Largest rank of the Thompson sampler's pivoted Cholesky factor; it is
 /// also capped at half the trial points (memory: the factor is m × rank).
 pub const MAX_RANK: usize = 96;
@@ -71,6 +73,13 @@ pub struct AcesConfig {
     pub n_outcomes: usize,
     /// N_nn nearest contexts averaged (1 or 20).
     pub n_neighbours: usize,
+    /// Threads over which an evaluation spreads the preparation and the ES
+    /// values of its contexts (1 to [`MAX_THREADS`]; above 1 only with the
+    /// `std` feature). The values are the same bits for every count: each
+    /// context's work is a pure function of its inputs and the mean sums
+    /// them in the order of the contexts. Each thread beyond the first needs
+    /// its own scratch region.
+    pub threads: usize,
 }
 
 impl AcesConfig {
@@ -106,6 +115,14 @@ impl AcesConfig {
             || self.n_neighbours > MAX_SLOTS
         {
             return Err(Error::InvalidConfig("n_neighbours"));
+        }
+        let most = if cfg!(feature = "std") {
+            MAX_THREADS
+        } else {
+            1
+        };
+        if self.threads == 0 || self.threads > most {
+            return Err(Error::InvalidConfig("threads"));
         }
         Ok(())
     }
@@ -182,31 +199,40 @@ impl AcesConfig {
 
     /// The parts of the storage (saturating sizes), each with the field
     /// that drives it: the contexts and their cores, the base draws, the
-    /// kept samples, the whitened representers of the slots, and one
-    /// scratch region shared by preparation and evaluation.
-    pub(crate) fn parts(&self) -> [(usize, &'static str); 5] {
+    /// kept samples, the whitened representers of the slots, the query's
+    /// whitened cross-covariance, and one scratch region per thread shared
+    /// by preparation and evaluation.
+    pub(crate) fn parts(&self) -> [(usize, &'static str); 6] {
         let s = self.sizes();
         let contexts = self.n_contexts.saturating_mul(
             self.context_dim
                 .saturating_add(1)
                 .saturating_add(s.core_len()),
         );
-        let prepare = s
-            .prepare_work_len()
-            .saturating_add(self.thompson().work_len());
-        let eval = s.eval_work_len();
-        let scratch = if prepare >= eval {
-            (prepare, "n_trial_points")
-        } else {
-            (eval, "n_outcomes")
-        };
+        let (len, field) = self.scratch();
         [
             (contexts, "n_contexts"),
             (s.base_len(), "n_samples"),
             (self.kept_len(), "n_samples"),
             (self.n_slots().saturating_mul(s.whitened_len()), "capacity"),
-            scratch,
+            (self.capacity.max(1), "capacity"),
+            (len.saturating_mul(self.threads), field),
         ]
+    }
+
+    /// f64 elements of one thread's scratch, and the field that drives it:
+    /// preparing a context (Σ, then the Thompson sampler) or evaluating ES.
+    fn scratch(&self) -> (usize, &'static str) {
+        let s = self.sizes();
+        let prepare = s
+            .prepare_work_len()
+            .saturating_add(self.thompson().work_len());
+        let eval = s.eval_work_len().saturating_sub(self.capacity.max(1));
+        if prepare >= eval {
+            (prepare, "n_trial_points")
+        } else {
+            (eval, "n_outcomes")
+        }
     }
 }
 
@@ -232,6 +258,9 @@ pub struct Aces<'a> {
     pub(crate) kept: &'a mut [f64],
     /// Whitened representers of up to n_slots contexts.
     pub(crate) slots: &'a mut [f64],
+    /// The query's whitened cross-covariance, read by every thread.
+    pub(crate) query: &'a mut [f64],
+    /// One scratch region per thread.
     pub(crate) work: &'a mut [f64],
     /// Contexts of the current set (N_s, or 1 for plain ES).
     pub(crate) n_active: usize,
@@ -270,6 +299,7 @@ impl<'a> Aces<'a> {
         let (base, rest) = rest.split_at_mut(s.base_len());
         let (kept, rest) = rest.split_at_mut(config.kept_len());
         let (slots, rest) = rest.split_at_mut(config.n_slots() * s.whitened_len());
+        let (query, rest) = rest.split_at_mut(config.capacity.max(1));
         Ok(Aces {
             config: *config,
             contexts,
@@ -278,6 +308,7 @@ impl<'a> Aces<'a> {
             base,
             kept,
             slots,
+            query,
             work: rest,
             n_active: 0,
             n_obs: 0,
@@ -574,7 +605,11 @@ impl<'a> Aces<'a> {
         Ok(())
     }
 
-    /// Mean of ES over `contexts` (distinct, at most n_slots of them).
+    /// Mean of ES over `contexts` (distinct, at most n_slots of them):
+    /// a cache slot for each, then each context's preparation (if this
+    /// selection has not prepared it, or its slot was evicted) and value,
+    /// spread over the configured threads, then the sum in the order of
+    /// `contexts`, so the result has the same bits for any thread count.
     fn evaluate<P: Posterior>(
         &mut self,
         posterior: &P,
@@ -582,40 +617,115 @@ impl<'a> Aces<'a> {
         contexts: &[usize],
     ) -> Result<f64, Error> {
         self.stamp = self.stamp.wrapping_add(1);
+        let k = contexts.len().min(MAX_SLOTS);
         let mut slot_of = [0usize; MAX_SLOTS];
-        for (k, &c) in contexts.iter().enumerate() {
-            slot_of[k] = self.slot(posterior, c)?;
+        let mut needs = [Needs::Nothing; MAX_SLOTS];
+        for (j, &c) in contexts[..k].iter().enumerate() {
+            (slot_of[j], needs[j]) = self.claim_slot(c)?;
+        }
+        let nobs = posterior.len();
+        let mean = posterior.whiten(x, self.query)?;
+        let var = (posterior.prior_covariance(x, x) - es_dot(&self.query[..nobs])).max(0.0);
+        if !(mean.is_finite() && var.is_finite()) {
+            return Err(Error::NumericalFailure);
         }
         let sizes = self.config.sizes();
         let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
         let kept_len = self.config.kept_per_context();
-        let cap = self.config.capacity.max(1);
-        let (wq, rest) = self.work.split_at_mut(cap);
-        let mean = posterior.whiten(x, wq)?;
-        let nobs = posterior.len();
-        let var = (posterior.prior_covariance(x, x) - es_dot(&wq[..nobs])).max(0.0);
-        if !(mean.is_finite() && var.is_finite()) {
-            return Err(Error::NumericalFailure);
+        let ds = self.config.context_dim;
+        let dp = self.config.param_dim;
+        let shared = Shared {
+            posterior,
+            sizes,
+            thompson: self.config.thompson(),
+            base: self.base,
+            query: Query {
+                x,
+                w: self.query,
+                var,
+            },
+            param_lower: &self.param_lower[..dp],
+            param_upper: &self.param_upper[..dp],
+            seed: self.seed,
+            stream: self.stream,
+        };
+        // Each context's disjoint parts: its core and kept samples, its slot.
+        // Contexts are distinct, so in ascending order each part is the next
+        // chunk of its kind.
+        let mut tasks: [Option<Task<'_>>; MAX_SLOTS] = core::array::from_fn(|_| None);
+        let mut order = [0usize; MAX_SLOTS];
+        for (j, o) in order[..k].iter_mut().enumerate() {
+            *o = j;
         }
-        let query = Query { x, w: wq, var };
+        order[..k].sort_unstable_by_key(|&j| contexts[j]);
+        let mut cores = self.cores.chunks_exact_mut(core_len.max(1));
+        let mut kept = self.kept.chunks_exact_mut(kept_len.max(1));
+        let mut next = 0;
+        for &j in &order[..k] {
+            let c = contexts[j];
+            let skip = c
+                .checked_sub(next)
+                .ok_or(Error::InvalidConfig("n_contexts"))?;
+            next = c + 1;
+            let core = cores.nth(skip).ok_or(Error::InvalidConfig("n_contexts"))?;
+            let kept: &mut [f64] = if kept_len == 0 {
+                &mut []
+            } else {
+                kept.nth(skip).ok_or(Error::InvalidConfig("n_contexts"))?
+            };
+            tasks[j] = Some(Task {
+                context: self
+                    .contexts
+                    .get(c * ds..(c + 1) * ds)
+                    .ok_or(Error::InvalidConfig("n_contexts"))?,
+                index: c,
+                core,
+                kept,
+                wr: &mut [],
+                needs: needs[j],
+                value: Err(Error::NumericalFailure),
+            });
+        }
+        for (s, wr) in self.slots.chunks_exact_mut(wr_len.max(1)).enumerate() {
+            if let Some(j) = slot_of[..k].iter().position(|&v| v == s) {
+                if let Some(task) = tasks[j].as_mut() {
+                    task.wr = wr;
+                }
+            }
+        }
+        let threads = (self.config.threads, self.config.scratch().0);
+        run_tasks(&shared, &mut tasks[..k], self.work, threads);
         let mut sum = 0.0;
-        for (&c, &s) in contexts.iter().zip(&slot_of) {
-            let core = &self.cores[c * core_len..(c + 1) * core_len];
-            let wr = &self.slots[s * wr_len..(s + 1) * wr_len];
-            let kept = &self.kept[c * kept_len..(c + 1) * kept_len];
-            sum += es::value(posterior, &sizes, self.base, core, wr, kept, &query, rest);
+        let mut first_error = None;
+        for (j, task) in tasks[..k].iter().enumerate() {
+            let Some(task) = task else {
+                return Err(Error::NumericalFailure);
+            };
+            match task.value {
+                Ok(v) => {
+                    sum += v;
+                    self.prepared[task.index] = 1.0;
+                    self.slot_context[slot_of[j]] = task.index;
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
         }
-        Ok(sum / contexts.len() as f64)
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(sum / k as f64),
+        }
     }
 
-    /// The cache slot holding context c's whitened representers, preparing
-    /// the context first if this selection has not. The victim is the least
-    /// recently used slot not needed by the current query.
-    fn slot<P: Posterior>(&mut self, posterior: &P, c: usize) -> Result<usize, Error> {
+    /// The cache slot for context c and what its preparation needs: its own
+    /// slot if it holds c, else the least recently used slot not claimed by
+    /// the current query, marked empty until the work is done.
+    fn claim_slot(&mut self, c: usize) -> Result<(usize, Needs), Error> {
         let n_slots = self.config.n_slots();
         if let Some(s) = self.slot_context[..n_slots].iter().position(|&o| o == c) {
             self.slot_stamp[s] = self.stamp;
-            return Ok(s);
+            return Ok((s, Needs::Nothing));
         }
         let mut victim = 0;
         for s in 1..n_slots {
@@ -626,40 +736,188 @@ impl<'a> Aces<'a> {
         if self.slot_stamp[victim] == self.stamp {
             return Err(Error::CapacityExhausted);
         }
-        // Marked empty until complete, so a failure leaves no stale slot.
         self.slot_context[victim] = EMPTY;
-        let sizes = self.config.sizes();
-        let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
-        let core = &mut self.cores[c * core_len..(c + 1) * core_len];
-        let wr = &mut self.slots[victim * wr_len..(victim + 1) * wr_len];
-        if self.prepared[c] == 0.0 {
-            let ds = self.config.context_dim;
-            let dp = self.config.param_dim;
-            let context = &self.contexts[c * ds..(c + 1) * ds];
-            let mut rng = Rng::new(self.seed, self.stream.wrapping_add(1 + c as u64));
-            let (sigma_work, thompson_work) = self.work.split_at_mut(sizes.prepare_work_len());
-            thompson::representers(
-                posterior,
-                &self.config.thompson(),
-                context,
-                &self.param_lower[..dp],
-                &self.param_upper[..dp],
-                &mut rng,
-                thompson_work,
-                core,
-            )?;
-            es::whiten_representers(posterior, &sizes, core, wr)?;
-            let kept_len = self.config.kept_per_context();
-            let kept = &mut self.kept[c * kept_len..(c + 1) * kept_len];
-            es::prepare_core(posterior, &sizes, self.base, core, wr, sigma_work, kept)?;
-            self.prepared[c] = 1.0;
-        } else {
-            es::whiten_representers(posterior, &sizes, core, wr)?;
-        }
-        self.slot_context[victim] = c;
         self.slot_stamp[victim] = self.stamp;
-        Ok(victim)
+        let needs = if self.prepared.get(c).copied().unwrap_or(0.0) == 0.0 {
+            Needs::Preparation
+        } else {
+            Needs::Whitening
+        };
+        Ok((victim, needs))
     }
+}
+
+/// What a context needs before its value in an evaluation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Needs {
+    /// Prepared, its whitened representers in its slot.
+    Nothing,
+    /// Prepared, its slot evicted: whiten its representers again.
+    Whitening,
+    /// Not yet prepared in this selection.
+    Preparation,
+}
+
+/// What every context's work reads.
+struct Shared<'s, P> {
+    posterior: &'s P,
+    sizes: EsSizes,
+    thompson: ThompsonConfig,
+    base: &'s [f64],
+    query: Query<'s>,
+    param_lower: &'s [f64],
+    param_upper: &'s [f64],
+    seed: u64,
+    stream: u64,
+}
+
+/// One context of an evaluation: its own parts of the storage and, once
+/// done, its ES value.
+struct Task<'t> {
+    context: &'t [f64],
+    index: usize,
+    core: &'t mut [f64],
+    kept: &'t mut [f64],
+    wr: &'t mut [f64],
+    needs: Needs,
+    value: Result<f64, Error>,
+}
+
+impl Task<'_> {
+    /// Prepares the context if needed, then its ES value. `work` is one
+    /// thread's scratch.
+    fn run<P: Posterior>(&mut self, shared: &Shared<'_, P>, work: &mut [f64]) {
+        self.value = self.prepare(shared, work).map(|()| {
+            let eval_work = &mut work[..];
+            es::value(
+                shared.posterior,
+                &shared.sizes,
+                shared.base,
+                self.core,
+                self.wr,
+                self.kept,
+                &shared.query,
+                eval_work,
+            )
+        });
+    }
+
+    fn prepare<P: Posterior>(
+        &mut self,
+        shared: &Shared<'_, P>,
+        work: &mut [f64],
+    ) -> Result<(), Error> {
+        let sizes = &shared.sizes;
+        match self.needs {
+            Needs::Nothing => Ok(()),
+            Needs::Whitening => {
+                es::whiten_representers(shared.posterior, sizes, self.core, self.wr)
+            }
+            Needs::Preparation => {
+                let mut rng = Rng::new(
+                    shared.seed,
+                    shared.stream.wrapping_add(1 + self.index as u64),
+                );
+                let (sigma_work, thompson_work) = work.split_at_mut(sizes.prepare_work_len());
+                thompson::representers(
+                    shared.posterior,
+                    &shared.thompson,
+                    self.context,
+                    shared.param_lower,
+                    shared.param_upper,
+                    &mut rng,
+                    thompson_work,
+                    self.core,
+                )?;
+                es::whiten_representers(shared.posterior, sizes, self.core, self.wr)?;
+                es::prepare_core(
+                    shared.posterior,
+                    sizes,
+                    shared.base,
+                    self.core,
+                    self.wr,
+                    sigma_work,
+                    self.kept,
+                )
+            }
+        }
+    }
+}
+
+/// Runs the tasks: on the calling thread alone, or (with the `std` feature)
+/// spread over up to `threads.0` scoped threads, each with its own scratch
+/// of `threads.1` elements from `work`.
+fn run_tasks<P: Posterior>(
+    shared: &Shared<'_, P>,
+    tasks: &mut [Option<Task<'_>>],
+    work: &mut [f64],
+    threads: (usize, usize),
+) {
+    #[cfg(feature = "std")]
+    if threads.0 > 1 && tasks.len() > 1 {
+        run_tasks_in_threads(shared, tasks, work, threads);
+        return;
+    }
+    let _ = threads;
+    for task in tasks.iter_mut().flatten() {
+        task.run(shared, work);
+    }
+}
+
+/// Deals the tasks to the threads, the least loaded first (a preparation
+/// costs about as much as 50 evaluations: 11 M against 0.27 M multiply-adds
+/// at the paper's sizes), preparations before the rest, and runs each group
+/// on its own scoped thread; the first group on the calling thread.
+#[cfg(feature = "std")]
+fn run_tasks_in_threads<P: Posterior>(
+    shared: &Shared<'_, P>,
+    tasks: &mut [Option<Task<'_>>],
+    work: &mut [f64],
+    (threads, scratch): (usize, usize),
+) {
+    const PREPARATION_COST: usize = 50;
+    let threads = threads.min(tasks.len()).min(MAX_THREADS);
+    let mut thread_of = [0usize; MAX_SLOTS];
+    let mut load = [0usize; MAX_THREADS];
+    for heavy in [true, false] {
+        for (j, task) in tasks.iter().enumerate() {
+            let Some(task) = task else { continue };
+            if (task.needs == Needs::Preparation) != heavy {
+                continue;
+            }
+            let t = (0..threads).fold(0, |b, t| if load[t] < load[b] { t } else { b });
+            load[t] += if heavy { PREPARATION_COST } else { 1 };
+            if let Some(slot) = thread_of.get_mut(j) {
+                *slot = t;
+            }
+        }
+    }
+    let mut groups: [[Option<&mut Task<'_>>; MAX_SLOTS]; MAX_THREADS] =
+        core::array::from_fn(|_| core::array::from_fn(|_| None));
+    for (j, task) in tasks.iter_mut().enumerate() {
+        if let (Some(task), Some(&t)) = (task.as_mut(), thread_of.get(j)) {
+            if let Some(place) = groups[t].get_mut(j) {
+                *place = Some(task);
+            }
+        }
+    }
+    let mut works = work.chunks_exact_mut(scratch.max(1));
+    std::thread::scope(|scope| {
+        let (first, others) = groups.split_at_mut(1);
+        let first_work = works.next();
+        for (group, w) in others[..threads - 1].iter_mut().zip(&mut works) {
+            scope.spawn(move || {
+                for task in group.iter_mut().flatten() {
+                    task.run(shared, w);
+                }
+            });
+        }
+        if let Some(w) = first_work {
+            for task in first[0].iter_mut().flatten() {
+                task.run(shared, w);
+            }
+        }
+    });
 }
 
 fn es_dot(w: &[f64]) -> f64 {
@@ -683,6 +941,7 @@ mod tests {
             n_samples: 300,
             n_outcomes: 5,
             n_neighbours,
+            threads: 1,
         }
     }
 
@@ -739,6 +998,49 @@ mod tests {
             let want = a.entropy_search(&gp, nearest, &x).unwrap();
             assert_eq!(a.value(&gp, &x).unwrap().to_bits(), want.to_bits());
         }
+    }
+
+    #[cfg(feature = "std")]
+    #[test]
+    fn values_are_the_same_bits_on_every_thread_count() {
+        let gp = gp();
+        // 40 contexts, 5 neighbours, 13 slots: queries prepare, re-whiten
+        // evicted contexts and reuse cached ones.
+        let grid: Vec<[f64; 3]> = (0..50)
+            .map(|i| {
+                [
+                    (i % 7) as f64 / 6.0,
+                    ((i * 3) % 11) as f64 / 10.0,
+                    (i % 5) as f64 / 4.0,
+                ]
+            })
+            .collect();
+        let run = |threads: usize| -> Vec<u64> {
+            let cfg = AcesConfig {
+                threads,
+                ..config(40, 5)
+            };
+            let mut buf = Vec::new();
+            let mut a = started(&cfg, &gp, &mut buf, 2);
+            grid.iter()
+                .map(|x| a.value(&gp, x).unwrap().to_bits())
+                .collect()
+        };
+        let one = run(1);
+        for threads in [2, 3, MAX_THREADS] {
+            assert_eq!(run(threads), one, "{threads} threads");
+        }
+        // Each thread beyond the first brings its own scratch region.
+        let (one, two) = (
+            config(40, 5).required_len().unwrap(),
+            AcesConfig {
+                threads: 2,
+                ..config(40, 5)
+            }
+            .required_len()
+            .unwrap(),
+        );
+        assert_eq!(two - one, config(40, 5).scratch().0);
     }
 
     #[test]
@@ -929,7 +1231,7 @@ mod tests {
     #[test]
     fn invalid_configs_name_their_field() {
         let ok = config(8, 3);
-        let cases: [(AcesConfig, &str); 8] = [
+        let cases: [(AcesConfig, &str); 10] = [
             (
                 AcesConfig {
                     context_dim: 0,
@@ -973,6 +1275,18 @@ mod tests {
                     ..ok
                 },
                 "n_neighbours",
+            ),
+            (AcesConfig { threads: 0, ..ok }, "threads"),
+            (
+                AcesConfig {
+                    threads: if cfg!(feature = "std") {
+                        MAX_THREADS + 1
+                    } else {
+                        2
+                    },
+                    ..ok
+                },
+                "threads",
             ),
         ];
         for (cfg, field) in cases {

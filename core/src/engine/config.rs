@@ -106,6 +106,14 @@ pub struct Config {
     /// Prior of the hyperparameter fit (`Flat`: the reference code's plain
     /// ML, docs/algorithm.md §2.4).
     pub hyperprior: Hyperprior,
+    /// Threads over which ACES spreads the contexts of each evaluation
+    /// (their preparation and ES values): 1 to
+    /// [`crate::acquisition::aces::MAX_THREADS`], above 1 only with the
+    /// `std` feature. Every count gives the same bits; each thread beyond
+    /// the first adds one scratch region to [`super::Optimizer::required_len`].
+    /// Other strategies run on the calling thread. Not part of a checkpoint,
+    /// which restores into an optimiser with any thread count.
+    pub threads: usize,
 }
 
 /// Thompson trial points per representer of `AcesLocal`: the paper's ratio
@@ -208,6 +216,7 @@ impl Config {
             n_local_representers: 10,
             inner_restarts: 0,
             hyperprior: Hyperprior::Flat,
+            threads: 1,
         };
         c.context_lower[..ds].copy_from_slice(context_lower);
         c.context_upper[..ds].copy_from_slice(context_upper);
@@ -248,7 +257,7 @@ impl Config {
             "param_lower",
             "param_upper",
         )?;
-        let fields: [(bool, &'static str); 12] = [
+        let fields: [(bool, &'static str); 13] = [
             (self.capacity >= 1, "capacity"),
             (
                 self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
@@ -283,6 +292,16 @@ impl Config {
                 "n_local_representers",
             ),
             (self.inner_restarts <= MAX_INNER_RESTARTS, "inner_restarts"),
+            (
+                self.threads >= 1
+                    && self.threads
+                        <= if cfg!(feature = "std") {
+                            crate::acquisition::aces::MAX_THREADS
+                        } else {
+                            1
+                        },
+                "threads",
+            ),
         ];
         for (ok, name) in fields {
             if !ok {

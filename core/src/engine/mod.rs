@@ -197,6 +197,7 @@ fn aces_config(c: &Config) -> Option<AcesConfig> {
         n_samples: c.n_samples,
         n_outcomes: c.n_outcomes,
         n_neighbours: 1,
+        threads: c.threads,
     };
     match c.strategy {
         Strategy::Random | Strategy::Ucb => None,

@@ -25,7 +25,7 @@ mod sealed {
 
 /// Backing store of a [`GpModel`]: a borrowed slice or an owned array. Sealed,
 /// so its length cannot change behind the model's back.
-pub trait Storage: sealed::Sealed {
+pub trait Storage: sealed::Sealed + Sync {
     fn slice(&self) -> &[f64];
     fn slice_mut(&mut self) -> &mut [f64];
 }

@@ -53,6 +53,7 @@ pub struct Config {
     pub n_local_representers: u32,
     pub inner_restarts: u32,
     pub hyperprior: u32,
+    pub threads: u32,
 }
 
 /// `aces_optimizer`, opaque.
