@@ -50,6 +50,13 @@ qemu = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographi
 	-semihosting-config enable=on,target=native,chardev=out \
 	-kernel $(EMBEDDED_BIN)/$(1)
 
+# The same under -icount shift=0: one instruction per nanosecond of emulated
+# time, so the `count` program's timer counts instructions.
+qemu_icount = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographic \
+	-monitor none -icount shift=0 -chardev file,id=out,path=$(1).out \
+	-semihosting-config enable=on,target=native,chardev=out \
+	-kernel $(EMBEDDED_BIN)/$(1)
+
 embedded: setup
 	cargo clippy -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
 	cd tests/embedded && cargo fmt --check && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo clippy --release -- -D warnings
@@ -59,10 +66,12 @@ embedded: setup
 	mkdir -p $(EMBEDDED_RUN)
 	$(call qemu,gp)
 	$(call qemu,ffi)
+	$(call qemu_icount,count)
 	cargo run --release -p aces-bo-ffi --example embedded_report -- \
 		--gp $(EMBEDDED_RUN)/gp.out \
 		--ffi $(EMBEDDED_RUN)/ffi.out $(EMBEDDED_RUN)/aces-embedded.ckpt \
-		$(EMBEDDED_BIN)/gp $(EMBEDDED_BIN)/ffi
+		--count $(EMBEDDED_RUN)/count.out \
+		$(EMBEDDED_BIN)/gp $(EMBEDDED_BIN)/ffi $(EMBEDDED_BIN)/count
 
 bench: setup
 	cargo run --release -p bench

@@ -11,7 +11,13 @@
 //!   bit-identical, and a host optimiser loaded from the Cortex-M4F's
 //!   checkpoint must continue exactly as the uninterrupted run did.
 //!
-//! Usage: embedded_report [--gp OUTPUT] [--ffi OUTPUT CHECKPOINT] ELF...
+//! - `--count OUTPUT`: the `count` program's ticks under QEMU's
+//!   `-icount shift=0` (one instruction per nanosecond of emulated time),
+//!   turned into instruction counts by its calibration loop, and into time
+//!   ranges on real parts.
+//!
+//! Usage: embedded_report [--gp OUTPUT] [--ffi OUTPUT CHECKPOINT]
+//! [--count OUTPUT] ELF...
 
 use std::mem::{offset_of, size_of};
 use std::process::ExitCode;
@@ -226,6 +232,10 @@ fn print_required_bytes(ffi_output: Option<&str>) -> bool {
         offset_of!(aces_config, hyperprior)
     );
     assert_eq!(
+        offset_of!(workload::Config, threads),
+        offset_of!(aces_config, threads)
+    );
+    assert_eq!(
         size_of::<workload::Hyperparameters>(),
         size_of::<aces_gp_hyperparameters>()
     );
@@ -259,6 +269,42 @@ fn normal_sum_on_host() -> f64 {
     acc
 }
 
+/// Instructions of the `count` program's measured parts, each printed with
+/// the time it would take on a 168 MHz Cortex-M4F (the instructions counted
+/// are the M4F's: double precision in software) at 1 to 2 cycles per
+/// instruction (single-cycle ALU and FPU operations to loads, branches and
+/// flash wait states).
+fn print_instruction_counts(output: &str) -> bool {
+    let get = |key: &str| value(output, key).and_then(|v| v.parse::<u64>().ok());
+    let (Some(instructions), Some(ticks)) =
+        (get("calibration_instructions"), get("calibration_ticks"))
+    else {
+        eprintln!("count: no calibration in the output");
+        return false;
+    };
+    if ticks == 0 {
+        eprintln!("count: the timer did not advance (QEMU without -icount?)");
+        return false;
+    }
+    let per_tick = instructions as f64 / ticks as f64;
+    println!("embedded instructions_per_tick={per_tick:.3}");
+    let mut ok = true;
+    for case in ["gp_fit", "aces_trial"] {
+        let Some(t) = get(&format!("{case}_ticks")) else {
+            eprintln!("count: {case}_ticks missing");
+            ok = false;
+            continue;
+        };
+        let n = t as f64 * per_tick;
+        println!(
+            "embedded instructions case={case} count={n:.0} m4f_168mhz_ms={:.0}..{:.0}",
+            n / 168e3,
+            2.0 * n / 168e3
+        );
+    }
+    ok
+}
+
 fn main() -> ExitCode {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let mut option = |name: &str, n: usize| -> Option<Vec<String>> {
@@ -267,6 +313,7 @@ fn main() -> ExitCode {
     };
     let gp_output = option("--gp", 1).map(|v| v[0].clone());
     let ffi_run = option("--ffi", 2);
+    let count_output = option("--count", 1).map(|v| v[0].clone());
     let mut ok = true;
     for path in &args {
         let name = path.rsplit('/').next().unwrap_or(path);
@@ -308,6 +355,9 @@ fn main() -> ExitCode {
                 ok = false;
             }
         }
+    }
+    if let Some(path) = count_output {
+        ok &= print_instruction_counts(&std::fs::read_to_string(&path).unwrap_or_default());
     }
     if ok {
         ExitCode::SUCCESS

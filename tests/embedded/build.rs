@@ -1,6 +1,7 @@
-//! Puts the linker scripts on the linker's path, and links the `ffi` program
-//! against the bare-metal build of the ffi static library (built first by
-//! `make embedded`, which passes its directory in `ACES_FFI_LIB_DIR`).
+//! Puts the linker scripts on the linker's path, and links the `ffi` and
+//! `count` programs against the bare-metal build of the ffi static library
+//! (built first by `make embedded`, which passes its directory in
+//! `ACES_FFI_LIB_DIR`).
 use std::path::PathBuf;
 
 fn main() {
@@ -22,6 +23,8 @@ fn main() {
         "cargo:rerun-if-changed={}",
         lib_dir.join("libaces.a").display()
     );
-    println!("cargo:rustc-link-arg-bin=ffi=-L{}", lib_dir.display());
-    println!("cargo:rustc-link-arg-bin=ffi=-laces");
+    for bin in ["ffi", "count"] {
+        println!("cargo:rustc-link-arg-bin={bin}=-L{}", lib_dir.display());
+        println!("cargo:rustc-link-arg-bin={bin}=-laces");
+    }
 }

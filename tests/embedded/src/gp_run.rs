@@ -30,8 +30,9 @@ fn truth(x: &[f64; DIM]) -> f64 {
     libm::sin(2.0 * x[0]) * libm::cos(x[1]) - 0.5 * (x[2] - 1.2) * (x[2] - 1.2) + 0.3 * x[3]
 }
 
-/// Builds, fits and queries the GP in `storage` and `work`.
-pub fn run(storage: &mut [f64], work: &mut [f64]) -> Result<Digest, Error> {
+/// The GP of the `TRIALS` observations in `storage`, not yet fitted, and
+/// the stream that drew them.
+pub fn build(storage: &mut [f64]) -> Result<(Gp<'_>, Rng), Error> {
     let c = config()?;
     let mut gp = Gp::new(&c, storage)?;
     let mut rng = Rng::new(2015, 7);
@@ -42,7 +43,19 @@ pub fn run(storage: &mut [f64], work: &mut [f64]) -> Result<Digest, Error> {
         }
         gp.add(&x, truth(&x) + 0.01 * rng.normal())?;
     }
-    gp.fit(2015, 8, work)?;
+    Ok((gp, rng))
+}
+
+/// The hyperparameter fit of the check.
+pub fn fit(gp: &mut Gp<'_>, work: &mut [f64]) -> Result<(), Error> {
+    gp.fit(2015, 8, work).map(|_| ())
+}
+
+/// Builds, fits and queries the GP in `storage` and `work`.
+pub fn run(storage: &mut [f64], work: &mut [f64]) -> Result<Digest, Error> {
+    let (mut gp, mut rng) = build(storage)?;
+    let mut x = [0.0; DIM];
+    fit(&mut gp, work)?;
     let mut digest = Digest::new();
     let h = gp.hyperparameters()?;
     for v in h.length_scales[..DIM]

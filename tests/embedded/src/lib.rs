@@ -4,6 +4,7 @@
 //! and semihosting output for runs under QEMU.
 #![no_std]
 
+pub mod clock;
 pub mod digest;
 pub mod gp_run;
 pub mod workload;
