@@ -163,65 +163,94 @@ typedef struct aces_gp_hyperparameters {
 // as `uint32_t` so that any value can be checked: `strategy` holds an
 // `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
 // `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`.
+//
+// Each field's comment gives its valid range; `aces_config_validate`
+// refuses a value outside it with `ACES_ERR_INVALID_CONFIG` and the
+// field's name. A field the strategy does not read ("read by ..." below)
+// is ignored, whatever its value, and does not change
+// `aces_required_bytes`. Besides the per-field ranges, the storage the
+// sizes imply must fit in a quarter of the address space (else the field
+// driving the largest part is named, usually `capacity`).
 typedef struct aces_config {
   // Context dimension, 1 to `ACES_MAX_CONTEXT_DIM`.
   uint32_t context_dim;
   // Parameter dimension, 1 to `ACES_MAX_PARAM_DIM`.
   uint32_t param_dim;
-  // Lower bounds of the context box (first `context_dim` used).
+  // Lower bounds of the context box (first `context_dim` used, the rest
+  // ignored): finite, each below its upper bound.
   double context_lower[ACES_MAX_CONTEXT_DIM];
-  // Upper bounds of the context box.
+  // Upper bounds of the context box: finite, and the width upper −
+  // lower finite and positive (any positive width: the model works in
+  // unit-box coordinates).
   double context_upper[ACES_MAX_CONTEXT_DIM];
-  // Lower bounds of the parameter box (first `param_dim` used).
+  // Lower bounds of the parameter box (first `param_dim` used), as
+  // `context_lower`.
   double param_lower[ACES_MAX_PARAM_DIM];
-  // Upper bounds of the parameter box.
+  // Upper bounds of the parameter box, as `context_upper`.
   double param_upper[ACES_MAX_PARAM_DIM];
-  // An `aces_strategy`.
+  // An `aces_strategy`, 0 to 4.
   uint32_t strategy;
-  // Maximum number of trials.
+  // Maximum number of trials, at least 1.
   uint32_t capacity;
-  // N_s, contexts in the set ACES averages over (paper: 100).
+  // N_s, contexts in the set ACES averages over (paper: 100): 1 to
+  // 2^24 − 2. Read by `ACES_STRATEGY_ACES` only.
   uint32_t n_contexts;
-  // N_θ, representer points per context (paper: 20).
+  // N_θ, representer points per context (paper: 20): 1 to 64 and at most
+  // `n_trial_points`. Read by entropy search and ACES.
   uint32_t n_representers;
-  // Uniform candidates per Thompson draw of a representer (paper: 500).
+  // Uniform candidates per Thompson draw of a representer (paper: 500):
+  // at least 1. Read by entropy search, ACES and ACES_local.
   uint32_t n_trial_points;
-  // Joint posterior samples for the maximiser's distribution (paper: 1000).
+  // Joint posterior samples for the maximiser's distribution (paper:
+  // 1000): at least 1. Read by entropy search, ACES and ACES_local.
   uint32_t n_samples;
-  // N_y, predictive-outcome quantiles per query (paper: 10).
+  // N_y, predictive-outcome quantiles per query (paper: 10): at least 1.
+  // Read by entropy search, ACES and ACES_local.
   uint32_t n_outcomes;
-  // N_nn, nearest contexts ACES averages over (ACES_20: 20, ACES_1: 1).
+  // N_nn, nearest contexts ACES averages over (ACES_20: 20, ACES_1: 1):
+  // 1 to min(`n_contexts`, 64). Read by `ACES_STRATEGY_ACES` only.
   uint32_t n_neighbours;
-  // κ of GP-UCB (paper: 5).
+  // κ of GP-UCB (paper: 5): finite and ≥ 0. Read by `ACES_STRATEGY_UCB`
+  // only.
   double kappa;
-  // Budget of acquisition evaluations of the inner optimiser (100).
+  // Budget of acquisition evaluations of the inner optimiser (100): at
+  // least 1. Read by every strategy (the model policy's search uses it
+  // too).
   uint32_t inner_evaluations;
-  // Uniform random trials before the model is used (paper: 5).
+  // Uniform random trials before the model is used (paper: 5): any value.
   uint32_t initial_random;
-  // An `aces_kernel`.
+  // An `aces_kernel`, 0 to 2.
   uint32_t kernel;
-  // An `aces_refit`.
+  // An `aces_refit`, 0 to 2.
   uint32_t refit;
-  // The period of `ACES_REFIT_EVERY`, in trials; ignored otherwise.
+  // The period of `ACES_REFIT_EVERY`, in trials: at least 1 with that
+  // refit, ignored otherwise.
   uint32_t refit_every;
   // 1: `hyperparameters` holds the initial (or, with `ACES_REFIT_FIXED`,
-  // the fixed) values; 0: defaults relative to the boxes.
+  // the fixed) values; 0: defaults relative to the boxes. No other value.
   uint32_t has_hyperparameters;
-  // See `has_hyperparameters`.
+  // See `has_hyperparameters`; read only when it is 1. The length scales
+  // of the `context_dim + param_dim` inputs, the signal and the noise
+  // variance all finite and positive, and no length scale so long
+  // against its box's width that 1/ℓ² underflows to 0.
   struct aces_gp_hyperparameters hyperparameters;
-  // Seed of every random stream: same seed, same run, bit for bit.
+  // Seed of every random stream: same seed, same run, bit for bit. Any
+  // value.
   uint64_t seed;
-  // An `aces_policy_type`: what `aces_policy` returns (the paper's:
-  // `ACES_POLICY_CREPS`).
+  // An `aces_policy_type`, 0 to 2: what `aces_policy` returns (the
+  // paper's: `ACES_POLICY_CREPS`).
   uint32_t policy;
   // Representers per evaluation of `ACES_STRATEGY_ACES_LOCAL` (default
-  // 10); its Thompson draws use min(`n_trial_points`, 25 × this)
-  // candidates. Validated always, used by that strategy only.
+  // 10): 1 to 64 and at most `n_trial_points`; its Thompson draws use
+  // min(`n_trial_points`, 25 × this) candidates. Read by that strategy
+  // only.
   uint32_t n_local_representers;
-  // CMA-ES runs of ES and ACES from uniform starts besides the one from
-  // the box centre, each with `inner_evaluations` (paper: 0).
+  // CMA-ES runs of entropy search, ACES and ACES_local from uniform
+  // starts besides the one from the box centre, each with
+  // `inner_evaluations` (paper: 0): at most 2^24 − 1. Read by those
+  // three strategies only.
   uint32_t inner_restarts;
-  // An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
+  // An `aces_hyperprior`, 0 or 1 (paper: `ACES_HYPERPRIOR_FLAT`).
   uint32_t hyperprior;
 } aces_config;
 
@@ -304,8 +333,9 @@ enum aces_status aces_new(const struct aces_config *config, struct aces_optimize
 // `opt` null or a live optimiser, not used afterwards.
 void aces_free(struct aces_optimizer *opt);
 
-// Chooses the next trial: context (`context_len` = `context_dim`) and
-// parameters (`params_len` = `param_dim`). Strategies that do not choose
+// Chooses the next trial: context (`context_len` must equal
+// `context_dim`, else `ACES_ERR_DIMENSION_MISMATCH`) and parameters
+// (`params_len` = `param_dim`). Strategies that do not choose
 // the context (random, UCB, entropy search) draw it uniformly. Refuses
 // with `ACES_ERR_CAPACITY_EXHAUSTED` when `capacity` trials were told (the
 // trial could not be told). On `ACES_OK` every value is finite and inside
@@ -319,8 +349,10 @@ enum aces_status aces_select(struct aces_optimizer *opt,
                              double *params,
                              size_t params_len);
 
-// Chooses parameters for the given context (from the environment); errors
-// as `aces_select`.
+// Chooses parameters for the given context (from the environment). The
+// context must be finite (`ACES_ERR_NON_FINITE`) and inside the context
+// box, bounds included (`ACES_ERR_OUT_OF_BOUNDS`); other errors as
+// `aces_select`.
 //
 // # Safety
 // As [`aces_select`].
@@ -331,8 +363,9 @@ enum aces_status aces_select_params(struct aces_optimizer *opt,
                                     size_t params_len);
 
 // Records the outcome of a trial: the reward observed at context and
-// parameters (both within their boxes, all finite). Every finite reward is
-// accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
+// parameters (both within their boxes, bounds included, else
+// `ACES_ERR_OUT_OF_BOUNDS`; all finite, else `ACES_ERR_NON_FINITE`, as is
+// a NaN or infinite reward). Every finite reward is accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
 // the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
 //
 // # Safety
@@ -382,6 +415,11 @@ size_t aces_failure_count(const struct aces_optimizer *opt);
 // hyperparameters first when they are due (its selections never use
 // them).
 // On `ACES_OK` the parameters are finite and inside the parameter box.
+// Refuses a context outside the context box (`ACES_ERR_OUT_OF_BOUNDS`; the
+// bounds themselves are inside) or not finite (`ACES_ERR_NON_FINITE`), a
+// `context_len` or `params_len` other than the configured dimensions
+// (`ACES_ERR_DIMENSION_MISMATCH`), and any read before the first trial
+// (`ACES_ERR_NO_OBSERVATIONS`); `params` is then unchanged.
 //
 // # Safety
 // As [`aces_select`].
@@ -405,7 +443,8 @@ enum aces_status aces_policy_kind(struct aces_optimizer *opt,
                                   size_t params_len);
 
 // The GP's posterior mean and variance of the reward at context and
-// parameters, in reward units: finite on `ACES_OK`, and
+// parameters (finite and inside their boxes, as for `aces_tell`), in
+// reward units: finite on `ACES_OK`, and
 // `ACES_ERR_NUMERICAL_FAILURE` when either exceeds DBL_MAX (the variance
 // of rewards of order 1e154 and above).
 //
@@ -441,7 +480,9 @@ enum aces_status aces_get_config(const struct aces_optimizer *opt, struct aces_c
 size_t aces_checkpoint_bytes(const struct aces_optimizer *opt);
 
 // Writes a checkpoint (versioned, little-endian, CRC-32) into `buf` and
-// its length into `*written` (when not null). The format is the same on
+// its length into `*written` (when not null). `len` must be at least
+// `aces_checkpoint_bytes(opt)` (`ACES_ERR_BUFFER_TOO_SMALL`, nothing
+// written). The format is the same on
 // every platform: a run saved on a robot continues on a PC and back.
 //
 // # Safety

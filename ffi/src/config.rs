@@ -116,6 +116,14 @@ pub struct aces_gp_hyperparameters {
 /// as `uint32_t` so that any value can be checked: `strategy` holds an
 /// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
 /// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`.
+///
+/// Each field's comment gives its valid range; `aces_config_validate`
+/// refuses a value outside it with `ACES_ERR_INVALID_CONFIG` and the
+/// field's name. A field the strategy does not read ("read by ..." below)
+/// is ignored, whatever its value, and does not change
+/// `aces_required_bytes`. Besides the per-field ranges, the storage the
+/// sizes imply must fit in a quarter of the address space (else the field
+/// driving the largest part is named, usually `capacity`).
 #[repr(C)]
 #[allow(non_camel_case_types)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -124,60 +132,81 @@ pub struct aces_config {
     pub context_dim: u32,
     /// Parameter dimension, 1 to `ACES_MAX_PARAM_DIM`.
     pub param_dim: u32,
-    /// Lower bounds of the context box (first `context_dim` used).
+    /// Lower bounds of the context box (first `context_dim` used, the rest
+    /// ignored): finite, each below its upper bound.
     pub context_lower: [f64; ACES_MAX_CONTEXT_DIM],
-    /// Upper bounds of the context box.
+    /// Upper bounds of the context box: finite, and the width upper −
+    /// lower finite and positive (any positive width: the model works in
+    /// unit-box coordinates).
     pub context_upper: [f64; ACES_MAX_CONTEXT_DIM],
-    /// Lower bounds of the parameter box (first `param_dim` used).
+    /// Lower bounds of the parameter box (first `param_dim` used), as
+    /// `context_lower`.
     pub param_lower: [f64; ACES_MAX_PARAM_DIM],
-    /// Upper bounds of the parameter box.
+    /// Upper bounds of the parameter box, as `context_upper`.
     pub param_upper: [f64; ACES_MAX_PARAM_DIM],
-    /// An `aces_strategy`.
+    /// An `aces_strategy`, 0 to 4.
     pub strategy: u32,
-    /// Maximum number of trials.
+    /// Maximum number of trials, at least 1.
     pub capacity: u32,
-    /// N_s, contexts in the set ACES averages over (paper: 100).
+    /// N_s, contexts in the set ACES averages over (paper: 100): 1 to
+    /// 2^24 − 2. Read by `ACES_STRATEGY_ACES` only.
     pub n_contexts: u32,
-    /// N_θ, representer points per context (paper: 20).
+    /// N_θ, representer points per context (paper: 20): 1 to 64 and at most
+    /// `n_trial_points`. Read by entropy search and ACES.
     pub n_representers: u32,
-    /// Uniform candidates per Thompson draw of a representer (paper: 500).
+    /// Uniform candidates per Thompson draw of a representer (paper: 500):
+    /// at least 1. Read by entropy search, ACES and ACES_local.
     pub n_trial_points: u32,
-    /// Joint posterior samples for the maximiser's distribution (paper: 1000).
+    /// Joint posterior samples for the maximiser's distribution (paper:
+    /// 1000): at least 1. Read by entropy search, ACES and ACES_local.
     pub n_samples: u32,
-    /// N_y, predictive-outcome quantiles per query (paper: 10).
+    /// N_y, predictive-outcome quantiles per query (paper: 10): at least 1.
+    /// Read by entropy search, ACES and ACES_local.
     pub n_outcomes: u32,
-    /// N_nn, nearest contexts ACES averages over (ACES_20: 20, ACES_1: 1).
+    /// N_nn, nearest contexts ACES averages over (ACES_20: 20, ACES_1: 1):
+    /// 1 to min(`n_contexts`, 64). Read by `ACES_STRATEGY_ACES` only.
     pub n_neighbours: u32,
-    /// κ of GP-UCB (paper: 5).
+    /// κ of GP-UCB (paper: 5): finite and ≥ 0. Read by `ACES_STRATEGY_UCB`
+    /// only.
     pub kappa: f64,
-    /// Budget of acquisition evaluations of the inner optimiser (100).
+    /// Budget of acquisition evaluations of the inner optimiser (100): at
+    /// least 1. Read by every strategy (the model policy's search uses it
+    /// too).
     pub inner_evaluations: u32,
-    /// Uniform random trials before the model is used (paper: 5).
+    /// Uniform random trials before the model is used (paper: 5): any value.
     pub initial_random: u32,
-    /// An `aces_kernel`.
+    /// An `aces_kernel`, 0 to 2.
     pub kernel: u32,
-    /// An `aces_refit`.
+    /// An `aces_refit`, 0 to 2.
     pub refit: u32,
-    /// The period of `ACES_REFIT_EVERY`, in trials; ignored otherwise.
+    /// The period of `ACES_REFIT_EVERY`, in trials: at least 1 with that
+    /// refit, ignored otherwise.
     pub refit_every: u32,
     /// 1: `hyperparameters` holds the initial (or, with `ACES_REFIT_FIXED`,
-    /// the fixed) values; 0: defaults relative to the boxes.
+    /// the fixed) values; 0: defaults relative to the boxes. No other value.
     pub has_hyperparameters: u32,
-    /// See `has_hyperparameters`.
+    /// See `has_hyperparameters`; read only when it is 1. The length scales
+    /// of the `context_dim + param_dim` inputs, the signal and the noise
+    /// variance all finite and positive, and no length scale so long
+    /// against its box's width that 1/ℓ² underflows to 0.
     pub hyperparameters: aces_gp_hyperparameters,
-    /// Seed of every random stream: same seed, same run, bit for bit.
+    /// Seed of every random stream: same seed, same run, bit for bit. Any
+    /// value.
     pub seed: u64,
-    /// An `aces_policy_type`: what `aces_policy` returns (the paper's:
-    /// `ACES_POLICY_CREPS`).
+    /// An `aces_policy_type`, 0 to 2: what `aces_policy` returns (the
+    /// paper's: `ACES_POLICY_CREPS`).
     pub policy: u32,
     /// Representers per evaluation of `ACES_STRATEGY_ACES_LOCAL` (default
-    /// 10); its Thompson draws use min(`n_trial_points`, 25 × this)
-    /// candidates. Validated always, used by that strategy only.
+    /// 10): 1 to 64 and at most `n_trial_points`; its Thompson draws use
+    /// min(`n_trial_points`, 25 × this) candidates. Read by that strategy
+    /// only.
     pub n_local_representers: u32,
-    /// CMA-ES runs of ES and ACES from uniform starts besides the one from
-    /// the box centre, each with `inner_evaluations` (paper: 0).
+    /// CMA-ES runs of entropy search, ACES and ACES_local from uniform
+    /// starts besides the one from the box centre, each with
+    /// `inner_evaluations` (paper: 0): at most 2^24 − 1. Read by those
+    /// three strategies only.
     pub inner_restarts: u32,
-    /// An `aces_hyperprior` (paper: `ACES_HYPERPRIOR_FLAT`).
+    /// An `aces_hyperprior`, 0 or 1 (paper: `ACES_HYPERPRIOR_FLAT`).
     pub hyperprior: u32,
 }
 

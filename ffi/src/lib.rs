@@ -448,8 +448,9 @@ pub unsafe extern "C" fn aces_free(opt: *mut aces_optimizer) {
     })
 }
 
-/// Chooses the next trial: context (`context_len` = `context_dim`) and
-/// parameters (`params_len` = `param_dim`). Strategies that do not choose
+/// Chooses the next trial: context (`context_len` must equal
+/// `context_dim`, else `ACES_ERR_DIMENSION_MISMATCH`) and parameters
+/// (`params_len` = `param_dim`). Strategies that do not choose
 /// the context (random, UCB, entropy search) draw it uniformly. Refuses
 /// with `ACES_ERR_CAPACITY_EXHAUSTED` when `capacity` trials were told (the
 /// trial could not be told). On `ACES_OK` every value is finite and inside
@@ -515,8 +516,10 @@ unsafe fn context_to_params(
     })
 }
 
-/// Chooses parameters for the given context (from the environment); errors
-/// as `aces_select`.
+/// Chooses parameters for the given context (from the environment). The
+/// context must be finite (`ACES_ERR_NON_FINITE`) and inside the context
+/// box, bounds included (`ACES_ERR_OUT_OF_BOUNDS`); other errors as
+/// `aces_select`.
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -537,8 +540,9 @@ pub unsafe extern "C" fn aces_select_params(
 }
 
 /// Records the outcome of a trial: the reward observed at context and
-/// parameters (both within their boxes, all finite). Every finite reward is
-/// accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
+/// parameters (both within their boxes, bounds included, else
+/// `ACES_ERR_OUT_OF_BOUNDS`; all finite, else `ACES_ERR_NON_FINITE`, as is
+/// a NaN or infinite reward). Every finite reward is accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
 /// the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
 ///
 /// # Safety
@@ -650,6 +654,11 @@ pub unsafe extern "C" fn aces_failure_count(opt: *const aces_optimizer) -> usize
 /// hyperparameters first when they are due (its selections never use
 /// them).
 /// On `ACES_OK` the parameters are finite and inside the parameter box.
+/// Refuses a context outside the context box (`ACES_ERR_OUT_OF_BOUNDS`; the
+/// bounds themselves are inside) or not finite (`ACES_ERR_NON_FINITE`), a
+/// `context_len` or `params_len` other than the configured dimensions
+/// (`ACES_ERR_DIMENSION_MISMATCH`), and any read before the first trial
+/// (`ACES_ERR_NO_OBSERVATIONS`); `params` is then unchanged.
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -693,7 +702,8 @@ pub unsafe extern "C" fn aces_policy_kind(
 }
 
 /// The GP's posterior mean and variance of the reward at context and
-/// parameters, in reward units: finite on `ACES_OK`, and
+/// parameters (finite and inside their boxes, as for `aces_tell`), in
+/// reward units: finite on `ACES_OK`, and
 /// `ACES_ERR_NUMERICAL_FAILURE` when either exceeds DBL_MAX (the variance
 /// of rewards of order 1e154 and above).
 ///
@@ -793,7 +803,9 @@ pub unsafe extern "C" fn aces_checkpoint_bytes(opt: *const aces_optimizer) -> us
 }
 
 /// Writes a checkpoint (versioned, little-endian, CRC-32) into `buf` and
-/// its length into `*written` (when not null). The format is the same on
+/// its length into `*written` (when not null). `len` must be at least
+/// `aces_checkpoint_bytes(opt)` (`ACES_ERR_BUFFER_TOO_SMALL`, nothing
+/// written). The format is the same on
 /// every platform: a run saved on a robot continues on a PC and back.
 ///
 /// # Safety
@@ -964,6 +976,77 @@ mod tests {
             valid > 10 && invalid > 10,
             "{valid} valid, {invalid} invalid"
         );
+    }
+
+    /// Six trials through `aces_new`, `aces_select` and `aces_tell`: the
+    /// bits of each selection.
+    fn selections(c: &aces_config) -> Vec<u64> {
+        let mut opt: *mut aces_optimizer = core::ptr::null_mut();
+        // SAFETY: valid pointers to a config and a writable handle.
+        assert_eq!(unsafe { aces_new(c, &mut opt) }, ACES_OK);
+        let mut bits = Vec::new();
+        for _ in 0..6 {
+            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+            // SAFETY: a live optimiser and arrays of the stated lengths.
+            let st = unsafe { aces_select(opt, s.as_mut_ptr(), 2, th.as_mut_ptr(), 2) };
+            assert_eq!(st, ACES_OK);
+            let reward = -(s[0] - th[0]).powi(2) - (s[1] - th[1]).powi(2);
+            // SAFETY: as above.
+            let st = unsafe { aces_tell(opt, s.as_ptr(), 2, th.as_ptr(), 2, reward) };
+            assert_eq!(st, ACES_OK);
+            bits.extend(s.iter().chain(&th).map(|v| v.to_bits()));
+        }
+        // SAFETY: made by aces_new, not used afterwards.
+        unsafe { aces_free(opt) };
+        bits
+    }
+
+    #[test]
+    fn fields_a_strategy_does_not_read_are_ignored_through_the_c_abi() {
+        let mut base = core::mem::MaybeUninit::<aces_config>::uninit();
+        // SAFETY: a valid pointer to writable memory for the struct.
+        assert_eq!(unsafe { aces_config_default(base.as_mut_ptr()) }, ACES_OK);
+        // SAFETY: initialised by the call above.
+        let mut base = unsafe { base.assume_init() };
+        // Small sets, so that six entropy-search selections are quick.
+        base.n_trial_points = 40;
+        base.n_samples = 50;
+        base.initial_random = 2;
+        for strategy in [0, 1, 2] {
+            let c = aces_config { strategy, ..base };
+            let mut unread = aces_config {
+                n_contexts: 0,
+                n_neighbours: 0,
+                n_local_representers: 0,
+                ..c
+            };
+            if strategy != 1 {
+                unread.kappa = f64::NAN;
+            }
+            if strategy != 2 {
+                unread.n_representers = 0;
+                unread.n_samples = 0;
+            }
+            let mut field: *const c_char = core::ptr::null();
+            // SAFETY: valid pointers to a config and a writable field.
+            assert_eq!(
+                unsafe { aces_config_validate(&unread, &mut field) },
+                ACES_OK
+            );
+            assert!(field.is_null(), "strategy {strategy}");
+            // SAFETY: valid pointers to configs.
+            let (a, b) = unsafe { (aces_required_bytes(&unread), aces_required_bytes(&c)) };
+            assert_eq!(a, b, "strategy {strategy}");
+            assert_eq!(selections(&unread), selections(&c), "strategy {strategy}");
+        }
+        // ACES reads its set: the same n_neighbours is refused there.
+        let aces = aces_config {
+            n_neighbours: 0,
+            ..base
+        };
+        // SAFETY: a valid pointer to a config.
+        let st = unsafe { aces_config_validate(&aces, core::ptr::null_mut()) };
+        assert_eq!(st, ACES_ERR_INVALID_CONFIG);
     }
 
     #[test]

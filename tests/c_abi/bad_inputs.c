@@ -96,10 +96,22 @@ int main(void) {
     report("config_validate policy=3", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "policy") == 0);
     CHECK_INIT("init policy=3", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
     bad = cfg;
+    bad.strategy = ACES_STRATEGY_ACES_LOCAL;
     bad.n_local_representers = 0;
     st = aces_config_validate(&bad, &field);
-    report("config_validate n_local_representers=0", st, ACES_ERR_INVALID_CONFIG,
+    report("config_validate ACES_local n_local_representers=0", st, ACES_ERR_INVALID_CONFIG,
            strcmp(field, "n_local_representers") == 0);
+    /* A field the strategy does not read is ignored: UCB reads neither the
+     * ACES set nor ACES_local's representers, and needs the same bytes. */
+    bad = cfg;
+    bad.strategy = ACES_STRATEGY_UCB;
+    other_cfg = bad;
+    bad.n_neighbours = 0;
+    bad.n_contexts = 0;
+    bad.n_local_representers = 0;
+    report("config_validate UCB n_neighbours=0 n_local_representers=0 ignored",
+           aces_config_validate(&bad, NULL), ACES_OK,
+           aces_required_bytes(&bad) == aces_required_bytes(&other_cfg));
     bad = cfg;
     bad.context_lower[0] = NAN;
     report("config_validate context_lower=NaN", aces_config_validate(&bad, NULL),

@@ -54,6 +54,13 @@ pub enum Hyperprior {
 }
 
 /// Everything that sizes and parameterises an [`super::Optimizer`].
+///
+/// A field the strategy does not read is ignored by [`Config::validate`],
+/// whatever its value: `n_contexts` and `n_neighbours` are read by `Aces`
+/// only; `n_trial_points`, `n_samples`, `n_outcomes` and `inner_restarts` by
+/// `EntropySearch`, `Aces` and `AcesLocal`; `n_representers` by
+/// `EntropySearch` and `Aces`; `n_local_representers` by `AcesLocal`;
+/// `kappa` by `Ucb`. The other fields are checked for every strategy.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
     pub context_dim: usize,
@@ -94,8 +101,8 @@ pub struct Config {
     /// What [`super::Optimizer::policy`] returns (the paper's: `Creps`).
     pub policy: PolicyKind,
     /// N_θ of `AcesLocal`, representers per evaluation (10); its Thompson
-    /// draws use [`Config::local_trial_points`]. Validated for every
-    /// strategy, used by `AcesLocal` only.
+    /// draws use [`Config::local_trial_points`]. Read (and validated) by
+    /// `AcesLocal` only.
     pub n_local_representers: usize,
     /// CMA-ES runs of ES, ACES and ACES_local besides the first one from the centre of
     /// the search box: each starts at a uniform draw in the box and has the
@@ -248,44 +255,69 @@ impl Config {
             "param_lower",
             "param_upper",
         )?;
-        let fields: [(bool, &'static str); 12] = [
-            (self.capacity >= 1, "capacity"),
+        // A field the strategy does not read is not checked (docs/algorithm.md
+        // §1.3): it does not size the buffer either (`aces_config` and
+        // `work_len` read it only for the strategies listed here), so
+        // `required_len` and `validate` still agree.
+        let s = self.strategy;
+        let set = s == Strategy::Aces;
+        let entropy = matches!(
+            s,
+            Strategy::EntropySearch | Strategy::Aces | Strategy::AcesLocal
+        );
+        let representers = matches!(s, Strategy::EntropySearch | Strategy::Aces);
+        let local = s == Strategy::AcesLocal;
+        let fields: [(bool, bool, &'static str); 12] = [
+            (true, self.capacity >= 1, "capacity"),
             (
+                set,
                 self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
                 "n_contexts",
             ),
-            (self.n_trial_points >= 1, "n_trial_points"),
+            (entropy, self.n_trial_points >= 1, "n_trial_points"),
             (
+                representers,
                 self.n_representers >= 1
                     && self.n_representers <= crate::acquisition::es::MAX_REPRESENTERS
                     && self.n_representers <= self.n_trial_points,
                 "n_representers",
             ),
             (
+                entropy,
                 self.n_samples >= 1
                     && self.n_samples as u64 <= crate::acquisition::aces::MAX_SAMPLES,
                 "n_samples",
             ),
-            (self.n_outcomes >= 1, "n_outcomes"),
+            (entropy, self.n_outcomes >= 1, "n_outcomes"),
             (
+                set,
                 self.n_neighbours >= 1
                     && self.n_neighbours <= self.n_contexts
                     && self.n_neighbours <= crate::acquisition::aces::MAX_SLOTS,
                 "n_neighbours",
             ),
-            (self.kappa.is_finite() && self.kappa >= 0.0, "kappa"),
-            (self.inner_evaluations >= 1, "inner_evaluations"),
-            (!matches!(self.refit, Refit::Every(0)), "refit"),
             (
+                s == Strategy::Ucb,
+                self.kappa.is_finite() && self.kappa >= 0.0,
+                "kappa",
+            ),
+            (true, self.inner_evaluations >= 1, "inner_evaluations"),
+            (true, !matches!(self.refit, Refit::Every(0)), "refit"),
+            (
+                local,
                 self.n_local_representers >= 1
                     && self.n_local_representers <= crate::acquisition::es::MAX_REPRESENTERS
                     && self.n_local_representers <= self.n_trial_points,
                 "n_local_representers",
             ),
-            (self.inner_restarts <= MAX_INNER_RESTARTS, "inner_restarts"),
+            (
+                entropy,
+                self.inner_restarts <= MAX_INNER_RESTARTS,
+                "inner_restarts",
+            ),
         ];
-        for (ok, name) in fields {
-            if !ok {
+        for (used, ok, name) in fields {
+            if used && !ok {
                 return Err(Error::InvalidConfig(name));
             }
         }

@@ -162,10 +162,18 @@ fn every_invalid_config_field_is_named() {
             },
             "n_neighbours",
         ),
-        (Config { kappa: -1.0, ..ok }, "kappa"),
+        (
+            Config {
+                kappa: -1.0,
+                strategy: Strategy::Ucb,
+                ..ok
+            },
+            "kappa",
+        ),
         (
             Config {
                 kappa: f64::NAN,
+                strategy: Strategy::Ucb,
                 ..ok
             },
             "kappa",
@@ -201,6 +209,7 @@ fn every_invalid_config_field_is_named() {
         (
             Config {
                 n_local_representers: 0,
+                strategy: Strategy::AcesLocal,
                 ..ok
             },
             "n_local_representers",
@@ -208,6 +217,7 @@ fn every_invalid_config_field_is_named() {
         (
             Config {
                 n_local_representers: 41,
+                strategy: Strategy::AcesLocal,
                 ..ok
             },
             "n_local_representers",
@@ -216,6 +226,7 @@ fn every_invalid_config_field_is_named() {
             Config {
                 n_local_representers: 65,
                 n_trial_points: 100,
+                strategy: Strategy::AcesLocal,
                 ..ok
             },
             "n_local_representers",
@@ -238,6 +249,68 @@ fn every_invalid_config_field_is_named() {
         Optimizer::new(&ok, &mut short),
         Err(Error::BufferTooSmall { .. })
     ));
+}
+
+#[test]
+fn fields_a_strategy_does_not_read_are_ignored_with_the_same_size_and_selections() {
+    // Each strategy's unread fields set to values validation would refuse
+    // for a strategy that reads them.
+    let unread = |c: Config| -> Config {
+        let mut u = c;
+        if c.strategy != Strategy::Aces {
+            u.n_contexts = 0;
+            u.n_neighbours = 0;
+        }
+        if !matches!(c.strategy, Strategy::EntropySearch | Strategy::Aces) {
+            u.n_representers = 0;
+        }
+        if matches!(c.strategy, Strategy::Random | Strategy::Ucb) {
+            u.n_trial_points = 0;
+            u.n_samples = 0;
+            u.n_outcomes = 0;
+            u.inner_restarts = MAX_INNER_RESTARTS + 1;
+        }
+        if c.strategy != Strategy::AcesLocal {
+            u.n_local_representers = 0;
+        }
+        if c.strategy != Strategy::Ucb {
+            u.kappa = f64::NAN;
+        }
+        u
+    };
+    for strategy in [
+        Strategy::Random,
+        Strategy::Ucb,
+        Strategy::EntropySearch,
+        Strategy::Aces,
+        Strategy::AcesLocal,
+    ] {
+        let c = small(strategy);
+        let u = unread(c);
+        assert_ne!(u, c, "{strategy:?}");
+        assert_eq!(u.validate(), Ok(()), "{strategy:?}");
+        assert_eq!(
+            Optimizer::required_len(&u),
+            Optimizer::required_len(&c),
+            "{strategy:?}"
+        );
+        assert_eq!(
+            with_optimizer(&u, |o| run(o, 7)),
+            with_optimizer(&c, |o| run(o, 7)),
+            "{strategy:?}"
+        );
+    }
+    // A field the strategy reads is still checked.
+    let ucb = Config {
+        kappa: f64::NAN,
+        ..small(Strategy::Ucb)
+    };
+    assert_eq!(ucb.validate(), Err(Error::InvalidConfig("kappa")));
+    let es = Config {
+        n_samples: 0,
+        ..small(Strategy::EntropySearch)
+    };
+    assert_eq!(es.validate(), Err(Error::InvalidConfig("n_samples")));
 }
 
 #[test]
