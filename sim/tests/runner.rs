@@ -21,7 +21,12 @@ struct AnalyticThrow {
     ctx: Bounds,
     par: Bounds,
     episodes: &'static AtomicUsize,
+    /// Throws with a larger τ never land (a failed trial).
     fail_above_tau: f64,
+    /// Throws with a larger τ crash the simulator (an error).
+    crash_above_tau: f64,
+    /// The last successful throw's "landing point".
+    last: Option<Vec<f64>>,
 }
 
 static UNCOUNTED: AtomicUsize = AtomicUsize::new(0);
@@ -34,6 +39,8 @@ impl AnalyticThrow {
             par: Bounds::new(vec![0.4, -half_pi], vec![2.0, half_pi]).unwrap(),
             episodes,
             fail_above_tau: f64::INFINITY,
+            crash_above_tau: f64::INFINITY,
+            last: None,
         }
     }
 
@@ -43,18 +50,24 @@ impl AnalyticThrow {
 }
 
 #[derive(Debug)]
-struct MissedGround;
+enum ThrowFault {
+    MissedGround,
+    Crash,
+}
 
-impl std::fmt::Display for MissedGround {
+impl std::fmt::Display for ThrowFault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("the ball never landed")
+        f.write_str(match self {
+            ThrowFault::MissedGround => "the ball never landed",
+            ThrowFault::Crash => "the simulator crashed",
+        })
     }
 }
 
-impl std::error::Error for MissedGround {}
+impl std::error::Error for ThrowFault {}
 
 impl Environment for AnalyticThrow {
-    type Error = MissedGround;
+    type Error = ThrowFault;
     fn description(&self) -> String {
         "analytic throw v1".into()
     }
@@ -64,14 +77,26 @@ impl Environment for AnalyticThrow {
     fn param_bounds(&self) -> &Bounds {
         &self.par
     }
-    fn run(&mut self, s: &[f64], p: &[f64]) -> Result<f64, MissedGround> {
+    fn run(&mut self, s: &[f64], p: &[f64]) -> Result<f64, ThrowFault> {
         self.episodes.fetch_add(1, Ordering::Relaxed);
+        self.last = None;
+        if p[0] > self.crash_above_tau {
+            return Err(ThrowFault::Crash);
+        }
         if p[0] > self.fail_above_tau {
-            return Err(MissedGround);
+            return Err(ThrowFault::MissedGround);
         }
         let tau = 0.4 + 0.6 * (s[0] - 1.0);
         let g0 = s[1].atan2(s[0]);
+        self.last = Some(vec![s[0] + p[0] - tau, s[1] + p[1] - g0]);
         Ok(-(p[0] - tau).powi(2) - (p[1] - g0).powi(2) + Self::optimum(s))
+    }
+    fn is_failed_trial(&self, error: &ThrowFault) -> bool {
+        matches!(error, ThrowFault::MissedGround)
+    }
+    /// The "landing": the target shifted by the θ error.
+    fn outcome_point(&self) -> Option<Vec<f64>> {
+        self.last.clone()
     }
 }
 
@@ -86,6 +111,7 @@ struct NearestBest {
     ctx: Bounds,
     par: Bounds,
     trials: Vec<(Vec<f64>, Vec<f64>, f64)>,
+    failures: usize,
     prior: bool,
     prior_outside: bool,
     capacity: usize,
@@ -102,10 +128,18 @@ impl Learner for NearestBest {
         Ok(())
     }
     fn tell(&mut self, c: &[f64], p: &[f64], r: f64) -> Result<(), aces::Error> {
-        if self.trials.len() == self.capacity {
+        if self.trials.len() + self.failures == self.capacity {
             return Err(aces::Error::CapacityExhausted);
         }
         self.trials.push((c.to_vec(), p.to_vec(), r));
+        Ok(())
+    }
+    /// A failed trial counts against the capacity; the policy never plays it.
+    fn tell_failure(&mut self, _c: &[f64], _p: &[f64]) -> Result<(), aces::Error> {
+        if self.trials.len() + self.failures == self.capacity {
+            return Err(aces::Error::CapacityExhausted);
+        }
+        self.failures += 1;
         Ok(())
     }
     fn policy(&mut self, _: Readout, c: &[f64], p: &mut [f64]) -> Result<(), aces::Error> {
@@ -162,6 +196,7 @@ impl LearnerFactory for Factory {
             ctx: spec.context_bounds.clone(),
             par: spec.param_bounds.clone(),
             trials: Vec::new(),
+            failures: 0,
             prior: self.prior,
             prior_outside: self.prior_outside,
             capacity: match self.short {
@@ -237,15 +272,25 @@ fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
         "selected_contexts.csv",
         "timing.csv",
         "summary.md",
-        "learning_curves-creps.svg",
-        "regret_curves-creps.svg",
-        "learning_curves-model.svg",
-        "regret_curves-model.svg",
-        "learning_curves-creps-model.svg",
-        "regret_curves-creps-model.svg",
-        "selected_contexts.svg",
+        "landings.csv",
+        "learning_curves-creps",
+        "regret_curves-creps",
+        "learning_curves-model",
+        "regret_curves-model",
+        "learning_curves-creps-model",
+        "regret_curves-creps-model",
+        "selected_contexts",
+        "landing_map-creps",
+        "landing_map-model",
+        "landing_map-creps-model",
     ] {
-        assert!(out.join(name).is_file(), "{name}");
+        if name.contains('.') {
+            assert!(out.join(name).is_file(), "{name}");
+        } else {
+            for ext in ["svg", "png"] {
+                assert!(out.join(format!("{name}.{ext}")).is_file(), "{name}.{ext}");
+            }
+        }
     }
     // No policy before the first trial: evaluations after episodes 10, 20,
     // 25, each with the three readouts.
@@ -265,14 +310,27 @@ fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
     );
     let trials = csv_rows(&out.join("selected_contexts.csv"));
     assert_eq!(trials.len(), 3 * 4 * 25);
-    assert!(trials.iter().all(|r| r.len() == 3 + 2 + 2 + 1));
+    assert!(
+        trials
+            .iter()
+            .all(|r| r.len() == 3 + 2 + 2 + 2 && r[8] == "0")
+    );
+    // The last evaluation's landings: every readout at the 16 test contexts.
+    let landings = csv_rows(&out.join("landings.csv"));
+    assert_eq!(landings.len(), 3 * 4 * 3 * 16);
+    assert!(
+        landings
+            .iter()
+            .all(|r| r[3] == "25" && r.len() == 4 + 2 + 2)
+    );
     let summary = fs::read_to_string(out.join("summary.md")).unwrap();
     let rows: Vec<&str> = summary
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| Method"))
         .collect();
-    // One table per readout, one row per method.
-    assert_eq!(rows.len(), 3 * 3);
+    // One table per readout and the failed trials, one row per method.
+    assert_eq!(rows.len(), 3 * 3 + 3);
+    assert!(summary.contains("| Random | 100 | 0 | 0 |"), "{summary}");
     assert!(rows[2].starts_with("| ACES_1 | 4 | "), "{}", rows[2]);
     assert_eq!(report.summary, summary);
     fs::remove_dir_all(&out).unwrap();
@@ -471,20 +529,64 @@ fn a_policy_outside_the_parameter_box_is_refused_before_the_environment_runs() {
 }
 
 #[test]
-fn an_environment_failure_is_reported_with_its_trial() {
+fn an_environment_error_is_reported_with_its_trial() {
     let out = scratch("envfail");
-    let failing = || -> Result<AnalyticThrow, BoxError> {
+    let crashing = || -> Result<AnalyticThrow, BoxError> {
         let mut env = AnalyticThrow::new(&UNCOUNTED);
-        env.fail_above_tau = 1.9;
+        env.crash_above_tau = 1.9;
         Ok(env)
     };
-    let err = pipeline::run(&settings(&out, 0..1, 1), &failing, &PLAIN).unwrap_err();
+    let err = pipeline::run(&settings(&out, 0..1, 1), &crashing, &PLAIN).unwrap_err();
     let text = err.to_string();
     // The dense search for the optima reaches τ = 2 first.
     assert!(
-        text.contains("never landed") && text.contains("parameters [2.0"),
+        text.contains("simulator crashed") && text.contains("parameters [2.0"),
         "{text}"
     );
+    fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn failed_trials_are_told_as_failures_counted_and_the_runs_go_on() {
+    let out = scratch("failedtrials");
+    // Throws with τ > 1.5 never land: about a third of the random trials.
+    let failing = || -> Result<AnalyticThrow, BoxError> {
+        let mut env = AnalyticThrow::new(&UNCOUNTED);
+        env.fail_above_tau = 1.5;
+        Ok(env)
+    };
+    let report = pipeline::run(&settings(&out, 0..2, 1), &failing, &PLAIN).unwrap();
+    assert_eq!(report.runs, 3 * 2);
+    let trials = csv_rows(&out.join("selected_contexts.csv"));
+    assert_eq!(trials.len(), 3 * 2 * 25);
+    let failed: Vec<&Vec<String>> = trials.iter().filter(|r| r[8] == "1").collect();
+    assert!(
+        !failed.is_empty() && failed.len() < trials.len() / 2,
+        "{}",
+        failed.len()
+    );
+    for row in &trials {
+        let tau: f64 = row[5].parse().unwrap();
+        // Failed exactly when τ > 1.5, and then without a reward.
+        assert_eq!(row[8] == "1", tau > 1.5, "{row:?}");
+        assert_eq!(row[7].is_empty(), tau > 1.5, "{row:?}");
+    }
+    // The summary counts them per method.
+    let summary = fs::read_to_string(out.join("summary.md")).unwrap();
+    for method in ["Random", "BO-CPS-UCB", "ACES_1"] {
+        let n = failed.iter().filter(|r| r[0] == method).count();
+        let runs = (0..2)
+            .filter(|run| {
+                failed
+                    .iter()
+                    .any(|r| r[0] == method && r[1] == run.to_string())
+            })
+            .count();
+        assert!(
+            summary.contains(&format!("| {method} | 50 | {n} | {runs} |")),
+            "{method}: {summary}"
+        );
+    }
     fs::remove_dir_all(&out).unwrap();
 }
 

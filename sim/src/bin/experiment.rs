@@ -6,6 +6,7 @@
 //!            [--run-range A..B] [--threads N] [--inner-restarts N]
 //!            [--hyperprior flat|log-normal] [--resume] [--quiet]
 //! experiment merge --out DIR PART_DIR...
+//! experiment plot DIR
 //! ```
 //!
 //! Default: 5 runs × 50 episodes into `results/`; `--full` is the paper's 20
@@ -26,6 +27,7 @@ fn main() -> ExitCode {
     let start = Instant::now();
     let result = match &cli.command {
         Some(Command::Merge(args)) => pipeline::merge(&args.parts, &args.out),
+        Some(Command::Plot(args)) => pipeline::replot(&args.dir),
         None => cli.run.settings().and_then(|settings| {
             let learners = EngineLearners {
                 inner_restarts: cli.run.inner_restarts,
@@ -37,7 +39,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(report) => {
-            println!("{}", report.summary);
+            if !report.summary.is_empty() {
+                println!("{}", report.summary);
+            }
             for file in &report.files {
                 println!("wrote {}", file.display());
             }

@@ -1,7 +1,8 @@
 //! The command line of the `experiment` binary.
 //!
 //! `experiment [OPTIONS]` runs (part of) the experiment into `--out`;
-//! `experiment merge --out DIR PART...` joins the parts of a split one.
+//! `experiment merge --out DIR PART...` joins the parts of a split one;
+//! `experiment plot DIR` redraws a results directory's figures.
 
 use std::ops::Range;
 use std::path::PathBuf;
@@ -18,7 +19,7 @@ use super::runner::Protocol;
 #[derive(Parser, Debug, PartialEq)]
 #[command(
     name = "experiment",
-    about = "The ACES paper's experiment: methods × runs × episodes, CSV, SVG plots and a summary",
+    about = "The ACES paper's experiment: methods × runs × episodes, CSV, SVG and PNG plots and a summary",
     args_conflicts_with_subcommands = true
 )]
 pub struct Cli {
@@ -32,6 +33,15 @@ pub struct Cli {
 pub enum Command {
     /// Join the run files of the parts of a split experiment and report on them.
     Merge(MergeArgs),
+    /// Redraw the figures (SVG and PNG) of a results directory from its
+    /// files; only the curves if it keeps no per-run files.
+    Plot(PlotArgs),
+}
+
+#[derive(Args, Debug, PartialEq)]
+pub struct PlotArgs {
+    /// The results directory (an experiment's --out).
+    pub dir: PathBuf,
 }
 
 #[derive(Args, Debug, PartialEq)]
@@ -282,5 +292,17 @@ mod tests {
         );
         assert!(parse(&["merge", "--out", "all"]).is_err());
         assert!(parse(&["--runs", "3", "merge", "--out", "all", "a"]).is_err());
+    }
+
+    #[test]
+    fn plot_takes_one_results_directory() {
+        let cli = parse(&["plot", "sim/figures/full"]).unwrap();
+        assert_eq!(
+            cli.command,
+            Some(Command::Plot(PlotArgs {
+                dir: "sim/figures/full".into()
+            }))
+        );
+        assert!(parse(&["plot"]).is_err());
     }
 }

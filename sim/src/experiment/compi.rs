@@ -132,6 +132,8 @@ impl Environment for Compi {
                 Ok(distance_term + velocity_term)
             }
             _ => {
+                // A failed throw leaves no landing to report or reuse.
+                self.last = None;
                 let outcome = self
                     .inner
                     .throw(&[s0, s1], &[t0, t1])
@@ -140,6 +142,20 @@ impl Environment for Compi {
                 Ok(outcome.reward)
             }
         }
+    }
+
+    /// A ball that never lands and a simulation that blows up are failed
+    /// trials; bad inputs and model errors are not.
+    fn is_failed_trial(&self, error: &CompiError) -> bool {
+        matches!(
+            error,
+            CompiError::Throw(ThrowError::NeverLanded { .. } | ThrowError::Unstable { .. })
+        )
+    }
+
+    /// The landing point b of the last throw.
+    fn outcome_point(&self) -> Option<Vec<f64>> {
+        self.last.map(|(_, landing)| landing.point.to_vec())
     }
 }
 
@@ -174,6 +190,38 @@ mod tests {
         }
         // A target outside the box is still refused.
         assert!(env.run(&[0.5, 0.0], &theta).is_err());
+    }
+
+    #[test]
+    fn only_throws_that_never_land_or_blow_up_are_failed_trials() {
+        let env = Compi::paper().unwrap();
+        let failed = [
+            ThrowError::NeverLanded { time_limit: 5.0 },
+            ThrowError::Unstable {
+                time: 0.3,
+                reason: "non-finite state".into(),
+            },
+        ];
+        for e in failed {
+            assert!(env.is_failed_trial(&CompiError::Throw(e)));
+        }
+        assert!(!env.is_failed_trial(&CompiError::Throw(ThrowError::NonFinite("parameters"))));
+        assert!(!env.is_failed_trial(&CompiError::Dimension {
+            context: 1,
+            params: 2
+        }));
+    }
+
+    #[test]
+    fn the_outcome_point_is_the_last_landing_and_none_after_a_failure() {
+        let mut env = Compi::paper().unwrap();
+        assert_eq!(env.outcome_point(), None);
+        let mut direct = ThrowEnvironment::compi().unwrap();
+        let landing = direct.throw(&[1.7, 0.2], &[1.1, 0.3]).unwrap().landing;
+        env.run(&[1.7, 0.2], &[1.1, 0.3]).unwrap();
+        assert_eq!(env.outcome_point(), Some(landing.point.to_vec()));
+        assert!(env.run(&[1.7, 0.2], &[f64::NAN, 0.3]).is_err());
+        assert_eq!(env.outcome_point(), None);
     }
 
     #[test]

@@ -57,6 +57,9 @@ impl Learner for EngineLearner<'_> {
     fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), aces::Error> {
         self.0.tell(context, params, reward)
     }
+    fn tell_failure(&mut self, context: &[f64], params: &[f64]) -> Result<(), aces::Error> {
+        self.0.tell_failure(context, params)
+    }
     fn policy(
         &mut self,
         readout: Readout,

@@ -106,25 +106,65 @@ pub trait Environment {
     fn draw_context(&mut self, rng: &mut Rng, context: &mut [f64]) {
         self.context_bounds().sample(rng, context);
     }
+
+    /// Whether `error`, returned by `run`, is a failed trial: the episode
+    /// ran and went wrong (a ball that never landed, a simulation that blew
+    /// up) rather than being refused for its inputs or its set-up. A failed
+    /// trial is told to the learner as such and the run goes on; any other
+    /// error ends the run. No error is a failed trial by default.
+    fn is_failed_trial(&self, error: &Self::Error) -> bool {
+        let _ = error;
+        false
+    }
+
+    /// Where the last successful episode ended, in context coordinates
+    /// (the throw's landing point b against its target s), if the task has
+    /// such a point; read right after `run` for the landing map.
+    fn outcome_point(&self) -> Option<Vec<f64>> {
+        None
+    }
 }
 
-/// Runs one episode and wraps a failure with its inputs.
+/// What one episode gave: a finite reward, or a failed trial and why.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum Episode {
+    Reward(f64),
+    Failed(String),
+}
+
+/// Runs one trial: a non-finite reward (a state that blew up) or an error
+/// the environment calls a failed trial is [`Episode::Failed`]; any other
+/// error is wrapped with its inputs.
+pub(crate) fn run_trial<E: Environment>(
+    env: &mut E,
+    context: &[f64],
+    params: &[f64],
+) -> Result<Episode, ExperimentError> {
+    match env.run(context, params) {
+        Ok(reward) if reward.is_finite() => Ok(Episode::Reward(reward)),
+        Ok(reward) => Ok(Episode::Failed(format!("non-finite reward {reward}"))),
+        Err(e) if env.is_failed_trial(&e) => Ok(Episode::Failed(e.to_string())),
+        Err(source) => Err(ExperimentError::Environment {
+            context: context.to_vec(),
+            params: params.to_vec(),
+            source: Box::new(source),
+        }),
+    }
+}
+
+/// Runs one episode that must give a reward (a test throw of the
+/// evaluation, whose regret needs one): a failed trial is an error too.
 pub(crate) fn run_episode<E: Environment>(
     env: &mut E,
     context: &[f64],
     params: &[f64],
 ) -> Result<f64, ExperimentError> {
-    match env.run(context, params) {
-        Ok(reward) if reward.is_finite() => Ok(reward),
-        Ok(reward) => Err(ExperimentError::Environment {
+    match run_trial(env, context, params)? {
+        Episode::Reward(reward) => Ok(reward),
+        Episode::Failed(reason) => Err(ExperimentError::Environment {
             context: context.to_vec(),
             params: params.to_vec(),
-            source: format!("non-finite reward {reward}").into(),
-        }),
-        Err(source) => Err(ExperimentError::Environment {
-            context: context.to_vec(),
-            params: params.to_vec(),
-            source: Box::new(source),
+            source: reason.into(),
         }),
     }
 }

@@ -93,9 +93,25 @@ pub struct Evaluation {
     pub max_regret: f64,
 }
 
+/// Where the policy's throw at one test context ended (the environment's
+/// [`Environment::outcome_point`]), for the landing map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LandingPoint {
+    pub readout: Readout,
+    /// Trials told before the evaluation.
+    pub episode: usize,
+    /// The test context (the target).
+    pub target: Vec<f64>,
+    /// Where the throw landed, in context coordinates.
+    pub point: Vec<f64>,
+}
+
 /// Evaluates the learner's policy at every test context, once per readout
-/// (in [`Readout::ALL`] order). Empty if the learner has no policy yet
-/// (`NoObservations`, before the first trial).
+/// (in [`Readout::ALL`] order), and puts where each throw ended into
+/// `landings` (cleared first; empty for an environment without outcome
+/// points). Empty if the learner has no policy yet (`NoObservations`,
+/// before the first trial). A test throw that fails is an error: its
+/// regret has no value.
 pub fn evaluate<E: Environment>(
     env: &mut E,
     learner: &mut dyn Learner,
@@ -103,17 +119,23 @@ pub fn evaluate<E: Environment>(
     method: Method,
     run: usize,
     episode: usize,
+    landings: &mut Vec<LandingPoint>,
 ) -> Result<Vec<Evaluation>, ExperimentError> {
+    landings.clear();
     let mut evaluations = Vec::with_capacity(Readout::ALL.len());
     for readout in Readout::ALL {
-        match evaluate_readout(env, learner, readout, tests, method, run, episode)? {
+        match evaluate_readout(env, learner, readout, tests, method, run, episode, landings)? {
             Some(e) => evaluations.push(e),
-            None => return Ok(Vec::new()),
+            None => {
+                landings.clear();
+                return Ok(Vec::new());
+            }
         }
     }
     Ok(evaluations)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn evaluate_readout<E: Environment>(
     env: &mut E,
     learner: &mut dyn Learner,
@@ -122,6 +144,7 @@ fn evaluate_readout<E: Environment>(
     method: Method,
     run: usize,
     episode: usize,
+    landings: &mut Vec<LandingPoint>,
 ) -> Result<Option<Evaluation>, ExperimentError> {
     let mut params = vec![0.0; env.param_bounds().dim()];
     let (mut reward_sum, mut regret_sum, mut max_regret) = (0.0, 0.0, f64::NEG_INFINITY);
@@ -140,6 +163,14 @@ fn evaluate_readout<E: Environment>(
         }
         check_proposal(env, method, run, episode, context, &params)?;
         let reward = run_episode(env, context, &params)?;
+        if let Some(point) = env.outcome_point() {
+            landings.push(LandingPoint {
+                readout,
+                episode,
+                target: context.clone(),
+                point,
+            });
+        }
         let regret = optimum.reward - reward;
         reward_sum += reward;
         regret_sum += regret;

@@ -150,6 +150,9 @@ pub trait Learner {
     /// Records the reward of a trial.
     fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), aces::Error>;
 
+    /// Records a trial that gave no reward (the environment's failed trial).
+    fn tell_failure(&mut self, context: &[f64], params: &[f64]) -> Result<(), aces::Error>;
+
     /// The upper-level policy's parameters for a context, read as `readout`
     /// says. May fail with `NoObservations` before the first trial; the
     /// runner then skips the evaluation at episode 0. Reading a policy must

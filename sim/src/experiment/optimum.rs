@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use super::environment::{Bounds, Environment, run_episode};
+use super::environment::{Bounds, Environment, Episode, run_trial};
 use super::error::{BoxError, ExperimentError, csv_at, io_at};
 
 /// Dense search: a full grid of `grid` points per dimension (box corners
@@ -87,6 +87,19 @@ fn grid_points(lower: &[f64], upper: &[f64], n: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The reward of θ in the dense search; a failed trial counts as −∞, so
+/// that it is never the optimum.
+fn reward_or_worst<E: Environment>(
+    env: &mut E,
+    context: &[f64],
+    params: &[f64],
+) -> Result<f64, ExperimentError> {
+    Ok(match run_trial(env, context, params)? {
+        Episode::Reward(reward) => reward,
+        Episode::Failed(_) => f64::NEG_INFINITY,
+    })
+}
+
 /// The first best of `rewards` (ties keep the earlier point, so the result
 /// does not depend on evaluation order).
 fn first_best(points: &[Vec<f64>], rewards: impl Iterator<Item = f64>, best: &mut Optimum) {
@@ -120,7 +133,7 @@ fn refine<E: Environment>(
         let points = grid_points(&lower, &upper, search.refine_grid);
         let rewards = points
             .iter()
-            .map(|p| run_episode(env, context, p))
+            .map(|p| reward_or_worst(env, context, p))
             .collect::<Result<Vec<_>, _>>()?;
         first_best(&points, rewards.into_iter(), &mut best);
         for i in 0..bounds.dim() {
@@ -149,7 +162,7 @@ pub fn search_optimum<E: Environment>(
     let points = grid_points(bounds.lower(), bounds.upper(), search.grid);
     let rewards = points
         .iter()
-        .map(|p| run_episode(env, context, p))
+        .map(|p| reward_or_worst(env, context, p))
         .collect::<Result<Vec<_>, _>>()?;
     let mut best = unset(bounds.dim());
     first_best(&points, rewards.into_iter(), &mut best);
@@ -183,7 +196,7 @@ where
             let env = env.as_mut().map_err(|e| setup(e))?;
             contexts
                 .iter()
-                .map(|c| run_episode(env, c, p))
+                .map(|c| reward_or_worst(env, c, p))
                 .collect::<Result<Vec<_>, _>>()
         })
         .collect::<Result<Vec<_>, _>>()?;

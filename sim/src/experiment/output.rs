@@ -4,15 +4,19 @@
 //!   search and bounds; parts of a split experiment must agree on it to be
 //!   merged;
 //! - `runs/evaluations-<method>-<run>.csv`, `runs/trials-<method>-<run>.csv`,
-//!   `runs/timing-<method>-<run>.csv`: one run's results;
+//!   `runs/landings-<method>-<run>.csv`, `runs/timing-<method>-<run>.csv`:
+//!   one run's results;
 //! - `evaluations.csv` (method, run, policy, episode, mean_reward,
 //!   mean_regret, max_regret): one row per run, evaluation point and policy
 //!   readout, the means over the test contexts;
-//! - `selected_contexts.csv` (method, run, episode, s0.., theta0.., reward):
-//!   every trial;
+//! - `selected_contexts.csv` (method, run, episode, s0.., theta0.., reward,
+//!   failed): every trial; a failed trial (a throw that never landed or
+//!   blew up) has `failed` 1 and no reward;
+//! - `landings.csv` (method, run, policy, episode, s0.., b0..): where the
+//!   throws of each run's last evaluation landed, per test context s;
 //! - `timing.csv` (method, run, seconds) and `timing.md`: wall time, the
 //!   only files that differ between repeats;
-//! - `summary.md` and the SVG figures (see `plot`).
+//! - `summary.md` and the figures, SVG and PNG (see `plot`).
 //!
 //! Numbers are written in Rust's shortest round-trip form, so a file read
 //! back gives the same bits and a report made from files equals one made
@@ -23,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 use super::environment::Bounds;
 use super::error::{ExperimentError, csv_at, io_at};
-use super::evaluation::Evaluation;
+use super::evaluation::{Evaluation, LandingPoint};
 use super::learner::Method;
 use super::optimum::OptimumSearch;
 use super::runner::{Protocol, RunRecord, Trial};
@@ -32,6 +36,7 @@ pub const PROTOCOL_FILE: &str = "protocol.csv";
 pub const RUNS_DIR: &str = "runs";
 pub const EVALUATIONS_FILE: &str = "evaluations.csv";
 pub const CONTEXTS_FILE: &str = "selected_contexts.csv";
+pub const LANDINGS_FILE: &str = "landings.csv";
 pub const TIMING_FILE: &str = "timing.csv";
 pub const SUMMARY_FILE: &str = "summary.md";
 pub const TIMING_SUMMARY_FILE: &str = "timing.md";
@@ -164,7 +169,7 @@ impl ExperimentInfo {
 }
 
 /// The kinds of per-run files.
-pub(crate) const RUN_FILE_KINDS: [&str; 3] = ["evaluations", "trials", "timing"];
+pub(crate) const RUN_FILE_KINDS: [&str; 4] = ["evaluations", "trials", "landings", "timing"];
 
 pub(crate) fn run_file(dir: &Path, kind: &str, method: Method, run: usize) -> PathBuf {
     dir.join(format!("{kind}-{}-{run:04}.csv", method.slug()))
@@ -175,7 +180,26 @@ fn trials_header(context_dim: usize, param_dim: usize) -> Vec<String> {
     h.extend((0..context_dim).map(|i| format!("s{i}")));
     h.extend((0..param_dim).map(|i| format!("theta{i}")));
     h.push("reward".into());
+    h.push("failed".into());
     h
+}
+
+fn landings_header(context_dim: usize) -> Vec<String> {
+    let mut h = strings(&["method", "run", "policy", "episode"]);
+    h.extend((0..context_dim).map(|i| format!("s{i}")));
+    h.extend((0..context_dim).map(|i| format!("b{i}")));
+    h
+}
+
+fn landing_row(method: Method, run: usize, l: &LandingPoint) -> Vec<String> {
+    let mut row = vec![
+        method.name().to_string(),
+        run.to_string(),
+        l.readout.slug().to_string(),
+        l.episode.to_string(),
+    ];
+    row.extend(l.target.iter().chain(&l.point).map(f64::to_string));
+    row
 }
 
 fn evaluation_row(method: Method, run: usize, e: &Evaluation) -> [String; 7] {
@@ -197,7 +221,8 @@ fn trial_row(method: Method, run: usize, t: &Trial) -> Vec<String> {
         t.episode.to_string(),
     ];
     row.extend(t.context.iter().chain(&t.params).map(f64::to_string));
-    row.push(t.reward.to_string());
+    row.push(t.reward.map_or(String::new(), |r| r.to_string()));
+    row.push(u8::from(t.reward.is_none()).to_string());
     row
 }
 
@@ -242,6 +267,11 @@ pub fn write_run(
         &run_file(runs_dir, "trials", m, r),
         &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
         record.trials.iter().map(|t| trial_row(m, r, t)),
+    )?;
+    write_rows(
+        &run_file(runs_dir, "landings", m, r),
+        &landings_header(info.context_bounds.dim()),
+        record.landings.iter().map(|l| landing_row(m, r, l)),
     )?;
     write_rows(
         &run_file(runs_dir, "timing", m, r),
@@ -308,14 +338,34 @@ fn read_run(
     let mut trials = Vec::new();
     for row in read_rows(&path, &trials_header(cd, pd))? {
         check_owner(&path, &row, method, run)?;
-        let values: Vec<f64> = (3..row.len())
+        let values: Vec<f64> = (3..3 + cd + pd)
             .map(|i| parse(&path, "trial value", &row[i]))
             .collect::<Result<_, _>>()?;
+        let (reward, failed) = (&row[3 + cd + pd], &row[4 + cd + pd]);
+        let reward = match failed {
+            "0" => Some(parse(&path, "reward", reward)?),
+            "1" if reward.is_empty() => None,
+            _ => return Err(format_error(&path, "a failed trial has no reward")),
+        };
         trials.push(Trial {
             episode: parse(&path, "episode", &row[2])?,
             context: values[..cd].to_vec(),
-            params: values[cd..cd + pd].to_vec(),
-            reward: values[cd + pd],
+            params: values[cd..].to_vec(),
+            reward,
+        });
+    }
+    let path = run_file(runs_dir, "landings", method, run);
+    let mut landings = Vec::new();
+    for row in read_rows(&path, &landings_header(cd))? {
+        check_owner(&path, &row, method, run)?;
+        let values: Vec<f64> = (4..4 + 2 * cd)
+            .map(|i| parse(&path, "landing value", &row[i]))
+            .collect::<Result<_, _>>()?;
+        landings.push(LandingPoint {
+            readout: parse(&path, "policy", &row[2])?,
+            episode: parse(&path, "episode", &row[3])?,
+            target: values[..cd].to_vec(),
+            point: values[cd..].to_vec(),
         });
     }
     let path = run_file(runs_dir, "timing", method, run);
@@ -329,6 +379,7 @@ fn read_run(
         run,
         evaluations,
         trials,
+        landings,
         seconds: parse(&path, "seconds", &row[2])?,
     })
 }
@@ -372,7 +423,40 @@ pub fn read_runs(
         .collect()
 }
 
-/// Writes the three all-runs files into `dir`.
+/// The runs of the all-runs `evaluations.csv` in `dir`, evaluations only
+/// (no trials, landings or times): enough to re-plot the curves of a
+/// directory that keeps no per-run files.
+pub fn read_evaluations(dir: &Path) -> Result<Vec<RunRecord>, ExperimentError> {
+    let path = dir.join(EVALUATIONS_FILE);
+    let mut records: Vec<RunRecord> = Vec::new();
+    for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
+        let method: Method = parse(&path, "method", &row[0])?;
+        let run: usize = parse(&path, "run", &row[1])?;
+        let evaluation = Evaluation {
+            readout: parse(&path, "policy", &row[2])?,
+            episode: parse(&path, "episode", &row[3])?,
+            mean_reward: parse(&path, "mean_reward", &row[4])?,
+            mean_regret: parse(&path, "mean_regret", &row[5])?,
+            max_regret: parse(&path, "max_regret", &row[6])?,
+        };
+        match records.last_mut() {
+            Some(last) if (last.method, last.run) == (method, run) => {
+                last.evaluations.push(evaluation)
+            }
+            _ => records.push(RunRecord {
+                method,
+                run,
+                evaluations: vec![evaluation],
+                trials: Vec::new(),
+                landings: Vec::new(),
+                seconds: 0.0,
+            }),
+        }
+    }
+    Ok(records)
+}
+
+/// Writes the four all-runs files into `dir`.
 pub fn write_combined(
     dir: &Path,
     info: &ExperimentInfo,
@@ -393,6 +477,15 @@ pub fn write_combined(
         records
             .iter()
             .flat_map(|rec| rec.trials.iter().map(|t| trial_row(rec.method, rec.run, t))),
+    )?;
+    write_rows(
+        &dir.join(LANDINGS_FILE),
+        &landings_header(info.context_bounds.dim()),
+        records.iter().flat_map(|rec| {
+            rec.landings
+                .iter()
+                .map(|l| landing_row(rec.method, rec.run, l))
+        }),
     )?;
     write_rows(
         &dir.join(TIMING_FILE),
@@ -467,9 +560,24 @@ pub(crate) mod tests {
                     episode: e,
                     context: vec![1.0 + 0.1 * e as f64, -0.3],
                     params: vec![1.0 / 3.0, x],
-                    reward: -(e as f64).sqrt(),
+                    // The second trial failed.
+                    reward: (e != 2).then(|| -(e as f64).sqrt()),
                 })
                 .collect(),
+            landings: vec![
+                LandingPoint {
+                    readout: Readout::Creps,
+                    episode: 10,
+                    target: vec![1.1875, -0.75],
+                    point: vec![1.2 + x / 10.0, -0.7],
+                },
+                LandingPoint {
+                    readout: Readout::Model,
+                    episode: 10,
+                    target: vec![1.1875, -0.75],
+                    point: vec![1.19, -0.76 + x / 100.0],
+                },
+            ],
             seconds: 0.25,
         }
     }
@@ -533,8 +641,40 @@ pub(crate) mod tests {
         assert_eq!(text.lines().count(), 1 + 6);
         assert_eq!(
             text.lines().next().unwrap(),
-            "method,run,episode,s0,s1,theta0,theta1,reward"
+            "method,run,episode,s0,s1,theta0,theta1,reward,failed"
         );
+        let failed: Vec<&str> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.rsplit(',').next().unwrap())
+            .collect();
+        assert_eq!(failed, ["0", "1", "0", "0", "1", "0"]);
+        assert!(text.lines().nth(2).unwrap().ends_with(",,1"));
+        let text = fs::read_to_string(dir.join(LANDINGS_FILE)).unwrap();
+        assert_eq!(text.lines().count(), 1 + 4);
+        assert_eq!(
+            text.lines().next().unwrap(),
+            "method,run,policy,episode,s0,s1,b0,b1"
+        );
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_combined_evaluations_read_back_as_runs_without_trials() {
+        let dir = scratch_dir("readevals");
+        let records = vec![
+            record(Method::Random, 0),
+            record(Method::Random, 1),
+            record(Method::Aces1, 0),
+        ];
+        write_combined(&dir, &info(), &records).unwrap();
+        let back = read_evaluations(&dir).unwrap();
+        assert_eq!(back.len(), 3);
+        for (b, r) in back.iter().zip(&records) {
+            assert_eq!((b.method, b.run), (r.method, r.run));
+            assert_eq!(b.evaluations, r.evaluations);
+            assert!(b.trials.is_empty() && b.landings.is_empty());
+        }
         fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -547,7 +687,7 @@ pub(crate) mod tests {
             run_file(&dir, "evaluations", Method::Random, 5),
         )
         .unwrap();
-        for kind in ["trials", "timing"] {
+        for kind in ["trials", "landings", "timing"] {
             fs::copy(
                 run_file(&dir, kind, Method::Random, 2),
                 run_file(&dir, kind, Method::Random, 5),

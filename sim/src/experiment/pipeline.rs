@@ -1,6 +1,6 @@
-//! The three things the binary does: run (part of) an experiment into a
-//! directory, report on a directory, and merge the directories of a split
-//! experiment. A report is made from the files alone, so a merged experiment
+//! The things the binary does: run (part of) an experiment into a
+//! directory, report on a directory, merge the directories of a split
+//! experiment, and re-plot a directory's curves from its `evaluations.csv`. A report is made from the files alone, so a merged experiment
 //! reports exactly as an unsplit one.
 
 use std::fs;
@@ -16,7 +16,7 @@ use super::learner::{LearnerFactory, Method};
 use super::optimum::OptimumSearch;
 use super::output::{
     ExperimentInfo, PROTOCOL_FILE, RUN_FILE_KINDS, RUNS_DIR, SUMMARY_FILE, TIMING_SUMMARY_FILE,
-    list_runs, read_runs, run_file, write_combined, write_run,
+    list_runs, read_evaluations, read_runs, run_file, write_combined, write_run,
 };
 use super::plot::write_plots;
 use super::runner::{run_experiment, tasks};
@@ -165,6 +165,26 @@ pub fn report(dir: &Path) -> Result<Report, ExperimentError> {
     Ok(Report {
         runs: records.len(),
         summary,
+        files,
+    })
+}
+
+/// Redraws the figures of `dir` from its files, changing no result: from
+/// the per-run files if `dir` has them (every figure), else from
+/// `protocol.csv` and `evaluations.csv` alone (the learning and regret
+/// curves), as kept for the long protocols.
+pub fn replot(dir: &Path) -> Result<Report, ExperimentError> {
+    let info = ExperimentInfo::read(dir)?;
+    let runs_dir = dir.join(RUNS_DIR);
+    let records = if runs_dir.is_dir() {
+        read_runs(&runs_dir, &info)?
+    } else {
+        read_evaluations(dir)?
+    };
+    let files = write_plots(dir, &info, &records)?;
+    Ok(Report {
+        runs: records.len(),
+        summary: String::new(),
         files,
     })
 }

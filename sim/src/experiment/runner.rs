@@ -11,9 +11,9 @@ use aces::random::Rng;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 
-use super::environment::{Environment, run_episode};
+use super::environment::{Environment, Episode, run_trial};
 use super::error::{BoxError, ExperimentError};
-use super::evaluation::{Evaluation, TestSet, evaluate};
+use super::evaluation::{Evaluation, LandingPoint, TestSet, evaluate};
 use super::learner::{Learner, LearnerFactory, LearnerSpec, Method};
 
 /// Runs, episodes, evaluation spacing, seed and test grid of an experiment.
@@ -83,7 +83,8 @@ pub struct Trial {
     pub episode: usize,
     pub context: Vec<f64>,
     pub params: Vec<f64>,
-    pub reward: f64,
+    /// None for a failed trial (told to the learner as such).
+    pub reward: Option<f64>,
 }
 
 /// Everything one run of one method produced.
@@ -93,6 +94,9 @@ pub struct RunRecord {
     pub run: usize,
     pub evaluations: Vec<Evaluation>,
     pub trials: Vec<Trial>,
+    /// Where the throws of the last evaluation ended, every readout and test
+    /// context (empty for an environment without outcome points).
+    pub landings: Vec<LandingPoint>,
     /// Wall time of the run; the only value that differs between repeats.
     pub seconds: f64,
 }
@@ -140,7 +144,16 @@ pub fn run_one<E: Environment>(
         source,
     };
     let mut evaluations = Vec::new();
-    evaluations.extend(evaluate(env, learner, tests, method, run, 0)?);
+    let (mut landings, mut current) = (Vec::new(), Vec::new());
+    evaluations.extend(evaluate(
+        env,
+        learner,
+        tests,
+        method,
+        run,
+        0,
+        &mut landings,
+    )?);
     let mut trials = Vec::with_capacity(protocol.episodes);
     for episode in 1..=protocol.episodes {
         if method.is_active() {
@@ -151,10 +164,13 @@ pub fn run_one<E: Environment>(
         }
         .map_err(|e| learner_error(episode, e))?;
         check_proposal(env, method, run, episode, &context, &params)?;
-        let reward = run_episode(env, &context, &params)?;
-        learner
-            .tell(&context, &params, reward)
-            .map_err(|e| learner_error(episode, e))?;
+        let reward = match run_trial(env, &context, &params)? {
+            Episode::Reward(reward) => learner
+                .tell(&context, &params, reward)
+                .map(|()| Some(reward)),
+            Episode::Failed(_) => learner.tell_failure(&context, &params).map(|()| None),
+        }
+        .map_err(|e| learner_error(episode, e))?;
         trials.push(Trial {
             episode,
             context: context.clone(),
@@ -162,7 +178,11 @@ pub fn run_one<E: Environment>(
             reward,
         });
         if protocol.is_evaluation_point(episode) {
-            evaluations.extend(evaluate(env, learner, tests, method, run, episode)?);
+            let made = evaluate(env, learner, tests, method, run, episode, &mut current)?;
+            if !made.is_empty() {
+                std::mem::swap(&mut landings, &mut current);
+            }
+            evaluations.extend(made);
         }
         progress.inc(1);
     }
@@ -171,6 +191,7 @@ pub fn run_one<E: Environment>(
         run,
         evaluations,
         trials,
+        landings,
         seconds: start.elapsed().as_secs_f64(),
     })
 }

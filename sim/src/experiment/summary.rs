@@ -183,6 +183,39 @@ fn readout_table(info: &ExperimentInfo, records: &[RunRecord], readout: Readout)
     s
 }
 
+/// Trials and failed trials (a throw that never landed or blew up) of
+/// `method`, over all runs.
+pub fn failed_trials(records: &[RunRecord], method: Method) -> (usize, usize) {
+    records
+        .iter()
+        .filter(|r| r.method == method)
+        .flat_map(|r| &r.trials)
+        .fold((0, 0), |(all, failed), t| {
+            (all + 1, failed + usize::from(t.reward.is_none()))
+        })
+}
+
+/// Per method: trials and failed trials, told to the learner as failures.
+fn failure_table(records: &[RunRecord]) -> String {
+    let mut s = String::from(
+        "## Failed trials\n\nThrows that never landed or blew up, told to the learner as failed \
+         trials (`Optimizer::tell_failure`).\n\n| Method | Trials | Failed trials | Runs with a \
+         failure |\n|---|---|---|---|\n",
+    );
+    for method in methods_in(records) {
+        let (all, failed) = failed_trials(records, method);
+        let runs = records
+            .iter()
+            .filter(|r| r.method == method && r.trials.iter().any(|t| t.reward.is_none()))
+            .count();
+        s.push_str(&format!(
+            "| {} | {all} | {failed} | {runs} |\n",
+            method.name()
+        ));
+    }
+    s
+}
+
 fn with_error((mean, se): (f64, Option<f64>)) -> String {
     match se {
         Some(se) => format!("{mean:.4} ± {se:.4}"),
@@ -226,9 +259,10 @@ pub fn markdown(info: &ExperimentInfo, records: &[RunRecord]) -> String {
          (the area under its regret curve per evaluation), then mean ± s.e. over runs. \
          Boundary share: fraction of the selected contexts (all runs, all episodes) within \
          {:.0} % of a side's width of the context box's edge; uniform contexts give \
-         {uniform:.3}. The readouts are of the same runs: only the policy differs.\n",
+         {uniform:.3}. The readouts are of the same runs: only the policy differs.\n\n",
         BOUNDARY_FRACTION * 100.0
     ));
+    s.push_str(&failure_table(records));
     s
 }
 
@@ -324,7 +358,7 @@ mod tests {
                 episode: i + 1,
                 context: c.to_vec(),
                 params: vec![1.0, 0.0],
-                reward: 0.0,
+                reward: Some(0.0),
             })
             .collect();
         assert_eq!(
@@ -387,5 +421,8 @@ mod tests {
             rows[1]
         );
         assert!(md.contains("uniform contexts give 0.360"));
+        // Each test record's second trial failed.
+        assert!(md.contains("| Random | 3 | 1 | 1 |"), "{md}");
+        assert!(md.contains("| ACES_20 | 6 | 2 | 2 |"), "{md}");
     }
 }
