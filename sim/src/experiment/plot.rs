@@ -355,6 +355,7 @@ impl Figure for Contexts<'_> {
                 .y_desc(if two_d { "s1" } else { "episode" })
                 .label_style((FONT, 12))
                 .axis_desc_style((FONT, 14))
+                .light_line_style(BLACK.mix(0.04))
                 .draw()
                 .map_err(text)?;
             let of_method = || records.iter().filter(move |r| r.method == method);
@@ -433,7 +434,7 @@ impl Figure for Landings<'_> {
             .max()
             .unwrap_or(0);
         let title = format!(
-            "Test targets (+) and where the policy's throws land after {episode} episodes \
+            "Test targets (×) and where the policy's throws land after {episode} episodes \
              (policy: {}), all runs",
             self.readout.name()
         );
@@ -469,6 +470,7 @@ impl Figure for Landings<'_> {
                 .y_desc("y (m), s1")
                 .label_style((FONT, 12))
                 .axis_desc_style((FONT, 14))
+                .light_line_style(BLACK.mix(0.04))
                 .draw()
                 .map_err(text)?;
             chart
