@@ -273,6 +273,7 @@ fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
         "timing.csv",
         "summary.md",
         "landings.csv",
+        "optimum_landings.csv",
         "learning_curves-creps",
         "regret_curves-creps",
         "learning_curves-model",
@@ -323,6 +324,17 @@ fn a_run_writes_every_file_with_one_row_per_evaluation_point_and_trial() {
             .iter()
             .all(|r| r[3] == "25" && r.len() == 4 + 2 + 2)
     );
+    // The optimum's landing at each test context; for the analytic throw its
+    // θ error is below the dense search's spacing, so it lands on target.
+    let optima = csv_rows(&out.join("optimum_landings.csv"));
+    assert_eq!(optima.len(), 16);
+    for row in &optima {
+        let v: Vec<f64> = row.iter().map(|x| x.parse().unwrap()).collect();
+        assert!(
+            (v[0] - v[2]).abs() < 0.01 && (v[1] - v[3]).abs() < 0.01,
+            "{row:?}"
+        );
+    }
     let summary = fs::read_to_string(out.join("summary.md")).unwrap();
     let rows: Vec<&str> = summary
         .lines()
@@ -424,7 +436,8 @@ fn resume_runs_only_the_missing_runs_and_gives_the_same_files() {
     s.methods = settings(&resumed, 0..2, 2).methods;
     s.resume = true;
     pipeline::run(&s, &counted, &PLAIN).unwrap();
-    assert_eq!(COUNT.load(Ordering::Relaxed) - before, 4 * per_run);
+    // Besides the runs, one throw of each test context's optimum.
+    assert_eq!(COUNT.load(Ordering::Relaxed) - before, 4 * per_run + 16);
     assert_eq!(result_files(&whole), result_files(&resumed));
     for d in [whole, resumed] {
         fs::remove_dir_all(d).unwrap();

@@ -77,6 +77,33 @@ impl TestSet {
     }
 }
 
+/// Where the dense search's best throw for a test context lands (its
+/// [`Environment::outcome_point`]): the target and the landing point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptimumLanding {
+    pub target: Vec<f64>,
+    pub point: Vec<f64>,
+}
+
+/// Throws each test context's optimum once and returns where the throws
+/// land; empty for an environment without outcome points.
+pub fn optimum_landings<E: Environment>(
+    env: &mut E,
+    tests: &TestSet,
+) -> Result<Vec<OptimumLanding>, ExperimentError> {
+    let mut landings = Vec::new();
+    for (context, optimum) in tests.contexts.iter().zip(&tests.optima) {
+        run_episode(env, context, &optimum.params)?;
+        if let Some(point) = env.outcome_point() {
+            landings.push(OptimumLanding {
+                target: context.clone(),
+                point,
+            });
+        }
+    }
+    Ok(landings)
+}
+
 /// One offline evaluation of a run's policy, read one way.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Evaluation {

@@ -22,7 +22,7 @@ pub mod summary;
 
 pub use environment::{Bounds, Environment};
 pub use error::{BoxError, ExperimentError};
-pub use evaluation::{Evaluation, LandingPoint, TestSet};
+pub use evaluation::{Evaluation, LandingPoint, OptimumLanding, TestSet};
 pub use learner::{Learner, LearnerFactory, LearnerSpec, Method, Readout};
 pub use optimum::{Optimum, OptimumSearch};
 pub use output::ExperimentInfo;

@@ -14,6 +14,8 @@
 //!   blew up) has `failed` 1 and no reward;
 //! - `landings.csv` (method, run, policy, episode, s0.., b0..): where the
 //!   throws of each run's last evaluation landed, per test context s;
+//! - `optimum_landings.csv` (s0.., b0..): where the dense search's best
+//!   throw for each test context lands;
 //! - `timing.csv` (method, run, seconds) and `timing.md`: wall time, the
 //!   only files that differ between repeats;
 //! - `summary.md` and the figures, SVG and PNG (see `plot`).
@@ -27,7 +29,7 @@ use std::path::{Path, PathBuf};
 
 use super::environment::Bounds;
 use super::error::{ExperimentError, csv_at, io_at};
-use super::evaluation::{Evaluation, LandingPoint};
+use super::evaluation::{Evaluation, LandingPoint, OptimumLanding};
 use super::learner::Method;
 use super::optimum::OptimumSearch;
 use super::runner::{Protocol, RunRecord, Trial};
@@ -37,6 +39,7 @@ pub const RUNS_DIR: &str = "runs";
 pub const EVALUATIONS_FILE: &str = "evaluations.csv";
 pub const CONTEXTS_FILE: &str = "selected_contexts.csv";
 pub const LANDINGS_FILE: &str = "landings.csv";
+pub const OPTIMUM_LANDINGS_FILE: &str = "optimum_landings.csv";
 pub const TIMING_FILE: &str = "timing.csv";
 pub const SUMMARY_FILE: &str = "summary.md";
 pub const TIMING_SUMMARY_FILE: &str = "timing.md";
@@ -423,6 +426,52 @@ pub fn read_runs(
         .collect()
 }
 
+fn optimum_landings_header(context_dim: usize) -> Vec<String> {
+    let mut h: Vec<String> = (0..context_dim).map(|i| format!("s{i}")).collect();
+    h.extend((0..context_dim).map(|i| format!("b{i}")));
+    h
+}
+
+/// Writes `optimum_landings.csv` into `dir`.
+pub fn write_optimum_landings(
+    dir: &Path,
+    info: &ExperimentInfo,
+    landings: &[OptimumLanding],
+) -> Result<(), ExperimentError> {
+    write_rows(
+        &dir.join(OPTIMUM_LANDINGS_FILE),
+        &optimum_landings_header(info.context_bounds.dim()),
+        landings
+            .iter()
+            .map(|l| l.target.iter().chain(&l.point).map(f64::to_string)),
+    )
+}
+
+/// The optima's landings of `dir`, empty if it has no such file (a
+/// directory made before they were recorded).
+pub fn read_optimum_landings(
+    dir: &Path,
+    info: &ExperimentInfo,
+) -> Result<Vec<OptimumLanding>, ExperimentError> {
+    let path = dir.join(OPTIMUM_LANDINGS_FILE);
+    if !path.is_file() {
+        return Ok(Vec::new());
+    }
+    let cd = info.context_bounds.dim();
+    read_rows(&path, &optimum_landings_header(cd))?
+        .iter()
+        .map(|row| {
+            let values: Vec<f64> = (0..2 * cd)
+                .map(|i| parse(&path, "landing value", &row[i]))
+                .collect::<Result<_, _>>()?;
+            Ok(OptimumLanding {
+                target: values[..cd].to_vec(),
+                point: values[cd..].to_vec(),
+            })
+        })
+        .collect()
+}
+
 /// The runs of the all-runs `evaluations.csv` in `dir`, evaluations only
 /// (no trials, landings or times): enough to re-plot the curves of a
 /// directory that keeps no per-run files.
@@ -675,6 +724,25 @@ pub(crate) mod tests {
             assert_eq!(b.evaluations, r.evaluations);
             assert!(b.trials.is_empty() && b.landings.is_empty());
         }
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn optimum_landings_round_trip_and_a_missing_file_reads_as_none() {
+        let dir = scratch_dir("optlandings");
+        assert!(read_optimum_landings(&dir, &info()).unwrap().is_empty());
+        let landings = vec![
+            OptimumLanding {
+                target: vec![1.1875, -0.75],
+                point: vec![1.0 / 3.0, -0.2],
+            },
+            OptimumLanding {
+                target: vec![2.3125, 0.75],
+                point: vec![1.9, 0.3],
+            },
+        ];
+        write_optimum_landings(&dir, &info(), &landings).unwrap();
+        assert_eq!(read_optimum_landings(&dir, &info()).unwrap(), landings);
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -11,12 +11,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::environment::Environment;
 use super::error::{BoxError, ExperimentError, io_at};
-use super::evaluation::TestSet;
+use super::evaluation::{TestSet, optimum_landings};
 use super::learner::{LearnerFactory, Method};
 use super::optimum::OptimumSearch;
 use super::output::{
-    ExperimentInfo, PROTOCOL_FILE, RUN_FILE_KINDS, RUNS_DIR, SUMMARY_FILE, TIMING_SUMMARY_FILE,
-    list_runs, read_evaluations, read_runs, run_file, write_combined, write_run,
+    ExperimentInfo, OPTIMUM_LANDINGS_FILE, PROTOCOL_FILE, RUN_FILE_KINDS, RUNS_DIR, SUMMARY_FILE,
+    TIMING_SUMMARY_FILE, list_runs, read_evaluations, read_optimum_landings, read_runs, run_file,
+    write_combined, write_optimum_landings, write_run,
 };
 use super::plot::write_plots;
 use super::runner::{run_experiment, tasks};
@@ -114,6 +115,9 @@ where
             &settings.search,
             Some(&cache),
         )?;
+        let mut env = make_env().map_err(ExperimentError::EnvironmentSetup)?;
+        write_optimum_landings(out, &info, &optimum_landings(&mut env, &tests)?)?;
+        drop(env);
         let mut todo = tasks(&settings.methods, settings.runs.clone());
         if settings.resume {
             todo.retain(|&(m, r)| {
@@ -154,7 +158,8 @@ pub fn report(dir: &Path) -> Result<Report, ExperimentError> {
     let info = ExperimentInfo::read(dir)?;
     let records = read_runs(&dir.join(RUNS_DIR), &info)?;
     write_combined(dir, &info, &records)?;
-    let mut files = write_plots(dir, &info, &records)?;
+    let optima = read_optimum_landings(dir, &info)?;
+    let mut files = write_plots(dir, &info, &records, &optima)?;
     let summary = markdown(&info, &records);
     let path = dir.join(SUMMARY_FILE);
     fs::write(&path, &summary).map_err(io_at(&path))?;
@@ -181,7 +186,8 @@ pub fn replot(dir: &Path) -> Result<Report, ExperimentError> {
     } else {
         read_evaluations(dir)?
     };
-    let files = write_plots(dir, &info, &records)?;
+    let optima = read_optimum_landings(dir, &info)?;
+    let files = write_plots(dir, &info, &records, &optima)?;
     Ok(Report {
         runs: records.len(),
         summary: String::new(),
@@ -216,6 +222,13 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, ExperimentError> 
     }
     let out_runs = out.join(RUNS_DIR);
     fs::create_dir_all(&out_runs).map_err(io_at(&out_runs))?;
+    // The parts share the environment and the test set, so their optima
+    // land alike; the first part's file stands for all.
+    let optima = first.join(OPTIMUM_LANDINGS_FILE);
+    if optima.is_file() {
+        let dst = out.join(OPTIMUM_LANDINGS_FILE);
+        fs::copy(&optima, &dst).map_err(io_at(&dst))?;
+    }
     for dir in inputs {
         let runs_dir = dir.join(RUNS_DIR);
         for (method, run) in list_runs(&runs_dir)? {

@@ -13,6 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::error::ExperimentError;
+use super::evaluation::OptimumLanding;
 use super::learner::{Method, Readout};
 use super::output::ExperimentInfo;
 use super::runner::RunRecord;
@@ -380,13 +381,15 @@ impl Figure for Contexts<'_> {
 }
 
 /// A top view of the target area per method: the context box, the test
-/// targets (black crosses) and where the last evaluation's throws landed
-/// in every run (dots, joined to their target), policy read as `readout`.
+/// targets (black crosses), where the dense search's best throws land
+/// (black rings) and where the last evaluation's throws landed in every
+/// run (dots, joined to their target), policy read as `readout`.
 /// Two-dimensional contexts only.
 struct Landings<'a> {
     info: &'a ExperimentInfo,
     records: &'a [RunRecord],
     readout: Readout,
+    optima: &'a [OptimumLanding],
 }
 
 impl Landings<'_> {
@@ -402,12 +405,17 @@ impl Landings<'_> {
     fn ranges(&self) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
         let b = &self.info.context_bounds;
         let (mut lo, mut hi) = ([b.lower()[0], b.lower()[1]], [b.upper()[0], b.upper()[1]]);
-        for l in self.records.iter().flat_map(|r| &r.landings) {
-            if l.readout == self.readout {
-                for i in 0..2 {
-                    lo[i] = lo[i].min(l.point[i]);
-                    hi[i] = hi[i].max(l.point[i]);
-                }
+        let points = self
+            .records
+            .iter()
+            .flat_map(|r| &r.landings)
+            .filter(|l| l.readout == self.readout)
+            .map(|l| &l.point)
+            .chain(self.optima.iter().map(|o| &o.point));
+        for p in points {
+            for i in 0..2 {
+                lo[i] = lo[i].min(p[i]);
+                hi[i] = hi[i].max(p[i]);
             }
         }
         let pad = |i: usize| 0.05 * (hi[i] - lo[i]);
@@ -433,11 +441,14 @@ impl Figure for Landings<'_> {
             .map(|l| l.episode)
             .max()
             .unwrap_or(0);
-        let title = format!(
+        let mut title = format!(
             "Test targets (×) and where the policy's throws land after {episode} episodes \
              (policy: {}), all runs",
             self.readout.name()
         );
+        if !self.optima.is_empty() {
+            title.push_str("; rings: the dense search's best throws");
+        }
         let (top, body) = root.split_vertically(40);
         top.draw(&Text::new(
             title,
@@ -493,6 +504,13 @@ impl Figure for Landings<'_> {
                         .map(|l| Circle::new((l.point[0], l.point[1]), 3, c.mix(0.8).filled())),
                 )
                 .map_err(text)?;
+            chart
+                .draw_series(
+                    self.optima
+                        .iter()
+                        .map(|o| Circle::new((o.point[0], o.point[1]), 5, BLACK.stroke_width(2))),
+                )
+                .map_err(text)?;
             let mut targets: Vec<[u64; 2]> = self
                 .points(method)
                 .map(|l| [l.target[0].to_bits(), l.target[1].to_bits()])
@@ -522,6 +540,7 @@ pub fn write_plots(
     dir: &Path,
     info: &ExperimentInfo,
     records: &[RunRecord],
+    optima: &[OptimumLanding],
 ) -> Result<Vec<PathBuf>, ExperimentError> {
     let episodes = info.protocol.episodes;
     let readouts = readouts_in(records);
@@ -572,6 +591,7 @@ pub fn write_plots(
                 info,
                 records,
                 readout,
+                optima,
             };
             if records
                 .iter()
@@ -598,7 +618,11 @@ mod tests {
             .into_iter()
             .flat_map(|m| (0..3).map(move |r| record(m, r)))
             .collect();
-        let paths = write_plots(&dir, &info(), &recs).unwrap();
+        let optima = [OptimumLanding {
+            target: vec![1.1875, -0.75],
+            point: vec![1.15, -0.3],
+        }];
+        let paths = write_plots(&dir, &info(), &recs, &optima).unwrap();
         // Learning and regret curves of the two readouts present, the
         // contexts and the landing maps of the two readouts: 7 figures.
         assert_eq!(paths.len(), 14);
@@ -624,8 +648,8 @@ mod tests {
         // 3 methods × 3 runs × 3 trials blue, plus 3 trials of each representative run red.
         assert_eq!(contexts.matches("<circle").count(), 27 + 9);
         let landings = std::fs::read_to_string(&paths[10]).unwrap();
-        // One C-REPS landing per run of each method.
-        assert_eq!(landings.matches("<circle").count(), 9);
+        // One C-REPS landing per run of each method, one optimum per panel.
+        assert_eq!(landings.matches("<circle").count(), 9 + 3);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
