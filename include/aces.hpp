@@ -112,7 +112,8 @@ class Optimizer {
     std::size_t trial_count() const noexcept { return aces_trial_count(opt_); }
     std::size_t failure_count() const noexcept { return aces_failure_count(opt_); }
 
-    // The configured upper-level policy's parameters for a context.
+    // The configured upper-level policy's parameters for a context; a context
+    // outside the box throws Error(ACES_ERR_OUT_OF_BOUNDS) (ranges: aces.h).
     template <class Context, class Params>
     void policy(const Context& context, Params& params) {
         check(aces_policy(opt_, std::data(context), std::size(context), std::data(params),
