@@ -871,6 +871,37 @@ mod tests {
         }
     }
 
+    #[test]
+    fn fields_the_strategy_does_not_read_round_trip_bit_for_bit_and_must_match() {
+        // UCB reads neither the ACES set nor ACES_local's representers.
+        let c = Config {
+            strategy: Strategy::Ucb,
+            n_contexts: 0,
+            n_neighbours: 0,
+            n_local_representers: 0,
+            n_samples: 0,
+            ..small_config(9)
+        };
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut a = Optimizer::new(&c, &mut m).unwrap();
+        run(&mut a, 6);
+        let checkpoint = save(&a);
+        let mut mb = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut b = Optimizer::load(&c, &mut mb, &checkpoint).unwrap();
+        assert_eq!(save(&b), checkpoint);
+        assert_eq!(run(&mut a, 4), run(&mut b, 4));
+        // They are part of the configuration a checkpoint belongs to: a
+        // different unread value is another configuration.
+        let other = Config {
+            n_neighbours: 3,
+            ..c
+        };
+        assert_eq!(
+            load_fresh(&other, &checkpoint),
+            Err(Error::CheckpointMismatch)
+        );
+    }
+
     /// As [`run`], a trial with θ > 1.5 failing (told by `tell_failure`).
     fn run_failing(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
         let mut bits = Vec::new();

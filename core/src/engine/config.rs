@@ -61,6 +61,8 @@ pub enum Hyperprior {
 /// `EntropySearch`, `Aces` and `AcesLocal`; `n_representers` by
 /// `EntropySearch` and `Aces`; `n_local_representers` by `AcesLocal`;
 /// `kappa` by `Ucb`. The other fields are checked for every strategy.
+/// Unread fields still belong to the configuration: a checkpoint loads
+/// only into a bit-for-bit equal one, those fields included.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
     pub context_dim: usize,
