@@ -197,7 +197,7 @@ fn aces_config(c: &Config) -> Option<AcesConfig> {
         n_samples: c.n_samples,
         n_outcomes: c.n_outcomes,
         n_neighbours: 1,
-        threads: c.threads,
+        threads: 1,
     };
     match c.strategy {
         Strategy::Random | Strategy::Ucb => None,
@@ -205,6 +205,7 @@ fn aces_config(c: &Config) -> Option<AcesConfig> {
         Strategy::Aces => Some(AcesConfig {
             n_contexts: c.n_contexts,
             n_neighbours: c.n_neighbours,
+            threads: c.threads,
             ..one
         }),
         Strategy::AcesLocal => Some(AcesConfig {
