@@ -37,6 +37,8 @@
 //! scan.
 
 use super::linalg::{cholesky_with_jitter, dot, forward_solve};
+use crate::MAX_DIM;
+use crate::linalg::dots;
 use crate::random::Rng;
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
@@ -200,7 +202,18 @@ pub(crate) fn whiten_representers<P: Posterior>(
 ) -> Result<(), Error> {
     let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
     let core = split_core(sizes, core);
-    for i in 0..n {
+    // Four representers per pass over the factor (the same bits as one).
+    let quads = if cap > 0 { n / 4 } else { 0 };
+    for q in 0..quads {
+        let r: [&[f64]; 4] =
+            core::array::from_fn(|k| &core.reps[(4 * q + k) * d..(4 * q + k + 1) * d]);
+        let (w01, w23) = wr[4 * q * cap..4 * (q + 1) * cap].split_at_mut(2 * cap);
+        let (w0, w1) = w01.split_at_mut(cap);
+        let (w2, w3) = w23.split_at_mut(cap);
+        let means = posterior.whiten4(r, [w0, w1, w2, w3])?;
+        core.mean[4 * q..4 * (q + 1)].copy_from_slice(&means);
+    }
+    for i in 4 * quads..n {
         let r = &core.reps[i * d..(i + 1) * d];
         core.mean[i] = posterior.whiten(r, &mut wr[i * cap..(i + 1) * cap])?;
     }
@@ -353,9 +366,26 @@ pub(crate) fn value<P: Posterior>(
     let (beta, rest) = rest.split_at_mut(n);
     let counts = &mut rest[..ny * n];
     let v = query.var + posterior.noise_variance();
-    for i in 0..n {
-        let k = posterior.prior_covariance(&reps[i * d..(i + 1) * d], query.x)
-            - dot(&wr[i * cap..i * cap + nobs], &query.w[..nobs]);
+    // k = cov(f_R, f(x_q)) = k(r_i, x_q) − w(r_i)·w(x_q), four at a time
+    // from normalised inputs (the same bits as one by one).
+    let uq = posterior.normalise(query.x);
+    let wq = &query.w[..nobs];
+    let rep = |i: usize| posterior.normalise(&reps[i * d..(i + 1) * d]);
+    let w = |i: usize| &wr[i * cap..i * cap + nobs];
+    for q in 0..n / 4 {
+        let ur: [[f64; MAX_DIM]; 4] = core::array::from_fn(|k| rep(4 * q + k));
+        let kk = posterior.prior_covariance_normalised4(
+            &uq[..d],
+            [&ur[0][..d], &ur[1][..d], &ur[2][..d], &ur[3][..d]],
+        );
+        let ww = dots(wq, [w(4 * q), w(4 * q + 1), w(4 * q + 2), w(4 * q + 3)]);
+        for k in 0..4 {
+            a[4 * q + k] = kk[k] - ww[k];
+            beta[4 * q + k] = kk[k] - ww[k];
+        }
+    }
+    for i in 4 * (n / 4)..n {
+        let k = posterior.prior_covariance_normalised(&uq[..d], &rep(i)[..d]) - dot(wq, w(i));
         a[i] = k;
         beta[i] = k;
     }
