@@ -22,8 +22,9 @@ use core::mem::{align_of, size_of};
 use aces_core::{Error, Optimizer};
 
 pub use config::{
-    ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, aces_config, aces_gp_hyperparameters,
-    aces_hyperprior, aces_kernel, aces_policy_type, aces_refit, aces_strategy,
+    ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, ACES_MAX_THREADS, aces_config,
+    aces_gp_hyperparameters, aces_hyperprior, aces_kernel, aces_policy_type, aces_refit,
+    aces_strategy,
 };
 pub use status::aces_status;
 use status::aces_status::*;
