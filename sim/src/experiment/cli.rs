@@ -11,7 +11,7 @@ use aces::Hyperprior;
 use clap::{Args, Parser, Subcommand};
 
 use super::error::ExperimentError;
-use super::learner::Method;
+use super::method::Method;
 use super::optimum::OptimumSearch;
 use super::pipeline::RunSettings;
 use super::runner::Protocol;

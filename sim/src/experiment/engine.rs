@@ -4,8 +4,9 @@
 use aces::{Config, Hyperprior, Optimizer, PolicyKind, Strategy};
 
 use super::error::ExperimentError;
-use super::learner::{Learner, LearnerFactory, LearnerSpec, Method, Readout};
-use super::runner::RunRecord;
+use super::learner::{Learner, LearnerFactory, LearnerSpec};
+use super::method::{Method, Readout};
+use super::record::RunRecord;
 
 /// The paper's settings for a method (Metzen 2015, §III–IV;
 /// docs/algorithm.md §1.5 and §8.4): BO-CPS-UCB is GP-UCB with κ = 5 over

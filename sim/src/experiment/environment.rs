@@ -5,6 +5,7 @@
 use aces::random::Rng;
 
 use super::error::ExperimentError;
+use super::method::Method;
 
 /// An axis-aligned box: finite lower < upper in every dimension.
 #[derive(Clone, Debug, PartialEq)]
@@ -167,6 +168,28 @@ pub(crate) fn run_episode<E: Environment>(
             source: reason.into(),
         }),
     }
+}
+
+/// Refuses a context or parameters outside the environment's boxes before
+/// the environment sees them.
+pub(crate) fn check_proposal<E: Environment>(
+    env: &E,
+    method: Method,
+    run: usize,
+    episode: usize,
+    context: &[f64],
+    params: &[f64],
+) -> Result<(), ExperimentError> {
+    if env.context_bounds().contains(context) && env.param_bounds().contains(params) {
+        return Ok(());
+    }
+    Err(ExperimentError::Proposal {
+        method,
+        run,
+        episode,
+        context: context.to_vec(),
+        params: params.to_vec(),
+    })
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 use std::fmt;
 use std::path::PathBuf;
 
-use super::learner::Method;
+use super::method::Method;
 
 /// An error from any component, boxed so environments can keep their own type.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;

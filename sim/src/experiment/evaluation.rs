@@ -4,11 +4,13 @@
 
 use std::path::Path;
 
+use super::environment::check_proposal;
 use super::environment::{Bounds, Environment, run_episode};
 use super::error::{BoxError, ExperimentError};
-use super::learner::{Learner, Method, Readout};
+use super::learner::Learner;
+use super::method::{Method, Readout};
 use super::optimum::{self, Optimum, OptimumSearch, search_optima};
-use super::runner::check_proposal;
+use super::record::{Evaluation, LandingPoint};
 
 /// The test contexts: the centres of a `per_dim`-per-side grid of cells over
 /// the context box (16 for 4 × 4 in two dimensions), in row-major order with
@@ -102,35 +104,6 @@ pub fn optimum_landings<E: Environment>(
         }
     }
     Ok(landings)
-}
-
-/// One offline evaluation of a run's policy, read one way.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Evaluation {
-    /// How the policy was read off the learner.
-    pub readout: Readout,
-    /// Trials told before the evaluation.
-    pub episode: usize,
-    /// Mean over test contexts of r(s, π(s)).
-    pub mean_reward: f64,
-    /// Mean over test contexts of r*(s) − r(s, π(s)). Slightly negative
-    /// values are possible where π(s) beats the dense search.
-    pub mean_regret: f64,
-    /// Largest regret over the test contexts.
-    pub max_regret: f64,
-}
-
-/// Where the policy's throw at one test context ended (the environment's
-/// [`Environment::outcome_point`]), for the landing map.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LandingPoint {
-    pub readout: Readout,
-    /// Trials told before the evaluation.
-    pub episode: usize,
-    /// The test context (the target).
-    pub target: Vec<f64>,
-    /// Where the throw landed, in context coordinates.
-    pub point: Vec<f64>,
 }
 
 /// Evaluates the learner's policy at every test context, once per readout

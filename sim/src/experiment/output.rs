@@ -29,10 +29,11 @@ use std::path::{Path, PathBuf};
 
 use super::environment::Bounds;
 use super::error::{ExperimentError, csv_at, io_at};
-use super::evaluation::{Evaluation, LandingPoint, OptimumLanding};
-use super::learner::Method;
+use super::evaluation::OptimumLanding;
+use super::method::Method;
 use super::optimum::OptimumSearch;
-use super::runner::{Protocol, RunRecord, Trial};
+use super::record::{Evaluation, LandingPoint, RunRecord, Trial};
+use super::runner::Protocol;
 
 pub const PROTOCOL_FILE: &str = "protocol.csv";
 pub const RUNS_DIR: &str = "runs";
@@ -552,7 +553,7 @@ pub fn write_combined(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::experiment::learner::Readout;
+    use crate::experiment::method::Readout;
 
     pub(crate) fn scratch_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("aces-sim-{name}-{}", std::process::id()));

@@ -12,7 +12,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::environment::Environment;
 use super::error::{BoxError, ExperimentError, io_at};
 use super::evaluation::{TestSet, optimum_landings};
-use super::learner::{LearnerFactory, Method};
+use super::learner::LearnerFactory;
+use super::method::Method;
 use super::optimum::OptimumSearch;
 use super::output::{
     ExperimentInfo, OPTIMUM_LANDINGS_FILE, PROTOCOL_FILE, RUN_FILE_KINDS, RUNS_DIR, SUMMARY_FILE,

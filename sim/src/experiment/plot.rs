@@ -14,9 +14,9 @@ use plotters::prelude::*;
 
 use super::error::ExperimentError;
 use super::evaluation::OptimumLanding;
-use super::learner::{Method, Readout};
+use super::method::{Method, Readout};
 use super::output::ExperimentInfo;
-use super::runner::RunRecord;
+use super::record::RunRecord;
 use super::summary::{CurvePoint, curve, methods_in, readouts_in, representative_run};
 
 /// File stem of the selected contexts.
@@ -334,7 +334,7 @@ impl Figure for Contexts<'_> {
                 0.0..info.protocol.episodes as f64,
             )
         };
-        let point = |t: &super::runner::Trial| {
+        let point = |t: &super::record::Trial| {
             if two_d {
                 (t.context[0], t.context[1])
             } else {
@@ -393,7 +393,7 @@ struct Landings<'a> {
 }
 
 impl Landings<'_> {
-    fn points(&self, method: Method) -> impl Iterator<Item = &super::evaluation::LandingPoint> {
+    fn points(&self, method: Method) -> impl Iterator<Item = &super::record::LandingPoint> {
         self.records
             .iter()
             .filter(move |r| r.method == method)

@@ -11,10 +11,12 @@ use aces::random::Rng;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 
-use super::environment::{Environment, Episode, run_trial};
+use super::environment::{Environment, Episode, check_proposal, run_trial};
 use super::error::{BoxError, ExperimentError};
-use super::evaluation::{Evaluation, LandingPoint, TestSet, evaluate};
-use super::learner::{Learner, LearnerFactory, LearnerSpec, Method};
+use super::evaluation::{TestSet, evaluate};
+use super::learner::{Learner, LearnerFactory, LearnerSpec};
+use super::method::Method;
+use super::record::{RunRecord, Trial};
 
 /// Runs, episodes, evaluation spacing, seed and test grid of an experiment.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,53 +77,6 @@ pub fn run_seed(seed: u64, run: usize) -> u64 {
 
 /// The stream (of the run seed) that passive methods' contexts come from.
 const CONTEXT_STREAM: u64 = 0;
-
-/// One trial of a run.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Trial {
-    /// 1-based episode number.
-    pub episode: usize,
-    pub context: Vec<f64>,
-    pub params: Vec<f64>,
-    /// None for a failed trial (told to the learner as such).
-    pub reward: Option<f64>,
-}
-
-/// Everything one run of one method produced.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RunRecord {
-    pub method: Method,
-    pub run: usize,
-    pub evaluations: Vec<Evaluation>,
-    pub trials: Vec<Trial>,
-    /// Where the throws of the last evaluation ended, every readout and test
-    /// context (empty for an environment without outcome points).
-    pub landings: Vec<LandingPoint>,
-    /// Wall time of the run; the only value that differs between repeats.
-    pub seconds: f64,
-}
-
-/// Refuses a context or parameters outside the environment's boxes before
-/// the environment sees them.
-pub(crate) fn check_proposal<E: Environment>(
-    env: &E,
-    method: Method,
-    run: usize,
-    episode: usize,
-    context: &[f64],
-    params: &[f64],
-) -> Result<(), ExperimentError> {
-    if env.context_bounds().contains(context) && env.param_bounds().contains(params) {
-        return Ok(());
-    }
-    Err(ExperimentError::Proposal {
-        method,
-        run,
-        episode,
-        context: context.to_vec(),
-        params: params.to_vec(),
-    })
-}
 
 /// Runs one method for one run in `env`, ticking `progress` once per episode.
 pub fn run_one<E: Environment>(

@@ -3,9 +3,9 @@
 use std::collections::BTreeMap;
 
 use super::environment::Bounds;
-use super::learner::{Method, Readout};
+use super::method::{Method, Readout};
 use super::output::ExperimentInfo;
-use super::runner::RunRecord;
+use super::record::RunRecord;
 
 /// Share of a side's width within which a context counts as near the edge.
 pub const BOUNDARY_FRACTION: f64 = 0.1;
@@ -293,9 +293,9 @@ pub fn timing_markdown(records: &[RunRecord]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::evaluation::Evaluation;
     use crate::experiment::output::tests::{info, record};
-    use crate::experiment::runner::Trial;
+    use crate::experiment::record::Evaluation;
+    use crate::experiment::record::Trial;
 
     #[test]
     fn mean_and_standard_error_match_the_textbook_formula() {
