@@ -7,6 +7,7 @@
 //! A digest is FNV-1a (64 bit) over the little-endian bits of every value,
 //! so it depends on nothing but the numbers. On a mismatch the test prints
 //! every digest it computed, ready to paste.
+#![allow(clippy::expect_used)] // test helpers: a failed setup is a failed test
 
 use aces::{
     Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, Refit,

@@ -4,6 +4,7 @@
 //! learned from ACES_20's (and from ACES_local's) trials must have clearly
 //! lower regret than the one learned from uniform random trials. Release
 //! only (`make test`).
+#![allow(clippy::expect_used)] // test helpers: a failed setup is a failed test
 
 use aces::{Config, Optimizer, Strategy};
 

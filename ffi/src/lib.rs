@@ -1075,10 +1075,8 @@ mod tests {
             }
             let mut field: *const c_char = core::ptr::null();
             // SAFETY: valid pointers to a config and a writable field.
-            assert_eq!(
-                unsafe { aces_config_validate(&unread, &mut field) },
-                ACES_OK
-            );
+            let status = unsafe { aces_config_validate(&unread, &mut field) };
+            assert_eq!(status, ACES_OK);
             assert!(field.is_null(), "strategy {strategy}");
             // SAFETY: valid pointers to configs.
             let (a, b) = unsafe { (aces_required_bytes(&unread), aces_required_bytes(&c)) };

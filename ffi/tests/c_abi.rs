@@ -2,6 +2,7 @@
 //! with gcc and g++ against `include/aces.h` and the static library, run,
 //! and their output checked; and a Python ctypes smoke test of the shared
 //! library.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test helpers: a failed setup is a failed test
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -1,4 +1,5 @@
 //! The committed header is what cbindgen generates from this crate now.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test helpers: a failed setup is a failed test
 
 use std::path::Path;
 
