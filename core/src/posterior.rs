@@ -12,7 +12,7 @@ use crate::{Error, MAX_DIM};
 /// every acquisition here (UCB's argmax, entropy search) is invariant under a
 /// positive affine map of the reward.
 ///
-/// With L the Cholesky factor of K + σ²I over the n observations X and the
+/// With L the Cholesky factor of K + σ_n²I over the n observations X and the
 /// whitened cross-covariance w(x) = L⁻¹ k(X, x) (Rasmussen & Williams 2006,
 /// Alg. 2.1): the posterior mean is μ(x) = w(x)·(L⁻¹ y) and the posterior
 /// covariance of the latent function is cov(a, b) = k(a, b) − w(a)·w(b).
@@ -28,7 +28,8 @@ pub trait Posterior: Sync {
     /// Prior covariance k(a, b) of the latent function. `a` and `b` have
     /// length `input_dim()`; the caller guarantees it.
     fn prior_covariance(&self, a: &[f64], b: &[f64]) -> f64;
-    /// Observation noise variance σ².
+    /// Observation noise variance σ_n² (not the signal variance σ² of the
+    /// kernel).
     fn noise_variance(&self) -> f64;
     /// Writes w(x) into `w[..len()]` and returns μ(x).
     ///

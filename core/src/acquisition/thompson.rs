@@ -18,11 +18,15 @@
 //! most max R (Cauchy–Schwarz on the positive semi-definite remainder).
 //! Work: m·n²/2 for W_T, r·m·(n + r) for G, N_θ·m·r for the draws.
 //!
-//! Deliberate difference to the reference code, which draws a fresh trial
-//! set per draw: sharing it keeps each representer's distribution exactly
-//! the reference's, but two draws may pick the same point; a draw whose
-//! argmax is already a representer takes its best point not yet chosen, so
-//! the N_θ representers are distinct (their joint covariance stays regular).
+//! Deliberate differences to the reference code, which draws a fresh trial
+//! set per draw and samples exactly: one shared set keeps each draw's trial
+//! points uniform in the box but makes the draws share them, and the
+//! low-rank factor above approximates the joint law (marginal variances
+//! exact, covariances off by at most the largest residual), so a
+//! representer's distribution is close to the reference's, not equal. Two
+//! draws may pick the same point; a draw whose argmax is already a
+//! representer takes its best point not yet chosen, so the N_θ
+//! representers are distinct (their joint covariance stays regular).
 
 use crate::linalg::{dot, dots};
 use crate::random::Rng;
