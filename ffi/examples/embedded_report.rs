@@ -19,10 +19,8 @@
 //! Usage: embedded_report [--gp OUTPUT] [--ffi OUTPUT CHECKPOINT]
 //! [--count OUTPUT] ELF...
 
-use std::mem::{offset_of, size_of};
 use std::process::ExitCode;
 
-use aces::{aces_config, aces_gp_hyperparameters};
 use aces_core::Optimizer;
 use aces_core::random::Rng;
 use aces_core::special::inverse_normal_cdf;
@@ -33,6 +31,16 @@ mod digest;
 mod gp_run;
 #[path = "../../tests/embedded/src/workload.rs"]
 mod workload;
+
+/// The C ABI for `workload`: on the host the library's own items (on the
+/// target, bindgen's declarations from the header).
+mod abi {
+    pub use aces::aces_status::ACES_OK;
+    pub use aces::{
+        aces_config, aces_config_default, aces_init, aces_load, aces_optimizer, aces_policy,
+        aces_required_bytes, aces_save, aces_select, aces_status, aces_tell,
+    };
+}
 
 use digest::Digest;
 use workload::{CHECKPOINT_AT, RUN, Session, TRIALS};
@@ -150,7 +158,7 @@ fn bytes(words: &mut [u64]) -> &mut [u8] {
 
 /// The `ffi` program's workload on the host, uninterrupted and resumed
 /// from the Cortex-M4F's `checkpoint`.
-fn ffi_cross_check(output: &str, checkpoint: &[u8]) -> Result<bool, i32> {
+fn ffi_cross_check(output: &str, checkpoint: &[u8]) -> Result<bool, abi::aces_status> {
     let config = workload::embedded_config()?;
     let need = workload::required_bytes(&config);
     let mut mem = block(need);
@@ -209,43 +217,11 @@ fn ffi_cross_check(output: &str, checkpoint: &[u8]) -> Result<bool, i32> {
 /// The embedded configuration's bytes: the f64 storage (the same on every
 /// target) and the whole block on this host and on the target.
 fn print_required_bytes(ffi_output: Option<&str>) -> bool {
-    // The workload's view of the C structs must be the library's.
-    assert_eq!(size_of::<workload::Config>(), size_of::<aces_config>());
-    assert_eq!(
-        offset_of!(workload::Config, kappa),
-        offset_of!(aces_config, kappa)
-    );
-    assert_eq!(
-        offset_of!(workload::Config, seed),
-        offset_of!(aces_config, seed)
-    );
-    assert_eq!(
-        offset_of!(workload::Config, policy),
-        offset_of!(aces_config, policy)
-    );
-    assert_eq!(
-        offset_of!(workload::Config, inner_restarts),
-        offset_of!(aces_config, inner_restarts)
-    );
-    assert_eq!(
-        offset_of!(workload::Config, hyperprior),
-        offset_of!(aces_config, hyperprior)
-    );
-    assert_eq!(
-        offset_of!(workload::Config, threads),
-        offset_of!(aces_config, threads)
-    );
-    assert_eq!(
-        size_of::<workload::Hyperparameters>(),
-        size_of::<aces_gp_hyperparameters>()
-    );
     let Ok(config) = workload::embedded_config() else {
         eprintln!("aces_config_default failed");
         return false;
     };
-    // SAFETY: both are the header's `aces_config`, checked above.
-    let c: aces_config = unsafe { std::mem::transmute(config) };
-    let storage = c
+    let storage = config
         .to_config()
         .and_then(|rc| Optimizer::required_len(&rc))
         .map_or(0, |n| n * 8);
@@ -351,7 +327,7 @@ fn main() -> ExitCode {
         match ffi_cross_check(output, &checkpoint) {
             Ok(same) => ok &= same,
             Err(status) => {
-                eprintln!("host run failed with status {status}");
+                eprintln!("host run failed with status {status:?}");
                 ok = false;
             }
         }

@@ -6,84 +6,16 @@
 //! Only `core` and `libm`: f64 arithmetic is IEEE-exact on both (software
 //! double precision on the M4F), so the runs are identical.
 //!
-//! The C ABI is declared here as a C program would see it (`include/aces.h`);
-//! the host check asserts that the struct layouts match the library's.
+//! The C ABI comes from `crate::abi`: on the target the declarations bindgen
+//! generates from `include/aces.h`, on the host the library's own items, so
+//! neither side holds a copy of the header's structs.
 
-use core::ffi::c_void;
-
+use crate::abi::{
+    ACES_OK, aces_config as Config, aces_config_default, aces_init, aces_load,
+    aces_optimizer as Optimizer, aces_policy, aces_required_bytes, aces_save, aces_select,
+    aces_status as Status, aces_tell,
+};
 use crate::digest::Digest;
-
-/// `aces_gp_hyperparameters` of the header.
-#[repr(C)]
-#[derive(Clone, Copy)]
-pub struct Hyperparameters {
-    pub length_scales: [f64; 12],
-    pub signal_variance: f64,
-    pub noise_variance: f64,
-}
-
-/// `aces_config` of the header.
-#[repr(C)]
-#[derive(Clone, Copy)]
-pub struct Config {
-    pub context_dim: u32,
-    pub param_dim: u32,
-    pub context_lower: [f64; 4],
-    pub context_upper: [f64; 4],
-    pub param_lower: [f64; 8],
-    pub param_upper: [f64; 8],
-    pub strategy: u32,
-    pub capacity: u32,
-    pub n_contexts: u32,
-    pub n_representers: u32,
-    pub n_trial_points: u32,
-    pub n_samples: u32,
-    pub n_outcomes: u32,
-    pub n_neighbours: u32,
-    pub kappa: f64,
-    pub inner_evaluations: u32,
-    pub initial_random: u32,
-    pub kernel: u32,
-    pub refit: u32,
-    pub refit_every: u32,
-    pub has_hyperparameters: u32,
-    pub hyperparameters: Hyperparameters,
-    pub seed: u64,
-    pub policy: u32,
-    pub n_local_representers: u32,
-    pub inner_restarts: u32,
-    pub hyperprior: u32,
-    pub threads: u32,
-}
-
-/// `aces_optimizer`, opaque.
-#[repr(C)]
-pub struct Optimizer {
-    _opaque: [u8; 0],
-}
-
-unsafe extern "C" {
-    fn aces_config_default(out: *mut Config) -> i32;
-    fn aces_required_bytes(config: *const Config) -> usize;
-    fn aces_init(
-        mem: *mut c_void,
-        len: usize,
-        config: *const Config,
-        out: *mut *mut Optimizer,
-    ) -> i32;
-    fn aces_select(opt: *mut Optimizer, s: *mut f64, ns: usize, t: *mut f64, nt: usize) -> i32;
-    fn aces_tell(
-        opt: *mut Optimizer,
-        s: *const f64,
-        ns: usize,
-        t: *const f64,
-        nt: usize,
-        r: f64,
-    ) -> i32;
-    fn aces_policy(opt: *mut Optimizer, s: *const f64, ns: usize, t: *mut f64, nt: usize) -> i32;
-    fn aces_save(opt: *const Optimizer, buf: *mut c_void, len: usize, written: *mut usize) -> i32;
-    fn aces_load(opt: *mut Optimizer, buf: *const c_void, len: usize) -> i32;
-}
 
 /// Trial capacity of the configuration.
 pub const TRIALS: u32 = 50;
@@ -98,11 +30,11 @@ pub const CHECKPOINT_AT: u32 = 6;
 /// The engine's embedded configuration: N_s = 16 contexts (ACES over all
 /// 16), N_θ = 10, 100 trial points, 256 samples, 50 trials; everything else
 /// the paper's.
-pub fn embedded_config() -> Result<Config, i32> {
+pub fn embedded_config() -> Result<Config, Status> {
     let mut c = core::mem::MaybeUninit::<Config>::uninit();
     // SAFETY: writable memory for one config.
     let status = unsafe { aces_config_default(c.as_mut_ptr()) };
-    if status != 0 {
+    if status != ACES_OK {
         return Err(status);
     }
     // SAFETY: initialised by the successful call.
@@ -140,13 +72,17 @@ pub struct Session {
     opt: *mut Optimizer,
 }
 
-fn ok(status: i32) -> Result<(), i32> {
-    if status == 0 { Ok(()) } else { Err(status) }
+fn ok(status: Status) -> Result<(), Status> {
+    if status == ACES_OK {
+        Ok(())
+    } else {
+        Err(status)
+    }
 }
 
 impl Session {
     /// Builds the optimiser in `mem`, which must outlive the session.
-    pub fn new(mem: &mut [u8], config: &Config) -> Result<Self, i32> {
+    pub fn new(mem: &mut [u8], config: &Config) -> Result<Self, Status> {
         let mut opt = core::ptr::null_mut();
         // SAFETY: `mem` is the caller's for the session's lifetime.
         ok(unsafe { aces_init(mem.as_mut_ptr().cast(), mem.len(), config, &mut opt) })?;
@@ -155,7 +91,7 @@ impl Session {
 
     /// Runs trials `from..=to` of the throw, adding every selected value and
     /// reward to the digest.
-    pub fn run(&mut self, from: u32, to: u32, digest: &mut Digest) -> Result<(), i32> {
+    pub fn run(&mut self, from: u32, to: u32, digest: &mut Digest) -> Result<(), Status> {
         for _ in from..=to {
             let (mut s, mut t) = ([0.0; 2], [0.0; 2]);
             // SAFETY: arrays of the stated lengths.
@@ -171,7 +107,7 @@ impl Session {
     }
 
     /// Mean reward of the policy over the 4 × 4 grid of test targets.
-    pub fn policy_reward(&mut self) -> Result<f64, i32> {
+    pub fn policy_reward(&mut self) -> Result<f64, Status> {
         let mut sum = 0.0;
         for i in 0..4 {
             for j in 0..4 {
@@ -189,14 +125,14 @@ impl Session {
     }
 
     /// Writes a checkpoint into `buf`; returns its length.
-    pub fn save(&self, buf: &mut [u8]) -> Result<usize, i32> {
+    pub fn save(&self, buf: &mut [u8]) -> Result<usize, Status> {
         let mut n = 0;
         // SAFETY: `buf` is writable for its length.
         ok(unsafe { aces_save(self.opt, buf.as_mut_ptr().cast(), buf.len(), &mut n) })?;
         Ok(n)
     }
 
-    pub fn load(&mut self, bytes: &[u8]) -> Result<(), i32> {
+    pub fn load(&mut self, bytes: &[u8]) -> Result<(), Status> {
         // SAFETY: `bytes` is readable for its length.
         ok(unsafe { aces_load(self.opt, bytes.as_ptr().cast(), bytes.len()) })
     }

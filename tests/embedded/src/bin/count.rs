@@ -20,7 +20,8 @@ const CALIBRATION: u32 = 10_000_000;
 
 static mut MEM: [f64; MEM_F64] = [0.0; MEM_F64];
 
-fn run() -> Result<(), i32> {
+/// Ok, or the failing call's status (above 1000: this program's own steps).
+fn run() -> Result<(), u64> {
     let timer = Timer::start();
     let t = timer.now();
     spin(CALIBRATION);
@@ -32,14 +33,14 @@ fn run() -> Result<(), i32> {
         let m = &raw mut MEM;
         unsafe { &mut *m }
     };
-    let (storage_len, work_len) = gp_run::required_len().map_err(|_| -1)?;
+    let (storage_len, work_len) = gp_run::required_len().map_err(|_| 1001u64)?;
     if storage_len + work_len > MEM_F64 {
-        return Err(-2);
+        return Err(1002);
     }
     let (storage, work) = mem.split_at_mut(storage_len);
-    let (mut gp, _) = gp_run::build(storage).map_err(|_| -3)?;
+    let (mut gp, _) = gp_run::build(storage).map_err(|_| 1003u64)?;
     let t = timer.now();
-    gp_run::fit(&mut gp, work).map_err(|_| -4)?;
+    gp_run::fit(&mut gp, work).map_err(|_| 1004u64)?;
     write_dec("gp_fit_ticks", u64::from(timer.since(t)));
 
     // SAFETY: the f64 block viewed as bytes (alignment 8, the optimiser's);
@@ -60,7 +61,7 @@ pub extern "C" fn main() -> ! {
     match run() {
         Ok(()) => exit(true),
         Err(status) => {
-            write_dec("failed_status", status as u64);
+            write_dec("failed_status", status);
             exit(false)
         }
     }

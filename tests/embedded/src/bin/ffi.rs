@@ -21,7 +21,8 @@ struct Block<const N: usize>([u8; N]);
 static mut MEM: Block<MEM_BYTES> = Block([0; MEM_BYTES]);
 static mut CHECKPOINT: Block<CHECKPOINT_BYTES> = Block([0; CHECKPOINT_BYTES]);
 
-fn run() -> Result<(), i32> {
+/// Ok, or the failing call's status (above 1000: this program's own steps).
+fn run() -> Result<(), u64> {
     let config = embedded_config()?;
     let need = required_bytes(&config);
     write_dec("required_bytes", need as u64);
@@ -37,7 +38,7 @@ fn run() -> Result<(), i32> {
     write_dec("checkpoint_bytes", n as u64);
     if !write_file("aces-embedded.ckpt", &ckpt[..n]) {
         write(b"cannot write the checkpoint file\n");
-        return Err(-1);
+        return Err(1001);
     }
     session.run(CHECKPOINT_AT + 1, RUN, &mut second)?;
     write_bits("digest_before_checkpoint", first.0);
@@ -51,7 +52,7 @@ pub extern "C" fn main() -> ! {
     match run() {
         Ok(()) => exit(true),
         Err(status) => {
-            write_dec("failed_status", status as u64);
+            write_dec("failed_status", status);
             exit(false)
         }
     }
