@@ -83,8 +83,9 @@ typedef enum aces_status {
   ACES_ERR_PANIC = 17,
   // A reward too far from the others to be represented: with
   // `ACES_REFIT_FIXED` rewards are only centred, and |reward − mean|
-  // must stay below DBL_MAX (about ±8.9e307 always passes). Fitted
-  // hyperparameters accept every finite reward.
+  // must stay below DBL_MAX, as must the model's weights, which can
+  // exceed it when rewards of order DBL_MAX differ at nearby inputs.
+  // Fitted hyperparameters accept every finite reward.
   ACES_ERR_REWARD_RANGE = 18,
 } aces_status;
 
@@ -333,7 +334,8 @@ enum aces_status aces_select_params(struct aces_optimizer *opt,
 // Records the outcome of a trial: the reward observed at context and
 // parameters (both within their boxes, all finite). Every finite reward is
 // accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
-// the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
+// the mean of the rewards or whose model weights overflow
+// (`ACES_ERR_REWARD_RANGE`).
 //
 // # Safety
 // As [`aces_select`].

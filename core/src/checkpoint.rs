@@ -834,6 +834,29 @@ mod tests {
     }
 
     #[test]
+    fn every_accepted_trial_leaves_a_checkpoint_that_loads() {
+        // The call_sequence fuzz target's finding: with fixed
+        // hyperparameters the second of these rewards was accepted with an
+        // overflowing model, so the checkpoint failed its rebuild.
+        let mut c = small_config(3);
+        c.refit = Refit::Fixed;
+        c.hyperparameters = Some(Hyperparameters {
+            length_scales: [0.3; MAX_DIM],
+            signal_variance: 1.0,
+            noise_variance: 0.01,
+        });
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut a = Optimizer::new(&c, &mut m).unwrap();
+        let (s, t) = ([0.0, -1.0], [2.0]);
+        for reward in [f64::MAX, 1e155, f64::MAX / 2.0, -1e300] {
+            if a.tell(&s, &t, reward).is_ok() {
+                assert_eq!(load_fresh(&c, &save(&a)), Ok(()), "after {reward}");
+            }
+        }
+        assert_eq!(a.tell(&s, &t, 1e155), Err(Error::RewardRange));
+    }
+
+    #[test]
     fn a_loaded_optimiser_continues_bit_identically_to_one_that_never_stopped() {
         for strategy in [
             Strategy::Random,

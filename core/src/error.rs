@@ -34,7 +34,8 @@ pub enum Error {
     CheckpointMismatch,
     /// A reward too far from the others to be represented: with fixed
     /// hyperparameters outputs are only centred, so |y − ȳ| must not
-    /// exceed f64::MAX (rewards up to about ±8.9e307 always pass). Fitted
+    /// exceed f64::MAX, nor must the weights L⁻¹(y − ȳ) (which can when
+    /// rewards of order f64::MAX differ at nearby inputs). Fitted
     /// hyperparameters standardise the outputs and accept every finite
     /// reward.
     RewardRange,

@@ -539,7 +539,8 @@ pub unsafe extern "C" fn aces_select_params(
 /// Records the outcome of a trial: the reward observed at context and
 /// parameters (both within their boxes, all finite). Every finite reward is
 /// accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
-/// the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
+/// the mean of the rewards or whose model weights overflow
+/// (`ACES_ERR_REWARD_RANGE`).
 ///
 /// # Safety
 /// As [`aces_select`].

@@ -48,8 +48,9 @@ pub enum aces_status {
     ACES_ERR_PANIC = 17,
     /// A reward too far from the others to be represented: with
     /// `ACES_REFIT_FIXED` rewards are only centred, and |reward − mean|
-    /// must stay below DBL_MAX (about ±8.9e307 always passes). Fitted
-    /// hyperparameters accept every finite reward.
+    /// must stay below DBL_MAX, as must the model's weights, which can
+    /// exceed it when rewards of order DBL_MAX differ at nearby inputs.
+    /// Fitted hyperparameters accept every finite reward.
     ACES_ERR_REWARD_RANGE = 18,
 }
 

@@ -495,7 +495,8 @@ impl<'a> Optimizer<'a> {
     /// Errors (state unchanged): wrong lengths, non-finite values, a context
     /// or parameters outside the boxes, capacity exhausted, and with
     /// `Refit::Fixed` a reward farther than f64::MAX from the mean of the
-    /// rewards (`RewardRange`, see [`Error::RewardRange`]). Each success
+    /// rewards or whose model weights overflow (`RewardRange`, see
+    /// [`Error::RewardRange`]). Each success
     /// revises the imputed reward of the failed trials (module doc, "Failed
     /// trials").
     pub fn tell(&mut self, context: &[f64], params: &[f64], reward: f64) -> Result<(), Error> {

@@ -1603,8 +1603,10 @@ fn with_fixed_hyperparameters_an_imputed_reward_out_of_range_is_refused_and_chan
     };
     with_optimizer(&c, |o| {
         let (s, th) = ([0.5, 0.0], [1.0, 0.5]);
-        o.tell(&s, &th, f64::MAX).unwrap();
-        o.tell(&s, &th, -f64::MAX / 4.0).unwrap();
+        o.tell(&[0.0, -1.0], &[0.0, 0.0], f64::MAX).unwrap();
+        // At the opposite corner: at the same input this reward would be
+        // refused already (its weight in L⁻¹ỹ overflows).
+        o.tell(&[1.0, 1.0], &[2.0, 1.0], -f64::MAX / 4.0).unwrap();
         // Worst −MAX/4 less sd 5/8 MAX: imputed −7/8 MAX, and the first
         // reward is then 25/24 MAX from the mean of the three.
         let before = fingerprint(o);

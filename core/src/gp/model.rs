@@ -402,7 +402,8 @@ impl<S: Storage> GpModel<S> {
     /// model unchanged: `CapacityExhausted`, wrong length, `NonFinite`,
     /// `OutOfBounds`, `NotPositiveDefinite` beyond `MAX_JITTER`, and with
     /// `fit.fixed` (outputs only centred) `RewardRange` when some |y − ȳ|
-    /// exceeds f64::MAX.
+    /// or some entry of z = L⁻¹ỹ exceeds f64::MAX (`NumericalFailure` for
+    /// the latter without `fit.fixed`).
     pub fn add(&mut self, x: &[f64], y: f64) -> Result<(), Error> {
         self.add_revising(x, y, |_| None)
     }
@@ -463,7 +464,8 @@ impl<S: Storage> GpModel<S> {
             &mut parts.l[start..=start + n],
         );
         let mut jitter = self.jitter;
-        if cholesky_append_row(parts.l, n).is_err() {
+        let appended = cholesky_append_row(parts.l, n).is_ok();
+        if !appended {
             let escalation = ladder(self.config.fit.jitter).after(self.jitter);
             match factorise(
                 &self.kernel,
@@ -483,6 +485,35 @@ impl<S: Storage> GpModel<S> {
                 }
             }
         }
+        // z = L⁻¹ỹ before any output is written: its solve can overflow
+        // where every ỹ is finite (centred outputs near f64::MAX apart at
+        // close inputs), and then the previous factor and z come back.
+        let outputs = (0..=n).map(|i| {
+            if i == n {
+                y
+            } else {
+                revised(i).unwrap_or(parts.y[i])
+            }
+        });
+        for (zi, yi) in parts.z[..=n].iter_mut().zip(outputs) {
+            *zi = standardised(yi, mean, scale);
+        }
+        // Cannot fail: the lengths are the layout's.
+        solve_lower(parts.l, n + 1, parts.z)?;
+        if parts.z[..=n].iter().any(|v| !v.is_finite()) {
+            if !appended {
+                factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
+            }
+            for (zi, yi) in parts.z[..n].iter_mut().zip(&parts.y[..n]) {
+                *zi = standardised(*yi, self.y_mean, self.y_scale);
+            }
+            solve_lower(parts.l, n, parts.z)?;
+            return Err(if fixed {
+                Error::RewardRange
+            } else {
+                Error::NumericalFailure
+            });
+        }
         for (i, yi) in parts.y[..n].iter_mut().enumerate() {
             if let Some(v) = revised(i) {
                 *yi = v;
@@ -490,11 +521,6 @@ impl<S: Storage> GpModel<S> {
         }
         parts.y[n] = y;
         let n = n + 1;
-        for (zi, yi) in parts.z[..n].iter_mut().zip(&parts.y[..n]) {
-            *zi = standardised(*yi, mean, scale);
-        }
-        // Cannot fail: the lengths are the layout's.
-        solve_lower(parts.l, n, parts.z)?;
         self.len = n;
         self.jitter = jitter;
         self.y_mean = mean;

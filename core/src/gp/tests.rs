@@ -1075,7 +1075,28 @@ fn centred_rewards_beyond_the_range_are_refused_with_their_own_error() {
     // ȳ would be MAX / 3, and −MAX − ȳ overflows.
     assert_eq!(gp.add(&[0.2, 2.5], -f64::MAX), Err(Error::RewardRange));
     assert_eq!(snapshot(&gp), before);
-    gp.add(&[0.2, 2.5], 1.0).unwrap();
+    // 1.0 is within range of ȳ but its weight overflows (see below); MAX
+    // itself centres to 0.
+    assert_eq!(gp.add(&[0.2, 2.5], 1.0), Err(Error::RewardRange));
+    gp.add(&[0.2, 2.5], f64::MAX).unwrap();
+}
+
+#[test]
+fn centred_rewards_whose_weights_overflow_are_refused_and_change_nothing() {
+    // Found by the call_sequence fuzz target: every |y − ȳ| is below
+    // f64::MAX, but two such outputs at one input make z = L⁻¹ỹ overflow
+    // (its second entry divides by the small √(noise) pivot); the model
+    // once kept the infinite z, and its checkpoint no longer loaded.
+    let mut c = config(2, 6, KernelKind::Matern52);
+    c.fit.fixed = true;
+    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    gp.add(&[0.0, 3.0], f64::MAX).unwrap();
+    let before = snapshot(&gp);
+    assert_eq!(gp.add(&[0.0, 3.0], 1e155), Err(Error::RewardRange));
+    assert_eq!(snapshot(&gp), before);
+    gp.add(&[0.0, 3.0], f64::MAX).unwrap();
+    assert!(gp.view().z[..2].iter().all(|v| v.is_finite()));
 }
 
 #[test]
