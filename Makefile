@@ -1,6 +1,6 @@
 # The two commands of the README: `make reproduce` and `make test`.
 .PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded install \
-	install-check package-check msrv
+	install-check package-check msrv fuzz
 
 # Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
 # (or a build.target-dir setting) is honoured.
@@ -66,6 +66,13 @@ embedded: setup
 
 bench: setup
 	cargo run --release -p bench
+
+## The fuzz targets of fuzz/ (checkpoint loading, configuration validation,
+## random call sequences against a shadow model), FUZZ_SECONDS each (60)
+## from the committed seed corpus; nightly and cargo-fuzz are installed by
+## tools/nightly-setup.sh when missing.
+fuzz:
+	@tools/fuzz.sh
 
 ## The inner search's quality on recorded states against a 180-run search
 ## (tens of minutes; not part of `bench`).
