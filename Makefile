@@ -1,6 +1,6 @@
 # The two commands of the README: `make reproduce` and `make test`.
 .PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded install \
-	install-check package-check msrv fuzz
+	install-check package-check msrv fuzz miri
 
 # Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
 # (or a build.target-dir setting) is honoured.
@@ -73,6 +73,21 @@ bench: setup
 ## tools/nightly-setup.sh when missing.
 fuzz:
 	@tools/fuzz.sh
+
+## Miri (nightly; tools/nightly-setup.sh installs it) on the ffi's unit
+## tests, which drive every unsafe path of the C ABI without a C compiler
+## (the C checks under ffi/tests need one), and on the core's byte-level
+## tests (the core forbids unsafe code; the rest is too slow under Miri).
+## Miri cannot run libm's x86 assembly: its software square root is used
+## instead (also correctly rounded, so the same bits).
+MIRI = cargo +nightly miri test --lib --features libm/force-soft-floats
+MIRI_CORE_TESTS := bounds:: checkpoint::tests::crc32 checkpoint::tests::layout \
+	checkpoint::tests::written checkpoint::tests::writing checkpoint::tests::reading \
+	checkpoint::tests::trailing linalg::tests::short_buffers linalg::tests::a_ladder
+miri:
+	@tools/nightly-setup.sh miri
+	MIRIFLAGS=-Zmiri-strict-provenance $(MIRI) -p aces-bo-ffi
+	$(MIRI) -p aces-bo -- $(MIRI_CORE_TESTS)
 
 ## The inner search's quality on recorded states against a 180-run search
 ## (tens of minutes; not part of `bench`).

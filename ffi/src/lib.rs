@@ -967,6 +967,108 @@ mod tests {
         );
     }
 
+    /// The unsafe paths end to end on a tiny run (fast enough for Miri):
+    /// `aces_init` in a caller's block and `aces_new`, select and tell, a
+    /// prediction, a save, loads that succeed, fail before the rebuild and
+    /// fail in it (which rebuilds an empty optimiser in the same storage),
+    /// and `aces_free`.
+    #[test]
+    fn a_small_run_through_the_c_abi_saves_loads_and_frees() {
+        let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
+        // SAFETY: a writable config, then initialised by the call.
+        let mut c = unsafe {
+            assert_eq!(aces_config_default(c.as_mut_ptr()), ACES_OK);
+            c.assume_init()
+        };
+        c.context_dim = 1;
+        c.param_dim = 1;
+        c.strategy = 0;
+        c.capacity = 4;
+        c.refit = 2;
+        c.has_hyperparameters = 1;
+        c.hyperparameters.length_scales = [0.5; ACES_MAX_DIM];
+        c.hyperparameters.signal_variance = 1.0;
+        c.hyperparameters.noise_variance = 0.01;
+        // SAFETY: a valid config.
+        let bytes = unsafe { aces_required_bytes(&c) };
+        assert!(bytes > 0);
+        let mut block = vec![0u64; bytes.div_ceil(8)];
+        assert!(ALIGN <= 8);
+        let mut a = core::ptr::null_mut();
+        // SAFETY: `bytes` aligned writable bytes, a config, an out-pointer.
+        let s = unsafe { aces_init(block.as_mut_ptr().cast(), bytes, &c, &mut a) };
+        assert_eq!(s, ACES_OK);
+        let (mut ctx, mut th) = ([0.0], [0.0]);
+        for k in 0..3 {
+            // SAFETY: a live optimiser and arrays of their stated lengths.
+            unsafe {
+                assert_eq!(
+                    aces_select(a, ctx.as_mut_ptr(), 1, th.as_mut_ptr(), 1),
+                    ACES_OK
+                );
+                let told = if k == 1 {
+                    aces_tell_failure(a, ctx.as_ptr(), 1, th.as_ptr(), 1)
+                } else {
+                    aces_tell(a, ctx.as_ptr(), 1, th.as_ptr(), 1, ctx[0] - th[0])
+                };
+                assert_eq!(told, ACES_OK);
+            }
+        }
+        let (mut mean, mut var) = (0.0, 0.0);
+        // SAFETY: as above; `mean` and `var` writable.
+        let s = unsafe { aces_predict(a, ctx.as_ptr(), 1, th.as_ptr(), 1, &mut mean, &mut var) };
+        assert_eq!(s, ACES_OK);
+        assert!(mean.is_finite() && var.is_finite());
+        let save = |o: *const aces_optimizer| {
+            // SAFETY: a live optimiser, then a buffer of the length it asks.
+            unsafe {
+                let mut buf = vec![0u8; aces_checkpoint_bytes(o)];
+                let mut n = 0;
+                assert_eq!(
+                    aces_save(o, buf.as_mut_ptr().cast(), buf.len(), &mut n),
+                    ACES_OK
+                );
+                assert_eq!(n, buf.len());
+                buf
+            }
+        };
+        let saved = save(a);
+        let mut b = core::ptr::null_mut();
+        // SAFETY: a config and an out-pointer; then live optimisers and
+        // buffers of their stated lengths.
+        unsafe {
+            assert_eq!(aces_new(&c, &mut b), ACES_OK);
+            assert_eq!(aces_load(b, saved.as_ptr().cast(), saved.len()), ACES_OK);
+        }
+        assert_eq!(save(b), saved);
+        // Truncated: refused before the rebuild, nothing changes.
+        // SAFETY: as above.
+        let s = unsafe { aces_load(b, saved.as_ptr().cast(), saved.len() - 1) };
+        assert_eq!(s, ACES_ERR_CHECKPOINT_TRUNCATED);
+        assert_eq!(save(b), saved);
+        // The jitter word (before the 3 observations of 4 words) changed
+        // and resealed passes every check but the rebuild: b is then empty.
+        let mut altered = saved.clone();
+        let at = altered.len() - 4 - 3 * 4 * 8 - 8;
+        altered[at..at + 8].copy_from_slice(&1.0f64.to_le_bytes());
+        let crc = aces_core::checkpoint::crc32(&altered[..altered.len() - 4]);
+        let n = altered.len();
+        altered[n - 4..].copy_from_slice(&crc.to_le_bytes());
+        // SAFETY: as above.
+        let s = unsafe { aces_load(b, altered.as_ptr().cast(), altered.len()) };
+        assert_eq!(s, ACES_ERR_CHECKPOINT_CORRUPT);
+        // SAFETY: live optimisers.
+        unsafe {
+            assert_eq!(aces_trial_count(b), 0);
+            assert_eq!(aces_trial_count(a), 3);
+            assert_eq!(aces_failure_count(a), 1);
+            aces_free(b);
+            // An `aces_init` optimiser is the caller's: left alone.
+            aces_free(a);
+        }
+        assert_eq!(save(a), saved);
+    }
+
     #[test]
     fn handle_and_storage_are_laid_out_within_the_reported_alignment() {
         assert_eq!(HANDLE_BYTES % align_of::<f64>(), 0);
