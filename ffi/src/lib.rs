@@ -993,7 +993,7 @@ mod tests {
         let bytes = unsafe { aces_required_bytes(&c) };
         assert!(bytes > 0);
         let mut block = vec![0u64; bytes.div_ceil(8)];
-        assert!(ALIGN <= 8);
+        const { assert!(ALIGN <= 8) };
         let mut a = core::ptr::null_mut();
         // SAFETY: `bytes` aligned writable bytes, a config, an out-pointer.
         let s = unsafe { aces_init(block.as_mut_ptr().cast(), bytes, &c, &mut a) };
