@@ -18,8 +18,8 @@ reproduce: setup
 ## ffi's again in debug so that overflow checks run), the C/C++ checks, the
 ## embedded build, formatting, lints, the opt-in set-up self-test, the
 ## installed library used through pkg-config and CMake, the crates packaged
-## for crates.io and the declared minimum Rust version.
-test: setup lint embedded setup-selftest install-check package-check msrv
+## for crates.io, the declared minimum Rust version and Miri.
+test: setup lint embedded setup-selftest install-check package-check msrv miri
 	cargo test --workspace --release
 	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
