@@ -1,6 +1,6 @@
 # The two commands of the README: `make reproduce` and `make test`.
 .PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded install \
-	install-check package-check msrv fuzz miri
+	install-check package-check msrv fuzz miri panic-check
 
 # Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
 # (or a build.target-dir setting) is honoured.
@@ -84,6 +84,13 @@ MIRI = cargo +nightly miri test --lib --features libm/force-soft-floats
 MIRI_CORE_TESTS := bounds:: checkpoint::tests::crc32 checkpoint::tests::layout \
 	checkpoint::tests::written checkpoint::tests::writing checkpoint::tests::reading \
 	checkpoint::tests::trailing linalg::tests::short_buffers linalg::tests::a_ladder
+## The no-panic check of the bare-metal library at opt-level z and 3
+## (tools/panic-check.sh): the panic sites the link keeps with every aces_*
+## as a root, by function, and a link whose panic handler references an
+## undefined symbol. Not in `make test` while it fails (panic sites remain).
+panic-check:
+	@tools/panic-check.sh
+
 miri:
 	@tools/nightly-setup.sh miri
 	MIRIFLAGS=-Zmiri-strict-provenance $(MIRI) -p aces-bo-ffi

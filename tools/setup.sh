@@ -42,6 +42,7 @@ host=$(rustc -vV | sed -n 's/^host: //p')
 for target in thumbv7em-none-eabihf; do
   rustup target list --installed | grep -qx "$target" || rustup target add "$target"
 done
-for component in rustfmt clippy; do
+# llvm-tools: llvm-objdump, with which the panic check counts panic sites.
+for component in rustfmt clippy llvm-tools; do
   rustup component list --installed | grep -qx "$component-$host" || rustup component add "$component"
 done

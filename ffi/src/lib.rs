@@ -889,12 +889,25 @@ pub unsafe extern "C" fn aces_load(
 }
 
 /// Bare metal: a panic (a bug; none is reachable from checked inputs) halts.
-#[cfg(all(not(feature = "std"), not(test)))]
+#[cfg(all(not(feature = "std"), not(test), not(aces_panic_never)))]
 #[panic_handler]
 fn halt(_: &core::panic::PanicInfo) -> ! {
     loop {
         core::hint::spin_loop();
     }
+}
+
+/// The panic check's build (`--cfg aces_panic_never`, `make panic-check`):
+/// the handler calls a symbol that nothing defines, so linking the library
+/// with every `aces_*` as a root fails while any panic stays reachable.
+#[cfg(all(not(feature = "std"), not(test), aces_panic_never))]
+#[panic_handler]
+fn unreachable_panic(_: &core::panic::PanicInfo) -> ! {
+    unsafe extern "C" {
+        fn aces_panic_is_reachable() -> !;
+    }
+    // SAFETY: never defined: a program that can reach this does not link.
+    unsafe { aces_panic_is_reachable() }
 }
 
 #[cfg(all(test, feature = "std"))]
