@@ -9,6 +9,19 @@ pub(crate) enum Fault {
     Upper,
 }
 
+/// `v.clamp(lo, hi)` without its assertion lo ≤ hi, a panic path the
+/// compiler cannot remove when the bounds were checked elsewhere; the same
+/// value whenever lo ≤ hi.
+pub(crate) fn clamp(v: f64, lo: f64, hi: f64) -> f64 {
+    if v < lo {
+        lo
+    } else if v > hi {
+        hi
+    } else {
+        v
+    }
+}
+
 /// Every lower bound finite, every upper bound finite, and every width
 /// upper − lower finite and positive, so that the map to the unit box,
 /// u = (x − lower) / width, and its inverse lower + u · width are finite

@@ -110,6 +110,13 @@ fn output(p: *mut f64, len: usize, expected: usize) -> Status {
     Ok(())
 }
 
+/// The first `len` entries of a local output array; a configuration
+/// allows no larger dimension, so the error cannot occur (it keeps the
+/// bare-metal library free of a panic path).
+fn local(a: &mut [f64], len: usize) -> Result<&mut [f64], aces_status> {
+    a.get_mut(..len).ok_or(ACES_ERR_DIMENSION_MISMATCH)
+}
+
 /// Copies a computed result out; written only after the call succeeded.
 ///
 /// # Safety
@@ -474,11 +481,12 @@ pub unsafe extern "C" fn aces_select(
             output(params, params_len, dp)?;
             let mut s = [0.0; ACES_MAX_CONTEXT_DIM];
             let mut t = [0.0; ACES_MAX_PARAM_DIM];
-            o.inner.select(&mut s[..dc], &mut t[..dp])?;
+            let (s, t) = (local(&mut s, dc)?, local(&mut t, dp)?);
+            o.inner.select(s, t)?;
             // SAFETY: both checked by `output`.
             unsafe {
-                write_out(context, &s[..dc]);
-                write_out(params, &t[..dp]);
+                write_out(context, s);
+                write_out(params, t);
             }
             Ok(())
         })())
@@ -507,9 +515,10 @@ unsafe fn context_to_params(
             let s = unsafe { input(context, context_len, dc) }?;
             output(params, params_len, dp)?;
             let mut t = [0.0; ACES_MAX_PARAM_DIM];
-            f(&mut o.inner, s, &mut t[..dp])?;
+            let t = local(&mut t, dp)?;
+            f(&mut o.inner, s, t)?;
             // SAFETY: checked by `output`.
-            unsafe { write_out(params, &t[..dp]) };
+            unsafe { write_out(params, t) };
             Ok(())
         })())
     })

@@ -16,6 +16,7 @@
 //! max(|f_k|, |f_{k+1}|, 1).
 
 use crate::Error;
+use crate::bounds::clamp;
 
 /// Settings of [`minimise`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -158,17 +159,26 @@ pub fn minimise_objective<O: Objective>(
     }
 
     let m = config.memory;
-    let (s_mem, rest) = work.split_at_mut(m * n);
-    let (y_mem, rest) = rest.split_at_mut(m * n);
-    let (rho, rest) = rest.split_at_mut(m);
-    let (alpha, rest) = rest.split_at_mut(m);
-    let (g, rest) = rest.split_at_mut(n);
-    let (d, rest) = rest.split_at_mut(n);
-    let (xt, rest) = rest.split_at_mut(n);
-    let (gt, _) = rest.split_at_mut(n);
+    // Checked splits: `required` covers them, but the compiler cannot see
+    // it (an unchecked split is a panic path on bare metal).
+    let mut rest = work;
+    let mut take = |len: usize| -> Result<&mut [f64], Error> {
+        let (head, tail) =
+            core::mem::take(&mut rest)
+                .split_at_mut_checked(len)
+                .ok_or(Error::BufferTooSmall {
+                    required,
+                    provided: 0,
+                })?;
+        rest = tail;
+        Ok(head)
+    };
+    let mn = m.checked_mul(n).ok_or(Error::InvalidConfig("memory"))?;
+    let (s_mem, y_mem, rho, alpha) = (take(mn)?, take(mn)?, take(m)?, take(m)?);
+    let (g, d, xt, gt) = (take(n)?, take(n)?, take(n)?, take(n)?);
 
-    for i in 0..n {
-        xt[i] = x[i].clamp(lower[i], upper[i]);
+    for (((t, &xi), &lo), &hi) in xt.iter_mut().zip(&*x).zip(lower).zip(upper) {
+        *t = clamp(xi, lo, hi);
     }
     let (mut fx, has_gradient) = f.value(xt, g);
     if fx.is_finite() && !has_gradient {
@@ -196,10 +206,13 @@ pub fn minimise_objective<O: Objective>(
             report.converged = true;
             break;
         }
-        let free = |i: usize| is_free(x[i], g[i], lower[i], upper[i]);
+        let free = |i: usize| match (x.get(i), g.get(i), lower.get(i), upper.get(i)) {
+            (Some(&x), Some(&g), Some(&lo), Some(&hi)) => is_free(x, g, lo, hi),
+            _ => false,
+        };
 
         direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
-        let slope: f64 = (0..n).map(|i| g[i] * d[i]).sum();
+        let slope: f64 = g.iter().zip(&*d).map(|(g, d)| g * d).sum();
         if slope.is_nan() || slope >= 0.0 {
             // The restricted quasi-Newton direction is not a descent direction:
             // forget the curvature pairs and take steepest descent.
@@ -223,16 +236,22 @@ pub fn minimise_objective<O: Objective>(
         if m > 0 {
             let slot = (head + count) % m;
             let (mut sy, mut yy) = (0.0, 0.0);
-            for i in 0..n {
-                let si = xt[i] - x[i];
-                let yi = gt[i] - g[i];
-                s_mem[slot * n + i] = si;
-                y_mem[slot * n + i] = yi;
+            let pairs = pair_mut(s_mem, slot, n).zip(pair_mut(y_mem, slot, n));
+            for ((((sm, ym), &xt), &x), (&gt, &g)) in
+                pairs.zip(&*xt).zip(&*x).zip(gt.iter().zip(&*g))
+            {
+                let si = xt - x;
+                let yi = gt - g;
+                *sm = si;
+                *ym = yi;
                 sy += si * yi;
                 yy += yi * yi;
             }
-            if sy > f64::EPSILON * yy && sy > 0.0 {
-                rho[slot] = 1.0 / sy;
+            if let Some(r) = rho
+                .get_mut(slot)
+                .filter(|_| sy > f64::EPSILON * yy && sy > 0.0)
+            {
+                *r = 1.0 / sy;
                 if count < m {
                     count += 1;
                 } else {
@@ -285,7 +304,6 @@ fn line_search<O: Objective>(
     lower: &[f64],
     upper: &[f64],
 ) -> Trial {
-    let n = x.len();
     let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     // Without curvature information, first move one unit along the largest
     // component of d.
@@ -299,29 +317,36 @@ fn line_search<O: Objective>(
     // foresee, so the search starts there; that variable is set exactly to
     // its bound so that the next iteration sees it as active.
     let mut hit = None;
-    for i in 0..n {
-        let (room, bound) = if d[i] > 0.0 {
-            (upper[i] - x[i], upper[i])
-        } else if d[i] < 0.0 {
-            (lower[i] - x[i], lower[i])
+    let boxed = || x.iter().zip(d).zip(lower.iter().zip(upper));
+    for (i, ((&xi, &di), (&lo, &hi))) in boxed().enumerate() {
+        let (room, bound) = if di > 0.0 {
+            (hi - xi, hi)
+        } else if di < 0.0 {
+            (lo - xi, lo)
         } else {
             continue;
         };
-        if room != 0.0 && room / d[i] < t {
-            t = room / d[i];
+        if room != 0.0 && room / di < t {
+            t = room / di;
             hit = Some((i, bound));
         }
     }
     for k in 0..MAX_BACKTRACKS {
-        for i in 0..n {
-            xt[i] = (x[i] + t * d[i]).clamp(lower[i], upper[i]);
+        for (t_i, ((&xi, &di), (&lo, &hi))) in xt.iter_mut().zip(boxed()) {
+            *t_i = clamp(xi + t * di, lo, hi);
         }
         let at_breakpoint = k == 0 && hit.is_some();
         if let (true, Some((i, bound))) = (at_breakpoint, hit) {
-            xt[i] = bound;
+            if let Some(v) = xt.get_mut(i) {
+                *v = bound;
+            }
         }
         let (ft, has_gradient) = f.value(xt, gt);
-        let decrease: f64 = (0..n).map(|i| g[i] * (xt[i] - x[i])).sum();
+        let decrease: f64 = g
+            .iter()
+            .zip(xt.iter().zip(x))
+            .map(|(g, (t, x))| g * (t - x))
+            .sum();
         let sufficient = ft.is_finite() && ft <= fx + ARMIJO_C1 * decrease;
         if sufficient && !has_gradient {
             f.gradient(xt, gt);
@@ -349,8 +374,8 @@ fn is_free(x: f64, g: f64, lo: f64, hi: f64) -> bool {
 /// ‖P(x − g) − x‖_∞.
 fn projected_gradient_norm(x: &[f64], g: &[f64], lower: &[f64], upper: &[f64]) -> f64 {
     let mut norm = 0.0f64;
-    for i in 0..x.len() {
-        let step = (x[i] - g[i]).clamp(lower[i], upper[i]) - x[i];
+    for ((&x, &g), (&lo, &hi)) in x.iter().zip(g).zip(lower.iter().zip(upper)) {
+        let step = clamp(x - g, lo, hi) - x;
         norm = norm.max(step.abs());
     }
     norm
@@ -371,27 +396,36 @@ fn direction(
     free: &dyn Fn(usize) -> bool,
 ) {
     let m = rho.len();
-    for i in 0..n {
-        d[i] = if free(i) { -g[i] } else { 0.0 };
+    for (i, (di, &gi)) in d.iter_mut().zip(g).enumerate() {
+        *di = if free(i) { -gi } else { 0.0 };
     }
-    let dot_free =
-        |a: &[f64], b: &[f64]| -> f64 { (0..n).filter(|&i| free(i)).map(|i| a[i] * b[i]).sum() };
+    let dot_free = |a: &[f64], b: &[f64]| -> f64 {
+        a.iter()
+            .zip(b)
+            .enumerate()
+            .filter(|&(i, _)| free(i))
+            .map(|(_, (a, b))| a * b)
+            .sum()
+    };
+    // count ≤ m, so m > 0 whenever a slot is asked for.
+    let slot = |k: usize| (head + k).checked_rem(m).unwrap_or(0);
+    let rho_at = |j: usize| rho.get(j).copied().unwrap_or(0.0);
     for k in (0..count).rev() {
-        let slot = (head + k) % m;
-        let s = &s_mem[slot * n..(slot + 1) * n];
-        let y = &y_mem[slot * n..(slot + 1) * n];
-        let a = rho[slot] * dot_free(s, d);
-        alpha[slot] = a;
-        for i in 0..n {
+        let j = slot(k);
+        let (s, y) = (pair(s_mem, j, n), pair(y_mem, j, n));
+        let a = rho_at(j) * dot_free(s, d);
+        if let Some(alpha) = alpha.get_mut(j) {
+            *alpha = a;
+        }
+        for (i, (di, &yi)) in d.iter_mut().zip(y).enumerate() {
             if free(i) {
-                d[i] -= a * y[i];
+                *di -= a * yi;
             }
         }
     }
     if count > 0 {
-        let slot = (head + count - 1) % m;
-        let s = &s_mem[slot * n..(slot + 1) * n];
-        let y = &y_mem[slot * n..(slot + 1) * n];
+        let j = slot(count - 1);
+        let (s, y) = (pair(s_mem, j, n), pair(y_mem, j, n));
         let yy = dot_free(y, y);
         let sy = dot_free(s, y);
         if yy > 0.0 && sy > 0.0 {
@@ -400,15 +434,31 @@ fn direction(
         }
     }
     for k in 0..count {
-        let slot = (head + k) % m;
-        let s = &s_mem[slot * n..(slot + 1) * n];
-        let y = &y_mem[slot * n..(slot + 1) * n];
-        let b = rho[slot] * dot_free(y, d);
-        for i in 0..n {
+        let j = slot(k);
+        let (s, y) = (pair(s_mem, j, n), pair(y_mem, j, n));
+        let b = rho_at(j) * dot_free(y, d);
+        let a = alpha.get(j).copied().unwrap_or(0.0);
+        for (i, (di, &si)) in d.iter_mut().zip(s).enumerate() {
             if free(i) {
-                d[i] += (alpha[slot] - b) * s[i];
+                *di += (a - b) * si;
             }
         }
+    }
+}
+
+/// Pair `slot` of the s or y memory (n entries each); empty if out of range,
+/// which the ring's indices never are.
+fn pair(mem: &[f64], slot: usize, n: usize) -> &[f64] {
+    let start = slot.saturating_mul(n);
+    mem.get(start..start.saturating_add(n)).unwrap_or(&[])
+}
+
+/// [`pair`], writable, as an iterator.
+fn pair_mut(mem: &mut [f64], slot: usize, n: usize) -> core::slice::IterMut<'_, f64> {
+    let start = slot.saturating_mul(n);
+    match mem.get_mut(start..start.saturating_add(n)) {
+        Some(p) => p.iter_mut(),
+        None => [].iter_mut(),
     }
 }
 
