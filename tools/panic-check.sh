@@ -22,7 +22,9 @@ levels=("$@")
 failed=()
 for opt in "${levels[@]}"; do
   dir="$root/opt-$opt"
+  # Line tables only, for the sites by source line; the code is the same.
   RUSTFLAGS="--cfg aces_panic_never" CARGO_TARGET_DIR="$dir" CARGO_PROFILE_RELEASE_OPT_LEVEL="$opt" \
+    CARGO_PROFILE_RELEASE_DEBUG=line-tables-only \
     cargo rustc --quiet --release -p aces-bo-ffi --lib --target "$target" --no-default-features \
     --crate-type staticlib
   lib="$dir/$target/release/libaces.a"
@@ -35,8 +37,8 @@ for opt in "${levels[@]}"; do
   "${link[@]}" --unresolved-symbols=ignore-all -o "$dir/counted.elf"
   echo "panic-check: opt-level $opt, ${#roots[@]} aces_* roots"
   "$bin/llvm-objdump" -d --demangle --no-show-raw-insn "$dir/counted.elf" > "$dir/counted.s"
-  python3 - "$dir/counted.s" <<'PY'
-import collections, re, sys
+  python3 - "$dir/counted.s" "$dir/counted.elf" "$PWD/" > "$dir/sites.txt" <<'PY'
+import collections, re, subprocess, sys
 
 def demangle(name):
     # llvm-objdump leaves the legacy mangling's escapes and hash.
@@ -103,7 +105,41 @@ print(f"  {total} branches to panic functions in {len(direct)} functions"
 print("  direct  via-helper  function")
 for f in sorted(set(direct) | set(via), key=lambda f: (-direct[f] - via[f], f)):
     print(f"  {direct[f]:6}  {via[f]:10}  {f}")
+# The direct branches by the innermost source line of this repository that
+# the inlining chain of each branch passes (addr2line from binutils).
+addrs = []
+fn = None
+for line in open(sys.argv[1]):
+    m = re.match(r"^[0-9a-f]+ <(.+)>:$", line)
+    if m:
+        fn = demangle(m.group(1))
+        continue
+    m = re.match(r"^\s*([0-9a-f]+):\s+b\S*\s+0x[0-9a-f]+ <([^>+]+)", line)
+    t = demangle(m.group(2)) if m else None
+    if t in sinks and terminal.search(t) and not (fn in sinks and terminal.search(fn)):
+        addrs.append("0x" + m.group(1))
+out = subprocess.run(["addr2line", "-a", "-i", "-e", sys.argv[2]], input="\n".join(addrs) + "\n",
+                     capture_output=True, text=True).stdout
+frames = []
+for line in out.splitlines():
+    if line.startswith("0x"):
+        frames.append([])
+    elif frames:
+        frames[-1].append(line)
+where = collections.Counter()
+for chain in frames:
+    ours = [f[len(sys.argv[3]):] for f in chain if f.startswith(sys.argv[3])]
+    where[ours[0].split(" ")[0] if ours else "(outside the repository)"] += 1
+files = collections.Counter()
+for w, n in where.items():
+    files[w.rsplit(":", 1)[0]] += n
+print("  direct branches by file: " + ", ".join(f"{f} {n}" for f, n in files.most_common()))
+print("  by line:")
+for w, n in sorted(where.items()):
+    print(f"  {n:6}  {w}")
 PY
+  sed -n '1p; /by file/p' "$dir/sites.txt"
+  echo "  (by function and by line: $dir/sites.txt)"
   if "${link[@]}" -o "$dir/strict.elf" 2> "$dir/strict.log"; then
     echo "panic-check: opt-level $opt: no panic reachable (the strict link passes)"
   else
