@@ -158,14 +158,63 @@ pub struct Optimizer<'a> {
     pub(crate) failures: usize,
 }
 
+// Slices of checked lengths, written without a panic path (an unchecked
+// copy or range is one on bare metal, where the compiler cannot see the
+// configuration's checks).
+
+/// `dst = src` over the shorter of the two.
+fn copy(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
+    }
+}
+
+/// The first `n` entries of `a` (all of it when shorter).
+fn prefix(a: &[f64], n: usize) -> &[f64] {
+    let n = n.min(a.len());
+    &a[..n]
+}
+
+/// [`prefix`], writable.
+fn prefix_mut(a: &mut [f64], n: usize) -> &mut [f64] {
+    let n = n.min(a.len());
+    &mut a[..n]
+}
+
+/// Entries `from..to` of `a` (fewer at its end).
+fn range(a: &[f64], from: usize, to: usize) -> &[f64] {
+    a.get(from..to.min(a.len())).unwrap_or_default()
+}
+
+/// Context then parameters, then `fill`.
+fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
+    let mut x = [fill; MAX_DIM];
+    copy(&mut x, context);
+    copy(x.get_mut(context.len()..).unwrap_or_default(), params);
+    x
+}
+
+/// The joint box: context bounds then parameter bounds.
+fn joint_box(c: &Config, fill: f64) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
+    let (ds, dp) = (c.context_dim, c.param_dim);
+    (
+        concat(
+            fill,
+            prefix(&c.context_lower, ds),
+            prefix(&c.param_lower, dp),
+        ),
+        concat(
+            fill,
+            prefix(&c.context_upper, ds),
+            prefix(&c.param_upper, dp),
+        ),
+    )
+}
+
 fn gp_config(c: &Config) -> GpConfig {
     let (ds, dp) = (c.context_dim, c.param_dim);
-    let mut lower = [0.0; MAX_DIM];
-    let mut upper = [1.0; MAX_DIM];
-    lower[..ds].copy_from_slice(&c.context_lower[..ds]);
-    lower[ds..ds + dp].copy_from_slice(&c.param_lower[..dp]);
-    upper[..ds].copy_from_slice(&c.context_upper[..ds]);
-    upper[ds..ds + dp].copy_from_slice(&c.param_upper[..dp]);
+    let (lower, _) = joint_box(c, 0.0);
+    let (_, upper) = joint_box(c, 1.0);
     GpConfig {
         dim: ds + dp,
         lower,
@@ -413,8 +462,8 @@ impl<'a> Optimizer<'a> {
         let d = config.context_dim + config.param_dim;
         let mut x = [0.0; MAX_DIM];
         for _ in 0..n {
-            let reward = next(&mut x[..d])?;
-            opt.record(&x[..d], reward)?;
+            let reward = next(prefix_mut(&mut x, d))?;
+            opt.record(prefix(&x, d), reward)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -473,8 +522,9 @@ impl<'a> Optimizer<'a> {
         self.check_lengths(context.len(), params.len())?;
         self.check_capacity()?;
         let (s, th, value) = self.choose(None)?;
-        context.copy_from_slice(&s[..self.config.context_dim]);
-        params.copy_from_slice(&th[..self.config.param_dim]);
+        // The lengths are the dimensions (checked above).
+        copy(context, &s);
+        copy(params, &th);
         self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(value)
     }
@@ -486,7 +536,7 @@ impl<'a> Optimizer<'a> {
         self.check_context(context)?;
         self.check_capacity()?;
         let (_, th, _) = self.choose(Some(context))?;
-        params.copy_from_slice(&th[..self.config.param_dim]);
+        copy(params, &th);
         self.counters.selections = self.counters.selections.wrapping_add(1);
         Ok(())
     }
@@ -559,7 +609,7 @@ impl<'a> Optimizer<'a> {
     pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
         let x = self.joint(context, params)?;
         let d = self.config.context_dim + self.config.param_dim;
-        self.gp.predict(&x[..d], self.work)
+        self.gp.predict(prefix(&x, d), self.work)
     }
 
     /// A selection is only worth making when its trial can be told.
@@ -583,8 +633,8 @@ impl<'a> Optimizer<'a> {
         let ds = self.config.context_dim;
         check_point(
             context,
-            &self.config.context_lower[..ds],
-            &self.config.context_upper[..ds],
+            prefix(&self.config.context_lower, ds),
+            prefix(&self.config.context_upper, ds),
         )
     }
 
@@ -594,18 +644,15 @@ impl<'a> Optimizer<'a> {
         self.check_lengths(context.len(), params.len())?;
         check_point(
             context,
-            &self.config.context_lower[..ds],
-            &self.config.context_upper[..ds],
+            prefix(&self.config.context_lower, ds),
+            prefix(&self.config.context_upper, ds),
         )?;
         check_point(
             params,
-            &self.config.param_lower[..dp],
-            &self.config.param_upper[..dp],
+            prefix(&self.config.param_lower, dp),
+            prefix(&self.config.param_upper, dp),
         )?;
-        let mut x = [0.0; MAX_DIM];
-        x[..ds].copy_from_slice(context);
-        x[ds..ds + dp].copy_from_slice(params);
-        Ok(x)
+        Ok(concat(0.0, context, params))
     }
 
     /// One selection: the refit (rolled back if the selection fails) and the
@@ -617,21 +664,21 @@ impl<'a> Optimizer<'a> {
         let mut rng = Rng::new(c.seed, stream(t, RANDOM));
         let mut context = [0.0; MAX_CONTEXT_DIM];
         match given {
-            Some(s) => context[..ds].copy_from_slice(s),
+            Some(s) => copy(&mut context, s),
             None => uniform_in_box(
                 &mut rng,
-                &c.context_lower[..ds],
-                &c.context_upper[..ds],
-                &mut context[..ds],
+                prefix(&c.context_lower, ds),
+                prefix(&c.context_upper, ds),
+                prefix_mut(&mut context, ds),
             ),
         }
         let mut params = [0.0; MAX_PARAM_DIM];
         if c.strategy == Strategy::Random || self.gp.len() < c.initial_random {
             uniform_in_box(
                 &mut rng,
-                &c.param_lower[..dp],
-                &c.param_upper[..dp],
-                &mut params[..dp],
+                prefix(&c.param_lower, dp),
+                prefix(&c.param_upper, dp),
+                prefix_mut(&mut params, dp),
             );
             return Ok((context, params, None));
         }
@@ -643,32 +690,44 @@ impl<'a> Optimizer<'a> {
         // The refit is rolled back if the rest of the selection fails.
         let result = match c.strategy {
             Strategy::Random => Ok(None),
-            Strategy::Ucb => self.ucb_params(&context[..ds], &mut params[..dp]).map(Some),
+            Strategy::Ucb => self
+                .ucb_params(prefix(&context, ds), prefix_mut(&mut params, dp))
+                .map(Some),
             Strategy::EntropySearch => self
-                .es_params(t, &context[..ds], &mut params[..dp])
+                .es_params(t, prefix(&context, ds), prefix_mut(&mut params, dp))
                 .map(Some),
             Strategy::Aces => match given {
-                Some(_) => self.aces_params(t, &context[..ds], &mut params[..dp]),
-                None => self.aces_joint(t, false, &mut context[..ds], &mut params[..dp]),
+                Some(_) => self.aces_params(t, prefix(&context, ds), prefix_mut(&mut params, dp)),
+                None => self.aces_joint(
+                    t,
+                    false,
+                    prefix_mut(&mut context, ds),
+                    prefix_mut(&mut params, dp),
+                ),
             }
             .map(Some),
             Strategy::AcesLocal => match given {
-                Some(_) => self.es_params(t, &context[..ds], &mut params[..dp]),
-                None => self.aces_joint(t, true, &mut context[..ds], &mut params[..dp]),
+                Some(_) => self.es_params(t, prefix(&context, ds), prefix_mut(&mut params, dp)),
+                None => self.aces_joint(
+                    t,
+                    true,
+                    prefix_mut(&mut context, ds),
+                    prefix_mut(&mut params, dp),
+                ),
             }
             .map(Some),
         }
         .and_then(|value| {
             // The inner optimisers stay in the boxes; this makes it a promise.
             check_point(
-                &context[..ds],
-                &c.context_lower[..ds],
-                &c.context_upper[..ds],
+                prefix(&context, ds),
+                prefix(&c.context_lower, ds),
+                prefix(&c.context_upper, ds),
             )
             .and(check_point(
-                &params[..dp],
-                &c.param_lower[..dp],
-                &c.param_upper[..dp],
+                prefix(&params, dp),
+                prefix(&c.param_lower, dp),
+                prefix(&c.param_upper, dp),
             ))
             .map(|()| value)
             .map_err(|_| Error::NumericalFailure)
@@ -715,7 +774,7 @@ impl<'a> Optimizer<'a> {
     fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let (lower, upper) = (prefix(&c.param_lower, dp), prefix(&c.param_upper, dp));
         let direct_cfg = DirectConfig {
             max_evaluations: c.inner_evaluations,
         };
@@ -724,24 +783,24 @@ impl<'a> Optimizer<'a> {
         let gp = &self.gp;
         let kappa = c.kappa;
         let mut x = [0.0; MAX_DIM];
-        x[..ds].copy_from_slice(context);
+        copy(&mut x, context);
         let mut value = |theta: &[f64]| -> f64 {
-            x[ds..ds + dp].copy_from_slice(theta);
-            ucb(gp, &x[..ds + dp], kappa, w).unwrap_or(f64::NEG_INFINITY)
+            copy(x.get_mut(ds..).unwrap_or_default(), theta);
+            ucb(gp, prefix(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let best = direct::maximise(&mut value, lower, upper, &direct_cfg, direct_work, params)?;
         let mut refined = [0.0; MAX_PARAM_DIM];
-        refined[..dp].copy_from_slice(params);
+        copy(&mut refined, params);
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
             let mut probe = [0.0; MAX_PARAM_DIM];
-            probe[..dp].copy_from_slice(theta);
+            copy(&mut probe, theta);
             for k in 0..dp {
                 let h = FD_STEP * (upper[k] - lower[k]);
                 let (hi, lo) = ((theta[k] + h).min(upper[k]), (theta[k] - h).max(lower[k]));
                 probe[k] = hi;
-                let f_hi = value(&probe[..dp]);
+                let f_hi = value(prefix(&probe, dp));
                 probe[k] = lo;
-                let f_lo = value(&probe[..dp]);
+                let f_lo = value(prefix(&probe, dp));
                 probe[k] = theta[k];
                 grad[k] = -(f_hi - f_lo) / (hi - lo);
             }
@@ -750,13 +809,13 @@ impl<'a> Optimizer<'a> {
         // The refinement only ever replaces DIRECT's point by a better one.
         if let Some(value) = refine_maximum(
             objective,
-            &mut refined[..dp],
+            prefix_mut(&mut refined, dp),
             best,
             lower,
             upper,
             lbfgs_work,
         ) {
-            params.copy_from_slice(&refined[..dp]);
+            copy(params, prefix(&refined, dp));
             return Ok(value);
         }
         Ok(best)
@@ -774,8 +833,8 @@ impl<'a> Optimizer<'a> {
         aces.begin_at(
             &self.gp,
             context,
-            &c.param_lower[..dp],
-            &c.param_upper[..dp],
+            prefix(&c.param_lower, dp),
+            prefix(&c.param_upper, dp),
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -799,10 +858,10 @@ impl<'a> Optimizer<'a> {
             .ok_or(Error::InvalidConfig("strategy"))?;
         aces.begin(
             &self.gp,
-            &c.context_lower[..ds],
-            &c.context_upper[..ds],
-            &c.param_lower[..dp],
-            &c.param_upper[..dp],
+            prefix(&c.context_lower, ds),
+            prefix(&c.context_upper, ds),
+            prefix(&c.param_lower, dp),
+            prefix(&c.param_upper, dp),
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -828,12 +887,7 @@ impl<'a> Optimizer<'a> {
         let c = self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
-        let mut lower = [0.0; MAX_DIM];
-        let mut upper = [0.0; MAX_DIM];
-        lower[..ds].copy_from_slice(&c.context_lower[..ds]);
-        lower[ds..d].copy_from_slice(&c.param_lower[..dp]);
-        upper[..ds].copy_from_slice(&c.context_upper[..ds]);
-        upper[ds..d].copy_from_slice(&c.param_upper[..dp]);
+        let (lower, upper) = joint_box(&c, 0.0);
         let aces = self
             .acquisition
             .as_mut()
@@ -841,18 +895,18 @@ impl<'a> Optimizer<'a> {
         if local {
             aces.begin_local(
                 &self.gp,
-                &lower[ds..d],
-                &upper[ds..d],
+                range(&lower, ds, d),
+                range(&upper, ds, d),
                 c.seed,
                 stream(t, ACQUISITION),
             )?;
         } else {
             aces.begin(
                 &self.gp,
-                &lower[..ds],
-                &upper[..ds],
-                &lower[ds..d],
-                &upper[ds..d],
+                prefix(&lower, ds),
+                prefix(&upper, ds),
+                range(&lower, ds, d),
+                range(&upper, ds, d),
                 c.seed,
                 stream(t, ACQUISITION),
             )?;
@@ -862,15 +916,15 @@ impl<'a> Optimizer<'a> {
         let mut best = [0.0; MAX_DIM];
         let best_value = maximise_from_centre(
             value,
-            &lower[..d],
-            &upper[..d],
+            prefix(&lower, d),
+            prefix(&upper, d),
             &c,
             t,
             self.work,
-            &mut best[..d],
+            prefix_mut(&mut best, d),
         )?;
-        context.copy_from_slice(&best[..ds]);
-        params.copy_from_slice(&best[ds..d]);
+        copy(context, prefix(&best, ds));
+        copy(params, range(&best, ds, d));
         Ok(best_value)
     }
 }
@@ -887,16 +941,15 @@ fn maximise_in_context(
     params: &mut [f64],
 ) -> Result<f64, Error> {
     let (ds, dp) = (c.context_dim, c.param_dim);
-    let mut x = [0.0; MAX_DIM];
-    x[..ds].copy_from_slice(context);
+    let mut x = concat(0.0, context, &[]);
     let objective = |theta: &[f64]| -> f64 {
-        x[ds..ds + dp].copy_from_slice(theta);
-        value(&x[..ds + dp]).unwrap_or(f64::NEG_INFINITY)
+        copy(x.get_mut(ds..).unwrap_or_default(), theta);
+        value(prefix(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
     };
     maximise_from_centre(
         objective,
-        &c.param_lower[..dp],
-        &c.param_upper[..dp],
+        prefix(&c.param_lower, dp),
+        prefix(&c.param_upper, dp),
         c,
         t,
         work,
@@ -921,10 +974,10 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     work: &mut [f64],
     best: &mut [f64],
 ) -> Result<f64, Error> {
-    let d = lower.len();
+    let d = lower.len().min(MAX_DIM);
     let mut start = [0.0; MAX_DIM];
-    for (k, s) in start[..d].iter_mut().enumerate() {
-        *s = 0.5 * (lower[k] + upper[k]);
+    for (s, (l, u)) in start.iter_mut().zip(lower.iter().zip(upper)) {
+        *s = 0.5 * (l + u);
     }
     let mut found = [0.0; MAX_DIM];
     let mut best_value = f64::NEG_INFINITY;
@@ -933,21 +986,21 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     for run in 0..=c.inner_restarts {
         let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
         if run > 0 {
-            uniform_in_box(&mut rng, lower, upper, &mut start[..d]);
+            uniform_in_box(&mut rng, lower, upper, prefix_mut(&mut start, d));
         }
         let value = cmaes::maximise(
             &mut f,
             lower,
             upper,
-            &start[..d],
+            prefix(&start, d),
             &cmaes_config(c),
             &mut rng,
             work,
-            &mut found[..d],
+            prefix_mut(&mut found, d),
         )?;
         if run == 0 || value > best_value {
             best_value = value;
-            best.copy_from_slice(&found[..d]);
+            copy(best, &found);
         }
     }
     if best_value.is_finite() {
