@@ -107,8 +107,26 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
             provided: work.len(),
         });
     }
-    let mut search = Search::new(work, d, config.max_evaluations, lower, upper);
+    let mut search = Search::new(work, d, config.max_evaluations, lower, upper).ok_or(
+        Error::BufferTooSmall {
+            required,
+            provided: 0,
+        },
+    )?;
     search.run(&mut f, best)
+}
+
+// Entries of the search's index lists and records, read and written
+// without a panic path: every index is in range by construction, but the
+// compiler cannot see it (an out-of-range read gives NaN, a write nothing).
+fn at(a: &[f64], i: usize) -> f64 {
+    a.get(i).copied().unwrap_or(f64::NAN)
+}
+
+fn put(a: &mut [f64], i: usize, v: f64) {
+    if let Some(x) = a.get_mut(i) {
+        *x = v;
+    }
 }
 
 /// Rectangle record layout: centre (d), side levels (d), g, class t.
@@ -143,16 +161,16 @@ impl<'a> Search<'a> {
         capacity: usize,
         lower: &'a [f64],
         upper: &'a [f64],
-    ) -> Self {
-        let (rects, rest) = work.split_at_mut(capacity * stride(d));
-        let (class_best, rest) = rest.split_at_mut(capacity);
-        let (hull, rest) = rest.split_at_mut(capacity);
-        let (g_plus, rest) = rest.split_at_mut(d);
-        let (g_minus, rest) = rest.split_at_mut(d);
-        let (order, rest) = rest.split_at_mut(d);
-        let (unit, rest) = rest.split_at_mut(d);
-        let (point, _) = rest.split_at_mut(d);
-        Self {
+    ) -> Option<Self> {
+        let (rects, rest) = work.split_at_mut_checked(capacity.checked_mul(stride(d))?)?;
+        let (class_best, rest) = rest.split_at_mut_checked(capacity)?;
+        let (hull, rest) = rest.split_at_mut_checked(capacity)?;
+        let (g_plus, rest) = rest.split_at_mut_checked(d)?;
+        let (g_minus, rest) = rest.split_at_mut_checked(d)?;
+        let (order, rest) = rest.split_at_mut_checked(d)?;
+        let (unit, rest) = rest.split_at_mut_checked(d)?;
+        let (point, _) = rest.split_at_mut_checked(d)?;
+        Some(Self {
             d,
             capacity,
             lower,
@@ -168,20 +186,24 @@ impl<'a> Search<'a> {
             point,
             evaluations: 0,
             best_value: f64::NEG_INFINITY,
-        }
+        })
     }
 
     fn value(&self, r: usize) -> f64 {
-        self.rects[r * stride(self.d) + 2 * self.d]
+        at(self.rects, r * stride(self.d) + 2 * self.d)
     }
 
     fn class(&self, r: usize) -> usize {
-        self.rects[r * stride(self.d) + 2 * self.d + 1] as usize
+        at(self.rects, r * stride(self.d) + 2 * self.d + 1) as usize
     }
 
     /// Centre-to-vertex distance of size class t (module doc).
     fn size(&self, t: usize) -> f64 {
-        let (l, r) = (t / self.d, t % self.d);
+        // d ≥ 1 (validated).
+        let (l, r) = (
+            t.checked_div(self.d).unwrap_or(0),
+            t.checked_rem(self.d).unwrap_or(0),
+        );
         let long = libm::pow(1.0 / 9.0, l as f64);
         0.5 * libm::sqrt((self.d - r) as f64 * long + r as f64 * long / 9.0)
     }
@@ -195,7 +217,9 @@ impl<'a> Search<'a> {
         let v = if v.is_finite() { v } else { f64::NEG_INFINITY };
         if v > self.best_value || self.evaluations == 1 {
             self.best_value = v;
-            best.copy_from_slice(self.point);
+            for (b, p) in best.iter_mut().zip(&*self.point) {
+                *b = *p;
+            }
         }
         -v
     }
@@ -205,10 +229,11 @@ impl<'a> Search<'a> {
         self.unit.fill(0.5);
         let g = self.evaluate(f, best);
         // The first rectangle: centre ½, all levels 0, class 0.
-        self.rects[..d].fill(0.5);
-        self.rects[d..2 * d].fill(0.0);
-        self.rects[2 * d] = g;
-        self.rects[2 * d + 1] = 0.0;
+        for (i, x) in self.rects.iter_mut().take(2 * d).enumerate() {
+            *x = if i < d { 0.5 } else { 0.0 };
+        }
+        put(self.rects, 2 * d, g);
+        put(self.rects, 2 * d + 1, 0.0);
         self.count = 1;
         // Bound: a pass that evaluates nothing stops (below), so at most
         // `capacity` passes.
@@ -216,7 +241,7 @@ impl<'a> Search<'a> {
             let selected = self.select();
             let before = self.evaluations;
             for i in 0..selected {
-                let r = self.hull[i] as usize;
+                let r = at(self.hull, i) as usize;
                 if self.evaluations + 2 > self.capacity {
                     break;
                 }
@@ -240,18 +265,18 @@ impl<'a> Search<'a> {
                 continue;
             };
             if *slot == NONE || self.value(r) < self.value(*slot as usize) {
-                self.class_best[t] = r as f64;
+                put(self.class_best, t, r as f64);
             }
             largest = largest.min(t);
         }
         // The hull starts at the class holding g_min (the largest such).
         let mut start = None;
         let mut g_min = f64::INFINITY;
-        for t in 0..self.capacity {
-            if self.class_best[t] == NONE {
+        for (t, &c) in self.class_best.iter().enumerate() {
+            if c == NONE {
                 continue;
             }
-            let g = self.value(self.class_best[t] as usize);
+            let g = self.value(c as usize);
             if g < g_min {
                 g_min = g;
                 start = Some(t);
@@ -261,7 +286,7 @@ impl<'a> Search<'a> {
         let largest_best = self.class_best.get(largest).copied().unwrap_or(0.0);
         let Some(start) = start else {
             // Every value non-finite: divide the largest rectangle.
-            self.hull[0] = largest_best;
+            put(self.hull, 0, largest_best);
             return 1;
         };
         // Lower hull from (d_start, g_min) towards larger d (smaller t),
@@ -269,14 +294,17 @@ impl<'a> Search<'a> {
         // definition with equality).
         let mut top = 0;
         for t in (0..=start).rev() {
-            let c = self.class_best[t];
+            let c = at(self.class_best, t);
             if c == NONE || !self.value(c as usize).is_finite() {
                 continue;
             }
             let (x, y) = (self.size(t), self.value(c as usize));
             // Bound: each step pops a hull point; at most one is pushed per class.
             while top >= 2 {
-                let (ta, tb) = (self.hull[top - 2] as usize, self.hull[top - 1] as usize);
+                let (ta, tb) = (
+                    at(self.hull, top - 2) as usize,
+                    at(self.hull, top - 1) as usize,
+                );
                 let (xa, ya) = (self.size(ta), self.point_value(ta));
                 let (xb, yb) = (self.size(tb), self.point_value(tb));
                 let cross = (xb - xa) * (y - ya) - (yb - ya) * (x - xa);
@@ -286,7 +314,7 @@ impl<'a> Search<'a> {
                     break;
                 }
             }
-            self.hull[top] = t as f64;
+            put(self.hull, top, t as f64);
             top += 1;
         }
         // ε test with the largest K each hull point allows (the slope of its
@@ -294,22 +322,22 @@ impl<'a> Search<'a> {
         let threshold = g_min - EPSILON * g_min.abs();
         let mut kept = 0;
         for i in 0..top {
-            let t = self.hull[i] as usize;
+            let t = at(self.hull, i) as usize;
             let (x, y) = (self.size(t), self.point_value(t));
             let passes = if i + 1 < top {
-                let tn = self.hull[i + 1] as usize;
+                let tn = at(self.hull, i + 1) as usize;
                 let k = (self.point_value(tn) - y) / (self.size(tn) - x);
                 y - k * x <= threshold
             } else {
                 true
             };
             if passes {
-                self.hull[kept] = self.class_best[t];
+                put(self.hull, kept, at(self.class_best, t));
                 kept += 1;
             }
         }
         if !self.value(largest_best as usize).is_finite() {
-            self.hull[kept] = largest_best;
+            put(self.hull, kept, largest_best);
             kept += 1;
         }
         kept
@@ -317,7 +345,7 @@ impl<'a> Search<'a> {
 
     /// g of the best rectangle of class t.
     fn point_value(&self, t: usize) -> f64 {
-        self.value(self.class_best[t] as usize)
+        self.value(at(self.class_best, t) as usize)
     }
 
     /// Procedure DIVIDE on rectangle r (module doc).
@@ -325,28 +353,33 @@ impl<'a> Search<'a> {
         let d = self.d;
         let s = stride(d);
         let base = r * s;
-        let level = (0..d).fold(f64::INFINITY, |m, i| m.min(self.rects[base + d + i]));
+        let levels = || self.rects.iter().skip(base + d).take(d);
+        let level = levels().fold(f64::INFINITY, |m, &v| m.min(v));
         let delta = libm::pow(1.0 / 3.0, level + 1.0);
         if delta < MIN_DELTA {
             return;
         }
-        let affordable = (self.capacity - self.evaluations) / 2;
+        let affordable = self.capacity.saturating_sub(self.evaluations) / 2;
         // order[..k] = the longest sides to divide, by index.
         let mut k = 0;
-        for i in 0..d {
-            if k < affordable && self.rects[base + d + i] == level {
-                self.order[k] = i as f64;
+        for (i, &v) in levels().enumerate() {
+            if k < affordable && v == level {
+                put(self.order, k, i as f64);
                 k += 1;
             }
         }
         for j in 0..k {
-            let i = self.order[j] as usize;
-            self.unit.copy_from_slice(&self.rects[base..base + d]);
-            let c = self.unit[i];
-            self.unit[i] = c + delta;
-            self.g_plus[j] = self.evaluate(f, best);
-            self.unit[i] = c - delta;
-            self.g_minus[j] = self.evaluate(f, best);
+            let i = at(self.order, j) as usize;
+            for (u, &x) in self.unit.iter_mut().zip(self.rects.iter().skip(base)) {
+                *u = x;
+            }
+            let c = at(self.unit, i);
+            put(self.unit, i, c + delta);
+            let g = self.evaluate(f, best);
+            put(self.g_plus, j, g);
+            put(self.unit, i, c - delta);
+            let g = self.evaluate(f, best);
+            put(self.g_minus, j, g);
         }
         // Trisect in order of increasing w = min(g₊, g₋), ties by index:
         // the children of the rank-th side carry the divisions of ranks ≤ it.
@@ -355,24 +388,33 @@ impl<'a> Search<'a> {
             let Some(j) = (0..k).find(|&j| self.rank_of(j, k) == rank) else {
                 continue;
             };
-            let i = self.order[j] as usize;
+            let i = at(self.order, j) as usize;
             // The parent's side along i shrinks now; its children copy it.
-            self.rects[base + d + i] += 1.0;
-            for (sign, g) in [(1.0, self.g_plus[j]), (-1.0, self.g_minus[j])] {
+            put(self.rects, base + d + i, at(self.rects, base + d + i) + 1.0);
+            for (sign, g) in [(1.0, at(self.g_plus, j)), (-1.0, at(self.g_minus, j))] {
                 let child = self.count * s;
+                // In range: the evaluations, which bound the records, were
+                // counted against the capacity.
+                if child + s > self.rects.len() || base + s > self.rects.len() {
+                    return;
+                }
                 self.rects.copy_within(base..base + s, child);
-                self.rects[child + i] += sign * delta;
-                self.rects[child + 2 * d] = g;
-                self.rects[child + 2 * d + 1] = (t_parent + rank + 1) as f64;
+                put(
+                    self.rects,
+                    child + i,
+                    at(self.rects, child + i) + sign * delta,
+                );
+                put(self.rects, child + 2 * d, g);
+                put(self.rects, child + 2 * d + 1, (t_parent + rank + 1) as f64);
                 self.count += 1;
             }
         }
-        self.rects[base + 2 * d + 1] = (t_parent + k) as f64;
+        put(self.rects, base + 2 * d + 1, (t_parent + k) as f64);
     }
 
     /// Rank of the j-th divided dimension by w = min(g₊, g₋).
     fn rank_of(&self, j: usize, k: usize) -> usize {
-        let w = |j: usize| self.g_plus[j].min(self.g_minus[j]);
+        let w = |j: usize| at(self.g_plus, j).min(at(self.g_minus, j));
         let wj = w(j);
         (0..k)
             .filter(|&o| w(o) < wj || (w(o) == wj && o < j))
@@ -566,7 +608,7 @@ mod tests {
                 let mut work = vec![0.0; config.required_len(2)];
                 let mut best = vec![0.0; 2];
                 let (lower, upper) = ([-1.0, -1.0], [1.0, 1.0]);
-                let mut search = Search::new(&mut work, 2, budget, &lower, &upper);
+                let mut search = Search::new(&mut work, 2, budget, &lower, &upper).unwrap();
                 let mut f = f;
                 search.run(&mut f, &mut best).unwrap();
                 let k = search.select();
