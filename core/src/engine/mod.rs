@@ -186,6 +186,13 @@ fn range(a: &[f64], from: usize, to: usize) -> &[f64] {
     a.get(from..to.min(a.len())).unwrap_or_default()
 }
 
+/// Row `i` of a matrix of rows of `n` (empty past its end).
+fn row_mut(a: &mut [f64], i: usize, n: usize) -> &mut [f64] {
+    let len = a.len();
+    let start = i.saturating_mul(n).min(len);
+    &mut a[start..start.saturating_add(n).min(len)]
+}
+
 /// Context then parameters, then `fill`.
 fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
     let mut x = [fill; MAX_DIM];

@@ -13,6 +13,7 @@
 use super::{
     Config, MAX_PARAM_DIM, Optimizer, REFINE, Strategy, refine_maximum, stream, uniform_in_box,
 };
+use super::{copy, prefix, prefix_mut, range, row_mut};
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::{Gp, MAX_DIM};
@@ -84,8 +85,8 @@ impl<'a> Optimizer<'a> {
         let mut out = [0.0; MAX_PARAM_DIM];
         match kind {
             PolicyKind::Creps => {
-                self.creps_policy(context, &mut out[..dp])?;
-                finite_in_box(&out[..dp], &self.config)?;
+                self.creps_policy(context, prefix_mut(&mut out, dp))?;
+                finite_in_box(prefix(&out, dp), &self.config)?;
             }
             PolicyKind::Model | PolicyKind::CrepsModel => {
                 let before = (
@@ -95,11 +96,11 @@ impl<'a> Optimizer<'a> {
                 let refitted = self.config.strategy == Strategy::Random
                     && self.refit_if_due(self.counters.selections);
                 let result = if kind == PolicyKind::Model {
-                    self.model_policy(context, &mut out[..dp])
+                    self.model_policy(context, prefix_mut(&mut out, dp))
                 } else {
-                    self.creps_model_policy(context, &mut out[..dp])
+                    self.creps_model_policy(context, prefix_mut(&mut out, dp))
                 };
-                let result = result.and_then(|()| finite_in_box(&out[..dp], &self.config));
+                let result = result.and_then(|()| finite_in_box(prefix(&out, dp), &self.config));
                 if let Err(e) = result {
                     if refitted {
                         self.gp.set_standardised_hyperparameters(&before.0)?;
@@ -109,7 +110,7 @@ impl<'a> Optimizer<'a> {
                 }
             }
         }
-        params.copy_from_slice(&out[..dp]);
+        copy(params, prefix(&out, dp));
         Ok(())
     }
 
@@ -126,8 +127,8 @@ impl<'a> Optimizer<'a> {
             let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
             for i in 0..n {
                 let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
-                s[i * ds..(i + 1) * ds].copy_from_slice(&x[..ds]);
-                th[i * dp..(i + 1) * dp].copy_from_slice(&x[ds..ds + dp]);
+                copy(row_mut(s, i, ds), prefix(&x, ds));
+                copy(row_mut(th, i, dp), range(&x, ds, ds + dp));
                 r[i] = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
             creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
@@ -137,8 +138,8 @@ impl<'a> Optimizer<'a> {
         creps::evaluate(
             self.policy_weights,
             context,
-            &self.config.param_lower[..dp],
-            &self.config.param_upper[..dp],
+            prefix(&self.config.param_lower, dp),
+            prefix(&self.config.param_upper, dp),
             params,
         )
     }
@@ -162,7 +163,7 @@ impl<'a> Optimizer<'a> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
-        let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+        let (lower, upper) = (prefix(&c.param_lower, dp), prefix(&c.param_upper, dp));
         let direct_cfg = DirectConfig {
             max_evaluations: c.inner_evaluations,
         };
@@ -171,15 +172,15 @@ impl<'a> Optimizer<'a> {
         let gp = &self.gp;
         let alpha = &self.mean_weights[..gp.len()];
         let mut x = [0.0; MAX_DIM];
-        x[..ds].copy_from_slice(context);
+        copy(&mut x, context);
         // μ(s, θ) and ∂μ/∂θ; a failed evaluation counts as −∞ (none fails
         // in the box).
         let mut mean = |theta: &[f64], grad: &mut [f64]| -> f64 {
-            x[ds..d].copy_from_slice(theta);
+            copy(x.get_mut(ds..).unwrap_or_default(), theta);
             let mut g = [0.0; MAX_DIM];
-            match gp.mean_with_gradient(alpha, &x[..d], &mut g[..d]) {
+            match gp.mean_with_gradient(alpha, prefix(&x, d), prefix_mut(&mut g, d)) {
                 Ok(m) => {
-                    grad.copy_from_slice(&g[ds..d]);
+                    copy(grad, range(&g, ds, d));
                     m
                 }
                 Err(_) => f64::NEG_INFINITY,
@@ -192,7 +193,7 @@ impl<'a> Optimizer<'a> {
             upper,
             &direct_cfg,
             direct_work,
-            &mut theta[..dp],
+            prefix_mut(&mut theta, dp),
         )?;
         if !best.is_finite() {
             return Err(Error::NumericalFailure);
@@ -207,7 +208,7 @@ impl<'a> Optimizer<'a> {
         };
         if refine_maximum(
             objective,
-            &mut refined[..dp],
+            prefix_mut(&mut refined, dp),
             best,
             lower,
             upper,
@@ -217,7 +218,7 @@ impl<'a> Optimizer<'a> {
         {
             theta = refined;
         }
-        params.copy_from_slice(&theta[..dp]);
+        copy(params, prefix(&theta, dp));
         Ok(())
     }
 
@@ -242,8 +243,8 @@ impl<'a> Optimizer<'a> {
             let n = self.gp.len();
             let mut rng = Rng::new(c.seed, stream(n as u64, SYNTHETIC));
             space_filling(
-                &c.context_lower[..ds],
-                &c.context_upper[..ds],
+                prefix(&c.context_lower, ds),
+                prefix(&c.context_upper, ds),
                 SYNTHETIC_CONTEXTS,
                 &mut rng,
                 lattice,
@@ -253,10 +254,15 @@ impl<'a> Optimizer<'a> {
             let mut g = [0.0; MAX_DIM];
             for i in 0..m {
                 let k = i / SYNTHETIC_PARAMS;
-                let (si, ti) = (&mut s[i * ds..(i + 1) * ds], &mut th[i * dp..(i + 1) * dp]);
-                si.copy_from_slice(&lattice[k * ds..(k + 1) * ds]);
-                uniform_in_box(&mut rng, &c.param_lower[..dp], &c.param_upper[..dp], ti);
-                x[..ds].copy_from_slice(si);
+                let (si, ti) = (row_mut(s, i, ds), row_mut(th, i, dp));
+                copy(si, range(lattice, k * ds, (k + 1) * ds));
+                uniform_in_box(
+                    &mut rng,
+                    prefix(&c.param_lower, dp),
+                    prefix(&c.param_upper, dp),
+                    ti,
+                );
+                copy(&mut x, si);
                 x[ds..ds + dp].copy_from_slice(ti);
                 r[i] = self
                     .gp
@@ -269,8 +275,8 @@ impl<'a> Optimizer<'a> {
         creps::evaluate(
             self.model_policy_weights,
             context,
-            &c.param_lower[..dp],
-            &c.param_upper[..dp],
+            prefix(&c.param_lower, dp),
+            prefix(&c.param_upper, dp),
             params,
         )
     }
@@ -280,6 +286,10 @@ impl<'a> Optimizer<'a> {
 /// parameter box: a policy never hands out a θ the caller cannot run.
 fn finite_in_box(params: &[f64], c: &Config) -> Result<(), Error> {
     let dp = c.param_dim;
-    super::check_point(params, &c.param_lower[..dp], &c.param_upper[..dp])
-        .map_err(|_| Error::NumericalFailure)
+    super::check_point(
+        params,
+        prefix(&c.param_lower, dp),
+        prefix(&c.param_upper, dp),
+    )
+    .map_err(|_| Error::NumericalFailure)
 }
