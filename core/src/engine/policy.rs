@@ -125,11 +125,11 @@ impl<'a> Optimizer<'a> {
             let (th, rest) = rest.split_at_mut(n * dp);
             let (r, rest) = rest.split_at_mut(n);
             let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
-            for i in 0..n {
+            for (i, ri) in r.iter_mut().enumerate() {
                 let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
-                copy(row_mut(s, i, ds), prefix(&x, ds));
-                copy(row_mut(th, i, dp), range(&x, ds, ds + dp));
-                r[i] = self.gp.output(i).ok_or(Error::NumericalFailure)?;
+                copy(row_mut(s, i, ds), prefix(x, ds));
+                copy(row_mut(th, i, dp), range(x, ds, ds + dp));
+                *ri = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
             creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
             self.policy_weights.copy_from_slice(w);
@@ -252,7 +252,7 @@ impl<'a> Optimizer<'a> {
             let alpha = &self.mean_weights[..n];
             let mut x = [0.0; MAX_DIM];
             let mut g = [0.0; MAX_DIM];
-            for i in 0..m {
+            for (i, ri) in r.iter_mut().enumerate() {
                 let k = i / SYNTHETIC_PARAMS;
                 let (si, ti) = (row_mut(s, i, ds), row_mut(th, i, dp));
                 copy(si, range(lattice, k * ds, (k + 1) * ds));
@@ -263,10 +263,12 @@ impl<'a> Optimizer<'a> {
                     ti,
                 );
                 copy(&mut x, si);
-                x[ds..ds + dp].copy_from_slice(ti);
-                r[i] = self
-                    .gp
-                    .mean_with_gradient(alpha, &x[..ds + dp], &mut g[..ds + dp])?;
+                copy(x.get_mut(ds..).unwrap_or_default(), ti);
+                *ri = self.gp.mean_with_gradient(
+                    alpha,
+                    prefix(&x, ds + dp),
+                    prefix_mut(&mut g, ds + dp),
+                )?;
             }
             creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
             self.model_policy_weights.copy_from_slice(w);
