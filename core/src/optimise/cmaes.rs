@@ -20,6 +20,7 @@
 //! generation (d is small here; the tutorial's lazy update is not needed).
 
 use crate::Error;
+use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::random::Rng;
 
@@ -90,7 +91,15 @@ pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
 /// the box.
 pub(crate) fn to_user(u: &[f64], lower: &[f64], upper: &[f64], x: &mut [f64]) {
     for (((x, u), l), h) in x.iter_mut().zip(u).zip(lower).zip(upper) {
-        *x = (l + u * (h - l)).clamp(*l, *h);
+        *x = clamp(l + u * (h - l), *l, *h);
+    }
+}
+
+/// `dst = src` over the shorter: `copy_from_slice` without its panic path,
+/// for lengths that are equal by construction.
+fn copy(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
     }
 }
 
@@ -322,7 +331,7 @@ impl<'a> State<'a> {
         self.reset_distribution();
         let mut sigma = config.initial_step;
 
-        best.copy_from_slice(start);
+        copy(best, start);
         let mut best_value = sanitise(f(start));
         let mut evaluations = 1;
         let mut generation = 0u32;
@@ -332,14 +341,16 @@ impl<'a> State<'a> {
             let count = self.lambda.min(config.max_evaluations - evaluations);
             for k in 0..count {
                 self.sample(k, sigma, rng);
-                let u = &self.candidates[k * d..(k + 1) * d];
+                let u = self.candidates.get(k * d..(k + 1) * d).unwrap_or_default();
                 to_user(u, lower, upper, self.point);
                 let value = sanitise(f(self.point));
                 evaluations += 1;
-                self.fitness[k] = value;
+                if let Some(fk) = self.fitness.get_mut(k) {
+                    *fk = value;
+                }
                 if value > best_value {
                     best_value = value;
-                    best.copy_from_slice(self.point);
+                    copy(best, self.point);
                 }
             }
             if count < self.lambda {
@@ -390,7 +401,7 @@ impl<'a> State<'a> {
                 .count();
             self.cand_weight[k] = p.weight(rank);
         }
-        self.old_mean.copy_from_slice(self.mean);
+        copy(self.old_mean, self.mean);
         self.mean.fill(0.0);
         for k in 0..lambda {
             let w = self.cand_weight[k];
@@ -459,7 +470,7 @@ impl<'a> State<'a> {
         }
         let new_sigma = sigma * libm::exp((p.c_sigma / p.d_sigma) * (ps_norm / p.chi_n - 1.0));
 
-        self.scratch.copy_from_slice(self.cov);
+        copy(self.scratch, self.cov);
         symmetric_eigen(self.scratch, self.basis, d);
         // Clamp rounding-level negative eigenvalues so D stays real and
         // invertible; C itself is positive definite in exact arithmetic.
