@@ -171,14 +171,15 @@ fn copy(dst: &mut [f64], src: &[f64]) {
 
 /// The first `n` entries of `a` (all of it when shorter).
 fn prefix(a: &[f64], n: usize) -> &[f64] {
-    let n = n.min(a.len());
-    &a[..n]
+    a.get(..n).unwrap_or(a)
 }
 
 /// [`prefix`], writable.
 fn prefix_mut(a: &mut [f64], n: usize) -> &mut [f64] {
     let n = n.min(a.len());
-    &mut a[..n]
+    a.split_at_mut_checked(n)
+        .map(|(head, _)| head)
+        .unwrap_or_default()
 }
 
 /// Entries `from..to` of `a` (fewer at its end).
@@ -190,7 +191,8 @@ fn range(a: &[f64], from: usize, to: usize) -> &[f64] {
 fn row_mut(a: &mut [f64], i: usize, n: usize) -> &mut [f64] {
     let len = a.len();
     let start = i.saturating_mul(n).min(len);
-    &mut a[start..start.saturating_add(n).min(len)]
+    a.get_mut(start..start.saturating_add(n).min(len))
+        .unwrap_or_default()
 }
 
 /// Context then parameters, then `fill`.
