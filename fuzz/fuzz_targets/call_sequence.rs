@@ -102,7 +102,10 @@ impl Shadow {
                 };
                 let r = reward(u)?;
                 let good = valid(&s, dc) && valid(&t, dp);
-                let status = if u.ratio(1, 4)? {
+                let failure = u.ratio(1, 4)?;
+                // A reward is checked before the capacity.
+                let good = good && (failure || r.is_finite());
+                let status = if failure {
                     let status = self.call(|o| o.tell_failure(&s, &t));
                     self.failures += usize::from(status == ACES_OK);
                     status
