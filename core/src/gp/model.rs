@@ -108,13 +108,19 @@ pub(super) struct View<'b> {
 
 impl Layout {
     // The buffer is at least `total` long (checked in `new`, and `Storage`
-    // cannot change its length), so the splits are in range.
+    // cannot change its length), so the splits are in range; written as
+    // checked splits that would give empty parts (and errors downstream)
+    // because an unchecked one is a panic path on bare metal.
     fn parts<'b>(&self, buf: &'b mut [f64]) -> Parts<'b> {
-        let (x_user, rest) = buf.split_at_mut(self.x_unit - self.x_user);
-        let (x_unit, rest) = rest.split_at_mut(self.y - self.x_unit);
-        let (y, rest) = rest.split_at_mut(self.z - self.y);
-        let (z, rest) = rest.split_at_mut(self.l - self.z);
-        let (l, _) = rest.split_at_mut(self.total - self.l);
+        fn split(buf: &mut [f64], len: usize) -> (&mut [f64], &mut [f64]) {
+            let at = len.min(buf.len());
+            buf.split_at_mut_checked(at).unwrap_or_default()
+        }
+        let (x_user, rest) = split(buf, self.x_unit.saturating_sub(self.x_user));
+        let (x_unit, rest) = split(rest, self.y.saturating_sub(self.x_unit));
+        let (y, rest) = split(rest, self.z.saturating_sub(self.y));
+        let (z, rest) = split(rest, self.l.saturating_sub(self.z));
+        let (l, _) = split(rest, self.total.saturating_sub(self.l));
         Parts {
             x_user,
             x_unit,
@@ -125,12 +131,13 @@ impl Layout {
     }
 
     fn view<'b>(&self, buf: &'b [f64]) -> View<'b> {
+        let part = |from: usize, to: usize| buf.get(from..to).unwrap_or_default();
         View {
-            x_user: &buf[self.x_user..self.x_unit],
-            x_unit: &buf[self.x_unit..self.y],
-            y: &buf[self.y..self.z],
-            z: &buf[self.z..self.l],
-            l: &buf[self.l..self.total],
+            x_user: part(self.x_user, self.x_unit),
+            x_unit: part(self.x_unit, self.y),
+            y: part(self.y, self.z),
+            z: part(self.z, self.l),
+            l: part(self.l, self.total),
         }
     }
 }
@@ -178,11 +185,14 @@ pub(super) fn kernel_row(
     i: usize,
     row: &mut [f64],
 ) {
-    let xi = &x_unit[i * dim..(i + 1) * dim];
-    for (j, r) in row[..i].iter_mut().enumerate() {
-        *r = kernel.value(xi, &x_unit[j * dim..(j + 1) * dim]);
+    let input = |j: usize| x_unit.get(j * dim..(j + 1) * dim).unwrap_or_default();
+    let xi = input(i);
+    for (j, r) in row.iter_mut().take(i).enumerate() {
+        *r = kernel.value(xi, input(j));
     }
-    row[i] = kernel.value(xi, xi) + diagonal_extra;
+    if let Some(r) = row.get_mut(i) {
+        *r = kernel.value(xi, xi) + diagonal_extra;
+    }
 }
 
 /// Factorises the n × n kernel matrix row by row along `ladder`; returns
@@ -211,14 +221,12 @@ fn factorise_at(
 ) -> Result<(), Error> {
     for i in 0..n {
         let start = i * (i + 1) / 2;
-        kernel_row(
-            kernel,
-            diagonal_extra,
-            x_unit,
-            dim,
-            i,
-            &mut l[start..=start + i],
-        );
+        let provided = l.len();
+        let row = l.get_mut(start..=start + i).ok_or(Error::BufferTooSmall {
+            required: start + i + 1,
+            provided,
+        })?;
+        kernel_row(kernel, diagonal_extra, x_unit, dim, i, row);
     }
     // Bit-identical to appending the rows one by one (see `linalg::cholesky`).
     linalg::cholesky(l, n)

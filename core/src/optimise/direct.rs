@@ -107,12 +107,9 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
             provided: work.len(),
         });
     }
-    let mut search = Search::new(work, d, config.max_evaluations, lower, upper).ok_or(
-        Error::BufferTooSmall {
-            required,
-            provided: 0,
-        },
-    )?;
+    let provided = work.len();
+    let mut search = Search::new(work, d, config.max_evaluations, lower, upper)
+        .ok_or(Error::BufferTooSmall { required, provided })?;
     search.run(&mut f, best)
 }
 

@@ -161,15 +161,12 @@ pub fn minimise_objective<O: Objective>(
     let m = config.memory;
     // Checked splits: `required` covers them, but the compiler cannot see
     // it (an unchecked split is a panic path on bare metal).
+    let provided = work.len();
     let mut rest = work;
     let mut take = |len: usize| -> Result<&mut [f64], Error> {
-        let (head, tail) =
-            core::mem::take(&mut rest)
-                .split_at_mut_checked(len)
-                .ok_or(Error::BufferTooSmall {
-                    required,
-                    provided: 0,
-                })?;
+        let (head, tail) = core::mem::take(&mut rest)
+            .split_at_mut_checked(len)
+            .ok_or(Error::BufferTooSmall { required, provided })?;
         rest = tail;
         Ok(head)
     };
