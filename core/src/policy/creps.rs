@@ -28,6 +28,7 @@
 //! the baseline's offset is absorbed by the log-sum-exp.
 
 use crate::Error;
+use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
 
@@ -93,6 +94,12 @@ pub struct CrepsReport {
 }
 
 /// νᵀ φ(s) for one context.
+/// Row `i` of a matrix of rows of `n` (empty past its end): rows of checked
+/// length, read without a panic path.
+fn row(a: &[f64], i: usize, n: usize) -> &[f64] {
+    a.get(i * n..(i + 1) * n).unwrap_or_default()
+}
+
 fn baseline(nu: &[f64], s: &[f64]) -> f64 {
     nu.first().copied().unwrap_or(0.0) + nu.iter().skip(1).zip(s).map(|(n, s)| n * s).sum::<f64>()
 }
@@ -102,7 +109,7 @@ fn max_exponent(x: &[f64], contexts: &[f64], rewards: &[f64], ds: usize) -> f64 
     let (eta, nu) = (x[0], &x[1..]);
     let mut a_max = f64::NEG_INFINITY;
     for (i, r) in rewards.iter().enumerate() {
-        let a = (r - baseline(nu, &contexts[i * ds..(i + 1) * ds])) / eta;
+        let a = (r - baseline(nu, row(contexts, i, ds))) / eta;
         a_max = a_max.max(a);
     }
     a_max
@@ -127,7 +134,7 @@ fn dual(
     grad.fill(0.0);
     let mut phi_bar_nu = 0.0;
     for (i, r) in rewards.iter().enumerate() {
-        let s = &contexts[i * ds..(i + 1) * ds];
+        let s = row(contexts, i, ds);
         let a = (r - baseline(nu, s)) / eta;
         let w = libm::exp(a - a_max);
         sum += w;
@@ -144,7 +151,7 @@ fn dual(
     // + φ̄.
     grad[1] += 1.0;
     for (i, _) in rewards.iter().enumerate() {
-        let s = &contexts[i * ds..(i + 1) * ds];
+        let s = row(contexts, i, ds);
         for (g, sk) in grad[2..].iter_mut().zip(s) {
             *g += sk / n;
         }
@@ -249,7 +256,7 @@ pub fn fit(
     let a_max = max_exponent(x, contexts, rewards, ds);
     let mut sum = 0.0;
     for (i, (w, r)) in sample_weights.iter_mut().zip(rewards).enumerate() {
-        let a = (r - baseline(&x[1..], &contexts[i * ds..(i + 1) * ds])) / eta;
+        let a = (r - baseline(&x[1..], row(contexts, i, ds))) / eta;
         *w = libm::exp(a - a_max);
         sum += *w;
     }
@@ -356,12 +363,12 @@ pub fn evaluate(
     if lower.iter().zip(upper).any(|(l, u)| l > u) {
         return Err(Error::InvalidConfig("bounds"));
     }
-    let theta = |j: usize| baseline(&weights[j * p..(j + 1) * p], context);
+    let theta = |j: usize| baseline(row(weights, j, p), context);
     if (0..dp).any(|j| theta(j).is_nan()) {
         return Err(Error::NumericalFailure);
     }
-    for (j, out) in params.iter_mut().enumerate() {
-        *out = theta(j).clamp(lower[j], upper[j]);
+    for (j, (out, (&lo, &hi))) in params.iter_mut().zip(lower.iter().zip(upper)).enumerate() {
+        *out = clamp(theta(j), lo, hi);
     }
     Ok(())
 }
