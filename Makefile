@@ -1,6 +1,6 @@
 # The two commands of the README: `make reproduce` and `make test`.
 .PHONY: setup setup-selftest reproduce test lint bench bench-inner embedded install \
-	install-check package-check msrv
+	install-check package-check msrv fuzz miri panic-check
 
 # Cargo's own answer for where each workspace builds, so CARGO_TARGET_DIR
 # (or a build.target-dir setting) is honoured.
@@ -18,8 +18,8 @@ reproduce: setup
 ## ffi's again in debug so that overflow checks run), the C/C++ checks, the
 ## embedded build, formatting, lints, the opt-in set-up self-test, the
 ## installed library used through pkg-config and CMake, the crates packaged
-## for crates.io and the declared minimum Rust version.
-test: setup lint embedded setup-selftest install-check package-check msrv
+## for crates.io, the declared minimum Rust version and Miri.
+test: setup lint embedded setup-selftest install-check package-check msrv miri
 	cargo test --workspace --release
 	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
@@ -75,6 +75,35 @@ embedded: setup
 
 bench: setup
 	cargo run --release -p bench
+
+## The fuzz targets of fuzz/ (checkpoint loading, configuration validation,
+## random call sequences against a shadow model), FUZZ_SECONDS each (60)
+## from the committed seed corpus; nightly and cargo-fuzz are installed by
+## tools/nightly-setup.sh when missing.
+fuzz:
+	@tools/fuzz.sh
+
+## Miri (nightly; tools/nightly-setup.sh installs it) on the ffi's unit
+## tests, which drive every unsafe path of the C ABI without a C compiler
+## (the C checks under ffi/tests need one), and on the core's byte-level
+## tests (the core forbids unsafe code; the rest is too slow under Miri).
+## Miri cannot run libm's x86 assembly: its software square root is used
+## instead (also correctly rounded, so the same bits).
+MIRI = cargo +nightly miri test --lib --features libm/force-soft-floats
+MIRI_CORE_TESTS := bounds:: checkpoint::tests::crc32 checkpoint::tests::layout \
+	checkpoint::tests::written checkpoint::tests::writing checkpoint::tests::reading \
+	checkpoint::tests::trailing linalg::tests::short_buffers linalg::tests::a_ladder
+## The no-panic check of the bare-metal library at opt-level z and 3
+## (tools/panic-check.sh): the panic sites the link keeps with every aces_*
+## as a root, by function, and a link whose panic handler references an
+## undefined symbol. Not in `make test` while it fails (panic sites remain).
+panic-check:
+	@tools/panic-check.sh
+
+miri:
+	@tools/nightly-setup.sh miri
+	MIRIFLAGS=-Zmiri-strict-provenance $(MIRI) -p aces-bo-ffi
+	$(MIRI) -p aces-bo -- $(MIRI_CORE_TESTS)
 
 ## The inner search's quality on recorded states against a 180-run search
 ## (tens of minutes; not part of `bench`).

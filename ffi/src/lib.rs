@@ -111,6 +111,13 @@ fn output(p: *mut f64, len: usize, expected: usize) -> Status {
     Ok(())
 }
 
+/// The first `len` entries of a local output array; a configuration
+/// allows no larger dimension, so the error cannot occur (it keeps the
+/// bare-metal library free of a panic path).
+fn local(a: &mut [f64], len: usize) -> Result<&mut [f64], aces_status> {
+    a.get_mut(..len).ok_or(ACES_ERR_DIMENSION_MISMATCH)
+}
+
 /// Copies a computed result out; written only after the call succeeded.
 ///
 /// # Safety
@@ -477,11 +484,12 @@ pub unsafe extern "C" fn aces_select(
             output(params, params_len, dp)?;
             let mut s = [0.0; ACES_MAX_CONTEXT_DIM];
             let mut t = [0.0; ACES_MAX_PARAM_DIM];
-            o.inner.select(&mut s[..dc], &mut t[..dp])?;
+            let (s, t) = (local(&mut s, dc)?, local(&mut t, dp)?);
+            o.inner.select(s, t)?;
             // SAFETY: both checked by `output`.
             unsafe {
-                write_out(context, &s[..dc]);
-                write_out(params, &t[..dp]);
+                write_out(context, s);
+                write_out(params, t);
             }
             Ok(())
         })())
@@ -510,9 +518,10 @@ unsafe fn context_to_params(
             let s = unsafe { input(context, context_len, dc) }?;
             output(params, params_len, dp)?;
             let mut t = [0.0; ACES_MAX_PARAM_DIM];
-            f(&mut o.inner, s, &mut t[..dp])?;
+            let t = local(&mut t, dp)?;
+            f(&mut o.inner, s, t)?;
             // SAFETY: checked by `output`.
-            unsafe { write_out(params, &t[..dp]) };
+            unsafe { write_out(params, t) };
             Ok(())
         })())
     })
@@ -544,8 +553,9 @@ pub unsafe extern "C" fn aces_select_params(
 /// Records the outcome of a trial: the reward observed at context and
 /// parameters (both within their boxes, bounds included, else
 /// `ACES_ERR_OUT_OF_BOUNDS`; all finite, else `ACES_ERR_NON_FINITE`, as is
-/// a NaN or infinite reward). Every finite reward is accepted, except with `ACES_REFIT_FIXED` one farther than DBL_MAX from
-/// the mean of the rewards (`ACES_ERR_REWARD_RANGE`).
+/// a NaN or infinite reward). Every finite reward is accepted, except with
+/// `ACES_REFIT_FIXED` one farther than DBL_MAX from the mean of the rewards
+/// or whose model weights overflow (`ACES_ERR_REWARD_RANGE`).
 ///
 /// # Safety
 /// As [`aces_select`].
@@ -902,12 +912,25 @@ pub unsafe extern "C" fn aces_load(
 }
 
 /// Bare metal: a panic (a bug; none is reachable from checked inputs) halts.
-#[cfg(all(not(feature = "std"), not(test)))]
+#[cfg(all(not(feature = "std"), not(test), not(aces_panic_never)))]
 #[panic_handler]
 fn halt(_: &core::panic::PanicInfo) -> ! {
     loop {
         core::hint::spin_loop();
     }
+}
+
+/// The panic check's build (`--cfg aces_panic_never`, `make panic-check`):
+/// the handler calls a symbol that nothing defines, so linking the library
+/// with every `aces_*` as a root fails while any panic stays reachable.
+#[cfg(all(not(feature = "std"), not(test), aces_panic_never))]
+#[panic_handler]
+fn unreachable_panic(_: &core::panic::PanicInfo) -> ! {
+    unsafe extern "C" {
+        fn aces_panic_is_reachable() -> !;
+    }
+    // SAFETY: never defined: a program that can reach this does not link.
+    unsafe { aces_panic_is_reachable() }
 }
 
 #[cfg(all(test, feature = "std"))]
@@ -1091,6 +1114,108 @@ mod tests {
         // SAFETY: a valid pointer to a config.
         let st = unsafe { aces_config_validate(&aces, core::ptr::null_mut()) };
         assert_eq!(st, ACES_ERR_INVALID_CONFIG);
+    }
+
+    /// The unsafe paths end to end on a tiny run (fast enough for Miri):
+    /// `aces_init` in a caller's block and `aces_new`, select and tell, a
+    /// prediction, a save, loads that succeed, fail before the rebuild and
+    /// fail in it (which rebuilds an empty optimiser in the same storage),
+    /// and `aces_free`.
+    #[test]
+    fn a_small_run_through_the_c_abi_saves_loads_and_frees() {
+        let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
+        // SAFETY: a writable config, then initialised by the call.
+        let mut c = unsafe {
+            assert_eq!(aces_config_default(c.as_mut_ptr()), ACES_OK);
+            c.assume_init()
+        };
+        c.context_dim = 1;
+        c.param_dim = 1;
+        c.strategy = 0;
+        c.capacity = 4;
+        c.refit = 2;
+        c.has_hyperparameters = 1;
+        c.hyperparameters.length_scales = [0.5; ACES_MAX_DIM];
+        c.hyperparameters.signal_variance = 1.0;
+        c.hyperparameters.noise_variance = 0.01;
+        // SAFETY: a valid config.
+        let bytes = unsafe { aces_required_bytes(&c) };
+        assert!(bytes > 0);
+        let mut block = vec![0u64; bytes.div_ceil(8)];
+        const { assert!(ALIGN <= 8) };
+        let mut a = core::ptr::null_mut();
+        // SAFETY: `bytes` aligned writable bytes, a config, an out-pointer.
+        let s = unsafe { aces_init(block.as_mut_ptr().cast(), bytes, &c, &mut a) };
+        assert_eq!(s, ACES_OK);
+        let (mut ctx, mut th) = ([0.0], [0.0]);
+        for k in 0..3 {
+            // SAFETY: a live optimiser and arrays of their stated lengths.
+            unsafe {
+                assert_eq!(
+                    aces_select(a, ctx.as_mut_ptr(), 1, th.as_mut_ptr(), 1),
+                    ACES_OK
+                );
+                let told = if k == 1 {
+                    aces_tell_failure(a, ctx.as_ptr(), 1, th.as_ptr(), 1)
+                } else {
+                    aces_tell(a, ctx.as_ptr(), 1, th.as_ptr(), 1, ctx[0] - th[0])
+                };
+                assert_eq!(told, ACES_OK);
+            }
+        }
+        let (mut mean, mut var) = (0.0, 0.0);
+        // SAFETY: as above; `mean` and `var` writable.
+        let s = unsafe { aces_predict(a, ctx.as_ptr(), 1, th.as_ptr(), 1, &mut mean, &mut var) };
+        assert_eq!(s, ACES_OK);
+        assert!(mean.is_finite() && var.is_finite());
+        let save = |o: *const aces_optimizer| {
+            // SAFETY: a live optimiser, then a buffer of the length it asks.
+            unsafe {
+                let mut buf = vec![0u8; aces_checkpoint_bytes(o)];
+                let mut n = 0;
+                assert_eq!(
+                    aces_save(o, buf.as_mut_ptr().cast(), buf.len(), &mut n),
+                    ACES_OK
+                );
+                assert_eq!(n, buf.len());
+                buf
+            }
+        };
+        let saved = save(a);
+        let mut b = core::ptr::null_mut();
+        // SAFETY: a config and an out-pointer; then live optimisers and
+        // buffers of their stated lengths.
+        unsafe {
+            assert_eq!(aces_new(&c, &mut b), ACES_OK);
+            assert_eq!(aces_load(b, saved.as_ptr().cast(), saved.len()), ACES_OK);
+        }
+        assert_eq!(save(b), saved);
+        // Truncated: refused before the rebuild, nothing changes.
+        // SAFETY: as above.
+        let s = unsafe { aces_load(b, saved.as_ptr().cast(), saved.len() - 1) };
+        assert_eq!(s, ACES_ERR_CHECKPOINT_TRUNCATED);
+        assert_eq!(save(b), saved);
+        // The jitter word (before the 3 observations of 4 words) changed
+        // and resealed passes every check but the rebuild: b is then empty.
+        let mut altered = saved.clone();
+        let at = altered.len() - 4 - 3 * 4 * 8 - 8;
+        altered[at..at + 8].copy_from_slice(&1.0f64.to_le_bytes());
+        let crc = aces_core::checkpoint::crc32(&altered[..altered.len() - 4]);
+        let n = altered.len();
+        altered[n - 4..].copy_from_slice(&crc.to_le_bytes());
+        // SAFETY: as above.
+        let s = unsafe { aces_load(b, altered.as_ptr().cast(), altered.len()) };
+        assert_eq!(s, ACES_ERR_CHECKPOINT_CORRUPT);
+        // SAFETY: live optimisers.
+        unsafe {
+            assert_eq!(aces_trial_count(b), 0);
+            assert_eq!(aces_trial_count(a), 3);
+            assert_eq!(aces_failure_count(a), 1);
+            aces_free(b);
+            // An `aces_init` optimiser is the caller's: left alone.
+            aces_free(a);
+        }
+        assert_eq!(save(a), saved);
     }
 
     #[test]
