@@ -1006,6 +1006,9 @@ mod tests {
 
     /// ACES on two threads through the C ABI: more bytes, the same trials.
     #[test]
+    // Whole selections at the paper's sizes: too slow under Miri, whose run
+    // (`make miri`) covers the same unsafe paths on a tiny run.
+    #[cfg_attr(miri, ignore)]
     fn two_threads_choose_the_same_trials_as_one() {
         let run = |threads: u32| {
             let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
@@ -1071,6 +1074,9 @@ mod tests {
     }
 
     #[test]
+    // Whole selections at the paper's sizes: too slow under Miri, whose run
+    // (`make miri`) covers the same unsafe paths on a tiny run.
+    #[cfg_attr(miri, ignore)]
     fn fields_a_strategy_does_not_read_are_ignored_through_the_c_abi() {
         let mut base = core::mem::MaybeUninit::<aces_config>::uninit();
         // SAFETY: a valid pointer to writable memory for the struct.
