@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Proves tools/setup.sh on a machine without the packages the build needs:
-# removes them (libclang-dev with every libclang1-N, libmujoco-dev,
-# qemu-system-arm, cmake, pkg-config), runs the set-up, then builds what
-# needs each of them: `sim` (bindgen loads libclang, links MuJoCo), the
-# embedded programs under QEMU (`make embedded`) and the installed library
-# through pkg-config and CMake (`make install-check`).
+# removes them (libclang-dev with every libclang1-N and libclang-common-N-dev,
+# libmujoco-dev, qemu-system-arm, cmake, pkg-config), runs the set-up, then
+# builds what needs each of them: `sim` (bindgen loads libclang, links
+# MuJoCo), the embedded programs under QEMU (`make embedded`: bindgen with
+# clang's builtin headers, QEMU) and the installed library through
+# pkg-config and CMake (`make install-check`).
 #
 # It uninstalls system packages, so it runs only as root with
 # ACES_SETUP_SELFTEST=1; otherwise it says how to run it and succeeds.
@@ -21,7 +22,10 @@ installed() {
 }
 
 mapfile -t libclang1 < <(dpkg-query -W -f='${Package}\n' 'libclang1-*' 2>/dev/null || true)
-remove=(libclang-dev libmujoco-dev qemu-system-arm cmake pkg-config "${libclang1[@]}")
+# clang's builtin headers (stddef.h, stdint.h), which the embedded check's
+# bindgen run for the bare-metal target needs, come in libclang-common-N-dev.
+mapfile -t common < <(dpkg-query -W -f='${Package}\n' 'libclang-common-*-dev' 2>/dev/null || true)
+remove=(libclang-dev libmujoco-dev qemu-system-arm cmake pkg-config "${libclang1[@]}" "${common[@]}")
 echo "setup-selftest: removing ${remove[*]}"
 DEBIAN_FRONTEND=noninteractive apt-get remove -y "${remove[@]}"
 for package in "${remove[@]}"; do

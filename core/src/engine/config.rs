@@ -130,9 +130,10 @@ pub struct Config {
 pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
 
 /// Inner restarts of [`Config::recommended`]: on recorded states the
-/// median share of the best acquisition value found rose from 0.69 (no
-/// restart) to 0.95 for ACES_1 with 4 (0.954 with 8), and from 0.98 to 0.99
-/// for ES (bench `inner_*`).
+/// median share of the best acquisition value found rose from 0.807 (no
+/// restart) to 0.970 for ACES_20 with 4 (0.970 with 8), from 0.69 to 0.95
+/// for ACES_1 (0.954 with 8), and from 0.98 to 0.99 for ES (bench
+/// `inner_*`).
 pub const RECOMMENDED_INNER_RESTARTS: usize = 4;
 
 /// Largest `inner_restarts`: each run draws from its own stream below the
