@@ -649,35 +649,26 @@ impl<'a> Aces<'a> {
             seed: self.seed,
             stream: self.stream,
         };
-        // Each context's disjoint parts: its core and kept samples, its slot.
-        // Contexts are distinct, so in ascending order each part is the next
-        // chunk of its kind.
+        // Each context's disjoint parts: its core and kept samples (one pass
+        // over the contexts' chunks, N_s × N_nn comparisons), its slot.
         let mut tasks: [Option<Task<'_>>; MAX_SLOTS] = core::array::from_fn(|_| None);
-        let mut order = [0usize; MAX_SLOTS];
-        for (j, o) in order[..k].iter_mut().enumerate() {
-            *o = j;
-        }
-        order[..k].sort_unstable_by_key(|&j| contexts[j]);
-        let mut cores = self.cores.chunks_exact_mut(core_len.max(1));
         let mut kept = self.kept.chunks_exact_mut(kept_len.max(1));
-        let mut next = 0;
-        for &j in &order[..k] {
-            let c = contexts[j];
-            let skip = c
-                .checked_sub(next)
-                .ok_or(Error::InvalidConfig("n_contexts"))?;
-            next = c + 1;
-            let core = cores.nth(skip).ok_or(Error::InvalidConfig("n_contexts"))?;
-            let kept: &mut [f64] = if kept_len == 0 {
-                &mut []
-            } else {
-                kept.nth(skip).ok_or(Error::InvalidConfig("n_contexts"))?
+        for (c, core) in self.cores.chunks_exact_mut(core_len.max(1)).enumerate() {
+            let kept: &mut [f64] = match (kept_len, kept.next()) {
+                (0, _) => &mut [],
+                (_, Some(part)) => part,
+                (_, None) => break,
             };
-            tasks[j] = Some(Task {
-                context: self
-                    .contexts
-                    .get(c * ds..(c + 1) * ds)
-                    .ok_or(Error::InvalidConfig("n_contexts"))?,
+            let Some(j) = contexts[..k].iter().position(|&x| x == c) else {
+                continue;
+            };
+            let (Some(task), Some(context)) =
+                (tasks.get_mut(j), self.contexts.get(c * ds..(c + 1) * ds))
+            else {
+                continue;
+            };
+            *task = Some(Task {
+                context,
                 index: c,
                 core,
                 kept,

@@ -202,22 +202,42 @@ pub(crate) fn whiten_representers<P: Posterior>(
 ) -> Result<(), Error> {
     let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
     let core = split_core(sizes, core);
-    // Four representers per pass over the factor (the same bits as one).
-    let quads = if cap > 0 { n / 4 } else { 0 };
-    for q in 0..quads {
-        let r: [&[f64]; 4] =
-            core::array::from_fn(|k| &core.reps[(4 * q + k) * d..(4 * q + k + 1) * d]);
-        let (w01, w23) = wr[4 * q * cap..4 * (q + 1) * cap].split_at_mut(2 * cap);
+    let d = d.max(1);
+    if cap == 0 {
+        // No observations can be held: each w is empty, μ the prior's.
+        for (r, m) in core.reps.chunks_exact(d).zip(core.mean.iter_mut()).take(n) {
+            *m = posterior.whiten(r, &mut [])?;
+        }
+        return finite_means(core.mean);
+    }
+    // Four representers per pass over the factor (the same bits as one),
+    // over chunks of the representers, their rows of `wr` and their means.
+    let mut reps = core.reps.chunks_exact(4 * d);
+    let mut rows = wr.chunks_exact_mut(4 * cap);
+    let mut means = core.mean.chunks_exact_mut(4);
+    for ((r, w), m) in (&mut reps).zip(&mut rows).zip(&mut means) {
+        let (r01, r23) = r.split_at(2 * d);
+        let (w01, w23) = w.split_at_mut(2 * cap);
         let (w0, w1) = w01.split_at_mut(cap);
         let (w2, w3) = w23.split_at_mut(cap);
-        let means = posterior.whiten4(r, [w0, w1, w2, w3])?;
-        core.mean[4 * q..4 * (q + 1)].copy_from_slice(&means);
+        let (r0, r1) = r01.split_at(d);
+        let (r2, r3) = r23.split_at(d);
+        m.copy_from_slice(&posterior.whiten4([r0, r1, r2, r3], [w0, w1, w2, w3])?);
     }
-    for i in 4 * quads..n {
-        let r = &core.reps[i * d..(i + 1) * d];
-        core.mean[i] = posterior.whiten(r, &mut wr[i * cap..(i + 1) * cap])?;
+    let rest = means.into_remainder();
+    for ((r, w), m) in reps
+        .remainder()
+        .chunks_exact(d)
+        .zip(rows.into_remainder().chunks_exact_mut(cap))
+        .zip(rest)
+    {
+        *m = posterior.whiten(r, w)?;
     }
-    if core.mean.iter().any(|v| !v.is_finite()) {
+    finite_means(core.mean)
+}
+
+fn finite_means(mean: &[f64]) -> Result<(), Error> {
+    if mean.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
     Ok(())
