@@ -9,9 +9,19 @@ pub enum Error {
     /// A configuration field is invalid; the field's name is given.
     InvalidConfig(&'static str),
     /// A caller-provided buffer is shorter than required.
-    BufferTooSmall { required: usize, provided: usize },
+    BufferTooSmall {
+        /// Elements needed.
+        required: usize,
+        /// Elements given.
+        provided: usize,
+    },
     /// A slice has the wrong length.
-    DimensionMismatch { expected: usize, found: usize },
+    DimensionMismatch {
+        /// The length required.
+        expected: usize,
+        /// The length given.
+        found: usize,
+    },
     /// An input value is NaN or infinite.
     NonFinite,
     /// An input value lies outside its configured bounds.

@@ -216,10 +216,15 @@ pub const MAX_JITTER_RUNGS: u32 = 16;
 /// the climb, it never loops).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JitterLadder {
+    /// The first jitter tried after none.
     pub first: f64,
+    /// The smallest jitter of any rung (so a rung never underflows to 0).
     pub floor: f64,
+    /// Growth from one rung to the next.
     pub factor: f64,
+    /// The largest jitter tried.
     pub ceiling: f64,
+    /// Most rungs tried (at most `MAX_JITTER_RUNGS`).
     pub rungs: u32,
 }
 

@@ -57,7 +57,9 @@ pub const MAX_RANK: usize = 96;
 /// Sizes of an ACES (or ES) acquisition; plain data.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct AcesConfig {
+    /// Context inputs (the leading inputs of the posterior).
     pub context_dim: usize,
+    /// Parameter inputs (the trailing ones).
     pub param_dim: usize,
     /// Largest number of observations of the posterior.
     pub capacity: usize,

@@ -65,12 +65,19 @@ pub enum Hyperprior {
 /// only into a bit-for-bit equal one, those fields included.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
+    /// Context dimension (1 to `MAX_CONTEXT_DIM`).
     pub context_dim: usize,
+    /// Parameter dimension (1 to `MAX_PARAM_DIM`).
     pub param_dim: usize,
+    /// Context box, lower corner (the first `context_dim` entries are read).
     pub context_lower: [f64; MAX_CONTEXT_DIM],
+    /// Context box, upper corner; every upper bound above its lower one.
     pub context_upper: [f64; MAX_CONTEXT_DIM],
+    /// Parameter box, lower corner (the first `param_dim` entries).
     pub param_lower: [f64; MAX_PARAM_DIM],
+    /// Parameter box, upper corner.
     pub param_upper: [f64; MAX_PARAM_DIM],
+    /// How the next trial is chosen.
     pub strategy: Strategy,
     /// Maximum number of trials (observations).
     pub capacity: usize,
@@ -92,13 +99,17 @@ pub struct Config {
     pub inner_evaluations: usize,
     /// Uniform random trials before the strategy takes over (5).
     pub initial_random: usize,
+    /// Covariance function of the GP (the paper's: Matérn 5/2).
     pub kernel: KernelKind,
+    /// When the hyperparameters are refitted.
     pub refit: Refit,
     /// Initial hyperparameters (user units); kept when `refit` is `Fixed`.
     /// None: the GP's defaults relative to the box. Every value finite and
     /// positive (σ_n² included) and each length scale usable over its box
     /// (the GP's one rule, `validate`).
     pub hyperparameters: Option<Hyperparameters>,
+    /// Seed of every random stream: the same seed gives the same run, bit
+    /// for bit.
     pub seed: u64,
     /// What [`super::Optimizer::policy`] returns (the paper's: `Creps`).
     pub policy: PolicyKind,

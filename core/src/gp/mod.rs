@@ -148,10 +148,12 @@ pub struct GpConfig {
     pub upper: [f64; MAX_DIM],
     /// Maximum number of observations.
     pub capacity: usize,
+    /// Covariance function.
     pub kernel: KernelKind,
     /// Starting hyperparameters in user units; None: ℓ = 0.25 of each input's
     /// range, σ² = 1 and σ_n² = 1e-3 in standardised units.
     pub initial: Option<Hyperparameters>,
+    /// How [`GpModel::fit`] searches the hyperparameters.
     pub fit: FitConfig,
 }
 

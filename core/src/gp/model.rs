@@ -26,7 +26,9 @@ mod sealed {
 /// Backing store of a [`GpModel`]: a borrowed slice or an owned array. Sealed,
 /// so its length cannot change behind the model's back.
 pub trait Storage: sealed::Sealed + Sync {
+    /// The whole store.
     fn slice(&self) -> &[f64];
+    /// The whole store, writable.
     fn slice_mut(&mut self) -> &mut [f64];
 }
 
@@ -330,6 +332,7 @@ impl<S: Storage> GpModel<S> {
         })
     }
 
+    /// The configuration the model was made with.
     pub fn config(&self) -> &GpConfig {
         &self.config
     }
@@ -339,10 +342,12 @@ impl<S: Storage> GpModel<S> {
         self.len
     }
 
+    /// Whether no observation is held.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
 
+    /// Largest number of observations.
     pub fn capacity(&self) -> usize {
         self.config.capacity
     }

@@ -56,10 +56,13 @@ impl KernelKind {
 /// and signal variance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Kernel {
+    /// The radial profile.
     pub kind: KernelKind,
+    /// Inputs used (the leading `dim` entries of each point).
     pub dim: usize,
     /// 1 / ℓ_i² for i < dim (0 beyond).
     pub inverse_squared_length_scales: [f64; MAX_DIM],
+    /// σ², the prior variance k(x, x).
     pub signal_variance: f64,
 }
 
