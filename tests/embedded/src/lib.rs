@@ -106,6 +106,17 @@ pub mod semihosting {
         }
     }
 
+    /// Ends a program's run: success, or `failed_status=<status>` and failure.
+    pub fn finish(result: Result<(), u64>) -> ! {
+        match result {
+            Ok(()) => exit(true),
+            Err(status) => {
+                write_dec("failed_status", status);
+                exit(false)
+            }
+        }
+    }
+
     /// Ends the run; QEMU exits with status 0 for success, 1 otherwise.
     pub fn exit(success: bool) -> ! {
         let reason = if success {

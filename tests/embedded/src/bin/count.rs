@@ -10,7 +10,7 @@
 use aces_embedded::clock::{Timer, spin};
 use aces_embedded::digest::Digest;
 use aces_embedded::gp_run;
-use aces_embedded::semihosting::{exit, write_dec};
+use aces_embedded::semihosting::{finish, write_dec};
 use aces_embedded::workload::{CHECKPOINT_AT, Session, embedded_config};
 
 /// One block for both parts in turn: the GP with its fit scratch, then the
@@ -58,11 +58,5 @@ fn run() -> Result<(), u64> {
 
 #[unsafe(no_mangle)]
 pub extern "C" fn main() -> ! {
-    match run() {
-        Ok(()) => exit(true),
-        Err(status) => {
-            write_dec("failed_status", status);
-            exit(false)
-        }
-    }
+    finish(run())
 }

@@ -8,7 +8,7 @@
 #![no_main]
 
 use aces_embedded::digest::Digest;
-use aces_embedded::semihosting::{exit, write, write_bits, write_dec, write_file};
+use aces_embedded::semihosting::{finish, write, write_bits, write_dec, write_file};
 use aces_embedded::workload::{CHECKPOINT_AT, RUN, Session, embedded_config, required_bytes};
 
 /// Room for the optimiser; the program stops if the configuration needs more.
@@ -49,11 +49,5 @@ fn run() -> Result<(), u64> {
 
 #[unsafe(no_mangle)]
 pub extern "C" fn main() -> ! {
-    match run() {
-        Ok(()) => exit(true),
-        Err(status) => {
-            write_dec("failed_status", status);
-            exit(false)
-        }
-    }
+    finish(run())
 }
