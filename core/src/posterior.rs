@@ -74,3 +74,41 @@ pub trait Posterior: Sync {
     /// neither underflows nor overflows for boxes of any width.
     fn squared_distance_in_length_scales(&self, a: &[f64], b: &[f64]) -> f64;
 }
+
+/// Whitens the points of `xs` (rows of `d`) into the rows of `ws` (stride
+/// `stride` ≥ `len()`, or 0 when the posterior holds no observation) and
+/// writes their means into `means`, four points per
+/// [`Posterior::whiten4`] and the rest one by one: the same bits as a
+/// `whiten` per point. Stops at the shortest of the three.
+pub(crate) fn whiten_rows<P: Posterior + ?Sized>(
+    posterior: &P,
+    xs: &[f64],
+    d: usize,
+    ws: &mut [f64],
+    stride: usize,
+    means: &mut [f64],
+) -> Result<(), Error> {
+    let d = d.max(1);
+    if stride == 0 {
+        for (x, m) in xs.chunks_exact(d).zip(means.iter_mut()) {
+            *m = posterior.whiten(x, &mut [])?;
+        }
+        return Ok(());
+    }
+    let mut points = xs.chunks_exact(4 * d);
+    let mut rows = ws.chunks_exact_mut(4 * stride);
+    let mut fours = means.chunks_exact_mut(4);
+    for ((x, w), m) in (&mut points).zip(&mut rows).zip(&mut fours) {
+        let (x01, x23) = x.split_at(2 * d);
+        let ((x0, x1), (x2, x3)) = (x01.split_at(d), x23.split_at(d));
+        let (w01, w23) = w.split_at_mut(2 * stride);
+        let ((w0, w1), (w2, w3)) = (w01.split_at_mut(stride), w23.split_at_mut(stride));
+        m.copy_from_slice(&posterior.whiten4([x0, x1, x2, x3], [w0, w1, w2, w3])?);
+    }
+    let rest = points.remainder().chunks_exact(d);
+    let rows = rows.into_remainder().chunks_exact_mut(stride);
+    for ((x, w), m) in rest.zip(rows).zip(fours.into_remainder()) {
+        *m = posterior.whiten(x, w)?;
+    }
+    Ok(())
+}

@@ -781,7 +781,6 @@ impl Task<'_> {
     /// thread's scratch.
     fn run<P: Posterior>(&mut self, shared: &Shared<'_, P>, work: &mut [f64]) {
         self.value = self.prepare(shared, work).map(|()| {
-            let eval_work = &mut work[..];
             es::value(
                 shared.posterior,
                 &shared.sizes,
@@ -790,7 +789,7 @@ impl Task<'_> {
                 self.wr,
                 self.kept,
                 &shared.query,
-                eval_work,
+                work,
             )
         });
     }

@@ -39,6 +39,7 @@
 use super::linalg::{cholesky_with_jitter, dot, forward_solve};
 use crate::MAX_DIM;
 use crate::linalg::dots;
+use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
@@ -200,39 +201,15 @@ pub(crate) fn whiten_representers<P: Posterior>(
     core: &mut [f64],
     wr: &mut [f64],
 ) -> Result<(), Error> {
-    let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
     let core = split_core(sizes, core);
-    let d = d.max(1);
-    if cap == 0 {
-        // No observations can be held: each w is empty, μ the prior's.
-        for (r, m) in core.reps.chunks_exact(d).zip(core.mean.iter_mut()).take(n) {
-            *m = posterior.whiten(r, &mut [])?;
-        }
-        return finite_means(core.mean);
-    }
-    // Four representers per pass over the factor (the same bits as one),
-    // over chunks of the representers, their rows of `wr` and their means.
-    let mut reps = core.reps.chunks_exact(4 * d);
-    let mut rows = wr.chunks_exact_mut(4 * cap);
-    let mut means = core.mean.chunks_exact_mut(4);
-    for ((r, w), m) in (&mut reps).zip(&mut rows).zip(&mut means) {
-        let (r01, r23) = r.split_at(2 * d);
-        let (w01, w23) = w.split_at_mut(2 * cap);
-        let (w0, w1) = w01.split_at_mut(cap);
-        let (w2, w3) = w23.split_at_mut(cap);
-        let (r0, r1) = r01.split_at(d);
-        let (r2, r3) = r23.split_at(d);
-        m.copy_from_slice(&posterior.whiten4([r0, r1, r2, r3], [w0, w1, w2, w3])?);
-    }
-    let rest = means.into_remainder();
-    for ((r, w), m) in reps
-        .remainder()
-        .chunks_exact(d)
-        .zip(rows.into_remainder().chunks_exact_mut(cap))
-        .zip(rest)
-    {
-        *m = posterior.whiten(r, w)?;
-    }
+    whiten_rows(
+        posterior,
+        core.reps,
+        sizes.input_dim,
+        wr,
+        sizes.capacity,
+        core.mean,
+    )?;
     finite_means(core.mean)
 }
 

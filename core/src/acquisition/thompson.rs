@@ -29,6 +29,7 @@
 //! representers are distinct (their joint covariance stays regular).
 
 use crate::linalg::{dot, dots};
+use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::{Error, Posterior};
 
@@ -208,20 +209,7 @@ pub(crate) fn factorise<P: Posterior>(
     for (x, u) in xt.chunks_exact(d).zip(ut.chunks_exact_mut(d)).take(m) {
         u.copy_from_slice(&posterior.normalise(x)[..d]);
     }
-    // Four trial points per pass over the factor of the observations.
-    let quads = if n > 0 { m / 4 } else { 0 };
-    for q in 0..quads {
-        let xq = &xt[4 * q * d..4 * (q + 1) * d];
-        let x: [&[f64]; 4] = core::array::from_fn(|k| &xq[k * d..(k + 1) * d]);
-        let (w01, w23) = wt[4 * q * n..4 * (q + 1) * n].split_at_mut(2 * n);
-        let (w0, w1) = w01.split_at_mut(n);
-        let (w2, w3) = w23.split_at_mut(n);
-        let means = posterior.whiten4(x, [w0, w1, w2, w3])?;
-        mu[4 * q..4 * (q + 1)].copy_from_slice(&means);
-    }
-    for t in 4 * quads..m {
-        mu[t] = posterior.whiten(&xt[t * d..(t + 1) * d], &mut wt[t * n..(t + 1) * n])?;
-    }
+    whiten_rows(posterior, xt, d, wt, n, mu)?;
     let mut largest: f64 = 0.0;
     for t in 0..m {
         let w = &wt[t * n..(t + 1) * n];
