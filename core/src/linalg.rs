@@ -41,6 +41,56 @@ fn check_packed(len: usize, n: usize) -> Result<(), Error> {
     Ok(())
 }
 
+/// What a split past a slice's end returns where the length checks above it
+/// rule that out: an error instead of a panic path.
+const OUT_OF_LAYOUT: Error = Error::BufferTooSmall {
+    required: usize::MAX,
+    provided: 0,
+};
+
+/// The rows of a packed triangle, split off its front in turn: row i has
+/// i + 1 entries. Ends where the storage does.
+struct Rows<'a> {
+    rest: &'a [f64],
+    len: usize,
+}
+
+impl<'a> Rows<'a> {
+    /// The rows from row 0.
+    fn new(packed: &'a [f64]) -> Self {
+        Rows {
+            rest: packed,
+            len: 1,
+        }
+    }
+
+    /// The rows from row `first`.
+    fn from(packed: &'a [f64], first: usize) -> Self {
+        Rows {
+            rest: packed.get(row_start(first)..).unwrap_or(&[]),
+            len: first + 1,
+        }
+    }
+}
+
+impl<'a> Iterator for Rows<'a> {
+    type Item = &'a [f64];
+
+    fn next(&mut self) -> Option<&'a [f64]> {
+        let (row, rest) = self.rest.split_at_checked(self.len)?;
+        self.rest = rest;
+        self.len += 1;
+        Some(row)
+    }
+}
+
+/// (b[..i], b[i]), for a solve's finished prefix and its next entry.
+#[inline]
+fn prefix_and_entry(b: &mut [f64], i: usize) -> Result<(&mut [f64], &mut f64), Error> {
+    let (prefix, rest) = b.split_at_mut_checked(i).ok_or(OUT_OF_LAYOUT)?;
+    Ok((prefix, rest.first_mut().ok_or(OUT_OF_LAYOUT)?))
+}
+
 fn check_vector(len: usize, n: usize) -> Result<(), Error> {
     if len < n {
         return Err(Error::DimensionMismatch {
@@ -98,8 +148,8 @@ fn dot2(a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64) {
 #[inline]
 pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
     let n = b.iter().fold(a.len(), |n, bk| n.min(bk.len()));
-    let mut ca = a[..n].chunks_exact(4);
-    let mut cb = b.map(|bk| bk[..n].chunks_exact(4));
+    let mut ca = a.get(..n).unwrap_or(&[]).chunks_exact(4);
+    let mut cb = b.map(|bk| bk.get(..n).unwrap_or(&[]).chunks_exact(4));
     let mut acc = [[0.0f64; 4]; K];
     for x in &mut ca {
         for (acc_k, cb_k) in acc.iter_mut().zip(cb.iter_mut()) {
@@ -122,6 +172,15 @@ pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
     out
 }
 
+/// dst[..k] ← src[..k], k the shorter length: `copy_from_slice` without its
+/// length-mismatch panic.
+#[inline]
+pub fn copy(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
+    }
+}
+
 /// y ← y + a x over the shorter length.
 #[inline]
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
@@ -138,17 +197,18 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 /// row is then unspecified, rows 0..i are untouched.
 pub fn cholesky_append_row(l: &mut [f64], i: usize) -> Result<(), Error> {
     check_packed(l.len(), i + 1)?;
-    let start = row_start(i);
-    let (previous, current) = l.split_at_mut(start);
-    let row = &mut current[..=i];
-    for j in 0..i {
-        let lj = &previous[row_start(j)..row_start(j) + j + 1];
+    let (previous, current) = l.split_at_mut_checked(row_start(i)).ok_or(OUT_OF_LAYOUT)?;
+    let row = current.get_mut(..=i).ok_or(OUT_OF_LAYOUT)?;
+    for (j, lj) in Rows::new(previous).enumerate() {
+        let (&ljj, lj_head) = lj.split_last().ok_or(OUT_OF_LAYOUT)?;
         // Multiplying by the reciprocal keeps the division off the chain
         // of dependent entries.
-        let inv = 1.0 / lj[j];
-        row[j] = (row[j] - dot(&row[..j], &lj[..j])) * inv;
+        let inv = 1.0 / ljj;
+        let (done, rij) = prefix_and_entry(row, j)?;
+        *rij = (*rij - dot(done, lj_head)) * inv;
     }
-    row[i] = pivot_root(row[i], dot(&row[..i], &row[..i]))?;
+    let (rii, head) = row.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
+    *rii = pivot_root(*rii, dot(head, head))?;
     Ok(())
 }
 
@@ -162,20 +222,24 @@ pub fn cholesky(l: &mut [f64], n: usize) -> Result<(), Error> {
     let mut i = 0;
     // Bound: i rises by two up to n.
     while i + 1 < n {
-        let start = row_start(i);
-        let (previous, current) = l.split_at_mut(start);
-        let (ri, ri1) = current.split_at_mut(i + 1);
-        let ri1 = &mut ri1[..i + 2];
-        for j in 0..i {
-            let lj = &previous[row_start(j)..row_start(j) + j + 1];
-            let inv = 1.0 / lj[j];
-            let (s1, s2) = dot2(&ri[..j], &ri1[..j], &lj[..j]);
-            ri[j] = (ri[j] - s1) * inv;
-            ri1[j] = (ri1[j] - s2) * inv;
+        let (previous, current) = l.split_at_mut_checked(row_start(i)).ok_or(OUT_OF_LAYOUT)?;
+        let (ri, ri1) = current.split_at_mut_checked(i + 1).ok_or(OUT_OF_LAYOUT)?;
+        let ri1 = ri1.get_mut(..i + 2).ok_or(OUT_OF_LAYOUT)?;
+        for (j, lj) in Rows::new(previous).enumerate() {
+            let (&ljj, lj_head) = lj.split_last().ok_or(OUT_OF_LAYOUT)?;
+            let inv = 1.0 / ljj;
+            let (ri_done, rij) = prefix_and_entry(ri, j)?;
+            let (ri1_done, ri1j) = prefix_and_entry(ri1, j)?;
+            let (s1, s2) = dot2(ri_done, ri1_done, lj_head);
+            *rij = (*rij - s1) * inv;
+            *ri1j = (*ri1j - s2) * inv;
         }
-        ri[i] = pivot_root(ri[i], dot(&ri[..i], &ri[..i]))?;
-        ri1[i] = (ri1[i] - dot(&ri1[..i], &ri[..i])) * (1.0 / ri[i]);
-        ri1[i + 1] = pivot_root(ri1[i + 1], dot(&ri1[..i + 1], &ri1[..i + 1]))?;
+        let (rii, ri_head) = ri.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
+        *rii = pivot_root(*rii, dot(ri_head, ri_head))?;
+        let (ri1_done, ri1i) = prefix_and_entry(ri1, i)?;
+        *ri1i = (*ri1i - dot(ri1_done, ri_head)) * (1.0 / *rii);
+        let (ri1i1, ri1_head) = ri1.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
+        *ri1i1 = pivot_root(*ri1i1, dot(ri1_head, ri1_head))?;
         i += 2;
     }
     if i < n {
@@ -292,9 +356,10 @@ impl JitterLadder {
 pub fn solve_lower(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
     check_packed(l.len(), n)?;
     check_vector(b.len(), n)?;
-    for i in 0..n {
-        let row = &l[row_start(i)..row_start(i) + i + 1];
-        b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
+    for (i, row) in Rows::new(l).take(n).enumerate() {
+        let (&rii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
+        let (done, bi) = prefix_and_entry(b, i)?;
+        *bi = (*bi - dot(head, done)) / rii;
     }
     Ok(())
 }
@@ -307,13 +372,17 @@ pub fn solve_lower4(l: &[f64], n: usize, b: [&mut [f64]; 4]) -> Result<(), Error
         check_vector(bk.len(), n)?;
     }
     let [b0, b1, b2, b3] = b;
-    for i in 0..n {
-        let row = &l[row_start(i)..row_start(i) + i + 1];
-        let s = dots(&row[..i], [&b0[..i], &b1[..i], &b2[..i], &b3[..i]]);
-        b0[i] = (b0[i] - s[0]) / row[i];
-        b1[i] = (b1[i] - s[1]) / row[i];
-        b2[i] = (b2[i] - s[2]) / row[i];
-        b3[i] = (b3[i] - s[3]) / row[i];
+    for (i, row) in Rows::new(l).take(n).enumerate() {
+        let (&rii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
+        let (d0, e0) = prefix_and_entry(b0, i)?;
+        let (d1, e1) = prefix_and_entry(b1, i)?;
+        let (d2, e2) = prefix_and_entry(b2, i)?;
+        let (d3, e3) = prefix_and_entry(b3, i)?;
+        let s = dots(head, [d0, d1, d2, d3]);
+        *e0 = (*e0 - s[0]) / rii;
+        *e1 = (*e1 - s[1]) / rii;
+        *e2 = (*e2 - s[2]) / rii;
+        *e3 = (*e3 - s[3]) / rii;
     }
     Ok(())
 }
@@ -324,10 +393,14 @@ pub fn solve_lower_transpose(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), E
     check_packed(l.len(), n)?;
     check_vector(b.len(), n)?;
     for i in (0..n).rev() {
-        let row = &l[row_start(i)..row_start(i) + i + 1];
-        let xi = b[i] / row[i];
-        b[i] = xi;
-        axpy(-xi, &row[..i], &mut b[..i]);
+        let row = l
+            .get(row_start(i)..row_start(i) + i + 1)
+            .ok_or(OUT_OF_LAYOUT)?;
+        let (&rii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
+        let (done, bi) = prefix_and_entry(b, i)?;
+        let xi = *bi / rii;
+        *bi = xi;
+        axpy(-xi, head, done);
     }
     Ok(())
 }
@@ -348,28 +421,38 @@ pub fn invert_lower_in_place(l: &mut [f64], n: usize, temp: &mut [f64]) -> Resul
     check_packed(l.len(), n)?;
     check_vector(temp.len(), n)?;
     for i in 0..n {
-        let start = row_start(i);
-        let (previous, current) = l.split_at_mut(start);
-        let row = &mut current[..=i];
-        temp[..i].copy_from_slice(&row[..i]);
-        let inv = 1.0 / row[i];
+        let (previous, current) = l.split_at_mut_checked(row_start(i)).ok_or(OUT_OF_LAYOUT)?;
+        let row = current.get_mut(..=i).ok_or(OUT_OF_LAYOUT)?;
+        let (&mut lii, head) = row.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
+        for (t, v) in temp.iter_mut().zip(head.iter()) {
+            *t = *v;
+        }
+        let inv = 1.0 / lii;
         row.iter_mut().for_each(|v| *v = 0.0);
         // Rows k and k + 1 together over their common prefix 0..=k.
+        let mut rows = Rows::new(previous);
         let mut k = 0;
         // Bound: k rises by two up to i.
         while k + 1 < i {
-            let mk = &previous[row_start(k)..row_start(k) + k + 1];
-            let mk1 = &previous[row_start(k + 1)..row_start(k + 1) + k + 2];
-            axpy2(temp[k], mk, temp[k + 1], mk1, &mut row[..=k]);
-            row[k + 1] += temp[k + 1] * mk1[k + 1];
+            let (Some(mk), Some(mk1), Some(&tk), Some(&tk1)) =
+                (rows.next(), rows.next(), temp.get(k), temp.get(k + 1))
+            else {
+                return Err(OUT_OF_LAYOUT);
+            };
+            let (done, rk1) = prefix_and_entry(row, k + 1)?;
+            axpy2(tk, mk, tk1, mk1, done);
+            *rk1 += tk1 * mk1.last().copied().unwrap_or(0.0);
             k += 2;
         }
         if k < i {
-            let mk = &previous[row_start(k)..row_start(k) + k + 1];
-            axpy(temp[k], mk, &mut row[..=k]);
+            let (Some(mk), Some(&tk)) = (rows.next(), temp.get(k)) else {
+                return Err(OUT_OF_LAYOUT);
+            };
+            axpy(tk, mk, row);
         }
-        row[..i].iter_mut().for_each(|v| *v *= -inv);
-        row[i] = inv;
+        let (rii, head) = row.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
+        head.iter_mut().for_each(|v| *v *= -inv);
+        *rii = inv;
     }
     Ok(())
 }
@@ -382,21 +465,35 @@ pub fn gram_transpose_in_place(m: &mut [f64], n: usize, temp: &mut [f64]) -> Res
     check_packed(m.len(), n)?;
     check_vector(temp.len(), n)?;
     for i in 0..n {
-        let acc = &mut temp[..=i];
+        let acc = temp.get_mut(..=i).ok_or(OUT_OF_LAYOUT)?;
         acc.iter_mut().for_each(|v| *v = 0.0);
+        // Each row k ≥ i is read over its first i + 1 entries only, which
+        // is as far as `acc` reaches.
+        let mut rows = Rows::from(m, i);
         let mut k = i;
         // Bound: k rises by two up to n.
         while k + 1 < n {
-            let mk = &m[row_start(k)..row_start(k) + k + 1];
-            let mk1 = &m[row_start(k + 1)..row_start(k + 1) + k + 2];
-            axpy2(mk[i], &mk[..=i], mk1[i], &mk1[..=i], acc);
+            let (Some(mk), Some(mk1)) = (rows.next(), rows.next()) else {
+                return Err(OUT_OF_LAYOUT);
+            };
+            let (Some(&mki), Some(&mk1i)) = (mk.get(i), mk1.get(i)) else {
+                return Err(OUT_OF_LAYOUT);
+            };
+            axpy2(mki, mk, mk1i, mk1, acc);
             k += 2;
         }
         if k < n {
-            let mk = &m[row_start(k)..row_start(k) + k + 1];
-            axpy(mk[i], &mk[..=i], acc);
+            let Some((mk, &mki)) = rows.next().and_then(|mk| Some((mk, mk.get(i)?))) else {
+                return Err(OUT_OF_LAYOUT);
+            };
+            axpy(mki, mk, acc);
         }
-        m[row_start(i)..row_start(i) + i + 1].copy_from_slice(acc);
+        let row = m
+            .get_mut(row_start(i)..row_start(i) + i + 1)
+            .ok_or(OUT_OF_LAYOUT)?;
+        for (r, a) in row.iter_mut().zip(acc.iter()) {
+            *r = *a;
+        }
     }
     Ok(())
 }
@@ -423,20 +520,28 @@ const MAX_SWEEPS: usize = 60;
 /// guarantees `a.len() ≥ n²` and `v.len() ≥ n²`; non-finite entries give
 /// non-finite output, never a panic.
 pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
-    let (Some(a), Some(v)) = (a.get_mut(..n * n), v.get_mut(..n * n)) else {
+    let Some(nn) = n.checked_mul(n) else {
         return;
     };
-    for i in 0..n {
-        for j in 0..n {
-            v[i * n + j] = if i == j { 1.0 } else { 0.0 };
+    if n == 0 {
+        return;
+    }
+    let (Some(a), Some(v)) = (a.get_mut(..nn), v.get_mut(..nn)) else {
+        return;
+    };
+    for (i, row) in v.chunks_exact_mut(n).enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = if i == j { 1.0 } else { 0.0 };
         }
     }
+    // Entry (i, j); NaN past the end, which the length check above rules out.
+    let at = |a: &[f64], i: usize, j: usize| a.get(i * n + j).copied().unwrap_or(f64::NAN);
     for _ in 0..MAX_SWEEPS {
         let mut off = 0.0;
         let mut total = 0.0;
-        for i in 0..n {
-            for j in 0..n {
-                let x = a[i * n + j] * a[i * n + j];
+        for (i, row) in a.chunks_exact(n).enumerate() {
+            for (j, &aij) in row.iter().enumerate() {
+                let x = aij * aij;
                 total += x;
                 if i != j {
                     off += x;
@@ -449,11 +554,11 @@ pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
         }
         for p in 0..n {
             for q in p + 1..n {
-                let apq = a[p * n + q];
+                let apq = at(a, p, q);
                 if apq == 0.0 {
                     continue;
                 }
-                let tau = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
+                let tau = (at(a, q, q) - at(a, p, p)) / (2.0 * apq);
                 let t = if tau >= 0.0 {
                     1.0 / (tau + libm::hypot(1.0, tau))
                 } else {
@@ -462,26 +567,52 @@ pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
                 let c = 1.0 / libm::sqrt(1.0 + t * t);
                 let s = t * c;
                 // A ← Jᵀ A J: columns p, q, then rows p, q.
-                for k in 0..n {
-                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
-                    a[k * n + p] = c * akp - s * akq;
-                    a[k * n + q] = s * akp + c * akq;
-                }
-                for k in 0..n {
-                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
-                    a[p * n + k] = c * apk - s * aqk;
-                    a[q * n + k] = s * apk + c * aqk;
-                }
+                rotate_columns(a, n, p, q, c, s);
+                rotate_rows(a, n, p, q, c, s);
                 // Exact zero where rounding left a trace.
-                a[p * n + q] = 0.0;
-                a[q * n + p] = 0.0;
-                for k in 0..n {
-                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
-                    v[k * n + p] = c * vkp - s * vkq;
-                    v[k * n + q] = s * vkp + c * vkq;
+                for (i, j) in [(p, q), (q, p)] {
+                    if let Some(x) = a.get_mut(i * n + j) {
+                        *x = 0.0;
+                    }
                 }
+                rotate_columns(v, n, p, q, c, s);
             }
         }
+    }
+}
+
+/// Columns p and q of the row-major n-column matrix `m` ← (c m_p − s m_q,
+/// s m_p + c m_q), row by row.
+fn rotate_columns(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
+    if n == 0 {
+        return;
+    }
+    for row in m.chunks_exact_mut(n) {
+        let (Some(&xp), Some(&xq)) = (row.get(p), row.get(q)) else {
+            return;
+        };
+        if let Some(x) = row.get_mut(p) {
+            *x = c * xp - s * xq;
+        }
+        if let Some(x) = row.get_mut(q) {
+            *x = s * xp + c * xq;
+        }
+    }
+}
+
+/// Rows p < q of the row-major n-column matrix `m` ← (c m_p − s m_q,
+/// s m_p + c m_q), entry by entry.
+fn rotate_rows(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
+    let Some((head, tail)) = m.split_at_mut_checked(q * n) else {
+        return;
+    };
+    let (Some(rp), Some(rq)) = (head.get_mut(p * n..p * n + n), tail.get_mut(..n)) else {
+        return;
+    };
+    for (x, y) in rp.iter_mut().zip(rq.iter_mut()) {
+        let (apk, aqk) = (*x, *y);
+        *x = c * apk - s * aqk;
+        *y = s * apk + c * aqk;
     }
 }
 

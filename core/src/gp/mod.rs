@@ -192,6 +192,16 @@ impl GpConfig {
         Ok(config)
     }
 
+    /// `dim` clamped to 1..=MAX_DIM: a no-op on a validated configuration,
+    /// through which the compiler sees every index below it in range.
+    #[inline]
+    // `clamp` leaves LLVM unable to see the result is non-zero (it tests
+    // dim == 0 on the input), so `chunks_exact(d)` would keep its panic.
+    #[allow(clippy::manual_clamp)]
+    pub(crate) fn dim_in_range(&self) -> usize {
+        self.dim.min(MAX_DIM).max(1)
+    }
+
     /// Checks every field; the error names the first invalid one.
     pub fn validate(&self) -> Result<(), Error> {
         if self.dim == 0 || self.dim > MAX_DIM {

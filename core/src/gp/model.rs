@@ -12,7 +12,7 @@ use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
 use crate::linalg::{
-    self, JitterLadder, cholesky_append_row, dot, dots, packed_len, solve_lower,
+    self, JitterLadder, cholesky_append_row, copy, dot, dots, packed_len, solve_lower,
     solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
@@ -312,7 +312,9 @@ impl<S: Storage> GpModel<S> {
                 (h.signal_variance, h.noise_variance)
             }
             None => {
-                length_scales[..config.dim].fill(DEFAULT_LENGTH_SCALE);
+                for l in length_scales.iter_mut().take(config.dim) {
+                    *l = DEFAULT_LENGTH_SCALE;
+                }
                 (DEFAULT_SIGNAL_VARIANCE, DEFAULT_NOISE_VARIANCE)
             }
         };
@@ -388,7 +390,7 @@ impl<S: Storage> GpModel<S> {
     /// Maps `x` (user units) into the unit box after checking length,
     /// finiteness and bounds.
     pub(super) fn to_unit(&self, x: &[f64]) -> Result<[f64; MAX_DIM], Error> {
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         if x.len() != d {
             return Err(Error::DimensionMismatch {
                 expected: d,
@@ -396,14 +398,15 @@ impl<S: Storage> GpModel<S> {
             });
         }
         let mut u = [0.0; MAX_DIM];
-        for i in 0..d {
-            if !x[i].is_finite() {
+        for (i, (ui, &xi)) in u.iter_mut().zip(x).enumerate() {
+            if !xi.is_finite() {
                 return Err(Error::NonFinite);
             }
-            if x[i] < self.config.lower[i] || x[i] > self.config.upper[i] {
+            let (lower, upper) = bounds(&self.config, i);
+            if xi < lower || xi > upper {
                 return Err(Error::OutOfBounds);
             }
-            u[i] = unit(&self.config, i, x[i]);
+            *ui = unit(&self.config, i, xi);
         }
         Ok(u)
     }
@@ -444,18 +447,18 @@ impl<S: Storage> GpModel<S> {
         if n >= self.config.capacity {
             return Err(Error::CapacityExhausted);
         }
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let fixed = self.config.fit.fixed;
         let parts = self.layout.parts(self.storage.slice_mut());
+        let revised = &revised;
         // The outputs after the step, read without writing any.
-        let stored = &*parts.y;
-        let outputs = (0..=n).map(|i| {
-            if i == n {
-                y
-            } else {
-                revised(i).unwrap_or(stored[i])
-            }
-        });
+        let outputs = parts
+            .y
+            .iter()
+            .take(n)
+            .enumerate()
+            .map(|(i, &v)| revised(i).unwrap_or(v))
+            .chain([y]);
         let (mean, scale) =
             standardisation(outputs.clone(), fixed).ok_or(Error::NumericalFailure)?;
         // Only centred outputs (fixed hyperparameters) can leave the range.
@@ -465,18 +468,19 @@ impl<S: Storage> GpModel<S> {
         {
             return Err(Error::RewardRange);
         }
-        parts.x_user[n * d..(n + 1) * d].copy_from_slice(x);
-        parts.x_unit[n * d..(n + 1) * d].copy_from_slice(&u[..d]);
         let start = n * (n + 1) / 2;
+        let (Some(x_user), Some(x_unit), true) = (
+            parts.x_user.get_mut(n * d..(n + 1) * d),
+            parts.x_unit.get_mut(n * d..(n + 1) * d),
+            parts.l.len() > start + n,
+        ) else {
+            return Err(out_of_layout());
+        };
+        copy(x_user, x);
+        copy(x_unit, &u);
         let extra = self.noise + self.jitter;
-        kernel_row(
-            &self.kernel,
-            extra,
-            parts.x_unit,
-            d,
-            n,
-            &mut parts.l[start..=start + n],
-        );
+        let row = parts.l.get_mut(start..=start + n).unwrap_or_default();
+        kernel_row(&self.kernel, extra, parts.x_unit, d, n, row);
         let mut jitter = self.jitter;
         let appended = cholesky_append_row(parts.l, n).is_ok();
         if !appended {
@@ -502,23 +506,23 @@ impl<S: Storage> GpModel<S> {
         // z = L⁻¹ỹ before any output is written: its solve can overflow
         // where every ỹ is finite (centred outputs near f64::MAX apart at
         // close inputs), and then the previous factor and z come back.
-        let outputs = (0..=n).map(|i| {
-            if i == n {
-                y
-            } else {
-                revised(i).unwrap_or(parts.y[i])
-            }
-        });
-        for (zi, yi) in parts.z[..=n].iter_mut().zip(outputs) {
+        let outputs = parts
+            .y
+            .iter()
+            .take(n)
+            .enumerate()
+            .map(|(i, &v)| revised(i).unwrap_or(v))
+            .chain([y]);
+        for (zi, yi) in parts.z.iter_mut().zip(outputs) {
             *zi = standardised(yi, mean, scale);
         }
         // Cannot fail: the lengths are the layout's.
         solve_lower(parts.l, n + 1, parts.z)?;
-        if parts.z[..=n].iter().any(|v| !v.is_finite()) {
+        if parts.z.iter().take(n + 1).any(|v| !v.is_finite()) {
             if !appended {
                 factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
             }
-            for (zi, yi) in parts.z[..n].iter_mut().zip(&parts.y[..n]) {
+            for (zi, yi) in parts.z.iter_mut().zip(parts.y.iter().take(n)) {
                 *zi = standardised(*yi, self.y_mean, self.y_scale);
             }
             solve_lower(parts.l, n, parts.z)?;
@@ -528,12 +532,13 @@ impl<S: Storage> GpModel<S> {
                 Error::NumericalFailure
             });
         }
-        for (i, yi) in parts.y[..n].iter_mut().enumerate() {
-            if let Some(v) = revised(i) {
+        for (i, yi) in parts.y.iter_mut().take(n + 1).enumerate() {
+            if i == n {
+                *yi = y;
+            } else if let Some(v) = revised(i) {
                 *yi = v;
             }
         }
-        parts.y[n] = y;
         let n = n + 1;
         self.len = n;
         self.jitter = jitter;
@@ -564,10 +569,14 @@ impl<S: Storage> GpModel<S> {
     /// (`BufferTooSmall`), with `alpha` untouched.
     pub fn mean_weights(&self, alpha: &mut [f64]) -> Result<(), Error> {
         let n = self.len;
-        check_len(alpha.len(), n)?;
+        let provided = alpha.len();
+        let alpha = alpha.get_mut(..n).ok_or(Error::BufferTooSmall {
+            required: n,
+            provided,
+        })?;
         let view = self.view();
-        alpha[..n].copy_from_slice(&view.z[..n]);
-        solve_lower_transpose(view.l, n, &mut alpha[..n])
+        copy(alpha, view.z);
+        solve_lower_transpose(view.l, n, alpha)
     }
 
     /// Posterior mean μ(x) = mean + scale · Σ_i α_i k(x, x_i) in user units,
@@ -586,7 +595,7 @@ impl<S: Storage> GpModel<S> {
         gradient: &mut [f64],
     ) -> Result<f64, Error> {
         let u = self.to_unit(x)?;
-        let (n, d) = (self.len, self.config.dim);
+        let (n, d) = (self.len, self.config.dim_in_range());
         check_len(alpha.len(), n)?;
         if gradient.len() < d {
             return Err(Error::DimensionMismatch {
@@ -598,20 +607,19 @@ impl<S: Storage> GpModel<S> {
         let mut sum = 0.0;
         let mut total = [0.0; MAX_DIM];
         let mut g = [0.0; MAX_DIM];
-        for (i, a) in alpha[..n].iter().enumerate() {
-            let k = self.kernel.value_and_input_gradient(
-                &u[..d],
-                &view.x_unit[i * d..(i + 1) * d],
-                &mut g[..d],
-            );
+        for (a, xi) in alpha.iter().take(n).zip(points(view.x_unit, d)) {
+            let k = self
+                .kernel
+                .value_and_input_gradient(&u[..d], xi, &mut g[..d]);
             sum += a * k;
             for (t, gj) in total[..d].iter_mut().zip(&g[..d]) {
                 *t += a * gj;
             }
         }
-        for j in 0..d {
-            let width = self.config.upper[j] - self.config.lower[j];
-            gradient[j] = self.y_scale * total[j] / width;
+        for (j, (gj, t)) in gradient.iter_mut().zip(&total[..d]).enumerate() {
+            let (lower, upper) = bounds(&self.config, j);
+            let width = upper - lower;
+            *gj = self.y_scale * t / width;
         }
         Ok(self.y_mean + self.y_scale * sum)
     }
@@ -620,8 +628,8 @@ impl<S: Storage> GpModel<S> {
     /// `scratch[..len()]`.
     fn predict_unit(&self, u: &[f64; MAX_DIM], scratch: &mut [f64]) -> Result<(f64, f64), Error> {
         let mean = self.whiten_unit(u, scratch)?;
-        let w = &scratch[..self.len];
-        let d = self.config.dim;
+        let w = scratch.get(..self.len).unwrap_or_default();
+        let d = self.config.dim_in_range();
         let prior = self.kernel.value(&u[..d], &u[..d]);
         Ok((mean, (prior - dot(w, w)).max(0.0)))
     }
@@ -629,19 +637,18 @@ impl<S: Storage> GpModel<S> {
     /// w = L⁻¹ k(X, u) into `w[..len()]`; returns μ = w·z (standardised).
     fn whiten_unit(&self, u: &[f64; MAX_DIM], w: &mut [f64]) -> Result<f64, Error> {
         let n = self.len;
-        if w.len() < n {
-            return Err(Error::BufferTooSmall {
-                required: n,
-                provided: w.len(),
-            });
-        }
-        let d = self.config.dim;
+        let provided = w.len();
+        let w = w.get_mut(..n).ok_or(Error::BufferTooSmall {
+            required: n,
+            provided,
+        })?;
+        let d = self.config.dim_in_range();
         let view = self.view();
-        for (i, wi) in w[..n].iter_mut().enumerate() {
-            *wi = self.kernel.value(&u[..d], &view.x_unit[i * d..(i + 1) * d]);
+        for (wi, xi) in w.iter_mut().zip(points(view.x_unit, d)) {
+            *wi = self.kernel.value(&u[..d], xi);
         }
         solve_lower(view.l, n, w)?;
-        Ok(dot(&w[..n], &view.z[..n]))
+        Ok(dot(w, view.z))
     }
 
     /// Posterior covariance cov(a, b) of the latent function, user units.
@@ -661,11 +668,12 @@ impl<S: Storage> GpModel<S> {
                 provided: scratch.len(),
             });
         }
-        let (wa, wb) = scratch.split_at_mut(n);
+        let (wa, wb) = scratch.split_at_mut_checked(n).ok_or(out_of_layout())?;
         self.whiten_unit(&ua, wa)?;
         self.whiten_unit(&ub, wb)?;
-        let d = self.config.dim;
-        let c = self.kernel.value(&ua[..d], &ub[..d]) - dot(wa, &wb[..n]);
+        let d = self.config.dim_in_range();
+        // `wa` holds exactly n entries, so the dot product stops at n.
+        let c = self.kernel.value(&ua[..d], &ub[..d]) - dot(wa, wb);
         finite(times_square(c, self.y_scale))
     }
 
@@ -676,7 +684,7 @@ impl<S: Storage> GpModel<S> {
 
     /// Number of points in a flat m × d array, checking the shape.
     fn point_count(&self, points: &[f64]) -> Result<usize, Error> {
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let m = points.len() / d;
         if m * d != points.len() {
             return Err(Error::DimensionMismatch {
@@ -702,16 +710,26 @@ impl<S: Storage> GpModel<S> {
         check_len(mean.len(), m)?;
         check_len(cov.len(), m.saturating_mul(m))?;
         self.joint_standardised(points, m, mean, work, |i, j, c| {
-            cov[i * m + j] = c;
-            cov[j * m + i] = c;
+            for at in [i * m + j, j * m + i] {
+                if let Some(v) = cov.get_mut(at) {
+                    *v = c;
+                }
+            }
         })?;
-        for v in &mut cov[..m * m] {
+        let (mean, cov) = (
+            mean.iter_mut().take(m),
+            cov.iter_mut().take(m.saturating_mul(m)),
+        );
+        let mut finite = true;
+        for v in cov {
             *v = times_square(*v, self.y_scale);
+            finite &= v.is_finite();
         }
-        for v in &mut mean[..m] {
+        for v in mean {
             *v = self.y_mean + self.y_scale * *v;
+            finite &= v.is_finite();
         }
-        if mean[..m].iter().chain(&cov[..m * m]).all(|v| v.is_finite()) {
+        if finite {
             Ok(())
         } else {
             Err(Error::NumericalFailure)
@@ -729,18 +747,20 @@ impl<S: Storage> GpModel<S> {
         mut put: F,
     ) -> Result<(), Error> {
         let n = self.len;
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         check_len(work.len(), m.saturating_mul(n))?;
-        for p in 0..m {
-            let u = self.to_unit(&points[p * d..(p + 1) * d])?;
-            mean[p] = self.whiten_unit(&u, &mut work[p * n..(p + 1) * n])?;
+        let point = |p: usize| points.get(p * d..(p + 1) * d).ok_or(out_of_layout());
+        for (p, mp) in mean.iter_mut().enumerate().take(m) {
+            let u = self.to_unit(point(p)?)?;
+            let wp = work.get_mut(p * n..(p + 1) * n).ok_or(out_of_layout())?;
+            *mp = self.whiten_unit(&u, wp)?;
         }
         for i in 0..m {
-            let ui = self.to_unit(&points[i * d..(i + 1) * d])?;
+            let ui = self.to_unit(point(i)?)?;
             for j in 0..=i {
-                let uj = self.to_unit(&points[j * d..(j + 1) * d])?;
+                let uj = self.to_unit(point(j)?)?;
                 let c = self.kernel.value(&ui[..d], &uj[..d])
-                    - dot(&work[i * n..(i + 1) * n], &work[j * n..(j + 1) * n]);
+                    - dot(block(work, i, n), block(work, j, n));
                 put(i, j, c);
             }
         }
@@ -784,13 +804,15 @@ impl<S: Storage> GpModel<S> {
         }
         let required = Self::joint_samples_work_len(&self.config, m);
         check_len(work.len(), required)?;
-        let (w, rest) = work.split_at_mut(m * self.config.capacity);
-        let (mean, rest) = rest.split_at_mut(m);
-        let (eps, rest) = rest.split_at_mut(m);
-        let chol = &mut rest[..m * (m + 1) / 2];
+        let (w, rest) = split(work, m.saturating_mul(self.config.capacity))?;
+        let (mean, rest) = split(rest, m)?;
+        let (eps, rest) = split(rest, m)?;
+        let (chol, _) = split(rest, m * (m + 1) / 2)?;
         let ((), jitter) = ladder(self.config.fit.jitter).climb(|jitter| {
             self.joint_standardised(points, m, mean, w, |i, j, c| {
-                chol[i * (i + 1) / 2 + j] = if i == j { c + jitter } else { c };
+                if let Some(v) = chol.get_mut(i * (i + 1) / 2 + j) {
+                    *v = if i == j { c + jitter } else { c };
+                }
             })?;
             linalg::cholesky(chol, m)
         })?;
@@ -798,9 +820,12 @@ impl<S: Storage> GpModel<S> {
             for e in eps.iter_mut() {
                 *e = rng.normal();
             }
-            for (i, s) in sample.iter_mut().enumerate() {
-                let row = &chol[i * (i + 1) / 2..=i * (i + 1) / 2 + i];
-                *s = self.y_mean + self.y_scale * (mean[i] + dot(row, &eps[..=i]));
+            for (i, (s, mi)) in sample.iter_mut().zip(mean.iter()).enumerate() {
+                let row = chol
+                    .get(i * (i + 1) / 2..=i * (i + 1) / 2 + i)
+                    .unwrap_or_default();
+                // `row` holds i + 1 entries, so the dot product stops there.
+                *s = self.y_mean + self.y_scale * (mi + dot(row, eps));
             }
         }
         if samples.iter().all(|v| v.is_finite()) {
@@ -816,12 +841,13 @@ impl<S: Storage> GpModel<S> {
     /// rewards of order 1e154 and above exceeds f64::MAX.
     pub fn hyperparameters(&self) -> Result<Hyperparameters, Error> {
         let mut h = self.standardised_hyperparameters();
-        for i in 0..self.config.dim {
+        let d = self.config.dim_in_range();
+        for i in 0..d {
             h.length_scales[i] *= self.config.upper[i] - self.config.lower[i];
         }
         h.signal_variance = times_square(h.signal_variance, self.y_scale);
         h.noise_variance = times_square(h.noise_variance, self.y_scale);
-        let values = h.length_scales[..self.config.dim]
+        let values = h.length_scales[..d]
             .iter()
             .chain([&h.signal_variance, &h.noise_variance]);
         if values.into_iter().all(|v| v.is_finite()) {
@@ -849,7 +875,7 @@ impl<S: Storage> GpModel<S> {
     pub fn set_hyperparameters(&mut self, h: &Hyperparameters) -> Result<(), Error> {
         validate_hyperparameters(h, self.config.dim)?;
         let mut s = *h;
-        for i in 0..self.config.dim {
+        for i in 0..self.config.dim_in_range() {
             s.length_scales[i] /= self.config.upper[i] - self.config.lower[i];
         }
         s.signal_variance = over_square(s.signal_variance, self.y_scale);
@@ -881,13 +907,13 @@ impl<S: Storage> GpModel<S> {
         noise: f64,
     ) -> Result<(), Error> {
         let n = self.len;
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let base = self.config.fit.jitter;
         let parts = self.layout.parts(self.storage.slice_mut());
         let result =
             factorise(&kernel, noise, parts.x_unit, d, n, parts.l, ladder(base)).and_then(|j| {
-                let z = &mut parts.z[..n];
-                for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
+                let z = parts.z.get_mut(..n).ok_or(out_of_layout())?;
+                for (zi, yi) in z.iter_mut().zip(parts.y.iter()) {
                     *zi = standardised(*yi, self.y_mean, self.y_scale);
                 }
                 if z.iter().any(|v| !v.is_finite()) {
@@ -910,8 +936,8 @@ impl<S: Storage> GpModel<S> {
             Err(e) => {
                 let extra = self.noise + self.jitter;
                 factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
-                let z = &mut parts.z[..n];
-                for (zi, yi) in z.iter_mut().zip(&parts.y[..n]) {
+                let z = parts.z.get_mut(..n).ok_or(out_of_layout())?;
+                for (zi, yi) in z.iter_mut().zip(parts.y.iter()) {
                     *zi = standardised(*yi, self.y_mean, self.y_scale);
                 }
                 solve_lower(parts.l, n, z)?;
@@ -926,8 +952,10 @@ impl<S: Storage> GpModel<S> {
     pub fn log_marginal_likelihood(&self) -> f64 {
         let n = self.len;
         let view = self.view();
-        let z = &view.z[..n];
-        let log_det_half: f64 = (0..n).map(|i| libm::log(view.l[i * (i + 1) / 2 + i])).sum();
+        let z = view.z.get(..n).unwrap_or_default();
+        let log_det_half: f64 = (0..n)
+            .map(|i| libm::log(linalg::packed_get(view.l, i, i).unwrap_or(f64::NAN)))
+            .sum();
         -0.5 * dot(z, z) - log_det_half - 0.5 * n as f64 * libm::log(2.0 * core::f64::consts::PI)
     }
 }
@@ -959,6 +987,30 @@ fn finite2(a: f64, b: f64) -> Result<(f64, f64), Error> {
     Ok((finite(a)?, finite(b)?))
 }
 
+/// What a split past the end of one of the layout's regions returns, where
+/// the length checks before it rule that out: an error, not a panic path.
+fn out_of_layout() -> Error {
+    Error::BufferTooSmall {
+        required: usize::MAX,
+        provided: 0,
+    }
+}
+
+/// x[i·len..(i + 1)·len]; empty past the end, which the layout rules out.
+fn block(x: &[f64], i: usize, len: usize) -> &[f64] {
+    x.get(i * len..(i + 1) * len).unwrap_or_default()
+}
+
+/// The first `d` entries of `u`, or all of a shorter `u`.
+fn first(u: &[f64], d: usize) -> &[f64] {
+    u.get(..d).unwrap_or(u)
+}
+
+/// `buf` split at `at`, or the layout error past its end.
+fn split(buf: &mut [f64], at: usize) -> Result<(&mut [f64], &mut [f64]), Error> {
+    buf.split_at_mut_checked(at).ok_or(out_of_layout())
+}
+
 fn check_len(len: usize, required: usize) -> Result<(), Error> {
     if len < required {
         return Err(Error::BufferTooSmall {
@@ -969,15 +1021,31 @@ fn check_len(len: usize, required: usize) -> Result<(), Error> {
     Ok(())
 }
 
+/// (lower, upper) of input i; NaN past `MAX_DIM`, which no caller reaches.
+#[inline]
+fn bounds(config: &GpConfig, i: usize) -> (f64, f64) {
+    match (config.lower.get(i), config.upper.get(i)) {
+        (Some(&lower), Some(&upper)) => (lower, upper),
+        _ => (f64::NAN, f64::NAN),
+    }
+}
+
 #[inline]
 fn unit(config: &GpConfig, i: usize, x: f64) -> f64 {
-    (x - config.lower[i]) / (config.upper[i] - config.lower[i])
+    let (lower, upper) = bounds(config, i);
+    (x - lower) / (upper - lower)
+}
+
+/// The points of a flat array of d-vectors (d ≥ 1, as every caller's is).
+#[inline]
+fn points(x: &[f64], d: usize) -> core::slice::ChunksExact<'_, f64> {
+    x.chunks_exact(d.max(1))
 }
 
 /// User-unit length scales of `h` in unit-box units, ℓ / (upper − lower).
 fn unit_length_scales(config: &GpConfig, h: &Hyperparameters) -> [f64; MAX_DIM] {
     let mut ls = [0.0; MAX_DIM];
-    for i in 0..config.dim {
+    for i in 0..config.dim_in_range() {
         ls[i] = h.length_scales[i] / (config.upper[i] - config.lower[i]);
     }
     ls
@@ -998,7 +1066,7 @@ pub(super) fn kernel_from(
     signal: f64,
 ) -> Option<Kernel> {
     let mut inv = [0.0; MAX_DIM];
-    for i in 0..config.dim {
+    for i in 0..config.dim_in_range() {
         let l = length_scales[i];
         inv[i] = 1.0 / (l * l);
         if !(l > 0.0 && l.is_finite() && inv[i].is_finite() && inv[i] > 0.0) {
@@ -1023,7 +1091,7 @@ impl<S: Storage> Posterior for GpModel<S> {
     }
 
     fn prior_covariance(&self, a: &[f64], b: &[f64]) -> f64 {
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let mut ua = [0.0; MAX_DIM];
         let mut ub = [0.0; MAX_DIM];
         for i in 0..d.min(a.len()).min(b.len()) {
@@ -1046,7 +1114,7 @@ impl<S: Storage> Posterior for GpModel<S> {
     /// ([`solve_lower4`]), the same bits as four [`Posterior::whiten`]s.
     fn whiten4(&self, x: [&[f64]; 4], w: [&mut [f64]; 4]) -> Result<[f64; 4], Error> {
         let n = self.len;
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let u = [
             self.to_unit(x[0])?,
             self.to_unit(x[1])?,
@@ -1060,47 +1128,52 @@ impl<S: Storage> Posterior for GpModel<S> {
             });
         }
         let view = self.view();
-        let [w0, w1, w2, w3] = w;
-        let (w0, w1, w2, w3) = (&mut w0[..n], &mut w1[..n], &mut w2[..n], &mut w3[..n]);
-        for (i, xi) in view.x_unit.chunks_exact(d).take(n).enumerate() {
+        let [w0, w1, w2, w3] = w.map(|wk| wk.get_mut(..n).unwrap_or_default());
+        let w = w0
+            .iter_mut()
+            .zip(w1.iter_mut())
+            .zip(w2.iter_mut())
+            .zip(w3.iter_mut());
+        for (xi, (((a, b), c), e)) in points(view.x_unit, d).zip(w) {
             // k(u, x_i) = k(x_i, u) bit for bit: the distance squares u − x_i.
             let k = self
                 .kernel
                 .value4(xi, [&u[0][..d], &u[1][..d], &u[2][..d], &u[3][..d]]);
-            w0[i] = k[0];
-            w1[i] = k[1];
-            w2[i] = k[2];
-            w3[i] = k[3];
+            (*a, *b, *c, *e) = (k[0], k[1], k[2], k[3]);
         }
         solve_lower4(view.l, n, [&mut *w0, &mut *w1, &mut *w2, &mut *w3])?;
-        Ok(dots(&view.z[..n], [&*w0, &*w1, &*w2, &*w3]))
+        // Each w_k holds exactly n entries, so the dot products stop at n.
+        Ok(dots(view.z, [&*w0, &*w1, &*w2, &*w3]))
     }
 
     fn normalise(&self, x: &[f64]) -> [f64; MAX_DIM] {
         let mut u = [0.0; MAX_DIM];
-        for (i, (ui, xi)) in u.iter_mut().zip(x).take(self.config.dim).enumerate() {
+        for (i, (ui, xi)) in u
+            .iter_mut()
+            .zip(x)
+            .take(self.config.dim_in_range())
+            .enumerate()
+        {
             *ui = unit(&self.config, i, *xi);
         }
         u
     }
 
     fn prior_covariance_normalised(&self, ua: &[f64], ub: &[f64]) -> f64 {
-        let d = self.config.dim.min(ua.len()).min(ub.len());
-        self.kernel.value(&ua[..d], &ub[..d])
+        let d = self.config.dim_in_range();
+        self.kernel.value(first(ua, d), first(ub, d))
     }
 
     fn prior_covariance_normalised4(&self, ua: &[f64], ub: [&[f64]; 4]) -> [f64; 4] {
-        let d = ub
-            .iter()
-            .fold(self.config.dim.min(ua.len()), |d, b| d.min(b.len()));
-        self.kernel.value4(&ua[..d], ub.map(|b| &b[..d]))
+        let d = self.config.dim_in_range();
+        self.kernel.value4(first(ua, d), ub.map(|b| first(b, d)))
     }
 
     /// In unit-box coordinates with the unit-box length scales: for the
     /// first k = min(|a|, |b|, d) inputs, Σ (u(a_i) − u(b_i))² / ℓ̃_i², the
     /// kernel's own scaled distance on those inputs.
     fn squared_distance_in_length_scales(&self, a: &[f64], b: &[f64]) -> f64 {
-        let k = self.config.dim.min(a.len()).min(b.len());
+        let k = self.config.dim_in_range().min(a.len()).min(b.len());
         let mut ua = [0.0; MAX_DIM];
         let mut ub = [0.0; MAX_DIM];
         for i in 0..k {

@@ -90,7 +90,7 @@ impl Kernel {
         for ((x, y), w) in a
             .iter()
             .zip(b)
-            .zip(&self.inverse_squared_length_scales[..self.dim])
+            .zip(self.inverse_squared_length_scales.iter().take(self.dim))
         {
             let d = x - y;
             r2 += d * d * w;
@@ -157,7 +157,7 @@ impl Kernel {
             .iter_mut()
             .zip(a)
             .zip(b)
-            .zip(&self.inverse_squared_length_scales[..self.dim])
+            .zip(self.inverse_squared_length_scales.iter().take(self.dim))
         {
             *g = 2.0 * s * slope * (x - y) * w;
         }
