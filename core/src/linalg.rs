@@ -50,14 +50,14 @@ const OUT_OF_LAYOUT: Error = Error::BufferTooSmall {
 
 /// The rows of a packed triangle, split off its front in turn: row i has
 /// i + 1 entries. Ends where the storage does.
-struct Rows<'a> {
+pub(crate) struct Rows<'a> {
     rest: &'a [f64],
     len: usize,
 }
 
 impl<'a> Rows<'a> {
     /// The rows from row 0.
-    fn new(packed: &'a [f64]) -> Self {
+    pub(crate) fn new(packed: &'a [f64]) -> Self {
         Rows {
             rest: packed,
             len: 1,
@@ -78,6 +78,33 @@ impl<'a> Iterator for Rows<'a> {
 
     fn next(&mut self) -> Option<&'a [f64]> {
         let (row, rest) = self.rest.split_at_checked(self.len)?;
+        self.rest = rest;
+        self.len += 1;
+        Some(row)
+    }
+}
+
+/// [`Rows`], writable.
+pub(crate) struct RowsMut<'a> {
+    rest: &'a mut [f64],
+    len: usize,
+}
+
+impl<'a> RowsMut<'a> {
+    /// The rows from row 0.
+    pub(crate) fn new(packed: &'a mut [f64]) -> Self {
+        RowsMut {
+            rest: packed,
+            len: 1,
+        }
+    }
+}
+
+impl<'a> Iterator for RowsMut<'a> {
+    type Item = &'a mut [f64];
+
+    fn next(&mut self) -> Option<&'a mut [f64]> {
+        let (row, rest) = core::mem::take(&mut self.rest).split_at_mut_checked(self.len)?;
         self.rest = rest;
         self.len += 1;
         Some(row)
@@ -170,6 +197,20 @@ pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
         *o = ((acc_k[0] + acc_k[1]) + (acc_k[2] + acc_k[3])) + tail;
     }
     out
+}
+
+/// x[..n], or all of a shorter x: a prefix without the range index's panic
+/// path (which at opt-level z stays in an out-of-line helper).
+#[inline]
+pub fn first(x: &[f64], n: usize) -> &[f64] {
+    x.get(..n).unwrap_or(x)
+}
+
+/// [`first`], writable.
+#[inline]
+pub fn first_mut(x: &mut [f64], n: usize) -> &mut [f64] {
+    let n = n.min(x.len());
+    x.split_at_mut_checked(n).map_or(&mut [], |(head, _)| head)
 }
 
 /// dst[..k] ← src[..k], k the shorter length: `copy_from_slice` without its

@@ -3,6 +3,7 @@
 use crate::Error;
 use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
+use crate::linalg::{copy, first};
 use crate::policy::PolicyKind;
 
 /// Largest context dimension.
@@ -239,10 +240,10 @@ impl Config {
             hyperprior: Hyperprior::Flat,
             threads: 1,
         };
-        c.context_lower[..ds].copy_from_slice(context_lower);
-        c.context_upper[..ds].copy_from_slice(context_upper);
-        c.param_lower[..dp].copy_from_slice(param_lower);
-        c.param_upper[..dp].copy_from_slice(param_upper);
+        copy(&mut c.context_lower, context_lower);
+        copy(&mut c.context_upper, context_upper);
+        copy(&mut c.param_lower, param_lower);
+        copy(&mut c.param_upper, param_upper);
         c.validate()?;
         Ok(c)
     }
@@ -267,14 +268,14 @@ impl Config {
             return Err(Error::InvalidConfig("param_dim"));
         }
         check_box(
-            &self.context_lower[..ds],
-            &self.context_upper[..ds],
+            first(&self.context_lower, ds),
+            first(&self.context_upper, ds),
             "context_lower",
             "context_upper",
         )?;
         check_box(
-            &self.param_lower[..dp],
-            &self.param_upper[..dp],
+            first(&self.param_lower, dp),
+            first(&self.param_upper, dp),
             "param_lower",
             "param_upper",
         )?;

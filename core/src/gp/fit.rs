@@ -11,7 +11,7 @@ use super::likelihood::{
 use super::model::{GpModel, Storage, kernel_from, standardised};
 use super::{GpConfig, LogNormalPrior, MAX_DIM};
 use crate::Error;
-use crate::linalg::packed_len;
+use crate::linalg::{first, first_mut, packed_len};
 use crate::optimise::lbfgs::{Objective, minimise_objective};
 use crate::random::Rng;
 
@@ -114,7 +114,7 @@ impl<S: Storage> GpModel<S> {
 
     /// θ of the current hyperparameters (unit-box / standardised units).
     fn log_parameters(&self) -> [f64; PARAMS] {
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let mut theta = [0.0; PARAMS];
         for i in 0..d {
             theta[i] = libm::log(self.length_scales[i]);
@@ -133,7 +133,7 @@ impl<S: Storage> GpModel<S> {
         gradient: &mut [f64],
         work: &mut [f64],
     ) -> Result<f64, Error> {
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         if gradient.len() < d + 2 {
             return Err(Error::DimensionMismatch {
                 expected: d + 2,
@@ -143,7 +143,7 @@ impl<S: Storage> GpModel<S> {
         let theta = self.log_parameters();
         let (mut scratch, y, _) = self.split_work(work)?;
         let data = self.data(y);
-        log_likelihood_and_gradient(&data, &theta[..d + 2], &mut scratch, gradient)
+        log_likelihood_and_gradient(&data, first(&theta, d + 2), &mut scratch, gradient)
     }
 
     /// Carves the fit work buffer and fills ỹ; returns the likelihood
@@ -161,13 +161,20 @@ impl<S: Storage> GpModel<S> {
         }
         let cap = self.config.capacity;
         let tri = packed_len(cap).unwrap_or(0);
-        let (l, rest) = work.split_at_mut(tri);
-        let (kappa, rest) = rest.split_at_mut(tri);
-        let (alpha, rest) = rest.split_at_mut(cap);
-        let (temp, rest) = rest.split_at_mut(cap);
-        let (y, rest) = rest.split_at_mut(cap);
+        // In range: the length was checked above.
+        let split = |buf: &'w mut [f64], at| {
+            buf.split_at_mut_checked(at).ok_or(Error::BufferTooSmall {
+                required,
+                provided: 0,
+            })
+        };
+        let (l, rest) = split(work, tri)?;
+        let (kappa, rest) = split(rest, tri)?;
+        let (alpha, rest) = split(rest, cap)?;
+        let (temp, rest) = split(rest, cap)?;
+        let (y, rest) = split(rest, cap)?;
         let view = self.view();
-        for (t, v) in y.iter_mut().zip(&view.y[..self.len]) {
+        for (t, v) in y.iter_mut().zip(view.y.iter().take(self.len)) {
             *t = standardised(*v, self.y_mean, self.y_scale);
         }
         Ok((
@@ -214,7 +221,7 @@ impl<S: Storage> GpModel<S> {
         if self.len == 0 {
             return Err(Error::NoObservations);
         }
-        let d = self.config.dim;
+        let d = self.config.dim_in_range();
         let p = d + 2;
         let mut lower = [0.0; PARAMS];
         let mut upper = [0.0; PARAMS];
@@ -223,10 +230,14 @@ impl<S: Storage> GpModel<S> {
             fitc.signal_variance_bounds,
             fitc.noise_variance_bounds,
         ];
-        for i in 0..p {
-            let b = bounds[if i < d { 0 } else { i - d + 1 }];
-            lower[i] = libm::log(b[0]);
-            upper[i] = libm::log(b[1]);
+        for (i, (lo, up)) in lower.iter_mut().zip(upper.iter_mut()).take(p).enumerate() {
+            let [b0, b1] = match i.checked_sub(d) {
+                None => bounds[0],
+                Some(0) => bounds[1],
+                Some(_) => bounds[2],
+            };
+            *lo = libm::log(b0);
+            *up = libm::log(b1);
         }
         let warm = self.log_parameters();
         let (mut scratch, y, lbfgs_work) = self.split_work(work)?;
@@ -237,11 +248,12 @@ impl<S: Storage> GpModel<S> {
         let mut evaluations = 0;
         for start in 0..=fitc.restarts {
             let mut theta = [0.0; PARAMS];
-            for i in 0..p {
-                theta[i] = if start == 0 {
-                    warm[i].clamp(lower[i], upper[i])
+            let box_ = lower.iter().zip(&upper);
+            for ((t, &w), (&lo, &up)) in theta.iter_mut().zip(&warm).zip(box_).take(p) {
+                *t = if start == 0 {
+                    crate::bounds::clamp(w, lo, up)
                 } else {
-                    rng.uniform_in(lower[i], upper[i])
+                    rng.uniform_in(lo, up)
                 };
             }
             let mut objective = Negative {
@@ -252,9 +264,9 @@ impl<S: Storage> GpModel<S> {
             };
             let result = minimise_objective(
                 &mut objective,
-                &mut theta[..p],
-                &lower[..p],
-                &upper[..p],
+                first_mut(&mut theta, p),
+                first(&lower, p),
+                first(&upper, p),
                 &fitc.lbfgs,
                 lbfgs_work,
             );
@@ -279,7 +291,7 @@ impl<S: Storage> GpModel<S> {
             log_marginal_likelihood: self.log_marginal_likelihood(),
             log_prior: fitc
                 .prior
-                .map_or(0.0, |prior| log_prior(&prior, &theta[..p], None)),
+                .map_or(0.0, |prior| log_prior(&prior, first(&theta, p), None)),
             starts: fitc.restarts + 1,
             evaluations,
             converged,

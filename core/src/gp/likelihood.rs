@@ -16,8 +16,8 @@ use super::model::ladder;
 use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
-    cholesky, dot, gram_transpose_in_place, invert_lower_in_place, solve_lower,
-    solve_lower_transpose,
+    Rows, RowsMut, cholesky, copy, dot, first, gram_transpose_in_place, invert_lower_in_place,
+    solve_lower, solve_lower_transpose,
 };
 
 /// Scratch of one evaluation for n observations: two packed n × n
@@ -67,6 +67,24 @@ fn check_theta(data: &Data<'_>, theta: &[f64]) -> Result<(), Error> {
     Ok(())
 }
 
+/// What a split past a scratch region's end returns, where the lengths
+/// checked before rule that out: an error, not a panic path.
+const OUT_OF_LAYOUT: Error = Error::BufferTooSmall {
+    required: usize::MAX,
+    provided: 0,
+};
+
+/// The kernel of θ's first d + 1 entries and σ_n² = exp(θ_{d+1}), after
+/// checking θ's length.
+fn kernel_and_noise(data: &Data<'_>, theta: &[f64]) -> Result<(Kernel, f64), Error> {
+    check_theta(data, theta)?;
+    let (&log_noise, kernel_theta) = theta.split_last().ok_or(OUT_OF_LAYOUT)?;
+    Ok((
+        Kernel::from_log_parameters(data.kind, kernel_theta),
+        libm::exp(log_noise),
+    ))
+}
+
 /// log p(ỹ | θ) alone; leaves κ, the factor and α in `scratch` for
 /// [`log_likelihood_gradient`] at the same θ.
 pub(super) fn log_likelihood(
@@ -74,40 +92,43 @@ pub(super) fn log_likelihood(
     theta: &[f64],
     scratch: &mut Scratch<'_>,
 ) -> Result<f64, Error> {
-    check_theta(data, theta)?;
-    let (d, n) = (data.dim, data.n);
-    let kernel = Kernel::from_log_parameters(data.kind, &theta[..=d]);
-    let noise = libm::exp(theta[d + 1]);
+    let (kernel, noise) = kernel_and_noise(data, theta)?;
+    let n = data.n;
     let s2 = kernel.signal_variance;
     let kappa0 = kernel.kind.profile(0.0).0;
     // Profile values of the strict lower triangle, one exponential each.
     let kappa = &mut *scratch.kappa;
-    for i in 0..n {
-        let xi = &data.x_unit[i * d..(i + 1) * d];
-        let start = i * (i + 1) / 2;
-        for j in 0..i {
-            let r2 = kernel.scaled_squared_distance(xi, &data.x_unit[j * d..(j + 1) * d]);
-            kappa[start + j] = kernel.kind.profile(r2).0;
+    let points = data.x_unit.chunks_exact(data.dim.max(1));
+    for ((i, xi), row) in points.clone().enumerate().take(n).zip(RowsMut::new(kappa)) {
+        for (k, xj) in row.iter_mut().take(i).zip(points.clone()) {
+            let r2 = kernel.scaled_squared_distance(xi, xj);
+            *k = kernel.kind.profile(r2).0;
         }
     }
     // Factor of σ² κ + (σ_n² + jitter) I, along the jitter ladder.
+    let kappa = &*kappa;
     let l = &mut *scratch.l;
     ladder(data.base_jitter).climb(|jitter| {
-        for i in 0..n {
-            let start = i * (i + 1) / 2;
-            for j in 0..i {
-                l[start + j] = s2 * kappa[start + j];
+        for (row, kappa_row) in RowsMut::new(l).zip(Rows::new(kappa)).take(n) {
+            let (diagonal, head) = row.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
+            for (lij, kij) in head.iter_mut().zip(kappa_row) {
+                *lij = s2 * kij;
             }
-            l[start + i] = s2 * kappa0 + (noise + jitter);
+            *diagonal = s2 * kappa0 + (noise + jitter);
         }
         cholesky(l, n)
     })?;
 
-    let alpha = &mut scratch.alpha[..n];
-    alpha.copy_from_slice(&data.y[..n]);
+    let (Some(alpha), Some(y)) = (scratch.alpha.get_mut(..n), data.y.get(..n)) else {
+        return Err(OUT_OF_LAYOUT);
+    };
+    copy(alpha, y);
     solve_lower(l, n, alpha)?;
     let quadratic = dot(alpha, alpha);
-    let log_det_half: f64 = (0..n).map(|i| libm::log(l[i * (i + 1) / 2 + i])).sum();
+    let log_det_half: f64 = Rows::new(l)
+        .take(n)
+        .map(|row| libm::log(row.last().copied().unwrap_or(f64::NAN)))
+        .sum();
     solve_lower_transpose(l, n, alpha)?;
     let value =
         -0.5 * quadratic - log_det_half - 0.5 * n as f64 * libm::log(2.0 * core::f64::consts::PI);
@@ -125,16 +146,13 @@ pub(super) fn log_likelihood_gradient(
     scratch: &mut Scratch<'_>,
     gradient: &mut [f64],
 ) -> Result<(), Error> {
-    check_theta(data, theta)?;
-    let (d, n) = (data.dim, data.n);
-    if gradient.len() < d + 2 {
-        return Err(Error::DimensionMismatch {
-            expected: d + 2,
-            found: gradient.len(),
-        });
-    }
-    let kernel = Kernel::from_log_parameters(data.kind, &theta[..=d]);
-    let noise = libm::exp(theta[d + 1]);
+    let (kernel, noise) = kernel_and_noise(data, theta)?;
+    let (d, n) = (data.dim.min(MAX_DIM), data.n);
+    let found = gradient.len();
+    let gradient = gradient.get_mut(..d + 2).ok_or(Error::DimensionMismatch {
+        expected: d + 2,
+        found,
+    })?;
     let s2 = kernel.signal_variance;
     let kappa0 = kernel.kind.profile(0.0).0;
     let l = &mut *scratch.l;
@@ -147,38 +165,41 @@ pub(super) fn log_likelihood_gradient(
     // Q = α αᵀ − K⁻¹; off-diagonal pairs count twice, so no ½ there.
     let mut g_length = [0.0f64; MAX_DIM];
     let (mut g_signal, mut g_noise) = (0.0f64, 0.0f64);
-    let inv = &kernel.inverse_squared_length_scales;
+    let inv = first(&kernel.inverse_squared_length_scales, d);
     let mut diff2 = [0.0f64; MAX_DIM];
-    for i in 0..n {
-        let xi = &data.x_unit[i * d..(i + 1) * d];
-        let start = i * (i + 1) / 2;
-        let row = &l[start..start + i + 1];
-        for j in 0..i {
-            let xj = &data.x_unit[j * d..(j + 1) * d];
+    let points = data.x_unit.chunks_exact(d.max(1));
+    let rows = points.clone().zip(Rows::new(l)).zip(Rows::new(kappa));
+    for (((xi, row), kappa_row), &ai) in rows.zip(alpha).take(n) {
+        let (&lii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
+        // Entries j < i: `head` holds exactly i.
+        for (((xj, &lij), &kij), &aj) in points.clone().zip(head).zip(kappa_row).zip(alpha) {
             let mut r2 = 0.0;
-            for k in 0..d {
-                let t = xi[k] - xj[k];
-                diff2[k] = t * t;
-                r2 += diff2[k] * inv[k];
+            for ((dk, (a, b)), w) in diff2.iter_mut().zip(xi.iter().zip(xj)).zip(inv) {
+                let t = a - b;
+                *dk = t * t;
+                r2 += *dk * w;
             }
-            let kij = kappa[start + j];
-            let q = alpha[i] * alpha[j] - row[j];
+            let q = ai * aj - lij;
             g_signal += q * kij;
             let qs = q * kernel.kind.slope_from_value(r2, kij);
-            for k in 0..d {
-                g_length[k] += qs * diff2[k];
+            for (g, dk) in g_length.iter_mut().zip(&diff2).take(d) {
+                *g += qs * dk;
             }
         }
-        let q = 0.5 * (alpha[i] * alpha[i] - row[i]);
+        let q = 0.5 * (ai * ai - lii);
         g_signal += q * kappa0;
         g_noise += q;
     }
-    for k in 0..d {
-        gradient[k] = -2.0 * s2 * inv[k] * g_length[k];
+    let (g_lengths, tail) = gradient.split_at_mut_checked(d).ok_or(OUT_OF_LAYOUT)?;
+    let [g_sig, g_noi] = tail else {
+        return Err(OUT_OF_LAYOUT);
+    };
+    for ((g, w), gl) in g_lengths.iter_mut().zip(inv).zip(&g_length) {
+        *g = -2.0 * s2 * w * gl;
     }
-    gradient[d] = s2 * g_signal;
-    gradient[d + 1] = noise * g_noise;
-    if gradient[..d + 2].iter().any(|g| !g.is_finite()) {
+    *g_sig = s2 * g_signal;
+    *g_noi = noise * g_noise;
+    if gradient.iter().any(|g| !g.is_finite()) {
         return Err(Error::NumericalFailure);
     }
     Ok(())

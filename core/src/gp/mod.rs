@@ -21,6 +21,7 @@ pub use model::{Gp, GpModel, OwnedGp, Storage};
 use crate::Error;
 use crate::bounds::Fault;
 pub use crate::kernel::KernelKind;
+use crate::linalg::first;
 use crate::optimise::lbfgs::LbfgsConfig;
 
 /// Bound on the total input dimension (context plus parameters).
@@ -186,8 +187,8 @@ impl GpConfig {
             initial: None,
             fit: FitConfig::default(),
         };
-        config.lower[..lower.len()].copy_from_slice(lower);
-        config.upper[..upper.len()].copy_from_slice(upper);
+        crate::linalg::copy(&mut config.lower, lower);
+        crate::linalg::copy(&mut config.upper, upper);
         config.validate()?;
         Ok(config)
     }
@@ -207,7 +208,8 @@ impl GpConfig {
         if self.dim == 0 || self.dim > MAX_DIM {
             return Err(Error::InvalidConfig("dim"));
         }
-        crate::bounds::check(&self.lower[..self.dim], &self.upper[..self.dim]).map_err(|f| {
+        let (lower, upper) = (first(&self.lower, self.dim), first(&self.upper, self.dim));
+        crate::bounds::check(lower, upper).map_err(|f| {
             Error::InvalidConfig(match f {
                 Fault::Lower => "lower",
                 Fault::Upper => "upper",
@@ -265,14 +267,14 @@ impl GpConfig {
 /// σ²(x) + σ_n², which must not vanish at an observed point.
 /// Err(NonFinite) if a value is not finite, else Err(OutOfBounds).
 pub(crate) fn validate_hyperparameters(h: &Hyperparameters, dim: usize) -> Result<(), Error> {
-    let ok_ls = h.length_scales[..dim.min(MAX_DIM)]
+    let ok_ls = first(&h.length_scales, dim)
         .iter()
         .all(|l| l.is_finite() && *l > 0.0);
     let ok_s = h.signal_variance.is_finite() && h.signal_variance > 0.0;
     let ok_n = h.noise_variance.is_finite() && h.noise_variance > 0.0;
     if ok_ls && ok_s && ok_n {
         Ok(())
-    } else if h.length_scales[..dim.min(MAX_DIM)]
+    } else if first(&h.length_scales, dim)
         .iter()
         .chain([&h.signal_variance, &h.noise_variance])
         .any(|v| !v.is_finite())

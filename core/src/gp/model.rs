@@ -12,8 +12,8 @@ use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
 use crate::linalg::{
-    self, JitterLadder, cholesky_append_row, copy, dot, dots, packed_len, solve_lower,
-    solve_lower_transpose, solve_lower4,
+    self, JitterLadder, cholesky_append_row, copy, dot, dots, first, first_mut, packed_len,
+    solve_lower, solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
 
@@ -610,13 +610,13 @@ impl<S: Storage> GpModel<S> {
         for (a, xi) in alpha.iter().take(n).zip(points(view.x_unit, d)) {
             let k = self
                 .kernel
-                .value_and_input_gradient(&u[..d], xi, &mut g[..d]);
+                .value_and_input_gradient(first(&u, d), xi, first_mut(&mut g, d));
             sum += a * k;
-            for (t, gj) in total[..d].iter_mut().zip(&g[..d]) {
+            for (t, gj) in total.iter_mut().zip(&g).take(d) {
                 *t += a * gj;
             }
         }
-        for (j, (gj, t)) in gradient.iter_mut().zip(&total[..d]).enumerate() {
+        for (j, (gj, t)) in gradient.iter_mut().zip(&total).take(d).enumerate() {
             let (lower, upper) = bounds(&self.config, j);
             let width = upper - lower;
             *gj = self.y_scale * t / width;
@@ -630,7 +630,7 @@ impl<S: Storage> GpModel<S> {
         let mean = self.whiten_unit(u, scratch)?;
         let w = scratch.get(..self.len).unwrap_or_default();
         let d = self.config.dim_in_range();
-        let prior = self.kernel.value(&u[..d], &u[..d]);
+        let prior = self.kernel.value(first(u, d), first(u, d));
         Ok((mean, (prior - dot(w, w)).max(0.0)))
     }
 
@@ -645,7 +645,7 @@ impl<S: Storage> GpModel<S> {
         let d = self.config.dim_in_range();
         let view = self.view();
         for (wi, xi) in w.iter_mut().zip(points(view.x_unit, d)) {
-            *wi = self.kernel.value(&u[..d], xi);
+            *wi = self.kernel.value(first(u, d), xi);
         }
         solve_lower(view.l, n, w)?;
         Ok(dot(w, view.z))
@@ -673,7 +673,7 @@ impl<S: Storage> GpModel<S> {
         self.whiten_unit(&ub, wb)?;
         let d = self.config.dim_in_range();
         // `wa` holds exactly n entries, so the dot product stops at n.
-        let c = self.kernel.value(&ua[..d], &ub[..d]) - dot(wa, wb);
+        let c = self.kernel.value(first(&ua, d), first(&ub, d)) - dot(wa, wb);
         finite(times_square(c, self.y_scale))
     }
 
@@ -759,7 +759,7 @@ impl<S: Storage> GpModel<S> {
             let ui = self.to_unit(point(i)?)?;
             for j in 0..=i {
                 let uj = self.to_unit(point(j)?)?;
-                let c = self.kernel.value(&ui[..d], &uj[..d])
+                let c = self.kernel.value(first(&ui, d), first(&uj, d))
                     - dot(block(work, i, n), block(work, j, n));
                 put(i, j, c);
             }
@@ -847,7 +847,7 @@ impl<S: Storage> GpModel<S> {
         }
         h.signal_variance = times_square(h.signal_variance, self.y_scale);
         h.noise_variance = times_square(h.noise_variance, self.y_scale);
-        let values = h.length_scales[..d]
+        let values = first(&h.length_scales, d)
             .iter()
             .chain([&h.signal_variance, &h.noise_variance]);
         if values.into_iter().all(|v| v.is_finite()) {
@@ -1001,11 +1001,6 @@ fn block(x: &[f64], i: usize, len: usize) -> &[f64] {
     x.get(i * len..(i + 1) * len).unwrap_or_default()
 }
 
-/// The first `d` entries of `u`, or all of a shorter `u`.
-fn first(u: &[f64], d: usize) -> &[f64] {
-    u.get(..d).unwrap_or(u)
-}
-
 /// `buf` split at `at`, or the layout error past its end.
 fn split(buf: &mut [f64], at: usize) -> Result<(&mut [f64], &mut [f64]), Error> {
     buf.split_at_mut_checked(at).ok_or(out_of_layout())
@@ -1098,7 +1093,7 @@ impl<S: Storage> Posterior for GpModel<S> {
             ua[i] = unit(&self.config, i, a[i]);
             ub[i] = unit(&self.config, i, b[i]);
         }
-        self.kernel.value(&ua[..d], &ub[..d])
+        self.kernel.value(first(&ua, d), first(&ub, d))
     }
 
     fn noise_variance(&self) -> f64 {
@@ -1136,9 +1131,7 @@ impl<S: Storage> Posterior for GpModel<S> {
             .zip(w3.iter_mut());
         for (xi, (((a, b), c), e)) in points(view.x_unit, d).zip(w) {
             // k(u, x_i) = k(x_i, u) bit for bit: the distance squares u − x_i.
-            let k = self
-                .kernel
-                .value4(xi, [&u[0][..d], &u[1][..d], &u[2][..d], &u[3][..d]]);
+            let k = self.kernel.value4(xi, u.each_ref().map(|uk| first(uk, d)));
             (*a, *b, *c, *e) = (k[0], k[1], k[2], k[3]);
         }
         solve_lower4(view.l, n, [&mut *w0, &mut *w1, &mut *w2, &mut *w3])?;
@@ -1180,6 +1173,7 @@ impl<S: Storage> Posterior for GpModel<S> {
             ua[i] = unit(&self.config, i, a[i]);
             ub[i] = unit(&self.config, i, b[i]);
         }
-        self.kernel.scaled_squared_distance(&ua[..k], &ub[..k])
+        self.kernel
+            .scaled_squared_distance(first(&ua, k), first(&ub, k))
     }
 }

@@ -72,7 +72,7 @@ impl Kernel {
     pub fn from_log_parameters(kind: KernelKind, theta: &[f64]) -> Self {
         let dim = theta.len().saturating_sub(1).min(MAX_DIM);
         let mut inv = [0.0; MAX_DIM];
-        for (v, t) in inv.iter_mut().zip(&theta[..dim]) {
+        for (v, t) in inv.iter_mut().zip(theta).take(dim) {
             *v = libm::exp(-2.0 * t);
         }
         Self {
