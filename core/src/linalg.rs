@@ -84,6 +84,64 @@ impl<'a> Iterator for Rows<'a> {
     }
 }
 
+/// The consecutive d-vectors of a flat array, as `chunks_exact(d)` yields
+/// them (a shorter tail is left out) but without its panic paths: d = 0
+/// yields nothing instead of panicking, and no length division is done
+/// (ChunksExact divides by d whenever it is zipped, in a helper that
+/// opt-level z leaves out of line with its division-by-zero check).
+#[derive(Clone, Debug)]
+pub struct Points<'a> {
+    rest: &'a [f64],
+    d: usize,
+}
+
+/// [`Points`] of `x`.
+#[inline]
+pub fn points(x: &[f64], d: usize) -> Points<'_> {
+    Points { rest: x, d }
+}
+
+impl<'a> Iterator for Points<'a> {
+    type Item = &'a [f64];
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a [f64]> {
+        if self.d == 0 {
+            return None;
+        }
+        let (point, rest) = self.rest.split_at_checked(self.d)?;
+        self.rest = rest;
+        Some(point)
+    }
+}
+
+/// [`Points`], writable.
+#[derive(Debug)]
+pub struct PointsMut<'a> {
+    rest: &'a mut [f64],
+    d: usize,
+}
+
+/// [`PointsMut`] of `x`.
+#[inline]
+pub fn points_mut(x: &mut [f64], d: usize) -> PointsMut<'_> {
+    PointsMut { rest: x, d }
+}
+
+impl<'a> Iterator for PointsMut<'a> {
+    type Item = &'a mut [f64];
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a mut [f64]> {
+        if self.d == 0 {
+            return None;
+        }
+        let (point, rest) = core::mem::take(&mut self.rest).split_at_mut_checked(self.d)?;
+        self.rest = rest;
+        Some(point)
+    }
+}
+
 /// [`Rows`], writable.
 pub(crate) struct RowsMut<'a> {
     rest: &'a mut [f64],
@@ -570,7 +628,7 @@ pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
     let (Some(a), Some(v)) = (a.get_mut(..nn), v.get_mut(..nn)) else {
         return;
     };
-    for (i, row) in v.chunks_exact_mut(n).enumerate() {
+    for (i, row) in points_mut(v, n).enumerate() {
         for (j, x) in row.iter_mut().enumerate() {
             *x = if i == j { 1.0 } else { 0.0 };
         }
@@ -580,7 +638,7 @@ pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
     for _ in 0..MAX_SWEEPS {
         let mut off = 0.0;
         let mut total = 0.0;
-        for (i, row) in a.chunks_exact(n).enumerate() {
+        for (i, row) in points(a, n).enumerate() {
             for (j, &aij) in row.iter().enumerate() {
                 let x = aij * aij;
                 total += x;
@@ -628,7 +686,7 @@ fn rotate_columns(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
     if n == 0 {
         return;
     }
-    for row in m.chunks_exact_mut(n) {
+    for row in points_mut(m, n) {
         let (Some(&xp), Some(&xq)) = (row.get(p), row.get(q)) else {
             return;
         };

@@ -17,7 +17,7 @@ use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
     Rows, RowsMut, cholesky, copy, dot, first, gram_transpose_in_place, invert_lower_in_place,
-    solve_lower, solve_lower_transpose,
+    points, solve_lower, solve_lower_transpose,
 };
 
 /// Scratch of one evaluation for n observations: two packed n × n
@@ -98,7 +98,7 @@ pub(super) fn log_likelihood(
     let kappa0 = kernel.kind.profile(0.0).0;
     // Profile values of the strict lower triangle, one exponential each.
     let kappa = &mut *scratch.kappa;
-    let points = data.x_unit.chunks_exact(data.dim.max(1));
+    let points = points(data.x_unit, data.dim);
     for ((i, xi), row) in points.clone().enumerate().take(n).zip(RowsMut::new(kappa)) {
         for (k, xj) in row.iter_mut().take(i).zip(points.clone()) {
             let r2 = kernel.scaled_squared_distance(xi, xj);
@@ -167,7 +167,7 @@ pub(super) fn log_likelihood_gradient(
     let (mut g_signal, mut g_noise) = (0.0f64, 0.0f64);
     let inv = first(&kernel.inverse_squared_length_scales, d);
     let mut diff2 = [0.0f64; MAX_DIM];
-    let points = data.x_unit.chunks_exact(d.max(1));
+    let points = points(data.x_unit, d);
     let rows = points.clone().zip(Rows::new(l)).zip(Rows::new(kappa));
     for (((xi, row), kappa_row), &ai) in rows.zip(alpha).take(n) {
         let (&lii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;

@@ -196,11 +196,8 @@ impl GpConfig {
     /// `dim` clamped to 1..=MAX_DIM: a no-op on a validated configuration,
     /// through which the compiler sees every index below it in range.
     #[inline]
-    // `clamp` leaves LLVM unable to see the result is non-zero (it tests
-    // dim == 0 on the input), so `chunks_exact(d)` would keep its panic.
-    #[allow(clippy::manual_clamp)]
     pub(crate) fn dim_in_range(&self) -> usize {
-        self.dim.min(MAX_DIM).max(1)
+        self.dim.clamp(1, MAX_DIM)
     }
 
     /// Checks every field; the error names the first invalid one.

@@ -12,7 +12,7 @@ use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
 use crate::linalg::{
-    self, JitterLadder, cholesky_append_row, copy, dot, dots, first, first_mut, packed_len,
+    self, JitterLadder, cholesky_append_row, copy, dot, dots, first, first_mut, packed_len, points,
     solve_lower, solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
@@ -816,7 +816,7 @@ impl<S: Storage> GpModel<S> {
             })?;
             linalg::cholesky(chol, m)
         })?;
-        for sample in samples.chunks_exact_mut(m) {
+        for sample in linalg::points_mut(samples, m) {
             for e in eps.iter_mut() {
                 *e = rng.normal();
             }
@@ -1029,12 +1029,6 @@ fn bounds(config: &GpConfig, i: usize) -> (f64, f64) {
 fn unit(config: &GpConfig, i: usize, x: f64) -> f64 {
     let (lower, upper) = bounds(config, i);
     (x - lower) / (upper - lower)
-}
-
-/// The points of a flat array of d-vectors (d ≥ 1, as every caller's is).
-#[inline]
-fn points(x: &[f64], d: usize) -> core::slice::ChunksExact<'_, f64> {
-    x.chunks_exact(d.max(1))
 }
 
 /// User-unit length scales of `h` in unit-box units, ℓ / (upper − lower).
