@@ -115,7 +115,9 @@ impl<'b> Writer<'b> {
                 expected: self.end,
                 found: stop,
             })?;
-        dst.copy_from_slice(bytes);
+        for (d, b) in dst.iter_mut().zip(bytes) {
+            *d = *b;
+        }
         self.pos = stop;
         Ok(())
     }
@@ -165,7 +167,9 @@ impl<'b> Writer<'b> {
         let crc = crc32(self.buf.get(..self.end).unwrap_or(&[]));
         let total = self.end + TRAILER_LEN;
         if let Some(dst) = self.buf.get_mut(self.end..total) {
-            dst.copy_from_slice(&crc.to_le_bytes());
+            for (d, b) in dst.iter_mut().zip(crc.to_le_bytes()) {
+                *d = b;
+            }
         }
         Ok(total)
     }
@@ -478,11 +482,11 @@ fn parse<'b>(c: &Config, bytes: &'b [u8]) -> Result<State<'b>, Error> {
     let observations = r.clone();
     let in_box = |v: f64, lo: f64, hi: f64| v.is_finite() && lo <= v && v <= hi;
     for _ in 0..trials {
-        for i in 0..dc {
-            corrupt_unless(in_box(r.f64()?, c.context_lower[i], c.context_upper[i]))?;
+        for (lo, hi) in c.context_lower.iter().zip(&c.context_upper).take(dc) {
+            corrupt_unless(in_box(r.f64()?, *lo, *hi))?;
         }
-        for i in 0..dp {
-            corrupt_unless(in_box(r.f64()?, c.param_lower[i], c.param_upper[i]))?;
+        for (lo, hi) in c.param_lower.iter().zip(&c.param_upper).take(dp) {
+            corrupt_unless(in_box(r.f64()?, *lo, *hi))?;
         }
         let reward = r.f64()?;
         let failed = failure_flag(r.u64()?).ok_or(Error::CheckpointCorrupt)?;

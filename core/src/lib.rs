@@ -58,6 +58,7 @@ pub mod optimise;
 pub mod policy;
 pub mod posterior;
 pub mod random;
+mod slices;
 pub mod special;
 
 pub use engine::{

@@ -15,6 +15,7 @@
 //! built incrementally and one built at once agree bit for bit.
 
 use crate::Error;
+use crate::slices::{first, points, points_mut};
 
 /// Elements of a packed n × n lower triangle, n(n+1)/2; None on overflow.
 pub fn packed_len(n: usize) -> Option<usize> {
@@ -84,64 +85,6 @@ impl<'a> Iterator for Rows<'a> {
     }
 }
 
-/// The consecutive d-vectors of a flat array, as `chunks_exact(d)` yields
-/// them (a shorter tail is left out) but without its panic paths: d = 0
-/// yields nothing instead of panicking, and no length division is done
-/// (ChunksExact divides by d whenever it is zipped, in a helper that
-/// opt-level z leaves out of line with its division-by-zero check).
-#[derive(Clone, Debug)]
-pub struct Points<'a> {
-    rest: &'a [f64],
-    d: usize,
-}
-
-/// [`Points`] of `x`.
-#[inline]
-pub fn points(x: &[f64], d: usize) -> Points<'_> {
-    Points { rest: x, d }
-}
-
-impl<'a> Iterator for Points<'a> {
-    type Item = &'a [f64];
-
-    #[inline]
-    fn next(&mut self) -> Option<&'a [f64]> {
-        if self.d == 0 {
-            return None;
-        }
-        let (point, rest) = self.rest.split_at_checked(self.d)?;
-        self.rest = rest;
-        Some(point)
-    }
-}
-
-/// [`Points`], writable.
-#[derive(Debug)]
-pub struct PointsMut<'a> {
-    rest: &'a mut [f64],
-    d: usize,
-}
-
-/// [`PointsMut`] of `x`.
-#[inline]
-pub fn points_mut(x: &mut [f64], d: usize) -> PointsMut<'_> {
-    PointsMut { rest: x, d }
-}
-
-impl<'a> Iterator for PointsMut<'a> {
-    type Item = &'a mut [f64];
-
-    #[inline]
-    fn next(&mut self) -> Option<&'a mut [f64]> {
-        if self.d == 0 {
-            return None;
-        }
-        let (point, rest) = core::mem::take(&mut self.rest).split_at_mut_checked(self.d)?;
-        self.rest = rest;
-        Some(point)
-    }
-}
-
 /// [`Rows`], writable.
 pub(crate) struct RowsMut<'a> {
     rest: &'a mut [f64],
@@ -198,16 +141,16 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[inline]
 fn dot2(a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64) {
     let n = a.len().min(b.len()).min(c.len());
-    let (a, b, c) = (&a[..n], &b[..n], &c[..n]);
+    let (a, b, c) = (first(a, n), first(b, n), first(c, n));
     let mut s = [0.0f64; 4];
     let mut t = [0.0f64; 4];
     let mut ca = a.chunks_exact(4);
     let mut cb = b.chunks_exact(4);
     let mut cc = c.chunks_exact(4);
     for ((x, y), z) in (&mut ca).zip(&mut cb).zip(&mut cc) {
-        for k in 0..4 {
-            s[k] += x[k] * z[k];
-            t[k] += y[k] * z[k];
+        for (((sk, tk), (xk, yk)), zk) in s.iter_mut().zip(&mut t).zip(x.iter().zip(y)).zip(z) {
+            *sk += xk * zk;
+            *tk += yk * zk;
         }
     }
     let (mut sa, mut sb) = (0.0, 0.0);
@@ -240,8 +183,8 @@ pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
         for (acc_k, cb_k) in acc.iter_mut().zip(cb.iter_mut()) {
             // Every b_k has n entries, so its chunks end with a's.
             if let Some(y) = cb_k.next() {
-                for l in 0..4 {
-                    acc_k[l] += x[l] * y[l];
+                for (acc, (xl, yl)) in acc_k.iter_mut().zip(x.iter().zip(y)) {
+                    *acc += xl * yl;
                 }
             }
         }
@@ -255,29 +198,6 @@ pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
         *o = ((acc_k[0] + acc_k[1]) + (acc_k[2] + acc_k[3])) + tail;
     }
     out
-}
-
-/// x[..n], or all of a shorter x: a prefix without the range index's panic
-/// path (which at opt-level z stays in an out-of-line helper).
-#[inline]
-pub fn first(x: &[f64], n: usize) -> &[f64] {
-    x.get(..n).unwrap_or(x)
-}
-
-/// [`first`], writable.
-#[inline]
-pub fn first_mut(x: &mut [f64], n: usize) -> &mut [f64] {
-    let n = n.min(x.len());
-    x.split_at_mut_checked(n).map_or(&mut [], |(head, _)| head)
-}
-
-/// dst[..k] ← src[..k], k the shorter length: `copy_from_slice` without its
-/// length-mismatch panic.
-#[inline]
-pub fn copy(dst: &mut [f64], src: &[f64]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = *s;
-    }
 }
 
 /// y ← y + a x over the shorter length.

@@ -3,8 +3,8 @@
 use crate::Error;
 use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
-use crate::linalg::{copy, first};
 use crate::policy::PolicyKind;
+use crate::slices::{copy, first};
 
 /// Largest context dimension.
 pub const MAX_CONTEXT_DIM: usize = 4;

@@ -76,6 +76,7 @@ use crate::optimise::lbfgs::{self, LbfgsConfig};
 use crate::policy::creps::CrepsConfig;
 use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
+use crate::slices::{copy, first, first_mut, range, split_mut};
 use policy::ModelStamp;
 
 /// Stream purposes within one selection.
@@ -158,43 +159,6 @@ pub struct Optimizer<'a> {
     pub(crate) failures: usize,
 }
 
-// Slices of checked lengths, written without a panic path (an unchecked
-// copy or range is one on bare metal, where the compiler cannot see the
-// configuration's checks).
-
-/// `dst = src` over the shorter of the two.
-fn copy(dst: &mut [f64], src: &[f64]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = *s;
-    }
-}
-
-/// The first `n` entries of `a` (all of it when shorter).
-fn prefix(a: &[f64], n: usize) -> &[f64] {
-    a.get(..n).unwrap_or(a)
-}
-
-/// [`prefix`], writable.
-fn prefix_mut(a: &mut [f64], n: usize) -> &mut [f64] {
-    let n = n.min(a.len());
-    a.split_at_mut_checked(n)
-        .map(|(head, _)| head)
-        .unwrap_or_default()
-}
-
-/// Entries `from..to` of `a` (fewer at its end).
-fn range(a: &[f64], from: usize, to: usize) -> &[f64] {
-    a.get(from..to.min(a.len())).unwrap_or_default()
-}
-
-/// Row `i` of a matrix of rows of `n` (empty past its end).
-fn row_mut(a: &mut [f64], i: usize, n: usize) -> &mut [f64] {
-    let len = a.len();
-    let start = i.saturating_mul(n).min(len);
-    a.get_mut(start..start.saturating_add(n).min(len))
-        .unwrap_or_default()
-}
-
 /// Context then parameters, then `fill`.
 fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
     let mut x = [fill; MAX_DIM];
@@ -207,16 +171,8 @@ fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
 fn joint_box(c: &Config, fill: f64) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
     let (ds, dp) = (c.context_dim, c.param_dim);
     (
-        concat(
-            fill,
-            prefix(&c.context_lower, ds),
-            prefix(&c.param_lower, dp),
-        ),
-        concat(
-            fill,
-            prefix(&c.context_upper, ds),
-            prefix(&c.param_upper, dp),
-        ),
+        concat(fill, first(&c.context_lower, ds), first(&c.param_lower, dp)),
+        concat(fill, first(&c.context_upper, ds), first(&c.param_upper, dp)),
     )
 }
 
@@ -403,21 +359,21 @@ impl<'a> Optimizer<'a> {
             });
         }
         let gpc = gp_config(config);
-        let (gp_buf, rest) = buffer.split_at_mut(Gp::required_len(&gpc)?);
+        let (gp_buf, rest) = split_mut(buffer, Gp::required_len(&gpc)?)?;
         let gp = Gp::new(&gpc, gp_buf)?;
         let (acquisition, rest) = match aces_config(config) {
             Some(a) => {
-                let (buf, rest) = rest.split_at_mut(a.required_len()?);
+                let (buf, rest) = split_mut(rest, a.required_len()?)?;
                 (Some(Aces::new(&a, buf)?), rest)
             }
             None => (None, rest),
         };
-        let (work, rest) = rest.split_at_mut(work_len(config, &gpc).0);
+        let (work, rest) = split_mut(rest, work_len(config, &gpc).0)?;
         let w = config.param_dim * (1 + config.context_dim);
-        let (policy_weights, rest) = rest.split_at_mut(w);
-        let (model_policy_weights, rest) = rest.split_at_mut(w);
-        let (mean_weights, rest) = rest.split_at_mut(config.capacity);
-        let failed = &mut rest[..config.capacity];
+        let (policy_weights, rest) = split_mut(rest, w)?;
+        let (model_policy_weights, rest) = split_mut(rest, w)?;
+        let (mean_weights, rest) = split_mut(rest, config.capacity)?;
+        let (failed, _) = split_mut(rest, config.capacity)?;
         failed.fill(0.0);
         Ok(Optimizer {
             config: *config,
@@ -473,8 +429,8 @@ impl<'a> Optimizer<'a> {
         let d = config.context_dim + config.param_dim;
         let mut x = [0.0; MAX_DIM];
         for _ in 0..n {
-            let reward = next(prefix_mut(&mut x, d))?;
-            opt.record(prefix(&x, d), reward)?;
+            let reward = next(first_mut(&mut x, d))?;
+            opt.record(first(&x, d), reward)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -567,7 +523,7 @@ impl<'a> Optimizer<'a> {
         }
         self.check_capacity()?;
         self.record(
-            &x[..self.config.context_dim + self.config.param_dim],
+            first(&x, self.config.context_dim + self.config.param_dim),
             Some(reward),
         )
     }
@@ -583,7 +539,10 @@ impl<'a> Optimizer<'a> {
     pub fn tell_failure(&mut self, context: &[f64], params: &[f64]) -> Result<(), Error> {
         let x = self.joint(context, params)?;
         self.check_capacity()?;
-        self.record(&x[..self.config.context_dim + self.config.param_dim], None)
+        self.record(
+            first(&x, self.config.context_dim + self.config.param_dim),
+            None,
+        )
     }
 
     /// Appends trial `x` (joint input) with its reward, None for a failed
@@ -620,7 +579,7 @@ impl<'a> Optimizer<'a> {
     pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
         let x = self.joint(context, params)?;
         let d = self.config.context_dim + self.config.param_dim;
-        self.gp.predict(prefix(&x, d), self.work)
+        self.gp.predict(first(&x, d), self.work)
     }
 
     /// A selection is only worth making when its trial can be told.
@@ -644,8 +603,8 @@ impl<'a> Optimizer<'a> {
         let ds = self.config.context_dim;
         check_point(
             context,
-            prefix(&self.config.context_lower, ds),
-            prefix(&self.config.context_upper, ds),
+            first(&self.config.context_lower, ds),
+            first(&self.config.context_upper, ds),
         )
     }
 
@@ -655,13 +614,13 @@ impl<'a> Optimizer<'a> {
         self.check_lengths(context.len(), params.len())?;
         check_point(
             context,
-            prefix(&self.config.context_lower, ds),
-            prefix(&self.config.context_upper, ds),
+            first(&self.config.context_lower, ds),
+            first(&self.config.context_upper, ds),
         )?;
         check_point(
             params,
-            prefix(&self.config.param_lower, dp),
-            prefix(&self.config.param_upper, dp),
+            first(&self.config.param_lower, dp),
+            first(&self.config.param_upper, dp),
         )?;
         Ok(concat(0.0, context, params))
     }
@@ -678,18 +637,18 @@ impl<'a> Optimizer<'a> {
             Some(s) => copy(&mut context, s),
             None => uniform_in_box(
                 &mut rng,
-                prefix(&c.context_lower, ds),
-                prefix(&c.context_upper, ds),
-                prefix_mut(&mut context, ds),
+                first(&c.context_lower, ds),
+                first(&c.context_upper, ds),
+                first_mut(&mut context, ds),
             ),
         }
         let mut params = [0.0; MAX_PARAM_DIM];
         if c.strategy == Strategy::Random || self.gp.len() < c.initial_random {
             uniform_in_box(
                 &mut rng,
-                prefix(&c.param_lower, dp),
-                prefix(&c.param_upper, dp),
-                prefix_mut(&mut params, dp),
+                first(&c.param_lower, dp),
+                first(&c.param_upper, dp),
+                first_mut(&mut params, dp),
             );
             return Ok((context, params, None));
         }
@@ -702,28 +661,28 @@ impl<'a> Optimizer<'a> {
         let result = match c.strategy {
             Strategy::Random => Ok(None),
             Strategy::Ucb => self
-                .ucb_params(prefix(&context, ds), prefix_mut(&mut params, dp))
+                .ucb_params(first(&context, ds), first_mut(&mut params, dp))
                 .map(Some),
             Strategy::EntropySearch => self
-                .es_params(t, prefix(&context, ds), prefix_mut(&mut params, dp))
+                .es_params(t, first(&context, ds), first_mut(&mut params, dp))
                 .map(Some),
             Strategy::Aces => match given {
-                Some(_) => self.aces_params(t, prefix(&context, ds), prefix_mut(&mut params, dp)),
+                Some(_) => self.aces_params(t, first(&context, ds), first_mut(&mut params, dp)),
                 None => self.aces_joint(
                     t,
                     false,
-                    prefix_mut(&mut context, ds),
-                    prefix_mut(&mut params, dp),
+                    first_mut(&mut context, ds),
+                    first_mut(&mut params, dp),
                 ),
             }
             .map(Some),
             Strategy::AcesLocal => match given {
-                Some(_) => self.es_params(t, prefix(&context, ds), prefix_mut(&mut params, dp)),
+                Some(_) => self.es_params(t, first(&context, ds), first_mut(&mut params, dp)),
                 None => self.aces_joint(
                     t,
                     true,
-                    prefix_mut(&mut context, ds),
-                    prefix_mut(&mut params, dp),
+                    first_mut(&mut context, ds),
+                    first_mut(&mut params, dp),
                 ),
             }
             .map(Some),
@@ -731,14 +690,14 @@ impl<'a> Optimizer<'a> {
         .and_then(|value| {
             // The inner optimisers stay in the boxes; this makes it a promise.
             check_point(
-                prefix(&context, ds),
-                prefix(&c.context_lower, ds),
-                prefix(&c.context_upper, ds),
+                first(&context, ds),
+                first(&c.context_lower, ds),
+                first(&c.context_upper, ds),
             )
             .and(check_point(
-                prefix(&params, dp),
-                prefix(&c.param_lower, dp),
-                prefix(&c.param_upper, dp),
+                first(&params, dp),
+                first(&c.param_lower, dp),
+                first(&c.param_upper, dp),
             ))
             .map(|()| value)
             .map_err(|_| Error::NumericalFailure)
@@ -785,19 +744,19 @@ impl<'a> Optimizer<'a> {
     fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (prefix(&c.param_lower, dp), prefix(&c.param_upper, dp));
+        let (lower, upper) = (first(&c.param_lower, dp), first(&c.param_upper, dp));
         let direct_cfg = DirectConfig {
             max_evaluations: c.inner_evaluations,
         };
-        let (direct_work, rest) = self.work.split_at_mut(direct_cfg.required_len(dp));
-        let (lbfgs_work, w) = rest.split_at_mut(REFINE.required_len(dp));
+        let (direct_work, rest) = split_mut(self.work, direct_cfg.required_len(dp))?;
+        let (lbfgs_work, w) = split_mut(rest, REFINE.required_len(dp))?;
         let gp = &self.gp;
         let kappa = c.kappa;
         let mut x = [0.0; MAX_DIM];
         copy(&mut x, context);
         let mut value = |theta: &[f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            ucb(gp, prefix(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
+            ucb(gp, first(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let best = direct::maximise(&mut value, lower, upper, &direct_cfg, direct_work, params)?;
         let mut refined = [0.0; MAX_PARAM_DIM];
@@ -805,28 +764,35 @@ impl<'a> Optimizer<'a> {
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
             let mut probe = [0.0; MAX_PARAM_DIM];
             copy(&mut probe, theta);
-            for k in 0..dp {
-                let h = FD_STEP * (upper[k] - lower[k]);
-                let (hi, lo) = ((theta[k] + h).min(upper[k]), (theta[k] - h).max(lower[k]));
-                probe[k] = hi;
-                let f_hi = value(prefix(&probe, dp));
-                probe[k] = lo;
-                let f_lo = value(prefix(&probe, dp));
-                probe[k] = theta[k];
-                grad[k] = -(f_hi - f_lo) / (hi - lo);
+            let box_ = lower.iter().zip(upper);
+            for (k, ((&t, g), (&l, &u))) in theta.iter().zip(grad.iter_mut()).zip(box_).enumerate()
+            {
+                let h = FD_STEP * (u - l);
+                let (hi, lo) = ((t + h).min(u), (t - h).max(l));
+                let at = |probe: &mut [f64], v: f64| {
+                    if let Some(p) = probe.get_mut(k) {
+                        *p = v;
+                    }
+                };
+                at(&mut probe, hi);
+                let f_hi = value(first(&probe, dp));
+                at(&mut probe, lo);
+                let f_lo = value(first(&probe, dp));
+                at(&mut probe, t);
+                *g = -(f_hi - f_lo) / (hi - lo);
             }
             -value(theta)
         };
         // The refinement only ever replaces DIRECT's point by a better one.
         if let Some(value) = refine_maximum(
             objective,
-            prefix_mut(&mut refined, dp),
+            first_mut(&mut refined, dp),
             best,
             lower,
             upper,
             lbfgs_work,
         ) {
-            copy(params, prefix(&refined, dp));
+            copy(params, first(&refined, dp));
             return Ok(value);
         }
         Ok(best)
@@ -844,8 +810,8 @@ impl<'a> Optimizer<'a> {
         aces.begin_at(
             &self.gp,
             context,
-            prefix(&c.param_lower, dp),
-            prefix(&c.param_upper, dp),
+            first(&c.param_lower, dp),
+            first(&c.param_upper, dp),
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -869,10 +835,10 @@ impl<'a> Optimizer<'a> {
             .ok_or(Error::InvalidConfig("strategy"))?;
         aces.begin(
             &self.gp,
-            prefix(&c.context_lower, ds),
-            prefix(&c.context_upper, ds),
-            prefix(&c.param_lower, dp),
-            prefix(&c.param_upper, dp),
+            first(&c.context_lower, ds),
+            first(&c.context_upper, ds),
+            first(&c.param_lower, dp),
+            first(&c.param_upper, dp),
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -914,8 +880,8 @@ impl<'a> Optimizer<'a> {
         } else {
             aces.begin(
                 &self.gp,
-                prefix(&lower, ds),
-                prefix(&upper, ds),
+                first(&lower, ds),
+                first(&upper, ds),
                 range(&lower, ds, d),
                 range(&upper, ds, d),
                 c.seed,
@@ -927,14 +893,14 @@ impl<'a> Optimizer<'a> {
         let mut best = [0.0; MAX_DIM];
         let best_value = maximise_from_centre(
             value,
-            prefix(&lower, d),
-            prefix(&upper, d),
+            first(&lower, d),
+            first(&upper, d),
             &c,
             t,
             self.work,
-            prefix_mut(&mut best, d),
+            first_mut(&mut best, d),
         )?;
-        copy(context, prefix(&best, ds));
+        copy(context, first(&best, ds));
         copy(params, range(&best, ds, d));
         Ok(best_value)
     }
@@ -955,12 +921,12 @@ fn maximise_in_context(
     let mut x = concat(0.0, context, &[]);
     let objective = |theta: &[f64]| -> f64 {
         copy(x.get_mut(ds..).unwrap_or_default(), theta);
-        value(prefix(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
+        value(first(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
     };
     maximise_from_centre(
         objective,
-        prefix(&c.param_lower, dp),
-        prefix(&c.param_upper, dp),
+        first(&c.param_lower, dp),
+        first(&c.param_upper, dp),
         c,
         t,
         work,
@@ -997,17 +963,17 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     for run in 0..=c.inner_restarts {
         let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
         if run > 0 {
-            uniform_in_box(&mut rng, lower, upper, prefix_mut(&mut start, d));
+            uniform_in_box(&mut rng, lower, upper, first_mut(&mut start, d));
         }
         let value = cmaes::maximise(
             &mut f,
             lower,
             upper,
-            prefix(&start, d),
+            first(&start, d),
             &cmaes_config(c),
             &mut rng,
             work,
-            prefix_mut(&mut found, d),
+            first_mut(&mut found, d),
         )?;
         if run == 0 || value > best_value {
             best_value = value;

@@ -13,7 +13,6 @@
 use super::{
     Config, MAX_PARAM_DIM, Optimizer, REFINE, Strategy, refine_maximum, stream, uniform_in_box,
 };
-use super::{copy, prefix, prefix_mut, range, row_mut};
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::{Gp, MAX_DIM};
@@ -21,6 +20,7 @@ use crate::optimise::direct::{self, DirectConfig};
 use crate::policy::creps::{self, CrepsConfig};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
+use crate::slices::{copy, first, first_mut, range, row_mut, split_mut};
 
 /// Stream purpose of the synthetic data of [`PolicyKind::CrepsModel`], past
 /// the selection's purposes (`engine::stream`); its t is the trial count.
@@ -85,8 +85,8 @@ impl<'a> Optimizer<'a> {
         let mut out = [0.0; MAX_PARAM_DIM];
         match kind {
             PolicyKind::Creps => {
-                self.creps_policy(context, prefix_mut(&mut out, dp))?;
-                finite_in_box(prefix(&out, dp), &self.config)?;
+                self.creps_policy(context, first_mut(&mut out, dp))?;
+                finite_in_box(first(&out, dp), &self.config)?;
             }
             PolicyKind::Model | PolicyKind::CrepsModel => {
                 let before = (
@@ -96,11 +96,11 @@ impl<'a> Optimizer<'a> {
                 let refitted = self.config.strategy == Strategy::Random
                     && self.refit_if_due(self.counters.selections);
                 let result = if kind == PolicyKind::Model {
-                    self.model_policy(context, prefix_mut(&mut out, dp))
+                    self.model_policy(context, first_mut(&mut out, dp))
                 } else {
-                    self.creps_model_policy(context, prefix_mut(&mut out, dp))
+                    self.creps_model_policy(context, first_mut(&mut out, dp))
                 };
-                let result = result.and_then(|()| finite_in_box(prefix(&out, dp), &self.config));
+                let result = result.and_then(|()| finite_in_box(first(&out, dp), &self.config));
                 if let Err(e) = result {
                     if refitted {
                         self.gp.set_standardised_hyperparameters(&before.0)?;
@@ -110,7 +110,7 @@ impl<'a> Optimizer<'a> {
                 }
             }
         }
-        copy(params, prefix(&out, dp));
+        copy(params, first(&out, dp));
         Ok(())
     }
 
@@ -121,25 +121,25 @@ impl<'a> Optimizer<'a> {
         let (ds, dp) = (self.config.context_dim, self.config.param_dim);
         let n = self.gp.len();
         if self.policy_trials != n {
-            let (s, rest) = self.work.split_at_mut(n * ds);
-            let (th, rest) = rest.split_at_mut(n * dp);
-            let (r, rest) = rest.split_at_mut(n);
-            let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
+            let (s, rest) = split_mut(self.work, n * ds)?;
+            let (th, rest) = split_mut(rest, n * dp)?;
+            let (r, rest) = split_mut(rest, n)?;
+            let (w, creps_work) = split_mut(rest, dp * (1 + ds))?;
             for (i, ri) in r.iter_mut().enumerate() {
                 let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
-                copy(row_mut(s, i, ds), prefix(x, ds));
+                copy(row_mut(s, i, ds), first(x, ds));
                 copy(row_mut(th, i, dp), range(x, ds, ds + dp));
                 *ri = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
             creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
-            self.policy_weights.copy_from_slice(w);
+            copy(self.policy_weights, w);
             self.policy_trials = n;
         }
         creps::evaluate(
             self.policy_weights,
             context,
-            prefix(&self.config.param_lower, dp),
-            prefix(&self.config.param_upper, dp),
+            first(&self.config.param_lower, dp),
+            first(&self.config.param_upper, dp),
             params,
         )
     }
@@ -163,14 +163,14 @@ impl<'a> Optimizer<'a> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
-        let (lower, upper) = (prefix(&c.param_lower, dp), prefix(&c.param_upper, dp));
+        let (lower, upper) = (first(&c.param_lower, dp), first(&c.param_upper, dp));
         let direct_cfg = DirectConfig {
             max_evaluations: c.inner_evaluations,
         };
-        let (direct_work, rest) = self.work.split_at_mut(direct_cfg.required_len(dp));
-        let lbfgs_work = &mut rest[..REFINE.required_len(dp)];
+        let (direct_work, rest) = split_mut(self.work, direct_cfg.required_len(dp))?;
+        let (lbfgs_work, _) = split_mut(rest, REFINE.required_len(dp))?;
         let gp = &self.gp;
-        let alpha = &self.mean_weights[..gp.len()];
+        let alpha = first(self.mean_weights, gp.len());
         let mut x = [0.0; MAX_DIM];
         copy(&mut x, context);
         // μ(s, θ) and ∂μ/∂θ; a failed evaluation counts as −∞ (none fails
@@ -178,7 +178,7 @@ impl<'a> Optimizer<'a> {
         let mut mean = |theta: &[f64], grad: &mut [f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
             let mut g = [0.0; MAX_DIM];
-            match gp.mean_with_gradient(alpha, prefix(&x, d), prefix_mut(&mut g, d)) {
+            match gp.mean_with_gradient(alpha, first(&x, d), first_mut(&mut g, d)) {
                 Ok(m) => {
                     copy(grad, range(&g, ds, d));
                     m
@@ -188,12 +188,12 @@ impl<'a> Optimizer<'a> {
         };
         let mut theta = [0.0; MAX_PARAM_DIM];
         let best = direct::maximise(
-            |th: &[f64]| mean(th, &mut [0.0; MAX_PARAM_DIM][..dp]),
+            |th: &[f64]| mean(th, first_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
             lower,
             upper,
             &direct_cfg,
             direct_work,
-            prefix_mut(&mut theta, dp),
+            first_mut(&mut theta, dp),
         )?;
         if !best.is_finite() {
             return Err(Error::NumericalFailure);
@@ -208,7 +208,7 @@ impl<'a> Optimizer<'a> {
         };
         if refine_maximum(
             objective,
-            prefix_mut(&mut refined, dp),
+            first_mut(&mut refined, dp),
             best,
             lower,
             upper,
@@ -218,7 +218,7 @@ impl<'a> Optimizer<'a> {
         {
             theta = refined;
         }
-        copy(params, prefix(&theta, dp));
+        copy(params, first(&theta, dp));
         Ok(())
     }
 
@@ -235,21 +235,21 @@ impl<'a> Optimizer<'a> {
             self.refresh_mean_weights()?;
             self.model_policy_stamp = None;
             let m = SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS;
-            let (lattice, rest) = self.work.split_at_mut(SYNTHETIC_CONTEXTS * ds);
-            let (s, rest) = rest.split_at_mut(m * ds);
-            let (th, rest) = rest.split_at_mut(m * dp);
-            let (r, rest) = rest.split_at_mut(m);
-            let (w, creps_work) = rest.split_at_mut(dp * (1 + ds));
+            let (lattice, rest) = split_mut(self.work, SYNTHETIC_CONTEXTS * ds)?;
+            let (s, rest) = split_mut(rest, m * ds)?;
+            let (th, rest) = split_mut(rest, m * dp)?;
+            let (r, rest) = split_mut(rest, m)?;
+            let (w, creps_work) = split_mut(rest, dp * (1 + ds))?;
             let n = self.gp.len();
             let mut rng = Rng::new(c.seed, stream(n as u64, SYNTHETIC));
             space_filling(
-                prefix(&c.context_lower, ds),
-                prefix(&c.context_upper, ds),
+                first(&c.context_lower, ds),
+                first(&c.context_upper, ds),
                 SYNTHETIC_CONTEXTS,
                 &mut rng,
                 lattice,
             )?;
-            let alpha = &self.mean_weights[..n];
+            let alpha = first(self.mean_weights, n);
             let mut x = [0.0; MAX_DIM];
             let mut g = [0.0; MAX_DIM];
             for (i, ri) in r.iter_mut().enumerate() {
@@ -258,27 +258,27 @@ impl<'a> Optimizer<'a> {
                 copy(si, range(lattice, k * ds, (k + 1) * ds));
                 uniform_in_box(
                     &mut rng,
-                    prefix(&c.param_lower, dp),
-                    prefix(&c.param_upper, dp),
+                    first(&c.param_lower, dp),
+                    first(&c.param_upper, dp),
                     ti,
                 );
                 copy(&mut x, si);
                 copy(x.get_mut(ds..).unwrap_or_default(), ti);
                 *ri = self.gp.mean_with_gradient(
                     alpha,
-                    prefix(&x, ds + dp),
-                    prefix_mut(&mut g, ds + dp),
+                    first(&x, ds + dp),
+                    first_mut(&mut g, ds + dp),
                 )?;
             }
             creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
-            self.model_policy_weights.copy_from_slice(w);
+            copy(self.model_policy_weights, w);
             self.model_policy_stamp = Some(stamp);
         }
         creps::evaluate(
             self.model_policy_weights,
             context,
-            prefix(&c.param_lower, dp),
-            prefix(&c.param_upper, dp),
+            first(&c.param_lower, dp),
+            first(&c.param_upper, dp),
             params,
         )
     }
@@ -288,10 +288,6 @@ impl<'a> Optimizer<'a> {
 /// parameter box: a policy never hands out a θ the caller cannot run.
 fn finite_in_box(params: &[f64], c: &Config) -> Result<(), Error> {
     let dp = c.param_dim;
-    super::check_point(
-        params,
-        prefix(&c.param_lower, dp),
-        prefix(&c.param_upper, dp),
-    )
-    .map_err(|_| Error::NumericalFailure)
+    super::check_point(params, first(&c.param_lower, dp), first(&c.param_upper, dp))
+        .map_err(|_| Error::NumericalFailure)
 }

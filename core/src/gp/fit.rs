@@ -11,9 +11,10 @@ use super::likelihood::{
 use super::model::{GpModel, Storage, kernel_from, standardised};
 use super::{GpConfig, LogNormalPrior, MAX_DIM};
 use crate::Error;
-use crate::linalg::{first, first_mut, packed_len};
+use crate::linalg::packed_len;
 use crate::optimise::lbfgs::{Objective, minimise_objective};
 use crate::random::Rng;
+use crate::slices::{first, first_mut};
 
 /// What a fit did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -116,11 +117,13 @@ impl<S: Storage> GpModel<S> {
     fn log_parameters(&self) -> [f64; PARAMS] {
         let d = self.config.dim_in_range();
         let mut theta = [0.0; PARAMS];
-        for i in 0..d {
-            theta[i] = libm::log(self.length_scales[i]);
+        for (t, l) in theta.iter_mut().zip(&self.length_scales).take(d) {
+            *t = libm::log(*l);
         }
-        theta[d] = libm::log(self.kernel.signal_variance);
-        theta[d + 1] = libm::log(self.noise);
+        let variances = [self.kernel.signal_variance, self.noise];
+        for (t, v) in theta.iter_mut().skip(d).zip(variances) {
+            *t = libm::log(v);
+        }
         theta
     }
 
@@ -281,12 +284,13 @@ impl<S: Storage> GpModel<S> {
         }
         let (theta, _, converged) = best.ok_or(Error::NumericalFailure)?;
         let mut length_scales = [0.0; MAX_DIM];
-        for i in 0..d {
-            length_scales[i] = libm::exp(theta[i]);
+        for (l, t) in length_scales.iter_mut().zip(&theta).take(d) {
+            *l = libm::exp(*t);
         }
-        let kernel = kernel_from(&self.config, &length_scales, libm::exp(theta[d]))
+        let variance = |k: usize| theta.get(d + k).map_or(f64::NAN, |t| libm::exp(*t));
+        let kernel = kernel_from(&self.config, &length_scales, variance(0))
             .ok_or(Error::NumericalFailure)?;
-        self.refactorise(kernel, length_scales, libm::exp(theta[d + 1]))?;
+        self.refactorise(kernel, length_scales, variance(1))?;
         Ok(FitReport {
             log_marginal_likelihood: self.log_marginal_likelihood(),
             log_prior: fitc

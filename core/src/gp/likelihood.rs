@@ -16,9 +16,10 @@ use super::model::ladder;
 use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
-    Rows, RowsMut, cholesky, copy, dot, first, gram_transpose_in_place, invert_lower_in_place,
-    points, solve_lower, solve_lower_transpose,
+    Rows, RowsMut, cholesky, dot, gram_transpose_in_place, invert_lower_in_place, solve_lower,
+    solve_lower_transpose,
 };
+use crate::slices::{copy, first, points};
 
 /// Scratch of one evaluation for n observations: two packed n × n
 /// triangles (the factor, then K⁻¹; the profile values κ_ij) and two

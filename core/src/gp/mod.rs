@@ -21,8 +21,8 @@ pub use model::{Gp, GpModel, OwnedGp, Storage};
 use crate::Error;
 use crate::bounds::Fault;
 pub use crate::kernel::KernelKind;
-use crate::linalg::first;
 use crate::optimise::lbfgs::LbfgsConfig;
+use crate::slices::first;
 
 /// Bound on the total input dimension (context plus parameters).
 pub const MAX_DIM: usize = 12;
@@ -187,8 +187,8 @@ impl GpConfig {
             initial: None,
             fit: FitConfig::default(),
         };
-        crate::linalg::copy(&mut config.lower, lower);
-        crate::linalg::copy(&mut config.upper, upper);
+        crate::slices::copy(&mut config.lower, lower);
+        crate::slices::copy(&mut config.upper, upper);
         config.validate()?;
         Ok(config)
     }

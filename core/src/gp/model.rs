@@ -12,10 +12,11 @@ use crate::Error;
 use crate::Posterior;
 use crate::kernel::Kernel;
 use crate::linalg::{
-    self, JitterLadder, cholesky_append_row, copy, dot, dots, first, first_mut, packed_len, points,
-    solve_lower, solve_lower_transpose, solve_lower4,
+    self, JitterLadder, cholesky_append_row, dot, dots, packed_len, solve_lower,
+    solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
+use crate::slices::{copy, first, first_mut, points, points_mut};
 
 mod sealed {
     pub trait Sealed {}
@@ -816,7 +817,7 @@ impl<S: Storage> GpModel<S> {
             })?;
             linalg::cholesky(chol, m)
         })?;
-        for sample in linalg::points_mut(samples, m) {
+        for sample in points_mut(samples, m) {
             for e in eps.iter_mut() {
                 *e = rng.normal();
             }
@@ -842,8 +843,8 @@ impl<S: Storage> GpModel<S> {
     pub fn hyperparameters(&self) -> Result<Hyperparameters, Error> {
         let mut h = self.standardised_hyperparameters();
         let d = self.config.dim_in_range();
-        for i in 0..d {
-            h.length_scales[i] *= self.config.upper[i] - self.config.lower[i];
+        for (l, width) in h.length_scales.iter_mut().zip(widths(&self.config)) {
+            *l *= width;
         }
         h.signal_variance = times_square(h.signal_variance, self.y_scale);
         h.noise_variance = times_square(h.noise_variance, self.y_scale);
@@ -875,8 +876,8 @@ impl<S: Storage> GpModel<S> {
     pub fn set_hyperparameters(&mut self, h: &Hyperparameters) -> Result<(), Error> {
         validate_hyperparameters(h, self.config.dim)?;
         let mut s = *h;
-        for i in 0..self.config.dim_in_range() {
-            s.length_scales[i] /= self.config.upper[i] - self.config.lower[i];
+        for (l, width) in s.length_scales.iter_mut().zip(widths(&self.config)) {
+            *l /= width;
         }
         s.signal_variance = over_square(s.signal_variance, self.y_scale);
         s.noise_variance = over_square(s.noise_variance, self.y_scale);
@@ -1031,11 +1032,32 @@ fn unit(config: &GpConfig, i: usize, x: f64) -> f64 {
     (x - lower) / (upper - lower)
 }
 
+/// upper − lower of each of the `dim` inputs.
+fn widths(config: &GpConfig) -> impl Iterator<Item = f64> + '_ {
+    let bounds = config.lower.iter().zip(&config.upper);
+    bounds.take(config.dim_in_range()).map(|(l, u)| u - l)
+}
+
+/// The first min(|a|, |b|, dim) inputs of a and b into the unit box.
+fn normalise_pair(
+    config: &GpConfig,
+    a: &[f64],
+    b: &[f64],
+    ua: &mut [f64; MAX_DIM],
+    ub: &mut [f64; MAX_DIM],
+) {
+    let pairs = ua.iter_mut().zip(ub.iter_mut()).zip(a.iter().zip(b));
+    for (i, ((ua, ub), (a, b))) in pairs.take(config.dim_in_range()).enumerate() {
+        *ua = unit(config, i, *a);
+        *ub = unit(config, i, *b);
+    }
+}
+
 /// User-unit length scales of `h` in unit-box units, ℓ / (upper − lower).
 fn unit_length_scales(config: &GpConfig, h: &Hyperparameters) -> [f64; MAX_DIM] {
     let mut ls = [0.0; MAX_DIM];
-    for i in 0..config.dim_in_range() {
-        ls[i] = h.length_scales[i] / (config.upper[i] - config.lower[i]);
+    for ((l, user), width) in ls.iter_mut().zip(&h.length_scales).zip(widths(config)) {
+        *l = user / width;
     }
     ls
 }
@@ -1055,10 +1077,13 @@ pub(super) fn kernel_from(
     signal: f64,
 ) -> Option<Kernel> {
     let mut inv = [0.0; MAX_DIM];
-    for i in 0..config.dim_in_range() {
-        let l = length_scales[i];
-        inv[i] = 1.0 / (l * l);
-        if !(l > 0.0 && l.is_finite() && inv[i].is_finite() && inv[i] > 0.0) {
+    for (v, &l) in inv
+        .iter_mut()
+        .zip(length_scales)
+        .take(config.dim_in_range())
+    {
+        *v = 1.0 / (l * l);
+        if !(l > 0.0 && l.is_finite() && v.is_finite() && *v > 0.0) {
             return None;
         }
     }
@@ -1083,10 +1108,7 @@ impl<S: Storage> Posterior for GpModel<S> {
         let d = self.config.dim_in_range();
         let mut ua = [0.0; MAX_DIM];
         let mut ub = [0.0; MAX_DIM];
-        for i in 0..d.min(a.len()).min(b.len()) {
-            ua[i] = unit(&self.config, i, a[i]);
-            ub[i] = unit(&self.config, i, b[i]);
-        }
+        normalise_pair(&self.config, a, b, &mut ua, &mut ub);
         self.kernel.value(first(&ua, d), first(&ub, d))
     }
 
@@ -1163,10 +1185,7 @@ impl<S: Storage> Posterior for GpModel<S> {
         let k = self.config.dim_in_range().min(a.len()).min(b.len());
         let mut ua = [0.0; MAX_DIM];
         let mut ub = [0.0; MAX_DIM];
-        for i in 0..k {
-            ua[i] = unit(&self.config, i, a[i]);
-            ub[i] = unit(&self.config, i, b[i]);
-        }
+        normalise_pair(&self.config, a, b, &mut ua, &mut ub);
         self.kernel
             .scaled_squared_distance(first(&ua, k), first(&ub, k))
     }
