@@ -3,16 +3,59 @@
 //! and an index, so a run restarted from a checkpoint draws the same numbers
 //! without storing generator state.
 
-use rand_core::{RngCore, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
+use rand_core::{Error as RandError, RngCore, impls};
+
+/// SplitMix64's increment, the golden ratio in 64 bits.
+const GOLDEN_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014): a bijective mixer, so
 /// distinct (seed, stream) pairs give unrelated generator seeds.
 fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = z.wrapping_add(GOLDEN_GAMMA);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// xoshiro256++ (Blackman & Vigna 2021, "Scrambled linear pseudorandom
+/// number generators"), seeded from a u64 by four SplitMix64 outputs: the
+/// stream of rand_xoshiro's `Xoshiro256PlusPlus::seed_from_u64`, bit for bit
+/// (a test compares them). Written here because that crate's seeding reads
+/// its bytes through `rand_core::le::read_u64_into`, whose length assertion
+/// stays a panic path in a bare-metal build at opt-level z.
+#[derive(Clone, Debug)]
+struct Xoshiro256PlusPlus {
+    s: [u64; 4],
+}
+
+impl Xoshiro256PlusPlus {
+    fn seed_from_u64(seed: u64) -> Self {
+        let splitmix = |mut x: u64| {
+            [0u64; 4].map(|_| {
+                let v = mix(x);
+                x = x.wrapping_add(GOLDEN_GAMMA);
+                v
+            })
+        };
+        let s = splitmix(seed);
+        // An all-zero state is a fixed point; rand_xoshiro reseeds from 0
+        // (four consecutive SplitMix64 outputs are never all zero anyway).
+        let s = if s == [0; 4] { splitmix(0) } else { s };
+        Self { s }
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
+    }
 }
 
 /// A xoshiro256++ stream with uniform and standard-normal draws.
@@ -68,9 +111,54 @@ impl Rng {
     }
 }
 
+/// The rand ecosystem's generator trait, so that a Rust caller can draw
+/// from a stream with rand's distributions.
+impl RngCore for Rng {
+    fn next_u32(&mut self) -> u32 {
+        (self.inner.next_u64() >> 32) as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.inner.next_u64()
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        impls::fill_bytes_via_next(self, dest)
+    }
+
+    fn try_fill_bytes(&mut self, dest: &mut [u8]) -> Result<(), RandError> {
+        self.fill_bytes(dest);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_generator_is_rand_xoshiros_stream_bit_for_bit() {
+        use rand_core::SeedableRng;
+        for seed in (0..2000u64).chain([u64::MAX, 1 << 63, GOLDEN_GAMMA.wrapping_neg()]) {
+            let mut ours = Xoshiro256PlusPlus::seed_from_u64(seed);
+            let mut theirs = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            for _ in 0..64 {
+                assert_eq!(ours.next_u64(), theirs.next_u64(), "seed {seed}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_rand_core_trait_draws_from_the_same_stream() {
+        let (mut a, mut b) = (Rng::new(5, 2), Rng::new(5, 2));
+        assert_eq!(RngCore::next_u64(&mut a), b.next_u64());
+        assert_eq!(a.next_u32(), (b.next_u64() >> 32) as u32);
+        let mut bytes = [0u8; 12];
+        a.fill_bytes(&mut bytes);
+        // Whole words first, a 4-byte tail from one 32-bit draw.
+        assert_eq!(bytes[..8], b.next_u64().to_le_bytes());
+        assert_eq!(bytes[8..], ((b.next_u64() >> 32) as u32).to_le_bytes());
+    }
 
     #[test]
     fn same_seed_and_stream_give_the_same_bits() {
