@@ -103,6 +103,28 @@ fn copy(dst: &mut [f64], src: &[f64]) {
     }
 }
 
+/// The rows of length `d` of a row-major matrix (as `chunks_exact`, whose
+/// length in a `zip`, a division by `d`, is an out-of-line panic path at
+/// opt-level z).
+fn rows(m: &[f64], d: usize) -> impl Iterator<Item = &[f64]> {
+    let mut rest = m;
+    core::iter::from_fn(move || {
+        let (row, tail) = rest.split_at_checked(d)?;
+        rest = tail;
+        Some(row)
+    })
+}
+
+/// [`rows`], mutable.
+fn rows_mut(m: &mut [f64], d: usize) -> impl Iterator<Item = &mut [f64]> {
+    let mut rest = m;
+    core::iter::from_fn(move || {
+        let (row, tail) = core::mem::take(&mut rest).split_at_mut_checked(d)?;
+        rest = tail;
+        Some(row)
+    })
+}
+
 /// A non-finite value counts as the worst possible.
 fn sanitise(v: f64) -> f64 {
     if v.is_finite() { v } else { f64::NEG_INFINITY }
@@ -179,7 +201,8 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
     }
 
     let lambda = config.population_for(d);
-    let state = State::new(work, d, lambda);
+    let provided = work.len();
+    let state = State::new(work, d, lambda).ok_or(Error::BufferTooSmall { required, provided })?;
     state.run(&mut f, lower, upper, start, config, rng, best)
 }
 
@@ -262,22 +285,29 @@ struct State<'a> {
 }
 
 impl<'a> State<'a> {
-    fn new(work: &'a mut [f64], d: usize, lambda: usize) -> Self {
-        let (mean, rest) = work.split_at_mut(d);
-        let (old_mean, rest) = rest.split_at_mut(d);
-        let (p_sigma, rest) = rest.split_at_mut(d);
-        let (p_c, rest) = rest.split_at_mut(d);
-        let (cov, rest) = rest.split_at_mut(d * d);
-        let (basis, rest) = rest.split_at_mut(d * d);
-        let (scratch, rest) = rest.split_at_mut(d * d);
-        let (scales, rest) = rest.split_at_mut(d);
-        let (candidates, rest) = rest.split_at_mut(lambda * d);
-        let (fitness, rest) = rest.split_at_mut(lambda);
-        let (cand_weight, rest) = rest.split_at_mut(lambda);
-        let (tmp, rest) = rest.split_at_mut(d);
-        let (tmp2, rest) = rest.split_at_mut(d);
-        let (point, _) = rest.split_at_mut(d);
-        Self {
+    /// Carves the state from `work`; `None` (never, after [`maximise`]'s
+    /// checks) for d = 0 or when `work` is shorter than the parts.
+    fn new(work: &'a mut [f64], d: usize, lambda: usize) -> Option<Self> {
+        if d == 0 {
+            return None;
+        }
+        let square = d.checked_mul(d)?;
+        let block = lambda.checked_mul(d)?;
+        let (mean, rest) = work.split_at_mut_checked(d)?;
+        let (old_mean, rest) = rest.split_at_mut_checked(d)?;
+        let (p_sigma, rest) = rest.split_at_mut_checked(d)?;
+        let (p_c, rest) = rest.split_at_mut_checked(d)?;
+        let (cov, rest) = rest.split_at_mut_checked(square)?;
+        let (basis, rest) = rest.split_at_mut_checked(square)?;
+        let (scratch, rest) = rest.split_at_mut_checked(square)?;
+        let (scales, rest) = rest.split_at_mut_checked(d)?;
+        let (candidates, rest) = rest.split_at_mut_checked(block)?;
+        let (fitness, rest) = rest.split_at_mut_checked(lambda)?;
+        let (cand_weight, rest) = rest.split_at_mut_checked(lambda)?;
+        let (tmp, rest) = rest.split_at_mut_checked(d)?;
+        let (tmp2, rest) = rest.split_at_mut_checked(d)?;
+        let (point, _) = rest.split_at_mut_checked(d)?;
+        Some(Self {
             d,
             lambda,
             mean,
@@ -294,17 +324,18 @@ impl<'a> State<'a> {
             tmp,
             tmp2,
             point,
-        }
+        })
     }
 
     /// Identity covariance, zero paths.
     fn reset_distribution(&mut self) {
-        let d = self.d;
-        for i in 0..d {
-            for j in 0..d {
+        let d = self.d.max(1);
+        let rows = rows_mut(self.cov, d).zip(rows_mut(self.basis, d));
+        for (i, (cov, basis)) in rows.enumerate() {
+            for (j, (c, b)) in cov.iter_mut().zip(basis.iter_mut()).enumerate() {
                 let e = if i == j { 1.0 } else { 0.0 };
-                self.cov[i * d + j] = e;
-                self.basis[i * d + j] = e;
+                *c = e;
+                *b = e;
             }
         }
         self.scales.fill(1.0);
@@ -373,43 +404,42 @@ impl<'a> State<'a> {
 
     /// Candidate k: u = clip(m + σ B D z, 0, 1).
     fn sample(&mut self, k: usize, sigma: f64, rng: &mut Rng) {
-        let d = self.d;
+        let d = self.d.max(1);
         for (t, s) in self.tmp.iter_mut().zip(self.scales.iter()) {
             *t = s * rng.normal();
         }
-        let u = &mut self.candidates[k * d..(k + 1) * d];
-        for (i, u) in u.iter_mut().enumerate() {
-            let row = &self.basis[i * d..(i + 1) * d];
+        let Some(u) = self.candidates.chunks_exact_mut(d).nth(k) else {
+            return;
+        };
+        let rows = rows(self.basis, d).zip(self.mean.iter());
+        for (u, (row, m)) in u.iter_mut().zip(rows) {
             let y: f64 = row.iter().zip(self.tmp.iter()).map(|(b, t)| b * t).sum();
-            *u = (self.mean[i] + sigma * y).clamp(0.0, 1.0);
+            *u = (m + sigma * y).clamp(0.0, 1.0);
         }
     }
 
     /// One generation's update of m, p_σ, p_c, C, σ and the eigensystem
-    /// (module doc); returns the new σ.
+    /// (module doc); returns the new σ. Leaves the candidates of positive
+    /// weight as their steps y = (u − m_old) / σ (the next generation
+    /// samples them anew).
     fn update(&mut self, p: &Parameters, sigma: f64, generation: u32) -> f64 {
-        let (d, lambda) = (self.d, self.lambda);
+        let d = self.d.max(1);
         // Rank k = number of candidates strictly better, ties by index, so
         // the order is total and deterministic.
-        for k in 0..lambda {
-            let fk = self.fitness[k];
-            let rank = (0..lambda)
-                .filter(|&j| {
-                    let fj = self.fitness[j];
-                    fj > fk || (fj == fk && j < k)
-                })
+        let fitness = &*self.fitness;
+        for (k, (cw, &fk)) in self.cand_weight.iter_mut().zip(fitness).enumerate() {
+            let rank = fitness
+                .iter()
+                .enumerate()
+                .filter(|&(j, &fj)| fj > fk || (fj == fk && j < k))
                 .count();
-            self.cand_weight[k] = p.weight(rank);
+            *cw = p.weight(rank);
         }
         copy(self.old_mean, self.mean);
         self.mean.fill(0.0);
-        for k in 0..lambda {
-            let w = self.cand_weight[k];
-            for (m, u) in self
-                .mean
-                .iter_mut()
-                .zip(&self.candidates[k * d..(k + 1) * d])
-            {
+        let weighted = self.cand_weight.iter().zip(rows(self.candidates, d));
+        for (w, u) in weighted {
+            for (m, u) in self.mean.iter_mut().zip(u) {
                 *m += w * u;
             }
         }
@@ -423,14 +453,19 @@ impl<'a> State<'a> {
             *y = (m - o) / sigma;
         }
         self.tmp2.fill(0.0);
-        for j in 0..d {
+        // Column j of B: every d-th entry from j.
+        for (j, s) in self.scales.iter().enumerate() {
             let mut proj = 0.0;
-            for i in 0..d {
-                proj += self.basis[i * d + j] * self.tmp[i];
+            for (b, t) in self.basis.iter().skip(j).step_by(d).zip(self.tmp.iter()) {
+                proj += b * t;
             }
-            let scaled = proj / self.scales[j];
-            for i in 0..d {
-                self.tmp2[i] += self.basis[i * d + j] * scaled;
+            let scaled = proj / s;
+            for (t2, b) in self
+                .tmp2
+                .iter_mut()
+                .zip(self.basis.iter().skip(j).step_by(d))
+            {
+                *t2 += b * scaled;
             }
         }
         let ps_gain = libm::sqrt(p.c_sigma * (2.0 - p.c_sigma) * p.mu_eff);
@@ -439,7 +474,7 @@ impl<'a> State<'a> {
         }
         let ps_norm = libm::sqrt(self.p_sigma.iter().map(|v| v * v).sum::<f64>());
         let decay = 1.0 - libm::pow(1.0 - p.c_sigma, 2.0 * generation as f64);
-        let h_sigma = ps_norm / libm::sqrt(decay) < (1.4 + 2.0 / (d as f64 + 1.0)) * p.chi_n;
+        let h_sigma = ps_norm / libm::sqrt(decay) < (1.4 + 2.0 / (self.d as f64 + 1.0)) * p.chi_n;
         let pc_gain = if h_sigma {
             libm::sqrt(p.c_c * (2.0 - p.c_c) * p.mu_eff)
         } else {
@@ -450,34 +485,52 @@ impl<'a> State<'a> {
         }
         let delta = if h_sigma { 0.0 } else { p.c_c * (2.0 - p.c_c) };
         let keep = 1.0 - p.c_1 - p.c_mu + p.c_1 * delta;
-        for i in 0..d {
-            for j in 0..=i {
-                let mut rank_mu = 0.0;
-                for k in 0..lambda {
-                    let w = self.cand_weight[k];
-                    if w != 0.0 {
-                        let yi = (self.candidates[k * d + i] - self.old_mean[i]) / sigma;
-                        let yj = (self.candidates[k * d + j] - self.old_mean[j]) / sigma;
-                        rank_mu += w * yi * yj;
-                    }
+        // Σ w_k y_k y_kᵀ (lower triangle) in scratch, summed over k in
+        // order; the steps y_k overwrite the candidates of positive weight.
+        self.scratch.fill(0.0);
+        let weighted = self.cand_weight.iter().zip(rows_mut(self.candidates, d));
+        for (&w, y) in weighted {
+            if w == 0.0 {
+                continue;
+            }
+            for (y, o) in y.iter_mut().zip(self.old_mean.iter()) {
+                *y = (*y - o) / sigma;
+            }
+            let y = &*y;
+            for (i, (row, yi)) in rows_mut(self.scratch, d).zip(y).enumerate() {
+                for (r, yj) in row.iter_mut().zip(y).take(i + 1) {
+                    *r += w * yi * yj;
                 }
-                let c = keep * self.cov[i * d + j]
-                    + p.c_1 * self.p_c[i] * self.p_c[j]
-                    + p.c_mu * rank_mu;
-                self.cov[i * d + j] = c;
-                self.cov[j * d + i] = c;
+            }
+        }
+        // C's lower triangle, then mirrored.
+        let rows = rows_mut(self.cov, d).zip(rows(self.scratch, d));
+        for (i, ((row, rank_mu), pci)) in rows.zip(self.p_c.iter()).enumerate() {
+            let lower = row.iter_mut().zip(rank_mu).zip(self.p_c.iter()).take(i + 1);
+            for ((c, rank_mu), pcj) in lower {
+                *c = keep * *c + p.c_1 * pci * pcj + p.c_mu * rank_mu;
+            }
+        }
+        for i in 1..self.d {
+            // Column i above the diagonal, from row i left of it.
+            let Some((above, row)) = self.cov.split_at_mut_checked(i * d) else {
+                break;
+            };
+            for (t, c) in above.iter_mut().skip(i).step_by(d).zip(row.iter()) {
+                *t = *c;
             }
         }
         let new_sigma = sigma * libm::exp((p.c_sigma / p.d_sigma) * (ps_norm / p.chi_n - 1.0));
 
         copy(self.scratch, self.cov);
-        symmetric_eigen(self.scratch, self.basis, d);
+        symmetric_eigen(self.scratch, self.basis, self.d);
         // Clamp rounding-level negative eigenvalues so D stays real and
         // invertible; C itself is positive definite in exact arithmetic.
-        let largest = (0..d).fold(0.0f64, |a, i| a.max(self.scratch[i * d + i]));
+        let diagonal = || self.scratch.iter().step_by(d.saturating_add(1));
+        let largest = diagonal().fold(0.0f64, |a, &v| a.max(v));
         let floor = largest * 1e-20;
-        for i in 0..d {
-            self.scales[i] = libm::sqrt(self.scratch[i * d + i].max(floor));
+        for (s, v) in self.scales.iter_mut().zip(diagonal()) {
+            *s = libm::sqrt(v.max(floor));
         }
         new_sigma
     }
