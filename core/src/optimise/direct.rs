@@ -391,11 +391,18 @@ impl<'a> Search<'a> {
             for (sign, g) in [(1.0, at(self.g_plus, j)), (-1.0, at(self.g_minus, j))] {
                 let child = self.count * s;
                 // In range: the evaluations, which bound the records, were
-                // counted against the capacity.
-                if child + s > self.rects.len() || base + s > self.rects.len() {
+                // counted against the capacity; the parent's record lies
+                // before the child's (r < count).
+                let Some((head, tail)) = self.rects.split_at_mut_checked(child) else {
                     return;
+                };
+                let (Some(parent), Some(copy)) = (head.get(base..base + s), tail.get_mut(..s))
+                else {
+                    return;
+                };
+                for (c, p) in copy.iter_mut().zip(parent) {
+                    *c = *p;
                 }
-                self.rects.copy_within(base..base + s, child);
                 put(
                     self.rects,
                     child + i,
