@@ -19,6 +19,7 @@
 //! B and D come from a cyclic Jacobi eigendecomposition of C every
 //! generation (d is small here; the tutorial's lazy update is not needed).
 
+use super::{rows, rows_mut};
 use crate::Error;
 use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
@@ -101,28 +102,6 @@ fn copy(dst: &mut [f64], src: &[f64]) {
     for (d, s) in dst.iter_mut().zip(src) {
         *d = *s;
     }
-}
-
-/// The rows of length `d` of a row-major matrix (as `chunks_exact`, whose
-/// length in a `zip`, a division by `d`, is an out-of-line panic path at
-/// opt-level z).
-fn rows(m: &[f64], d: usize) -> impl Iterator<Item = &[f64]> {
-    let mut rest = m;
-    core::iter::from_fn(move || {
-        let (row, tail) = rest.split_at_checked(d)?;
-        rest = tail;
-        Some(row)
-    })
-}
-
-/// [`rows`], mutable.
-fn rows_mut(m: &mut [f64], d: usize) -> impl Iterator<Item = &mut [f64]> {
-    let mut rest = m;
-    core::iter::from_fn(move || {
-        let (row, tail) = core::mem::take(&mut rest).split_at_mut_checked(d)?;
-        rest = tail;
-        Some(row)
-    })
 }
 
 /// A non-finite value counts as the worst possible.

@@ -184,7 +184,7 @@ pub fn minimise_objective<O: Objective>(
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
-    x.copy_from_slice(xt);
+    copy(x, xt);
 
     let mut report = LbfgsReport {
         value: fx,
@@ -256,8 +256,8 @@ pub fn minimise_objective<O: Objective>(
                 }
             }
         }
-        x.copy_from_slice(xt);
-        g.copy_from_slice(gt);
+        copy(x, xt);
+        copy(g, gt);
         report.iterations += 1;
         let f_old = fx;
         fx = ft;
@@ -274,6 +274,14 @@ pub fn minimise_objective<O: Objective>(
         report.converged = projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance;
     }
     Ok(report)
+}
+
+/// `dst = src` over the shorter: `copy_from_slice` without its panic path
+/// (out of line at opt-level z), for lengths equal by construction.
+fn copy(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
+    }
 }
 
 /// Result of one line search.
