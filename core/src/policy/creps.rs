@@ -31,6 +31,7 @@ use crate::Error;
 use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
+use crate::optimise::{rows, rows_mut};
 
 /// Settings of [`fit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,20 +94,27 @@ pub struct CrepsReport {
     pub optimiser: LbfgsReport,
 }
 
-/// νᵀ φ(s) for one context.
 /// Row `i` of a matrix of rows of `n` (empty past its end): rows of checked
 /// length, read without a panic path.
 fn row(a: &[f64], i: usize, n: usize) -> &[f64] {
     a.get(i * n..(i + 1) * n).unwrap_or_default()
 }
 
+/// Column `j` of a matrix of rows of `n` ≥ 1.
+fn column(a: &[f64], j: usize, n: usize) -> impl Iterator<Item = &f64> {
+    a.iter().skip(j).step_by(n.max(1))
+}
+
+/// νᵀ φ(s) for one context.
 fn baseline(nu: &[f64], s: &[f64]) -> f64 {
     nu.first().copied().unwrap_or(0.0) + nu.iter().skip(1).zip(s).map(|(n, s)| n * s).sum::<f64>()
 }
 
 /// max_i a_i for (η, ν) = x.
 fn max_exponent(x: &[f64], contexts: &[f64], rewards: &[f64], ds: usize) -> f64 {
-    let (eta, nu) = (x[0], &x[1..]);
+    let Some((&eta, nu)) = x.split_first() else {
+        return f64::NAN;
+    };
     let mut a_max = f64::NEG_INFINITY;
     for (i, r) in rewards.iter().enumerate() {
         let a = (r - baseline(nu, row(contexts, i, ds))) / eta;
@@ -116,7 +124,8 @@ fn max_exponent(x: &[f64], contexts: &[f64], rewards: &[f64], ds: usize) -> f64 
 }
 
 /// The dual g(η, ν) of the module doc at x = (η, ν), its gradient written to
-/// `grad` (length 2 + ds). The caller guarantees consistent lengths.
+/// `grad` (length 2 + ds). The caller guarantees consistent lengths (NaN
+/// for an x or a gradient shorter than 2).
 fn dual(
     x: &[f64],
     contexts: &[f64],
@@ -126,12 +135,21 @@ fn dual(
     grad: &mut [f64],
 ) -> f64 {
     let n = rewards.len() as f64;
-    let (eta, nu) = (x[0], &x[1..]);
+    let Some((&eta, nu)) = x.split_first() else {
+        return f64::NAN;
+    };
     let a_max = max_exponent(x, contexts, rewards, ds);
     // Σ w_i, Σ w_i a_i, Σ w_i φ_i with w_i = exp(a_i − a_max); then φ̄.
     let mut sum = 0.0;
     let mut sum_a = 0.0;
     grad.fill(0.0);
+    // ∂g/∂η, ∂g/∂ν_0 and ∂g/∂ν_1.. .
+    let Some((grad_eta, grad)) = grad.split_first_mut() else {
+        return f64::NAN;
+    };
+    let Some((grad_one, grad_s)) = grad.split_first_mut() else {
+        return f64::NAN;
+    };
     let mut phi_bar_nu = 0.0;
     for (i, r) in rewards.iter().enumerate() {
         let s = row(contexts, i, ds);
@@ -139,25 +157,26 @@ fn dual(
         let w = libm::exp(a - a_max);
         sum += w;
         sum_a += w * a;
-        grad[1] -= w;
-        for (g, sk) in grad[2..].iter_mut().zip(s) {
+        *grad_one -= w;
+        for (g, sk) in grad_s.iter_mut().zip(s.iter()) {
             *g -= w * sk;
         }
         phi_bar_nu += baseline(nu, s);
     }
-    for g in grad[1..].iter_mut() {
+    *grad_one /= sum;
+    for g in grad_s.iter_mut() {
         *g /= sum;
     }
     // + φ̄.
-    grad[1] += 1.0;
+    *grad_one += 1.0;
     for (i, _) in rewards.iter().enumerate() {
         let s = row(contexts, i, ds);
-        for (g, sk) in grad[2..].iter_mut().zip(s) {
+        for (g, sk) in grad_s.iter_mut().zip(s.iter()) {
             *g += sk / n;
         }
     }
     let log_mean = a_max + libm::log(sum / n);
-    grad[0] = epsilon + log_mean - sum_a / sum;
+    *grad_eta = epsilon + log_mean - sum_a / sum;
     eta * epsilon + phi_bar_nu / n + eta * log_mean
 }
 
@@ -189,7 +208,9 @@ pub fn fit(
     if dp == 0 {
         return Err(Error::InvalidConfig("param_dim"));
     }
-    let p = ds + 1;
+    let p = ds
+        .checked_add(1)
+        .ok_or(Error::InvalidConfig("context_dim"))?;
     for (len, expected) in [
         (contexts.len(), n.saturating_mul(ds)),
         (params.len(), n.saturating_mul(dp)),
@@ -224,22 +245,32 @@ pub fn fit(
         });
     }
 
-    // The dual variables (η, ν) follow the L-BFGS workspace.
-    let (lbfgs_work, rest) = work.split_at_mut(config.lbfgs.required_len(p + 1));
-    let (x, rest) = rest.split_at_mut(p + 1);
-    let (lower, rest) = rest.split_at_mut(p + 1);
-    let (upper, rest) = rest.split_at_mut(p + 1);
-    let (sample_weights, rest) = rest.split_at_mut(n);
-    let (normal, rest) = rest.split_at_mut(p * p);
-    let (vectors, rest) = rest.split_at_mut(p * p);
-    let (cross, rest) = rest.split_at_mut(p * dp);
-    let (solution, _) = rest.split_at_mut(p * dp);
+    // The dual variables (η, ν) follow the L-BFGS workspace. Checked
+    // splits: `required` covers them, but the compiler cannot see it.
+    let provided = work.len();
+    let short = Error::BufferTooSmall { required, provided };
+    let mut rest = work;
+    let mut take = |len: Option<usize>| -> Result<&mut [f64], Error> {
+        let (head, tail) = core::mem::take(&mut rest)
+            .split_at_mut_checked(len.ok_or(short)?)
+            .ok_or(short)?;
+        rest = tail;
+        Ok(head)
+    };
+    let dual_len = p.checked_add(1);
+    let lbfgs_work = take(dual_len.map(|len| config.lbfgs.required_len(len)))?;
+    let (x, lower, upper) = (take(dual_len)?, take(dual_len)?, take(dual_len)?);
+    let sample_weights = take(Some(n))?;
+    let (normal, vectors) = (take(p.checked_mul(p))?, take(p.checked_mul(p))?);
+    let (cross, solution) = (take(p.checked_mul(dp))?, take(p.checked_mul(dp))?);
 
     // 1. The dual.
     x.fill(1.0);
     lower.fill(f64::NEG_INFINITY);
     upper.fill(f64::INFINITY);
-    lower[0] = config.min_eta;
+    if let Some(eta_lower) = lower.first_mut() {
+        *eta_lower = config.min_eta;
+    }
     let epsilon = config.epsilon;
     let optimiser = lbfgs::minimise(
         |x, g| dual(x, contexts, rewards, ds, epsilon, g),
@@ -249,14 +280,16 @@ pub fn fit(
         &config.lbfgs,
         lbfgs_work,
     )?;
-    let eta = x[0];
+    let Some((&eta, nu)) = x.split_first() else {
+        return Err(short);
+    };
     let dual_value = optimiser.value;
 
     // 2. Normalised sample weights p_i.
     let a_max = max_exponent(x, contexts, rewards, ds);
     let mut sum = 0.0;
     for (i, (w, r)) in sample_weights.iter_mut().zip(rewards).enumerate() {
-        let a = (r - baseline(&x[1..], row(contexts, i, ds))) / eta;
+        let a = (r - baseline(nu, row(contexts, i, ds))) / eta;
         *w = libm::exp(a - a_max);
         sum += *w;
     }
@@ -270,51 +303,57 @@ pub fn fit(
         square_sum += *w * *w;
     }
 
-    // 3. Normal equations M = Σ p_i φ_i φ_iᵀ, B = Σ p_i φ_i θ_iᵀ.
+    // 3. Normal equations M = Σ p_i φ_i φ_iᵀ, B = Σ p_i φ_i θ_iᵀ, with
+    // φ_i = (1, s_i).
     normal.fill(0.0);
     cross.fill(0.0);
-    let phi = |i: usize, k: usize| {
-        if k == 0 {
-            1.0
-        } else {
-            contexts[i * ds + k - 1]
-        }
-    };
     for (i, &w) in sample_weights.iter().enumerate() {
-        for k in 0..p {
-            let wk = w * phi(i, k);
-            for l in 0..p {
-                normal[k * p + l] += wk * phi(i, l);
+        let s = row(contexts, i, ds);
+        let theta = row(params, i, dp);
+        let phi = || core::iter::once(&1.0).chain(s);
+        let rows = rows_mut(normal, p).zip(rows_mut(cross, dp));
+        for ((normal_k, cross_k), phi_k) in rows.zip(phi()) {
+            let wk = w * phi_k;
+            for (m, phi_l) in normal_k.iter_mut().zip(phi()) {
+                *m += wk * phi_l;
             }
-            for j in 0..dp {
-                cross[k * dp + j] += wk * params[i * dp + j];
+            for (c, t) in cross_k.iter_mut().zip(theta) {
+                *c += wk * t;
             }
         }
     }
     symmetric_eigen(normal, vectors, p);
-    let largest = (0..p).fold(0.0f64, |m, k| m.max(normal[k * p + k]));
+    // Λ, the diagonal left by the eigendecomposition; p ≥ 1, dp ≥ 1.
+    let diagonal = || normal.iter().step_by(p.saturating_add(1));
+    let largest = diagonal().fold(0.0f64, |m, &v| m.max(v));
     let cutoff = p as f64 * f64::EPSILON * largest;
     // solution = Λ⁺ Vᵀ B (p × dp), then W_jk = Σ_l V_kl solution_lj into `cross`.
-    for l in 0..p {
-        let lambda = normal[l * p + l];
+    for (l, (&lambda, solution_l)) in diagonal().zip(rows_mut(solution, dp)).enumerate() {
         let inverse = if lambda > cutoff { 1.0 / lambda } else { 0.0 };
-        for j in 0..dp {
-            let proj: f64 = (0..p).map(|m| vectors[m * p + l] * cross[m * dp + j]).sum();
-            solution[l * dp + j] = inverse * proj;
+        for (j, out) in solution_l.iter_mut().enumerate() {
+            let proj: f64 = column(vectors, l, p)
+                .zip(column(cross, j, dp))
+                .map(|(v, b)| v * b)
+                .sum();
+            *out = inverse * proj;
         }
     }
-    for j in 0..dp {
-        for k in 0..p {
-            cross[j * p + k] = (0..p)
-                .map(|l| vectors[k * p + l] * solution[l * dp + j])
+    for (j, w_j) in rows_mut(cross, p).enumerate() {
+        for (out, v_k) in w_j.iter_mut().zip(rows(vectors, p)) {
+            *out = v_k
+                .iter()
+                .zip(column(solution, j, dp))
+                .map(|(v, s)| v * s)
                 .sum();
         }
     }
-    let fitted = &cross[..dp * p];
+    let fitted = &*cross;
     if fitted.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
-    weights.copy_from_slice(fitted);
+    for (w, f) in weights.iter_mut().zip(fitted) {
+        *w = *f;
+    }
     Ok(CrepsReport {
         eta,
         dual: dual_value,
