@@ -83,15 +83,19 @@ impl Kernel {
         }
     }
 
+    /// The 1 / ℓ_i² in use, i < dim (all `MAX_DIM` of them for a `dim`
+    /// beyond, which no constructor gives).
+    #[inline]
+    fn inverse_squared_length_scales(&self) -> &[f64] {
+        let all = &self.inverse_squared_length_scales;
+        all.get(..self.dim).unwrap_or(all)
+    }
+
     /// r² between `a` and `b` (first `dim` entries).
     #[inline]
     pub fn scaled_squared_distance(&self, a: &[f64], b: &[f64]) -> f64 {
         let mut r2 = 0.0;
-        for ((x, y), w) in a
-            .iter()
-            .zip(b)
-            .zip(&self.inverse_squared_length_scales[..self.dim])
-        {
+        for ((x, y), w) in a.iter().zip(b).zip(self.inverse_squared_length_scales()) {
             let d = x - y;
             r2 += d * d * w;
         }
@@ -157,7 +161,7 @@ impl Kernel {
             .iter_mut()
             .zip(a)
             .zip(b)
-            .zip(&self.inverse_squared_length_scales[..self.dim])
+            .zip(self.inverse_squared_length_scales())
         {
             *g = 2.0 * s * slope * (x - y) * w;
         }
