@@ -83,19 +83,15 @@ impl Kernel {
         }
     }
 
-    /// The 1 / ℓ_i² in use, i < dim (all `MAX_DIM` of them for a `dim`
-    /// beyond, which no constructor gives).
-    #[inline]
-    fn inverse_squared_length_scales(&self) -> &[f64] {
-        let all = &self.inverse_squared_length_scales;
-        all.get(..self.dim).unwrap_or(all)
-    }
-
-    /// r² between `a` and `b` (first `dim` entries).
+    /// r² between `a` and `b` (first `dim` entries); NaN for a `dim` beyond
+    /// `MAX_DIM`, which no constructor gives.
     #[inline]
     pub fn scaled_squared_distance(&self, a: &[f64], b: &[f64]) -> f64 {
+        let Some(scales) = self.inverse_squared_length_scales.get(..self.dim) else {
+            return f64::NAN;
+        };
         let mut r2 = 0.0;
-        for ((x, y), w) in a.iter().zip(b).zip(self.inverse_squared_length_scales()) {
+        for ((x, y), w) in a.iter().zip(b).zip(scales) {
             let d = x - y;
             r2 += d * d * w;
         }
@@ -153,16 +149,15 @@ impl Kernel {
     /// k(a, b), and its gradient in the first argument written to
     /// `gradient[..dim]` (as far as `gradient` reaches):
     /// ∂k/∂a_i = 2 σ² κ'(r²) (a_i − b_i) / ℓ_i² (finite at r = 0 for every
-    /// profile here, so the gradient is 0 there).
+    /// profile here, so the gradient is 0 there). NaN, `gradient` untouched,
+    /// for a `dim` beyond `MAX_DIM`.
     pub fn value_and_input_gradient(&self, a: &[f64], b: &[f64], gradient: &mut [f64]) -> f64 {
         let (kappa, slope) = self.kind.profile(self.scaled_squared_distance(a, b));
         let s = self.signal_variance;
-        for (((g, x), y), w) in gradient
-            .iter_mut()
-            .zip(a)
-            .zip(b)
-            .zip(self.inverse_squared_length_scales())
-        {
+        let Some(scales) = self.inverse_squared_length_scales.get(..self.dim) else {
+            return f64::NAN;
+        };
+        for (((g, x), y), w) in gradient.iter_mut().zip(a).zip(b).zip(scales) {
             *g = 2.0 * s * slope * (x - y) * w;
         }
         s * kappa
