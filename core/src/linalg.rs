@@ -15,7 +15,7 @@
 //! built incrementally and one built at once agree bit for bit.
 
 use crate::Error;
-use crate::slices::{first, points, points_mut};
+use crate::slices::{first, rows, rows_mut};
 
 /// Elements of a packed n × n lower triangle, n(n+1)/2; None on overflow.
 pub fn packed_len(n: usize) -> Option<usize> {
@@ -51,15 +51,15 @@ const OUT_OF_LAYOUT: Error = Error::BufferTooSmall {
 
 /// The rows of a packed triangle, split off its front in turn: row i has
 /// i + 1 entries. Ends where the storage does.
-pub(crate) struct Rows<'a> {
+pub(crate) struct PackedRows<'a> {
     rest: &'a [f64],
     len: usize,
 }
 
-impl<'a> Rows<'a> {
+impl<'a> PackedRows<'a> {
     /// The rows from row 0.
     pub(crate) fn new(packed: &'a [f64]) -> Self {
-        Rows {
+        PackedRows {
             rest: packed,
             len: 1,
         }
@@ -67,14 +67,14 @@ impl<'a> Rows<'a> {
 
     /// The rows from row `first`.
     fn from(packed: &'a [f64], first: usize) -> Self {
-        Rows {
+        PackedRows {
             rest: packed.get(row_start(first)..).unwrap_or(&[]),
             len: first + 1,
         }
     }
 }
 
-impl<'a> Iterator for Rows<'a> {
+impl<'a> Iterator for PackedRows<'a> {
     type Item = &'a [f64];
 
     fn next(&mut self) -> Option<&'a [f64]> {
@@ -85,23 +85,23 @@ impl<'a> Iterator for Rows<'a> {
     }
 }
 
-/// [`Rows`], writable.
-pub(crate) struct RowsMut<'a> {
+/// [`PackedRows`], writable.
+pub(crate) struct PackedRowsMut<'a> {
     rest: &'a mut [f64],
     len: usize,
 }
 
-impl<'a> RowsMut<'a> {
+impl<'a> PackedRowsMut<'a> {
     /// The rows from row 0.
     pub(crate) fn new(packed: &'a mut [f64]) -> Self {
-        RowsMut {
+        PackedRowsMut {
             rest: packed,
             len: 1,
         }
     }
 }
 
-impl<'a> Iterator for RowsMut<'a> {
+impl<'a> Iterator for PackedRowsMut<'a> {
     type Item = &'a mut [f64];
 
     fn next(&mut self) -> Option<&'a mut [f64]> {
@@ -218,7 +218,7 @@ pub fn cholesky_append_row(l: &mut [f64], i: usize) -> Result<(), Error> {
     check_packed(l.len(), i + 1)?;
     let (previous, current) = l.split_at_mut_checked(row_start(i)).ok_or(OUT_OF_LAYOUT)?;
     let row = current.get_mut(..=i).ok_or(OUT_OF_LAYOUT)?;
-    for (j, lj) in Rows::new(previous).enumerate() {
+    for (j, lj) in PackedRows::new(previous).enumerate() {
         let (&ljj, lj_head) = lj.split_last().ok_or(OUT_OF_LAYOUT)?;
         // Multiplying by the reciprocal keeps the division off the chain
         // of dependent entries.
@@ -231,7 +231,7 @@ pub fn cholesky_append_row(l: &mut [f64], i: usize) -> Result<(), Error> {
     Ok(())
 }
 
-/// Cholesky factor of the packed n × n matrix in `l`, in place. Rows are
+/// Cholesky factor of the packed n × n matrix in `l`, in place. PackedRows are
 /// formed two at a time (each row of L_j is then read once for both), with
 /// every entry summed exactly as [`cholesky_append_row`] sums it, so the
 /// result is bit-identical to n row appends. On error the contents are
@@ -244,7 +244,7 @@ pub fn cholesky(l: &mut [f64], n: usize) -> Result<(), Error> {
         let (previous, current) = l.split_at_mut_checked(row_start(i)).ok_or(OUT_OF_LAYOUT)?;
         let (ri, ri1) = current.split_at_mut_checked(i + 1).ok_or(OUT_OF_LAYOUT)?;
         let ri1 = ri1.get_mut(..i + 2).ok_or(OUT_OF_LAYOUT)?;
-        for (j, lj) in Rows::new(previous).enumerate() {
+        for (j, lj) in PackedRows::new(previous).enumerate() {
             let (&ljj, lj_head) = lj.split_last().ok_or(OUT_OF_LAYOUT)?;
             let inv = 1.0 / ljj;
             let (ri_done, rij) = prefix_and_entry(ri, j)?;
@@ -375,7 +375,7 @@ impl JitterLadder {
 pub fn solve_lower(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
     check_packed(l.len(), n)?;
     check_vector(b.len(), n)?;
-    for (i, row) in Rows::new(l).take(n).enumerate() {
+    for (i, row) in PackedRows::new(l).take(n).enumerate() {
         let (&rii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
         let (done, bi) = prefix_and_entry(b, i)?;
         *bi = (*bi - dot(head, done)) / rii;
@@ -391,7 +391,7 @@ pub fn solve_lower4(l: &[f64], n: usize, b: [&mut [f64]; 4]) -> Result<(), Error
         check_vector(bk.len(), n)?;
     }
     let [b0, b1, b2, b3] = b;
-    for (i, row) in Rows::new(l).take(n).enumerate() {
+    for (i, row) in PackedRows::new(l).take(n).enumerate() {
         let (&rii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
         let (d0, e0) = prefix_and_entry(b0, i)?;
         let (d1, e1) = prefix_and_entry(b1, i)?;
@@ -448,8 +448,8 @@ pub fn invert_lower_in_place(l: &mut [f64], n: usize, temp: &mut [f64]) -> Resul
         }
         let inv = 1.0 / lii;
         row.iter_mut().for_each(|v| *v = 0.0);
-        // Rows k and k + 1 together over their common prefix 0..=k.
-        let mut rows = Rows::new(previous);
+        // PackedRows k and k + 1 together over their common prefix 0..=k.
+        let mut rows = PackedRows::new(previous);
         let mut k = 0;
         // Bound: k rises by two up to i.
         while k + 1 < i {
@@ -488,7 +488,7 @@ pub fn gram_transpose_in_place(m: &mut [f64], n: usize, temp: &mut [f64]) -> Res
         acc.iter_mut().for_each(|v| *v = 0.0);
         // Each row k ≥ i is read over its first i + 1 entries only, which
         // is as far as `acc` reaches.
-        let mut rows = Rows::from(m, i);
+        let mut rows = PackedRows::from(m, i);
         let mut k = i;
         // Bound: k rises by two up to n.
         while k + 1 < n {
@@ -548,7 +548,7 @@ pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
     let (Some(a), Some(v)) = (a.get_mut(..nn), v.get_mut(..nn)) else {
         return;
     };
-    for (i, row) in points_mut(v, n).enumerate() {
+    for (i, row) in rows_mut(v, n).enumerate() {
         for (j, x) in row.iter_mut().enumerate() {
             *x = if i == j { 1.0 } else { 0.0 };
         }
@@ -558,7 +558,7 @@ pub fn symmetric_eigen(a: &mut [f64], v: &mut [f64], n: usize) {
     for _ in 0..MAX_SWEEPS {
         let mut off = 0.0;
         let mut total = 0.0;
-        for (i, row) in points(a, n).enumerate() {
+        for (i, row) in rows(a, n).enumerate() {
             for (j, &aij) in row.iter().enumerate() {
                 let x = aij * aij;
                 total += x;
@@ -606,7 +606,7 @@ fn rotate_columns(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
     if n == 0 {
         return;
     }
-    for row in points_mut(m, n) {
+    for row in rows_mut(m, n) {
         let (Some(&xp), Some(&xq)) = (row.get(p), row.get(q)) else {
             return;
         };
@@ -619,7 +619,7 @@ fn rotate_columns(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
     }
 }
 
-/// Rows p < q of the row-major n-column matrix `m` ← (c m_p − s m_q,
+/// PackedRows p < q of the row-major n-column matrix `m` ← (c m_p − s m_q,
 /// s m_p + c m_q), entry by entry.
 fn rotate_rows(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
     let Some((head, tail)) = m.split_at_mut_checked(q * n) else {

@@ -31,17 +31,6 @@ pub(crate) fn copy(dst: &mut [f64], src: &[f64]) {
     }
 }
 
-/// The consecutive d-vectors of a flat array, as `chunks_exact(d)` yields
-/// them (a shorter tail is left out) but without its panic paths: d = 0
-/// yields nothing instead of panicking, and no length division is done
-/// (ChunksExact divides by d whenever it is zipped, in a helper that
-/// opt-level z leaves out of line with its division-by-zero check).
-#[derive(Clone, Debug)]
-pub(crate) struct Points<'a> {
-    rest: &'a [f64],
-    d: usize,
-}
-
 /// `buf` split at `at`, or `BufferTooSmall` past its end (which a caller's
 /// sizing rules out).
 #[inline]
@@ -53,13 +42,25 @@ pub(crate) fn split_mut(buf: &mut [f64], at: usize) -> Result<(&mut [f64], &mut 
     })
 }
 
-/// [`Points`] of `x`.
-#[inline]
-pub(crate) fn points(x: &[f64], d: usize) -> Points<'_> {
-    Points { rest: x, d }
+/// The rows of a row-major matrix of width d (the consecutive d-vectors of
+/// a flat array), as `chunks_exact(d)` yields
+/// them (a shorter tail is left out) but without its panic paths: d = 0
+/// yields nothing instead of panicking, and no length division is done
+/// (ChunksExact divides by d whenever it is zipped, in a helper that
+/// opt-level z leaves out of line with its division-by-zero check).
+#[derive(Clone, Debug)]
+pub(crate) struct Rows<'a> {
+    rest: &'a [f64],
+    d: usize,
 }
 
-impl<'a> Iterator for Points<'a> {
+/// [`Rows`] of `x`.
+#[inline]
+pub(crate) fn rows(x: &[f64], d: usize) -> Rows<'_> {
+    Rows { rest: x, d }
+}
+
+impl<'a> Iterator for Rows<'a> {
     type Item = &'a [f64];
 
     #[inline]
@@ -67,26 +68,26 @@ impl<'a> Iterator for Points<'a> {
         if self.d == 0 {
             return None;
         }
-        let (point, rest) = self.rest.split_at_checked(self.d)?;
+        let (row, rest) = self.rest.split_at_checked(self.d)?;
         self.rest = rest;
-        Some(point)
+        Some(row)
     }
 }
 
-/// [`Points`], writable.
+/// [`Rows`], writable.
 #[derive(Debug)]
-pub(crate) struct PointsMut<'a> {
+pub(crate) struct RowsMut<'a> {
     rest: &'a mut [f64],
     d: usize,
 }
 
-/// [`PointsMut`] of `x`.
+/// [`RowsMut`] of `x`.
 #[inline]
-pub(crate) fn points_mut(x: &mut [f64], d: usize) -> PointsMut<'_> {
-    PointsMut { rest: x, d }
+pub(crate) fn rows_mut(x: &mut [f64], d: usize) -> RowsMut<'_> {
+    RowsMut { rest: x, d }
 }
 
-impl<'a> Iterator for PointsMut<'a> {
+impl<'a> Iterator for RowsMut<'a> {
     type Item = &'a mut [f64];
 
     #[inline]
@@ -94,9 +95,9 @@ impl<'a> Iterator for PointsMut<'a> {
         if self.d == 0 {
             return None;
         }
-        let (point, rest) = core::mem::take(&mut self.rest).split_at_mut_checked(self.d)?;
+        let (row, rest) = core::mem::take(&mut self.rest).split_at_mut_checked(self.d)?;
         self.rest = rest;
-        Some(point)
+        Some(row)
     }
 }
 

@@ -16,10 +16,10 @@ use super::model::ladder;
 use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
-    Rows, RowsMut, cholesky, dot, gram_transpose_in_place, invert_lower_in_place, solve_lower,
-    solve_lower_transpose,
+    PackedRows, PackedRowsMut, cholesky, dot, gram_transpose_in_place, invert_lower_in_place,
+    solve_lower, solve_lower_transpose,
 };
-use crate::slices::{copy, first, points};
+use crate::slices::{copy, first, rows};
 
 /// Scratch of one evaluation for n observations: two packed n × n
 /// triangles (the factor, then K⁻¹; the profile values κ_ij) and two
@@ -99,8 +99,13 @@ pub(super) fn log_likelihood(
     let kappa0 = kernel.kind.profile(0.0).0;
     // Profile values of the strict lower triangle, one exponential each.
     let kappa = &mut *scratch.kappa;
-    let points = points(data.x_unit, data.dim);
-    for ((i, xi), row) in points.clone().enumerate().take(n).zip(RowsMut::new(kappa)) {
+    let points = rows(data.x_unit, data.dim);
+    for ((i, xi), row) in points
+        .clone()
+        .enumerate()
+        .take(n)
+        .zip(PackedRowsMut::new(kappa))
+    {
         for (k, xj) in row.iter_mut().take(i).zip(points.clone()) {
             let r2 = kernel.scaled_squared_distance(xi, xj);
             *k = kernel.kind.profile(r2).0;
@@ -110,7 +115,7 @@ pub(super) fn log_likelihood(
     let kappa = &*kappa;
     let l = &mut *scratch.l;
     ladder(data.base_jitter).climb(|jitter| {
-        for (row, kappa_row) in RowsMut::new(l).zip(Rows::new(kappa)).take(n) {
+        for (row, kappa_row) in PackedRowsMut::new(l).zip(PackedRows::new(kappa)).take(n) {
             let (diagonal, head) = row.split_last_mut().ok_or(OUT_OF_LAYOUT)?;
             for (lij, kij) in head.iter_mut().zip(kappa_row) {
                 *lij = s2 * kij;
@@ -126,7 +131,7 @@ pub(super) fn log_likelihood(
     copy(alpha, y);
     solve_lower(l, n, alpha)?;
     let quadratic = dot(alpha, alpha);
-    let log_det_half: f64 = Rows::new(l)
+    let log_det_half: f64 = PackedRows::new(l)
         .take(n)
         .map(|row| libm::log(row.last().copied().unwrap_or(f64::NAN)))
         .sum();
@@ -168,9 +173,12 @@ pub(super) fn log_likelihood_gradient(
     let (mut g_signal, mut g_noise) = (0.0f64, 0.0f64);
     let inv = first(&kernel.inverse_squared_length_scales, d);
     let mut diff2 = [0.0f64; MAX_DIM];
-    let points = points(data.x_unit, d);
-    let rows = points.clone().zip(Rows::new(l)).zip(Rows::new(kappa));
-    for (((xi, row), kappa_row), &ai) in rows.zip(alpha).take(n) {
+    let points = rows(data.x_unit, d);
+    let triangles = points
+        .clone()
+        .zip(PackedRows::new(l))
+        .zip(PackedRows::new(kappa));
+    for (((xi, row), kappa_row), &ai) in triangles.zip(alpha).take(n) {
         let (&lii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
         // Entries j < i: `head` holds exactly i.
         for (((xj, &lij), &kij), &aj) in points.clone().zip(head).zip(kappa_row).zip(alpha) {

@@ -16,7 +16,7 @@ use crate::linalg::{
     solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
-use crate::slices::{copy, first, first_mut, points, points_mut};
+use crate::slices::{copy, first, first_mut, rows, rows_mut};
 
 mod sealed {
     pub trait Sealed {}
@@ -608,7 +608,7 @@ impl<S: Storage> GpModel<S> {
         let mut sum = 0.0;
         let mut total = [0.0; MAX_DIM];
         let mut g = [0.0; MAX_DIM];
-        for (a, xi) in alpha.iter().take(n).zip(points(view.x_unit, d)) {
+        for (a, xi) in alpha.iter().take(n).zip(rows(view.x_unit, d)) {
             let k = self
                 .kernel
                 .value_and_input_gradient(first(&u, d), xi, first_mut(&mut g, d));
@@ -645,7 +645,7 @@ impl<S: Storage> GpModel<S> {
         })?;
         let d = self.config.dim_in_range();
         let view = self.view();
-        for (wi, xi) in w.iter_mut().zip(points(view.x_unit, d)) {
+        for (wi, xi) in w.iter_mut().zip(rows(view.x_unit, d)) {
             *wi = self.kernel.value(first(u, d), xi);
         }
         solve_lower(view.l, n, w)?;
@@ -817,7 +817,7 @@ impl<S: Storage> GpModel<S> {
             })?;
             linalg::cholesky(chol, m)
         })?;
-        for sample in points_mut(samples, m) {
+        for sample in rows_mut(samples, m) {
             for e in eps.iter_mut() {
                 *e = rng.normal();
             }
@@ -1145,7 +1145,7 @@ impl<S: Storage> Posterior for GpModel<S> {
             .zip(w1.iter_mut())
             .zip(w2.iter_mut())
             .zip(w3.iter_mut());
-        for (xi, (((a, b), c), e)) in points(view.x_unit, d).zip(w) {
+        for (xi, (((a, b), c), e)) in rows(view.x_unit, d).zip(w) {
             // k(u, x_i) = k(x_i, u) bit for bit: the distance squares u − x_i.
             let k = self.kernel.value4(xi, u.each_ref().map(|uk| first(uk, d)));
             (*a, *b, *c, *e) = (k[0], k[1], k[2], k[3]);

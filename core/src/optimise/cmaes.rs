@@ -19,11 +19,11 @@
 //! B and D come from a cyclic Jacobi eigendecomposition of C every
 //! generation (d is small here; the tutorial's lazy update is not needed).
 
-use super::{rows, rows_mut};
 use crate::Error;
 use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::random::Rng;
+use crate::slices::{copy, rows, rows_mut};
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,14 +93,6 @@ pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
 pub(crate) fn to_user(u: &[f64], lower: &[f64], upper: &[f64], x: &mut [f64]) {
     for (((x, u), l), h) in x.iter_mut().zip(u).zip(lower).zip(upper) {
         *x = clamp(l + u * (h - l), *l, *h);
-    }
-}
-
-/// `dst = src` over the shorter: `copy_from_slice` without its panic path,
-/// for lengths that are equal by construction.
-fn copy(dst: &mut [f64], src: &[f64]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = *s;
     }
 }
 

@@ -17,6 +17,7 @@
 
 use crate::Error;
 use crate::bounds::clamp;
+use crate::slices::copy;
 
 /// Settings of [`minimise`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -274,14 +275,6 @@ pub fn minimise_objective<O: Objective>(
         report.converged = projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance;
     }
     Ok(report)
-}
-
-/// `dst = src` over the shorter: `copy_from_slice` without its panic path
-/// (out of line at opt-level z), for lengths equal by construction.
-fn copy(dst: &mut [f64], src: &[f64]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = *s;
-    }
 }
 
 /// Result of one line search.

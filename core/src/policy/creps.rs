@@ -31,7 +31,7 @@ use crate::Error;
 use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
-use crate::optimise::{rows, rows_mut};
+use crate::slices::{rows, rows_mut};
 
 /// Settings of [`fit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
