@@ -2,6 +2,60 @@
 //! input box, the engine's context and parameter boxes and the inner
 //! optimisers' search boxes.
 
+use crate::Error;
+
+/// A search box [lower, upper] of d ≥ 1 inputs that passed the crate's box
+/// rule ([`check`]) when it was made, so the optimisers taking one never
+/// check it again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds<'a> {
+    lower: &'a [f64],
+    upper: &'a [f64],
+}
+
+impl<'a> Bounds<'a> {
+    /// The box [lower, upper]. Errors: empty (`InvalidConfig("dimension")`),
+    /// lengths that differ (`DimensionMismatch`), a bound that is not finite
+    /// (`NonFinite`), a width that is not finite and positive
+    /// (`InvalidConfig("bounds")`).
+    pub fn new(lower: &'a [f64], upper: &'a [f64]) -> Result<Self, Error> {
+        if lower.is_empty() {
+            return Err(Error::InvalidConfig("dimension"));
+        }
+        if upper.len() != lower.len() {
+            return Err(Error::DimensionMismatch {
+                expected: lower.len(),
+                found: upper.len(),
+            });
+        }
+        if lower.iter().chain(upper).any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite);
+        }
+        check(lower, upper).map_err(|_| Error::InvalidConfig("bounds"))?;
+        Ok(Self { lower, upper })
+    }
+
+    /// The lower bounds.
+    pub fn lower(&self) -> &'a [f64] {
+        self.lower
+    }
+
+    /// The upper bounds.
+    pub fn upper(&self) -> &'a [f64] {
+        self.upper
+    }
+
+    /// The number of inputs d.
+    pub fn dim(&self) -> usize {
+        self.lower.len()
+    }
+
+    /// (lower_i, upper_i) for each input in turn.
+    pub fn pairs(&self) -> impl Iterator<Item = (f64, f64)> + 'a {
+        self.lower.iter().copied().zip(self.upper.iter().copied())
+    }
+}
+
 /// The bound of a box that breaks the rule.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Fault {

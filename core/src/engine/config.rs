@@ -1,6 +1,7 @@
 //! The engine's configuration: plain data, validated once.
 
 use crate::Error;
+use crate::bounds::Bounds;
 use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
 use crate::policy::PolicyKind;
@@ -254,6 +255,12 @@ impl Config {
     /// field, always one of this struct's (as the C header spells them).
     pub fn validate(&self) -> Result<(), Error> {
         super::Optimizer::required_len(self).map(|_| ())
+    }
+
+    /// The parameter box, checked.
+    pub(crate) fn param_bounds(&self) -> Result<Bounds<'_>, Error> {
+        let dp = self.param_dim;
+        Bounds::new(first(&self.param_lower, dp), first(&self.param_upper, dp))
     }
 
     /// The rules on the fields themselves, before any sizing: dimensions,

@@ -67,6 +67,7 @@ pub use config::{
 use crate::Error;
 use crate::acquisition::ucb::ucb;
 use crate::acquisition::{Aces, AcesConfig};
+use crate::bounds::Bounds;
 use crate::gp::{
     FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM, standardisation,
 };
@@ -412,7 +413,6 @@ impl<'a> Optimizer<'a> {
     /// GP's `add`;
     /// Err(CheckpointMismatch) if the counters do not fit `n` or the
     /// refactorisation does not reproduce `jitter`.
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn restore(
         config: &Config,
         buffer: &'a mut [f64],
@@ -758,7 +758,8 @@ impl<'a> Optimizer<'a> {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
             ucb(gp, first(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
-        let best = direct::maximise(&mut value, lower, upper, &direct_cfg, direct_work, params)?;
+        let bounds = Bounds::new(lower, upper)?;
+        let best = direct::maximise(&mut value, bounds, &direct_cfg, direct_work, params)?;
         let mut refined = [0.0; MAX_PARAM_DIM];
         copy(&mut refined, params);
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
@@ -893,8 +894,7 @@ impl<'a> Optimizer<'a> {
         let mut best = [0.0; MAX_DIM];
         let best_value = maximise_from_centre(
             value,
-            first(&lower, d),
-            first(&upper, d),
+            Bounds::new(first(&lower, d), first(&upper, d))?,
             &c,
             t,
             self.work,
@@ -923,15 +923,7 @@ fn maximise_in_context(
         copy(x.get_mut(ds..).unwrap_or_default(), theta);
         value(first(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
     };
-    maximise_from_centre(
-        objective,
-        first(&c.param_lower, dp),
-        first(&c.param_upper, dp),
-        c,
-        t,
-        work,
-        params,
-    )
+    maximise_from_centre(objective, c.param_bounds()?, c, t, work, params)
 }
 
 /// CMA-ES (Metzen 2015, §III; docs/algorithm.md §6.1: unit cube, step 0.1,
@@ -944,14 +936,14 @@ fn maximise_in_context(
 /// never give a worse value; with none this is the reference's single run.
 fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     mut f: F,
-    lower: &[f64],
-    upper: &[f64],
+    bounds: Bounds<'_>,
     c: &Config,
     t: u64,
     work: &mut [f64],
     best: &mut [f64],
 ) -> Result<f64, Error> {
-    let d = lower.len().min(MAX_DIM);
+    let (lower, upper) = (bounds.lower(), bounds.upper());
+    let d = bounds.dim().min(MAX_DIM);
     let mut start = [0.0; MAX_DIM];
     for (s, (l, u)) in start.iter_mut().zip(lower.iter().zip(upper)) {
         *s = 0.5 * (l + u);
@@ -967,8 +959,7 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
         }
         let value = cmaes::maximise(
             &mut f,
-            lower,
-            upper,
+            bounds,
             first(&start, d),
             &cmaes_config(c),
             &mut rng,

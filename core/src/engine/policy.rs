@@ -15,6 +15,7 @@ use super::{
 };
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
+use crate::bounds::Bounds;
 use crate::gp::{Gp, MAX_DIM};
 use crate::optimise::direct::{self, DirectConfig};
 use crate::policy::creps::{self, CrepsConfig};
@@ -189,8 +190,7 @@ impl<'a> Optimizer<'a> {
         let mut theta = [0.0; MAX_PARAM_DIM];
         let best = direct::maximise(
             |th: &[f64]| mean(th, first_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
-            lower,
-            upper,
+            Bounds::new(lower, upper)?,
             &direct_cfg,
             direct_work,
             first_mut(&mut theta, dp),

@@ -20,7 +20,7 @@
 //! generation (d is small here; the tutorial's lazy update is not needed).
 
 use crate::Error;
-use crate::bounds::clamp;
+use crate::bounds::{Bounds, clamp};
 use crate::linalg::symmetric_eigen;
 use crate::random::Rng;
 use crate::slices::{copy, rows, rows_mut};
@@ -69,25 +69,6 @@ impl CmaesConfig {
     }
 }
 
-/// Checks a search box: equal lengths and the crate's box rule
-/// ([`crate::bounds::check`]: finite bounds, finite positive widths).
-/// Shared by the optimisers of this module's siblings.
-pub(crate) fn validate_box(lower: &[f64], upper: &[f64]) -> Result<(), Error> {
-    if lower.is_empty() {
-        return Err(Error::InvalidConfig("dimension"));
-    }
-    if upper.len() != lower.len() {
-        return Err(Error::DimensionMismatch {
-            expected: lower.len(),
-            found: upper.len(),
-        });
-    }
-    if lower.iter().chain(upper).any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite);
-    }
-    crate::bounds::check(lower, upper).map_err(|_| Error::InvalidConfig("bounds"))
-}
-
 /// Maps a unit-cube point to user units, clamped so rounding cannot leave
 /// the box.
 pub(crate) fn to_user(u: &[f64], lower: &[f64], upper: &[f64], x: &mut [f64]) {
@@ -118,24 +99,22 @@ const COLLAPSE: f64 = 1e-12;
 /// from the best point with the initial step, so the budget is spent
 /// searching. Randomness comes only from `rng` (d normal draws a candidate).
 ///
-/// Errors, before any call of f and with `best` and `work` untouched: empty,
-/// mismatched or non-finite `lower`/`upper`/`start`/`best`; lower ≥ upper
-/// (`InvalidConfig("bounds")`); `start` outside the box (`OutOfBounds`);
+/// Errors, before any call of f and with `best` and `work` untouched:
+/// `start` or `best` of another length than the box or `start` not finite;
+/// `start` outside the box (`OutOfBounds`);
 /// zero budget, a step that is not positive and finite, population 1;
 /// `work` shorter than [`CmaesConfig::required_len`].
-#[allow(clippy::too_many_arguments)]
 pub fn maximise<F: FnMut(&[f64]) -> f64>(
     mut f: F,
-    lower: &[f64],
-    upper: &[f64],
+    bounds: Bounds<'_>,
     start: &[f64],
     config: &CmaesConfig,
     rng: &mut Rng,
     work: &mut [f64],
     best: &mut [f64],
 ) -> Result<f64, Error> {
-    validate_box(lower, upper)?;
-    let d = lower.len();
+    let (lower, upper) = (bounds.lower(), bounds.upper());
+    let d = bounds.dim();
     for len in [start.len(), best.len()] {
         if len != d {
             return Err(Error::DimensionMismatch {
@@ -174,7 +153,7 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
     let lambda = config.population_for(d);
     let provided = work.len();
     let state = State::new(work, d, lambda).ok_or(Error::BufferTooSmall { required, provided })?;
-    state.run(&mut f, lower, upper, start, config, rng, best)
+    state.run(&mut f, bounds, start, config, rng, best)
 }
 
 /// Strategy parameters of the tutorial's Table 1 for dimension d and
@@ -314,17 +293,16 @@ impl<'a> State<'a> {
         self.p_c.fill(0.0);
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn run<F: FnMut(&[f64]) -> f64>(
         mut self,
         f: &mut F,
-        lower: &[f64],
-        upper: &[f64],
+        bounds: Bounds<'_>,
         start: &[f64],
         config: &CmaesConfig,
         rng: &mut Rng,
         best: &mut [f64],
     ) -> Result<f64, Error> {
+        let (lower, upper) = (bounds.lower(), bounds.upper());
         let d = self.d;
         let params = Parameters::new(d, self.lambda);
         for (((m, s), l), h) in self.mean.iter_mut().zip(start).zip(lower).zip(upper) {
@@ -564,10 +542,8 @@ mod tests {
         let mut work = vec![0.0; config.required_len(lower.len())];
         let mut best = vec![0.0; lower.len()];
         let mut rng = Rng::new(seed, 0);
-        let v = maximise(
-            f, lower, upper, &start, &config, &mut rng, &mut work, &mut best,
-        )
-        .unwrap();
+        let bounds = Bounds::new(lower, upper).unwrap();
+        let v = maximise(f, bounds, &start, &config, &mut rng, &mut work, &mut best).unwrap();
         (v, best)
     }
 
@@ -871,19 +847,21 @@ mod tests {
             let mut best = vec![3.0; best_len];
             let mut rng = Rng::new(0, 0);
             let before = rng.clone().next_u64();
-            let got = maximise(
-                |_| {
-                    calls += 1;
-                    0.0
-                },
-                &lower,
-                &upper,
-                &start,
-                &config,
-                &mut rng,
-                &mut work,
-                &mut best,
-            );
+            // A bad box is refused when the box is made, the rest by maximise.
+            let got = Bounds::new(&lower, &upper).and_then(|bounds| {
+                maximise(
+                    |_| {
+                        calls += 1;
+                        0.0
+                    },
+                    bounds,
+                    &start,
+                    &config,
+                    &mut rng,
+                    &mut work,
+                    &mut best,
+                )
+            });
             assert_eq!(got, Err(want), "case {i}");
             assert_eq!(calls, 0, "case {i}");
             assert!(

@@ -31,8 +31,9 @@
 //! trisection, so its size class is the total number of trisections t:
 //! with l = ⌊t / n⌋ and r = t mod n, d = ½ √((n − r) 9^(−l) + r 9^(−l−1)).
 
-use super::cmaes::{to_user, validate_box};
+use super::cmaes::to_user;
 use crate::Error;
+use crate::bounds::Bounds;
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -77,20 +78,18 @@ const NONE: f64 = -1.0;
 /// centre). The search ends early only when no selected rectangle can be
 /// divided any more. Deterministic: no randomness.
 ///
-/// Errors, before any call of f and with `best` and `work` untouched: empty,
-/// mismatched or non-finite `lower`/`upper`/`best`; lower ≥ upper
-/// (`InvalidConfig("bounds")`); zero budget; `work` shorter than
+/// Errors, before any call of f and with `best` and `work` untouched: `best`
+/// of another length than the box; zero budget; `work` shorter than
 /// [`DirectConfig::required_len`].
 pub fn maximise<F: FnMut(&[f64]) -> f64>(
     mut f: F,
-    lower: &[f64],
-    upper: &[f64],
+    bounds: Bounds<'_>,
     config: &DirectConfig,
     work: &mut [f64],
     best: &mut [f64],
 ) -> Result<f64, Error> {
-    validate_box(lower, upper)?;
-    let d = lower.len();
+    let (lower, upper) = (bounds.lower(), bounds.upper());
+    let d = bounds.dim();
     if best.len() != d {
         return Err(Error::DimensionMismatch {
             expected: d,
@@ -446,7 +445,8 @@ mod tests {
         };
         let mut work = vec![0.0; config.required_len(lower.len())];
         let mut best = vec![0.0; lower.len()];
-        let v = maximise(f, lower, upper, &config, &mut work, &mut best).unwrap();
+        let bounds = Bounds::new(lower, upper).unwrap();
+        let v = maximise(f, bounds, &config, &mut work, &mut best).unwrap();
         (v, best)
     }
 
@@ -722,17 +722,19 @@ mod tests {
             let mut calls = 0;
             let mut work = vec![7.0; work_len];
             let mut best = vec![3.0; best_len];
-            let got = maximise(
-                |_| {
-                    calls += 1;
-                    0.0
-                },
-                &lower,
-                &upper,
-                &config,
-                &mut work,
-                &mut best,
-            );
+            // A bad box is refused when the box is made, the rest by maximise.
+            let got = Bounds::new(&lower, &upper).and_then(|bounds| {
+                maximise(
+                    |_| {
+                        calls += 1;
+                        0.0
+                    },
+                    bounds,
+                    &config,
+                    &mut work,
+                    &mut best,
+                )
+            });
             assert_eq!(got, Err(want), "case {i}");
             assert_eq!(calls, 0, "case {i}");
             assert!(
