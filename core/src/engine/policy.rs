@@ -18,7 +18,7 @@ use crate::acquisition::contexts::space_filling;
 use crate::bounds::Bounds;
 use crate::gp::{Gp, MAX_DIM};
 use crate::optimise::direct::{self, DirectConfig};
-use crate::policy::creps::{self, CrepsConfig};
+use crate::policy::creps::{self, CrepsConfig, Samples};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
 use crate::slices::{copy, first, first_mut, range, row_mut, split_mut};
@@ -132,7 +132,18 @@ impl<'a> Optimizer<'a> {
                 copy(row_mut(th, i, dp), range(x, ds, ds + dp));
                 *ri = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
-            creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
+            creps::fit(
+                &Samples {
+                    contexts: s,
+                    params: th,
+                    rewards: r,
+                    context_dim: ds,
+                    param_dim: dp,
+                },
+                &CrepsConfig::default(),
+                creps_work,
+                w,
+            )?;
             copy(self.policy_weights, w);
             self.policy_trials = n;
         }
@@ -270,7 +281,18 @@ impl<'a> Optimizer<'a> {
                     first_mut(&mut g, ds + dp),
                 )?;
             }
-            creps::fit(s, th, r, ds, dp, &CrepsConfig::default(), creps_work, w)?;
+            creps::fit(
+                &Samples {
+                    contexts: s,
+                    params: th,
+                    rewards: r,
+                    context_dim: ds,
+                    param_dim: dp,
+                },
+                &CrepsConfig::default(),
+                creps_work,
+                w,
+            )?;
             copy(self.model_policy_weights, w);
             self.model_policy_stamp = Some(stamp);
         }

@@ -4,7 +4,8 @@ use super::tests::{fingerprint, reward, run, small, with_optimizer};
 use super::*;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::KernelKind;
-use crate::policy::{PolicyKind, creps};
+use crate::policy::PolicyKind;
+use crate::policy::creps::{self, Samples};
 use std::vec;
 use std::vec::Vec;
 
@@ -148,7 +149,19 @@ fn creps_model_weights_are_a_creps_fit_of_its_predicted_samples() {
             let cfg = CrepsConfig::default();
             let mut work = vec![0.0; cfg.required_len(m, ds, dp)];
             let mut w = vec![0.0; dp * (1 + ds)];
-            let report = creps::fit(&s, &t, &r, ds, dp, &cfg, &mut work, &mut w).unwrap();
+            let report = creps::fit(
+                &Samples {
+                    contexts: &s,
+                    params: &t,
+                    rewards: &r,
+                    context_dim: ds,
+                    param_dim: dp,
+                },
+                &cfg,
+                &mut work,
+                &mut w,
+            )
+            .unwrap();
             // The reweighting keeps many more samples than the policy has
             // coefficients (measured: 110 and 133 of 500).
             assert!(report.effective_samples > 4.0 * (dp * (1 + ds)) as f64);

@@ -172,7 +172,15 @@ pub fn minimise_objective<O: Objective>(
         Ok(head)
     };
     let mn = m.checked_mul(n).ok_or(Error::InvalidConfig("memory"))?;
-    let (s_mem, y_mem, rho, alpha) = (take(mn)?, take(mn)?, take(m)?, take(m)?);
+    let mut memory = Memory {
+        s: take(mn)?,
+        y: take(mn)?,
+        rho: take(m)?,
+        alpha: take(m)?,
+        head: 0,
+        count: 0,
+        n,
+    };
     let (g, d, xt, gt) = (take(n)?, take(n)?, take(n)?, take(n)?);
 
     for (((t, &xi), &lo), &hi) in xt.iter_mut().zip(&*x).zip(lower).zip(upper) {
@@ -193,10 +201,6 @@ pub fn minimise_objective<O: Objective>(
         evaluations: 1,
         converged: false,
     };
-    // Ring buffer of pairs: the oldest at `head`, `count` in use.
-    let mut head = 0usize;
-    let mut count = 0usize;
-
     // Bound: `iterations` rises by one per pass (or the pass stops), so at
     // most max_iterations passes.
     while report.iterations < config.max_iterations {
@@ -209,21 +213,23 @@ pub fn minimise_objective<O: Objective>(
             _ => false,
         };
 
-        direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
+        direction(d, g, &mut memory, &free);
         let slope: f64 = g.iter().zip(&*d).map(|(g, d)| g * d).sum();
         if slope.is_nan() || slope >= 0.0 {
             // The restricted quasi-Newton direction is not a descent direction:
             // forget the curvature pairs and take steepest descent.
-            count = 0;
-            direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
+            memory.count = 0;
+            direction(d, g, &mut memory, &free);
         }
-        let mut trial = line_search(f, x, g, d, xt, gt, fx, count, lower, upper);
+        let at = Iterate { x, g, value: fx };
+        let limits = Limits { lower, upper };
+        let mut trial = line_search(f, &at, d, xt, gt, memory.count, limits);
         report.evaluations += trial.evaluations;
-        if trial.value.is_none() && count > 0 {
+        if trial.value.is_none() && memory.count > 0 {
             // Retry once with steepest descent.
-            count = 0;
-            direction(d, g, s_mem, y_mem, rho, alpha, head, count, n, &free);
-            trial = line_search(f, x, g, d, xt, gt, fx, count, lower, upper);
+            memory.count = 0;
+            direction(d, g, &mut memory, &free);
+            trial = line_search(f, &at, d, xt, gt, memory.count, limits);
             report.evaluations += trial.evaluations;
         }
         let Some(ft) = trial.value else {
@@ -232,9 +238,9 @@ pub fn minimise_objective<O: Objective>(
 
         // New pair s = x⁺ − x, y = g⁺ − g; kept only with positive curvature.
         if m > 0 {
-            let slot = (head + count) % m;
+            let slot = (memory.head + memory.count) % m;
             let (mut sy, mut yy) = (0.0, 0.0);
-            let pairs = pair_mut(s_mem, slot, n).zip(pair_mut(y_mem, slot, n));
+            let pairs = pair_mut(memory.s, slot, n).zip(pair_mut(memory.y, slot, n));
             for ((((sm, ym), &xt), &x), (&gt, &g)) in
                 pairs.zip(&*xt).zip(&*x).zip(gt.iter().zip(&*g))
             {
@@ -245,15 +251,16 @@ pub fn minimise_objective<O: Objective>(
                 sy += si * yi;
                 yy += yi * yi;
             }
-            if let Some(r) = rho
+            if let Some(r) = memory
+                .rho
                 .get_mut(slot)
                 .filter(|_| sy > f64::EPSILON * yy && sy > 0.0)
             {
                 *r = 1.0 / sy;
-                if count < m {
-                    count += 1;
+                if memory.count < m {
+                    memory.count += 1;
                 } else {
-                    head = (head + 1) % m;
+                    memory.head = (memory.head + 1) % m;
                 }
             }
         }
@@ -287,21 +294,48 @@ struct Trial {
     at_breakpoint: bool,
 }
 
-/// Projected backtracking along `d` from `x`, halving t from the first
-/// breakpoint or the initial step, whichever is shorter.
-#[allow(clippy::too_many_arguments)]
+/// The curvature pairs (s, y) of the last iterations, a ring buffer: the
+/// oldest at `head`, `count` of the capacity m = `rho.len()` in use, pair j
+/// at entries j·n..(j + 1)·n of `s` and `y`, with ρ_j = 1 / (s_j · y_j);
+/// `alpha` is the two-loop recursion's scratch.
+struct Memory<'w> {
+    s: &'w mut [f64],
+    y: &'w mut [f64],
+    rho: &'w mut [f64],
+    alpha: &'w mut [f64],
+    head: usize,
+    count: usize,
+    n: usize,
+}
+
+/// The current point, its gradient and its value.
+struct Iterate<'a> {
+    x: &'a [f64],
+    g: &'a [f64],
+    value: f64,
+}
+
+/// The box the iterates are projected into (bounds may be infinite).
+#[derive(Clone, Copy)]
+struct Limits<'a> {
+    lower: &'a [f64],
+    upper: &'a [f64],
+}
+
+/// Projected backtracking along `d` from `at.x`, halving t from the first
+/// breakpoint or the initial step, whichever is shorter; trial points and
+/// their gradients go to `xt` and `gt`. `count` curvature pairs were used.
 fn line_search<O: Objective>(
     f: &mut O,
-    x: &[f64],
-    g: &[f64],
+    at: &Iterate<'_>,
     d: &[f64],
     xt: &mut [f64],
     gt: &mut [f64],
-    fx: f64,
     count: usize,
-    lower: &[f64],
-    upper: &[f64],
+    limits: Limits<'_>,
 ) -> Trial {
+    let Iterate { x, g, value: fx } = *at;
+    let Limits { lower, upper } = limits;
     let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     // Without curvature information, first move one unit along the largest
     // component of d.
@@ -379,20 +413,18 @@ fn projected_gradient_norm(x: &[f64], g: &[f64], lower: &[f64], upper: &[f64]) -
     norm
 }
 
-/// d = −H g on the free variables (two-loop recursion), 0 on the bound ones.
-#[allow(clippy::too_many_arguments)]
-fn direction(
-    d: &mut [f64],
-    g: &[f64],
-    s_mem: &[f64],
-    y_mem: &[f64],
-    rho: &[f64],
-    alpha: &mut [f64],
-    head: usize,
-    count: usize,
-    n: usize,
-    free: &dyn Fn(usize) -> bool,
-) {
+/// d = −H g on the free variables (two-loop recursion over `memory`), 0 on
+/// the bound ones.
+fn direction(d: &mut [f64], g: &[f64], memory: &mut Memory<'_>, free: &dyn Fn(usize) -> bool) {
+    let Memory {
+        s: ref s_mem,
+        y: ref y_mem,
+        ref rho,
+        ref mut alpha,
+        head,
+        count,
+        n,
+    } = *memory;
     let m = rho.len();
     for (i, (di, &gi)) in d.iter_mut().zip(g).enumerate() {
         *di = if free(i) { -gi } else { 0.0 };

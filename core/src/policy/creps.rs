@@ -180,28 +180,44 @@ fn dual(
     eta * epsilon + phi_bar_nu / n + eta * log_mean
 }
 
+/// The samples a policy is fitted to: n = `rewards.len()` trials with
+/// `contexts` n × `context_dim` and `params` n × `param_dim`, row-major.
+#[derive(Clone, Copy, Debug)]
+pub struct Samples<'a> {
+    /// The trials' contexts, row-major.
+    pub contexts: &'a [f64],
+    /// The trials' parameters, row-major.
+    pub params: &'a [f64],
+    /// The trials' rewards.
+    pub rewards: &'a [f64],
+    /// Entries of a context, ds.
+    pub context_dim: usize,
+    /// Entries of a parameter vector, dp.
+    pub param_dim: usize,
+}
+
 /// Fits the affine policy W (`param_dim` × (1 + `context_dim`), row-major,
-/// written to `weights`) from n = `rewards.len()` samples: `contexts` n × ds
-/// and `params` n × dp, row-major (module doc for the method).
+/// written to `weights`) to `samples` (module doc for the method).
 ///
 /// Errors, with `weights` untouched: no samples (`NoObservations`); zero
 /// `param_dim`; slice lengths that do not match n, ds and dp; non-finite
 /// samples; ε or min_eta not positive and finite; an invalid L-BFGS
 /// configuration; `work` shorter than [`CrepsConfig::required_len`]; a
 /// non-finite weighted least-squares solution (`NumericalFailure`).
-#[allow(clippy::too_many_arguments)]
 pub fn fit(
-    contexts: &[f64],
-    params: &[f64],
-    rewards: &[f64],
-    context_dim: usize,
-    param_dim: usize,
+    samples: &Samples<'_>,
     config: &CrepsConfig,
     work: &mut [f64],
     weights: &mut [f64],
 ) -> Result<CrepsReport, Error> {
+    let Samples {
+        contexts,
+        params,
+        rewards,
+        context_dim: ds,
+        param_dim: dp,
+    } = *samples;
     let n = rewards.len();
-    let (ds, dp) = (context_dim, param_dim);
     if n == 0 {
         return Err(Error::NoObservations);
     }
@@ -451,7 +467,19 @@ mod tests {
     ) -> (Vec<f64>, CrepsReport, Vec<f64>) {
         let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
         let mut w = vec![0.0; DP * (DS + 1)];
-        let report = fit(s, t, r, DS, DP, config, &mut work, &mut w).unwrap();
+        let report = fit(
+            &Samples {
+                contexts: s,
+                params: t,
+                rewards: r,
+                context_dim: DS,
+                param_dim: DP,
+            },
+            config,
+            &mut work,
+            &mut w,
+        )
+        .unwrap();
         (w, report, work)
     }
 
@@ -700,7 +728,19 @@ mod tests {
         let config = CrepsConfig::default();
         let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
         let mut w = vec![0.0; 6];
-        fit(&s, &t, &r, DS, DP, &config, &mut work, &mut w).unwrap();
+        fit(
+            &Samples {
+                contexts: &s,
+                params: &t,
+                rewards: &r,
+                context_dim: DS,
+                param_dim: DP,
+            },
+            &config,
+            &mut work,
+            &mut w,
+        )
+        .unwrap();
         let off = config.lbfgs.required_len(DS + 2);
         let eta = work[off];
         let nu0 = work[off + 1] + work[off + 2] * s0[0] + work[off + 3] * s0[1];
@@ -728,7 +768,19 @@ mod tests {
         let config = CrepsConfig::default();
         let mut work = vec![0.0; config.required_len(r.len(), 0, DP)];
         let mut w = vec![0.0; DP];
-        let report = fit(&[], &t, &r, 0, DP, &config, &mut work, &mut w).unwrap();
+        let report = fit(
+            &Samples {
+                contexts: &[],
+                params: &t,
+                rewards: &r,
+                context_dim: 0,
+                param_dim: DP,
+            },
+            &config,
+            &mut work,
+            &mut w,
+        )
+        .unwrap();
         let off = config.lbfgs.required_len(2);
         let (eta, nu) = (work[off], work[off + 1]);
         let raw: Vec<f64> = r.iter().map(|v| libm::exp((v - nu) / eta)).collect();
@@ -878,7 +930,18 @@ mod tests {
             let mut work = vec![7.0; work_len];
             let mut w = vec![3.0; w_len];
             assert_eq!(
-                fit(s, t, r, ds, dp, &config, &mut work, &mut w),
+                fit(
+                    &Samples {
+                        contexts: s,
+                        params: t,
+                        rewards: r,
+                        context_dim: ds,
+                        param_dim: dp
+                    },
+                    &config,
+                    &mut work,
+                    &mut w
+                ),
                 Err(want),
                 "case {i}"
             );
@@ -897,7 +960,21 @@ mod tests {
         };
         let mut work = vec![7.0; len];
         let mut w = vec![3.0; 6];
-        assert!(fit(&s, &t, &r, DS, DP, &bad, &mut work, &mut w).is_err());
+        assert!(
+            fit(
+                &Samples {
+                    contexts: &s,
+                    params: &t,
+                    rewards: &r,
+                    context_dim: DS,
+                    param_dim: DP
+                },
+                &bad,
+                &mut work,
+                &mut w
+            )
+            .is_err()
+        );
         assert!(w.iter().all(|&v| v == 3.0));
     }
 
