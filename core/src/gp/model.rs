@@ -464,7 +464,7 @@ impl<S: Storage> GpModel<S> {
             standardisation(outputs.clone(), fixed).ok_or(Error::NumericalFailure)?;
         // Only centred outputs (fixed hyperparameters) can leave the range.
         if outputs
-            .into_iter()
+            .clone()
             .any(|v| !standardised(v, mean, scale).is_finite())
         {
             return Err(Error::RewardRange);
@@ -507,13 +507,6 @@ impl<S: Storage> GpModel<S> {
         // z = L⁻¹ỹ before any output is written: its solve can overflow
         // where every ỹ is finite (centred outputs near f64::MAX apart at
         // close inputs), and then the previous factor and z come back.
-        let outputs = parts
-            .y
-            .iter()
-            .take(n)
-            .enumerate()
-            .map(|(i, &v)| revised(i).unwrap_or(v))
-            .chain([y]);
         for (zi, yi) in parts.z.iter_mut().zip(outputs) {
             *zi = standardised(yi, mean, scale);
         }
