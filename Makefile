@@ -18,8 +18,9 @@ reproduce: setup
 ## ffi's again in debug so that overflow checks run), the C/C++ checks, the
 ## embedded build, formatting, lints, the opt-in set-up self-test, the
 ## installed library used through pkg-config and CMake, the crates packaged
-## for crates.io, the declared minimum Rust version and Miri.
-test: setup lint embedded setup-selftest install-check package-check msrv miri
+## for crates.io, the declared minimum Rust version, Miri and the no-panic
+## link check of the bare-metal library.
+test: setup lint embedded setup-selftest install-check package-check msrv miri panic-check
 	cargo test --workspace --release
 	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
@@ -93,10 +94,11 @@ MIRI = cargo +nightly miri test --lib --features libm/force-soft-floats
 MIRI_CORE_TESTS := bounds:: checkpoint::tests::crc32 checkpoint::tests::layout \
 	checkpoint::tests::written checkpoint::tests::writing checkpoint::tests::reading \
 	checkpoint::tests::trailing linalg::tests::short_buffers linalg::tests::a_ladder
-## The no-panic check of the bare-metal library at opt-level z and 3
-## (tools/panic-check.sh): the panic sites the link keeps with every aces_*
-## as a root, by function, and a link whose panic handler references an
-## undefined symbol. Not in `make test` while it fails (panic sites remain).
+## The no-panic check of the bare-metal library at opt-level z (as `make
+## embedded` builds it), s and 3 (the README's command) (tools/panic-check.sh):
+## a link with every aces_* as a root whose panic handler references an
+## undefined symbol, so any reachable panic fails it; the panic branches the
+## link keeps are listed by function and source line.
 panic-check:
 	@tools/panic-check.sh
 

@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The no-panic check of the bare-metal library (`make panic-check`): for
-# opt-level z (as `make embedded` builds it) and 3, builds the thumbv7em
+# opt-level z (as `make embedded` builds it), s and 3, builds the thumbv7em
 # static library with `--cfg aces_panic_never` (its panic handler calls a
 # symbol nothing defines), links it with every exported aces_* function as
 # a root and --gc-sections, and
 #  - counts the branches to panic functions that the link keeps, by calling
 #    function (disassembly by llvm-objdump from rustup's llvm-tools);
 #  - fails when the strict link fails, that is when a panic is reachable.
-# Usage: tools/panic-check.sh [opt-level...]   (default: z 3)
+# Usage: tools/panic-check.sh [opt-level...]   (default: z s 3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
@@ -18,7 +18,7 @@ bin="$sysroot/lib/rustlib/$host/bin"
 root=$(cargo metadata --format-version 1 --no-deps \
   | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')/panic-check
 levels=("$@")
-[ ${#levels[@]} -gt 0 ] || levels=(z 3)
+[ ${#levels[@]} -gt 0 ] || levels=(z s 3)
 failed=()
 for opt in "${levels[@]}"; do
   dir="$root/opt-$opt"
