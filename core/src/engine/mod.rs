@@ -666,26 +666,17 @@ impl<'a> Optimizer<'a> {
             Strategy::EntropySearch => self
                 .es_params(t, first(&context, ds), first_mut(&mut params, dp))
                 .map(Some),
-            Strategy::Aces => match given {
-                Some(_) => self.aces_params(t, first(&context, ds), first_mut(&mut params, dp)),
-                None => self.aces_joint(
-                    t,
-                    false,
-                    first_mut(&mut context, ds),
-                    first_mut(&mut params, dp),
-                ),
+            Strategy::Aces | Strategy::AcesLocal => {
+                let local = c.strategy == Strategy::AcesLocal;
+                let (s, th) = (first_mut(&mut context, ds), first_mut(&mut params, dp));
+                match given {
+                    // In a given context ACES_local is entropy search there.
+                    Some(_) if local => self.es_params(t, s, th),
+                    Some(_) => self.aces_params(t, s, th),
+                    None => self.aces_joint(t, local, s, th),
+                }
+                .map(Some)
             }
-            .map(Some),
-            Strategy::AcesLocal => match given {
-                Some(_) => self.es_params(t, first(&context, ds), first_mut(&mut params, dp)),
-                None => self.aces_joint(
-                    t,
-                    true,
-                    first_mut(&mut context, ds),
-                    first_mut(&mut params, dp),
-                ),
-            }
-            .map(Some),
         }
         .and_then(|value| {
             // The inner optimisers stay in the boxes; this makes it a promise.
