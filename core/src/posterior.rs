@@ -90,23 +90,33 @@ pub(crate) fn whiten_rows<P: Posterior + ?Sized>(
 ) -> Result<(), Error> {
     let d = d.max(1);
     if stride == 0 {
-        for (x, m) in xs.chunks_exact(d).zip(means.iter_mut()) {
+        for (x, m) in xs.chunks_exact(d.max(1)).zip(means.iter_mut()) {
             *m = posterior.whiten(x, &mut [])?;
         }
         return Ok(());
     }
-    let mut points = xs.chunks_exact(4 * d);
-    let mut rows = ws.chunks_exact_mut(4 * stride);
+    let mut points = xs.chunks_exact((4 * d).max(1));
+    let mut rows = ws.chunks_exact_mut((4 * stride).max(1));
     let mut fours = means.chunks_exact_mut(4);
     for ((x, w), m) in (&mut points).zip(&mut rows).zip(&mut fours) {
-        let (x01, x23) = x.split_at(2 * d);
-        let ((x0, x1), (x2, x3)) = (x01.split_at(d), x23.split_at(d));
-        let (w01, w23) = w.split_at_mut(2 * stride);
-        let ((w0, w1), (w2, w3)) = (w01.split_at_mut(stride), w23.split_at_mut(stride));
-        m.copy_from_slice(&posterior.whiten4([x0, x1, x2, x3], [w0, w1, w2, w3])?);
+        // x holds 4·d entries and w 4·stride, so every split is in bounds.
+        let mut xs = x.chunks_exact(d.max(1));
+        let mut ws = w.chunks_exact_mut(stride.max(1));
+        let (Some(x0), Some(x1), Some(x2), Some(x3)) = (xs.next(), xs.next(), xs.next(), xs.next())
+        else {
+            continue;
+        };
+        let (Some(w0), Some(w1), Some(w2), Some(w3)) = (ws.next(), ws.next(), ws.next(), ws.next())
+        else {
+            continue;
+        };
+        let means = posterior.whiten4([x0, x1, x2, x3], [w0, w1, w2, w3])?;
+        for (mk, v) in m.iter_mut().zip(means) {
+            *mk = v;
+        }
     }
-    let rest = points.remainder().chunks_exact(d);
-    let rows = rows.into_remainder().chunks_exact_mut(stride);
+    let rest = points.remainder().chunks_exact(d.max(1));
+    let rows = rows.into_remainder().chunks_exact_mut(stride.max(1));
     for ((x, w), m) in rest.zip(rows).zip(fours.into_remainder()) {
         *m = posterior.whiten(x, w)?;
     }

@@ -36,6 +36,7 @@
 
 use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
+use super::linalg::{head, head_mut};
 use super::thompson::{self, ThompsonConfig};
 use crate::random::Rng;
 use crate::{Error, MAX_DIM, Posterior};
@@ -295,13 +296,28 @@ impl<'a> Aces<'a> {
         }
         let s = config.sizes();
         let ns = config.n_contexts;
-        let (contexts, rest) = buffer.split_at_mut(ns * config.context_dim);
-        let (prepared, rest) = rest.split_at_mut(ns);
-        let (cores, rest) = rest.split_at_mut(ns * s.core_len());
-        let (base, rest) = rest.split_at_mut(s.base_len());
-        let (kept, rest) = rest.split_at_mut(config.kept_len());
-        let (slots, rest) = rest.split_at_mut(config.n_slots() * s.whitened_len());
-        let (query, rest) = rest.split_at_mut(config.capacity.max(1));
+        let provided = buffer.len();
+        let short = || Error::BufferTooSmall {
+            required: need,
+            provided,
+        };
+        let (contexts, rest) = buffer
+            .split_at_mut_checked(ns.saturating_mul(config.context_dim))
+            .ok_or_else(short)?;
+        let (prepared, rest) = rest.split_at_mut_checked(ns).ok_or_else(short)?;
+        let (cores, rest) = rest
+            .split_at_mut_checked(ns.saturating_mul(s.core_len()))
+            .ok_or_else(short)?;
+        let (base, rest) = rest.split_at_mut_checked(s.base_len()).ok_or_else(short)?;
+        let (kept, rest) = rest
+            .split_at_mut_checked(config.kept_len())
+            .ok_or_else(short)?;
+        let (slots, rest) = rest
+            .split_at_mut_checked(config.n_slots().saturating_mul(s.whitened_len()))
+            .ok_or_else(short)?;
+        let (query, rest) = rest
+            .split_at_mut_checked(config.capacity.max(1))
+            .ok_or_else(short)?;
         Ok(Aces {
             config: *config,
             contexts,
@@ -367,8 +383,7 @@ impl<'a> Aces<'a> {
             seed,
             stream,
             &mut rng,
-        );
-        Ok(())
+        )
     }
 
     /// Starts a selection for plain ES in the given context (the set is that
@@ -393,9 +408,17 @@ impl<'a> Aces<'a> {
         if context.iter().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite);
         }
-        self.contexts[..ds].copy_from_slice(context);
-        self.start_single(posterior, param_lower, param_upper, seed, stream);
-        Ok(())
+        let provided = self.contexts.len();
+        let Some(dst) = self.contexts.get_mut(..ds) else {
+            return Err(Error::BufferTooSmall {
+                required: ds,
+                provided,
+            });
+        };
+        for (v, c) in dst.iter_mut().zip(context) {
+            *v = *c;
+        }
+        self.start_single(posterior, param_lower, param_upper, seed, stream)
     }
 
     /// Starts a selection in local mode (module documentation): every
@@ -411,7 +434,7 @@ impl<'a> Aces<'a> {
         stream: u64,
     ) -> Result<(), Error> {
         self.check_setup(posterior, param_lower, param_upper)?;
-        self.start_single(posterior, param_lower, param_upper, seed, stream);
+        self.start_single(posterior, param_lower, param_upper, seed, stream)?;
         self.local = true;
         Ok(())
     }
@@ -425,7 +448,7 @@ impl<'a> Aces<'a> {
         param_upper: &[f64],
         seed: u64,
         stream: u64,
-    ) {
+    ) -> Result<(), Error> {
         let mut rng = Rng::new(seed, stream);
         self.start(
             posterior,
@@ -435,7 +458,7 @@ impl<'a> Aces<'a> {
             seed,
             stream,
             &mut rng,
-        );
+        )
     }
 
     fn check_setup<P: Posterior>(
@@ -480,11 +503,15 @@ impl<'a> Aces<'a> {
         seed: u64,
         stream: u64,
         rng: &mut Rng,
-    ) {
-        let dp = self.config.param_dim;
-        self.param_lower[..dp].copy_from_slice(lower);
-        self.param_upper[..dp].copy_from_slice(upper);
-        es::fill_base(&self.config.sizes(), rng, self.base);
+    ) -> Result<(), Error> {
+        // `lower` and `upper` have param_dim ≤ MAX_DIM entries (check_setup).
+        for (v, l) in self.param_lower.iter_mut().zip(lower) {
+            *v = *l;
+        }
+        for (v, u) in self.param_upper.iter_mut().zip(upper) {
+            *v = *u;
+        }
+        es::fill_base(&self.config.sizes(), rng, self.base)?;
         self.n_active = n_active;
         for p in self.prepared.iter_mut() {
             *p = 0.0;
@@ -497,6 +524,7 @@ impl<'a> Aces<'a> {
         self.stream = stream;
         self.local = false;
         self.ready = true;
+        Ok(())
     }
 
     /// Contexts in the current set.
@@ -520,25 +548,34 @@ impl<'a> Aces<'a> {
     /// caller's promise).
     pub fn value<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
         self.check_query(posterior, x)?;
+        let ds = self.config.context_dim;
+        // x has context_dim + param_dim entries (check_query).
+        let xs = x.get(..ds).ok_or(Error::DimensionMismatch {
+            expected: ds,
+            found: x.len(),
+        })?;
         if self.local {
-            self.follow(&x[..self.config.context_dim]);
+            self.follow(xs)?;
             return self.evaluate(posterior, x, &[0]);
         }
         let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];
-        let k = self.config.n_neighbours.min(self.n_active);
-        let ds = self.config.context_dim;
+        // n_neighbours ≤ MAX_SLOTS (validate).
+        let k = self.config.n_neighbours.min(self.n_active).min(MAX_SLOTS);
         let mut filled = 0;
         // Distances in length scales, formed by the model in its unit box:
         // a context box of any width (1e-300 as well as 1e300) ranks alike.
-        for c in 0..self.n_active {
-            let sc = &self.contexts[c * ds..(c + 1) * ds];
-            let d2 = posterior.squared_distance_in_length_scales(&x[..ds], sc);
-            // Insertion into the sorted k best; strict < keeps lower indices first.
+        // context_dim ≥ 1 (validate).
+        let rows = self.contexts.chunks_exact(ds.max(1)).take(self.n_active);
+        for (c, sc) in rows.enumerate() {
+            let d2 = posterior.squared_distance_in_length_scales(xs, sc);
+            // Insertion into the sorted k best; strict < keeps lower indices
+            // first. (k ≥ 1 here: the set is not empty.)
+            let worst = k.saturating_sub(1);
             let mut j = if filled < k {
                 filled += 1;
                 filled - 1
-            } else if d2 < near[k - 1].0 {
-                k - 1
+            } else if d2 < near[worst].0 {
+                worst
             } else {
                 continue;
             };
@@ -549,14 +586,14 @@ impl<'a> Aces<'a> {
             }
             near[j] = (d2, c);
         }
-        if near[..k].iter().any(|(d2, _)| d2.is_nan()) {
+        if head(&near, k).iter().any(|(d2, _)| d2.is_nan()) {
             return Err(Error::NumericalFailure);
         }
         let mut contexts = [0usize; MAX_SLOTS];
-        for (dst, src) in contexts.iter_mut().zip(&near[..k]) {
+        for (dst, src) in contexts.iter_mut().zip(head(&near, k)) {
             *dst = src.1;
         }
-        self.evaluate(posterior, x, &contexts[..k])
+        self.evaluate(posterior, x, head(&contexts, k))
     }
 
     /// ES_c(x) of context c of the current set alone.
@@ -576,18 +613,29 @@ impl<'a> Aces<'a> {
     /// Local mode: makes `context` the set's one context, to be prepared by
     /// the next evaluation unless it is the prepared one already (bitwise,
     /// so a repeated context reuses its preparation with the same bits).
-    fn follow(&mut self, context: &[f64]) {
+    fn follow(&mut self, context: &[f64]) -> Result<(), Error> {
         let ds = self.config.context_dim;
-        let same = self.prepared[0] != 0.0
-            && self.contexts[..ds]
+        let provided = self.contexts.len().min(self.prepared.len());
+        let (Some(own), Some(prepared)) = (self.contexts.get_mut(..ds), self.prepared.first_mut())
+        else {
+            return Err(Error::BufferTooSmall {
+                required: ds.max(1),
+                provided,
+            });
+        };
+        let same = *prepared != 0.0
+            && own
                 .iter()
                 .zip(context)
                 .all(|(a, b)| a.to_bits() == b.to_bits());
         if !same {
-            self.contexts[..ds].copy_from_slice(context);
-            self.prepared[0] = 0.0;
+            for (v, c) in own.iter_mut().zip(context) {
+                *v = *c;
+            }
+            *prepared = 0.0;
             self.slot_context = [EMPTY; MAX_SLOTS];
         }
+        Ok(())
     }
 
     fn check_query<P: Posterior>(&self, posterior: &P, x: &[f64]) -> Result<(), Error> {
@@ -622,12 +670,17 @@ impl<'a> Aces<'a> {
         let k = contexts.len().min(MAX_SLOTS);
         let mut slot_of = [0usize; MAX_SLOTS];
         let mut needs = [Needs::Nothing; MAX_SLOTS];
-        for (j, &c) in contexts[..k].iter().enumerate() {
-            (slot_of[j], needs[j]) = self.claim_slot(c)?;
+        let claims = slot_of.iter_mut().zip(needs.iter_mut());
+        for (&c, (slot, need)) in head(contexts, k).iter().zip(claims) {
+            (*slot, *need) = self.claim_slot(c)?;
         }
         let nobs = posterior.len();
         let mean = posterior.whiten(x, self.query)?;
-        let var = (posterior.prior_covariance(x, x) - es_dot(&self.query[..nobs])).max(0.0);
+        let wq = self.query.get(..nobs).ok_or(Error::BufferTooSmall {
+            required: nobs,
+            provided: self.query.len(),
+        })?;
+        let var = (posterior.prior_covariance(x, x) - es_dot(wq)).max(0.0);
         if !(mean.is_finite() && var.is_finite()) {
             return Err(Error::NumericalFailure);
         }
@@ -646,8 +699,9 @@ impl<'a> Aces<'a> {
                 w: self.query,
                 var,
             },
-            param_lower: &self.param_lower[..dp],
-            param_upper: &self.param_upper[..dp],
+            // param_dim ≤ MAX_DIM (validate).
+            param_lower: head(&self.param_lower, dp),
+            param_upper: head(&self.param_upper, dp),
             seed: self.seed,
             stream: self.stream,
         };
@@ -661,7 +715,7 @@ impl<'a> Aces<'a> {
                 (_, Some(part)) => part,
                 (_, None) => break,
             };
-            let Some(j) = contexts[..k].iter().position(|&x| x == c) else {
+            let Some(j) = head(contexts, k).iter().position(|&x| x == c) else {
                 continue;
             };
             let (Some(task), Some(context)) =
@@ -680,25 +734,30 @@ impl<'a> Aces<'a> {
             });
         }
         for (s, wr) in self.slots.chunks_exact_mut(wr_len.max(1)).enumerate() {
-            if let Some(j) = slot_of[..k].iter().position(|&v| v == s) {
+            if let Some(j) = head(&slot_of, k).iter().position(|&v| v == s) {
                 if let Some(task) = tasks[j].as_mut() {
                     task.wr = wr;
                 }
             }
         }
         let threads = (self.config.threads, self.config.scratch().0);
-        run_tasks(&shared, &mut tasks[..k], self.work, threads);
+        run_tasks(&shared, head_mut(&mut tasks, k), self.work, threads);
         let mut sum = 0.0;
         let mut first_error = None;
-        for (j, task) in tasks[..k].iter().enumerate() {
+        for (j, task) in head(&tasks, k).iter().enumerate() {
             let Some(task) = task else {
                 return Err(Error::NumericalFailure);
             };
             match task.value {
                 Ok(v) => {
                     sum += v;
-                    self.prepared[task.index] = 1.0;
-                    self.slot_context[slot_of[j]] = task.index;
+                    let slot = slot_of.get(j).and_then(|&s| self.slot_context.get_mut(s));
+                    let (Some(prepared), Some(slot)) = (self.prepared.get_mut(task.index), slot)
+                    else {
+                        return Err(Error::NumericalFailure);
+                    };
+                    *prepared = 1.0;
+                    *slot = task.index;
                 }
                 Err(e) => {
                     first_error.get_or_insert(e);
@@ -780,7 +839,7 @@ impl Task<'_> {
     /// Prepares the context if needed, then its ES value. `work` is one
     /// thread's scratch.
     fn run<P: Posterior>(&mut self, shared: &Shared<'_, P>, work: &mut [f64]) {
-        self.value = self.prepare(shared, work).map(|()| {
+        self.value = self.prepare(shared, work).and_then(|()| {
             es::value(
                 shared.posterior,
                 &shared.sizes,
@@ -810,7 +869,13 @@ impl Task<'_> {
                     shared.seed,
                     shared.stream.wrapping_add(1 + self.index as u64),
                 );
-                let (sigma_work, thompson_work) = work.split_at_mut(sizes.prepare_work_len());
+                let provided = work.len();
+                let (sigma_work, thompson_work) = work
+                    .split_at_mut_checked(sizes.prepare_work_len())
+                    .ok_or(Error::BufferTooSmall {
+                        required: sizes.prepare_work_len(),
+                        provided,
+                    })?;
                 thompson::representers(
                     shared.posterior,
                     &shared.thompson,

@@ -54,12 +54,19 @@ pub fn space_filling(
         });
     }
     let phi = harmonious_number(dim);
-    for k in 0..dim {
+    for (k, (&lo, &hi)) in lower.iter().zip(upper).enumerate() {
         let alpha = libm::pow(phi, -(k as f64 + 1.0));
         let shift = rng.uniform();
-        for i in 0..n {
+        // Entry k of each of the n rows (dim ≥ 1 here: k < dim).
+        for (i, v) in out
+            .iter_mut()
+            .skip(k)
+            .step_by(dim.max(1))
+            .take(n)
+            .enumerate()
+        {
             let u = shift + (i as f64 + 1.0) * alpha;
-            out[i * dim + k] = lower[k] + (upper[k] - lower[k]) * (u - libm::floor(u));
+            *v = lo + (hi - lo) * (u - libm::floor(u));
         }
     }
     Ok(())

@@ -36,7 +36,7 @@
 //! the envelope; only exact ties of rounded values can differ from a full
 //! scan.
 
-use super::linalg::{cholesky_with_jitter, dot, forward_solve};
+use super::linalg::{cholesky_with_jitter, dot, forward_solve, head, head_mut, row, too_small};
 use crate::MAX_DIM;
 use crate::linalg::dots;
 use crate::posterior::whiten_rows;
@@ -113,19 +113,33 @@ impl EsSizes {
 /// table c ↦ c ln c for c = 0..S and the standardised outcome quantiles.
 /// z is stored by blocks of LANES samples, each block N × LANES (entry
 /// [k][lane]), so that a block's samples are computed side by side; the
-/// lanes past the last sample hold zeros.
-pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) {
+/// lanes past the last sample hold zeros. Err(BufferTooSmall) if `base`
+/// is shorter than `base_len()`.
+pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Result<(), Error> {
     let (s, n) = (sizes.n_samples, sizes.n_representers);
-    let (z, rest) = base.split_at_mut(sizes.z_len());
-    let (xi, rest) = rest.split_at_mut(s);
-    let (clnc, q) = rest.split_at_mut(s + 1);
+    let provided = base.len();
+    let short = || too_small(sizes.base_len(), provided);
+    let (z, rest) = base.split_at_mut_checked(sizes.z_len()).ok_or_else(short)?;
+    let (xi, rest) = rest.split_at_mut_checked(s).ok_or_else(short)?;
+    let (clnc, q) = rest
+        .split_at_mut_checked(s.saturating_add(1))
+        .ok_or_else(short)?;
+    let q = q.get_mut(..sizes.n_outcomes).ok_or_else(short)?;
     for v in z.iter_mut() {
         *v = 0.0;
     }
-    for sample in 0..s {
-        let block = &mut z[(sample / LANES) * n * LANES..];
-        for k in 0..n {
-            block[k * LANES + sample % LANES] = rng.normal();
+    // Sample by sample (block `sample / LANES`, lane `sample % LANES`), its
+    // N normals at entries k·LANES + lane of the block.
+    let mut sample = 0;
+    for block in z.chunks_exact_mut(LANES.saturating_mul(n).max(1)) {
+        for lane in 0..LANES {
+            if sample >= s {
+                break;
+            }
+            for v in block.iter_mut().skip(lane).step_by(LANES) {
+                *v = rng.normal();
+            }
+            sample += 1;
         }
     }
     for v in xi.iter_mut() {
@@ -136,9 +150,10 @@ pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) {
         *v = if c > 0.0 { c * libm::log(c) } else { 0.0 };
     }
     let ny = sizes.n_outcomes as f64;
-    for (j, v) in q[..sizes.n_outcomes].iter_mut().enumerate() {
+    for (j, v) in q.iter_mut().enumerate() {
         *v = inverse_normal_cdf((2.0 * j as f64 + 1.0) / (2.0 * ny));
     }
+    Ok(())
 }
 
 struct Base<'b> {
@@ -148,17 +163,20 @@ struct Base<'b> {
     q: &'b [f64],
 }
 
-fn split_base<'b>(sizes: &EsSizes, base: &'b [f64]) -> Base<'b> {
+fn split_base<'b>(sizes: &EsSizes, base: &'b [f64]) -> Result<Base<'b>, Error> {
     let s = sizes.n_samples;
-    let (z, rest) = base.split_at(sizes.z_len());
-    let (xi, rest) = rest.split_at(s);
-    let (clnc, q) = rest.split_at(s + 1);
-    Base {
+    let short = || too_small(sizes.base_len(), base.len());
+    let (z, rest) = base.split_at_checked(sizes.z_len()).ok_or_else(short)?;
+    let (xi, rest) = rest.split_at_checked(s).ok_or_else(short)?;
+    let (clnc, q) = rest
+        .split_at_checked(s.saturating_add(1))
+        .ok_or_else(short)?;
+    Ok(Base {
         z,
         xi,
         clnc,
-        q: &q[..sizes.n_outcomes],
-    }
+        q: q.get(..sizes.n_outcomes).ok_or_else(short)?,
+    })
 }
 
 /// Entropy (nats) of the frequencies counts/S: ln S − (1/S) Σ c ln c.
@@ -179,17 +197,24 @@ pub(crate) struct Core<'s> {
     pub h0: &'s mut f64,
 }
 
-pub(crate) fn split_core<'s>(sizes: &EsSizes, core: &'s mut [f64]) -> Core<'s> {
+/// Err(BufferTooSmall) if `core` is shorter than `core_len()`.
+pub(crate) fn split_core<'s>(sizes: &EsSizes, core: &'s mut [f64]) -> Result<Core<'s>, Error> {
     let n = sizes.n_representers;
-    let (reps, rest) = core.split_at_mut(n * sizes.input_dim);
-    let (mean, rest) = rest.split_at_mut(n);
-    let (chol, rest) = rest.split_at_mut(n * n);
-    Core {
+    let provided = core.len();
+    let short = || too_small(sizes.core_len(), provided);
+    let (reps, rest) = core
+        .split_at_mut_checked(n.saturating_mul(sizes.input_dim))
+        .ok_or_else(short)?;
+    let (mean, rest) = rest.split_at_mut_checked(n).ok_or_else(short)?;
+    let (chol, rest) = rest
+        .split_at_mut_checked(n.saturating_mul(n))
+        .ok_or_else(short)?;
+    Ok(Core {
         reps,
         mean,
         chol,
-        h0: &mut rest[0],
-    }
+        h0: rest.first_mut().ok_or_else(short)?,
+    })
 }
 
 /// Writes the representers' whitened cross-covariances w(r_i) (rows of
@@ -201,7 +226,7 @@ pub(crate) fn whiten_representers<P: Posterior>(
     core: &mut [f64],
     wr: &mut [f64],
 ) -> Result<(), Error> {
-    let core = split_core(sizes, core);
+    let core = split_core(sizes, core)?;
     whiten_rows(
         posterior,
         core.reps,
@@ -233,51 +258,94 @@ pub(crate) fn prepare_core<P: Posterior>(
     work: &mut [f64],
     keep: &mut [f64],
 ) -> Result<(), Error> {
-    let (d, n, cap) = (sizes.input_dim, sizes.n_representers, sizes.capacity);
     let nobs = posterior.len();
-    let core = split_core(sizes, core);
-    let sigma = &mut work[..n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let c = posterior.prior_covariance(
-                &core.reps[i * d..(i + 1) * d],
-                &core.reps[j * d..(j + 1) * d],
-            ) - dot(&wr[i * cap..i * cap + nobs], &wr[j * cap..j * cap + nobs]);
-            sigma[i * n + j] = c;
-            sigma[j * n + i] = c;
+    let (d, n, cap, _) = check_sizes(sizes, nobs, wr)?;
+    let core = split_core(sizes, core)?;
+    let nn = n * n;
+    let provided = work.len();
+    let sigma = work.get_mut(..nn).ok_or(too_small(nn, provided))?;
+    for (i, ri) in core.reps.chunks_exact(d.max(1)).enumerate() {
+        for (j, rj) in core.reps.chunks_exact(d.max(1)).take(i + 1).enumerate() {
+            let c = posterior.prior_covariance(ri, rj)
+                - dot(row(wr, i, cap, nobs), row(wr, j, cap, nobs));
+            if let Some(v) = sigma.get_mut(i * n + j) {
+                *v = c;
+            }
+            if let Some(v) = sigma.get_mut(j * n + i) {
+                *v = c;
+            }
         }
     }
     if sigma.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
     cholesky_with_jitter(sigma, core.chol, n)?;
-    let b = split_base(sizes, base);
+    let b = split_base(sizes, base)?;
     let mut counts = [0.0; MAX_REPRESENTERS];
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let zero = [0.0; MAX_REPRESENTERS];
-    let mut kept = keep.chunks_exact_mut(LANES * n);
-    for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
-        sample_block(core.mean, core.chol, &zero[..n], zb, &mut fb, &mut az);
+    // One block of base normals or samples (N × LANES; N ≥ 1).
+    let block = (LANES * n).max(1);
+    let mut kept = keep.chunks_exact_mut(block);
+    for (zb, xb) in b.z.chunks_exact(block).zip(b.xi.chunks(LANES)) {
+        sample_block(core.mean, core.chol, head(&zero, n), zb, &mut fb, &mut az);
         if let Some(out) = kept.next() {
-            for (o, fi) in out.chunks_exact_mut(LANES).zip(&fb[..n]) {
-                o.copy_from_slice(fi);
+            for (o, fi) in out.chunks_exact_mut(LANES).zip(head(&fb, n)) {
+                for (ol, fl) in o.iter_mut().zip(fi) {
+                    *ol = *fl;
+                }
             }
         }
-        for lane in 0..xb.len() {
+        for lane in 0..xb.len().min(LANES) {
             let mut best = 0;
             let mut top = f64::NEG_INFINITY;
-            for (i, fi) in fb[..n].iter().enumerate() {
+            for (i, fi) in head(&fb, n).iter().enumerate() {
                 if fi[lane] > top {
                     top = fi[lane];
                     best = i;
                 }
             }
-            counts[best] += 1.0;
+            counts[best & (MAX_REPRESENTERS - 1)] += 1.0;
         }
     }
-    *core.h0 = entropy(&counts[..n], b.clnc, sizes.n_samples);
+    *core.h0 = entropy(head(&counts, n), b.clnc, sizes.n_samples);
     Ok(())
+}
+
+/// The sizes that [`prepare_core`] and [`value`] index by: 1 ≤ N ≤
+/// [`MAX_REPRESENTERS`], 1 ≤ d ≤ [`MAX_DIM`], at least one outcome, at most
+/// `capacity` observations and the whitened representers `wr` of N rows
+/// of stride `capacity`. Returns (d, N, capacity, N_y).
+#[inline]
+fn check_sizes(
+    sizes: &EsSizes,
+    nobs: usize,
+    wr: &[f64],
+) -> Result<(usize, usize, usize, usize), Error> {
+    let EsSizes {
+        input_dim: d,
+        capacity: cap,
+        n_representers: n,
+        n_outcomes: ny,
+        ..
+    } = *sizes;
+    if n == 0 || n > MAX_REPRESENTERS {
+        return Err(Error::InvalidConfig("n_representers"));
+    }
+    if d == 0 || d > MAX_DIM {
+        return Err(Error::InvalidConfig("input_dim"));
+    }
+    if ny == 0 {
+        return Err(Error::InvalidConfig("n_outcomes"));
+    }
+    if nobs > cap {
+        return Err(Error::CapacityExhausted);
+    }
+    if wr.len() < sizes.whitened_len() {
+        return Err(too_small(sizes.whitened_len(), wr.len()));
+    }
+    Ok((d, n, cap, ny))
 }
 
 /// Samples processed together: lane b of `f[i]` belongs to sample b of a
@@ -298,11 +366,12 @@ fn sample_block(
     az: &mut [f64; LANES],
 ) {
     let n = mean.len();
-    for (i, fi) in f[..n].iter_mut().enumerate() {
-        let mut acc = [mean[i]; LANES];
-        for (lik, zk) in l[i * n..=i * n + i].iter().zip(zb.chunks_exact(LANES)) {
-            for lane in 0..LANES {
-                acc[lane] += lik * zk[lane];
+    let rows = f.iter_mut().zip(mean).zip(l.chunks_exact(n.max(1)));
+    for (i, ((fi, &mi), li)) in rows.enumerate() {
+        let mut acc = [mi; LANES];
+        for (lik, zk) in li.iter().take(i + 1).zip(zb.chunks_exact(LANES)) {
+            for (al, zl) in acc.iter_mut().zip(zk) {
+                *al += lik * zl;
             }
         }
         *fi = acc;
@@ -315,8 +384,8 @@ fn sample_block(
 fn project(a: &[f64], zb: &[f64]) -> [f64; LANES] {
     let mut acc = [0.0; LANES];
     for (ak, zk) in a.iter().zip(zb.chunks_exact(LANES)) {
-        for lane in 0..LANES {
-            acc[lane] += ak * zk[lane];
+        for (al, zl) in acc.iter_mut().zip(zk) {
+            *al += ak * zl;
         }
     }
     acc
@@ -335,6 +404,8 @@ pub(crate) struct Query<'q> {
 /// `eval_work_len() − capacity` elements. `kept` holds the samples that
 /// [`prepare_core`] kept, or is empty: then they are regenerated
 /// (S·N²/2 multiply-adds), with the same bits.
+///
+/// Errors: sizes out of range or buffers shorter than the sizes say.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn value<P: Posterior>(
     posterior: &P,
@@ -345,67 +416,93 @@ pub(crate) fn value<P: Posterior>(
     kept: &[f64],
     query: &Query<'_>,
     work: &mut [f64],
-) -> f64 {
-    let (d, n, cap, ny) = (
-        sizes.input_dim,
-        sizes.n_representers,
-        sizes.capacity,
-        sizes.n_outcomes,
-    );
+) -> Result<f64, Error> {
     let nobs = posterior.len();
-    let (reps, rest) = core.split_at(n * d);
-    let (mean, rest) = rest.split_at(n);
-    let (chol, rest) = rest.split_at(n * n);
-    let h0 = rest[0];
-    let b = split_base(sizes, base);
+    let (d, n, cap, ny) = check_sizes(sizes, nobs, wr)?;
+    let short = || too_small(sizes.core_len(), core.len());
+    let (reps, rest) = core.split_at_checked(n * d).ok_or_else(short)?;
+    let (mean, rest) = rest.split_at_checked(n).ok_or_else(short)?;
+    let (chol, rest) = rest.split_at_checked(n * n).ok_or_else(short)?;
+    let h0 = *rest.first().ok_or_else(short)?;
+    let b = split_base(sizes, base)?;
 
-    let (a, rest) = work.split_at_mut(n);
-    let (beta, rest) = rest.split_at_mut(n);
-    let counts = &mut rest[..ny * n];
+    let provided = work.len();
+    let short = || too_small(n.saturating_mul(ny.saturating_add(2)), provided);
+    let (a, rest) = work.split_at_mut_checked(n).ok_or_else(short)?;
+    let (beta, rest) = rest.split_at_mut_checked(n).ok_or_else(short)?;
+    let counts = rest.get_mut(..ny.saturating_mul(n)).ok_or_else(short)?;
+    if query.w.len() < nobs {
+        return Err(too_small(nobs, query.w.len()));
+    }
     let v = query.var + posterior.noise_variance();
     // k = cov(f_R, f(x_q)) = k(r_i, x_q) − w(r_i)·w(x_q), four at a time
     // from normalised inputs (the same bits as one by one).
     let uq = posterior.normalise(query.x);
-    let wq = &query.w[..nobs];
-    let rep = |i: usize| posterior.normalise(&reps[i * d..(i + 1) * d]);
-    let w = |i: usize| &wr[i * cap..i * cap + nobs];
-    for q in 0..n / 4 {
-        let ur: [[f64; MAX_DIM]; 4] = core::array::from_fn(|k| rep(4 * q + k));
+    let uq = head(&uq, d);
+    let wq = head(query.w, nobs);
+    let w = |i: usize| row(wr, i, cap, nobs);
+    let mut reps4 = reps.chunks_exact((4 * d).max(1));
+    let mut a4 = a.chunks_exact_mut(4);
+    let mut beta4 = beta.chunks_exact_mut(4);
+    for (q, ((r4, a4), beta4)) in (&mut reps4).zip(&mut a4).zip(&mut beta4).enumerate() {
+        let mut rows = r4.chunks_exact(d.max(1));
+        let ur: [[f64; MAX_DIM]; 4] = core::array::from_fn(|_| {
+            rows.next()
+                .map_or([0.0; MAX_DIM], |r| posterior.normalise(r))
+        });
         let kk = posterior.prior_covariance_normalised4(
-            &uq[..d],
-            [&ur[0][..d], &ur[1][..d], &ur[2][..d], &ur[3][..d]],
+            uq,
+            [
+                head(&ur[0], d),
+                head(&ur[1], d),
+                head(&ur[2], d),
+                head(&ur[3], d),
+            ],
         );
         let ww = dots(wq, [w(4 * q), w(4 * q + 1), w(4 * q + 2), w(4 * q + 3)]);
-        for k in 0..4 {
-            a[4 * q + k] = kk[k] - ww[k];
-            beta[4 * q + k] = kk[k] - ww[k];
+        for ((ak, bk), (kk, ww)) in a4.iter_mut().zip(beta4.iter_mut()).zip(kk.iter().zip(&ww)) {
+            *ak = kk - ww;
+            *bk = kk - ww;
         }
     }
-    for i in 4 * (n / 4)..n {
-        let k = posterior.prior_covariance_normalised(&uq[..d], &rep(i)[..d]) - dot(wq, w(i));
-        a[i] = k;
-        beta[i] = k;
+    let rest = reps4.remainder().chunks_exact(d.max(1));
+    let tail = a4.into_remainder().iter_mut().zip(beta4.into_remainder());
+    for (r, (i, (ai, bi))) in rest.zip(tail.enumerate().map(|(k, t)| (4 * (n / 4) + k, t))) {
+        let k = posterior.prior_covariance_normalised(uq, head(&posterior.normalise(r), d))
+            - dot(wq, w(i));
+        *ai = k;
+        *bi = k;
     }
-    forward_solve(chol, n, a);
+    forward_solve(chol, n, a)?;
     let sv = libm::sqrt(v);
     let c = libm::sqrt((v - dot(a, a)).max(0.0));
     for bi in beta.iter_mut() {
         *bi /= sv;
     }
-    let (q_lo, q_hi) = (b.q[0], b.q[ny - 1]);
+    let (Some(&q_lo), Some(&q_hi)) = (b.q.first(), b.q.last()) else {
+        return Err(Error::InvalidConfig("n_outcomes"));
+    };
     for cnt in counts.iter_mut() {
         *cnt = 0.0;
     }
+    // The slopes in an array of MAX_REPRESENTERS (a power of two): every
+    // index below is masked by M, which changes none (all are below N) and
+    // lets the compiler drop the bounds checks.
+    const M: usize = MAX_REPRESENTERS - 1;
+    let mut slope = [0.0; MAX_REPRESENTERS];
+    for (s, &bi) in slope.iter_mut().zip(beta.iter()) {
+        *s = bi;
+    }
     // Lines by ascending slope (ties by index), for the envelopes below.
     let mut order = [0usize; MAX_REPRESENTERS];
-    for (i, o) in order[..n].iter_mut().enumerate() {
+    for (i, o) in head_mut(&mut order, n).iter_mut().enumerate() {
         *o = i;
     }
-    for i in 1..n {
+    for i in 1..n.min(MAX_REPRESENTERS) {
         let mut j = i;
         // Bound: j ≤ i < N ≤ MAX_REPRESENTERS and falls by one per step.
-        while j > 0 && beta[order[j - 1]] > beta[order[j]] {
-            order.swap(j - 1, j);
+        while j > 0 && slope[order[j - 1] & M] > slope[order[j] & M] {
+            (order[j - 1], order[j]) = (order[j], order[j - 1]);
             j -= 1;
         }
     }
@@ -417,11 +514,15 @@ pub(crate) fn value<P: Posterior>(
     let mut hi = [0.0; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
-    let mut kept = kept.chunks_exact(LANES * n);
-    for (zb, xb) in b.z.chunks_exact(LANES * n).zip(b.xi.chunks(LANES)) {
+    // One block of base normals or samples (N × LANES; N ≥ 1).
+    let block = (LANES * n).max(1);
+    let mut kept = kept.chunks_exact(block);
+    for (zb, xb) in b.z.chunks_exact(block).zip(b.xi.chunks(LANES)) {
         if let Some(fk) = kept.next() {
-            for (fi, k) in fb[..n].iter_mut().zip(fk.chunks_exact(LANES)) {
-                fi.copy_from_slice(k);
+            for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(fk.chunks_exact(LANES)) {
+                for (fl, kl) in fi.iter_mut().zip(k) {
+                    *fl = *kl;
+                }
             }
             az = project(a, zb);
         } else {
@@ -429,14 +530,14 @@ pub(crate) fn value<P: Posterior>(
         }
         // Standardised deviation of each sample's observation from μ_q.
         let mut e = [0.0; LANES];
-        for (lane, &xi) in xb.iter().enumerate() {
-            e[lane] = (az[lane] + c * xi) * inv_sv;
+        for ((el, &xi), &azl) in e.iter_mut().zip(xb).zip(&az) {
+            *el = (azl + c * xi) * inv_sv;
         }
         // Lines on top at both ends of the outcome range, all lanes at once
         // (branch-free, so the loop vectorises); indices kept as f64.
         let mut top = [[f64::NEG_INFINITY; LANES]; 2];
         let mut arg = [[0.0; LANES]; 2];
-        for (i, (fi, &bi)) in fb[..n].iter().zip(beta.iter()).enumerate() {
+        for (i, (fi, &bi)) in head(&fb, n).iter().zip(beta.iter()).enumerate() {
             for end in 0..2 {
                 let q = if end == 0 { q_lo } else { q_hi };
                 for lane in 0..LANES {
@@ -447,21 +548,25 @@ pub(crate) fn value<P: Posterior>(
                 }
             }
         }
-        for lane in 0..xb.len() {
+        for lane in 0..xb.len().min(LANES) {
             let (i_lo, i_hi) = (arg[0][lane] as usize, arg[1][lane] as usize);
             if i_lo == i_hi {
                 // The upper envelope's slope never decreases, so one line
                 // on top at both ends is on top throughout.
-                whole[i_lo] += 1.0;
+                whole[i_lo & M] += 1.0;
                 continue;
             }
             let (t_lo, t_hi) = (q_lo - e[lane], q_hi - e[lane]);
             let mut bound = f64::NEG_INFINITY;
-            for i in 0..n {
-                let fi = fb[i][lane];
-                let (l, h) = (fi + beta[i] * t_lo, fi + beta[i] * t_hi);
-                lo[i] = l;
-                hi[i] = h;
+            let lines = head(&fb, n)
+                .iter()
+                .zip(&slope)
+                .zip(lo.iter_mut().zip(hi.iter_mut()));
+            for ((fi, &si), (lo_i, hi_i)) in lines {
+                let fi = fi[lane];
+                let (l, h) = (fi + si * t_lo, fi + si * t_hi);
+                *lo_i = l;
+                *hi_i = h;
                 let low = if l < h { l } else { h };
                 bound = if low > bound { low } else { bound };
             }
@@ -470,24 +575,28 @@ pub(crate) fn value<P: Posterior>(
             // the next one overtakes its predecessor no later than it does.
             let mut hull = [0usize; MAX_REPRESENTERS];
             let mut h = 0;
-            for &i in &order[..n] {
+            for &i in head(&order, n) {
+                let i = i & M;
                 let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
                 if high < bound {
                     continue;
                 }
-                let (fi, bi) = (fb[i][lane], beta[i]);
-                if h > 0 && beta[hull[h - 1]] == bi {
-                    // Equal slopes: the higher line (the earlier on a tie) wins.
-                    if fi > fb[hull[h - 1]][lane] {
-                        h -= 1;
-                    } else {
-                        continue;
+                let (fi, bi) = (fb[i][lane], slope[i]);
+                if h > 0 {
+                    let last = hull[(h - 1) & M] & M;
+                    if slope[last] == bi {
+                        // Equal slopes: the higher line (the earlier on a tie) wins.
+                        if fi > fb[last][lane] {
+                            h -= 1;
+                        } else {
+                            continue;
+                        }
                     }
                 }
                 // Bound: each step pops a line, and at most N were pushed.
                 while h >= 2 {
-                    let (a, b) = (hull[h - 2], hull[h - 1]);
-                    let (fa, ba, fb_, bb) = (fb[a][lane], beta[a], fb[b][lane], beta[b]);
+                    let (a, b) = (hull[(h - 2) & M] & M, hull[(h - 1) & M] & M);
+                    let (fa, ba, fb_, bb) = (fb[a][lane], slope[a], fb[b][lane], slope[b]);
                     // i overtakes a at or before b does (slopes ascend).
                     if (fa - fi) * (bb - ba) <= (fa - fb_) * (bi - ba) {
                         h -= 1;
@@ -495,36 +604,38 @@ pub(crate) fn value<P: Posterior>(
                         break;
                     }
                 }
-                hull[h & (MAX_REPRESENTERS - 1)] = i;
+                hull[h & M] = i;
                 h += 1;
             }
             // Walk the outcomes, which ascend in t, along the envelope.
             let mut at = 0;
-            for (j, &qj) in b.q.iter().enumerate() {
+            for (&qj, counts_j) in b.q.iter().zip(counts.chunks_exact_mut(n.max(1))) {
                 let t = qj - e[lane];
                 // Bound: `at` only rises, below h ≤ N over all outcomes.
                 while at + 1 < h {
-                    let (cur, next) = (hull[at], hull[at + 1]);
-                    if fb[next][lane] + beta[next] * t >= fb[cur][lane] + beta[cur] * t {
+                    let (cur, next) = (hull[at & M] & M, hull[(at + 1) & M] & M);
+                    if fb[next][lane] + slope[next] * t >= fb[cur][lane] + slope[cur] * t {
                         at += 1;
                     } else {
                         break;
                     }
                 }
-                counts[j * n + hull[at]] += 1.0;
+                if let Some(cnt) = counts_j.get_mut(hull[at & M]) {
+                    *cnt += 1.0;
+                }
             }
         }
     }
-    for j in 0..ny {
-        for (cnt, w) in counts[j * n..(j + 1) * n].iter_mut().zip(&whole[..n]) {
+    for counts_j in counts.chunks_exact_mut(n.max(1)) {
+        for (cnt, w) in counts_j.iter_mut().zip(head(&whole, n)) {
             *cnt += w;
         }
     }
     let mut h = 0.0;
-    for j in 0..ny {
-        h += entropy(&counts[j * n..(j + 1) * n], b.clnc, sizes.n_samples);
+    for counts_j in counts.chunks_exact(n.max(1)) {
+        h += entropy(counts_j, b.clnc, sizes.n_samples);
     }
-    h0 - h / ny as f64
+    Ok(h0 - h / ny as f64)
 }
 
 #[cfg(test)]
@@ -553,7 +664,7 @@ mod tests {
 
     fn prepared(gp: &DenseGp, sz: &EsSizes, reps: &[Vec<f64>], seed: u64) -> Prepared {
         let mut base = std::vec![0.0; sz.base_len()];
-        fill_base(sz, &mut Rng::new(seed, 0), &mut base);
+        fill_base(sz, &mut Rng::new(seed, 0), &mut base).unwrap();
         let mut core = std::vec![0.0; sz.core_len()];
         for (i, r) in reps.iter().enumerate() {
             core[2 * i..2 * i + 2].copy_from_slice(r);
@@ -570,7 +681,7 @@ mod tests {
         let (_, var) = mean_variance(gp, x, &mut w).unwrap();
         let mut work = std::vec![0.0; sz.eval_work_len()];
         let q = Query { x, w: &w, var };
-        value(gp, sz, &p.base, &p.core, &p.wr, &[], &q, &mut work)
+        value(gp, sz, &p.base, &p.core, &p.wr, &[], &q, &mut work).unwrap()
     }
 
     /// Entropy of p_max under the dense joint posterior of `gp` at `reps`,
@@ -646,7 +757,7 @@ mod tests {
             let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
             let q = Query { x: &x, w: &w, var };
             let mut work = std::vec![0.0; sz.eval_work_len()];
-            let with = value(&gp, &sz, &p.base, &core, &p.wr, &kept, &q, &mut work);
+            let with = value(&gp, &sz, &p.base, &core, &p.wr, &kept, &q, &mut work).unwrap();
             let without = es_at(&gp, &sz, &p, &x);
             assert!(with > 0.0);
             assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");
@@ -671,7 +782,7 @@ mod tests {
         let sz = sizes(n, 3000, 10);
         let p = prepared(&gp, &sz, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
-        let bs = split_base(&sz, &p.base);
+        let bs = split_base(&sz, &p.base).unwrap();
         let xi = bs.xi;
         // Sample-major copy of the blocked base normals.
         let z: Vec<f64> = (0..s)
@@ -734,8 +845,8 @@ mod tests {
     fn midpoint_grid_and_entropy_table_are_filled() {
         let sz = sizes(3, 50, 1);
         let mut base = std::vec![0.0; sz.base_len()];
-        fill_base(&sz, &mut Rng::new(0, 0), &mut base);
-        let b = split_base(&sz, &base);
+        fill_base(&sz, &mut Rng::new(0, 0), &mut base).unwrap();
+        let b = split_base(&sz, &base).unwrap();
         assert!((b.q[0] + 1.6449).abs() < 1e-4 && (b.q[9] - 1.6449).abs() < 1e-4);
         assert_eq!(b.clnc[1], 0.0);
         assert!((b.clnc[50] - 50.0 * 50f64.ln()).abs() < 1e-12);

@@ -7,24 +7,75 @@ use crate::linalg::JitterLadder;
 
 pub(crate) use crate::linalg::dot;
 
+/// Entries `i·stride ..` of `m`, at most `len` of them: row i of a
+/// row-major matrix of row stride `stride`, bit for bit
+/// `&m[i * stride..i * stride + len]` when that is in bounds, and shorter
+/// (empty past the end) otherwise, so that it never panics.
+#[inline]
+pub(crate) fn row(m: &[f64], i: usize, stride: usize, len: usize) -> &[f64] {
+    let r = m.get(i.saturating_mul(stride)..).unwrap_or(&[]);
+    r.get(..len).unwrap_or(r)
+}
+
+/// The first `len` entries of `s` (all of them if it is shorter).
+#[inline]
+pub(crate) fn head<T>(s: &[T], len: usize) -> &[T] {
+    s.get(..len).unwrap_or(s)
+}
+
+/// The first `len` entries of `s` (all of them if it is shorter).
+#[inline]
+pub(crate) fn head_mut<T>(s: &mut [T], len: usize) -> &mut [T] {
+    let len = len.min(s.len());
+    s.split_at_mut_checked(len).map_or(&mut [], |(h, _)| h)
+}
+
+/// Err(BufferTooSmall) of a slice of `provided` elements where `required`
+/// are needed.
+pub(crate) fn too_small(required: usize, provided: usize) -> Error {
+    Error::BufferTooSmall { required, provided }
+}
+
 /// In-place Cholesky factorisation A = L Lᵀ of the n × n matrix in `a`
 /// (lower triangle read, L written there, upper triangle zeroed).
 /// Err(NotPositiveDefinite) if a pivot is not positive and finite; `a` is
-/// then partly overwritten (callers keep the original).
+/// then partly overwritten (callers keep the original). Err(BufferTooSmall)
+/// if `a` holds fewer than n² entries.
 pub(crate) fn cholesky(a: &mut [f64], n: usize) -> Result<(), Error> {
+    let nn = n.saturating_mul(n);
+    let provided = a.len();
+    let Some(a) = a.get_mut(..nn) else {
+        return Err(too_small(nn, provided));
+    };
     for i in 0..n {
-        for j in 0..=i {
-            let s = a[i * n + j] - dot(&a[i * n..i * n + j], &a[j * n..j * n + j]);
-            if i == j {
-                if !(s > 0.0 && s.is_finite()) {
-                    return Err(Error::NotPositiveDefinite);
-                }
-                a[i * n + i] = libm::sqrt(s);
-            } else {
-                a[i * n + j] = s / a[j * n + j];
-            }
+        // Rows 0..i (done, L) and row i: its first i entries (off), then
+        // the diagonal and the entries above it.
+        let Some((done, rest)) = a.split_at_mut_checked(i * n) else {
+            return Err(too_small(nn, provided));
+        };
+        let Some((off, tail)) = rest.get_mut(..n).and_then(|r| r.split_at_mut_checked(i)) else {
+            return Err(too_small(nn, provided));
+        };
+        for (j, lj) in done.chunks_exact(n.max(1)).enumerate() {
+            let (Some((prev, cur)), Some((lj_head, lj_rest))) =
+                (off.split_at_mut_checked(j), lj.split_at_checked(j))
+            else {
+                return Err(too_small(nn, provided));
+            };
+            let (Some(aij), Some(&ljj)) = (cur.first_mut(), lj_rest.first()) else {
+                return Err(too_small(nn, provided));
+            };
+            *aij = (*aij - dot(prev, lj_head)) / ljj;
         }
-        for v in &mut a[i * n + i + 1..(i + 1) * n] {
+        let Some((aii, upper)) = tail.split_first_mut() else {
+            return Err(too_small(nn, provided));
+        };
+        let s = *aii - dot(off, off);
+        if !(s > 0.0 && s.is_finite()) {
+            return Err(Error::NotPositiveDefinite);
+        }
+        *aii = libm::sqrt(s);
+        for v in upper {
             *v = 0.0;
         }
     }
@@ -38,17 +89,25 @@ pub(crate) fn cholesky(a: &mut [f64], n: usize) -> Result<(), Error> {
 /// §A.4); the ceiling is 1.5e-2 d̄ so that rounding in 1e-10 · 100⁴ d̄ cannot
 /// drop the fifth rung. For a d̄ so small that 1e-10 d̄ underflows the one
 /// rung is 1e-300.
-/// Returns the jitter used; `a` is left unchanged.
+/// Returns the jitter used; `a` is left unchanged. Err(BufferTooSmall) if
+/// `a` or `l` holds fewer than n² entries.
 pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result<f64, Error> {
-    let mean_diag = (0..n).map(|i| a[i * n + i]).sum::<f64>() / n.max(1) as f64;
+    let nn = n.saturating_mul(n);
+    let provided = a.len().min(l.len());
+    let (Some(a), Some(l)) = (a.get(..nn), l.get_mut(..nn)) else {
+        return Err(too_small(nn, provided));
+    };
+    // The diagonal: every (n + 1)-th entry from the first.
+    let step = n.saturating_add(1).max(1);
+    let mean_diag = a.iter().step_by(step).take(n).sum::<f64>() / n.max(1) as f64;
     if !(mean_diag > 0.0 && mean_diag.is_finite()) {
         return Err(Error::NotPositiveDefinite);
     }
     let ladder = JitterLadder::relative(mean_diag, 1e-10, 1.5e-2, 100.0, 5);
     let ((), jitter) = ladder.climb(|jitter| {
-        l[..n * n].copy_from_slice(&a[..n * n]);
-        for i in 0..n {
-            l[i * n + i] += jitter;
+        l.copy_from_slice(a);
+        for v in l.iter_mut().step_by(step).take(n) {
+            *v += jitter;
         }
         cholesky(l, n)
     })?;
@@ -56,11 +115,26 @@ pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result
 }
 
 /// Solves L x = b in place for the lower-triangular n × n `l`.
-pub(crate) fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) {
-    for i in 0..n {
-        let (done, rest) = b.split_at_mut(i);
-        rest[0] = (rest[0] - dot(&l[i * n..i * n + i], done)) / l[i * n + i];
+/// Err(BufferTooSmall) if `l` holds fewer than n² or `b` fewer than n
+/// entries.
+pub(crate) fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
+    let nn = n.saturating_mul(n);
+    if l.len() < nn || b.len() < n {
+        return Err(too_small(nn, l.len().min(b.len())));
     }
+    for (i, li) in l.chunks_exact(n.max(1)).take(n).enumerate() {
+        let (Some((done, rest)), Some((lii, li_head))) = (
+            b.split_at_mut_checked(i),
+            li.get(..=i).and_then(|r| r.split_last()),
+        ) else {
+            return Err(too_small(nn, l.len().min(b.len())));
+        };
+        let Some(bi) = rest.first_mut() else {
+            return Err(too_small(nn, l.len().min(b.len())));
+        };
+        *bi = (*bi - dot(li_head, done)) / lii;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -102,7 +176,7 @@ mod tests {
         }
         let rhs: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
         let mut x = rhs.clone();
-        forward_solve(&l, n, &mut x);
+        forward_solve(&l, n, &mut x).unwrap();
         for i in 0..n {
             let lx: f64 = (0..n).map(|k| l[i * n + k] * x[k]).sum();
             assert!((lx - rhs[i]).abs() < 1e-12);

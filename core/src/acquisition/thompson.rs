@@ -28,10 +28,11 @@
 //! representer takes its best point not yet chosen, so the N_θ
 //! representers are distinct (their joint covariance stays regular).
 
+use super::linalg::{head, row, too_small};
 use crate::linalg::{dot, dots};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
-use crate::{Error, Posterior};
+use crate::{Error, MAX_DIM, Posterior};
 
 /// Pivoted Cholesky stops once every residual variance is below this share
 /// of the largest posterior variance over the trial points.
@@ -105,7 +106,7 @@ pub fn representers<P: Posterior>(
     let ds = config.context_dim;
     let m = config.n_trial_points;
     let n = posterior.len();
-    if posterior.input_dim() != d || context.len() != ds || ds > d {
+    if posterior.input_dim() != d || context.len() != ds || ds > d || d == 0 || d > MAX_DIM {
         return Err(Error::DimensionMismatch {
             expected: d,
             found: posterior.input_dim(),
@@ -130,12 +131,14 @@ pub fn representers<P: Posterior>(
             provided: work.len().min(out.len()),
         });
     }
-    let mut parts = split_work(config, n, work);
-    for t in 0..m {
-        let x = &mut parts.xt[t * d..(t + 1) * d];
-        x[..ds].copy_from_slice(context);
-        for (k, v) in x[ds..].iter_mut().enumerate() {
-            *v = rng.uniform_in(param_lower[k], param_upper[k]);
+    let mut parts = split_work(config, n, work)?;
+    for x in parts.xt.chunks_exact_mut(d.max(1)).take(m) {
+        let (xc, xp) = x.split_at_mut(ds.min(x.len()));
+        for (v, c) in xc.iter_mut().zip(context) {
+            *v = *c;
+        }
+        for (v, (&lo, &hi)) in xp.iter_mut().zip(param_lower.iter().zip(param_upper)) {
+            *v = rng.uniform_in(lo, hi);
         }
     }
     let (rank, relative_residual) = factorise(posterior, config, &mut parts)?;
@@ -161,20 +164,32 @@ pub(crate) struct Parts<'w> {
     pub z: &'w mut [f64],
 }
 
-pub(crate) fn split_work<'w>(config: &ThompsonConfig, n: usize, work: &'w mut [f64]) -> Parts<'w> {
+/// Err(BufferTooSmall) if `work` is shorter than the parts.
+pub(crate) fn split_work<'w>(
+    config: &ThompsonConfig,
+    n: usize,
+    work: &'w mut [f64],
+) -> Result<Parts<'w>, Error> {
     let (m, d, rmax) = (
         config.n_trial_points,
         config.input_dim,
         config.max_rank.min(config.n_trial_points),
     );
-    let (xt, rest) = work.split_at_mut(m * d);
-    let (ut, rest) = rest.split_at_mut(m * d);
-    let (wt, rest) = rest.split_at_mut(m * n);
-    let (mu, rest) = rest.split_at_mut(m);
-    let (resid, rest) = rest.split_at_mut(m);
-    let (chosen, rest) = rest.split_at_mut(m);
-    let (g, rest) = rest.split_at_mut(m * rmax);
-    Parts {
+    let provided = work.len();
+    let short = || too_small(config.work_len(), provided);
+    let md = m.saturating_mul(d);
+    let (xt, rest) = work.split_at_mut_checked(md).ok_or_else(short)?;
+    let (ut, rest) = rest.split_at_mut_checked(md).ok_or_else(short)?;
+    let (wt, rest) = rest
+        .split_at_mut_checked(m.saturating_mul(n))
+        .ok_or_else(short)?;
+    let (mu, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
+    let (resid, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
+    let (chosen, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
+    let (g, rest) = rest
+        .split_at_mut_checked(m.saturating_mul(rmax))
+        .ok_or_else(short)?;
+    Ok(Parts {
         xt,
         ut,
         wt,
@@ -182,8 +197,8 @@ pub(crate) fn split_work<'w>(config: &ThompsonConfig, n: usize, work: &'w mut [f
         resid,
         chosen,
         g,
-        z: &mut rest[..rmax.max(1)],
-    }
+        z: rest.get_mut(..rmax.max(1)).ok_or_else(short)?,
+    })
 }
 
 /// Whitens the trial points in `parts.xt` and factorises their posterior
@@ -197,6 +212,9 @@ pub(crate) fn factorise<P: Posterior>(
 ) -> Result<(usize, f64), Error> {
     let (m, d, n) = (config.n_trial_points, config.input_dim, posterior.len());
     let rmax = config.max_rank.min(m);
+    if d == 0 || d > MAX_DIM {
+        return Err(Error::InvalidConfig("input_dim"));
+    }
     let Parts {
         xt,
         ut,
@@ -206,19 +224,27 @@ pub(crate) fn factorise<P: Posterior>(
         g,
         ..
     } = parts;
-    for (x, u) in xt.chunks_exact(d).zip(ut.chunks_exact_mut(d)).take(m) {
-        u.copy_from_slice(&posterior.normalise(x)[..d]);
+    for (x, u) in xt
+        .chunks_exact(d.max(1))
+        .zip(ut.chunks_exact_mut(d.max(1)))
+        .take(m)
+    {
+        for (ui, vi) in u.iter_mut().zip(head(&posterior.normalise(x), d)) {
+            *ui = *vi;
+        }
     }
     whiten_rows(posterior, xt, d, wt, n, mu)?;
     let mut largest: f64 = 0.0;
-    for t in 0..m {
-        let w = &wt[t * n..(t + 1) * n];
-        let u = &ut[t * d..(t + 1) * d];
-        resid[t] = (posterior.prior_covariance_normalised(u, u) - dot(w, w)).max(0.0);
-        if !(mu[t].is_finite() && resid[t].is_finite()) {
+    let trials = ut
+        .chunks_exact(d.max(1))
+        .zip(mu.iter().zip(resid.iter_mut()));
+    for (t, (u, (mu_t, resid_t))) in trials.enumerate().take(m) {
+        let w = row(wt, t, n, n);
+        *resid_t = (posterior.prior_covariance_normalised(u, u) - dot(w, w)).max(0.0);
+        if !(mu_t.is_finite() && resid_t.is_finite()) {
             return Err(Error::NumericalFailure);
         }
-        largest = largest.max(resid[t]);
+        largest = largest.max(*resid_t);
     }
     // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
     let tol = RELATIVE_TOLERANCE * largest;
@@ -232,7 +258,7 @@ pub(crate) fn factorise<P: Posterior>(
         let mut np = 0;
         // Bound: np rises by one per step up to want ≤ BATCH.
         while np < want {
-            let (p, dp) = argmax_excluding(resid, &piv[..np]);
+            let (p, dp) = argmax_excluding(resid, head(&piv, np));
             if dp <= tol {
                 break;
             }
@@ -248,66 +274,73 @@ pub(crate) fn factorise<P: Posterior>(
         // (relaxed greedy pivoting: a batch of near-duplicates cannot fill
         // the rank), so the full columns are computed only for members.
         let res = |g: &[f64], i: usize, p: usize| {
-            posterior.prior_covariance_normalised(&ut[i * d..(i + 1) * d], &ut[p * d..(p + 1) * d])
-                - dot(&wt[i * n..(i + 1) * n], &wt[p * n..(p + 1) * n])
-                - dot(&g[i * rmax..i * rmax + rank], &g[p * rmax..p * rmax + rank])
+            posterior.prior_covariance_normalised(row(ut, i, d, d), row(ut, p, d, d))
+                - dot(row(wt, i, n, n), row(wt, p, n, n))
+                - dot(row(g, i, rmax, rank), row(g, p, rmax, rank))
         };
-        let top = resid[piv[0]];
+        // The candidates are entries of `resid` (argmax_excluding).
+        let Some(&top) = resid.get(piv[0]) else {
+            return Err(Error::NumericalFailure);
+        };
         let mut small = [[0.0; BATCH]; BATCH];
+        // The members' trial points (the candidates that join).
         let mut members = [0usize; BATCH];
         let mut nm = 0;
-        for j in 0..np {
+        for &pj in head(&piv, np) {
             let mut row = [0.0; BATCH];
-            for a in 0..nm {
-                let mut v = res(g, piv[j], piv[members[a]]);
-                for b in 0..a {
-                    v -= row[b] * small[a][b];
+            for (a, (sa, &pa)) in small.iter().zip(&members).take(nm).enumerate() {
+                let mut v = res(g, pj, pa);
+                for (rb, sab) in row.iter().zip(sa).take(a) {
+                    v -= rb * sab;
                 }
-                row[a] = v / small[a][a];
+                if let (Some(ra), Some(&saa)) = (row.get_mut(a), sa.get(a)) {
+                    *ra = v / saa;
+                }
             }
-            let dj = res(g, piv[j], piv[j]) - row[..nm].iter().map(|v| v * v).sum::<f64>();
+            let dj = res(g, pj, pj) - row.iter().take(nm).map(|v| v * v).sum::<f64>();
             if dj > tol && dj >= 0.5 * top {
-                row[nm] = libm::sqrt(dj);
-                small[nm] = row;
-                members[nm] = j;
-                nm += 1;
+                // nm ≤ the candidates before this one < BATCH.
+                if let (Some(r), Some(s), Some(mem)) =
+                    (row.get_mut(nm), small.get_mut(nm), members.get_mut(nm))
+                {
+                    *r = libm::sqrt(dj);
+                    *s = row;
+                    *mem = pj;
+                    nm += 1;
+                }
             }
         }
         // The members' columns in one pass over the trial points' rows.
         let start = rank;
-        let mut cols = [0usize; BATCH];
-        for (c, &a) in cols.iter_mut().zip(&members[..nm]) {
-            *c = piv[a];
-        }
-        for i in 0..m {
+        let cols = head(&members, nm);
+        for (i, resid_i) in resid.iter_mut().enumerate().take(m) {
             let mut r = [0.0; BATCH];
-            residual_covariances(
-                posterior,
-                ut,
-                wt,
-                g,
-                (d, n, rmax, rank),
-                i,
-                &cols[..nm],
-                &mut r,
-            );
+            residual_covariances(posterior, ut, wt, g, (d, n, rmax, rank), i, cols, &mut r);
             let mut gi = [0.0; BATCH];
-            for a in 0..nm {
-                let mut v = r[a];
-                for b in 0..a {
-                    v -= gi[b] * small[a][b];
+            for (a, (sa, &ra)) in small.iter().zip(&r).take(cols.len()).enumerate() {
+                let mut v = ra;
+                for (gb, sab) in gi.iter().zip(sa).take(a) {
+                    v -= gb * sab;
                 }
-                gi[a] = v / small[a][a];
+                if let (Some(ga), Some(&saa)) = (gi.get_mut(a), sa.get(a)) {
+                    *ga = v / saa;
+                }
             }
-            for a in 0..nm {
-                g[i * rmax + start + a] = gi[a];
-                resid[i] = (resid[i] - gi[a] * gi[a]).max(0.0);
+            let gi_row = g
+                .get_mut(i.saturating_mul(rmax)..)
+                .and_then(|r| r.get_mut(start..))
+                .unwrap_or(&mut []);
+            for (slot, &ga) in gi_row.iter_mut().zip(&gi).take(cols.len()) {
+                *slot = ga;
+                *resid_i = (*resid_i - ga * ga).max(0.0);
             }
         }
-        for &j in &members[..nm] {
-            resid[piv[j]] = 0.0;
+        for &p in cols {
+            if let Some(r) = resid.get_mut(p) {
+                *r = 0.0;
+            }
         }
-        rank += nm;
+        rank += cols.len();
         if rank == start {
             break;
         }
@@ -339,17 +372,20 @@ fn residual_covariances<P: Posterior>(
     out: &mut [f64],
 ) {
     let (d, n, rmax, rank) = dims;
-    let u = |t: usize| &ut[t * d..(t + 1) * d];
-    let w = |t: usize| &wt[t * n..(t + 1) * n];
-    let gr = |t: usize| &g[t * rmax..t * rmax + rank];
+    let u = |t: usize| row(ut, t, d, d);
+    let w = |t: usize| row(wt, t, n, n);
+    let gr = |t: usize| row(g, t, rmax, rank);
     let mut quads = cols.chunks_exact(4);
     let mut outs = out.chunks_exact_mut(4);
     for (p, o) in (&mut quads).zip(&mut outs) {
-        let ww = dots(w(i), [w(p[0]), w(p[1]), w(p[2]), w(p[3])]);
-        let gg = dots(gr(i), [gr(p[0]), gr(p[1]), gr(p[2]), gr(p[3])]);
-        let kk = posterior.prior_covariance_normalised4(u(i), [u(p[0]), u(p[1]), u(p[2]), u(p[3])]);
-        for k in 0..4 {
-            o[k] = kk[k] - ww[k] - gg[k];
+        let &[p0, p1, p2, p3] = p else {
+            continue;
+        };
+        let ww = dots(w(i), [w(p0), w(p1), w(p2), w(p3)]);
+        let gg = dots(gr(i), [gr(p0), gr(p1), gr(p2), gr(p3)]);
+        let kk = posterior.prior_covariance_normalised4(u(i), [u(p0), u(p1), u(p2), u(p3)]);
+        for (ok, ((kk, ww), gg)) in o.iter_mut().zip(kk.iter().zip(&ww).zip(&gg)) {
+            *ok = kk - ww - gg;
         }
     }
     let rest = quads.remainder();
@@ -369,8 +405,9 @@ fn residual_covariances<P: Posterior>(
         ),
         _ => ([0.0; 3], [0.0; 3]),
     };
-    for (k, (&p, o)) in rest.iter().zip(&mut out[done..]).enumerate() {
-        *o = posterior.prior_covariance_normalised(u(i), u(p)) - ww[k] - gg[k];
+    let tail = rest.iter().zip(out.iter_mut().skip(done));
+    for ((&p, o), (ww, gg)) in tail.zip(ww.iter().zip(&gg)) {
+        *o = posterior.prior_covariance_normalised(u(i), u(p)) - ww - gg;
     }
 }
 
@@ -394,41 +431,47 @@ pub(crate) fn draw(
         z,
         ..
     } = parts;
+    let draws = config.n_draws;
+    if d == 0 || out.len() < draws.saturating_mul(d) {
+        return Err(too_small(draws.saturating_mul(d), out.len()));
+    }
+    let provided = z.len();
+    let z = z.get_mut(..rank).ok_or(too_small(rank, provided))?;
     for c in chosen.iter_mut() {
         *c = 0.0;
     }
-    for r in 0..config.n_draws {
-        for v in z[..rank].iter_mut() {
+    for out_r in out.chunks_exact_mut(d.max(1)).take(draws) {
+        for v in z.iter_mut() {
             *v = rng.normal();
         }
+        let z: &[f64] = z;
         let mut best = (0usize, f64::NEG_INFINITY);
-        let gr = |t: usize| &g[t * rmax..t * rmax + rank];
+        let gr = |t: usize| row(g, t, rmax, rank);
         // G z four rows per pass over z; the normals still in row order.
         let mut gz = [0.0; 4];
-        for t in 0..m {
+        let trials = mu.iter().zip(resid.iter()).zip(chosen.iter());
+        for (t, ((&mu_t, &resid_t), &chosen_t)) in trials.enumerate().take(m) {
             if t % 4 == 0 {
                 gz = if t + 4 <= m {
-                    dots(&z[..rank], [gr(t), gr(t + 1), gr(t + 2), gr(t + 3)])
+                    dots(z, [gr(t), gr(t + 1), gr(t + 2), gr(t + 3)])
                 } else {
-                    core::array::from_fn(|k| {
-                        if t + k < m {
-                            dot(gr(t + k), &z[..rank])
-                        } else {
-                            0.0
-                        }
-                    })
+                    core::array::from_fn(|k| if t + k < m { dot(gr(t + k), z) } else { 0.0 })
                 };
             }
-            let f = mu[t] + gz[t % 4] + libm::sqrt(resid[t]) * rng.normal();
-            if chosen[t] == 0.0 && f > best.1 {
+            let f = mu_t + gz[t % 4] + libm::sqrt(resid_t) * rng.normal();
+            if chosen_t == 0.0 && f > best.1 {
                 best = (t, f);
             }
         }
         if !best.1.is_finite() {
             return Err(Error::NumericalFailure);
         }
-        chosen[best.0] = 1.0;
-        out[r * d..(r + 1) * d].copy_from_slice(&xt[best.0 * d..(best.0 + 1) * d]);
+        if let Some(c) = chosen.get_mut(best.0) {
+            *c = 1.0;
+        }
+        for (o, x) in out_r.iter_mut().zip(row(xt, best.0, d, d)) {
+            *o = *x;
+        }
     }
     Ok(())
 }
@@ -482,7 +525,7 @@ mod tests {
         let (gp, pts) = setup(m);
         let cfg = config(m, m, gp.x.len());
         let mut work = std::vec![0.0; cfg.work_len()];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work);
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
         fill(&mut parts, &pts);
         let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
         assert!(rank < m, "smooth kernel: rank {rank} should be below {m}");
@@ -513,7 +556,7 @@ mod tests {
         let (gp, pts) = setup(m);
         let cfg = config(m, 3, gp.x.len());
         let mut work = std::vec![0.0; cfg.work_len()];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work);
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
         fill(&mut parts, &pts);
         let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
         assert_eq!(rank, 3);
@@ -534,11 +577,11 @@ mod tests {
         let mut counts = std::vec![0.0; m];
         let mut rng = Rng::new(11, 0);
         let mut out = [0.0; 2];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work);
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
         fill(&mut parts, pts);
         let (rank, _) = factorise(gp, &cfg, &mut parts).unwrap();
         for _ in 0..draws {
-            let parts = split_work(&cfg, gp.x.len(), &mut work);
+            let parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
             draw(&cfg, parts, rank, &mut rng, &mut out).unwrap();
             let t = pts.iter().position(|p| p[1] == out[1]).unwrap();
             counts[t] += 1.0 / draws as f64;

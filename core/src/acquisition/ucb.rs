@@ -13,7 +13,11 @@ pub fn mean_variance<P: Posterior>(
 ) -> Result<(f64, f64), Error> {
     let mean = posterior.whiten(x, w)?;
     let n = posterior.len();
-    let ww = super::linalg::dot(&w[..n], &w[..n]);
+    let w = w.get(..n).ok_or(Error::BufferTooSmall {
+        required: n,
+        provided: w.len(),
+    })?;
+    let ww = super::linalg::dot(w, w);
     let var = (posterior.prior_covariance(x, x) - ww).max(0.0);
     Ok((mean, var))
 }
