@@ -2,6 +2,7 @@
 //! `Model.posterior`): an acquisition only sees this trait, never the GP's
 //! storage, so it can be tested against a dense reference model.
 
+use crate::acquisition::linalg::{rows, rows_mut};
 use crate::{Error, MAX_DIM};
 
 /// The posterior of a Gaussian process over inputs x = (context, parameters).
@@ -90,18 +91,18 @@ pub(crate) fn whiten_rows<P: Posterior + ?Sized>(
 ) -> Result<(), Error> {
     let d = d.max(1);
     if stride == 0 {
-        for (x, m) in xs.chunks_exact(d.max(1)).zip(means.iter_mut()) {
+        for (x, m) in rows(xs, d).zip(means.iter_mut()) {
             *m = posterior.whiten(x, &mut [])?;
         }
         return Ok(());
     }
-    let mut points = xs.chunks_exact((4 * d).max(1));
-    let mut rows = ws.chunks_exact_mut((4 * stride).max(1));
-    let mut fours = means.chunks_exact_mut(4);
-    for ((x, w), m) in (&mut points).zip(&mut rows).zip(&mut fours) {
+    let mut points = rows(xs, 4 * d);
+    let mut quads = rows_mut(ws, 4 * stride);
+    let mut fours = rows_mut(means, 4);
+    for ((x, w), m) in (&mut points).zip(&mut quads).zip(&mut fours) {
         // x holds 4·d entries and w 4·stride, so every split is in bounds.
-        let mut xs = x.chunks_exact(d.max(1));
-        let mut ws = w.chunks_exact_mut(stride.max(1));
+        let mut xs = rows(x, d);
+        let mut ws = rows_mut(w, stride);
         let (Some(x0), Some(x1), Some(x2), Some(x3)) = (xs.next(), xs.next(), xs.next(), xs.next())
         else {
             continue;
@@ -115,9 +116,9 @@ pub(crate) fn whiten_rows<P: Posterior + ?Sized>(
             *mk = v;
         }
     }
-    let rest = points.remainder().chunks_exact(d.max(1));
-    let rows = rows.into_remainder().chunks_exact_mut(stride.max(1));
-    for ((x, w), m) in rest.zip(rows).zip(fours.into_remainder()) {
+    let rest = rows(points.remainder(), d);
+    let tail = rows_mut(quads.into_remainder(), stride);
+    for ((x, w), m) in rest.zip(tail).zip(fours.into_remainder()) {
         *m = posterior.whiten(x, w)?;
     }
     Ok(())

@@ -36,7 +36,10 @@
 //! the envelope; only exact ties of rounded values can differ from a full
 //! scan.
 
-use super::linalg::{cholesky_with_jitter, dot, forward_solve, head, head_mut, row, too_small};
+use super::linalg::{
+    cholesky_with_jitter, dot, forward_solve, head, head_mut, row, rows, rows_mut, split_head,
+    too_small,
+};
 use crate::MAX_DIM;
 use crate::linalg::dots;
 use crate::posterior::whiten_rows;
@@ -285,13 +288,19 @@ pub(crate) fn prepare_core<P: Posterior>(
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let zero = [0.0; MAX_REPRESENTERS];
-    // One block of base normals or samples (N × LANES; N ≥ 1).
-    let block = (LANES * n).max(1);
-    let mut kept = keep.chunks_exact_mut(block);
-    for (zb, xb) in b.z.chunks_exact(block).zip(b.xi.chunks(LANES)) {
+    // One block of base normals or samples (N × LANES).
+    let block = LANES * n;
+    let mut kept = rows_mut(keep, block);
+    let mut xi = b.xi;
+    for zb in rows(b.z, block) {
+        let (xb, rest) = split_head(xi, LANES);
+        xi = rest;
+        if xb.is_empty() {
+            break;
+        }
         sample_block(core.mean, core.chol, head(&zero, n), zb, &mut fb, &mut az);
         if let Some(out) = kept.next() {
-            for (o, fi) in out.chunks_exact_mut(LANES).zip(head(&fb, n)) {
+            for (o, fi) in rows_mut(out, LANES).zip(head(&fb, n)) {
                 for (ol, fl) in o.iter_mut().zip(fi) {
                     *ol = *fl;
                 }
@@ -366,10 +375,14 @@ fn sample_block(
     az: &mut [f64; LANES],
 ) {
     let n = mean.len();
-    let rows = f.iter_mut().zip(mean).zip(l.chunks_exact(n.max(1)));
-    for (i, ((fi, &mi), li)) in rows.enumerate() {
+    let lrows = f.iter_mut().zip(mean).zip(rows(l, n));
+    for (i, ((fi, &mi), li)) in lrows.enumerate() {
         let mut acc = [mi; LANES];
-        for (lik, zk) in li.iter().take(i + 1).zip(zb.chunks_exact(LANES)) {
+        // A zip with chunks_exact: the fastest form of this, the hottest
+        // loop (S·N²/2 multiply-adds per evaluation); at opt-level z the
+        // zip's length is core's out-of-line ChunksExact size (a division
+        // by the chunk size, LANES).
+        for (lik, zk) in head(li, i + 1).iter().zip(zb.chunks_exact(LANES)) {
             for (al, zl) in acc.iter_mut().zip(zk) {
                 *al += lik * zl;
             }
@@ -383,6 +396,7 @@ fn sample_block(
 #[inline]
 fn project(a: &[f64], zb: &[f64]) -> [f64; LANES] {
     let mut acc = [0.0; LANES];
+    // As in sample_block: the zip with chunks_exact is the fastest form.
     for (ak, zk) in a.iter().zip(zb.chunks_exact(LANES)) {
         for (al, zl) in acc.iter_mut().zip(zk) {
             *al += ak * zl;
@@ -441,11 +455,11 @@ pub(crate) fn value<P: Posterior>(
     let uq = head(&uq, d);
     let wq = head(query.w, nobs);
     let w = |i: usize| row(wr, i, cap, nobs);
-    let mut reps4 = reps.chunks_exact((4 * d).max(1));
-    let mut a4 = a.chunks_exact_mut(4);
-    let mut beta4 = beta.chunks_exact_mut(4);
+    let mut reps4 = rows(reps, 4 * d);
+    let mut a4 = rows_mut(a, 4);
+    let mut beta4 = rows_mut(beta, 4);
     for (q, ((r4, a4), beta4)) in (&mut reps4).zip(&mut a4).zip(&mut beta4).enumerate() {
-        let mut rows = r4.chunks_exact(d.max(1));
+        let mut rows = rows(r4, d);
         let ur: [[f64; MAX_DIM]; 4] = core::array::from_fn(|_| {
             rows.next()
                 .map_or([0.0; MAX_DIM], |r| posterior.normalise(r))
@@ -465,7 +479,7 @@ pub(crate) fn value<P: Posterior>(
             *bk = kk - ww;
         }
     }
-    let rest = reps4.remainder().chunks_exact(d.max(1));
+    let rest = rows(reps4.remainder(), d);
     let tail = a4.into_remainder().iter_mut().zip(beta4.into_remainder());
     for (r, (i, (ai, bi))) in rest.zip(tail.enumerate().map(|(k, t)| (4 * (n / 4) + k, t))) {
         let k = posterior.prior_covariance_normalised(uq, head(&posterior.normalise(r), d))
@@ -514,12 +528,18 @@ pub(crate) fn value<P: Posterior>(
     let mut hi = [0.0; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
-    // One block of base normals or samples (N × LANES; N ≥ 1).
-    let block = (LANES * n).max(1);
-    let mut kept = kept.chunks_exact(block);
-    for (zb, xb) in b.z.chunks_exact(block).zip(b.xi.chunks(LANES)) {
+    // One block of base normals or samples (N × LANES).
+    let block = LANES * n;
+    let mut kept = rows(kept, block);
+    let mut xi = b.xi;
+    for zb in rows(b.z, block) {
+        let (xb, rest) = split_head(xi, LANES);
+        xi = rest;
+        if xb.is_empty() {
+            break;
+        }
         if let Some(fk) = kept.next() {
-            for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(fk.chunks_exact(LANES)) {
+            for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(rows(fk, LANES)) {
                 for (fl, kl) in fi.iter_mut().zip(k) {
                     *fl = *kl;
                 }
@@ -609,7 +629,7 @@ pub(crate) fn value<P: Posterior>(
             }
             // Walk the outcomes, which ascend in t, along the envelope.
             let mut at = 0;
-            for (&qj, counts_j) in b.q.iter().zip(counts.chunks_exact_mut(n.max(1))) {
+            for (&qj, counts_j) in b.q.iter().zip(rows_mut(counts, n)) {
                 let t = qj - e[lane];
                 // Bound: `at` only rises, below h ≤ N over all outcomes.
                 while at + 1 < h {

@@ -30,6 +30,79 @@ pub(crate) fn head_mut<T>(s: &mut [T], len: usize) -> &mut [T] {
     s.split_at_mut_checked(len).map_or(&mut [], |(h, _)| h)
 }
 
+/// The consecutive rows of `len` entries of `s`, a shorter tail left out
+/// (no rows if `len` is 0): [`slice::chunks_exact`] without the division by
+/// `len` that a zip of chunks computes, so that no size can fail (a zip of
+/// two of these steps both, as a zip of any iterators).
+#[inline]
+pub(crate) fn rows<T>(s: &[T], len: usize) -> Rows<'_, T> {
+    Rows { rest: s, len }
+}
+
+/// The first min(`len`, |s|) entries of `s` and the rest.
+#[inline]
+pub(crate) fn split_head<T>(s: &[T], len: usize) -> (&[T], &[T]) {
+    s.split_at_checked(len.min(s.len())).unwrap_or((s, &[]))
+}
+
+/// [`rows`] of a mutable slice.
+#[inline]
+pub(crate) fn rows_mut<T>(s: &mut [T], len: usize) -> RowsMut<'_, T> {
+    RowsMut { rest: s, len }
+}
+
+/// The iterator of [`rows`].
+pub(crate) struct Rows<'a, T> {
+    rest: &'a [T],
+    len: usize,
+}
+
+impl<'a, T> Rows<'a, T> {
+    /// The entries not yet returned (after the last row, the tail).
+    pub(crate) fn remainder(&self) -> &'a [T] {
+        self.rest
+    }
+}
+
+impl<'a, T> Iterator for Rows<'a, T> {
+    type Item = &'a [T];
+    #[inline]
+    fn next(&mut self) -> Option<&'a [T]> {
+        if self.len == 0 {
+            return None;
+        }
+        let (row, rest) = self.rest.split_at_checked(self.len)?;
+        self.rest = rest;
+        Some(row)
+    }
+}
+
+/// The iterator of [`rows_mut`].
+pub(crate) struct RowsMut<'a, T> {
+    rest: &'a mut [T],
+    len: usize,
+}
+
+impl<'a, T> RowsMut<'a, T> {
+    /// The entries not yet returned (after the last row, the tail).
+    pub(crate) fn into_remainder(self) -> &'a mut [T] {
+        self.rest
+    }
+}
+
+impl<'a, T> Iterator for RowsMut<'a, T> {
+    type Item = &'a mut [T];
+    #[inline]
+    fn next(&mut self) -> Option<&'a mut [T]> {
+        if self.len == 0 || self.rest.len() < self.len {
+            return None;
+        }
+        let (row, tail) = core::mem::take(&mut self.rest).split_at_mut_checked(self.len)?;
+        self.rest = tail;
+        Some(row)
+    }
+}
+
 /// Err(BufferTooSmall) of a slice of `provided` elements where `required`
 /// are needed.
 pub(crate) fn too_small(required: usize, provided: usize) -> Error {
@@ -105,7 +178,9 @@ pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result
     }
     let ladder = JitterLadder::relative(mean_diag, 1e-10, 1.5e-2, 100.0, 5);
     let ((), jitter) = ladder.climb(|jitter| {
-        l.copy_from_slice(a);
+        for (li, ai) in l.iter_mut().zip(a) {
+            *li = *ai;
+        }
         for v in l.iter_mut().step_by(step).take(n) {
             *v += jitter;
         }

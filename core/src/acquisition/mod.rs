@@ -5,7 +5,7 @@
 pub mod aces;
 pub mod contexts;
 pub mod es;
-mod linalg;
+pub(crate) mod linalg;
 #[cfg(test)]
 mod testgp;
 pub mod thompson;

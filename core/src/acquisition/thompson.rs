@@ -28,7 +28,7 @@
 //! representer takes its best point not yet chosen, so the N_θ
 //! representers are distinct (their joint covariance stays regular).
 
-use super::linalg::{head, row, too_small};
+use super::linalg::{head, row, rows, rows_mut, too_small};
 use crate::linalg::{dot, dots};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
@@ -224,20 +224,14 @@ pub(crate) fn factorise<P: Posterior>(
         g,
         ..
     } = parts;
-    for (x, u) in xt
-        .chunks_exact(d.max(1))
-        .zip(ut.chunks_exact_mut(d.max(1)))
-        .take(m)
-    {
+    for (x, u) in rows(xt, d).zip(rows_mut(ut, d)).take(m) {
         for (ui, vi) in u.iter_mut().zip(head(&posterior.normalise(x), d)) {
             *ui = *vi;
         }
     }
     whiten_rows(posterior, xt, d, wt, n, mu)?;
     let mut largest: f64 = 0.0;
-    let trials = ut
-        .chunks_exact(d.max(1))
-        .zip(mu.iter().zip(resid.iter_mut()));
+    let trials = rows(ut, d).zip(mu.iter().zip(resid.iter_mut()));
     for (t, (u, (mu_t, resid_t))) in trials.enumerate().take(m) {
         let w = row(wt, t, n, n);
         *resid_t = (posterior.prior_covariance_normalised(u, u) - dot(w, w)).max(0.0);
