@@ -106,7 +106,10 @@ pub fn representers<P: Posterior>(
     let ds = config.context_dim;
     let m = config.n_trial_points;
     let n = posterior.len();
-    if posterior.input_dim() != d || context.len() != ds || ds > d || d == 0 || d > MAX_DIM {
+    if d == 0 || d > MAX_DIM {
+        return Err(Error::InvalidConfig("input_dim"));
+    }
+    if posterior.input_dim() != d || context.len() != ds || ds > d {
         return Err(Error::DimensionMismatch {
             expected: d,
             found: posterior.input_dim(),
@@ -281,24 +284,25 @@ pub(crate) fn factorise<P: Posterior>(
         let mut members = [0usize; BATCH];
         let mut nm = 0;
         for &pj in head(&piv, np) {
-            let mut row = [0.0; BATCH];
+            // Row of the candidate in the small factor.
+            let mut lj = [0.0; BATCH];
             for (a, (sa, &pa)) in small.iter().zip(&members).take(nm).enumerate() {
                 let mut v = res(g, pj, pa);
-                for (rb, sab) in row.iter().zip(sa).take(a) {
-                    v -= rb * sab;
+                for (lb, sab) in lj.iter().zip(sa).take(a) {
+                    v -= lb * sab;
                 }
-                if let (Some(ra), Some(&saa)) = (row.get_mut(a), sa.get(a)) {
-                    *ra = v / saa;
+                if let (Some(la), Some(&saa)) = (lj.get_mut(a), sa.get(a)) {
+                    *la = v / saa;
                 }
             }
-            let dj = res(g, pj, pj) - row.iter().take(nm).map(|v| v * v).sum::<f64>();
+            let dj = res(g, pj, pj) - lj.iter().take(nm).map(|v| v * v).sum::<f64>();
             if dj > tol && dj >= 0.5 * top {
                 // nm ≤ the candidates before this one < BATCH.
-                if let (Some(r), Some(s), Some(mem)) =
-                    (row.get_mut(nm), small.get_mut(nm), members.get_mut(nm))
+                if let (Some(l), Some(s), Some(mem)) =
+                    (lj.get_mut(nm), small.get_mut(nm), members.get_mut(nm))
                 {
-                    *r = libm::sqrt(dj);
-                    *s = row;
+                    *l = libm::sqrt(dj);
+                    *s = lj;
                     *mem = pj;
                     nm += 1;
                 }
