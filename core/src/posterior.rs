@@ -2,6 +2,7 @@
 //! `Model.posterior`): an acquisition only sees this trait, never the GP's
 //! storage, so it can be tested against a dense reference model.
 
+use crate::acquisition::linalg::{rows, rows_mut};
 use crate::{Error, MAX_DIM};
 
 /// The posterior of a Gaussian process over inputs x = (context, parameters).
@@ -90,24 +91,34 @@ pub(crate) fn whiten_rows<P: Posterior + ?Sized>(
 ) -> Result<(), Error> {
     let d = d.max(1);
     if stride == 0 {
-        for (x, m) in xs.chunks_exact(d).zip(means.iter_mut()) {
+        for (x, m) in rows(xs, d).zip(means.iter_mut()) {
             *m = posterior.whiten(x, &mut [])?;
         }
         return Ok(());
     }
-    let mut points = xs.chunks_exact(4 * d);
-    let mut rows = ws.chunks_exact_mut(4 * stride);
-    let mut fours = means.chunks_exact_mut(4);
-    for ((x, w), m) in (&mut points).zip(&mut rows).zip(&mut fours) {
-        let (x01, x23) = x.split_at(2 * d);
-        let ((x0, x1), (x2, x3)) = (x01.split_at(d), x23.split_at(d));
-        let (w01, w23) = w.split_at_mut(2 * stride);
-        let ((w0, w1), (w2, w3)) = (w01.split_at_mut(stride), w23.split_at_mut(stride));
-        m.copy_from_slice(&posterior.whiten4([x0, x1, x2, x3], [w0, w1, w2, w3])?);
+    let mut points = rows(xs, 4 * d);
+    let mut quads = rows_mut(ws, 4 * stride);
+    let mut fours = rows_mut(means, 4);
+    for ((x, w), m) in (&mut points).zip(&mut quads).zip(&mut fours) {
+        // x holds 4·d entries and w 4·stride, so every split is in bounds.
+        let mut xs = rows(x, d);
+        let mut ws = rows_mut(w, stride);
+        let (Some(x0), Some(x1), Some(x2), Some(x3)) = (xs.next(), xs.next(), xs.next(), xs.next())
+        else {
+            continue;
+        };
+        let (Some(w0), Some(w1), Some(w2), Some(w3)) = (ws.next(), ws.next(), ws.next(), ws.next())
+        else {
+            continue;
+        };
+        let means = posterior.whiten4([x0, x1, x2, x3], [w0, w1, w2, w3])?;
+        for (mk, v) in m.iter_mut().zip(means) {
+            *mk = v;
+        }
     }
-    let rest = points.remainder().chunks_exact(d);
-    let rows = rows.into_remainder().chunks_exact_mut(stride);
-    for ((x, w), m) in rest.zip(rows).zip(fours.into_remainder()) {
+    let rest = rows(points.remainder(), d);
+    let tail = rows_mut(quads.into_remainder(), stride);
+    for ((x, w), m) in rest.zip(tail).zip(fours.into_remainder()) {
         *m = posterior.whiten(x, w)?;
     }
     Ok(())
