@@ -119,7 +119,7 @@ for line in open(sys.argv[1]):
     if t in sinks and terminal.search(t) and not (fn in sinks and terminal.search(fn)):
         addrs.append("0x" + m.group(1))
 out = subprocess.run(["addr2line", "-a", "-i", "-e", sys.argv[2]], input="\n".join(addrs) + "\n",
-                     capture_output=True, text=True).stdout
+                     capture_output=True, text=True).stdout if addrs else ""
 frames = []
 for line in out.splitlines():
     if line.startswith("0x"):

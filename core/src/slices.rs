@@ -113,3 +113,63 @@ pub(crate) fn row_mut(a: &mut [f64], i: usize, n: usize) -> &mut [f64] {
     a.get_mut(start..start.saturating_add(n).min(len))
         .unwrap_or_default()
 }
+
+/// Every `step`-th entry of `x` from entry `start`, as
+/// `x.iter().skip(start).step_by(step)` yields them, without step_by's
+/// assertion (out of line at opt-level z); a step of 0 counts as 1.
+#[inline]
+pub(crate) fn strided(x: &[f64], start: usize, step: usize) -> Strided<'_> {
+    Strided {
+        rest: x.get(start..).unwrap_or_default(),
+        gap: step.saturating_sub(1),
+    }
+}
+
+/// [`strided`]'s iterator.
+#[derive(Clone, Debug)]
+pub(crate) struct Strided<'a> {
+    rest: &'a [f64],
+    gap: usize,
+}
+
+impl<'a> Iterator for Strided<'a> {
+    type Item = &'a f64;
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a f64> {
+        let (first, tail) = self.rest.split_first()?;
+        self.rest = tail.get(self.gap..).unwrap_or_default();
+        Some(first)
+    }
+}
+
+/// [`strided`], writable.
+#[inline]
+pub(crate) fn strided_mut(x: &mut [f64], start: usize, step: usize) -> StridedMut<'_> {
+    let len = x.len();
+    StridedMut {
+        rest: x.get_mut(start.min(len)..).unwrap_or_default(),
+        gap: step.saturating_sub(1),
+    }
+}
+
+/// [`strided_mut`]'s iterator.
+#[derive(Debug)]
+pub(crate) struct StridedMut<'a> {
+    rest: &'a mut [f64],
+    gap: usize,
+}
+
+impl<'a> Iterator for StridedMut<'a> {
+    type Item = &'a mut f64;
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a mut f64> {
+        let (first, tail) = core::mem::take(&mut self.rest).split_first_mut()?;
+        let at = self.gap.min(tail.len());
+        self.rest = tail
+            .split_at_mut_checked(at)
+            .map_or(&mut [], |(_, rest)| rest);
+        Some(first)
+    }
+}

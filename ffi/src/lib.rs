@@ -239,11 +239,12 @@ pub unsafe extern "C" fn aces_config_validate(
                 match c.to_config() {
                     Ok(_) => ACES_OK,
                     Err(e) => {
-                        if let Error::InvalidConfig(name) = e {
-                            if !field.is_null() && field.is_aligned() {
-                                // SAFETY: checked non-null and aligned.
-                                unsafe { field.write(field_name(name)) };
-                            }
+                        if let Error::InvalidConfig(name) = e
+                            && !field.is_null()
+                            && field.is_aligned()
+                        {
+                            // SAFETY: checked non-null and aligned.
+                            unsafe { field.write(field_name(name)) };
                         }
                         e.into()
                     }
@@ -357,7 +358,7 @@ unsafe fn init(
     if mem.is_null() || out.is_null() {
         return Err(ACES_ERR_NULL_POINTER);
     }
-    if (mem as usize) % ALIGN != 0 || !out.is_aligned() {
+    if !(mem as usize).is_multiple_of(ALIGN) || !out.is_aligned() {
         return Err(ACES_ERR_MISALIGNED);
     }
     // SAFETY: forwarded contract.

@@ -367,16 +367,16 @@ impl ThrowEnvironment {
         let mut k: u64 = 0;
         loop {
             // Done once the ball is down and the penalty window is over.
-            if let Some((point, landing_time)) = landed {
-                if k >= penalty_steps {
-                    return Ok(Landing {
-                        point,
-                        velocity_sum,
-                        release_time,
-                        landing_time,
-                        peak_servo_force,
-                    });
-                }
+            if let Some((point, landing_time)) = landed
+                && k >= penalty_steps
+            {
+                return Ok(Landing {
+                    point,
+                    velocity_sum,
+                    release_time,
+                    landing_time,
+                    peak_servo_force,
+                });
             }
             let t = k as f64 * dt;
             if t > self.config.time_limit {
@@ -473,7 +473,7 @@ impl ThrowEnvironment {
         let v2: f64 = self.arm_dof.iter().map(|&i| qvel[i] * qvel[i]).sum();
         match self.config.velocity_penalty {
             VelocityPenalty::PhysicsSteps => v2,
-            VelocityPenalty::ControlSteps if k % self.steps_per_control == 0 => v2,
+            VelocityPenalty::ControlSteps if k.is_multiple_of(self.steps_per_control) => v2,
             VelocityPenalty::ControlSteps => 0.0,
             VelocityPenalty::Integral => v2 * dt,
         }

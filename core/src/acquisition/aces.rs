@@ -734,10 +734,10 @@ impl<'a> Aces<'a> {
             });
         }
         for (s, wr) in self.slots.chunks_exact_mut(wr_len.max(1)).enumerate() {
-            if let Some(j) = head(&slot_of, k).iter().position(|&v| v == s) {
-                if let Some(task) = tasks[j].as_mut() {
-                    task.wr = wr;
-                }
+            if let Some(j) = head(&slot_of, k).iter().position(|&v| v == s)
+                && let Some(task) = tasks[j].as_mut()
+            {
+                task.wr = wr;
             }
         }
         let threads = (self.config.threads, self.config.scratch().0);
@@ -952,10 +952,10 @@ fn run_tasks_in_threads<P: Posterior>(
     let mut groups: [[Option<&mut Task<'_>>; MAX_SLOTS]; MAX_THREADS] =
         core::array::from_fn(|_| core::array::from_fn(|_| None));
     for (j, task) in tasks.iter_mut().enumerate() {
-        if let (Some(task), Some(&t)) = (task.as_mut(), thread_of.get(j)) {
-            if let Some(place) = groups[t].get_mut(j) {
-                *place = Some(task);
-            }
+        if let (Some(task), Some(&t)) = (task.as_mut(), thread_of.get(j))
+            && let Some(place) = groups[t].get_mut(j)
+        {
+            *place = Some(task);
         }
     }
     let mut works = work.chunks_exact_mut(scratch.max(1));

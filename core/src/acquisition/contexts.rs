@@ -11,6 +11,7 @@
 
 use crate::Error;
 use crate::random::Rng;
+use crate::slices::strided_mut;
 
 /// φ_d by Newton's method on x^{d+1} − x − 1 from x = 2 (monotone from above).
 fn harmonious_number(d: usize) -> f64 {
@@ -58,13 +59,7 @@ pub fn space_filling(
         let alpha = libm::pow(phi, -(k as f64 + 1.0));
         let shift = rng.uniform();
         // Entry k of each of the n rows (dim ≥ 1 here: k < dim).
-        for (i, v) in out
-            .iter_mut()
-            .skip(k)
-            .step_by(dim.max(1))
-            .take(n)
-            .enumerate()
-        {
+        for (i, v) in strided_mut(out, k, dim).take(n).enumerate() {
             let u = shift + (i as f64 + 1.0) * alpha;
             *v = lo + (hi - lo) * (u - libm::floor(u));
         }

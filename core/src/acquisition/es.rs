@@ -44,6 +44,7 @@ use crate::MAX_DIM;
 use crate::linalg::dots;
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
+use crate::slices::strided_mut;
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
 
@@ -139,7 +140,7 @@ pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Res
             if sample >= s {
                 break;
             }
-            for v in block.iter_mut().skip(lane).step_by(LANES) {
+            for v in strided_mut(block, lane, LANES) {
                 *v = rng.normal();
             }
             sample += 1;
@@ -378,11 +379,9 @@ fn sample_block(
     let lrows = f.iter_mut().zip(mean).zip(rows(l, n));
     for (i, ((fi, &mi), li)) in lrows.enumerate() {
         let mut acc = [mi; LANES];
-        // A zip with chunks_exact: the fastest form of this, the hottest
-        // loop (S·N²/2 multiply-adds per evaluation); at opt-level z the
-        // zip's length is core's out-of-line ChunksExact size (a division
-        // by the chunk size, LANES).
-        for (lik, zk) in head(li, i + 1).iter().zip(zb.chunks_exact(LANES)) {
+        // The hottest loop (S·N²/2 multiply-adds per evaluation), over
+        // blocks of a fixed size: no length division, no panic path.
+        for (lik, zk) in head(li, i + 1).iter().zip(zb.as_chunks::<LANES>().0) {
             for (al, zl) in acc.iter_mut().zip(zk) {
                 *al += lik * zl;
             }
@@ -396,8 +395,8 @@ fn sample_block(
 #[inline]
 fn project(a: &[f64], zb: &[f64]) -> [f64; LANES] {
     let mut acc = [0.0; LANES];
-    // As in sample_block: the zip with chunks_exact is the fastest form.
-    for (ak, zk) in a.iter().zip(zb.chunks_exact(LANES)) {
+    // As in sample_block.
+    for (ak, zk) in a.iter().zip(zb.as_chunks::<LANES>().0) {
         for (al, zl) in acc.iter_mut().zip(zk) {
             *al += ak * zl;
         }

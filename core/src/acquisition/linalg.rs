@@ -4,6 +4,7 @@
 
 use crate::Error;
 use crate::linalg::JitterLadder;
+use crate::slices::{strided, strided_mut};
 
 pub(crate) use crate::linalg::dot;
 
@@ -172,7 +173,7 @@ pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result
     };
     // The diagonal: every (n + 1)-th entry from the first.
     let step = n.saturating_add(1).max(1);
-    let mean_diag = a.iter().step_by(step).take(n).sum::<f64>() / n.max(1) as f64;
+    let mean_diag = strided(a, 0, step).take(n).sum::<f64>() / n.max(1) as f64;
     if !(mean_diag > 0.0 && mean_diag.is_finite()) {
         return Err(Error::NotPositiveDefinite);
     }
@@ -181,7 +182,7 @@ pub(crate) fn cholesky_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result
         for (li, ai) in l.iter_mut().zip(a) {
             *li = *ai;
         }
-        for v in l.iter_mut().step_by(step).take(n) {
+        for v in strided_mut(l, 0, step).take(n) {
             *v += jitter;
         }
         cholesky(l, n)

@@ -23,7 +23,7 @@ use crate::Error;
 use crate::bounds::{Bounds, clamp};
 use crate::linalg::symmetric_eigen;
 use crate::random::Rng;
-use crate::slices::{copy, rows, rows_mut};
+use crate::slices::{copy, rows, rows_mut, strided, strided_mut};
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -405,15 +405,11 @@ impl<'a> State<'a> {
         // Column j of B: every d-th entry from j.
         for (j, s) in self.scales.iter().enumerate() {
             let mut proj = 0.0;
-            for (b, t) in self.basis.iter().skip(j).step_by(d).zip(self.tmp.iter()) {
+            for (b, t) in strided(self.basis, j, d).zip(self.tmp.iter()) {
                 proj += b * t;
             }
             let scaled = proj / s;
-            for (t2, b) in self
-                .tmp2
-                .iter_mut()
-                .zip(self.basis.iter().skip(j).step_by(d))
-            {
+            for (t2, b) in self.tmp2.iter_mut().zip(strided(self.basis, j, d)) {
                 *t2 += b * scaled;
             }
         }
@@ -465,7 +461,7 @@ impl<'a> State<'a> {
             let Some((above, row)) = self.cov.split_at_mut_checked(i * d) else {
                 break;
             };
-            for (t, c) in above.iter_mut().skip(i).step_by(d).zip(row.iter()) {
+            for (t, c) in strided_mut(above, i, d).zip(row.iter()) {
                 *t = *c;
             }
         }
@@ -475,7 +471,7 @@ impl<'a> State<'a> {
         symmetric_eigen(self.scratch, self.basis, self.d);
         // Clamp rounding-level negative eigenvalues so D stays real and
         // invertible; C itself is positive definite in exact arithmetic.
-        let diagonal = || self.scratch.iter().step_by(d.saturating_add(1));
+        let diagonal = || strided(self.scratch, 0, d.saturating_add(1));
         let largest = diagonal().fold(0.0f64, |a, &v| a.max(v));
         let floor = largest * 1e-20;
         for (s, v) in self.scales.iter_mut().zip(diagonal()) {

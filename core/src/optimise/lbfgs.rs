@@ -368,10 +368,10 @@ fn line_search<O: Objective>(
             *t_i = clamp(xi + t * di, lo, hi);
         }
         let at_breakpoint = k == 0 && hit.is_some();
-        if let (true, Some((i, bound))) = (at_breakpoint, hit) {
-            if let Some(v) = xt.get_mut(i) {
-                *v = bound;
-            }
+        if let (true, Some((i, bound))) = (at_breakpoint, hit)
+            && let Some(v) = xt.get_mut(i)
+        {
+            *v = bound;
         }
         let (ft, has_gradient) = f.value(xt, gt);
         let decrease: f64 = g
@@ -657,7 +657,7 @@ mod tests {
             calls += 1;
             let v = rosenbrock(x, g);
             match calls % 3 {
-                0 if calls % 2 == 0 => f64::NAN,
+                0 if calls.is_multiple_of(2) => f64::NAN,
                 0 => {
                     g[0] = f64::INFINITY;
                     v

@@ -31,7 +31,7 @@ use crate::Error;
 use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
-use crate::slices::{rows, rows_mut};
+use crate::slices::{rows, rows_mut, strided};
 
 /// Settings of [`fit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,7 +102,7 @@ fn row(a: &[f64], i: usize, n: usize) -> &[f64] {
 
 /// Column `j` of a matrix of rows of `n` ≥ 1.
 fn column(a: &[f64], j: usize, n: usize) -> impl Iterator<Item = &f64> {
-    a.iter().skip(j).step_by(n.max(1))
+    strided(a, j, n)
 }
 
 /// νᵀ φ(s) for one context.
@@ -340,7 +340,7 @@ pub fn fit(
     }
     symmetric_eigen(normal, vectors, p);
     // Λ, the diagonal left by the eigendecomposition; p ≥ 1, dp ≥ 1.
-    let diagonal = || normal.iter().step_by(p.saturating_add(1));
+    let diagonal = || strided(normal, 0, p.saturating_add(1));
     let largest = diagonal().fold(0.0f64, |m, &v| m.max(v));
     let cutoff = p as f64 * f64::EPSILON * largest;
     // solution = Λ⁺ Vᵀ B (p × dp), then W_jk = Σ_l V_kl solution_lj into `cross`.

@@ -66,10 +66,10 @@ impl TestSet {
         let param_dim = env.param_bounds().dim();
         drop(env);
         let path = cache_dir.map(|dir| optimum::cache_path(dir, &key));
-        if let Some(path) = &path {
-            if let Some(optima) = optimum::load_cache(path, &key, contexts.len(), param_dim)? {
-                return Ok(TestSet { contexts, optima });
-            }
+        if let Some(path) = &path
+            && let Some(optima) = optimum::load_cache(path, &key, contexts.len(), param_dim)?
+        {
+            return Ok(TestSet { contexts, optima });
         }
         let optima = search_optima(make_env, &contexts, search)?;
         if let Some(path) = &path {

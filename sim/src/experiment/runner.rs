@@ -64,7 +64,7 @@ impl Protocol {
     /// Episodes after which the policy is evaluated: 0 (if the learner has a
     /// policy then), every multiple of `eval_every`, and the last episode.
     pub fn is_evaluation_point(&self, episode: usize) -> bool {
-        episode % self.eval_every == 0 || episode == self.episodes
+        episode.is_multiple_of(self.eval_every) || episode == self.episodes
     }
 }
 
