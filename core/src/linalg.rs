@@ -15,7 +15,7 @@
 //! built incrementally and one built at once agree bit for bit.
 
 use crate::Error;
-use crate::slices::{first, rows, rows_mut};
+use crate::slices::{head, rows, rows_mut};
 
 /// Elements of a packed n × n lower triangle, n(n+1)/2; None on overflow.
 pub fn packed_len(n: usize) -> Option<usize> {
@@ -141,7 +141,7 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[inline]
 fn dot2(a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64) {
     let n = a.len().min(b.len()).min(c.len());
-    let (a, b, c) = (first(a, n), first(b, n), first(c, n));
+    let (a, b, c) = (head(a, n), head(b, n), head(c, n));
     let mut s = [0.0f64; 4];
     let mut t = [0.0f64; 4];
     let mut ca = a.chunks_exact(4);

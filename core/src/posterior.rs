@@ -2,7 +2,7 @@
 //! `Model.posterior`): an acquisition only sees this trait, never the GP's
 //! storage, so it can be tested against a dense reference model.
 
-use crate::acquisition::linalg::{rows, rows_mut};
+use crate::slices::{rows, rows_mut};
 use crate::{Error, MAX_DIM};
 
 /// The posterior of a Gaussian process over inputs x = (context, parameters).

@@ -8,18 +8,112 @@
 
 use crate::Error;
 
-/// x[..n], or all of a shorter x: a prefix without the range index's panic
-/// path (which at opt-level z stays in an out-of-line helper).
+/// Entries `i·stride ..` of `m`, at most `len` of them: row i of a
+/// row-major matrix of row stride `stride`, bit for bit
+/// `&m[i * stride..i * stride + len]` when that is in bounds, and shorter
+/// (empty past the end) otherwise, so that it never panics.
 #[inline]
-pub(crate) fn first(x: &[f64], n: usize) -> &[f64] {
-    x.get(..n).unwrap_or(x)
+pub(crate) fn row(m: &[f64], i: usize, stride: usize, len: usize) -> &[f64] {
+    let r = m.get(i.saturating_mul(stride)..).unwrap_or(&[]);
+    r.get(..len).unwrap_or(r)
 }
 
-/// [`first`], writable.
+/// The first `len` entries of `s` (all of them if it is shorter): a
+/// prefix without the range index's panic path (which at opt-level z stays
+/// in an out-of-line helper however well the length is known).
 #[inline]
-pub(crate) fn first_mut(x: &mut [f64], n: usize) -> &mut [f64] {
-    let n = n.min(x.len());
-    x.split_at_mut_checked(n).map_or(&mut [], |(head, _)| head)
+pub(crate) fn head<T>(s: &[T], len: usize) -> &[T] {
+    s.get(..len).unwrap_or(s)
+}
+
+/// The first `len` entries of `s` (all of them if it is shorter).
+#[inline]
+pub(crate) fn head_mut<T>(s: &mut [T], len: usize) -> &mut [T] {
+    let len = len.min(s.len());
+    s.split_at_mut_checked(len).map_or(&mut [], |(h, _)| h)
+}
+
+/// The consecutive rows of `len` entries of `s`, a shorter tail left out
+/// (no rows if `len` is 0): [`slice::chunks_exact`] without the division by
+/// `len` that a zip of chunks computes, so that no size can fail (a zip of
+/// two of these steps both, as a zip of any iterators).
+#[inline]
+pub(crate) fn rows<T>(s: &[T], len: usize) -> Rows<'_, T> {
+    Rows { rest: s, len }
+}
+
+/// The first min(`len`, |s|) entries of `s` and the rest.
+#[inline]
+pub(crate) fn split_head<T>(s: &[T], len: usize) -> (&[T], &[T]) {
+    s.split_at_checked(len.min(s.len())).unwrap_or((s, &[]))
+}
+
+/// [`rows`] of a mutable slice.
+#[inline]
+pub(crate) fn rows_mut<T>(s: &mut [T], len: usize) -> RowsMut<'_, T> {
+    RowsMut { rest: s, len }
+}
+
+/// The iterator of [`rows`].
+pub(crate) struct Rows<'a, T> {
+    rest: &'a [T],
+    len: usize,
+}
+
+// By hand: a derive would ask for T: Clone, which a shared slice never needs.
+impl<T> Clone for Rows<'_, T> {
+    fn clone(&self) -> Self {
+        Rows {
+            rest: self.rest,
+            len: self.len,
+        }
+    }
+}
+
+impl<'a, T> Rows<'a, T> {
+    /// The entries not yet returned (after the last row, the tail).
+    pub(crate) fn remainder(&self) -> &'a [T] {
+        self.rest
+    }
+}
+
+impl<'a, T> Iterator for Rows<'a, T> {
+    type Item = &'a [T];
+    #[inline]
+    fn next(&mut self) -> Option<&'a [T]> {
+        if self.len == 0 {
+            return None;
+        }
+        let (row, rest) = self.rest.split_at_checked(self.len)?;
+        self.rest = rest;
+        Some(row)
+    }
+}
+
+/// The iterator of [`rows_mut`].
+pub(crate) struct RowsMut<'a, T> {
+    rest: &'a mut [T],
+    len: usize,
+}
+
+impl<'a, T> RowsMut<'a, T> {
+    /// The entries not yet returned (after the last row, the tail).
+    pub(crate) fn into_remainder(self) -> &'a mut [T] {
+        self.rest
+    }
+}
+
+impl<'a, T> Iterator for RowsMut<'a, T> {
+    type Item = &'a mut [T];
+    #[inline]
+    fn next(&mut self) -> Option<&'a mut [T]> {
+        if self.len == 0 || self.rest.len() < self.len {
+            return None;
+        }
+        let (row, tail) = core::mem::take(&mut self.rest).split_at_mut_checked(self.len)?;
+        self.rest = tail;
+        Some(row)
+    }
 }
 
 /// dst[..k] ← src[..k], k the shorter length: `copy_from_slice` without its
@@ -40,65 +134,6 @@ pub(crate) fn split_mut(buf: &mut [f64], at: usize) -> Result<(&mut [f64], &mut 
         required: at,
         provided,
     })
-}
-
-/// The rows of a row-major matrix of width d (the consecutive d-vectors of
-/// a flat array), as `chunks_exact(d)` yields
-/// them (a shorter tail is left out) but without its panic paths: d = 0
-/// yields nothing instead of panicking, and no length division is done
-/// (ChunksExact divides by d whenever it is zipped, in a helper that
-/// opt-level z leaves out of line with its division-by-zero check).
-#[derive(Clone, Debug)]
-pub(crate) struct Rows<'a> {
-    rest: &'a [f64],
-    d: usize,
-}
-
-/// [`Rows`] of `x`.
-#[inline]
-pub(crate) fn rows(x: &[f64], d: usize) -> Rows<'_> {
-    Rows { rest: x, d }
-}
-
-impl<'a> Iterator for Rows<'a> {
-    type Item = &'a [f64];
-
-    #[inline]
-    fn next(&mut self) -> Option<&'a [f64]> {
-        if self.d == 0 {
-            return None;
-        }
-        let (row, rest) = self.rest.split_at_checked(self.d)?;
-        self.rest = rest;
-        Some(row)
-    }
-}
-
-/// [`Rows`], writable.
-#[derive(Debug)]
-pub(crate) struct RowsMut<'a> {
-    rest: &'a mut [f64],
-    d: usize,
-}
-
-/// [`RowsMut`] of `x`.
-#[inline]
-pub(crate) fn rows_mut(x: &mut [f64], d: usize) -> RowsMut<'_> {
-    RowsMut { rest: x, d }
-}
-
-impl<'a> Iterator for RowsMut<'a> {
-    type Item = &'a mut [f64];
-
-    #[inline]
-    fn next(&mut self) -> Option<&'a mut [f64]> {
-        if self.d == 0 {
-            return None;
-        }
-        let (row, rest) = core::mem::take(&mut self.rest).split_at_mut_checked(self.d)?;
-        self.rest = rest;
-        Some(row)
-    }
 }
 
 /// Entries `from..to` of `a` (fewer at its end).

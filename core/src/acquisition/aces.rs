@@ -36,9 +36,9 @@
 
 use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
-use super::linalg::{head, head_mut};
 use super::thompson::{self, ThompsonConfig};
 use crate::random::Rng;
+use crate::slices::{head, head_mut};
 use crate::{Error, MAX_DIM, Posterior};
 
 /// Largest number of Monte Carlo samples: counts are kept in f64, exact to

@@ -36,15 +36,13 @@
 //! the envelope; only exact ties of rounded values can differ from a full
 //! scan.
 
-use super::linalg::{
-    cholesky_with_jitter, dot, forward_solve, head, head_mut, row, rows, rows_mut, split_head,
-    too_small,
-};
+use super::linalg::{cholesky_with_jitter, dot, forward_solve, too_small};
 use crate::MAX_DIM;
 use crate::linalg::dots;
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::strided_mut;
+use crate::slices::{head, head_mut, row, rows, rows_mut, split_head};
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
 

@@ -28,10 +28,11 @@
 //! representer takes its best point not yet chosen, so the N_θ
 //! representers are distinct (their joint covariance stays regular).
 
-use super::linalg::{head, row, rows, rows_mut, too_small};
+use super::linalg::too_small;
 use crate::linalg::{dot, dots};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
+use crate::slices::{head, row, rows, rows_mut};
 use crate::{Error, MAX_DIM, Posterior};
 
 /// Pivoted Cholesky stops once every residual variance is below this share

@@ -5,7 +5,7 @@ use crate::bounds::Bounds;
 use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
 use crate::policy::PolicyKind;
-use crate::slices::{copy, first};
+use crate::slices::{copy, head};
 
 /// Largest context dimension.
 pub const MAX_CONTEXT_DIM: usize = 4;
@@ -260,7 +260,7 @@ impl Config {
     /// The parameter box, checked.
     pub(crate) fn param_bounds(&self) -> Result<Bounds<'_>, Error> {
         let dp = self.param_dim;
-        Bounds::new(first(&self.param_lower, dp), first(&self.param_upper, dp))
+        Bounds::new(head(&self.param_lower, dp), head(&self.param_upper, dp))
     }
 
     /// The rules on the fields themselves, before any sizing: dimensions,
@@ -275,14 +275,14 @@ impl Config {
             return Err(Error::InvalidConfig("param_dim"));
         }
         check_box(
-            first(&self.context_lower, ds),
-            first(&self.context_upper, ds),
+            head(&self.context_lower, ds),
+            head(&self.context_upper, ds),
             "context_lower",
             "context_upper",
         )?;
         check_box(
-            first(&self.param_lower, dp),
-            first(&self.param_upper, dp),
+            head(&self.param_lower, dp),
+            head(&self.param_upper, dp),
             "param_lower",
             "param_upper",
         )?;

@@ -77,7 +77,7 @@ use crate::optimise::lbfgs::{self, LbfgsConfig};
 use crate::policy::creps::CrepsConfig;
 use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
-use crate::slices::{copy, first, first_mut, range, split_mut};
+use crate::slices::{copy, head, head_mut, range, split_mut};
 use policy::ModelStamp;
 
 /// Stream purposes within one selection.
@@ -172,8 +172,8 @@ fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
 fn joint_box(c: &Config, fill: f64) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
     let (ds, dp) = (c.context_dim, c.param_dim);
     (
-        concat(fill, first(&c.context_lower, ds), first(&c.param_lower, dp)),
-        concat(fill, first(&c.context_upper, ds), first(&c.param_upper, dp)),
+        concat(fill, head(&c.context_lower, ds), head(&c.param_lower, dp)),
+        concat(fill, head(&c.context_upper, ds), head(&c.param_upper, dp)),
     )
 }
 
@@ -429,8 +429,8 @@ impl<'a> Optimizer<'a> {
         let d = config.context_dim + config.param_dim;
         let mut x = [0.0; MAX_DIM];
         for _ in 0..n {
-            let reward = next(first_mut(&mut x, d))?;
-            opt.record(first(&x, d), reward)?;
+            let reward = next(head_mut(&mut x, d))?;
+            opt.record(head(&x, d), reward)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -523,7 +523,7 @@ impl<'a> Optimizer<'a> {
         }
         self.check_capacity()?;
         self.record(
-            first(&x, self.config.context_dim + self.config.param_dim),
+            head(&x, self.config.context_dim + self.config.param_dim),
             Some(reward),
         )
     }
@@ -540,7 +540,7 @@ impl<'a> Optimizer<'a> {
         let x = self.joint(context, params)?;
         self.check_capacity()?;
         self.record(
-            first(&x, self.config.context_dim + self.config.param_dim),
+            head(&x, self.config.context_dim + self.config.param_dim),
             None,
         )
     }
@@ -579,7 +579,7 @@ impl<'a> Optimizer<'a> {
     pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
         let x = self.joint(context, params)?;
         let d = self.config.context_dim + self.config.param_dim;
-        self.gp.predict(first(&x, d), self.work)
+        self.gp.predict(head(&x, d), self.work)
     }
 
     /// A selection is only worth making when its trial can be told.
@@ -603,8 +603,8 @@ impl<'a> Optimizer<'a> {
         let ds = self.config.context_dim;
         check_point(
             context,
-            first(&self.config.context_lower, ds),
-            first(&self.config.context_upper, ds),
+            head(&self.config.context_lower, ds),
+            head(&self.config.context_upper, ds),
         )
     }
 
@@ -614,13 +614,13 @@ impl<'a> Optimizer<'a> {
         self.check_lengths(context.len(), params.len())?;
         check_point(
             context,
-            first(&self.config.context_lower, ds),
-            first(&self.config.context_upper, ds),
+            head(&self.config.context_lower, ds),
+            head(&self.config.context_upper, ds),
         )?;
         check_point(
             params,
-            first(&self.config.param_lower, dp),
-            first(&self.config.param_upper, dp),
+            head(&self.config.param_lower, dp),
+            head(&self.config.param_upper, dp),
         )?;
         Ok(concat(0.0, context, params))
     }
@@ -637,18 +637,18 @@ impl<'a> Optimizer<'a> {
             Some(s) => copy(&mut context, s),
             None => uniform_in_box(
                 &mut rng,
-                first(&c.context_lower, ds),
-                first(&c.context_upper, ds),
-                first_mut(&mut context, ds),
+                head(&c.context_lower, ds),
+                head(&c.context_upper, ds),
+                head_mut(&mut context, ds),
             ),
         }
         let mut params = [0.0; MAX_PARAM_DIM];
         if c.strategy == Strategy::Random || self.gp.len() < c.initial_random {
             uniform_in_box(
                 &mut rng,
-                first(&c.param_lower, dp),
-                first(&c.param_upper, dp),
-                first_mut(&mut params, dp),
+                head(&c.param_lower, dp),
+                head(&c.param_upper, dp),
+                head_mut(&mut params, dp),
             );
             return Ok((context, params, None));
         }
@@ -661,14 +661,14 @@ impl<'a> Optimizer<'a> {
         let result = match c.strategy {
             Strategy::Random => Ok(None),
             Strategy::Ucb => self
-                .ucb_params(first(&context, ds), first_mut(&mut params, dp))
+                .ucb_params(head(&context, ds), head_mut(&mut params, dp))
                 .map(Some),
             Strategy::EntropySearch => self
-                .es_params(t, first(&context, ds), first_mut(&mut params, dp))
+                .es_params(t, head(&context, ds), head_mut(&mut params, dp))
                 .map(Some),
             Strategy::Aces | Strategy::AcesLocal => {
                 let local = c.strategy == Strategy::AcesLocal;
-                let (s, th) = (first_mut(&mut context, ds), first_mut(&mut params, dp));
+                let (s, th) = (head_mut(&mut context, ds), head_mut(&mut params, dp));
                 match given {
                     // In a given context ACES_local is entropy search there.
                     Some(_) if local => self.es_params(t, s, th),
@@ -681,14 +681,14 @@ impl<'a> Optimizer<'a> {
         .and_then(|value| {
             // The inner optimisers stay in the boxes; this makes it a promise.
             check_point(
-                first(&context, ds),
-                first(&c.context_lower, ds),
-                first(&c.context_upper, ds),
+                head(&context, ds),
+                head(&c.context_lower, ds),
+                head(&c.context_upper, ds),
             )
             .and(check_point(
-                first(&params, dp),
-                first(&c.param_lower, dp),
-                first(&c.param_upper, dp),
+                head(&params, dp),
+                head(&c.param_lower, dp),
+                head(&c.param_upper, dp),
             ))
             .map(|()| value)
             .map_err(|_| Error::NumericalFailure)
@@ -735,7 +735,7 @@ impl<'a> Optimizer<'a> {
     fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (first(&c.param_lower, dp), first(&c.param_upper, dp));
+        let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
         let direct_cfg = DirectConfig {
             max_evaluations: c.inner_evaluations,
         };
@@ -747,7 +747,7 @@ impl<'a> Optimizer<'a> {
         copy(&mut x, context);
         let mut value = |theta: &[f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            ucb(gp, first(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
+            ucb(gp, head(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let bounds = Bounds::new(lower, upper)?;
         let best = direct::maximise(&mut value, bounds, &direct_cfg, direct_work, params)?;
@@ -767,9 +767,9 @@ impl<'a> Optimizer<'a> {
                     }
                 };
                 at(&mut probe, hi);
-                let f_hi = value(first(&probe, dp));
+                let f_hi = value(head(&probe, dp));
                 at(&mut probe, lo);
-                let f_lo = value(first(&probe, dp));
+                let f_lo = value(head(&probe, dp));
                 at(&mut probe, t);
                 *g = -(f_hi - f_lo) / (hi - lo);
             }
@@ -778,13 +778,13 @@ impl<'a> Optimizer<'a> {
         // The refinement only ever replaces DIRECT's point by a better one.
         if let Some(value) = refine_maximum(
             objective,
-            first_mut(&mut refined, dp),
+            head_mut(&mut refined, dp),
             best,
             lower,
             upper,
             lbfgs_work,
         ) {
-            copy(params, first(&refined, dp));
+            copy(params, head(&refined, dp));
             return Ok(value);
         }
         Ok(best)
@@ -802,8 +802,8 @@ impl<'a> Optimizer<'a> {
         aces.begin_at(
             &self.gp,
             context,
-            first(&c.param_lower, dp),
-            first(&c.param_upper, dp),
+            head(&c.param_lower, dp),
+            head(&c.param_upper, dp),
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -827,10 +827,10 @@ impl<'a> Optimizer<'a> {
             .ok_or(Error::InvalidConfig("strategy"))?;
         aces.begin(
             &self.gp,
-            first(&c.context_lower, ds),
-            first(&c.context_upper, ds),
-            first(&c.param_lower, dp),
-            first(&c.param_upper, dp),
+            head(&c.context_lower, ds),
+            head(&c.context_upper, ds),
+            head(&c.param_lower, dp),
+            head(&c.param_upper, dp),
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -872,8 +872,8 @@ impl<'a> Optimizer<'a> {
         } else {
             aces.begin(
                 &self.gp,
-                first(&lower, ds),
-                first(&upper, ds),
+                head(&lower, ds),
+                head(&upper, ds),
                 range(&lower, ds, d),
                 range(&upper, ds, d),
                 c.seed,
@@ -885,13 +885,13 @@ impl<'a> Optimizer<'a> {
         let mut best = [0.0; MAX_DIM];
         let best_value = maximise_from_centre(
             value,
-            Bounds::new(first(&lower, d), first(&upper, d))?,
+            Bounds::new(head(&lower, d), head(&upper, d))?,
             &c,
             t,
             self.work,
-            first_mut(&mut best, d),
+            head_mut(&mut best, d),
         )?;
-        copy(context, first(&best, ds));
+        copy(context, head(&best, ds));
         copy(params, range(&best, ds, d));
         Ok(best_value)
     }
@@ -912,7 +912,7 @@ fn maximise_in_context(
     let mut x = concat(0.0, context, &[]);
     let objective = |theta: &[f64]| -> f64 {
         copy(x.get_mut(ds..).unwrap_or_default(), theta);
-        value(first(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
+        value(head(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
     };
     maximise_from_centre(objective, c.param_bounds()?, c, t, work, params)
 }
@@ -946,16 +946,16 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     for run in 0..=c.inner_restarts {
         let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
         if run > 0 {
-            uniform_in_box(&mut rng, lower, upper, first_mut(&mut start, d));
+            uniform_in_box(&mut rng, lower, upper, head_mut(&mut start, d));
         }
         let value = cmaes::maximise(
             &mut f,
             bounds,
-            first(&start, d),
+            head(&start, d),
             &cmaes_config(c),
             &mut rng,
             work,
-            first_mut(&mut found, d),
+            head_mut(&mut found, d),
         )?;
         if run == 0 || value > best_value {
             best_value = value;

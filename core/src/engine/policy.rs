@@ -21,7 +21,7 @@ use crate::optimise::direct::{self, DirectConfig};
 use crate::policy::creps::{self, CrepsConfig, Samples};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
-use crate::slices::{copy, first, first_mut, range, row_mut, split_mut};
+use crate::slices::{copy, head, head_mut, range, row_mut, split_mut};
 
 /// Stream purpose of the synthetic data of [`PolicyKind::CrepsModel`], past
 /// the selection's purposes (`engine::stream`); its t is the trial count.
@@ -86,8 +86,8 @@ impl<'a> Optimizer<'a> {
         let mut out = [0.0; MAX_PARAM_DIM];
         match kind {
             PolicyKind::Creps => {
-                self.creps_policy(context, first_mut(&mut out, dp))?;
-                finite_in_box(first(&out, dp), &self.config)?;
+                self.creps_policy(context, head_mut(&mut out, dp))?;
+                finite_in_box(head(&out, dp), &self.config)?;
             }
             PolicyKind::Model | PolicyKind::CrepsModel => {
                 let before = (
@@ -97,11 +97,11 @@ impl<'a> Optimizer<'a> {
                 let refitted = self.config.strategy == Strategy::Random
                     && self.refit_if_due(self.counters.selections);
                 let result = if kind == PolicyKind::Model {
-                    self.model_policy(context, first_mut(&mut out, dp))
+                    self.model_policy(context, head_mut(&mut out, dp))
                 } else {
-                    self.creps_model_policy(context, first_mut(&mut out, dp))
+                    self.creps_model_policy(context, head_mut(&mut out, dp))
                 };
-                let result = result.and_then(|()| finite_in_box(first(&out, dp), &self.config));
+                let result = result.and_then(|()| finite_in_box(head(&out, dp), &self.config));
                 if let Err(e) = result {
                     if refitted {
                         self.gp.set_standardised_hyperparameters(&before.0)?;
@@ -111,7 +111,7 @@ impl<'a> Optimizer<'a> {
                 }
             }
         }
-        copy(params, first(&out, dp));
+        copy(params, head(&out, dp));
         Ok(())
     }
 
@@ -128,7 +128,7 @@ impl<'a> Optimizer<'a> {
             let (w, creps_work) = split_mut(rest, dp * (1 + ds))?;
             for (i, ri) in r.iter_mut().enumerate() {
                 let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
-                copy(row_mut(s, i, ds), first(x, ds));
+                copy(row_mut(s, i, ds), head(x, ds));
                 copy(row_mut(th, i, dp), range(x, ds, ds + dp));
                 *ri = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
@@ -150,8 +150,8 @@ impl<'a> Optimizer<'a> {
         creps::evaluate(
             self.policy_weights,
             context,
-            first(&self.config.param_lower, dp),
-            first(&self.config.param_upper, dp),
+            head(&self.config.param_lower, dp),
+            head(&self.config.param_upper, dp),
             params,
         )
     }
@@ -175,14 +175,14 @@ impl<'a> Optimizer<'a> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
-        let (lower, upper) = (first(&c.param_lower, dp), first(&c.param_upper, dp));
+        let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
         let direct_cfg = DirectConfig {
             max_evaluations: c.inner_evaluations,
         };
         let (direct_work, rest) = split_mut(self.work, direct_cfg.required_len(dp))?;
         let (lbfgs_work, _) = split_mut(rest, REFINE.required_len(dp))?;
         let gp = &self.gp;
-        let alpha = first(self.mean_weights, gp.len());
+        let alpha = head(self.mean_weights, gp.len());
         let mut x = [0.0; MAX_DIM];
         copy(&mut x, context);
         // μ(s, θ) and ∂μ/∂θ; a failed evaluation counts as −∞ (none fails
@@ -190,7 +190,7 @@ impl<'a> Optimizer<'a> {
         let mut mean = |theta: &[f64], grad: &mut [f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
             let mut g = [0.0; MAX_DIM];
-            match gp.mean_with_gradient(alpha, first(&x, d), first_mut(&mut g, d)) {
+            match gp.mean_with_gradient(alpha, head(&x, d), head_mut(&mut g, d)) {
                 Ok(m) => {
                     copy(grad, range(&g, ds, d));
                     m
@@ -200,11 +200,11 @@ impl<'a> Optimizer<'a> {
         };
         let mut theta = [0.0; MAX_PARAM_DIM];
         let best = direct::maximise(
-            |th: &[f64]| mean(th, first_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
+            |th: &[f64]| mean(th, head_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
             Bounds::new(lower, upper)?,
             &direct_cfg,
             direct_work,
-            first_mut(&mut theta, dp),
+            head_mut(&mut theta, dp),
         )?;
         if !best.is_finite() {
             return Err(Error::NumericalFailure);
@@ -219,7 +219,7 @@ impl<'a> Optimizer<'a> {
         };
         if refine_maximum(
             objective,
-            first_mut(&mut refined, dp),
+            head_mut(&mut refined, dp),
             best,
             lower,
             upper,
@@ -229,7 +229,7 @@ impl<'a> Optimizer<'a> {
         {
             theta = refined;
         }
-        copy(params, first(&theta, dp));
+        copy(params, head(&theta, dp));
         Ok(())
     }
 
@@ -254,13 +254,13 @@ impl<'a> Optimizer<'a> {
             let n = self.gp.len();
             let mut rng = Rng::new(c.seed, stream(n as u64, SYNTHETIC));
             space_filling(
-                first(&c.context_lower, ds),
-                first(&c.context_upper, ds),
+                head(&c.context_lower, ds),
+                head(&c.context_upper, ds),
                 SYNTHETIC_CONTEXTS,
                 &mut rng,
                 lattice,
             )?;
-            let alpha = first(self.mean_weights, n);
+            let alpha = head(self.mean_weights, n);
             let mut x = [0.0; MAX_DIM];
             let mut g = [0.0; MAX_DIM];
             for (i, ri) in r.iter_mut().enumerate() {
@@ -269,16 +269,16 @@ impl<'a> Optimizer<'a> {
                 copy(si, range(lattice, k * ds, (k + 1) * ds));
                 uniform_in_box(
                     &mut rng,
-                    first(&c.param_lower, dp),
-                    first(&c.param_upper, dp),
+                    head(&c.param_lower, dp),
+                    head(&c.param_upper, dp),
                     ti,
                 );
                 copy(&mut x, si);
                 copy(x.get_mut(ds..).unwrap_or_default(), ti);
                 *ri = self.gp.mean_with_gradient(
                     alpha,
-                    first(&x, ds + dp),
-                    first_mut(&mut g, ds + dp),
+                    head(&x, ds + dp),
+                    head_mut(&mut g, ds + dp),
                 )?;
             }
             creps::fit(
@@ -299,8 +299,8 @@ impl<'a> Optimizer<'a> {
         creps::evaluate(
             self.model_policy_weights,
             context,
-            first(&c.param_lower, dp),
-            first(&c.param_upper, dp),
+            head(&c.param_lower, dp),
+            head(&c.param_upper, dp),
             params,
         )
     }
@@ -310,6 +310,6 @@ impl<'a> Optimizer<'a> {
 /// parameter box: a policy never hands out a θ the caller cannot run.
 fn finite_in_box(params: &[f64], c: &Config) -> Result<(), Error> {
     let dp = c.param_dim;
-    super::check_point(params, first(&c.param_lower, dp), first(&c.param_upper, dp))
+    super::check_point(params, head(&c.param_lower, dp), head(&c.param_upper, dp))
         .map_err(|_| Error::NumericalFailure)
 }

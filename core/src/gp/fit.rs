@@ -14,7 +14,7 @@ use crate::Error;
 use crate::linalg::packed_len;
 use crate::optimise::lbfgs::{Objective, minimise_objective};
 use crate::random::Rng;
-use crate::slices::{first, first_mut};
+use crate::slices::{head, head_mut};
 
 /// What a fit did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,7 +146,7 @@ impl<S: Storage> GpModel<S> {
         let theta = self.log_parameters();
         let (mut scratch, y, _) = self.split_work(work)?;
         let data = self.data(y);
-        log_likelihood_and_gradient(&data, first(&theta, d + 2), &mut scratch, gradient)
+        log_likelihood_and_gradient(&data, head(&theta, d + 2), &mut scratch, gradient)
     }
 
     /// Carves the fit work buffer and fills ỹ; returns the likelihood
@@ -267,9 +267,9 @@ impl<S: Storage> GpModel<S> {
             };
             let result = minimise_objective(
                 &mut objective,
-                first_mut(&mut theta, p),
-                first(&lower, p),
-                first(&upper, p),
+                head_mut(&mut theta, p),
+                head(&lower, p),
+                head(&upper, p),
                 &fitc.lbfgs,
                 lbfgs_work,
             );
@@ -295,7 +295,7 @@ impl<S: Storage> GpModel<S> {
             log_marginal_likelihood: self.log_marginal_likelihood(),
             log_prior: fitc
                 .prior
-                .map_or(0.0, |prior| log_prior(&prior, first(&theta, p), None)),
+                .map_or(0.0, |prior| log_prior(&prior, head(&theta, p), None)),
             starts: fitc.restarts + 1,
             evaluations,
             converged,

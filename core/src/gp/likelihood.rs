@@ -19,7 +19,7 @@ use crate::linalg::{
     PackedRows, PackedRowsMut, cholesky, dot, gram_transpose_in_place, invert_lower_in_place,
     solve_lower, solve_lower_transpose,
 };
-use crate::slices::{copy, first, rows};
+use crate::slices::{copy, head, rows};
 
 /// Scratch of one evaluation for n observations: two packed n × n
 /// triangles (the factor, then K⁻¹; the profile values κ_ij) and two
@@ -171,7 +171,7 @@ pub(super) fn log_likelihood_gradient(
     // Q = α αᵀ − K⁻¹; off-diagonal pairs count twice, so no ½ there.
     let mut g_length = [0.0f64; MAX_DIM];
     let (mut g_signal, mut g_noise) = (0.0f64, 0.0f64);
-    let inv = first(&kernel.inverse_squared_length_scales, d);
+    let inv = head(&kernel.inverse_squared_length_scales, d);
     let mut diff2 = [0.0f64; MAX_DIM];
     let points = rows(data.x_unit, d);
     let triangles = points

@@ -22,7 +22,7 @@ use crate::Error;
 use crate::bounds::Fault;
 pub use crate::kernel::KernelKind;
 use crate::optimise::lbfgs::LbfgsConfig;
-use crate::slices::first;
+use crate::slices::head;
 
 /// Bound on the total input dimension (context plus parameters).
 pub const MAX_DIM: usize = 12;
@@ -205,7 +205,7 @@ impl GpConfig {
         if self.dim == 0 || self.dim > MAX_DIM {
             return Err(Error::InvalidConfig("dim"));
         }
-        let (lower, upper) = (first(&self.lower, self.dim), first(&self.upper, self.dim));
+        let (lower, upper) = (head(&self.lower, self.dim), head(&self.upper, self.dim));
         crate::bounds::check(lower, upper).map_err(|f| {
             Error::InvalidConfig(match f {
                 Fault::Lower => "lower",
@@ -264,14 +264,14 @@ impl GpConfig {
 /// σ²(x) + σ_n², which must not vanish at an observed point.
 /// Err(NonFinite) if a value is not finite, else Err(OutOfBounds).
 pub(crate) fn validate_hyperparameters(h: &Hyperparameters, dim: usize) -> Result<(), Error> {
-    let ok_ls = first(&h.length_scales, dim)
+    let ok_ls = head(&h.length_scales, dim)
         .iter()
         .all(|l| l.is_finite() && *l > 0.0);
     let ok_s = h.signal_variance.is_finite() && h.signal_variance > 0.0;
     let ok_n = h.noise_variance.is_finite() && h.noise_variance > 0.0;
     if ok_ls && ok_s && ok_n {
         Ok(())
-    } else if first(&h.length_scales, dim)
+    } else if head(&h.length_scales, dim)
         .iter()
         .chain([&h.signal_variance, &h.noise_variance])
         .any(|v| !v.is_finite())

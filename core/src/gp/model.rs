@@ -16,7 +16,7 @@ use crate::linalg::{
     solve_lower_transpose, solve_lower4,
 };
 use crate::random::Rng;
-use crate::slices::{copy, first, first_mut, rows, rows_mut};
+use crate::slices::{copy, head, head_mut, rows, rows_mut};
 
 mod sealed {
     pub trait Sealed {}
@@ -604,7 +604,7 @@ impl<S: Storage> GpModel<S> {
         for (a, xi) in alpha.iter().take(n).zip(rows(view.x_unit, d)) {
             let k = self
                 .kernel
-                .value_and_input_gradient(first(&u, d), xi, first_mut(&mut g, d));
+                .value_and_input_gradient(head(&u, d), xi, head_mut(&mut g, d));
             sum += a * k;
             for (t, gj) in total.iter_mut().zip(&g).take(d) {
                 *t += a * gj;
@@ -624,7 +624,7 @@ impl<S: Storage> GpModel<S> {
         let mean = self.whiten_unit(u, scratch)?;
         let w = scratch.get(..self.len).unwrap_or_default();
         let d = self.config.dim_in_range();
-        let prior = self.kernel.value(first(u, d), first(u, d));
+        let prior = self.kernel.value(head(u, d), head(u, d));
         Ok((mean, (prior - dot(w, w)).max(0.0)))
     }
 
@@ -639,7 +639,7 @@ impl<S: Storage> GpModel<S> {
         let d = self.config.dim_in_range();
         let view = self.view();
         for (wi, xi) in w.iter_mut().zip(rows(view.x_unit, d)) {
-            *wi = self.kernel.value(first(u, d), xi);
+            *wi = self.kernel.value(head(u, d), xi);
         }
         solve_lower(view.l, n, w)?;
         Ok(dot(w, view.z))
@@ -667,7 +667,7 @@ impl<S: Storage> GpModel<S> {
         self.whiten_unit(&ub, wb)?;
         let d = self.config.dim_in_range();
         // `wa` holds exactly n entries, so the dot product stops at n.
-        let c = self.kernel.value(first(&ua, d), first(&ub, d)) - dot(wa, wb);
+        let c = self.kernel.value(head(&ua, d), head(&ub, d)) - dot(wa, wb);
         finite(times_square(c, self.y_scale))
     }
 
@@ -753,7 +753,7 @@ impl<S: Storage> GpModel<S> {
             let ui = self.to_unit(point(i)?)?;
             for j in 0..=i {
                 let uj = self.to_unit(point(j)?)?;
-                let c = self.kernel.value(first(&ui, d), first(&uj, d))
+                let c = self.kernel.value(head(&ui, d), head(&uj, d))
                     - dot(block(work, i, n), block(work, j, n));
                 put(i, j, c);
             }
@@ -841,7 +841,7 @@ impl<S: Storage> GpModel<S> {
         }
         h.signal_variance = times_square(h.signal_variance, self.y_scale);
         h.noise_variance = times_square(h.noise_variance, self.y_scale);
-        let values = first(&h.length_scales, d)
+        let values = head(&h.length_scales, d)
             .iter()
             .chain([&h.signal_variance, &h.noise_variance]);
         if values.into_iter().all(|v| v.is_finite()) {
@@ -1102,7 +1102,7 @@ impl<S: Storage> Posterior for GpModel<S> {
         let mut ua = [0.0; MAX_DIM];
         let mut ub = [0.0; MAX_DIM];
         normalise_pair(&self.config, a, b, &mut ua, &mut ub);
-        self.kernel.value(first(&ua, d), first(&ub, d))
+        self.kernel.value(head(&ua, d), head(&ub, d))
     }
 
     fn noise_variance(&self) -> f64 {
@@ -1140,7 +1140,7 @@ impl<S: Storage> Posterior for GpModel<S> {
             .zip(w3.iter_mut());
         for (xi, (((a, b), c), e)) in rows(view.x_unit, d).zip(w) {
             // k(u, x_i) = k(x_i, u) bit for bit: the distance squares u − x_i.
-            let k = self.kernel.value4(xi, u.each_ref().map(|uk| first(uk, d)));
+            let k = self.kernel.value4(xi, u.each_ref().map(|uk| head(uk, d)));
             (*a, *b, *c, *e) = (k[0], k[1], k[2], k[3]);
         }
         solve_lower4(view.l, n, [&mut *w0, &mut *w1, &mut *w2, &mut *w3])?;
@@ -1163,12 +1163,12 @@ impl<S: Storage> Posterior for GpModel<S> {
 
     fn prior_covariance_normalised(&self, ua: &[f64], ub: &[f64]) -> f64 {
         let d = self.config.dim_in_range();
-        self.kernel.value(first(ua, d), first(ub, d))
+        self.kernel.value(head(ua, d), head(ub, d))
     }
 
     fn prior_covariance_normalised4(&self, ua: &[f64], ub: [&[f64]; 4]) -> [f64; 4] {
         let d = self.config.dim_in_range();
-        self.kernel.value4(first(ua, d), ub.map(|b| first(b, d)))
+        self.kernel.value4(head(ua, d), ub.map(|b| head(b, d)))
     }
 
     /// In unit-box coordinates with the unit-box length scales: for the
@@ -1180,6 +1180,6 @@ impl<S: Storage> Posterior for GpModel<S> {
         let mut ub = [0.0; MAX_DIM];
         normalise_pair(&self.config, a, b, &mut ua, &mut ub);
         self.kernel
-            .scaled_squared_distance(first(&ua, k), first(&ub, k))
+            .scaled_squared_distance(head(&ua, k), head(&ub, k))
     }
 }
