@@ -165,6 +165,20 @@ struct Base<'b> {
     q: &'b [f64],
 }
 
+impl<'b> Base<'b> {
+    /// The samples in blocks of LANES: each block's base normals (N ×
+    /// LANES, for N representers) with its ξ, the last block's ξ shorter
+    /// when LANES does not divide the sample count.
+    fn blocks(&self, n: usize) -> impl Iterator<Item = (&'b [f64], &'b [f64])> + use<'b> {
+        let mut xi = self.xi;
+        rows(self.z, LANES * n).map_while(move |zb| {
+            let (xb, rest) = split_head(xi, LANES);
+            xi = rest;
+            (!xb.is_empty()).then_some((zb, xb))
+        })
+    }
+}
+
 fn split_base<'b>(sizes: &EsSizes, base: &'b [f64]) -> Result<Base<'b>, Error> {
     let s = sizes.n_samples;
     let short = || too_small(sizes.base_len(), base.len());
@@ -287,16 +301,8 @@ pub(crate) fn prepare_core<P: Posterior>(
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
     let zero = [0.0; MAX_REPRESENTERS];
-    // One block of base normals or samples (N × LANES).
-    let block = LANES * n;
-    let mut kept = rows_mut(keep, block);
-    let mut xi = b.xi;
-    for zb in rows(b.z, block) {
-        let (xb, rest) = split_head(xi, LANES);
-        xi = rest;
-        if xb.is_empty() {
-            break;
-        }
+    let mut kept = rows_mut(keep, LANES * n);
+    for (zb, xb) in b.blocks(n) {
         sample_block(core.mean, core.chol, head(&zero, n), zb, &mut fb, &mut az);
         if let Some(out) = kept.next() {
             for (o, fi) in rows_mut(out, LANES).zip(head(&fb, n)) {
@@ -525,16 +531,8 @@ pub(crate) fn value<P: Posterior>(
     let mut hi = [0.0; MAX_REPRESENTERS];
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
-    // One block of base normals or samples (N × LANES).
-    let block = LANES * n;
-    let mut kept = rows(kept, block);
-    let mut xi = b.xi;
-    for zb in rows(b.z, block) {
-        let (xb, rest) = split_head(xi, LANES);
-        xi = rest;
-        if xb.is_empty() {
-            break;
-        }
+    let mut kept = rows(kept, LANES * n);
+    for (zb, xb) in b.blocks(n) {
         if let Some(fk) = kept.next() {
             for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(rows(fk, LANES)) {
                 for (fl, kl) in fi.iter_mut().zip(k) {

@@ -132,19 +132,12 @@ impl<'a> Optimizer<'a> {
                 copy(row_mut(th, i, dp), range(x, ds, ds + dp));
                 *ri = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
-            creps::fit(
-                &Samples {
-                    contexts: s,
-                    params: th,
-                    rewards: r,
-                    context_dim: ds,
-                    param_dim: dp,
-                },
-                &CrepsConfig::default(),
+            fit_creps(
+                &samples(s, th, r, ds, dp),
                 creps_work,
                 w,
+                self.policy_weights,
             )?;
-            copy(self.policy_weights, w);
             self.policy_trials = n;
         }
         creps::evaluate(
@@ -281,19 +274,12 @@ impl<'a> Optimizer<'a> {
                     head_mut(&mut g, ds + dp),
                 )?;
             }
-            creps::fit(
-                &Samples {
-                    contexts: s,
-                    params: th,
-                    rewards: r,
-                    context_dim: ds,
-                    param_dim: dp,
-                },
-                &CrepsConfig::default(),
+            fit_creps(
+                &samples(s, th, r, ds, dp),
                 creps_work,
                 w,
+                self.model_policy_weights,
             )?;
-            copy(self.model_policy_weights, w);
             self.model_policy_stamp = Some(stamp);
         }
         creps::evaluate(
@@ -312,4 +298,28 @@ fn finite_in_box(params: &[f64], c: &Config) -> Result<(), Error> {
     let dp = c.param_dim;
     super::check_point(params, head(&c.param_lower, dp), head(&c.param_upper, dp))
         .map_err(|_| Error::NumericalFailure)
+}
+
+/// The trials (s, θ, r), contexts of `ds` and parameters of `dp` entries.
+fn samples<'a>(s: &'a [f64], th: &'a [f64], r: &'a [f64], ds: usize, dp: usize) -> Samples<'a> {
+    Samples {
+        contexts: s,
+        params: th,
+        rewards: r,
+        context_dim: ds,
+        param_dim: dp,
+    }
+}
+
+/// C-REPS with its default settings on `samples`, fitted into the scratch
+/// `w` and copied to `weights` only on success.
+fn fit_creps(
+    samples: &Samples<'_>,
+    work: &mut [f64],
+    w: &mut [f64],
+    weights: &mut [f64],
+) -> Result<(), Error> {
+    creps::fit(samples, &CrepsConfig::default(), work, w)?;
+    copy(weights, w);
+    Ok(())
 }
