@@ -131,7 +131,12 @@ install-check: setup
 
 ## The two published crates packaged and verified together (the ffi's
 ## dependency on aces-bo resolves to the local package, not crates.io).
+## cargo verifies aces-bo-ffi against the packaged aces-bo through a local
+## registry whose crates it extracts under the cargo home once per version:
+## a second run at the same version would build the first run's sources, so
+## those extractions (the local registries' directories start with '-') go.
 package-check:
+	rm -rf "$${CARGO_HOME:-$$HOME/.cargo}"/registry/src/-*/aces-bo-*
 	cargo package -p aces-bo -p aces-bo-ffi --allow-dirty
 
 ## The declared rust-version (Cargo.toml; x.y means x.y.0) builds both
