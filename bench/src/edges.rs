@@ -21,6 +21,7 @@
 use crate::Filter;
 use aces::acquisition::{Aces, AcesConfig};
 use aces::gp::{Gp, GpConfig, Hyperparameters};
+use aces::optimise::Bounds;
 use aces::{Config, Optimizer, Strategy};
 
 const CONTEXT_LOWER: [f64; 2] = [1.0, -1.0];
@@ -116,18 +117,12 @@ fn grid_argmax(config: &Config, data: &[[f64; 5]], h: &Hyperparameters) -> [f64;
     let mut buf = vec![0.0; a.required_len().expect("valid bench config")];
     let mut acq = Aces::new(&a, &mut buf).expect("buffer sized by required_len");
     let stream = data.len() as u64;
+    let params = Bounds::new(&PARAM_LOWER, &PARAM_UPPER).expect("valid box");
     if local {
-        acq.begin_local(&gp, &PARAM_LOWER, &PARAM_UPPER, config.seed, stream)
+        acq.begin_local(&gp, params, config.seed, stream)
     } else {
-        acq.begin(
-            &gp,
-            &CONTEXT_LOWER,
-            &CONTEXT_UPPER,
-            &PARAM_LOWER,
-            &PARAM_UPPER,
-            config.seed,
-            stream,
-        )
+        let contexts = Bounds::new(&CONTEXT_LOWER, &CONTEXT_UPPER).expect("valid box");
+        acq.begin(&gp, contexts, params, config.seed, stream)
     }
     .expect("begin");
     let (gs, gt) = (10, 12);

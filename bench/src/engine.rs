@@ -21,6 +21,7 @@ use crate::{Filter, median, report, time_us};
 use aces::acquisition::ucb::ucb;
 use aces::acquisition::{Aces, AcesConfig};
 use aces::gp::{Gp, GpConfig};
+use aces::optimise::Bounds;
 use aces::random::Rng;
 use aces::{Config, Optimizer, PolicyKind, RECOMMENDED_INNER_RESTARTS, Strategy};
 use std::hint::black_box;
@@ -205,20 +206,12 @@ fn eval_cases(filter: &Filter, n: usize) {
         };
         let mut buf = vec![0.0; config.required_len().expect("valid bench config")];
         let mut a = Aces::new(&config, &mut buf).expect("buffer sized by required_len");
+        let params = Bounds::new(&PARAM_LOWER, &PARAM_UPPER).expect("valid box");
         if contexts == 1 {
-            a.begin_at(&gp, &x[..2], &PARAM_LOWER, &PARAM_UPPER, 3, 0)
-                .expect("begin");
+            a.begin_at(&gp, &x[..2], params, 3, 0).expect("begin");
         } else {
-            a.begin(
-                &gp,
-                &CONTEXT_LOWER,
-                &CONTEXT_UPPER,
-                &PARAM_LOWER,
-                &PARAM_UPPER,
-                3,
-                0,
-            )
-            .expect("begin");
+            let contexts = Bounds::new(&CONTEXT_LOWER, &CONTEXT_UPPER).expect("valid box");
+            a.begin(&gp, contexts, params, 3, 0).expect("begin");
         }
         // The first evaluation prepares the query's contexts.
         a.value(&gp, &x).expect("in-box query");

@@ -37,6 +37,7 @@
 use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
 use super::thompson::{self, ThompsonConfig};
+use crate::bounds::Bounds;
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
 use crate::{Error, MAX_DIM, Posterior};
@@ -349,41 +350,31 @@ impl<'a> Aces<'a> {
 
     /// Starts a selection for ACES: a fresh context set spread over the
     /// context box and fresh base draws, both from Rng(seed, stream).
-    #[allow(clippy::too_many_arguments)]
     pub fn begin<P: Posterior>(
         &mut self,
         posterior: &P,
-        context_lower: &[f64],
-        context_upper: &[f64],
-        param_lower: &[f64],
-        param_upper: &[f64],
+        contexts: Bounds<'_>,
+        params: Bounds<'_>,
         seed: u64,
         stream: u64,
     ) -> Result<(), Error> {
-        self.check_setup(posterior, param_lower, param_upper)?;
-        if context_lower.len() != self.config.context_dim {
+        self.check_setup(posterior, params)?;
+        if contexts.dim() != self.config.context_dim {
             return Err(Error::DimensionMismatch {
                 expected: self.config.context_dim,
-                found: context_lower.len(),
+                found: contexts.dim(),
             });
         }
         let mut rng = Rng::new(seed, stream);
         space_filling(
-            context_lower,
-            context_upper,
+            contexts.lower(),
+            contexts.upper(),
             self.config.n_contexts,
             &mut rng,
             self.contexts,
         )?;
-        self.start(
-            posterior,
-            param_lower,
-            param_upper,
-            self.config.n_contexts,
-            seed,
-            stream,
-            &mut rng,
-        )
+        let n = self.config.n_contexts;
+        self.start(posterior, params, n, seed, stream, &mut rng)
     }
 
     /// Starts a selection for plain ES in the given context (the set is that
@@ -392,12 +383,11 @@ impl<'a> Aces<'a> {
         &mut self,
         posterior: &P,
         context: &[f64],
-        param_lower: &[f64],
-        param_upper: &[f64],
+        params: Bounds<'_>,
         seed: u64,
         stream: u64,
     ) -> Result<(), Error> {
-        self.check_setup(posterior, param_lower, param_upper)?;
+        self.check_setup(posterior, params)?;
         let ds = self.config.context_dim;
         if context.len() != ds {
             return Err(Error::DimensionMismatch {
@@ -418,7 +408,7 @@ impl<'a> Aces<'a> {
         for (v, c) in dst.iter_mut().zip(context) {
             *v = *c;
         }
-        self.start_single(posterior, param_lower, param_upper, seed, stream)
+        self.start_single(posterior, params, seed, stream)
     }
 
     /// Starts a selection in local mode (module documentation): every
@@ -428,13 +418,12 @@ impl<'a> Aces<'a> {
     pub fn begin_local<P: Posterior>(
         &mut self,
         posterior: &P,
-        param_lower: &[f64],
-        param_upper: &[f64],
+        params: Bounds<'_>,
         seed: u64,
         stream: u64,
     ) -> Result<(), Error> {
-        self.check_setup(posterior, param_lower, param_upper)?;
-        self.start_single(posterior, param_lower, param_upper, seed, stream)?;
+        self.check_setup(posterior, params)?;
+        self.start_single(posterior, params, seed, stream)?;
         self.local = true;
         Ok(())
     }
@@ -444,29 +433,15 @@ impl<'a> Aces<'a> {
     fn start_single<P: Posterior>(
         &mut self,
         posterior: &P,
-        param_lower: &[f64],
-        param_upper: &[f64],
+        params: Bounds<'_>,
         seed: u64,
         stream: u64,
     ) -> Result<(), Error> {
         let mut rng = Rng::new(seed, stream);
-        self.start(
-            posterior,
-            param_lower,
-            param_upper,
-            1,
-            seed,
-            stream,
-            &mut rng,
-        )
+        self.start(posterior, params, 1, seed, stream, &mut rng)
     }
 
-    fn check_setup<P: Posterior>(
-        &self,
-        posterior: &P,
-        lower: &[f64],
-        upper: &[f64],
-    ) -> Result<(), Error> {
+    fn check_setup<P: Posterior>(&self, posterior: &P, params: Bounds<'_>) -> Result<(), Error> {
         let dp = self.config.param_dim;
         let d = self.config.context_dim + dp;
         if posterior.input_dim() != d {
@@ -478,37 +453,30 @@ impl<'a> Aces<'a> {
         if posterior.len() > self.config.capacity {
             return Err(Error::CapacityExhausted);
         }
-        if lower.len() != dp || upper.len() != dp {
+        // The box itself was checked when it was made.
+        if params.dim() != dp {
             return Err(Error::DimensionMismatch {
                 expected: dp,
-                found: lower.len().min(upper.len()),
+                found: params.dim(),
             });
-        }
-        if lower.iter().chain(upper).any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite);
-        }
-        if lower.iter().zip(upper).any(|(l, u)| l >= u) {
-            return Err(Error::OutOfBounds);
         }
         Ok(())
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn start<P: Posterior>(
         &mut self,
         posterior: &P,
-        lower: &[f64],
-        upper: &[f64],
+        params: Bounds<'_>,
         n_active: usize,
         seed: u64,
         stream: u64,
         rng: &mut Rng,
     ) -> Result<(), Error> {
-        // `lower` and `upper` have param_dim ≤ MAX_DIM entries (check_setup).
-        for (v, l) in self.param_lower.iter_mut().zip(lower) {
+        // The box has param_dim ≤ MAX_DIM entries (check_setup).
+        for (v, l) in self.param_lower.iter_mut().zip(params.lower()) {
             *v = *l;
         }
-        for (v, u) in self.param_upper.iter_mut().zip(upper) {
+        for (v, u) in self.param_upper.iter_mut().zip(params.upper()) {
             *v = *u;
         }
         es::fill_base(&self.config.sizes(), rng, self.base)?;
@@ -699,9 +667,8 @@ impl<'a> Aces<'a> {
                 w: self.query,
                 var,
             },
-            // param_dim ≤ MAX_DIM (validate).
-            param_lower: head(&self.param_lower, dp),
-            param_upper: head(&self.param_upper, dp),
+            // param_dim ≤ MAX_DIM (validate); the box was checked in begin.
+            params: Bounds::new(head(&self.param_lower, dp), head(&self.param_upper, dp))?,
             seed: self.seed,
             stream: self.stream,
         };
@@ -817,8 +784,7 @@ struct Shared<'s, P> {
     thompson: ThompsonConfig,
     base: &'s [f64],
     query: Query<'s>,
-    param_lower: &'s [f64],
-    param_upper: &'s [f64],
+    params: Bounds<'s>,
     seed: u64,
     stream: u64,
 }
@@ -880,8 +846,7 @@ impl Task<'_> {
                     shared.posterior,
                     &shared.thompson,
                     self.context,
-                    shared.param_lower,
-                    shared.param_upper,
+                    shared.params,
                     &mut rng,
                     thompson_work,
                     self.core,
@@ -987,6 +952,11 @@ mod tests {
     use crate::acquisition::testgp::DenseGp;
     use std::vec::Vec;
 
+    /// A valid box.
+    fn bx<'a>(lower: &'a [f64], upper: &'a [f64]) -> Bounds<'a> {
+        Bounds::new(lower, upper).unwrap()
+    }
+
     fn config(n_contexts: usize, n_neighbours: usize) -> AcesConfig {
         AcesConfig {
             context_dim: 2,
@@ -1009,8 +979,14 @@ mod tests {
     fn started<'b>(cfg: &AcesConfig, gp: &DenseGp, buf: &'b mut Vec<f64>, stream: u64) -> Aces<'b> {
         buf.resize(cfg.required_len().unwrap(), 0.0);
         let mut a = Aces::new(cfg, buf).unwrap();
-        a.begin(gp, &[0.0, 0.0], &[1.0, 1.0], &[0.0], &[1.0], 7, stream)
-            .unwrap();
+        a.begin(
+            gp,
+            bx(&[0.0, 0.0], &[1.0, 1.0]),
+            bx(&[0.0], &[1.0]),
+            7,
+            stream,
+        )
+        .unwrap();
         a
     }
 
@@ -1152,7 +1128,8 @@ mod tests {
         let cfg = config(8, 3);
         let mut buf = std::vec![0.0; cfg.required_len().unwrap()];
         let mut a = Aces::new(&cfg, &mut buf).unwrap();
-        a.begin_at(&gp, &[0.3, 0.6], &[0.0], &[1.0], 1, 2).unwrap();
+        a.begin_at(&gp, &[0.3, 0.6], bx(&[0.0], &[1.0]), 1, 2)
+            .unwrap();
         assert_eq!(a.n_active(), 1);
         assert_eq!(a.context(0), Some(&[0.3, 0.6][..]));
         let x = [0.3, 0.6, 0.2];
@@ -1167,14 +1144,15 @@ mod tests {
     fn plain_es_at(cfg: &AcesConfig, gp: &DenseGp, stream: u64, x: &[f64; 3]) -> f64 {
         let mut buf = std::vec![0.0; cfg.required_len().unwrap()];
         let mut a = Aces::new(cfg, &mut buf).unwrap();
-        a.begin_at(gp, &x[..2], &[0.0], &[1.0], 7, stream).unwrap();
+        a.begin_at(gp, &x[..2], bx(&[0.0], &[1.0]), 7, stream)
+            .unwrap();
         a.entropy_search(gp, 0, x).unwrap()
     }
 
     fn local<'b>(cfg: &AcesConfig, gp: &DenseGp, buf: &'b mut Vec<f64>, stream: u64) -> Aces<'b> {
         buf.resize(cfg.required_len().unwrap(), 0.0);
         let mut a = Aces::new(cfg, buf).unwrap();
-        a.begin_local(gp, &[0.0], &[1.0], 7, stream).unwrap();
+        a.begin_local(gp, bx(&[0.0], &[1.0]), 7, stream).unwrap();
         a
     }
 
@@ -1256,10 +1234,15 @@ mod tests {
         assert!(a.value(&gp.with_observation(&x, 0.0), &x).is_err());
         assert_eq!(a.context(0), Some(&x[..2]), "a refused query moves nothing");
         assert_eq!(a.value(&gp, &x).unwrap().to_bits(), want);
-        assert!(a.begin_local(&gp, &[1.0], &[0.0], 7, 2).is_err());
-        assert!(a.begin_local(&gp, &[0.0, 0.0], &[1.0, 1.0], 7, 2).is_err());
+        // A reversed box is refused when it is made.
+        assert!(Bounds::new(&[1.0], &[0.0]).is_err());
+        assert!(
+            a.begin_local(&gp, bx(&[0.0, 0.0], &[1.0, 1.0]), 7, 2)
+                .is_err()
+        );
         // begin() and begin_at() leave local mode.
-        a.begin_at(&gp, &[0.3, 0.6], &[0.0], &[1.0], 7, 2).unwrap();
+        a.begin_at(&gp, &[0.3, 0.6], bx(&[0.0], &[1.0]), 7, 2)
+            .unwrap();
         let y = [0.8, 0.1, 0.5];
         assert_eq!(
             a.value(&gp, &y).unwrap(),
@@ -1361,12 +1344,13 @@ mod tests {
         let mut a = Aces::new(&cfg, &mut buf).unwrap();
         let x = [0.5, 0.5, 0.5];
         assert!(a.value(&gp, &x).is_err(), "before begin");
-        assert!(a.begin(&gp, &[0.0], &[1.0], &[0.0], &[1.0], 0, 0).is_err());
         assert!(
-            a.begin(&gp, &[0.0, 0.0], &[1.0, 1.0], &[1.0], &[0.0], 0, 0)
+            a.begin(&gp, bx(&[0.0], &[1.0]), bx(&[0.0], &[1.0]), 0, 0)
                 .is_err()
         );
-        a.begin(&gp, &[0.0, 0.0], &[1.0, 1.0], &[0.0], &[1.0], 0, 0)
+        // A reversed parameter box is refused when it is made.
+        assert!(Bounds::new(&[1.0], &[0.0]).is_err());
+        a.begin(&gp, bx(&[0.0, 0.0], &[1.0, 1.0]), bx(&[0.0], &[1.0]), 0, 0)
             .unwrap();
         assert!(a.value(&gp, &[0.5, 0.5]).is_err());
         assert_eq!(a.value(&gp, &[0.5, f64::NAN, 0.5]), Err(Error::NonFinite));
@@ -1375,7 +1359,13 @@ mod tests {
         assert!(a.value(&other, &x).is_err());
         let small = DenseGp::toy(3, 20, 1);
         assert_eq!(
-            a.begin(&small, &[0.0, 0.0], &[1.0, 1.0], &[0.0], &[1.0], 0, 0),
+            a.begin(
+                &small,
+                bx(&[0.0, 0.0], &[1.0, 1.0]),
+                bx(&[0.0], &[1.0]),
+                0,
+                0
+            ),
             Err(Error::CapacityExhausted)
         );
     }

@@ -29,6 +29,7 @@
 //! representers are distinct (their joint covariance stays regular).
 
 use super::linalg::too_small;
+use crate::bounds::Bounds;
 use crate::linalg::{dot, dots};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
@@ -92,13 +93,11 @@ pub struct ThompsonReport {
 /// Errors: inconsistent sizes or bounds, a posterior of another dimension or
 /// with more observations than `capacity`, short buffers, a non-finite value
 /// from the posterior.
-#[allow(clippy::too_many_arguments)]
 pub fn representers<P: Posterior>(
     posterior: &P,
     config: &ThompsonConfig,
     context: &[f64],
-    param_lower: &[f64],
-    param_upper: &[f64],
+    params: Bounds<'_>,
     rng: &mut Rng,
     work: &mut [f64],
     out: &mut [f64],
@@ -116,6 +115,7 @@ pub fn representers<P: Posterior>(
             found: posterior.input_dim(),
         });
     }
+    let (param_lower, param_upper) = (params.lower(), params.upper());
     if param_lower.len() != d - ds || param_upper.len() != d - ds {
         return Err(Error::DimensionMismatch {
             expected: d - ds,
@@ -492,6 +492,11 @@ mod tests {
     use crate::acquisition::testgp::{DenseGp, dense_cholesky};
     use std::vec::Vec;
 
+    /// A valid box.
+    fn bx<'a>(lower: &'a [f64], upper: &'a [f64]) -> Bounds<'a> {
+        Bounds::new(lower, upper).unwrap()
+    }
+
     fn config(m: usize, max_rank: usize, capacity: usize) -> ThompsonConfig {
         ThompsonConfig {
             input_dim: 2,
@@ -637,8 +642,7 @@ mod tests {
             &gp,
             &cfg,
             &[0.3],
-            &[-1.0],
-            &[2.0],
+            bx(&[-1.0], &[2.0]),
             &mut Rng::new(1, 1),
             &mut work,
             &mut out,
@@ -659,8 +663,7 @@ mod tests {
             &gp,
             &cfg,
             &[0.3],
-            &[-1.0],
-            &[2.0],
+            bx(&[-1.0], &[2.0]),
             &mut Rng::new(1, 1),
             &mut work,
             &mut again,
@@ -682,8 +685,7 @@ mod tests {
                 &gp,
                 &small,
                 &[0.3],
-                &[0.0],
-                &[1.0],
+                bx(&[0.0], &[1.0]),
                 &mut rng,
                 &mut work,
                 &mut out
@@ -695,8 +697,7 @@ mod tests {
                 &gp,
                 &cfg,
                 &[0.3, 0.1],
-                &[0.0],
-                &[1.0],
+                bx(&[0.0], &[1.0]),
                 &mut rng,
                 &mut work,
                 &mut out
@@ -708,8 +709,7 @@ mod tests {
                 &gp,
                 &cfg,
                 &[0.3],
-                &[0.0],
-                &[1.0],
+                bx(&[0.0], &[1.0]),
                 &mut rng,
                 &mut work[..5],
                 &mut out

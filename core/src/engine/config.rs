@@ -257,6 +257,12 @@ impl Config {
         super::Optimizer::required_len(self).map(|_| ())
     }
 
+    /// The context box, checked.
+    pub(crate) fn context_bounds(&self) -> Result<Bounds<'_>, Error> {
+        let ds = self.context_dim;
+        Bounds::new(head(&self.context_lower, ds), head(&self.context_upper, ds))
+    }
+
     /// The parameter box, checked.
     pub(crate) fn param_bounds(&self) -> Result<Bounds<'_>, Error> {
         let dp = self.param_dim;

@@ -794,7 +794,6 @@ impl<'a> Optimizer<'a> {
     /// (and the restarts); returns ES at θ.
     fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
-        let dp = c.param_dim;
         let aces = self
             .acquisition
             .as_mut()
@@ -802,8 +801,7 @@ impl<'a> Optimizer<'a> {
         aces.begin_at(
             &self.gp,
             context,
-            head(&c.param_lower, dp),
-            head(&c.param_upper, dp),
+            c.param_bounds()?,
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -820,17 +818,14 @@ impl<'a> Optimizer<'a> {
     /// θ = argmax ACES(s, ·) for a given context; returns ACES at (s, θ).
     fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
-        let (ds, dp) = (c.context_dim, c.param_dim);
         let aces = self
             .acquisition
             .as_mut()
             .ok_or(Error::InvalidConfig("strategy"))?;
         aces.begin(
             &self.gp,
-            head(&c.context_lower, ds),
-            head(&c.context_upper, ds),
-            head(&c.param_lower, dp),
-            head(&c.param_upper, dp),
+            c.context_bounds()?,
+            c.param_bounds()?,
             c.seed,
             stream(t, ACQUISITION),
         )?;
@@ -862,20 +857,12 @@ impl<'a> Optimizer<'a> {
             .as_mut()
             .ok_or(Error::InvalidConfig("strategy"))?;
         if local {
-            aces.begin_local(
-                &self.gp,
-                range(&lower, ds, d),
-                range(&upper, ds, d),
-                c.seed,
-                stream(t, ACQUISITION),
-            )?;
+            aces.begin_local(&self.gp, c.param_bounds()?, c.seed, stream(t, ACQUISITION))?;
         } else {
             aces.begin(
                 &self.gp,
-                head(&lower, ds),
-                head(&upper, ds),
-                range(&lower, ds, d),
-                range(&upper, ds, d),
+                c.context_bounds()?,
+                c.param_bounds()?,
                 c.seed,
                 stream(t, ACQUISITION),
             )?;

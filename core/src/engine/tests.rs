@@ -540,9 +540,13 @@ fn aces_local_select_climbs_es_in_the_query_context_from_the_centre() {
         let a = aces_config(&c).unwrap();
         let mut buf = vec![0.0; a.required_len().unwrap()];
         let mut acq = Aces::new(&a, &mut buf).unwrap();
-        let (lo, hi) = (&c.param_lower[..2], &c.param_upper[..2]);
-        acq.begin_local(&o.gp, lo, hi, c.seed, stream(t, ACQUISITION))
-            .unwrap();
+        acq.begin_local(
+            &o.gp,
+            c.param_bounds().unwrap(),
+            c.seed,
+            stream(t, ACQUISITION),
+        )
+        .unwrap();
         let chosen = acq.value(&o.gp, &[s[0], s[1], th[0], th[1]]).unwrap();
         let centre = acq.value(&o.gp, &[0.5, 0.0, 1.0, 0.5]).unwrap();
         // CMA-ES evaluates the centre first and returns its best point.
