@@ -806,13 +806,16 @@ impl Task<'_> {
     /// thread's scratch.
     fn run<P: Posterior>(&mut self, shared: &Shared<'_, P>, work: &mut [f64]) {
         self.value = self.prepare(shared, work).and_then(|()| {
+            let context = es::PreparedContext {
+                core: self.core,
+                wr: self.wr,
+                kept: self.kept,
+            };
             es::value(
                 shared.posterior,
                 &shared.sizes,
                 shared.base,
-                self.core,
-                self.wr,
-                self.kept,
+                &context,
                 &shared.query,
                 work,
             )

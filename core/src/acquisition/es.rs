@@ -416,24 +416,32 @@ pub(crate) struct Query<'q> {
     pub var: f64,
 }
 
-/// ES(x_q) = H0 − mean_j H_j for a prepared core and its whitened
-/// representers (formulas in the module documentation). `work` holds
-/// `eval_work_len() − capacity` elements. `kept` holds the samples that
-/// [`prepare_core`] kept, or is empty: then they are regenerated
+/// What a context's preparation leaves for its [`value`]s: the core
+/// (representers, their mean, factor and entropy), the whitened
+/// representers, and the kept samples (empty: none kept).
+#[derive(Clone, Copy)]
+pub(crate) struct PreparedContext<'a> {
+    pub(crate) core: &'a [f64],
+    pub(crate) wr: &'a [f64],
+    pub(crate) kept: &'a [f64],
+}
+
+/// ES(x_q) = H0 − mean_j H_j for a prepared context (formulas in
+/// the module documentation). `work` holds
+/// `eval_work_len() − capacity` elements. Its `kept` holds the samples
+/// that [`prepare_core`] kept, or is empty: then they are regenerated
 /// (S·N²/2 multiply-adds), with the same bits.
 ///
 /// Errors: sizes out of range or buffers shorter than the sizes say.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn value<P: Posterior>(
     posterior: &P,
     sizes: &EsSizes,
     base: &[f64],
-    core: &[f64],
-    wr: &[f64],
-    kept: &[f64],
+    context: &PreparedContext<'_>,
     query: &Query<'_>,
     work: &mut [f64],
 ) -> Result<f64, Error> {
+    let PreparedContext { core, wr, kept } = *context;
     let nobs = posterior.len();
     let (d, n, cap, ny) = check_sizes(sizes, nobs, wr)?;
     let short = || too_small(sizes.core_len(), core.len());
@@ -696,7 +704,12 @@ mod tests {
         let (_, var) = mean_variance(gp, x, &mut w).unwrap();
         let mut work = std::vec![0.0; sz.eval_work_len()];
         let q = Query { x, w: &w, var };
-        value(gp, sz, &p.base, &p.core, &p.wr, &[], &q, &mut work).unwrap()
+        let context = PreparedContext {
+            core: &p.core,
+            wr: &p.wr,
+            kept: &[],
+        };
+        value(gp, sz, &p.base, &context, &q, &mut work).unwrap()
     }
 
     /// Entropy of p_max under the dense joint posterior of `gp` at `reps`,
@@ -772,7 +785,12 @@ mod tests {
             let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
             let q = Query { x: &x, w: &w, var };
             let mut work = std::vec![0.0; sz.eval_work_len()];
-            let with = value(&gp, &sz, &p.base, &core, &p.wr, &kept, &q, &mut work).unwrap();
+            let context = PreparedContext {
+                core: &core,
+                wr: &p.wr,
+                kept: &kept,
+            };
+            let with = value(&gp, &sz, &p.base, &context, &q, &mut work).unwrap();
             let without = es_at(&gp, &sz, &p, &x);
             assert!(with > 0.0);
             assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");

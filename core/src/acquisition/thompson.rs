@@ -314,7 +314,17 @@ pub(crate) fn factorise<P: Posterior>(
         let cols = head(&members, nm);
         for (i, resid_i) in resid.iter_mut().enumerate().take(m) {
             let mut r = [0.0; BATCH];
-            residual_covariances(posterior, ut, wt, g, (d, n, rmax, rank), i, cols, &mut r);
+            // Borrowed anew for each i: row i of `g` is written below.
+            let trials = TrialRows {
+                ut,
+                wt,
+                g,
+                d,
+                n,
+                rmax,
+                rank,
+            };
+            residual_covariances(posterior, &trials, i, cols, &mut r);
             let mut gi = [0.0; BATCH];
             for (a, (sa, &ra)) in small.iter().zip(&r).take(cols.len()).enumerate() {
                 let mut v = ra;
@@ -355,22 +365,39 @@ pub(crate) fn factorise<P: Posterior>(
     ))
 }
 
+/// The trial points' rows a residual covariance reads: normalised inputs
+/// `ut` (rows of d), whitened cross-covariances `wt` (rows of n) and the
+/// pivoted factor `g` so far (rows of stride `rmax`, `rank` columns used).
+struct TrialRows<'a> {
+    ut: &'a [f64],
+    wt: &'a [f64],
+    g: &'a [f64],
+    d: usize,
+    n: usize,
+    rmax: usize,
+    rank: usize,
+}
+
 /// The residual covariances C_ij − G_i·G_j (C = K_TT − W_Tᵀ W_T, G of rank
 /// `rank`) of trial point i with the trial points `cols`, into `out`: each
 /// bit for bit as one at a time (k − w_i·w_j − g_i·g_j), four columns per
-/// pass over row i ([`dots`]). `dims` = (d, n, row stride of G, rank).
-#[allow(clippy::too_many_arguments)]
+/// pass over row i ([`dots`]).
 fn residual_covariances<P: Posterior>(
     posterior: &P,
-    ut: &[f64],
-    wt: &[f64],
-    g: &[f64],
-    dims: (usize, usize, usize, usize),
+    trials: &TrialRows<'_>,
     i: usize,
     cols: &[usize],
     out: &mut [f64],
 ) {
-    let (d, n, rmax, rank) = dims;
+    let TrialRows {
+        ut,
+        wt,
+        g,
+        d,
+        n,
+        rmax,
+        rank,
+    } = *trials;
     let u = |t: usize| row(ut, t, d, d);
     let w = |t: usize| row(wt, t, n, n);
     let gr = |t: usize| row(g, t, rmax, rank);
