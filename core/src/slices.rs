@@ -208,3 +208,80 @@ impl<'a> Iterator for StridedMut<'a> {
         Some(first)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::vec::Vec;
+
+    fn data(n: usize) -> Vec<f64> {
+        (0..n).map(|i| i as f64).collect()
+    }
+
+    #[test]
+    fn rows_yield_what_chunks_exact_yields_and_nothing_for_width_zero() {
+        for n in 0..14 {
+            let x = data(n);
+            for d in 1..6 {
+                let ours: Vec<&[f64]> = rows(&x, d).collect();
+                let theirs: Vec<&[f64]> = x.chunks_exact(d).collect();
+                assert_eq!(ours, theirs, "n {n}, d {d}");
+                let mut y = x.clone();
+                let widths: Vec<usize> = rows_mut(&mut y, d).map(|r| r.len()).collect();
+                assert_eq!(widths.len(), n / d);
+                assert_eq!(rows(&x, d).remainder().len(), n);
+            }
+            assert_eq!(rows(&x, 0).count(), 0);
+            assert_eq!(rows_mut(&mut x.clone(), 0).count(), 0);
+        }
+    }
+
+    #[test]
+    fn strided_yields_what_skip_then_step_by_yields() {
+        for n in 0..14 {
+            let x = data(n);
+            for start in 0..n + 2 {
+                for step in 1..5 {
+                    let want: Vec<f64> = x.iter().skip(start).step_by(step).copied().collect();
+                    let got: Vec<f64> = strided(&x, start, step).copied().collect();
+                    assert_eq!(got, want, "n {n}, start {start}, step {step}");
+                    let mut y = x.clone();
+                    let got: Vec<f64> = strided_mut(&mut y, start, step).map(|v| *v).collect();
+                    assert_eq!(got, want, "mut: n {n}, start {start}, step {step}");
+                }
+            }
+            // A step of 0 counts as 1 instead of panicking.
+            assert_eq!(strided(&x, 0, 0).count(), n);
+        }
+    }
+
+    #[test]
+    fn prefixes_copies_and_splits_stop_at_the_end_instead_of_panicking() {
+        let x = data(5);
+        assert_eq!(head(&x, 3), &x[..3]);
+        assert_eq!(head(&x, 9), &x[..]);
+        let mut y = x.clone();
+        assert_eq!(head_mut(&mut y, 9).len(), 5);
+        assert_eq!(split_head(&x, 2), (&x[..2], &x[2..]));
+        assert_eq!(split_head(&x, 9), (&x[..], &[][..]));
+        assert_eq!(row(&x, 1, 2, 2), &x[2..4]);
+        assert_eq!(row(&x, 2, 2, 2), &x[4..]);
+        assert!(row(&x, 7, 2, 2).is_empty());
+        assert_eq!(range(&x, 3, 9), &x[3..]);
+        assert_eq!(row_mut(&mut y, 2, 2), &mut [4.0][..]);
+        let mut z = [0.0; 3];
+        copy(&mut z, &x);
+        assert_eq!(z, [0.0, 1.0, 2.0]);
+        assert_eq!(
+            split_mut(&mut y, 6).map(|_| ()),
+            Err(Error::BufferTooSmall {
+                required: 6,
+                provided: 5
+            })
+        );
+        assert_eq!(
+            split_mut(&mut y, 5).map(|(a, b)| (a.len(), b.len())),
+            Ok((5, 0))
+        );
+    }
+}
