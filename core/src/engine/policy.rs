@@ -133,7 +133,7 @@ impl<'a> Optimizer<'a> {
                 *ri = self.gp.output(i).ok_or(Error::NumericalFailure)?;
             }
             fit_creps(
-                &samples(s, th, r, ds, dp),
+                &Samples::new(s, th, r, ds, dp),
                 creps_work,
                 w,
                 self.policy_weights,
@@ -275,7 +275,7 @@ impl<'a> Optimizer<'a> {
                 )?;
             }
             fit_creps(
-                &samples(s, th, r, ds, dp),
+                &Samples::new(s, th, r, ds, dp),
                 creps_work,
                 w,
                 self.model_policy_weights,
@@ -298,17 +298,6 @@ fn finite_in_box(params: &[f64], c: &Config) -> Result<(), Error> {
     let dp = c.param_dim;
     super::check_point(params, head(&c.param_lower, dp), head(&c.param_upper, dp))
         .map_err(|_| Error::NumericalFailure)
-}
-
-/// The trials (s, θ, r), contexts of `ds` and parameters of `dp` entries.
-fn samples<'a>(s: &'a [f64], th: &'a [f64], r: &'a [f64], ds: usize, dp: usize) -> Samples<'a> {
-    Samples {
-        contexts: s,
-        params: th,
-        rewards: r,
-        context_dim: ds,
-        param_dim: dp,
-    }
 }
 
 /// C-REPS with its default settings on `samples`, fitted into the scratch

@@ -149,19 +149,8 @@ fn creps_model_weights_are_a_creps_fit_of_its_predicted_samples() {
             let cfg = CrepsConfig::default();
             let mut work = vec![0.0; cfg.required_len(m, ds, dp)];
             let mut w = vec![0.0; dp * (1 + ds)];
-            let report = creps::fit(
-                &Samples {
-                    contexts: &s,
-                    params: &t,
-                    rewards: &r,
-                    context_dim: ds,
-                    param_dim: dp,
-                },
-                &cfg,
-                &mut work,
-                &mut w,
-            )
-            .unwrap();
+            let report =
+                creps::fit(&Samples::new(&s, &t, &r, ds, dp), &cfg, &mut work, &mut w).unwrap();
             // The reweighting keeps many more samples than the policy has
             // coefficients (measured: 110 and 133 of 500).
             assert!(report.effective_samples > 4.0 * (dp * (1 + ds)) as f64);

@@ -196,6 +196,26 @@ pub struct Samples<'a> {
     pub param_dim: usize,
 }
 
+impl<'a> Samples<'a> {
+    /// The trials (contexts, params, rewards), contexts of `context_dim` and
+    /// parameters of `param_dim` entries.
+    pub fn new(
+        contexts: &'a [f64],
+        params: &'a [f64],
+        rewards: &'a [f64],
+        context_dim: usize,
+        param_dim: usize,
+    ) -> Self {
+        Self {
+            contexts,
+            params,
+            rewards,
+            context_dim,
+            param_dim,
+        }
+    }
+}
+
 /// Fits the affine policy W (`param_dim` × (1 + `context_dim`), row-major,
 /// written to `weights`) to `samples` (module doc for the method).
 ///
@@ -467,19 +487,7 @@ mod tests {
     ) -> (Vec<f64>, CrepsReport, Vec<f64>) {
         let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
         let mut w = vec![0.0; DP * (DS + 1)];
-        let report = fit(
-            &Samples {
-                contexts: s,
-                params: t,
-                rewards: r,
-                context_dim: DS,
-                param_dim: DP,
-            },
-            config,
-            &mut work,
-            &mut w,
-        )
-        .unwrap();
+        let report = fit(&Samples::new(s, t, r, DS, DP), config, &mut work, &mut w).unwrap();
         (w, report, work)
     }
 
@@ -729,13 +737,7 @@ mod tests {
         let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
         let mut w = vec![0.0; 6];
         fit(
-            &Samples {
-                contexts: &s,
-                params: &t,
-                rewards: &r,
-                context_dim: DS,
-                param_dim: DP,
-            },
+            &Samples::new(&s, &t, &r, DS, DP),
             &config,
             &mut work,
             &mut w,
@@ -769,13 +771,7 @@ mod tests {
         let mut work = vec![0.0; config.required_len(r.len(), 0, DP)];
         let mut w = vec![0.0; DP];
         let report = fit(
-            &Samples {
-                contexts: &[],
-                params: &t,
-                rewards: &r,
-                context_dim: 0,
-                param_dim: DP,
-            },
+            &Samples::new(&[], &t, &r, 0, DP),
             &config,
             &mut work,
             &mut w,
@@ -930,18 +926,7 @@ mod tests {
             let mut work = vec![7.0; work_len];
             let mut w = vec![3.0; w_len];
             assert_eq!(
-                fit(
-                    &Samples {
-                        contexts: s,
-                        params: t,
-                        rewards: r,
-                        context_dim: ds,
-                        param_dim: dp
-                    },
-                    &config,
-                    &mut work,
-                    &mut w
-                ),
+                fit(&Samples::new(s, t, r, ds, dp), &config, &mut work, &mut w),
                 Err(want),
                 "case {i}"
             );
@@ -960,21 +945,7 @@ mod tests {
         };
         let mut work = vec![7.0; len];
         let mut w = vec![3.0; 6];
-        assert!(
-            fit(
-                &Samples {
-                    contexts: &s,
-                    params: &t,
-                    rewards: &r,
-                    context_dim: DS,
-                    param_dim: DP
-                },
-                &bad,
-                &mut work,
-                &mut w
-            )
-            .is_err()
-        );
+        assert!(fit(&Samples::new(&s, &t, &r, DS, DP), &bad, &mut work, &mut w).is_err());
         assert!(w.iter().all(|&v| v == 3.0));
     }
 
