@@ -55,6 +55,7 @@ pub mod gp;
 pub mod kernel;
 pub mod linalg;
 pub mod optimise;
+mod plan;
 pub mod policy;
 pub mod posterior;
 pub mod random;

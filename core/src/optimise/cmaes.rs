@@ -22,6 +22,7 @@
 use crate::Error;
 use crate::bounds::{Bounds, clamp};
 use crate::linalg::symmetric_eigen;
+use crate::plan::{Arena, Plan};
 use crate::random::Rng;
 use crate::slices::{copy, rows, rows_mut, strided, strided_mut};
 
@@ -61,11 +62,14 @@ impl CmaesConfig {
     /// Length of the f64 workspace [`maximise`] needs for dimension `dim`:
     /// 3 d² + (λ + 8) d + 2 λ.
     pub fn required_len(&self, dim: usize) -> usize {
-        let lambda = self.population_for(dim);
-        dim.saturating_mul(dim)
-            .saturating_mul(3)
-            .saturating_add(lambda.saturating_add(8).saturating_mul(dim))
-            .saturating_add(lambda.saturating_mul(2))
+        self.layout(dim).required_len()
+    }
+
+    fn layout(&self, dim: usize) -> Layout {
+        Layout {
+            d: dim,
+            lambda: self.population_for(dim),
+        }
     }
 }
 
@@ -142,17 +146,7 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
     if config.population == 1 {
         return Err(Error::InvalidConfig("population"));
     }
-    let required = config.required_len(d);
-    if work.len() < required {
-        return Err(Error::BufferTooSmall {
-            required,
-            provided: work.len(),
-        });
-    }
-
-    let lambda = config.population_for(d);
-    let provided = work.len();
-    let state = State::new(work, d, lambda).ok_or(Error::BufferTooSmall { required, provided })?;
+    let state = config.layout(d).carve(work)?;
     state.run(&mut f, bounds, start, config, rng, best)
 }
 
@@ -207,76 +201,67 @@ impl Parameters {
     }
 }
 
-/// The strategy's state, carved from the workspace.
-struct State<'a> {
+/// The strategy's state, carved from the workspace by its [`Layout`].
+struct State<R> {
     d: usize,
     lambda: usize,
-    mean: &'a mut [f64],
-    old_mean: &'a mut [f64],
-    p_sigma: &'a mut [f64],
-    p_c: &'a mut [f64],
+    mean: R,
+    old_mean: R,
+    p_sigma: R,
+    p_c: R,
     /// C, row-major d × d.
-    cov: &'a mut [f64],
+    cov: R,
     /// Eigenvectors of C as columns, row-major d × d.
-    basis: &'a mut [f64],
+    basis: R,
     /// Jacobi scratch, d × d.
-    scratch: &'a mut [f64],
+    scratch: R,
     /// Square roots of C's eigenvalues.
-    scales: &'a mut [f64],
+    scales: R,
     /// Candidates in the unit cube, λ × d.
-    candidates: &'a mut [f64],
-    fitness: &'a mut [f64],
+    candidates: R,
+    fitness: R,
     /// Recombination weight of each candidate (by its rank).
-    cand_weight: &'a mut [f64],
-    tmp: &'a mut [f64],
-    tmp2: &'a mut [f64],
+    cand_weight: R,
+    tmp: R,
+    tmp2: R,
     /// The candidate in user units.
-    point: &'a mut [f64],
+    point: R,
 }
 
-impl<'a> State<'a> {
-    /// Carves the state from `work`; `None` (never, after [`maximise`]'s
-    /// checks) for d = 0 or when `work` is shorter than the parts.
-    fn new(work: &'a mut [f64], d: usize, lambda: usize) -> Option<Self> {
-        if d == 0 {
-            return None;
-        }
-        let square = d.checked_mul(d)?;
-        let block = lambda.checked_mul(d)?;
-        let (mean, rest) = work.split_at_mut_checked(d)?;
-        let (old_mean, rest) = rest.split_at_mut_checked(d)?;
-        let (p_sigma, rest) = rest.split_at_mut_checked(d)?;
-        let (p_c, rest) = rest.split_at_mut_checked(d)?;
-        let (cov, rest) = rest.split_at_mut_checked(square)?;
-        let (basis, rest) = rest.split_at_mut_checked(square)?;
-        let (scratch, rest) = rest.split_at_mut_checked(square)?;
-        let (scales, rest) = rest.split_at_mut_checked(d)?;
-        let (candidates, rest) = rest.split_at_mut_checked(block)?;
-        let (fitness, rest) = rest.split_at_mut_checked(lambda)?;
-        let (cand_weight, rest) = rest.split_at_mut_checked(lambda)?;
-        let (tmp, rest) = rest.split_at_mut_checked(d)?;
-        let (tmp2, rest) = rest.split_at_mut_checked(d)?;
-        let (point, _) = rest.split_at_mut_checked(d)?;
-        Some(Self {
+/// The workspace plan of dimension d and population λ:
+/// 3 d² + (λ + 8) d + 2 λ entries.
+struct Layout {
+    d: usize,
+    lambda: usize,
+}
+
+impl Plan for Layout {
+    type Parts<R, I, F> = State<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<State<A::Region>, Error> {
+        let (d, lambda) = (self.d, self.lambda);
+        Ok(State {
             d,
             lambda,
-            mean,
-            old_mean,
-            p_sigma,
-            p_c,
-            cov,
-            basis,
-            scratch,
-            scales,
-            candidates,
-            fitness,
-            cand_weight,
-            tmp,
-            tmp2,
-            point,
+            mean: a.take(d)?,
+            old_mean: a.take(d)?,
+            p_sigma: a.take(d)?,
+            p_c: a.take(d)?,
+            cov: a.take_matrix(d, d)?,
+            basis: a.take_matrix(d, d)?,
+            scratch: a.take_matrix(d, d)?,
+            scales: a.take(d)?,
+            candidates: a.take_matrix(lambda, d)?,
+            fitness: a.take(lambda)?,
+            cand_weight: a.take(lambda)?,
+            tmp: a.take(d)?,
+            tmp2: a.take(d)?,
+            point: a.take(d)?,
         })
     }
+}
 
+impl State<&mut [f64]> {
     /// Identity covariance, zero paths.
     fn reset_distribution(&mut self) {
         let d = self.d.max(1);
