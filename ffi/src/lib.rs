@@ -545,9 +545,14 @@ pub unsafe extern "C" fn aces_select_params(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
-            o.select_params(s, t)
-        })
+        context_to_params(
+            opt,
+            context,
+            context_len,
+            params,
+            params_len,
+            Optimizer::select_params,
+        )
     }
 }
 
@@ -571,8 +576,8 @@ pub unsafe extern "C" fn aces_tell(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        tell_with(opt, context, context_len, params, params_len, |o, s, t| {
-            o.tell(s, t, reward)
+        with_trial(opt, context, context_len, params, params_len, |o, s, t| {
+            Ok(o.tell(s, t, reward)?)
         })
     }
 }
@@ -599,24 +604,25 @@ pub unsafe extern "C" fn aces_tell_failure(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        tell_with(opt, context, context_len, params, params_len, |o, s, t| {
-            o.tell_failure(s, t)
+        with_trial(opt, context, context_len, params, params_len, |o, s, t| {
+            Ok(o.tell_failure(s, t)?)
         })
     }
 }
 
-/// The body of `aces_tell` and `aces_tell_failure`: checks the handle and
-/// the two input arrays, then records the trial with `record`.
+/// The shape `aces_tell`, `aces_tell_failure` and `aces_predict` share:
+/// checks the handle and the two input arrays (a trial's context and
+/// parameters), then runs `f` on them.
 ///
 /// # Safety
 /// As [`aces_select`].
-unsafe fn tell_with(
+unsafe fn with_trial(
     opt: *mut aces_optimizer,
     context: *const f64,
     context_len: usize,
     params: *const f64,
     params_len: usize,
-    record: impl FnOnce(&mut Optimizer<'static>, &[f64], &[f64]) -> Result<(), Error>,
+    f: impl FnOnce(&mut Optimizer<'static>, &[f64], &[f64]) -> Status,
 ) -> aces_status {
     guard(ACES_ERR_PANIC, || {
         done((|| {
@@ -630,7 +636,7 @@ unsafe fn tell_with(
                     input(params, params_len, dp)?,
                 )
             };
-            Ok(record(&mut o.inner, s, t)?)
+            f(&mut o.inner, s, t)
         })())
     })
 }
@@ -685,9 +691,14 @@ pub unsafe extern "C" fn aces_policy(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
-            o.policy(s, t)
-        })
+        context_to_params(
+            opt,
+            context,
+            context_len,
+            params,
+            params_len,
+            Optimizer::policy,
+        )
     }
 }
 
@@ -732,29 +743,19 @@ pub unsafe extern "C" fn aces_predict(
     mean: *mut f64,
     variance: *mut f64,
 ) -> aces_status {
-    guard(ACES_ERR_PANIC, || {
-        done((|| {
-            // SAFETY: forwarded contract.
-            let o = unsafe { handle(opt) }?;
-            let (dc, dp) = dims(o);
-            // SAFETY: forwarded contract.
-            let (s, t) = unsafe {
-                (
-                    input(context, context_len, dc)?,
-                    input(params, params_len, dp)?,
-                )
-            };
-            output(mean, 1, 1)?;
-            output(variance, 1, 1)?;
-            let (m, v) = o.inner.predict(s, t)?;
-            // SAFETY: both checked by `output`.
-            unsafe {
-                mean.write(m);
-                variance.write(v);
-            }
-            Ok(())
-        })())
-    })
+    let predict = |o: &mut Optimizer<'static>, s: &[f64], t: &[f64]| {
+        output(mean, 1, 1)?;
+        output(variance, 1, 1)?;
+        let (m, v) = o.predict(s, t)?;
+        // SAFETY: both checked by `output`.
+        unsafe {
+            mean.write(m);
+            variance.write(v);
+        }
+        Ok(())
+    };
+    // SAFETY: forwarded contract.
+    unsafe { with_trial(opt, context, context_len, params, params_len, predict) }
 }
 
 /// The GP's current hyperparameters, in user units: finite on `ACES_OK`,
