@@ -160,6 +160,19 @@ unsafe impl Send for Model {}
 // SAFETY: shared access only reads; the one mutation needs `&mut self`.
 unsafe impl Sync for Model {}
 
+/// The model's element counts, each the `mjModel` field of its name as a
+/// `usize`.
+macro_rules! counts {
+    ($($(#[$doc:meta])* $name:ident,)*) => {
+        $(
+            $(#[$doc])*
+            pub fn $name(&self) -> usize {
+                count(self.raw().$name)
+            }
+        )*
+    };
+}
+
 impl Model {
     /// Loads and compiles an MJCF file; the loader's message on failure.
     pub fn from_xml_file(path: &Path) -> Result<Self, MujocoError> {
@@ -243,39 +256,21 @@ impl Model {
         unsafe { self.ptr.as_ref() }
     }
 
-    /// Number of position coordinates.
-    pub fn nq(&self) -> usize {
-        count(self.raw().nq)
-    }
-
-    /// Number of degrees of freedom.
-    pub fn nv(&self) -> usize {
-        count(self.raw().nv)
-    }
-
-    /// Number of actuators (controls).
-    pub fn nu(&self) -> usize {
-        count(self.raw().nu)
-    }
-
-    /// Number of bodies, the world included.
-    pub fn nbody(&self) -> usize {
-        count(self.raw().nbody)
-    }
-
-    /// Number of joints.
-    pub fn njnt(&self) -> usize {
-        count(self.raw().njnt)
-    }
-
-    /// Number of sites.
-    pub fn nsite(&self) -> usize {
-        count(self.raw().nsite)
-    }
-
-    /// Number of equality constraints.
-    pub fn neq(&self) -> usize {
-        count(self.raw().neq)
+    counts! {
+        /// Number of position coordinates.
+        nq,
+        /// Number of degrees of freedom.
+        nv,
+        /// Number of actuators (controls).
+        nu,
+        /// Number of bodies, the world included.
+        nbody,
+        /// Number of joints.
+        njnt,
+        /// Number of sites.
+        nsite,
+        /// Number of equality constraints.
+        neq,
     }
 
     /// The integration time step in seconds.
@@ -424,6 +419,26 @@ pub struct Data {
 // SAFETY: plain memory owned by this value alone.
 unsafe impl Send for Data {}
 
+/// Read and write accessors of `mjData` arrays of one number per
+/// coordinate, each as long as the model's count `$len`.
+macro_rules! arrays {
+    ($($(#[$doc:meta])* $get:ident, $get_mut:ident, $len:ident;)*) => {
+        $(
+            $(#[$doc])*
+            pub fn $get(&self) -> &[f64] {
+                // SAFETY: the array holds `$len` numbers while the data lives.
+                unsafe { std::slice::from_raw_parts(self.raw().$get, self.$len) }
+            }
+
+            #[doc = concat!("[`Data::", stringify!($get), "`], writable.")]
+            pub fn $get_mut(&mut self) -> &mut [f64] {
+                // SAFETY: as above; `&mut self` makes the borrow unique.
+                unsafe { std::slice::from_raw_parts_mut(self.raw().$get, self.$len) }
+            }
+        )*
+    };
+}
+
 impl Data {
     /// Fresh data for `model`, in its reference configuration.
     pub fn new(model: &Model) -> Result<Self, MujocoError> {
@@ -503,40 +518,14 @@ impl Data {
         self.raw().time
     }
 
-    /// Position coordinates (`nq`).
-    pub fn qpos(&self) -> &[f64] {
-        // SAFETY: `qpos` holds `nq` numbers for as long as the data lives.
-        unsafe { std::slice::from_raw_parts(self.raw().qpos, self.nq) }
-    }
-
-    /// Position coordinates, writable (call [`Data::forward`] afterwards).
-    pub fn qpos_mut(&mut self) -> &mut [f64] {
-        // SAFETY: as above; `&mut self` makes the borrow unique.
-        unsafe { std::slice::from_raw_parts_mut(self.raw().qpos, self.nq) }
-    }
-
-    /// Velocities (`nv`).
-    pub fn qvel(&self) -> &[f64] {
-        // SAFETY: `qvel` holds `nv` numbers.
-        unsafe { std::slice::from_raw_parts(self.raw().qvel, self.nv) }
-    }
-
-    /// Velocities, writable.
-    pub fn qvel_mut(&mut self) -> &mut [f64] {
-        // SAFETY: as above; unique borrow.
-        unsafe { std::slice::from_raw_parts_mut(self.raw().qvel, self.nv) }
-    }
-
-    /// Controls (`nu`).
-    pub fn ctrl(&self) -> &[f64] {
-        // SAFETY: `ctrl` holds `nu` numbers.
-        unsafe { std::slice::from_raw_parts(self.raw().ctrl, self.nu) }
-    }
-
-    /// Controls, writable.
-    pub fn ctrl_mut(&mut self) -> &mut [f64] {
-        // SAFETY: as above; unique borrow.
-        unsafe { std::slice::from_raw_parts_mut(self.raw().ctrl, self.nu) }
+    arrays! {
+        /// Position coordinates (`nq`); call [`Data::forward`] after
+        /// writing them.
+        qpos, qpos_mut, nq;
+        /// Velocities (`nv`).
+        qvel, qvel_mut, nv;
+        /// Controls (`nu`).
+        ctrl, ctrl_mut, nu;
     }
 
     /// Actuator forces (`nu`) of the last step.

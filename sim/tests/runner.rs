@@ -104,6 +104,15 @@ fn make_env() -> Result<AnalyticThrow, BoxError> {
     Ok(AnalyticThrow::new(&UNCOUNTED))
 }
 
+/// Environments as `make_env`'s with a fault threshold set by `set`.
+fn faulty(set: fn(&mut AnalyticThrow)) -> impl Fn() -> Result<AnalyticThrow, BoxError> + Sync {
+    move || {
+        let mut env = AnalyticThrow::new(&UNCOUNTED);
+        set(&mut env);
+        Ok(env)
+    }
+}
+
 /// Random trials; the policy plays the best θ among the five trials nearest
 /// in context (the box centre before any trial if `prior` is set).
 struct NearestBest {
@@ -236,6 +245,22 @@ fn settings(out: &Path, runs: std::ops::Range<usize>, threads: usize) -> RunSett
     }
 }
 
+/// Runs a one-run experiment that must fail with a message holding every
+/// one of `parts`, in a scratch directory named after `name` and removed
+/// afterwards.
+fn assert_fails_naming<E: Environment>(
+    name: &str,
+    make_env: &(impl Fn() -> Result<E, BoxError> + Sync),
+    learners: &Factory,
+    parts: &[&str],
+) {
+    let out = scratch(name);
+    let err = pipeline::run(&settings(&out, 0..1, 1), make_env, learners).unwrap_err();
+    fs::remove_dir_all(&out).unwrap();
+    let text = err.to_string();
+    assert!(parts.iter().all(|p| text.contains(p)), "{text}");
+}
+
 /// Every result file of a directory except the timings, by relative path.
 fn result_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files = Vec::new();
@@ -353,8 +378,7 @@ fn a_learner_with_a_prior_policy_is_also_evaluated_at_episode_zero() {
     let out = scratch("prior");
     let prior = Factory {
         prior: true,
-        prior_outside: false,
-        short: None,
+        ..PLAIN
     };
     pipeline::run(&settings(&out, 0..1, 1), &make_env, &prior).unwrap();
     let evals = csv_rows(&out.join("evaluations.csv"));
@@ -506,9 +530,8 @@ fn regret_is_the_optimum_minus_the_policy_reward() {
 fn failures_name_the_method_run_and_trial_and_keep_the_finished_runs() {
     let out = scratch("fail");
     let short = Factory {
-        prior: false,
-        prior_outside: false,
         short: Some((Method::Random, 1)),
+        ..PLAIN
     };
     let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &short).unwrap_err();
     let text = err.to_string();
@@ -526,48 +549,28 @@ fn failures_name_the_method_run_and_trial_and_keep_the_finished_runs() {
 
 #[test]
 fn a_policy_outside_the_parameter_box_is_refused_before_the_environment_runs() {
-    let out = scratch("outside");
     let outside = Factory {
         prior: true,
         prior_outside: true,
-        short: None,
+        ..PLAIN
     };
-    let err = pipeline::run(&settings(&out, 0..1, 1), &make_env, &outside).unwrap_err();
-    let text = err.to_string();
-    assert!(
-        text.contains("episode 0") && text.contains("outside the boxes"),
-        "{text}"
-    );
-    fs::remove_dir_all(&out).unwrap();
+    let parts = ["episode 0", "outside the boxes"];
+    assert_fails_naming("outside", &make_env, &outside, &parts);
 }
 
 #[test]
 fn an_environment_error_is_reported_with_its_trial() {
-    let out = scratch("envfail");
-    let crashing = || -> Result<AnalyticThrow, BoxError> {
-        let mut env = AnalyticThrow::new(&UNCOUNTED);
-        env.crash_above_tau = 1.9;
-        Ok(env)
-    };
-    let err = pipeline::run(&settings(&out, 0..1, 1), &crashing, &PLAIN).unwrap_err();
-    let text = err.to_string();
+    let crashing = faulty(|env| env.crash_above_tau = 1.9);
     // The dense search for the optima reaches τ = 2 first.
-    assert!(
-        text.contains("simulator crashed") && text.contains("parameters [2.0"),
-        "{text}"
-    );
-    fs::remove_dir_all(&out).unwrap();
+    let parts = ["simulator crashed", "parameters [2.0"];
+    assert_fails_naming("envfail", &crashing, &PLAIN, &parts);
 }
 
 #[test]
 fn failed_trials_are_told_as_failures_counted_and_the_runs_go_on() {
     let out = scratch("failedtrials");
     // Throws with τ > 1.5 never land: about a third of the random trials.
-    let failing = || -> Result<AnalyticThrow, BoxError> {
-        let mut env = AnalyticThrow::new(&UNCOUNTED);
-        env.fail_above_tau = 1.5;
-        Ok(env)
-    };
+    let failing = faulty(|env| env.fail_above_tau = 1.5);
     let report = pipeline::run(&settings(&out, 0..2, 1), &failing, &PLAIN).unwrap();
     assert_eq!(report.runs, 3 * 2);
     let trials = csv_rows(&out.join("selected_contexts.csv"));

@@ -142,6 +142,7 @@ impl LearnerFactory for EngineLearners {
 mod tests {
     use super::*;
     use crate::experiment::environment::Bounds;
+    use aces::Error;
 
     fn spec<'a>(method: Method, ctx: &'a Bounds, par: &'a Bounds) -> LearnerSpec<'a> {
         LearnerSpec {
@@ -184,47 +185,36 @@ mod tests {
         }
     }
 
+    /// The run and the engine's error of a learner `learners` refuses to
+    /// build for `method` on `context_dim` unit context inputs and one
+    /// parameter, before the run starts.
+    fn refusal(learners: &EngineLearners, method: Method, context_dim: usize) -> (usize, Error) {
+        let ctx = Bounds::new(vec![0.0; context_dim], vec![1.0; context_dim]).unwrap();
+        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let err = learners
+            .with_learner(&spec(method, &ctx, &par), &mut |_| unreachable!())
+            .unwrap_err();
+        match err {
+            ExperimentError::Learner { run, source, .. } => (run, source),
+            other => panic!("not a learner error: {other}"),
+        }
+    }
+
     #[test]
     fn an_invalid_adjustment_is_refused_before_the_run() {
-        let ctx = Bounds::new(vec![0.0], vec![1.0]).unwrap();
-        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
         let bad = EngineLearners {
             adjust: |c| c.n_samples = 0,
             inner_restarts: None,
             hyperprior: None,
         };
-        let err = bad
-            .with_learner(&spec(Method::Aces1, &ctx, &par), &mut |_| unreachable!())
-            .unwrap_err();
-        assert!(
-            matches!(
-                err,
-                ExperimentError::Learner {
-                    source: aces::Error::InvalidConfig("n_samples"),
-                    ..
-                }
-            ),
-            "{err}"
-        );
+        let (_, source) = refusal(&bad, Method::Aces1, 1);
+        assert_eq!(source, Error::InvalidConfig("n_samples"));
     }
 
     #[test]
     fn too_many_dimensions_are_a_learner_error_naming_the_run() {
-        let ctx = Bounds::new(vec![0.0; 5], vec![1.0; 5]).unwrap();
-        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
-        let err = EngineLearners::PAPER
-            .with_learner(&spec(Method::Aces20, &ctx, &par), &mut |_| unreachable!())
-            .unwrap_err();
-        assert!(
-            matches!(
-                err,
-                ExperimentError::Learner {
-                    run: 3,
-                    source: aces::Error::InvalidConfig(_),
-                    ..
-                }
-            ),
-            "{err}"
-        );
+        let (run, source) = refusal(&EngineLearners::PAPER, Method::Aces20, 5);
+        assert_eq!(run, 3);
+        assert!(matches!(source, Error::InvalidConfig(_)), "{source}");
     }
 }

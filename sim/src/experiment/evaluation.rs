@@ -122,9 +122,51 @@ pub fn evaluate<E: Environment>(
     landings: &mut Vec<LandingPoint>,
 ) -> Result<Vec<Evaluation>, ExperimentError> {
     landings.clear();
+    // One pass over the test contexts with the policy read as `readout`;
+    // None before the first trial.
+    let mut evaluate_readout = |readout, landings: &mut Vec<LandingPoint>| {
+        let mut params = vec![0.0; env.param_bounds().dim()];
+        let (mut reward_sum, mut regret_sum, mut max_regret) = (0.0, 0.0, f64::NEG_INFINITY);
+        for (context, optimum) in tests.contexts.iter().zip(&tests.optima) {
+            match learner.policy(readout, context, &mut params) {
+                Ok(()) => {}
+                Err(aces::Error::NoObservations) if episode == 0 => return Ok(None),
+                Err(source) => {
+                    return Err(ExperimentError::Learner {
+                        method,
+                        run,
+                        episode,
+                        source,
+                    });
+                }
+            }
+            check_proposal(env, method, run, episode, context, &params)?;
+            let reward = run_episode(env, context, &params)?;
+            if let Some(point) = env.outcome_point() {
+                landings.push(LandingPoint {
+                    readout,
+                    episode,
+                    target: context.clone(),
+                    point,
+                });
+            }
+            let regret = optimum.reward - reward;
+            reward_sum += reward;
+            regret_sum += regret;
+            max_regret = max_regret.max(regret);
+        }
+        let n = tests.contexts.len() as f64;
+        Ok(Some(Evaluation {
+            readout,
+            episode,
+            mean_reward: reward_sum / n,
+            mean_regret: regret_sum / n,
+            max_regret,
+        }))
+    };
     let mut evaluations = Vec::with_capacity(Readout::ALL.len());
     for readout in Readout::ALL {
-        match evaluate_readout(env, learner, readout, tests, method, run, episode, landings)? {
+        match evaluate_readout(readout, landings)? {
             Some(e) => evaluations.push(e),
             None => {
                 landings.clear();
@@ -133,57 +175,6 @@ pub fn evaluate<E: Environment>(
         }
     }
     Ok(evaluations)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn evaluate_readout<E: Environment>(
-    env: &mut E,
-    learner: &mut dyn Learner,
-    readout: Readout,
-    tests: &TestSet,
-    method: Method,
-    run: usize,
-    episode: usize,
-    landings: &mut Vec<LandingPoint>,
-) -> Result<Option<Evaluation>, ExperimentError> {
-    let mut params = vec![0.0; env.param_bounds().dim()];
-    let (mut reward_sum, mut regret_sum, mut max_regret) = (0.0, 0.0, f64::NEG_INFINITY);
-    for (context, optimum) in tests.contexts.iter().zip(&tests.optima) {
-        match learner.policy(readout, context, &mut params) {
-            Ok(()) => {}
-            Err(aces::Error::NoObservations) if episode == 0 => return Ok(None),
-            Err(source) => {
-                return Err(ExperimentError::Learner {
-                    method,
-                    run,
-                    episode,
-                    source,
-                });
-            }
-        }
-        check_proposal(env, method, run, episode, context, &params)?;
-        let reward = run_episode(env, context, &params)?;
-        if let Some(point) = env.outcome_point() {
-            landings.push(LandingPoint {
-                readout,
-                episode,
-                target: context.clone(),
-                point,
-            });
-        }
-        let regret = optimum.reward - reward;
-        reward_sum += reward;
-        regret_sum += regret;
-        max_regret = max_regret.max(regret);
-    }
-    let n = tests.contexts.len() as f64;
-    Ok(Some(Evaluation {
-        readout,
-        episode,
-        mean_reward: reward_sum / n,
-        mean_regret: regret_sum / n,
-        max_regret,
-    }))
 }
 
 #[cfg(test)]

@@ -6,10 +6,12 @@
 //! text is drawn with DejaVu Sans embedded in the binary, registered once,
 //! so no font files are needed.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::error::ExperimentError;
@@ -90,19 +92,16 @@ fn write_figure(
         move |message| ExperimentError::Plot { path, message }
     };
     register_font().map_err(fail(&svg))?;
-    let root = SVGBackend::new(&svg, figure.size()).into_drawing_area();
-    figure
-        .draw(&root)
-        .and_then(|()| root.present().map_err(text))
-        .map_err(fail(&svg))?;
-    drop(root);
-    let root = BitMapBackend::new(&png, figure.size()).into_drawing_area();
-    figure
-        .draw(&root)
-        .and_then(|()| root.present().map_err(text))
-        .map_err(fail(&png))?;
-    drop(root);
+    render(figure, SVGBackend::new(&svg, figure.size())).map_err(fail(&svg))?;
+    render(figure, BitMapBackend::new(&png, figure.size())).map_err(fail(&png))?;
     Ok([svg, png])
+}
+
+/// Draws `figure` on `backend` and writes it out (when the backend drops).
+fn render<DB: DrawingBackend>(figure: &impl Figure, backend: DB) -> Result<(), String> {
+    let root = backend.into_drawing_area();
+    figure.draw(&root)?;
+    root.present().map_err(text)
 }
 
 /// A tick label of the log axis, where the coordinate is log10(value):
@@ -301,6 +300,36 @@ fn panels<DB: DrawingBackend>(
         .collect()
 }
 
+/// A method's panel of a grid: its caption (text, size), the axes over the
+/// ranges with their descriptions, and a light mesh.
+fn panel_chart<'a, DB: DrawingBackend>(
+    panel: &'a DrawingArea<DB, Shift>,
+    (caption, size): (&str, u32),
+    (x_range, y_range): (Range<f64>, Range<f64>),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<PanelChart<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(panel)
+        .caption(caption, (FONT, size))
+        .margin(8)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(x_range, y_range)
+        .map_err(text)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 12))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(BLACK.mix(0.04))
+        .draw()
+        .map_err(text)?;
+    Ok(chart)
+}
+
+/// The chart of one panel: f64 axes.
+type PanelChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
 fn grid_size(methods: usize, width: u32, height: u32) -> (u32, u32) {
     let cols = methods.clamp(1, 3) as u32;
     let rows = methods.div_ceil(cols as usize).max(1) as u32;
@@ -343,22 +372,12 @@ impl Figure for Contexts<'_> {
         };
         for (panel, method) in panels(root, &methods_in(records)) {
             let representative = representative_run(records, method, self.readout);
-            let mut chart = ChartBuilder::on(&panel)
-                .caption(method.name(), (FONT, 18))
-                .margin(8)
-                .x_label_area_size(35)
-                .y_label_area_size(45)
-                .build_cartesian_2d(x_range.clone(), y_range.clone())
-                .map_err(text)?;
-            chart
-                .configure_mesh()
-                .x_desc("s0")
-                .y_desc(if two_d { "s1" } else { "episode" })
-                .label_style((FONT, 12))
-                .axis_desc_style((FONT, 14))
-                .light_line_style(BLACK.mix(0.04))
-                .draw()
-                .map_err(text)?;
+            let mut chart = panel_chart(
+                &panel,
+                (method.name(), 18),
+                (x_range.clone(), y_range.clone()),
+                ("s0", if two_d { "s1" } else { "episode" }),
+            )?;
             let of_method = || records.iter().filter(move |r| r.method == method);
             chart
                 .draw_series(
@@ -402,7 +421,7 @@ impl Landings<'_> {
     }
 
     /// The plotted area: the context box and every landing, with a margin.
-    fn ranges(&self) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    fn ranges(&self) -> (Range<f64>, Range<f64>) {
         let b = &self.info.context_bounds;
         let (mut lo, mut hi) = ([b.lower()[0], b.lower()[1]], [b.upper()[0], b.upper()[1]]);
         let points = self
@@ -465,25 +484,13 @@ impl Figure for Landings<'_> {
                 .map(|l| (l.point[0] - l.target[0]).hypot(l.point[1] - l.target[1]))
                 .collect();
             let mean_miss = misses.iter().sum::<f64>() / misses.len().max(1) as f64;
-            let mut chart = ChartBuilder::on(&panel)
-                .caption(
-                    format!("{}: mean miss {mean_miss:.3} m", method.name()),
-                    (FONT, 16),
-                )
-                .margin(8)
-                .x_label_area_size(35)
-                .y_label_area_size(45)
-                .build_cartesian_2d(x_range.clone(), y_range.clone())
-                .map_err(text)?;
-            chart
-                .configure_mesh()
-                .x_desc("x (m), s0")
-                .y_desc("y (m), s1")
-                .label_style((FONT, 12))
-                .axis_desc_style((FONT, 14))
-                .light_line_style(BLACK.mix(0.04))
-                .draw()
-                .map_err(text)?;
+            let caption = format!("{}: mean miss {mean_miss:.3} m", method.name());
+            let mut chart = panel_chart(
+                &panel,
+                (&caption, 16),
+                (x_range.clone(), y_range.clone()),
+                ("x (m), s0", "y (m), s1"),
+            )?;
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(b.lower()[0], b.lower()[1]), (b.upper()[0], b.upper()[1])],
@@ -546,36 +553,35 @@ pub fn write_plots(
     let readouts = readouts_in(records);
     let mut paths = Vec::new();
     for &readout in &readouts {
-        let (curves, runs) = curve_points(records, readout, |p| p.reward);
-        let learning = Curves {
-            title: format!(
-                "Offline performance at the test contexts, policy: {}",
-                readout.name()
+        // (stem, title, y label, log scale, the curve's value).
+        let kinds: [(_, _, _, _, fn(&CurvePoint) -> _); 2] = [
+            (
+                learning_curves_stem(readout),
+                "Offline performance at the test contexts",
+                "Mean reward",
+                false,
+                |p| p.reward,
             ),
-            y_label: "Mean reward",
-            episodes,
-            curves,
-            runs,
-            log: false,
-        };
-        paths.extend(write_figure(
-            dir,
-            &learning_curves_stem(readout),
-            &learning,
-        )?);
-        let (curves, runs) = curve_points(records, readout, |p| p.regret);
-        let regret = Curves {
-            title: format!(
-                "Regret against the per-context optimum, policy: {}",
-                readout.name()
+            (
+                regret_curves_stem(readout),
+                "Regret against the per-context optimum",
+                "Mean regret",
+                true,
+                |p| p.regret,
             ),
-            y_label: "Mean regret",
-            episodes,
-            curves,
-            runs,
-            log: true,
-        };
-        paths.extend(write_figure(dir, &regret_curves_stem(readout), &regret)?);
+        ];
+        for (stem, title, y_label, log, pick) in kinds {
+            let (curves, runs) = curve_points(records, readout, pick);
+            let figure = Curves {
+                title: format!("{title}, policy: {}", readout.name()),
+                y_label,
+                episodes,
+                curves,
+                runs,
+                log,
+            };
+            paths.extend(write_figure(dir, &stem, &figure)?);
+        }
     }
     if records.iter().any(|r| !r.trials.is_empty()) {
         let contexts = Contexts {

@@ -246,25 +246,15 @@ mod tests {
 
     #[test]
     fn degenerate_protocols_are_refused() {
-        for p in [
-            Protocol {
-                runs: 0,
-                ..Protocol::quick(0)
-            },
-            Protocol {
-                episodes: 0,
-                ..Protocol::quick(0)
-            },
-            Protocol {
-                eval_every: 0,
-                ..Protocol::quick(0)
-            },
-            Protocol {
-                test_grid: 0,
-                ..Protocol::quick(0)
-            },
+        for zero in [
+            (|p: &mut Protocol| p.runs = 0) as fn(&mut Protocol),
+            |p| p.episodes = 0,
+            |p| p.eval_every = 0,
+            |p| p.test_grid = 0,
         ] {
-            assert!(p.validate().is_err());
+            let mut p = Protocol::quick(0);
+            zero(&mut p);
+            assert!(p.validate().is_err(), "{p:?}");
         }
         assert!(Protocol::full(0).validate().is_ok());
     }
