@@ -18,7 +18,7 @@
 //! Minutes of work, so it runs only when asked for by name:
 //! `bench edge_share [trials]`.
 
-use crate::Filter;
+use crate::{Filter, paper};
 use aces::acquisition::{Aces, AcesConfig};
 use aces::gp::{Gp, GpConfig, Hyperparameters};
 use aces::optimise::Bounds;
@@ -184,17 +184,17 @@ pub fn run_cases(filter: &Filter) {
     ] {
         let (mut chosen, mut grid) = (Share::default(), Share::default());
         for seed in 0..SEEDS {
-            let mut c = Config::paper(
-                &CONTEXT_LOWER,
+            let boxes = [
+                &CONTEXT_LOWER[..],
                 &CONTEXT_UPPER,
                 &PARAM_LOWER,
                 &PARAM_UPPER,
-                strategy,
-            )
-            .expect("valid bench config");
-            c.n_neighbours = neighbours;
-            c.capacity = trials;
-            c.seed = seed;
+            ];
+            let c = Config {
+                capacity: trials,
+                seed,
+                ..paper(boxes, strategy, neighbours)
+            };
             let (c_run, g_run) = run(&c, trials);
             c_run.print(name, &seed.to_string());
             chosen.merge(c_run);

@@ -51,17 +51,16 @@ fn trials(n: usize) -> Vec<([f64; 2], [f64; 2], f64)> {
 }
 
 fn paper(strategy: Strategy, neighbours: usize, capacity: usize) -> Config {
-    let mut c = Config::paper(
-        &CONTEXT_LOWER,
+    let boxes = [
+        &CONTEXT_LOWER[..],
         &CONTEXT_UPPER,
         &PARAM_LOWER,
         &PARAM_UPPER,
-        strategy,
-    )
-    .expect("valid bench config");
-    c.n_neighbours = neighbours;
-    c.capacity = capacity;
-    c
+    ];
+    Config {
+        capacity,
+        ..crate::paper(boxes, strategy, neighbours)
+    }
 }
 
 /// How a select case departs from the paper's settings.
@@ -224,11 +223,13 @@ fn eval_cases(filter: &Filter, n: usize) {
 
 fn memory() {
     let reference = paper(Strategy::Aces, 20, 100);
-    let mut embedded = paper(Strategy::Aces, 16, 50);
-    embedded.n_contexts = 16;
-    embedded.n_representers = 10;
-    embedded.n_trial_points = 100;
-    embedded.n_samples = 256;
+    let embedded = Config {
+        n_contexts: 16,
+        n_representers: 10,
+        n_trial_points: 100,
+        n_samples: 256,
+        ..paper(Strategy::Aces, 16, 50)
+    };
     let reference_2threads = Config {
         threads: 2,
         ..reference

@@ -20,7 +20,7 @@
 //! is the share of states whose chosen context lies within 2 % of the
 //! context box's boundary in some coordinate (ACES only; ES does not choose).
 
-use crate::{Filter, median, time_us};
+use crate::{Filter, median, paper, time_us};
 use aces::{Config, Optimizer, Strategy};
 use std::fmt::Write as _;
 
@@ -40,13 +40,8 @@ fn reward(s: &[f64], th: &[f64]) -> f64 {
     best - curvature * ((th[0] - o[0]).powi(2) + (th[1] - o[1]).powi(2))
 }
 
-/// The paper's settings on the unit boxes.
-fn paper(strategy: Strategy, neighbours: usize) -> Config {
-    let mut c = Config::paper(&[0.0, 0.0], &[1.0, 1.0], &[0.0, 0.0], &[1.0, 1.0], strategy)
-        .expect("valid bench config");
-    c.n_neighbours = neighbours;
-    c
-}
+/// The synthetic problem's boxes: the unit squares.
+const UNIT_BOXES: [&[f64]; 4] = [&[0.0, 0.0], &[1.0, 1.0], &[0.0, 0.0], &[1.0, 1.0]];
 
 /// (seed, trials, observations (s, θ, reward)).
 type State = (u64, usize, Vec<([f64; 2], [f64; 2], f64)>);
@@ -57,13 +52,15 @@ type State = (u64, usize, Vec<([f64; 2], [f64; 2], f64)>);
 pub fn record() {
     let mut out = String::from("seed,trial,s0,s1,theta0,theta1,reward\n");
     for seed in 0..4u64 {
-        let mut c = paper(Strategy::Aces, 20);
-        c.capacity = 60;
-        c.n_contexts = 40;
-        c.n_representers = 10;
-        c.n_trial_points = 200;
-        c.n_samples = 300;
-        c.seed = seed;
+        let c = Config {
+            capacity: 60,
+            n_contexts: 40,
+            n_representers: 10,
+            n_trial_points: 200,
+            n_samples: 300,
+            seed,
+            ..paper(UNIT_BOXES, Strategy::Aces, 20)
+        };
         let mut buffer = vec![0.0; Optimizer::required_len(&c).expect("valid")];
         let mut opt = Optimizer::new(&c, &mut buffer).expect("buffer");
         for trial in 0..60 {
@@ -142,7 +139,7 @@ pub fn run(filter: &Filter) {
         if !filter.asks_for(&format!("inner_{name}")) {
             continue;
         }
-        let base = paper(strategy, neighbours);
+        let base = paper(UNIT_BOXES, strategy, neighbours);
         let big = Config {
             inner_restarts: REFERENCE_RUNS - 1,
             ..base

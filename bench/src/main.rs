@@ -19,6 +19,8 @@ mod inner;
 
 use std::time::Instant;
 
+use aces::{Config, Strategy};
+
 /// Which cases to run: those whose name contains the optional substring,
 /// at the optional number of trials.
 pub struct Filter {
@@ -50,6 +52,17 @@ impl Filter {
     /// The trial counts to run: 50, 100 and 200, or the one asked for.
     pub fn trials(&self) -> Vec<usize> {
         self.trials.map_or_else(|| vec![50, 100, 200], |n| vec![n])
+    }
+}
+
+/// `Config::paper` on `boxes` (context lower and upper, parameter lower
+/// and upper) with ACES over the `neighbours` nearest contexts: the
+/// settings every case starts from.
+pub fn paper(boxes: [&[f64]; 4], strategy: Strategy, neighbours: usize) -> Config {
+    Config {
+        n_neighbours: neighbours,
+        ..Config::paper(boxes[0], boxes[1], boxes[2], boxes[3], strategy)
+            .expect("valid bench config")
     }
 }
 
