@@ -13,26 +13,28 @@ pub fn small_config(strategy: u32) -> aces_config {
     // SAFETY: a writable config.
     assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
     // SAFETY: written by the call above.
-    let mut c = unsafe { c.assume_init() };
-    c.context_dim = 1;
-    c.param_dim = 2;
-    c.context_lower = [0.0; ACES_MAX_CONTEXT_DIM];
-    c.context_upper = [1.0; ACES_MAX_CONTEXT_DIM];
-    c.param_lower = [0.0; ACES_MAX_PARAM_DIM];
-    c.param_upper = [1.0; ACES_MAX_PARAM_DIM];
-    c.strategy = strategy;
-    c.capacity = 6;
-    c.n_contexts = 4;
-    c.n_representers = 3;
-    c.n_trial_points = 16;
-    c.n_samples = 16;
-    c.n_outcomes = 3;
-    c.n_neighbours = 2;
-    c.inner_evaluations = 12;
-    c.initial_random = 2;
-    c.n_local_representers = 2;
-    c.inner_restarts = 0;
-    c
+    let c = unsafe { c.assume_init() };
+    aces_config {
+        context_dim: 1,
+        param_dim: 2,
+        context_lower: [0.0; ACES_MAX_CONTEXT_DIM],
+        context_upper: [1.0; ACES_MAX_CONTEXT_DIM],
+        param_lower: [0.0; ACES_MAX_PARAM_DIM],
+        param_upper: [1.0; ACES_MAX_PARAM_DIM],
+        strategy,
+        capacity: 6,
+        n_contexts: 4,
+        n_representers: 3,
+        n_trial_points: 16,
+        n_samples: 16,
+        n_outcomes: 3,
+        n_neighbours: 2,
+        inner_evaluations: 12,
+        initial_random: 2,
+        n_local_representers: 2,
+        inner_restarts: 0,
+        ..c
+    }
 }
 
 /// An optimiser made by `aces_new`, freed on drop.
