@@ -16,7 +16,7 @@ mod config;
 mod status;
 mod version;
 
-use core::ffi::{c_char, c_int, c_void};
+use core::ffi::{CStr, c_char, c_int, c_void};
 use core::mem::{align_of, size_of};
 
 use aces_core::{Error, Optimizer};
@@ -254,46 +254,44 @@ pub unsafe extern "C" fn aces_config_validate(
     })
 }
 
-/// Field names as C strings; the Rust names carry no NUL.
-fn field_name(name: &'static str) -> *const c_char {
-    macro_rules! names {
-        ($($n:literal),* $(,)?) => {
-            match name {
-                $($n => concat!($n, "\0").as_ptr().cast(),)*
-                _ => "(field)\0".as_ptr().cast(),
-            }
-        };
-    }
-    names!(
-        "context_dim",
-        "param_dim",
-        "context_lower",
-        "context_upper",
-        "param_lower",
-        "param_upper",
-        "strategy",
-        "capacity",
-        "n_contexts",
-        "n_representers",
-        "n_trial_points",
-        "n_samples",
-        "n_outcomes",
-        "n_neighbours",
-        "kappa",
-        "inner_evaluations",
-        "initial_random",
-        "kernel",
-        "refit",
-        "refit_every",
-        "has_hyperparameters",
-        "hyperparameters",
-        "seed",
-        "policy",
-        "n_local_representers",
-        "inner_restarts",
-        "hyperprior",
-        "threads",
-    )
+/// The fields `aces_config_validate` can name, as static C strings.
+const FIELD_NAMES: [&CStr; 28] = [
+    c"context_dim",
+    c"param_dim",
+    c"context_lower",
+    c"context_upper",
+    c"param_lower",
+    c"param_upper",
+    c"strategy",
+    c"capacity",
+    c"n_contexts",
+    c"n_representers",
+    c"n_trial_points",
+    c"n_samples",
+    c"n_outcomes",
+    c"n_neighbours",
+    c"kappa",
+    c"inner_evaluations",
+    c"initial_random",
+    c"kernel",
+    c"refit",
+    c"refit_every",
+    c"has_hyperparameters",
+    c"hyperparameters",
+    c"seed",
+    c"policy",
+    c"n_local_representers",
+    c"inner_restarts",
+    c"hyperprior",
+    c"threads",
+];
+
+/// The C string of a field's Rust name; "(field)" for any other name.
+fn field_name(name: &str) -> *const c_char {
+    FIELD_NAMES
+        .iter()
+        .find(|f| f.to_bytes() == name.as_bytes())
+        .map_or(c"(field)".as_ptr(), |f| f.as_ptr())
 }
 
 /// Bytes of the block `aces_init` needs for `config`; 0 exactly when
