@@ -16,7 +16,7 @@ mod config;
 mod status;
 mod version;
 
-use core::ffi::{c_char, c_int, c_void};
+use core::ffi::{CStr, c_char, c_int, c_void};
 use core::mem::{align_of, size_of};
 
 use aces_core::{Error, Optimizer};
@@ -254,46 +254,44 @@ pub unsafe extern "C" fn aces_config_validate(
     })
 }
 
-/// Field names as C strings; the Rust names carry no NUL.
-fn field_name(name: &'static str) -> *const c_char {
-    macro_rules! names {
-        ($($n:literal),* $(,)?) => {
-            match name {
-                $($n => concat!($n, "\0").as_ptr().cast(),)*
-                _ => "(field)\0".as_ptr().cast(),
-            }
-        };
-    }
-    names!(
-        "context_dim",
-        "param_dim",
-        "context_lower",
-        "context_upper",
-        "param_lower",
-        "param_upper",
-        "strategy",
-        "capacity",
-        "n_contexts",
-        "n_representers",
-        "n_trial_points",
-        "n_samples",
-        "n_outcomes",
-        "n_neighbours",
-        "kappa",
-        "inner_evaluations",
-        "initial_random",
-        "kernel",
-        "refit",
-        "refit_every",
-        "has_hyperparameters",
-        "hyperparameters",
-        "seed",
-        "policy",
-        "n_local_representers",
-        "inner_restarts",
-        "hyperprior",
-        "threads",
-    )
+/// The fields `aces_config_validate` can name, as static C strings.
+const FIELD_NAMES: [&CStr; 28] = [
+    c"context_dim",
+    c"param_dim",
+    c"context_lower",
+    c"context_upper",
+    c"param_lower",
+    c"param_upper",
+    c"strategy",
+    c"capacity",
+    c"n_contexts",
+    c"n_representers",
+    c"n_trial_points",
+    c"n_samples",
+    c"n_outcomes",
+    c"n_neighbours",
+    c"kappa",
+    c"inner_evaluations",
+    c"initial_random",
+    c"kernel",
+    c"refit",
+    c"refit_every",
+    c"has_hyperparameters",
+    c"hyperparameters",
+    c"seed",
+    c"policy",
+    c"n_local_representers",
+    c"inner_restarts",
+    c"hyperprior",
+    c"threads",
+];
+
+/// The C string of a field's Rust name; "(field)" for any other name.
+fn field_name(name: &str) -> *const c_char {
+    FIELD_NAMES
+        .iter()
+        .find(|f| f.to_bytes() == name.as_bytes())
+        .map_or(c"(field)".as_ptr(), |f| f.as_ptr())
 }
 
 /// Bytes of the block `aces_init` needs for `config`; 0 exactly when
@@ -545,9 +543,14 @@ pub unsafe extern "C" fn aces_select_params(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
-            o.select_params(s, t)
-        })
+        context_to_params(
+            opt,
+            context,
+            context_len,
+            params,
+            params_len,
+            Optimizer::select_params,
+        )
     }
 }
 
@@ -571,8 +574,8 @@ pub unsafe extern "C" fn aces_tell(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        tell_with(opt, context, context_len, params, params_len, |o, s, t| {
-            o.tell(s, t, reward)
+        with_trial(opt, context, context_len, params, params_len, |o, s, t| {
+            Ok(o.tell(s, t, reward)?)
         })
     }
 }
@@ -599,24 +602,25 @@ pub unsafe extern "C" fn aces_tell_failure(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        tell_with(opt, context, context_len, params, params_len, |o, s, t| {
-            o.tell_failure(s, t)
+        with_trial(opt, context, context_len, params, params_len, |o, s, t| {
+            Ok(o.tell_failure(s, t)?)
         })
     }
 }
 
-/// The body of `aces_tell` and `aces_tell_failure`: checks the handle and
-/// the two input arrays, then records the trial with `record`.
+/// The shape `aces_tell`, `aces_tell_failure` and `aces_predict` share:
+/// checks the handle and the two input arrays (a trial's context and
+/// parameters), then runs `f` on them.
 ///
 /// # Safety
 /// As [`aces_select`].
-unsafe fn tell_with(
+unsafe fn with_trial(
     opt: *mut aces_optimizer,
     context: *const f64,
     context_len: usize,
     params: *const f64,
     params_len: usize,
-    record: impl FnOnce(&mut Optimizer<'static>, &[f64], &[f64]) -> Result<(), Error>,
+    f: impl FnOnce(&mut Optimizer<'static>, &[f64], &[f64]) -> Status,
 ) -> aces_status {
     guard(ACES_ERR_PANIC, || {
         done((|| {
@@ -630,7 +634,7 @@ unsafe fn tell_with(
                     input(params, params_len, dp)?,
                 )
             };
-            Ok(record(&mut o.inner, s, t)?)
+            f(&mut o.inner, s, t)
         })())
     })
 }
@@ -685,9 +689,14 @@ pub unsafe extern "C" fn aces_policy(
 ) -> aces_status {
     // SAFETY: forwarded contract.
     unsafe {
-        context_to_params(opt, context, context_len, params, params_len, |o, s, t| {
-            o.policy(s, t)
-        })
+        context_to_params(
+            opt,
+            context,
+            context_len,
+            params,
+            params_len,
+            Optimizer::policy,
+        )
     }
 }
 
@@ -732,29 +741,19 @@ pub unsafe extern "C" fn aces_predict(
     mean: *mut f64,
     variance: *mut f64,
 ) -> aces_status {
-    guard(ACES_ERR_PANIC, || {
-        done((|| {
-            // SAFETY: forwarded contract.
-            let o = unsafe { handle(opt) }?;
-            let (dc, dp) = dims(o);
-            // SAFETY: forwarded contract.
-            let (s, t) = unsafe {
-                (
-                    input(context, context_len, dc)?,
-                    input(params, params_len, dp)?,
-                )
-            };
-            output(mean, 1, 1)?;
-            output(variance, 1, 1)?;
-            let (m, v) = o.inner.predict(s, t)?;
-            // SAFETY: both checked by `output`.
-            unsafe {
-                mean.write(m);
-                variance.write(v);
-            }
-            Ok(())
-        })())
-    })
+    let predict = |o: &mut Optimizer<'static>, s: &[f64], t: &[f64]| {
+        output(mean, 1, 1)?;
+        output(variance, 1, 1)?;
+        let (m, v) = o.predict(s, t)?;
+        // SAFETY: both checked by `output`.
+        unsafe {
+            mean.write(m);
+            variance.write(v);
+        }
+        Ok(())
+    };
+    // SAFETY: forwarded contract.
+    unsafe { with_trial(opt, context, context_len, params, params_len, predict) }
 }
 
 /// The GP's current hyperparameters, in user units: finite on `ACES_OK`,
