@@ -6,13 +6,14 @@
 //! [`LogNormalPrior`] the objective adds the log prior density of θ (MAP).
 
 use super::likelihood::{
-    Data, Scratch, log_likelihood, log_likelihood_and_gradient, log_likelihood_gradient,
+    Data, Scratch, ScratchIn, log_likelihood, log_likelihood_and_gradient, log_likelihood_gradient,
 };
 use super::model::{GpModel, Storage, kernel_from, standardised};
-use super::{GpConfig, LogNormalPrior, MAX_DIM};
+use super::{FitConfig, GpConfig, LogNormalPrior, MAX_DIM};
 use crate::Error;
-use crate::linalg::packed_len;
-use crate::optimise::lbfgs::{Objective, minimise_objective};
+use crate::bounds::clamp;
+use crate::optimise::lbfgs::{LbfgsConfig, Objective, minimise_objective};
+use crate::plan::{Arena, Plan};
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
 
@@ -71,7 +72,7 @@ pub(super) fn log_prior(
 /// accepts.
 pub(super) struct Negative<'a, 'd, 'w> {
     pub data: &'a Data<'d>,
-    pub scratch: &'a mut Scratch<'w>,
+    pub scratch: &'a mut ScratchIn<'w>,
     pub n: f64,
     pub prior: Option<LogNormalPrior>,
 }
@@ -100,17 +101,137 @@ impl Objective for Negative<'_, '_, '_> {
     }
 }
 
+/// The fit's workspace plan: the likelihood's scratch and ỹ for capacity
+/// observations, then the optimiser's workspace for the d + 2
+/// log-parameters.
+struct FitLayout {
+    capacity: usize,
+    params: usize,
+    lbfgs: LbfgsConfig,
+}
+
+impl FitLayout {
+    fn of(config: &GpConfig) -> Self {
+        Self {
+            capacity: config.capacity,
+            params: config.dim.saturating_add(2),
+            lbfgs: config.fit.lbfgs,
+        }
+    }
+}
+
+/// The fit's workspace regions (see [`FitLayout`]).
+struct FitWork<R> {
+    scratch: Scratch<R>,
+    y: R,
+    lbfgs: R,
+}
+
+impl Plan for FitLayout {
+    type Parts<R, I, F> = FitWork<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<FitWork<A::Region>, Error> {
+        Ok(FitWork {
+            scratch: Scratch::lay_out(a, self.capacity)?,
+            y: a.take(self.capacity)?,
+            lbfgs: a.take(self.lbfgs.required_len(self.params))?,
+        })
+    }
+}
+
+/// The search box of θ = (log ℓ̃_0, …, log ℓ̃_{d−1}, log σ², log σ_n²): the
+/// logs of the configured bounds (docs/algorithm.md §2.4) in its first
+/// `len` = d + 2 entries.
+struct LogBox {
+    lower: [f64; PARAMS],
+    upper: [f64; PARAMS],
+    len: usize,
+}
+
+impl LogBox {
+    fn new(fit: &FitConfig, d: usize) -> Self {
+        let mut b = Self {
+            lower: [0.0; PARAMS],
+            upper: [0.0; PARAMS],
+            len: d + 2,
+        };
+        let bounds = [
+            fit.length_scale_bounds,
+            fit.signal_variance_bounds,
+            fit.noise_variance_bounds,
+        ];
+        let entries = b.lower.iter_mut().zip(b.upper.iter_mut()).take(b.len);
+        for (i, (lo, up)) in entries.enumerate() {
+            let [b0, b1] = match i.checked_sub(d) {
+                None => bounds[0],
+                Some(0) => bounds[1],
+                Some(_) => bounds[2],
+            };
+            *lo = libm::log(b0);
+            *up = libm::log(b1);
+        }
+        b
+    }
+
+    /// Start k of the multi-start search: the warm start clamped into the
+    /// box for k = 0, else a uniform draw from the box (`len` draws from
+    /// `rng`, in order).
+    fn start(&self, k: usize, warm: &[f64; PARAMS], rng: &mut Rng) -> [f64; PARAMS] {
+        let mut theta = [0.0; PARAMS];
+        let box_ = self.lower.iter().zip(&self.upper);
+        for ((t, &w), (&lo, &up)) in theta.iter_mut().zip(warm).zip(box_).take(self.len) {
+            *t = if k == 0 {
+                clamp(w, lo, up)
+            } else {
+                rng.uniform_in(lo, up)
+            };
+        }
+        theta
+    }
+}
+
+/// An end point of the search: θ, the objective's value, whether its run
+/// met the tolerance.
+type EndPoint = ([f64; PARAMS], f64, bool);
+
+/// The multi-start search (docs/algorithm.md §2.4): one projected L-BFGS
+/// run from each start 0..=`restarts` of `box_`, the lowest objective value
+/// winning (the earlier start on a tie). Returns the winner, if any run
+/// succeeded, and the evaluations of all runs (a failed run counts one).
+fn best_of_starts(
+    objective: &mut Negative<'_, '_, '_>,
+    box_: &LogBox,
+    warm: &[f64; PARAMS],
+    fit: &FitConfig,
+    rng: &mut Rng,
+    work: &mut [f64],
+) -> (Option<EndPoint>, usize) {
+    let p = box_.len;
+    let (lower, upper) = (head(&box_.lower, p), head(&box_.upper, p));
+    let mut best: Option<EndPoint> = None;
+    let mut evaluations = 0;
+    for k in 0..=fit.restarts {
+        let mut theta = box_.start(k, warm, rng);
+        let x = head_mut(&mut theta, p);
+        match minimise_objective(objective, x, lower, upper, &fit.lbfgs, work) {
+            Ok(report) => {
+                evaluations += report.evaluations;
+                if best.is_none_or(|(_, v, _)| report.value < v) {
+                    best = Some((theta, report.value, report.converged));
+                }
+            }
+            Err(_) => evaluations += 1,
+        }
+    }
+    (best, evaluations)
+}
+
 impl<S: Storage> GpModel<S> {
     /// f64 scratch [`Self::fit`] and [`Self::log_marginal_likelihood_gradient`]
     /// need: two packed capacity² triangles, three capacity vectors (α, a
     /// row, ỹ) and the optimiser's workspace.
     pub fn fit_work_len(config: &GpConfig) -> usize {
-        let cap = config.capacity;
-        packed_len(cap)
-            .unwrap_or(usize::MAX)
-            .saturating_mul(2)
-            .saturating_add(cap.saturating_mul(3))
-            .saturating_add(config.fit.lbfgs.required_len(config.dim + 2))
+        FitLayout::of(config).required_len()
     }
 
     /// θ of the current hyperparameters (unit-box / standardised units).
@@ -154,42 +275,12 @@ impl<S: Storage> GpModel<S> {
     fn split_work<'w>(
         &self,
         work: &'w mut [f64],
-    ) -> Result<(Scratch<'w>, &'w [f64], &'w mut [f64]), Error> {
-        let required = Self::fit_work_len(&self.config);
-        if work.len() < required {
-            return Err(Error::BufferTooSmall {
-                required,
-                provided: work.len(),
-            });
-        }
-        let cap = self.config.capacity;
-        let tri = packed_len(cap).unwrap_or(0);
-        // In range: the length was checked above.
-        let split = |buf: &'w mut [f64], at| {
-            buf.split_at_mut_checked(at).ok_or(Error::BufferTooSmall {
-                required,
-                provided: 0,
-            })
-        };
-        let (l, rest) = split(work, tri)?;
-        let (kappa, rest) = split(rest, tri)?;
-        let (alpha, rest) = split(rest, cap)?;
-        let (temp, rest) = split(rest, cap)?;
-        let (y, rest) = split(rest, cap)?;
-        let view = self.view();
-        for (t, v) in y.iter_mut().zip(view.y.iter().take(self.len)) {
+    ) -> Result<(ScratchIn<'w>, &'w [f64], &'w mut [f64]), Error> {
+        let FitWork { scratch, y, lbfgs } = FitLayout::of(&self.config).carve(work)?;
+        for (t, v) in y.iter_mut().zip(self.view().y.iter().take(self.len)) {
             *t = standardised(*v, self.y_mean, self.y_scale);
         }
-        Ok((
-            Scratch {
-                l,
-                kappa,
-                alpha,
-                temp,
-            },
-            y,
-            rest,
-        ))
+        Ok((scratch, y, lbfgs))
     }
 
     fn data<'d>(&'d self, y: &'d [f64]) -> Data<'d> {
@@ -224,82 +315,45 @@ impl<S: Storage> GpModel<S> {
         if self.len == 0 {
             return Err(Error::NoObservations);
         }
-        let d = self.config.dim_in_range();
-        let p = d + 2;
-        let mut lower = [0.0; PARAMS];
-        let mut upper = [0.0; PARAMS];
-        let bounds = [
-            fitc.length_scale_bounds,
-            fitc.signal_variance_bounds,
-            fitc.noise_variance_bounds,
-        ];
-        for (i, (lo, up)) in lower.iter_mut().zip(upper.iter_mut()).take(p).enumerate() {
-            let [b0, b1] = match i.checked_sub(d) {
-                None => bounds[0],
-                Some(0) => bounds[1],
-                Some(_) => bounds[2],
-            };
-            *lo = libm::log(b0);
-            *up = libm::log(b1);
-        }
+        let box_ = LogBox::new(&fitc, self.config.dim_in_range());
         let warm = self.log_parameters();
         let (mut scratch, y, lbfgs_work) = self.split_work(work)?;
         let data = self.data(y);
-        let n = self.len as f64;
+        let mut objective = Negative {
+            data: &data,
+            scratch: &mut scratch,
+            n: self.len as f64,
+            prior: fitc.prior,
+        };
         let mut rng = Rng::new(seed, stream);
-        let mut best: Option<([f64; PARAMS], f64, bool)> = None;
-        let mut evaluations = 0;
-        for start in 0..=fitc.restarts {
-            let mut theta = [0.0; PARAMS];
-            let box_ = lower.iter().zip(&upper);
-            for ((t, &w), (&lo, &up)) in theta.iter_mut().zip(&warm).zip(box_).take(p) {
-                *t = if start == 0 {
-                    crate::bounds::clamp(w, lo, up)
-                } else {
-                    rng.uniform_in(lo, up)
-                };
-            }
-            let mut objective = Negative {
-                data: &data,
-                scratch: &mut scratch,
-                n,
-                prior: fitc.prior,
-            };
-            let result = minimise_objective(
-                &mut objective,
-                head_mut(&mut theta, p),
-                head(&lower, p),
-                head(&upper, p),
-                &fitc.lbfgs,
-                lbfgs_work,
-            );
-            if let Ok(report) = result {
-                evaluations += report.evaluations;
-                if best.is_none_or(|(_, v, _)| report.value < v) {
-                    best = Some((theta, report.value, report.converged));
-                }
-            } else {
-                evaluations += 1;
-            }
-        }
+        let (best, evaluations) =
+            best_of_starts(&mut objective, &box_, &warm, &fitc, &mut rng, lbfgs_work);
         let (theta, _, converged) = best.ok_or(Error::NumericalFailure)?;
-        let mut length_scales = [0.0; MAX_DIM];
-        for (l, t) in length_scales.iter_mut().zip(&theta).take(d) {
-            *l = libm::exp(*t);
-        }
-        let variance = |k: usize| theta.get(d + k).map_or(f64::NAN, |t| libm::exp(*t));
-        let kernel = kernel_from(&self.config, &length_scales, variance(0))
-            .ok_or(Error::NumericalFailure)?;
-        self.refactorise(kernel, length_scales, variance(1))?;
+        self.adopt(&theta)?;
         Ok(FitReport {
             log_marginal_likelihood: self.log_marginal_likelihood(),
             log_prior: fitc
                 .prior
-                .map_or(0.0, |prior| log_prior(&prior, head(&theta, p), None)),
+                .map_or(0.0, |prior| log_prior(&prior, head(&theta, box_.len), None)),
             starts: fitc.restarts + 1,
             evaluations,
             converged,
             jitter: self.jitter,
         })
+    }
+
+    /// The search's end point θ as the model's hyperparameters (ℓ̃_i =
+    /// exp θ_i, σ² and σ_n² the exponentials of the last two), refactorised.
+    /// Err(NumericalFailure), model unchanged, if they are unusable.
+    fn adopt(&mut self, theta: &[f64; PARAMS]) -> Result<(), Error> {
+        let d = self.config.dim_in_range();
+        let mut length_scales = [0.0; MAX_DIM];
+        for (l, t) in length_scales.iter_mut().zip(theta).take(d) {
+            *l = libm::exp(*t);
+        }
+        let variance = |k: usize| theta.get(d + k).map_or(f64::NAN, |t| libm::exp(*t));
+        let kernel = kernel_from(&self.config, &length_scales, variance(0))
+            .ok_or(Error::NumericalFailure)?;
+        self.refactorise(kernel, length_scales, variance(1))
     }
 }

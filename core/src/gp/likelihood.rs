@@ -17,19 +17,36 @@ use crate::Error;
 use crate::kernel::{Kernel, KernelKind};
 use crate::linalg::{
     PackedRows, PackedRowsMut, cholesky, dot, gram_transpose_in_place, invert_lower_in_place,
-    solve_lower, solve_lower_transpose,
+    packed_len, solve_lower, solve_lower_transpose,
 };
+use crate::plan::Arena;
 use crate::slices::{copy, head, rows};
 
-/// Scratch of one evaluation for n observations: two packed n × n
-/// triangles (the factor, then K⁻¹; the profile values κ_ij) and two
-/// n-vectors.
-pub(super) struct Scratch<'w> {
-    pub l: &'w mut [f64],
-    pub kappa: &'w mut [f64],
-    pub alpha: &'w mut [f64],
-    pub temp: &'w mut [f64],
+/// Scratch of one evaluation for up to n observations: two packed n × n
+/// triangles (the factor, then K⁻¹; the profile values κ_ij), α and a row.
+pub(super) struct Scratch<R> {
+    pub l: R,
+    pub kappa: R,
+    pub alpha: R,
+    pub temp: R,
 }
+
+impl<R> Scratch<R> {
+    /// The scratch's regions for n observations, taken from `arena` (one
+    /// part of the fit's plan).
+    pub(super) fn lay_out<A: Arena<Region = R>>(arena: &mut A, n: usize) -> Result<Self, Error> {
+        let triangle = packed_len(n).unwrap_or(usize::MAX);
+        Ok(Self {
+            l: arena.take(triangle)?,
+            kappa: arena.take(triangle)?,
+            alpha: arena.take(n)?,
+            temp: arena.take(n)?,
+        })
+    }
+}
+
+/// A scratch cut from a buffer.
+pub(super) type ScratchIn<'w> = Scratch<&'w mut [f64]>;
 
 /// Inputs of an evaluation: unit-box inputs (n × dim) and standardised
 /// outputs.
@@ -49,7 +66,7 @@ pub(super) struct Data<'d> {
 pub(super) fn log_likelihood_and_gradient(
     data: &Data<'_>,
     theta: &[f64],
-    scratch: &mut Scratch<'_>,
+    scratch: &mut ScratchIn<'_>,
     gradient: &mut [f64],
 ) -> Result<f64, Error> {
     let value = log_likelihood(data, theta, scratch)?;
@@ -91,7 +108,7 @@ fn kernel_and_noise(data: &Data<'_>, theta: &[f64]) -> Result<(Kernel, f64), Err
 pub(super) fn log_likelihood(
     data: &Data<'_>,
     theta: &[f64],
-    scratch: &mut Scratch<'_>,
+    scratch: &mut ScratchIn<'_>,
 ) -> Result<f64, Error> {
     let (kernel, noise) = kernel_and_noise(data, theta)?;
     let n = data.n;
@@ -149,7 +166,7 @@ pub(super) fn log_likelihood(
 pub(super) fn log_likelihood_gradient(
     data: &Data<'_>,
     theta: &[f64],
-    scratch: &mut Scratch<'_>,
+    scratch: &mut ScratchIn<'_>,
     gradient: &mut [f64],
 ) -> Result<(), Error> {
     let (kernel, noise) = kernel_and_noise(data, theta)?;

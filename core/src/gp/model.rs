@@ -15,6 +15,7 @@ use crate::linalg::{
     self, JitterLadder, cholesky_append_row, dot, dots, packed_len, solve_lower,
     solve_lower_transpose, solve_lower4,
 };
+use crate::plan::{Arena, Plan};
 use crate::random::Rng;
 use crate::slices::{copy, head, head_mut, rows, rows_mut};
 
@@ -56,93 +57,79 @@ pub type Gp<'a> = GpModel<&'a mut [f64]>;
 /// A GP owning an array of N f64 (N ≥ `required_len`), for Rust users.
 pub type OwnedGp<const N: usize> = GpModel<[f64; N]>;
 
-/// Offsets of the parts of the buffer.
+/// The model's buffer plan for a configuration: capacity × d inputs in user
+/// units and in the unit box, capacity outputs y and entries of z = L⁻¹ỹ,
+/// and the packed capacity × capacity factor L.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Layout {
-    x_user: usize,
-    x_unit: usize,
-    y: usize,
-    z: usize,
-    l: usize,
-    total: usize,
+    capacity: usize,
+    dim: usize,
 }
 
 impl Layout {
-    fn new(config: &GpConfig) -> Result<Self, Error> {
-        let overflow = Error::InvalidConfig("capacity");
-        let cap = config.capacity;
-        let xs = cap.checked_mul(config.dim).ok_or(overflow)?;
-        let x_user = 0;
-        let x_unit = xs;
-        let y = x_unit.checked_add(xs).ok_or(overflow)?;
-        let z = y.checked_add(cap).ok_or(overflow)?;
-        let l = z.checked_add(cap).ok_or(overflow)?;
-        let total = l
-            .checked_add(packed_len(cap).ok_or(overflow)?)
-            .ok_or(overflow)?;
-        Ok(Self {
-            x_user,
-            x_unit,
-            y,
-            z,
-            l,
-            total,
+    pub(super) fn of(config: &GpConfig) -> Self {
+        Self {
+            capacity: config.capacity,
+            dim: config.dim,
+        }
+    }
+}
+
+/// The buffer's regions (see [`Layout`]).
+#[derive(Clone, Copy, Default)]
+pub(super) struct Regions<R> {
+    pub x_user: R,
+    pub x_unit: R,
+    pub y: R,
+    pub z: R,
+    pub l: R,
+}
+
+impl Plan for Layout {
+    type Parts<R, I, F> = Regions<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Regions<A::Region>, Error> {
+        let cap = self.capacity;
+        Ok(Regions {
+            x_user: a.take_matrix(cap, self.dim)?,
+            x_unit: a.take_matrix(cap, self.dim)?,
+            y: a.take(cap)?,
+            z: a.take(cap)?,
+            l: a.take(packed_len(cap).unwrap_or(usize::MAX))?,
         })
     }
 }
 
-/// Mutable views of the buffer's parts.
-pub(super) struct Parts<'b> {
-    pub x_user: &'b mut [f64],
-    pub x_unit: &'b mut [f64],
-    pub y: &'b mut [f64],
-    pub z: &'b mut [f64],
-    pub l: &'b mut [f64],
-}
-
+/// Writable views of the buffer's parts.
+pub(super) type Parts<'b> = Regions<&'b mut [f64]>;
 /// Shared views of the buffer's parts.
-#[derive(Clone, Copy)]
-pub(super) struct View<'b> {
-    pub x_user: &'b [f64],
-    pub x_unit: &'b [f64],
-    pub y: &'b [f64],
-    pub z: &'b [f64],
-    pub l: &'b [f64],
+pub(super) type View<'b> = Regions<&'b [f64]>;
+
+/// The arena that reads a plan's regions off a shared buffer, for the
+/// model's views of its own storage. Its plans have no index or flag
+/// regions; they would be skipped over, unreadable, as `()`.
+struct Read<'a> {
+    rest: &'a [f64],
 }
 
-impl Layout {
-    // The buffer is at least `total` long (checked in `new`, and `Storage`
-    // cannot change its length), so the splits are in range; written as
-    // checked splits that would give empty parts (and errors downstream)
-    // because an unchecked one is a panic path on bare metal.
-    fn parts<'b>(&self, buf: &'b mut [f64]) -> Parts<'b> {
-        fn split(buf: &mut [f64], len: usize) -> (&mut [f64], &mut [f64]) {
-            let at = len.min(buf.len());
-            buf.split_at_mut_checked(at).unwrap_or_default()
-        }
-        let (x_user, rest) = split(buf, self.x_unit.saturating_sub(self.x_user));
-        let (x_unit, rest) = split(rest, self.y.saturating_sub(self.x_unit));
-        let (y, rest) = split(rest, self.z.saturating_sub(self.y));
-        let (z, rest) = split(rest, self.l.saturating_sub(self.z));
-        let (l, _) = split(rest, self.total.saturating_sub(self.l));
-        Parts {
-            x_user,
-            x_unit,
-            y,
-            z,
-            l,
-        }
+impl<'a> Arena for Read<'a> {
+    type Region = &'a [f64];
+    type Indices = ();
+    type Flags = ();
+
+    #[inline]
+    fn take(&mut self, len: usize) -> Result<&'a [f64], Error> {
+        let (region, rest) = self.rest.split_at_checked(len).ok_or(out_of_layout())?;
+        self.rest = rest;
+        Ok(region)
     }
 
-    fn view<'b>(&self, buf: &'b [f64]) -> View<'b> {
-        let part = |from: usize, to: usize| buf.get(from..to).unwrap_or_default();
-        View {
-            x_user: part(self.x_user, self.x_unit),
-            x_unit: part(self.x_unit, self.y),
-            y: part(self.y, self.z),
-            z: part(self.z, self.l),
-            l: part(self.l, self.total),
-        }
+    fn take_indices(&mut self, len: usize) -> Result<(), Error> {
+        self.take(len).map(|_| ())
+    }
+
+    fn take_flags(&mut self, len: usize) -> Result<(), Error> {
+        self.take(len).map(|_| ())
     }
 }
 
@@ -150,7 +137,6 @@ impl Layout {
 pub struct GpModel<S: Storage> {
     pub(super) config: GpConfig,
     pub(super) storage: S,
-    pub(super) layout: Layout,
     pub(super) len: usize,
     /// Unit-box length scales, standardised signal variance.
     pub(super) kernel: Kernel,
@@ -236,6 +222,110 @@ fn factorise_at(
     linalg::cholesky(l, n)
 }
 
+/// What a factor is of: L Lᵀ = K + (σ_n² + jitter) I under `kernel`
+/// (docs/algorithm.md §2.3).
+#[derive(Clone, Copy)]
+struct Factored<'k> {
+    kernel: &'k Kernel,
+    noise: f64,
+    jitter: f64,
+}
+
+impl Factored<'_> {
+    /// Recomputes the n-row factor in `l`: the computation that made it,
+    /// so the same bits.
+    fn rebuild(&self, x_unit: &[f64], dim: usize, n: usize, l: &mut [f64]) -> Result<(), Error> {
+        factorise_at(self.kernel, self.noise + self.jitter, x_unit, dim, n, l)
+    }
+
+    /// Stage of `add`: grows the n-row factor by the row of input n
+    /// (Cholesky–Banachiewicz, one row in O(n²), docs/algorithm.md §2.3)
+    /// or, if its pivot fails, refactorises all n + 1 rows along the jitter
+    /// ladder above the current jitter. Returns the new factor's jitter and
+    /// whether the row was appended (the first n rows are then untouched).
+    /// On error the n-row factor is rebuilt.
+    fn grow(
+        &self,
+        base: f64,
+        x_unit: &[f64],
+        dim: usize,
+        n: usize,
+        l: &mut [f64],
+    ) -> Result<(f64, bool), Error> {
+        let start = n * (n + 1) / 2;
+        let row = l.get_mut(start..=start + n).ok_or(out_of_layout())?;
+        kernel_row(self.kernel, self.noise + self.jitter, x_unit, dim, n, row);
+        if cholesky_append_row(l, n).is_ok() {
+            return Ok((self.jitter, true));
+        }
+        let escalation = ladder(base).after(self.jitter);
+        match factorise(self.kernel, self.noise, x_unit, dim, n + 1, l, escalation) {
+            Ok(jitter) => Ok((jitter, false)),
+            Err(e) => {
+                self.rebuild(x_unit, dim, n, l)?;
+                Err(e)
+            }
+        }
+    }
+
+    /// Puts back the n-observation state after a failed step: the factor
+    /// rebuilt when `refactor`, then z from the first n stored outputs
+    /// under `standardisation`.
+    fn restore(
+        &self,
+        parts: &mut Parts<'_>,
+        dim: usize,
+        n: usize,
+        standardisation: (f64, f64),
+        refactor: bool,
+    ) -> Result<(), Error> {
+        if refactor {
+            self.rebuild(parts.x_unit, dim, n, parts.l)?;
+        }
+        let y = parts.y.iter().copied();
+        solve_z(parts.l, n, parts.z, y, standardisation)
+    }
+}
+
+/// Stage of `add`: the standardisation (ȳ, σ_y) of the outputs after the
+/// step (docs/algorithm.md §2.2). Err(RewardRange) when a standardised
+/// output is not finite, which only centred outputs (fixed
+/// hyperparameters) can be.
+fn standardisation_of_step(
+    mut outputs: impl Iterator<Item = f64> + Clone,
+    fixed: bool,
+) -> Result<(f64, f64), Error> {
+    let (mean, scale) = standardisation(outputs.clone(), fixed).ok_or(Error::NumericalFailure)?;
+    if outputs.any(|v| !standardised(v, mean, scale).is_finite()) {
+        return Err(Error::RewardRange);
+    }
+    Ok((mean, scale))
+}
+
+/// z = L⁻¹ỹ (docs/algorithm.md §2.3) into `z[..n]`, ỹ the first n
+/// `outputs` standardised by (ȳ, σ_y). Err(NumericalFailure) when ỹ or z
+/// is not finite.
+fn solve_z(
+    l: &[f64],
+    n: usize,
+    z: &mut [f64],
+    outputs: impl Iterator<Item = f64>,
+    (mean, scale): (f64, f64),
+) -> Result<(), Error> {
+    let z = z.get_mut(..n).ok_or(out_of_layout())?;
+    for (zi, yi) in z.iter_mut().zip(outputs) {
+        *zi = standardised(yi, mean, scale);
+    }
+    if z.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    solve_lower(l, n, z)?;
+    if z.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    Ok(())
+}
+
 /// Output centring and scaling of y: the population mean ȳ and standard
 /// deviation σ_y, σ_y replaced by 1 when `fixed` or when all values are
 /// equal.
@@ -294,7 +384,11 @@ impl<S: Storage> GpModel<S> {
     /// Number of f64 the storage needs for `config`; validates the config.
     pub fn required_len(config: &GpConfig) -> Result<usize, Error> {
         config.validate()?;
-        Ok(Layout::new(config)?.total)
+        match Layout::of(config).required_len() {
+            // Saturated: no buffer has that length.
+            usize::MAX => Err(Error::InvalidConfig("capacity")),
+            len => Ok(len),
+        }
     }
 
     /// A model without observations over `storage` (at least
@@ -324,7 +418,6 @@ impl<S: Storage> GpModel<S> {
         Ok(Self {
             config: *config,
             storage,
-            layout: Layout::new(config)?,
             len: 0,
             kernel,
             length_scales,
@@ -362,8 +455,17 @@ impl<S: Storage> GpModel<S> {
         self.jitter
     }
 
+    /// The buffer's regions, read-only. `new` checked the storage against
+    /// the plan and `Storage` cannot change its length, so the regions are
+    /// whole; were they not, they would be empty (and errors downstream).
+    #[inline]
     pub(super) fn view(&self) -> View<'_> {
-        self.layout.view(self.storage.slice())
+        let mut read = Read {
+            rest: self.storage.slice(),
+        };
+        Layout::of(&self.config)
+            .lay_out(&mut read)
+            .unwrap_or_default()
     }
 
     /// Input of observation i in user units.
@@ -449,8 +551,14 @@ impl<S: Storage> GpModel<S> {
             return Err(Error::CapacityExhausted);
         }
         let d = self.config.dim_in_range();
-        let fixed = self.config.fit.fixed;
-        let parts = self.layout.parts(self.storage.slice_mut());
+        let (fixed, base) = (self.config.fit.fixed, self.config.fit.jitter);
+        let before = (self.y_mean, self.y_scale);
+        let factored = Factored {
+            kernel: &self.kernel,
+            noise: self.noise,
+            jitter: self.jitter,
+        };
+        let mut parts = Layout::of(&self.config).carve(self.storage.slice_mut())?;
         let revised = &revised;
         // The outputs after the step, read without writing any.
         let outputs = parts
@@ -460,70 +568,24 @@ impl<S: Storage> GpModel<S> {
             .enumerate()
             .map(|(i, &v)| revised(i).unwrap_or(v))
             .chain([y]);
-        let (mean, scale) =
-            standardisation(outputs.clone(), fixed).ok_or(Error::NumericalFailure)?;
-        // Only centred outputs (fixed hyperparameters) can leave the range.
-        if outputs
-            .clone()
-            .any(|v| !standardised(v, mean, scale).is_finite())
-        {
-            return Err(Error::RewardRange);
-        }
-        let start = n * (n + 1) / 2;
-        let (Some(x_user), Some(x_unit), true) = (
+        let after = standardisation_of_step(outputs.clone(), fixed)?;
+        let (Some(x_user), Some(x_unit)) = (
             parts.x_user.get_mut(n * d..(n + 1) * d),
             parts.x_unit.get_mut(n * d..(n + 1) * d),
-            parts.l.len() > start + n,
         ) else {
             return Err(out_of_layout());
         };
         copy(x_user, x);
         copy(x_unit, &u);
-        let extra = self.noise + self.jitter;
-        let row = parts.l.get_mut(start..=start + n).unwrap_or_default();
-        kernel_row(&self.kernel, extra, parts.x_unit, d, n, row);
-        let mut jitter = self.jitter;
-        let appended = cholesky_append_row(parts.l, n).is_ok();
-        if !appended {
-            let escalation = ladder(self.config.fit.jitter).after(self.jitter);
-            match factorise(
-                &self.kernel,
-                self.noise,
-                parts.x_unit,
-                d,
-                n + 1,
-                parts.l,
-                escalation,
-            ) {
-                Ok(j) => jitter = j,
-                Err(e) => {
-                    // Rebuild the previous factor: the same computation, so
-                    // the same bits.
-                    factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
-                    return Err(e);
-                }
-            }
-        }
+        let (jitter, appended) = factored.grow(base, parts.x_unit, d, n, parts.l)?;
         // z = L⁻¹ỹ before any output is written: its solve can overflow
         // where every ỹ is finite (centred outputs near f64::MAX apart at
         // close inputs), and then the previous factor and z come back.
-        for (zi, yi) in parts.z.iter_mut().zip(outputs) {
-            *zi = standardised(yi, mean, scale);
-        }
-        // Cannot fail: the lengths are the layout's.
-        solve_lower(parts.l, n + 1, parts.z)?;
-        if parts.z.iter().take(n + 1).any(|v| !v.is_finite()) {
-            if !appended {
-                factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
-            }
-            for (zi, yi) in parts.z.iter_mut().zip(parts.y.iter().take(n)) {
-                *zi = standardised(*yi, self.y_mean, self.y_scale);
-            }
-            solve_lower(parts.l, n, parts.z)?;
-            return Err(if fixed {
-                Error::RewardRange
-            } else {
-                Error::NumericalFailure
+        if let Err(e) = solve_z(parts.l, n + 1, parts.z, outputs, after) {
+            factored.restore(&mut parts, d, n, before, !appended)?;
+            return Err(match e {
+                Error::NumericalFailure if fixed => Error::RewardRange,
+                e => e,
             });
         }
         for (i, yi) in parts.y.iter_mut().take(n + 1).enumerate() {
@@ -533,11 +595,9 @@ impl<S: Storage> GpModel<S> {
                 *yi = v;
             }
         }
-        let n = n + 1;
-        self.len = n;
+        self.len = n + 1;
         self.jitter = jitter;
-        self.y_mean = mean;
-        self.y_scale = scale;
+        (self.y_mean, self.y_scale) = after;
         Ok(())
     }
 
@@ -655,14 +715,7 @@ impl<S: Storage> GpModel<S> {
     ) -> Result<f64, Error> {
         let ua = self.to_unit(a)?;
         let ub = self.to_unit(b)?;
-        let n = self.len;
-        if scratch.len() < 2 * n {
-            return Err(Error::BufferTooSmall {
-                required: 2 * n,
-                provided: scratch.len(),
-            });
-        }
-        let (wa, wb) = scratch.split_at_mut_checked(n).ok_or(out_of_layout())?;
+        let (wa, wb) = PairLayout { n: self.len }.carve(scratch)?;
         self.whiten_unit(&ua, wa)?;
         self.whiten_unit(&ub, wb)?;
         let d = self.config.dim_in_range();
@@ -673,7 +726,11 @@ impl<S: Storage> GpModel<S> {
 
     /// Scratch for [`Self::joint_posterior`] of m points: m · capacity.
     pub fn joint_work_len(config: &GpConfig, m: usize) -> usize {
-        m.saturating_mul(config.capacity)
+        JointLayout {
+            m,
+            rows: config.capacity,
+        }
+        .required_len()
     }
 
     /// Number of points in a flat m × d array, checking the shape.
@@ -703,6 +760,7 @@ impl<S: Storage> GpModel<S> {
         let m = self.point_count(points)?;
         check_len(mean.len(), m)?;
         check_len(cov.len(), m.saturating_mul(m))?;
+        let work = JointLayout { m, rows: self.len }.carve(work)?;
         self.joint_standardised(points, m, mean, work, |i, j, c| {
             for at in [i * m + j, j * m + i] {
                 if let Some(v) = cov.get_mut(at) {
@@ -731,7 +789,8 @@ impl<S: Storage> GpModel<S> {
     }
 
     /// Standardised joint posterior: mean into `mean[..m]`, each covariance
-    /// (i, j ≤ i) handed to `put`; w vectors in `work[..m·len()]`.
+    /// (i, j ≤ i) handed to `put`; w vectors in rows of `len()` entries of
+    /// `w` (m of them, or errors).
     fn joint_standardised<F: FnMut(usize, usize, f64)>(
         &self,
         points: &[f64],
@@ -742,7 +801,6 @@ impl<S: Storage> GpModel<S> {
     ) -> Result<(), Error> {
         let n = self.len;
         let d = self.config.dim_in_range();
-        check_len(work.len(), m.saturating_mul(n))?;
         let point = |p: usize| points.get(p * d..(p + 1) * d).ok_or(out_of_layout());
         for (p, mp) in mean.iter_mut().enumerate().take(m) {
             let u = self.to_unit(point(p)?)?;
@@ -764,9 +822,11 @@ impl<S: Storage> GpModel<S> {
     /// Scratch for [`Self::joint_samples`] of m points: m · capacity for the
     /// w vectors, m for the mean, m(m+1)/2 for the covariance factor, m draws.
     pub fn joint_samples_work_len(config: &GpConfig, m: usize) -> usize {
-        Self::joint_work_len(config, m)
-            .saturating_add(m.saturating_mul(2))
-            .saturating_add(packed_len(m).unwrap_or(usize::MAX))
+        SamplesLayout {
+            m,
+            capacity: config.capacity,
+        }
+        .required_len()
     }
 
     /// Joint posterior samples of the latent function at m points: each row
@@ -796,12 +856,11 @@ impl<S: Storage> GpModel<S> {
                 found: samples.len(),
             });
         }
-        let required = Self::joint_samples_work_len(&self.config, m);
-        check_len(work.len(), required)?;
-        let (w, rest) = split(work, m.saturating_mul(self.config.capacity))?;
-        let (mean, rest) = split(rest, m)?;
-        let (eps, rest) = split(rest, m)?;
-        let (chol, _) = split(rest, m * (m + 1) / 2)?;
+        let SamplesWork { w, mean, eps, chol } = SamplesLayout {
+            m,
+            capacity: self.config.capacity,
+        }
+        .carve(work)?;
         let ((), jitter) = ladder(self.config.fit.jitter).climb(|jitter| {
             self.joint_standardised(points, m, mean, w, |i, j, c| {
                 if let Some(v) = chol.get_mut(i * (i + 1) / 2 + j) {
@@ -903,22 +962,14 @@ impl<S: Storage> GpModel<S> {
         let n = self.len;
         let d = self.config.dim_in_range();
         let base = self.config.fit.jitter;
-        let parts = self.layout.parts(self.storage.slice_mut());
-        let result =
-            factorise(&kernel, noise, parts.x_unit, d, n, parts.l, ladder(base)).and_then(|j| {
-                let z = parts.z.get_mut(..n).ok_or(out_of_layout())?;
-                for (zi, yi) in z.iter_mut().zip(parts.y.iter()) {
-                    *zi = standardised(*yi, self.y_mean, self.y_scale);
-                }
-                if z.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NumericalFailure);
-                }
-                solve_lower(parts.l, n, z)?;
-                if z.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NumericalFailure);
-                }
-                Ok(j)
-            });
+        let standardisation = (self.y_mean, self.y_scale);
+        let mut parts = Layout::of(&self.config).carve(self.storage.slice_mut())?;
+        let result = factorise(&kernel, noise, parts.x_unit, d, n, parts.l, ladder(base)).and_then(
+            |jitter| {
+                let y = parts.y.iter().copied();
+                solve_z(parts.l, n, parts.z, y, standardisation).map(|()| jitter)
+            },
+        );
         match result {
             Ok(jitter) => {
                 self.kernel = kernel;
@@ -928,13 +979,12 @@ impl<S: Storage> GpModel<S> {
                 Ok(())
             }
             Err(e) => {
-                let extra = self.noise + self.jitter;
-                factorise_at(&self.kernel, extra, parts.x_unit, d, n, parts.l)?;
-                let z = parts.z.get_mut(..n).ok_or(out_of_layout())?;
-                for (zi, yi) in z.iter_mut().zip(parts.y.iter()) {
-                    *zi = standardised(*yi, self.y_mean, self.y_scale);
-                }
-                solve_lower(parts.l, n, z)?;
+                let factored = Factored {
+                    kernel: &self.kernel,
+                    noise: self.noise,
+                    jitter: self.jitter,
+                };
+                factored.restore(&mut parts, d, n, standardisation, true)?;
                 Err(e)
             }
         }
@@ -995,9 +1045,62 @@ fn block(x: &[f64], i: usize, len: usize) -> &[f64] {
     x.get(i * len..(i + 1) * len).unwrap_or_default()
 }
 
-/// `buf` split at `at`, or the layout error past its end.
-fn split(buf: &mut [f64], at: usize) -> Result<(&mut [f64], &mut [f64]), Error> {
-    buf.split_at_mut_checked(at).ok_or(out_of_layout())
+/// [`GpModel::posterior_covariance`]'s scratch: w(a) and w(b), n entries
+/// each.
+struct PairLayout {
+    n: usize,
+}
+
+impl Plan for PairLayout {
+    type Parts<R, I, F> = (R, R);
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<(A::Region, A::Region), Error> {
+        Ok((a.take(self.n)?, a.take(self.n)?))
+    }
+}
+
+/// The w vectors of m points, `rows` entries each: `len()` for
+/// [`GpModel::joint_posterior`], capacity for the size of its workspace.
+struct JointLayout {
+    m: usize,
+    rows: usize,
+}
+
+impl Plan for JointLayout {
+    type Parts<R, I, F> = R;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<A::Region, Error> {
+        a.take_matrix(self.m, self.rows)
+    }
+}
+
+/// [`GpModel::joint_samples`]' workspace for m points: their w vectors
+/// (capacity entries each), the mean, one draw ε and the packed factor of
+/// the joint covariance.
+struct SamplesLayout {
+    m: usize,
+    capacity: usize,
+}
+
+struct SamplesWork<R> {
+    w: R,
+    mean: R,
+    eps: R,
+    chol: R,
+}
+
+impl Plan for SamplesLayout {
+    type Parts<R, I, F> = SamplesWork<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<SamplesWork<A::Region>, Error> {
+        let m = self.m;
+        Ok(SamplesWork {
+            w: a.take_matrix(m, self.capacity)?,
+            mean: a.take(m)?,
+            eps: a.take(m)?,
+            chol: a.take(packed_len(m).unwrap_or(usize::MAX))?,
+        })
+    }
 }
 
 fn check_len(len: usize, required: usize) -> Result<(), Error> {
