@@ -1,6 +1,6 @@
-//! Tests of the GP against a dense, naive reference (std, obviously correct:
-//! kernel from the textbook formula in r, Gaussian elimination with partial
-//! pivoting, no factor reuse).
+//! Tests of the GP against a dense oracle: the kernel from the textbook
+//! formula in r and K + σ_n² I factorised, solved and inverted by nalgebra,
+//! with no factor reuse.
 
 use super::fit::log_prior;
 use super::model::Storage;
@@ -10,6 +10,7 @@ use crate::kernel::KernelKind;
 use crate::kernel::tests::reference as kernel_reference;
 use crate::linalg::packed_len;
 use crate::random::Rng;
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use std::vec;
 use std::vec::Vec;
 
@@ -83,46 +84,40 @@ fn snapshot<S: Storage>(gp: &GpModel<S>) -> Vec<u64> {
     s
 }
 
-// ---- dense reference ----
+// ---- the dense oracle: nalgebra ----
 
-/// Solves A x = b by Gaussian elimination with partial pivoting; returns x
-/// and log |det A|.
-fn dense_solve(a: &[Vec<f64>], b: &[f64]) -> (Vec<f64>, f64) {
-    let n = b.len();
-    let mut m: Vec<Vec<f64>> = a.to_vec();
-    let mut x = b.to_vec();
-    let mut log_det = 0.0;
-    for col in 0..n {
-        let p = (col..n)
-            .max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))
-            .unwrap();
-        m.swap(col, p);
-        x.swap(col, p);
-        log_det += m[col][col].abs().ln();
-        for r in col + 1..n {
-            let f = m[r][col] / m[col][col];
-            for c in col..n {
-                m[r][c] -= f * m[col][c];
-            }
-            x[r] -= f * x[col];
-        }
-    }
-    for r in (0..n).rev() {
-        let s: f64 = (r + 1..n).map(|c| m[r][c] * x[c]).sum();
-        x[r] = (x[r] - s) / m[r][r];
-    }
-    (x, log_det)
+/// ∂k/∂log ℓ_i of the textbook kernel (`kernel_reference`), written in r:
+/// σ² c(r) (a_i − b_i)² / ℓ_i² with c(r) = −(dk/dr) / (σ² r), that is
+/// (5/3)(1 + √5 r) e^{−√5 r}, 3 e^{−√3 r} and e^{−r²/2}.
+fn reference_length_derivative(
+    kind: KernelKind,
+    ls: &[f64],
+    s2: f64,
+    a: &[f64],
+    b: &[f64],
+    i: usize,
+) -> f64 {
+    let scaled = |k: usize| (a[k] - b[k]) / ls[k];
+    let r = (0..ls.len()).map(|k| scaled(k).powi(2)).sum::<f64>().sqrt();
+    let c = match kind {
+        KernelKind::Matern52 => 5.0 / 3.0 * (1.0 + 5f64.sqrt() * r) * (-(5f64.sqrt()) * r).exp(),
+        KernelKind::Matern32 => 3.0 * (-(3f64.sqrt()) * r).exp(),
+        KernelKind::SquaredExponential => (-0.5 * r * r).exp(),
+    };
+    s2 * c * scaled(i).powi(2)
 }
 
-/// The dense model in user units: user-unit length scales, outputs
-/// standardised by the population mean and standard deviation.
+/// The model computed densely in user units: the textbook kernel with
+/// user-unit length scales, outputs standardised by the population mean and
+/// standard deviation, and K_y = K + (σ_n² + jitter) I factorised, solved
+/// and inverted by nalgebra (R&W Alg. 2.1, eqs. 2.30 and 5.9).
 struct Dense {
     kind: KernelKind,
     ls: Vec<f64>,
     s2: f64,
     n2: f64,
     x: Vec<Vec<f64>>,
-    y: Vec<f64>,
+    y: DVector<f64>,
     mean: f64,
     std: f64,
     jitter: f64,
@@ -145,7 +140,7 @@ impl Dense {
             ls,
             s2: h.signal_variance,
             n2: h.noise_variance,
-            y: yu.iter().map(|v| (v - mean) / std).collect(),
+            y: DVector::from_iterator(n, yu.iter().map(|v| (v - mean) / std)),
             x,
             mean,
             std,
@@ -157,56 +152,98 @@ impl Dense {
         kernel_reference(self.kind, &self.ls, self.s2, a, b)
     }
 
-    fn gram(&self) -> Vec<Vec<f64>> {
-        let n = self.x.len();
-        (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| {
-                        self.k(&self.x[i], &self.x[j])
-                            + if i == j { self.n2 + self.jitter } else { 0.0 }
-                    })
-                    .collect()
-            })
-            .collect()
+    /// K(X, P), n × m.
+    fn cross(&self, pts: &[Vec<f64>]) -> DMatrix<f64> {
+        DMatrix::from_fn(self.x.len(), pts.len(), |i, j| self.k(&self.x[i], &pts[j]))
     }
 
-    /// Mean and covariance of the latent function, user units.
-    fn joint(&self, pts: &[Vec<f64>]) -> (Vec<f64>, Vec<Vec<f64>>) {
-        let kk = self.gram();
-        let (alpha, _) = dense_solve(&kk, &self.y);
-        let ks: Vec<Vec<f64>> = pts
-            .iter()
-            .map(|p| self.x.iter().map(|xi| self.k(xi, p)).collect())
-            .collect();
-        let mean = ks
-            .iter()
-            .map(|k| self.mean + self.std * k.iter().zip(&alpha).map(|(a, b)| a * b).sum::<f64>())
-            .collect();
-        let solved: Vec<Vec<f64>> = ks.iter().map(|k| dense_solve(&kk, k).0).collect();
-        let cov = (0..pts.len())
-            .map(|i| {
-                (0..pts.len())
-                    .map(|j| {
-                        let q: f64 = ks[i].iter().zip(&solved[j]).map(|(a, b)| a * b).sum();
-                        self.std * self.std * (self.k(&pts[i], &pts[j]) - q)
-                    })
-                    .collect()
-            })
-            .collect();
+    fn cholesky(&self) -> Cholesky<f64, Dyn> {
+        let n = self.x.len();
+        let extra = self.n2 + self.jitter;
+        let gram = DMatrix::from_fn(n, n, |i, j| {
+            self.k(&self.x[i], &self.x[j]) + if i == j { extra } else { 0.0 }
+        });
+        gram.cholesky().expect("K + σ_n² I is positive definite")
+    }
+
+    /// α = K_y⁻¹ ỹ.
+    fn alpha(&self) -> DVector<f64> {
+        self.cholesky().solve(&self.y)
+    }
+
+    /// Mean and covariance of the latent function at `pts`, user units:
+    /// ȳ + σ_y K*ᵀ α and σ_y² (K(P, P) − K*ᵀ K_y⁻¹ K*).
+    fn joint(&self, pts: &[Vec<f64>]) -> (DVector<f64>, DMatrix<f64>) {
+        let chol = self.cholesky();
+        let ks = self.cross(pts);
+        let mean = (ks.transpose() * chol.solve(&self.y)).map(|v| self.mean + self.std * v);
+        let prior = DMatrix::from_fn(pts.len(), pts.len(), |i, j| self.k(&pts[i], &pts[j]));
+        let cov = (prior - ks.transpose() * chol.solve(&ks)) * (self.std * self.std);
         (mean, cov)
     }
 
+    /// log p(ỹ | θ) = −½ ỹᵀ α − ½ log |K_y| − (n/2) log 2π.
     fn log_marginal_likelihood(&self) -> f64 {
-        let (alpha, log_det) = dense_solve(&self.gram(), &self.y);
-        let q: f64 = self.y.iter().zip(&alpha).map(|(a, b)| a * b).sum();
+        let chol = self.cholesky();
         let n = self.y.len() as f64;
-        -0.5 * q - 0.5 * log_det - 0.5 * n * (2.0 * std::f64::consts::PI).ln()
+        -0.5 * self.y.dot(&chol.solve(&self.y))
+            - 0.5 * chol.ln_determinant()
+            - 0.5 * n * (2.0 * std::f64::consts::PI).ln()
+    }
+
+    /// ½ tr((α αᵀ − K_y⁻¹) ∂K_y/∂θ_p) for θ = (log ℓ̃_0, …, log σ²,
+    /// log σ_n²): ∂K_y/∂log σ² = K, ∂K_y/∂log σ_n² = σ_n² I (the jitter is
+    /// not a parameter).
+    fn gradient(&self) -> Vec<f64> {
+        let (n, d) = (self.x.len(), self.ls.len());
+        let chol = self.cholesky();
+        let alpha = chol.solve(&self.y);
+        let q = &alpha * alpha.transpose() - chol.inverse();
+        let half_trace = |dk: &dyn Fn(usize, usize) -> f64| {
+            0.5 * (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| q[(i, j)] * dk(i, j))
+                .sum::<f64>()
+        };
+        let mut g: Vec<f64> = (0..d)
+            .map(|p| {
+                half_trace(&|i, j| {
+                    reference_length_derivative(
+                        self.kind, &self.ls, self.s2, &self.x[i], &self.x[j], p,
+                    )
+                })
+            })
+            .collect();
+        g.push(half_trace(&|i, j| self.k(&self.x[i], &self.x[j])));
+        g.push(half_trace(&|i, j| if i == j { self.n2 } else { 0.0 }));
+        g
     }
 }
 
 fn relative_error(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(f64::MIN_POSITIVE)
+}
+
+/// Adds n observations of `target` at points drawn from `rng`.
+fn add_targets(gp: &mut Gp<'_>, n: usize, rng: &mut Rng) {
+    let c = *gp.config();
+    for _ in 0..n {
+        let x = random_point(rng, &c);
+        gp.add(&x, target(&c, &x)).unwrap();
+    }
+}
+
+/// A model without observations over `buf`, resized to the model's length.
+fn empty<'b>(c: &GpConfig, buf: &'b mut Vec<f64>) -> Gp<'b> {
+    buf.resize(Gp::required_len(c).unwrap(), 0.0);
+    Gp::new(c, &mut buf[..]).unwrap()
+}
+
+/// A model with n observations of `target` at points drawn from `rng`.
+fn observed<'b>(c: &GpConfig, buf: &'b mut Vec<f64>, n: usize, rng: &mut Rng) -> Gp<'b> {
+    let mut gp = empty(c, buf);
+    add_targets(&mut gp, n, rng);
+    gp
 }
 
 /// A model with n observations of `target` at random points and the given
@@ -220,19 +257,72 @@ fn filled<'b>(
     s2: f64,
     n2: f64,
 ) -> Gp<'b> {
-    let mut rng = Rng::new(seed, 0);
-    buf.resize(Gp::required_len(c).unwrap(), 0.0);
-    let mut gp = Gp::new(c, &mut buf[..]).unwrap();
+    let mut gp = empty(c, buf);
     let mut h = gp.standardised_hyperparameters();
     h.length_scales[..c.dim].copy_from_slice(ls_unit);
     h.signal_variance = s2;
     h.noise_variance = n2;
     gp.set_standardised_hyperparameters(&h).unwrap();
-    for _ in 0..n {
-        let x = random_point(&mut rng, c);
-        gp.add(&x, target(c, &x)).unwrap();
-    }
+    add_targets(&mut gp, n, &mut Rng::new(seed, 0));
     gp
+}
+
+/// Asserts that the model's predictions, covariances, joint posterior at
+/// `pts`, log marginal likelihood and its gradient agree with the dense
+/// oracle to `tol`: relative for means, variances and the likelihood;
+/// covariances relative to √(var_i var_j), as they may be near zero;
+/// gradients relative to 1 + |∂|.
+fn assert_matches_dense(gp: &Gp<'_>, pts: &[Vec<f64>], tol: f64) {
+    let c = gp.config();
+    let dense = Dense::new(gp);
+    let (mean, cov) = dense.joint(pts);
+    let m = pts.len();
+    let sd = |i: usize, j: usize| (cov[(i, i)] * cov[(j, j)]).sqrt();
+    let mut scratch = vec![0.0; 2 * gp.len()];
+    for (i, p) in pts.iter().enumerate() {
+        let (mu, var) = gp.predict(p, &mut scratch).unwrap();
+        assert!(
+            relative_error(mu, mean[i]) < tol,
+            "mean {mu} vs {}",
+            mean[i]
+        );
+        assert!(
+            relative_error(var, cov[(i, i)]) < tol,
+            "var {var} vs {}",
+            cov[(i, i)]
+        );
+        let j = (i + 1) % m;
+        let cv = gp.posterior_covariance(p, &pts[j], &mut scratch).unwrap();
+        assert!((cv - cov[(i, j)]).abs() < tol * sd(i, j), "cov ({i},{j})");
+    }
+    let flat: Vec<f64> = pts.iter().flatten().copied().collect();
+    let (mut jm, mut jc) = (vec![0.0; m], vec![0.0; m * m]);
+    let mut work = vec![0.0; Gp::joint_work_len(c, m)];
+    gp.joint_posterior(&flat, &mut jm, &mut jc, &mut work)
+        .unwrap();
+    for i in 0..m {
+        assert!(relative_error(jm[i], mean[i]) < tol);
+        for j in 0..m {
+            assert!(
+                (jc[i * m + j] - cov[(i, j)]).abs() < tol * sd(i, j),
+                "joint ({i},{j})"
+            );
+        }
+    }
+    let lml = dense.log_marginal_likelihood();
+    assert!(relative_error(gp.log_marginal_likelihood(), lml) < tol);
+    let mut g = vec![0.0; c.dim + 2];
+    let mut fw = vec![0.0; Gp::fit_work_len(c)];
+    let value = gp
+        .log_marginal_likelihood_gradient(&mut g, &mut fw)
+        .unwrap();
+    assert!(relative_error(value, lml) < tol);
+    for (p, (got, want)) in g.iter().zip(dense.gradient()).enumerate() {
+        assert!(
+            (got - want).abs() < tol * (1.0 + want.abs()),
+            "∂_{p}: {got} vs {want}"
+        );
+    }
 }
 
 macro_rules! per_kernel {
@@ -241,43 +331,15 @@ macro_rules! per_kernel {
             use super::*;
 
             #[test]
-            fn mean_variance_covariance_and_likelihood_match_the_dense_reference() {
+            fn the_posterior_and_likelihood_match_the_dense_oracle() {
                 let c = config(3, 40, $kind);
                 let mut buf = Vec::new();
                 let gp = filled(&c, &mut buf, 35, 1, &[0.3, 0.5, 0.8], 1.7, 0.02);
-                let dense = Dense::new(&gp);
                 let mut rng = Rng::new(2, 0);
                 let pts: Vec<Vec<f64>> = (0..8).map(|_| random_point(&mut rng, &c)).collect();
-                let (mean, cov) = dense.joint(&pts);
-                let mut scratch = vec![0.0; 2 * gp.len()];
-                for (i, p) in pts.iter().enumerate() {
-                    let (m, v) = gp.predict(p, &mut scratch).unwrap();
-                    assert!(relative_error(m, mean[i]) < 1e-9, "mean {m} vs {}", mean[i]);
-                    assert!(relative_error(v, cov[i][i]) < 1e-9, "var {v} vs {}", cov[i][i]);
-                    let q = &pts[(i + 1) % pts.len()];
-                    let cv = gp.posterior_covariance(p, q, &mut scratch).unwrap();
-                    let r = cov[i][(i + 1) % pts.len()];
-                    // Covariances may be near zero: relative to the variances.
-                    assert!((cv - r).abs() < 1e-9 * (cov[i][i] * cov[(i + 1) % 8][(i + 1) % 8]).sqrt());
-                }
-                let flat: Vec<f64> = pts.iter().flatten().copied().collect();
-                let mut jm = vec![0.0; 8];
-                let mut jc = vec![0.0; 64];
-                let mut work = vec![0.0; Gp::joint_work_len(&c, 8)];
-                gp.joint_posterior(&flat, &mut jm, &mut jc, &mut work).unwrap();
-                for i in 0..8 {
-                    assert!(relative_error(jm[i], mean[i]) < 1e-9);
-                    for j in 0..8 {
-                        let tol = 1e-9 * (cov[i][i] * cov[j][j]).sqrt();
-                        assert!((jc[i * 8 + j] - cov[i][j]).abs() < tol, "cov ({i},{j})");
-                    }
-                }
-                let lml = gp.log_marginal_likelihood();
-                assert!(relative_error(lml, dense.log_marginal_likelihood()) < 1e-9);
-                let mut g = [0.0; 5];
-                let mut fw = vec![0.0; Gp::fit_work_len(&c)];
-                let lml2 = gp.log_marginal_likelihood_gradient(&mut g, &mut fw).unwrap();
-                assert!(relative_error(lml2, dense.log_marginal_likelihood()) < 1e-9);
+                // Well conditioned (σ_n² = 0.02): agreement to rounding,
+                // amplified by cond(K_y) ≲ 1e3.
+                assert_matches_dense(&gp, &pts, 1e-9);
             }
 
             #[test]
@@ -326,6 +388,24 @@ per_kernel! {
 }
 
 #[test]
+fn the_model_matches_the_dense_oracle_after_a_fit_and_after_appends() {
+    let c = config(3, 40, KernelKind::Matern52);
+    let mut rng = Rng::new(31, 0);
+    let pts: Vec<Vec<f64>> = (0..6).map(|_| random_point(&mut rng, &c)).collect();
+    let mut buf = Vec::new();
+    let mut gp = observed(&c, &mut buf, 20, &mut rng);
+    let mut work = vec![0.0; Gp::fit_work_len(&c)];
+    gp.fit(5, 0, &mut work).unwrap();
+    // The fitted noise may be small (cond(K_y) up to ~1e6 here): rounding
+    // amplified by it.
+    assert_matches_dense(&gp, &pts, 1e-7);
+    // Rank-1 row appends on the fitted hyperparameters, z recomputed under
+    // the new standardisation each time.
+    add_targets(&mut gp, 15, &mut rng);
+    assert_matches_dense(&gp, &pts, 1e-7);
+}
+
+#[test]
 fn incremental_factor_equals_a_full_factorisation_bit_for_bit() {
     let c = config(4, 60, KernelKind::Matern52);
     let mut rng = Rng::new(11, 0);
@@ -338,16 +418,16 @@ fn incremental_factor_equals_a_full_factorisation_bit_for_bit() {
     };
     h.length_scales[1] = 0.7;
     // Incremental: hyperparameters first, then 51 row appends.
-    let mut a = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut inc = Gp::new(&c, &mut a[..]).unwrap();
+    let mut a = Vec::new();
+    let mut inc = empty(&c, &mut a);
     inc.set_standardised_hyperparameters(&h).unwrap();
     for x in &xs {
         inc.add(x, target(&c, x)).unwrap();
     }
     // Rebuilt: observations under other hyperparameters, then one full
     // refactorisation, as after loading a checkpoint.
-    let mut b = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut full = Gp::new(&c, &mut b[..]).unwrap();
+    let mut b = Vec::new();
+    let mut full = empty(&c, &mut b);
     for i in 0..inc.len() {
         full.add(inc.input(i).unwrap(), inc.output(i).unwrap())
             .unwrap();
@@ -364,12 +444,9 @@ fn an_add_revising_outputs_equals_the_model_built_with_the_revised_outputs() {
         let mut rng = Rng::new(21, 0);
         let xs: Vec<Vec<f64>> = (0..8).map(|_| random_point(&mut rng, &c)).collect();
         let revise = |i: usize| (i % 3 == 1).then_some(-17.5);
-        let (mut a, mut b) = (
-            vec![0.0; Gp::required_len(&c).unwrap()],
-            vec![0.0; Gp::required_len(&c).unwrap()],
-        );
-        let mut revising = Gp::new(&c, &mut a[..]).unwrap();
-        let mut plain = Gp::new(&c, &mut b[..]).unwrap();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut revising = empty(&c, &mut a);
+        let mut plain = empty(&c, &mut b);
         for (i, x) in xs[..7].iter().enumerate() {
             revising.add(x, target(&c, x)).unwrap();
             plain.add(x, revise(i).unwrap_or(target(&c, x))).unwrap();
@@ -404,8 +481,8 @@ fn an_add_revising_outputs_equals_the_model_built_with_the_revised_outputs() {
 #[test]
 fn owned_array_storage_behaves_like_a_borrowed_buffer() {
     let c = config(2, 10, KernelKind::Matern32);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut borrowed = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut borrowed = empty(&c, &mut buf);
     assert!(OwnedGp::<200>::required_len(&c).unwrap() <= 200);
     let mut owned = OwnedGp::<200>::new(&c, [0.0; 200]).unwrap();
     let mut rng = Rng::new(4, 0);
@@ -424,13 +501,9 @@ fn owned_array_storage_behaves_like_a_borrowed_buffer() {
 #[test]
 fn a_full_model_rejects_a_new_point_and_is_unchanged() {
     let c = config(2, 5, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
     let mut rng = Rng::new(5, 0);
-    for _ in 0..5 {
-        let x = random_point(&mut rng, &c);
-        gp.add(&x, target(&c, &x)).unwrap();
-    }
+    let mut gp = observed(&c, &mut buf, 5, &mut rng);
     let before = snapshot(&gp);
     let x = random_point(&mut rng, &c);
     assert_eq!(gp.add(&x, 1.0), Err(Error::CapacityExhausted));
@@ -440,13 +513,9 @@ fn a_full_model_rejects_a_new_point_and_is_unchanged() {
 #[test]
 fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
     let c = config(3, 10, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
     let mut rng = Rng::new(6, 0);
-    for _ in 0..4 {
-        let x = random_point(&mut rng, &c);
-        gp.add(&x, target(&c, &x)).unwrap();
-    }
+    let mut gp = observed(&c, &mut buf, 4, &mut rng);
     let before = snapshot(&gp);
     let good = [0.0, 3.0, 0.25];
     let cases: [(&[f64], f64, Error); 8] = [
@@ -518,8 +587,8 @@ fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
 #[test]
 fn an_append_that_cannot_be_factorised_leaves_the_model_unchanged() {
     let c = config(2, 4, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut gp = empty(&c, &mut buf);
     let mut h = gp.standardised_hyperparameters();
     h.signal_variance = f64::MAX;
     h.noise_variance = f64::MAX;
@@ -589,13 +658,9 @@ fn invalid_configurations_name_the_field() {
 #[test]
 fn user_units_convert_to_and_from_the_internal_units() {
     let c = config(2, 10, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
     let mut rng = Rng::new(8, 0);
-    for _ in 0..6 {
-        let x = random_point(&mut rng, &c);
-        gp.add(&x, target(&c, &x)).unwrap();
-    }
+    let mut gp = observed(&c, &mut buf, 6, &mut rng);
     let h = user_hyperparameters(&c, &[0.3, 0.6], 50.0, 0.5);
     gp.set_hyperparameters(&h).unwrap();
     let (_, scale) = gp.output_standardisation();
@@ -621,13 +686,9 @@ fn user_units_convert_to_and_from_the_internal_units() {
 #[test]
 fn the_posterior_seam_agrees_with_predict() {
     let c = config(3, 20, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
     let mut rng = Rng::new(9, 0);
-    for _ in 0..12 {
-        let x = random_point(&mut rng, &c);
-        gp.add(&x, target(&c, &x)).unwrap();
-    }
+    let gp = observed(&c, &mut buf, 12, &mut rng);
     let (mean, scale) = gp.output_standardisation();
     let x = random_point(&mut rng, &c);
     let mut w = vec![0.0; 12];
@@ -658,8 +719,8 @@ fn jitter_escalates_deterministically_on_a_duplicated_point() {
     c.fit.jitter = 0.0;
     // σ_n² = 1e-300 (the rule wants it positive) is lost against k(x, x) = 1.
     c.initial = Some(user_hyperparameters(&c, &[0.3, 0.3], 1.0, 1e-300));
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut gp = empty(&c, &mut buf);
     gp.add(&[0.2, 3.0], 1.0).unwrap();
     assert_eq!(gp.jitter(), 0.0);
     // Without jitter the duplicate makes K numerically singular.
@@ -680,13 +741,9 @@ fn jitter_escalates_deterministically_on_a_duplicated_point() {
 #[test]
 fn joint_samples_have_the_joint_posterior_moments_and_fixed_bits() {
     let c = config(2, 20, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
     let mut rng = Rng::new(10, 0);
-    for _ in 0..15 {
-        let x = random_point(&mut rng, &c);
-        gp.add(&x, target(&c, &x)).unwrap();
-    }
+    let gp = observed(&c, &mut buf, 15, &mut rng);
     let m = 4;
     let pts: Vec<f64> = (0..m).flat_map(|_| random_point(&mut rng, &c)).collect();
     let mut mean = vec![0.0; m];
@@ -749,32 +806,13 @@ fn draw_from_gp(
     let user_ls: Vec<f64> = (0..c.dim)
         .map(|i| ls[i] * (c.upper[i] - c.lower[i]))
         .collect();
-    let k: Vec<Vec<f64>> = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| {
-                    kernel_reference(c.kernel, &user_ls, 1.0, &xs[i], &xs[j])
-                        + if i == j { noise } else { 0.0 }
-                })
-                .collect()
-        })
-        .collect();
-    // Dense Cholesky (test code): y = L ε.
-    let mut l = vec![vec![0.0; n]; n];
-    for i in 0..n {
-        for j in 0..=i {
-            let s: f64 = (0..j).map(|t| l[i][t] * l[j][t]).sum();
-            l[i][j] = if i == j {
-                (k[i][i] - s).sqrt()
-            } else {
-                (k[i][j] - s) / l[j][j]
-            };
-        }
-    }
-    let eps: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
-    let ys = (0..n)
-        .map(|i| 3.0 + 10.0 * (0..=i).map(|t| l[i][t] * eps[t]).sum::<f64>())
-        .collect();
+    let k = DMatrix::from_fn(n, n, |i, j| {
+        kernel_reference(c.kernel, &user_ls, 1.0, &xs[i], &xs[j]) + if i == j { noise } else { 0.0 }
+    });
+    // y = 3 + 10 L ε with L Lᵀ = K + noise I.
+    let l = k.cholesky().expect("K + noise I is positive definite").l();
+    let eps = DVector::from_iterator(n, (0..n).map(|_| rng.normal()));
+    let ys = (l * eps).iter().map(|v| 3.0 + 10.0 * v).collect();
     (xs, ys)
 }
 
@@ -784,8 +822,8 @@ fn the_fit_recovers_known_length_scales() {
     c.fit.restarts = 2;
     let truth = [0.15, 0.5];
     let (xs, ys) = draw_from_gp(&c, 200, &truth, 1e-4, 21);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut gp = empty(&c, &mut buf);
     for (x, y) in xs.iter().zip(&ys) {
         gp.add(x, *y).unwrap();
     }
@@ -824,12 +862,12 @@ fn the_same_seed_gives_the_same_fit_bit_for_bit() {
 #[test]
 fn fitting_without_observations_or_with_fixed_hyperparameters_changes_nothing() {
     let mut c = config(2, 10, KernelKind::Matern52);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
+    let mut buf = Vec::new();
     let mut work = vec![0.0; Gp::fit_work_len(&c)];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut gp = empty(&c, &mut buf);
     assert_eq!(gp.fit(1, 0, &mut work), Err(Error::NoObservations));
     c.fit.fixed = true;
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut gp = empty(&c, &mut buf);
     gp.add(&[0.0, 3.0], 5.0).unwrap();
     gp.add(&[0.5, 4.0], 9.0).unwrap();
     let before = snapshot(&gp);
@@ -857,8 +895,8 @@ fn awkward(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
 #[test]
 fn arbitrary_inputs_give_errors_or_finite_results_never_panics() {
     let c = config(3, 12, KernelKind::Matern32);
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut gp = empty(&c, &mut buf);
     let mut work = vec![0.0; Gp::fit_work_len(&c)];
     let mut rng = Rng::new(77, 0);
     for round in 0..3000 {
@@ -1067,8 +1105,8 @@ fn centred_rewards_beyond_the_range_are_refused_with_their_own_error() {
     // Fixed hyperparameters only centre: |y − ȳ| must stay below f64::MAX.
     let mut c = config(2, 6, KernelKind::Matern52);
     c.fit.fixed = true;
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut gp = empty(&c, &mut buf);
     gp.add(&[0.0, 3.0], f64::MAX).unwrap();
     gp.add(&[0.5, 4.0], f64::MAX).unwrap();
     let before = snapshot(&gp);
@@ -1089,8 +1127,8 @@ fn centred_rewards_whose_weights_overflow_are_refused_and_change_nothing() {
     // once kept the infinite z, and its checkpoint no longer loaded.
     let mut c = config(2, 6, KernelKind::Matern52);
     c.fit.fixed = true;
-    let mut buf = vec![0.0; Gp::required_len(&c).unwrap()];
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut buf = Vec::new();
+    let mut gp = empty(&c, &mut buf);
     gp.add(&[0.0, 3.0], f64::MAX).unwrap();
     let before = snapshot(&gp);
     assert_eq!(gp.add(&[0.0, 3.0], 1e155), Err(Error::RewardRange));
@@ -1111,10 +1149,9 @@ fn the_mean_from_its_weights_matches_predict_and_its_gradient_central_difference
         let gp = filled(&c, &mut buf, 15, 4, &[0.3, 0.5, 0.4], 1.3, 1e-3);
         let mut alpha = vec![0.0; 15];
         gp.mean_weights(&mut alpha).unwrap();
-        // α against the dense reference: (K + σ_n² I)⁻¹ ỹ by elimination.
-        let dense = Dense::new(&gp);
-        let (want, _) = dense_solve(&dense.gram(), &dense.y);
-        for (a, w) in alpha.iter().zip(&want) {
+        // α against the dense oracle: (K + σ_n² I)⁻¹ ỹ by nalgebra.
+        let want = Dense::new(&gp).alpha();
+        for (a, w) in alpha.iter().zip(want.iter()) {
             assert!(
                 (a - w).abs() <= 1e-9 * (1.0 + w.abs()),
                 "{kind:?}: {a} vs {w}"
@@ -1203,8 +1240,7 @@ fn throws<'b>(buf: &'b mut Vec<f64>, n: usize, prior: Option<LogNormalPrior>) ->
     let upper = [2.5, 1.0, 2.0, half_pi];
     let mut c = GpConfig::new(&lower, &upper, n).unwrap();
     c.fit.prior = prior;
-    buf.resize(Gp::required_len(&c).unwrap(), 0.0);
-    let mut gp = Gp::new(&c, &mut buf[..]).unwrap();
+    let mut gp = empty(&c, buf);
     let mut rng = Rng::new(0, 5);
     for _ in 0..n {
         let x: Vec<f64> = (0..4).map(|i| rng.uniform_in(lower[i], upper[i])).collect();
@@ -1339,4 +1375,28 @@ fn a_failed_fit_with_the_prior_leaves_the_model_unchanged() {
         Err(Error::BufferTooSmall { .. })
     ));
     assert_eq!(snapshot(&gp), before);
+}
+
+#[test]
+fn buffer_lengths_are_the_sums_of_their_regions() {
+    // The figures the ffi's byte counts and the embedded build rely on:
+    // x (user and unit box), y, z and the packed factor; the fit's two
+    // packed triangles, three vectors and the optimiser's workspace; the
+    // joint posterior's m w-vectors; the samples' w-vectors, mean, draws and
+    // packed factor.
+    for (dim, cap, m) in [(1, 1, 1), (2, 7, 3), (4, 100, 5), (MAX_DIM, 33, 12)] {
+        let c = config_of_dim(dim, cap);
+        let tri = cap * (cap + 1) / 2;
+        assert_eq!(Gp::required_len(&c), Ok(2 * cap * dim + 2 * cap + tri));
+        let lbfgs = c.fit.lbfgs.required_len(dim + 2);
+        assert_eq!(Gp::fit_work_len(&c), 2 * tri + 3 * cap + lbfgs);
+        assert_eq!(Gp::joint_work_len(&c, m), m * cap);
+        let samples = m * cap + 2 * m + m * (m + 1) / 2;
+        assert_eq!(Gp::joint_samples_work_len(&c, m), samples);
+    }
+}
+
+/// A default configuration over [0, 1]^dim.
+fn config_of_dim(dim: usize, capacity: usize) -> GpConfig {
+    GpConfig::new(&[0.0; MAX_DIM][..dim], &[1.0; MAX_DIM][..dim], capacity).unwrap()
 }
