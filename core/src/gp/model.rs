@@ -623,11 +623,7 @@ impl<S: Storage> GpModel<S> {
     /// (`BufferTooSmall`), with `alpha` untouched.
     pub fn mean_weights(&self, alpha: &mut [f64]) -> Result<(), Error> {
         let n = self.len;
-        let provided = alpha.len();
-        let alpha = alpha.get_mut(..n).ok_or(Error::BufferTooSmall {
-            required: n,
-            provided,
-        })?;
+        let alpha = prefix_mut(alpha, n)?;
         let view = self.view();
         copy(alpha, view.z);
         solve_lower_transpose(view.l, n, alpha)
@@ -691,11 +687,7 @@ impl<S: Storage> GpModel<S> {
     /// w = L⁻¹ k(X, u) into `w[..len()]`; returns μ = w·z (standardised).
     fn whiten_unit(&self, u: &[f64; MAX_DIM], w: &mut [f64]) -> Result<f64, Error> {
         let n = self.len;
-        let provided = w.len();
-        let w = w.get_mut(..n).ok_or(Error::BufferTooSmall {
-            required: n,
-            provided,
-        })?;
+        let w = prefix_mut(w, n)?;
         let d = self.config.dim_in_range();
         let view = self.view();
         for (wi, xi) in w.iter_mut().zip(rows(view.x_unit, d)) {
@@ -822,10 +814,10 @@ impl<S: Storage> GpModel<S> {
     /// Scratch for [`Self::joint_samples`] of m points: m · capacity for the
     /// w vectors, m for the mean, m(m+1)/2 for the covariance factor, m draws.
     pub fn joint_samples_work_len(config: &GpConfig, m: usize) -> usize {
-        SamplesLayout {
+        SamplesLayout(JointLayout {
             m,
-            capacity: config.capacity,
-        }
+            rows: config.capacity,
+        })
         .required_len()
     }
 
@@ -856,10 +848,10 @@ impl<S: Storage> GpModel<S> {
                 found: samples.len(),
             });
         }
-        let SamplesWork { w, mean, eps, chol } = SamplesLayout {
+        let SamplesWork { w, mean, eps, chol } = SamplesLayout(JointLayout {
             m,
-            capacity: self.config.capacity,
-        }
+            rows: self.config.capacity,
+        })
         .carve(work)?;
         let ((), jitter) = ladder(self.config.fit.jitter).climb(|jitter| {
             self.joint_standardised(points, m, mean, w, |i, j, c| {
@@ -1074,13 +1066,10 @@ impl Plan for JointLayout {
     }
 }
 
-/// [`GpModel::joint_samples`]' workspace for m points: their w vectors
-/// (capacity entries each), the mean, one draw ε and the packed factor of
-/// the joint covariance.
-struct SamplesLayout {
-    m: usize,
-    capacity: usize,
-}
+/// [`GpModel::joint_samples`]' workspace for m points: the joint
+/// posterior's (its w vectors, here of capacity entries each), then the
+/// mean, one draw ε and the packed factor of the joint covariance.
+struct SamplesLayout(JointLayout);
 
 struct SamplesWork<R> {
     w: R,
@@ -1093,14 +1082,23 @@ impl Plan for SamplesLayout {
     type Parts<R, I, F> = SamplesWork<R>;
 
     fn lay_out<A: Arena>(&self, a: &mut A) -> Result<SamplesWork<A::Region>, Error> {
-        let m = self.m;
-        Ok(SamplesWork {
-            w: a.take_matrix(m, self.capacity)?,
-            mean: a.take(m)?,
-            eps: a.take(m)?,
-            chol: a.take(packed_len(m).unwrap_or(usize::MAX))?,
-        })
+        let w = self.0.lay_out(a)?;
+        let m = self.0.m;
+        let mean = a.take(m)?;
+        let eps = a.take(m)?;
+        let chol = a.take(packed_len(m).unwrap_or(usize::MAX))?;
+        Ok(SamplesWork { w, mean, eps, chol })
     }
+}
+
+/// The first n entries of a caller's buffer; Err(BufferTooSmall) if it is
+/// shorter.
+fn prefix_mut(buf: &mut [f64], n: usize) -> Result<&mut [f64], Error> {
+    let provided = buf.len();
+    buf.get_mut(..n).ok_or(Error::BufferTooSmall {
+        required: n,
+        provided,
+    })
 }
 
 fn check_len(len: usize, required: usize) -> Result<(), Error> {

@@ -225,7 +225,7 @@ fn relative_error(a: f64, b: f64) -> f64 {
 }
 
 /// Adds n observations of `target` at points drawn from `rng`.
-fn add_targets(gp: &mut Gp<'_>, n: usize, rng: &mut Rng) {
+fn add_targets<S: Storage>(gp: &mut GpModel<S>, n: usize, rng: &mut Rng) {
     let c = *gp.config();
     for _ in 0..n {
         let x = random_point(rng, &c);
@@ -239,11 +239,17 @@ fn empty<'b>(c: &GpConfig, buf: &'b mut Vec<f64>) -> Gp<'b> {
     Gp::new(c, &mut buf[..]).unwrap()
 }
 
-/// A model with n observations of `target` at points drawn from `rng`.
-fn observed<'b>(c: &GpConfig, buf: &'b mut Vec<f64>, n: usize, rng: &mut Rng) -> Gp<'b> {
-    let mut gp = empty(c, buf);
-    add_targets(&mut gp, n, rng);
-    gp
+/// A model owning its storage, large enough for the tests' configurations.
+type TestGp = OwnedGp<2048>;
+
+/// A model over `c` with n observations of `target` at points drawn from
+/// `Rng::new(seed, 0)`; the configuration and that generator come back
+/// with it.
+fn observed(c: GpConfig, n: usize, seed: u64) -> (GpConfig, TestGp, Rng) {
+    let mut gp = TestGp::new(&c, [0.0; 2048]).unwrap();
+    let mut rng = Rng::new(seed, 0);
+    add_targets(&mut gp, n, &mut rng);
+    (c, gp, rng)
 }
 
 /// A model with n observations of `target` at random points and the given
@@ -272,7 +278,7 @@ fn filled<'b>(
 /// oracle to `tol`: relative for means, variances and the likelihood;
 /// covariances relative to √(var_i var_j), as they may be near zero;
 /// gradients relative to 1 + |∂|.
-fn assert_matches_dense(gp: &Gp<'_>, pts: &[Vec<f64>], tol: f64) {
+fn assert_matches_dense<S: Storage>(gp: &GpModel<S>, pts: &[Vec<f64>], tol: f64) {
     let c = gp.config();
     let dense = Dense::new(gp);
     let (mean, cov) = dense.joint(pts);
@@ -389,11 +395,8 @@ per_kernel! {
 
 #[test]
 fn the_model_matches_the_dense_oracle_after_a_fit_and_after_appends() {
-    let c = config(3, 40, KernelKind::Matern52);
-    let mut rng = Rng::new(31, 0);
+    let (c, mut gp, mut rng) = observed(config(3, 40, KernelKind::Matern52), 20, 31);
     let pts: Vec<Vec<f64>> = (0..6).map(|_| random_point(&mut rng, &c)).collect();
-    let mut buf = Vec::new();
-    let mut gp = observed(&c, &mut buf, 20, &mut rng);
     let mut work = vec![0.0; Gp::fit_work_len(&c)];
     gp.fit(5, 0, &mut work).unwrap();
     // The fitted noise may be small (cond(K_y) up to ~1e6 here): rounding
@@ -500,10 +503,7 @@ fn owned_array_storage_behaves_like_a_borrowed_buffer() {
 
 #[test]
 fn a_full_model_rejects_a_new_point_and_is_unchanged() {
-    let c = config(2, 5, KernelKind::Matern52);
-    let mut buf = Vec::new();
-    let mut rng = Rng::new(5, 0);
-    let mut gp = observed(&c, &mut buf, 5, &mut rng);
+    let (c, mut gp, mut rng) = observed(config(2, 5, KernelKind::Matern52), 5, 5);
     let before = snapshot(&gp);
     let x = random_point(&mut rng, &c);
     assert_eq!(gp.add(&x, 1.0), Err(Error::CapacityExhausted));
@@ -512,10 +512,7 @@ fn a_full_model_rejects_a_new_point_and_is_unchanged() {
 
 #[test]
 fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
-    let c = config(3, 10, KernelKind::Matern52);
-    let mut buf = Vec::new();
-    let mut rng = Rng::new(6, 0);
-    let mut gp = observed(&c, &mut buf, 4, &mut rng);
+    let (_, mut gp, _) = observed(config(3, 10, KernelKind::Matern52), 4, 6);
     let before = snapshot(&gp);
     let good = [0.0, 3.0, 0.25];
     let cases: [(&[f64], f64, Error); 8] = [
@@ -576,12 +573,19 @@ fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
     );
     assert_eq!(snapshot(&gp), before);
     // The fit's errors leave it unchanged too.
-    let mut small = vec![0.0; 3];
+    assert_a_short_fit_changes_nothing(&mut gp, 3);
+}
+
+/// A fit given `len` < [`Gp::fit_work_len`] entries of work fails with
+/// BufferTooSmall and leaves the model as it was.
+fn assert_a_short_fit_changes_nothing<S: Storage>(gp: &mut GpModel<S>, len: usize) {
+    let before = snapshot(gp);
+    let mut short = vec![0.0; len];
     assert!(matches!(
-        gp.fit(1, 0, &mut small),
+        gp.fit(1, 0, &mut short),
         Err(Error::BufferTooSmall { .. })
     ));
-    assert_eq!(snapshot(&gp), before);
+    assert_eq!(snapshot(gp), before);
 }
 
 #[test]
@@ -657,10 +661,7 @@ fn invalid_configurations_name_the_field() {
 
 #[test]
 fn user_units_convert_to_and_from_the_internal_units() {
-    let c = config(2, 10, KernelKind::Matern52);
-    let mut buf = Vec::new();
-    let mut rng = Rng::new(8, 0);
-    let mut gp = observed(&c, &mut buf, 6, &mut rng);
+    let (c, mut gp, _) = observed(config(2, 10, KernelKind::Matern52), 6, 8);
     let h = user_hyperparameters(&c, &[0.3, 0.6], 50.0, 0.5);
     gp.set_hyperparameters(&h).unwrap();
     let (_, scale) = gp.output_standardisation();
@@ -685,10 +686,7 @@ fn user_units_convert_to_and_from_the_internal_units() {
 
 #[test]
 fn the_posterior_seam_agrees_with_predict() {
-    let c = config(3, 20, KernelKind::Matern52);
-    let mut buf = Vec::new();
-    let mut rng = Rng::new(9, 0);
-    let gp = observed(&c, &mut buf, 12, &mut rng);
+    let (c, gp, mut rng) = observed(config(3, 20, KernelKind::Matern52), 12, 9);
     let (mean, scale) = gp.output_standardisation();
     let x = random_point(&mut rng, &c);
     let mut w = vec![0.0; 12];
@@ -740,10 +738,7 @@ fn jitter_escalates_deterministically_on_a_duplicated_point() {
 
 #[test]
 fn joint_samples_have_the_joint_posterior_moments_and_fixed_bits() {
-    let c = config(2, 20, KernelKind::Matern52);
-    let mut buf = Vec::new();
-    let mut rng = Rng::new(10, 0);
-    let gp = observed(&c, &mut buf, 15, &mut rng);
+    let (c, gp, mut rng) = observed(config(2, 20, KernelKind::Matern52), 15, 10);
     let m = 4;
     let pts: Vec<f64> = (0..m).flat_map(|_| random_point(&mut rng, &c)).collect();
     let mut mean = vec![0.0; m];
@@ -1100,13 +1095,18 @@ fn rewards_scaled_by_a_power_of_two_give_the_same_model_bit_for_bit() {
     }
 }
 
+/// An empty model over two inputs with fixed hyperparameters, whose
+/// outputs are only centred.
+fn centred_only() -> TestGp {
+    let mut c = config(2, 6, KernelKind::Matern52);
+    c.fit.fixed = true;
+    TestGp::new(&c, [0.0; 2048]).unwrap()
+}
+
 #[test]
 fn centred_rewards_beyond_the_range_are_refused_with_their_own_error() {
     // Fixed hyperparameters only centre: |y − ȳ| must stay below f64::MAX.
-    let mut c = config(2, 6, KernelKind::Matern52);
-    c.fit.fixed = true;
-    let mut buf = Vec::new();
-    let mut gp = empty(&c, &mut buf);
+    let mut gp = centred_only();
     gp.add(&[0.0, 3.0], f64::MAX).unwrap();
     gp.add(&[0.5, 4.0], f64::MAX).unwrap();
     let before = snapshot(&gp);
@@ -1125,10 +1125,7 @@ fn centred_rewards_whose_weights_overflow_are_refused_and_change_nothing() {
     // f64::MAX, but two such outputs at one input make z = L⁻¹ỹ overflow
     // (its second entry divides by the small √(noise) pivot); the model
     // once kept the infinite z, and its checkpoint no longer loaded.
-    let mut c = config(2, 6, KernelKind::Matern52);
-    c.fit.fixed = true;
-    let mut buf = Vec::new();
-    let mut gp = empty(&c, &mut buf);
+    let mut gp = centred_only();
     gp.add(&[0.0, 3.0], f64::MAX).unwrap();
     let before = snapshot(&gp);
     assert_eq!(gp.add(&[0.0, 3.0], 1e155), Err(Error::RewardRange));
@@ -1368,13 +1365,8 @@ fn with_the_log_normal_prior_the_fit_leaves_the_bounds_that_ml_pins() {
 fn a_failed_fit_with_the_prior_leaves_the_model_unchanged() {
     let mut buf = Vec::new();
     let mut gp = throws(&mut buf, 12, Some(LogNormalPrior::default()));
-    let before = snapshot(&gp);
-    let mut short = vec![0.0; Gp::fit_work_len(gp.config()) - 1];
-    assert!(matches!(
-        gp.fit(1, 0, &mut short),
-        Err(Error::BufferTooSmall { .. })
-    ));
-    assert_eq!(snapshot(&gp), before);
+    let len = Gp::fit_work_len(gp.config()) - 1;
+    assert_a_short_fit_changes_nothing(&mut gp, len);
 }
 
 #[test]
