@@ -357,3 +357,48 @@ impl<S: Storage> GpModel<S> {
         self.refactorise(kernel, length_scales, variance(1))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_warm_start_is_clamped_into_the_log_box_and_restarts_draw_inside_it() {
+        let fit = FitConfig::default();
+        let d = 2;
+        let box_ = LogBox::new(&fit, d);
+        assert_eq!(box_.len, 4);
+        // ℓ̃_0, ℓ̃_1, σ², σ_n²: each entry the log of its parameter's bound.
+        let bounds = [
+            fit.length_scale_bounds,
+            fit.length_scale_bounds,
+            fit.signal_variance_bounds,
+            fit.noise_variance_bounds,
+        ];
+        for (i, [lo, up]) in bounds.into_iter().enumerate() {
+            assert_eq!(
+                (box_.lower[i], box_.upper[i]),
+                (libm::log(lo), libm::log(up))
+            );
+        }
+        // A warm start beyond the bounds (ℓ̃ = e⁹ > 10, σ_n² = e⁻²⁰ < 1e-6)
+        // starts on them, and draws nothing.
+        let mut warm = [0.0; PARAMS];
+        (warm[0], warm[1], warm[2], warm[3]) = (9.0, -1.0, 0.5, -20.0);
+        let mut rng = Rng::new(3, 0);
+        let start = box_.start(0, &warm, &mut rng);
+        assert_eq!(start[..4], [box_.upper[0], -1.0, 0.5, box_.lower[3]]);
+        assert_eq!(rng.uniform(), Rng::new(3, 0).uniform());
+        // A restart: len uniform draws in order, inside the box, the rest 0.
+        let mut rng = Rng::new(4, 0);
+        let mut again = Rng::new(4, 0);
+        let restart = box_.start(1, &warm, &mut rng);
+        for (i, t) in restart.iter().enumerate() {
+            if i < box_.len {
+                assert_eq!(*t, again.uniform_in(box_.lower[i], box_.upper[i]));
+            } else {
+                assert_eq!(*t, 0.0);
+            }
+        }
+    }
+}
