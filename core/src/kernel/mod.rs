@@ -11,6 +11,7 @@ pub use matern::{matern32, matern52};
 pub use squared_exponential::squared_exponential;
 
 use crate::gp::MAX_DIM;
+use crate::slices::head;
 use crate::special::exp4;
 
 /// The radial profile κ of the covariance.
@@ -72,7 +73,7 @@ impl Kernel {
     pub fn from_log_parameters(kind: KernelKind, theta: &[f64]) -> Self {
         let dim = theta.len().saturating_sub(1).min(MAX_DIM);
         let mut inv = [0.0; MAX_DIM];
-        for (v, t) in inv.iter_mut().zip(&theta[..dim]) {
+        for (v, t) in inv.iter_mut().zip(head(theta, dim)) {
             *v = libm::exp(-2.0 * t);
         }
         Self {
@@ -130,7 +131,8 @@ impl Kernel {
     pub fn value_and_gradient(&self, a: &[f64], b: &[f64], gradient: &mut [f64]) -> f64 {
         let (kappa, slope) = self.kind.profile(self.scaled_squared_distance(a, b));
         let s = self.signal_variance;
-        let (gl, gs) = gradient.split_at_mut(self.dim.min(gradient.len()));
+        let at = self.dim.min(gradient.len());
+        let (gl, gs) = gradient.split_at_mut_checked(at).unwrap_or_default();
         for (((g, x), y), w) in gl
             .iter_mut()
             .zip(a)
