@@ -32,8 +32,11 @@
 //! with l = ⌊t / n⌋ and r = t mod n, d = ½ √((n − r) 9^(−l) + r 9^(−l−1)).
 
 use super::cmaes::to_user;
+use super::expect_lengths;
 use crate::Error;
 use crate::bounds::Bounds;
+use crate::plan::{Arena, Indices, Plan};
+use crate::slices::copy;
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,9 +60,14 @@ impl DirectConfig {
     /// index lists over size classes and five vectors of length d:
     /// N (2d + 2) + 2 N + 5 d.
     pub fn required_len(&self, dim: usize) -> usize {
-        let n = self.max_evaluations;
-        n.saturating_mul(dim.saturating_mul(2).saturating_add(4))
-            .saturating_add(dim.saturating_mul(5))
+        self.layout(dim).required_len()
+    }
+
+    fn layout(&self, dim: usize) -> Layout {
+        Layout {
+            d: dim,
+            capacity: self.max_evaluations,
+        }
     }
 }
 
@@ -67,8 +75,6 @@ impl DirectConfig {
 const EPSILON: f64 = 1e-4;
 /// Smallest third of a side worth sampling in the unit cube.
 const MIN_DELTA: f64 = 1e-15;
-/// Marks an empty size class in the index lists.
-const NONE: f64 = -1.0;
 
 /// Maximises `f` over [lower, upper] by DIRECT (module doc) with at most
 /// `config.max_evaluations` evaluations; the centre of the box comes first.
@@ -88,33 +94,17 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
     work: &mut [f64],
     best: &mut [f64],
 ) -> Result<f64, Error> {
-    let (lower, upper) = (bounds.lower(), bounds.upper());
     let d = bounds.dim();
-    if best.len() != d {
-        return Err(Error::DimensionMismatch {
-            expected: d,
-            found: best.len(),
-        });
-    }
+    expect_lengths([(best.len(), d)])?;
     if config.max_evaluations == 0 {
         return Err(Error::InvalidConfig("max_evaluations"));
     }
-    let required = config.required_len(d);
-    if work.len() < required {
-        return Err(Error::BufferTooSmall {
-            required,
-            provided: work.len(),
-        });
-    }
-    let provided = work.len();
-    let mut search = Search::new(work, d, config.max_evaluations, lower, upper)
-        .ok_or(Error::BufferTooSmall { required, provided })?;
-    search.run(&mut f, best)
+    Search::new(config.layout(d).carve(work)?, bounds).run(&mut f, best)
 }
 
-// Entries of the search's index lists and records, read and written
-// without a panic path: every index is in range by construction, but the
-// compiler cannot see it (an out-of-range read gives NaN, a write nothing).
+// Entries of the rectangle records, read and written without a panic path:
+// every index is in range by construction, but the compiler cannot see it
+// (an out-of-range read gives NaN, a write nothing).
 fn at(a: &[f64], i: usize) -> f64 {
     a.get(i).copied().unwrap_or(f64::NAN)
 }
@@ -130,115 +120,136 @@ fn stride(d: usize) -> usize {
     2 * d + 2
 }
 
-struct Search<'a> {
+/// The search's workspace, carved by its [`Layout`].
+struct Regions<R, I> {
     d: usize,
     capacity: usize,
-    lower: &'a [f64],
-    upper: &'a [f64],
-    rects: &'a mut [f64],
-    count: usize,
-    /// Per size class t: index of its best rectangle, or NONE.
-    class_best: &'a mut [f64],
+    /// `capacity` rectangle records of [`stride`] entries.
+    rects: R,
+    /// Per size class t: its best rectangle (None: an empty class).
+    class_best: I,
     /// Hull stack of classes, then the selected rectangles.
-    hull: &'a mut [f64],
-    g_plus: &'a mut [f64],
-    g_minus: &'a mut [f64],
-    order: &'a mut [f64],
-    unit: &'a mut [f64],
-    point: &'a mut [f64],
+    hull: I,
+    g_plus: R,
+    g_minus: R,
+    /// The longest sides of the rectangle being divided.
+    order: I,
+    unit: R,
+    point: R,
+}
+
+/// The workspace plan of dimension d and budget N: N (2d + 2) + 2 N + 5 d
+/// entries.
+struct Layout {
+    d: usize,
+    capacity: usize,
+}
+
+impl Plan for Layout {
+    type Parts<R, I, F> = Regions<R, I>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Regions<A::Region, A::Indices>, Error> {
+        let (d, capacity) = (self.d, self.capacity);
+        Ok(Regions {
+            d,
+            capacity,
+            // stride(d), saturating for a dimension no box has.
+            rects: a.take_matrix(capacity, d.saturating_mul(2).saturating_add(2))?,
+            class_best: a.take_indices(capacity)?,
+            hull: a.take_indices(capacity)?,
+            g_plus: a.take(d)?,
+            g_minus: a.take(d)?,
+            order: a.take_indices(d)?,
+            unit: a.take(d)?,
+            point: a.take(d)?,
+        })
+    }
+}
+
+struct Search<'a> {
+    regions: Regions<&'a mut [f64], Indices<'a>>,
+    bounds: Bounds<'a>,
+    /// Rectangles in use.
+    count: usize,
     evaluations: usize,
     best_value: f64,
 }
 
+/// The lowest point of the lower-right convex hull of the classes' best
+/// values: the class holding g_min (the largest such) and g_min.
+struct HullStart {
+    class: usize,
+    g_min: f64,
+}
+
 impl<'a> Search<'a> {
-    fn new(
-        work: &'a mut [f64],
-        d: usize,
-        capacity: usize,
-        lower: &'a [f64],
-        upper: &'a [f64],
-    ) -> Option<Self> {
-        let (rects, rest) = work.split_at_mut_checked(capacity.checked_mul(stride(d))?)?;
-        let (class_best, rest) = rest.split_at_mut_checked(capacity)?;
-        let (hull, rest) = rest.split_at_mut_checked(capacity)?;
-        let (g_plus, rest) = rest.split_at_mut_checked(d)?;
-        let (g_minus, rest) = rest.split_at_mut_checked(d)?;
-        let (order, rest) = rest.split_at_mut_checked(d)?;
-        let (unit, rest) = rest.split_at_mut_checked(d)?;
-        let (point, _) = rest.split_at_mut_checked(d)?;
-        Some(Self {
-            d,
-            capacity,
-            lower,
-            upper,
-            rects,
+    /// A search yet to evaluate anything.
+    fn new(regions: Regions<&'a mut [f64], Indices<'a>>, bounds: Bounds<'a>) -> Self {
+        Self {
+            regions,
+            bounds,
             count: 0,
-            class_best,
-            hull,
-            g_plus,
-            g_minus,
-            order,
-            unit,
-            point,
             evaluations: 0,
             best_value: f64::NEG_INFINITY,
-        })
+        }
     }
 
     fn value(&self, r: usize) -> f64 {
-        at(self.rects, r * stride(self.d) + 2 * self.d)
+        let d = self.regions.d;
+        at(self.regions.rects, r * stride(d) + 2 * d)
     }
 
     fn class(&self, r: usize) -> usize {
-        at(self.rects, r * stride(self.d) + 2 * self.d + 1) as usize
+        let d = self.regions.d;
+        at(self.regions.rects, r * stride(d) + 2 * d + 1) as usize
     }
 
     /// Centre-to-vertex distance of size class t (module doc).
     fn size(&self, t: usize) -> f64 {
+        let d = self.regions.d;
         // d ≥ 1 (validated).
-        let (l, r) = (
-            t.checked_div(self.d).unwrap_or(0),
-            t.checked_rem(self.d).unwrap_or(0),
-        );
+        let (l, r) = (t.checked_div(d).unwrap_or(0), t.checked_rem(d).unwrap_or(0));
         let long = libm::pow(1.0 / 9.0, l as f64);
-        0.5 * libm::sqrt((self.d - r) as f64 * long + r as f64 * long / 9.0)
+        0.5 * libm::sqrt((d - r) as f64 * long + r as f64 * long / 9.0)
     }
 
-    /// Evaluates f at `self.unit`, returns g = −f (+∞ for non-finite f) and
+    /// Evaluates f at `unit`, returns g = −f (+∞ for non-finite f) and
     /// tracks the best point.
     fn evaluate<F: FnMut(&[f64]) -> f64>(&mut self, f: &mut F, best: &mut [f64]) -> f64 {
-        to_user(self.unit, self.lower, self.upper, self.point);
-        let v = f(self.point);
+        let r = &mut self.regions;
+        to_user(r.unit, self.bounds.lower(), self.bounds.upper(), r.point);
+        let v = f(r.point);
         self.evaluations += 1;
         let v = if v.is_finite() { v } else { f64::NEG_INFINITY };
         if v > self.best_value || self.evaluations == 1 {
             self.best_value = v;
-            for (b, p) in best.iter_mut().zip(&*self.point) {
-                *b = *p;
-            }
+            copy(best, r.point);
         }
         -v
     }
 
     fn run<F: FnMut(&[f64]) -> f64>(&mut self, f: &mut F, best: &mut [f64]) -> Result<f64, Error> {
-        let d = self.d;
-        self.unit.fill(0.5);
+        let d = self.regions.d;
+        self.regions.unit.fill(0.5);
         let g = self.evaluate(f, best);
         // The first rectangle: centre ½, all levels 0, class 0.
-        for (i, x) in self.rects.iter_mut().take(2 * d).enumerate() {
+        let rects = &mut *self.regions.rects;
+        for (i, x) in rects.iter_mut().take(2 * d).enumerate() {
             *x = if i < d { 0.5 } else { 0.0 };
         }
-        put(self.rects, 2 * d, g);
-        put(self.rects, 2 * d + 1, 0.0);
+        put(rects, 2 * d, g);
+        put(rects, 2 * d + 1, 0.0);
         self.count = 1;
         // Bound: a pass that evaluates nothing stops (below), so at most
         // `capacity` passes.
-        while self.evaluations < self.capacity {
+        while self.evaluations < self.regions.capacity {
             let selected = self.select();
             let before = self.evaluations;
             for i in 0..selected {
-                let r = at(self.hull, i) as usize;
-                if self.evaluations + 2 > self.capacity {
+                let Some(r) = self.regions.hull.get(i) else {
+                    continue;
+                };
+                if self.evaluations + 2 > self.regions.capacity {
                     break;
                 }
                 self.divide(r, f, best);
@@ -250,57 +261,94 @@ impl<'a> Search<'a> {
         Ok(self.best_value)
     }
 
-    /// Writes the potentially optimal rectangles to `hull[..k]`, best value
-    /// first, and returns k (at least 1).
+    /// Writes the potentially optimal rectangles (Definition 4.3 of Jones
+    /// et al.) to `hull[..k]`, best value first, and returns k (at least 1):
+    /// the best of each class, the lower hull from g_min towards larger
+    /// rectangles, its ε test, and the largest rectangle when its value is
+    /// not finite.
     fn select(&mut self) -> usize {
-        self.class_best.fill(NONE);
+        let largest = self.best_per_class();
+        // Rectangle 0's lineage always holds a class below the capacity.
+        let largest_best = self.regions.class_best.get(largest).unwrap_or(0);
+        let Some(start) = self.hull_start() else {
+            // Every value non-finite: divide the largest rectangle.
+            self.regions.hull.set(0, Some(largest_best));
+            return 1;
+        };
+        let top = self.lower_hull(start.class);
+        let mut kept = self.keep_epsilon_optimal(top, start.g_min);
+        if !self.value(largest_best).is_finite() {
+            self.regions.hull.set(kept, Some(largest_best));
+            kept += 1;
+        }
+        kept
+    }
+
+    /// Fills `class_best` with the lowest-g rectangle of each size class
+    /// (the lowest index among equal values) and returns the smallest class
+    /// in use, the largest rectangles' (usize::MAX if there is none).
+    #[inline]
+    fn best_per_class(&mut self) -> usize {
+        self.regions.class_best.clear();
         let mut largest = usize::MAX;
         for r in 0..self.count {
             let t = self.class(r);
-            let Some(slot) = self.class_best.get(t) else {
+            if t >= self.regions.class_best.len() {
                 continue;
+            }
+            let better = match self.regions.class_best.get(t) {
+                None => true,
+                Some(b) => self.value(r) < self.value(b),
             };
-            if *slot == NONE || self.value(r) < self.value(*slot as usize) {
-                put(self.class_best, t, r as f64);
+            if better {
+                self.regions.class_best.set(t, Some(r));
             }
             largest = largest.min(t);
         }
-        // The hull starts at the class holding g_min (the largest such).
+        largest
+    }
+
+    /// The class holding g_min = min_t g(class_best[t]), the last (smallest
+    /// rectangles) among equal values; None if no value is below +∞.
+    #[inline]
+    fn hull_start(&self) -> Option<HullStart> {
         let mut start = None;
         let mut g_min = f64::INFINITY;
-        for (t, &c) in self.class_best.iter().enumerate() {
-            if c == NONE {
+        for t in 0..self.regions.class_best.len() {
+            let Some(c) = self.regions.class_best.get(t) else {
                 continue;
-            }
-            let g = self.value(c as usize);
+            };
+            let g = self.value(c);
             if g < g_min {
                 g_min = g;
                 start = Some(t);
             }
         }
-        // Rectangle 0's lineage always holds a class below the capacity.
-        let largest_best = self.class_best.get(largest).copied().unwrap_or(0.0);
-        let Some(start) = start else {
-            // Every value non-finite: divide the largest rectangle.
-            put(self.hull, 0, largest_best);
-            return 1;
-        };
-        // Lower hull from (d_start, g_min) towards larger d (smaller t),
-        // finite classes only; collinear points are kept (they satisfy the
-        // definition with equality).
+        start.map(|class| HullStart { class, g_min })
+    }
+
+    /// The lower-right convex hull of the points (d_t, g_t) of the finite
+    /// classes t ≤ `start`, from (d_start, g_min) towards larger d (smaller
+    /// t), by a monotone-chain scan: its classes go to `hull[..top]`, top
+    /// returned. Collinear points are kept (they satisfy the definition
+    /// with equality).
+    #[inline]
+    fn lower_hull(&mut self, start: usize) -> usize {
         let mut top = 0;
         for t in (0..=start).rev() {
-            let c = at(self.class_best, t);
-            if c == NONE || !self.value(c as usize).is_finite() {
+            let Some(c) = self.regions.class_best.get(t) else {
+                continue;
+            };
+            if !self.value(c).is_finite() {
                 continue;
             }
-            let (x, y) = (self.size(t), self.value(c as usize));
+            let (x, y) = (self.size(t), self.value(c));
             // Bound: each step pops a hull point; at most one is pushed per class.
             while top >= 2 {
-                let (ta, tb) = (
-                    at(self.hull, top - 2) as usize,
-                    at(self.hull, top - 1) as usize,
-                );
+                let hull = &self.regions.hull;
+                let (Some(ta), Some(tb)) = (hull.get(top - 2), hull.get(top - 1)) else {
+                    break;
+                };
                 let (xa, ya) = (self.size(ta), self.point_value(ta));
                 let (xb, yb) = (self.size(tb), self.point_value(tb));
                 let cross = (xb - xa) * (y - ya) - (yb - ya) * (x - xa);
@@ -310,114 +358,150 @@ impl<'a> Search<'a> {
                     break;
                 }
             }
-            put(self.hull, top, t as f64);
+            self.regions.hull.set(top, Some(t));
             top += 1;
         }
-        // ε test with the largest K each hull point allows (the slope of its
-        // edge to the next larger class; unbounded for the last).
+        top
+    }
+
+    /// Replaces the hull's classes `hull[..top]` by the best rectangles of
+    /// those that pass the ε test (Lemma 4.1) with the largest K their hull
+    /// edge allows, the slope to the next larger class (unbounded for the
+    /// last): g_t − K d_t ≤ g_min − ε |g_min|. Returns how many passed.
+    #[inline]
+    fn keep_epsilon_optimal(&mut self, top: usize, g_min: f64) -> usize {
         let threshold = g_min - EPSILON * g_min.abs();
         let mut kept = 0;
         for i in 0..top {
-            let t = at(self.hull, i) as usize;
+            let Some(t) = self.regions.hull.get(i) else {
+                continue;
+            };
             let (x, y) = (self.size(t), self.point_value(t));
-            let passes = if i + 1 < top {
-                let tn = at(self.hull, i + 1) as usize;
-                let k = (self.point_value(tn) - y) / (self.size(tn) - x);
-                y - k * x <= threshold
-            } else {
-                true
+            let passes = match self.regions.hull.get(i + 1).filter(|_| i + 1 < top) {
+                Some(tn) => {
+                    let k = (self.point_value(tn) - y) / (self.size(tn) - x);
+                    y - k * x <= threshold
+                }
+                None => true,
             };
             if passes {
-                put(self.hull, kept, at(self.class_best, t));
+                let best = self.regions.class_best.get(t);
+                self.regions.hull.set(kept, best);
                 kept += 1;
             }
-        }
-        if !self.value(largest_best as usize).is_finite() {
-            put(self.hull, kept, largest_best);
-            kept += 1;
         }
         kept
     }
 
     /// g of the best rectangle of class t.
     fn point_value(&self, t: usize) -> f64 {
-        self.value(at(self.class_best, t) as usize)
+        self.regions
+            .class_best
+            .get(t)
+            .map_or(f64::NAN, |r| self.value(r))
     }
 
-    /// Procedure DIVIDE on rectangle r (module doc).
+    /// Procedure DIVIDE on rectangle r (module doc): its longest sides that
+    /// the budget affords, sampled at c ± δ eᵢ, then trisected.
     fn divide<F: FnMut(&[f64]) -> f64>(&mut self, r: usize, f: &mut F, best: &mut [f64]) {
-        let d = self.d;
-        let s = stride(d);
-        let base = r * s;
-        let levels = || self.rects.iter().skip(base + d).take(d);
+        let d = self.regions.d;
+        let base = r * stride(d);
+        let levels = || self.regions.rects.iter().skip(base + d).take(d);
         let level = levels().fold(f64::INFINITY, |m, &v| m.min(v));
         let delta = libm::pow(1.0 / 3.0, level + 1.0);
         if delta < MIN_DELTA {
             return;
         }
-        let affordable = self.capacity.saturating_sub(self.evaluations) / 2;
+        let affordable = self.regions.capacity.saturating_sub(self.evaluations) / 2;
         // order[..k] = the longest sides to divide, by index.
         let mut k = 0;
         for (i, &v) in levels().enumerate() {
             if k < affordable && v == level {
-                put(self.order, k, i as f64);
+                self.regions.order.set(k, Some(i));
                 k += 1;
             }
         }
+        self.sample_sides(base, k, delta, f, best);
+        self.trisect(r, k, delta);
+    }
+
+    /// g₊ⱼ = g(c + δ eᵢ) and g₋ⱼ = g(c − δ eᵢ) for the sides i = order[j],
+    /// j < k, of the rectangle whose record starts at `base`.
+    #[inline]
+    fn sample_sides<F: FnMut(&[f64]) -> f64>(
+        &mut self,
+        base: usize,
+        k: usize,
+        delta: f64,
+        f: &mut F,
+        best: &mut [f64],
+    ) {
         for j in 0..k {
-            let i = at(self.order, j) as usize;
-            for (u, &x) in self.unit.iter_mut().zip(self.rects.iter().skip(base)) {
-                *u = x;
-            }
-            let c = at(self.unit, i);
-            put(self.unit, i, c + delta);
+            let Some(i) = self.regions.order.get(j) else {
+                continue;
+            };
+            let centre = self.regions.rects.get(base..).unwrap_or_default();
+            copy(self.regions.unit, centre);
+            let c = at(self.regions.unit, i);
+            put(self.regions.unit, i, c + delta);
             let g = self.evaluate(f, best);
-            put(self.g_plus, j, g);
-            put(self.unit, i, c - delta);
+            put(self.regions.g_plus, j, g);
+            put(self.regions.unit, i, c - delta);
             let g = self.evaluate(f, best);
-            put(self.g_minus, j, g);
+            put(self.regions.g_minus, j, g);
         }
-        // Trisect in order of increasing w = min(g₊, g₋), ties by index:
-        // the children of the rank-th side carry the divisions of ranks ≤ it.
+    }
+
+    /// Trisects rectangle r along its k sampled sides in order of
+    /// increasing w = min(g₊, g₋), ties by index: the two children of the
+    /// rank-th side are centred at c ± δ eᵢ with the sides of ranks ≤ it
+    /// shrunk, so the best samples get the largest rectangles; r keeps the
+    /// middle third of every side.
+    #[inline]
+    fn trisect(&mut self, r: usize, k: usize, delta: f64) {
+        let d = self.regions.d;
+        let s = stride(d);
+        let base = r * s;
         let t_parent = self.class(r);
         for rank in 0..k {
             let Some(j) = (0..k).find(|&j| self.rank_of(j, k) == rank) else {
                 continue;
             };
-            let i = at(self.order, j) as usize;
+            let Some(i) = self.regions.order.get(j) else {
+                continue;
+            };
             // The parent's side along i shrinks now; its children copy it.
-            put(self.rects, base + d + i, at(self.rects, base + d + i) + 1.0);
-            for (sign, g) in [(1.0, at(self.g_plus, j)), (-1.0, at(self.g_minus, j))] {
+            let rects = &mut *self.regions.rects;
+            put(rects, base + d + i, at(rects, base + d + i) + 1.0);
+            for (sign, g) in [
+                (1.0, at(self.regions.g_plus, j)),
+                (-1.0, at(self.regions.g_minus, j)),
+            ] {
                 let child = self.count * s;
+                let rects = &mut *self.regions.rects;
                 // In range: the evaluations, which bound the records, were
                 // counted against the capacity; the parent's record lies
                 // before the child's (r < count).
-                let Some((head, tail)) = self.rects.split_at_mut_checked(child) else {
+                let Some((head, tail)) = rects.split_at_mut_checked(child) else {
                     return;
                 };
-                let (Some(parent), Some(copy)) = (head.get(base..base + s), tail.get_mut(..s))
+                let (Some(parent), Some(record)) = (head.get(base..base + s), tail.get_mut(..s))
                 else {
                     return;
                 };
-                for (c, p) in copy.iter_mut().zip(parent) {
-                    *c = *p;
-                }
-                put(
-                    self.rects,
-                    child + i,
-                    at(self.rects, child + i) + sign * delta,
-                );
-                put(self.rects, child + 2 * d, g);
-                put(self.rects, child + 2 * d + 1, (t_parent + rank + 1) as f64);
+                copy(record, parent);
+                put(rects, child + i, at(rects, child + i) + sign * delta);
+                put(rects, child + 2 * d, g);
+                put(rects, child + 2 * d + 1, (t_parent + rank + 1) as f64);
                 self.count += 1;
             }
         }
-        put(self.rects, base + 2 * d + 1, (t_parent + k) as f64);
+        put(self.regions.rects, base + 2 * d + 1, (t_parent + k) as f64);
     }
 
     /// Rank of the j-th divided dimension by w = min(g₊, g₋).
     fn rank_of(&self, j: usize, k: usize) -> usize {
-        let w = |j: usize| at(self.g_plus, j).min(at(self.g_minus, j));
+        let w = |j: usize| at(self.regions.g_plus, j).min(at(self.regions.g_minus, j));
         let wj = w(j);
         (0..k)
             .filter(|&o| w(o) < wj || (w(o) == wj && o < j))
@@ -427,8 +511,10 @@ impl<'a> Search<'a> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::cmaes::test_functions::{
-        BRANIN_MIN, SPHERE4_CENTRE, branin, rosenbrock, sphere4,
+    use super::super::cmaes::test_functions::{BRANIN_MIN, branin, rosenbrock, sphere4};
+    use super::super::testing::{
+        assert_best_of, assert_refused, assert_rosenbrock_solved, assert_sphere4_solved, bad_boxes,
+        in_box_recorded,
     };
     use super::*;
     use std::vec;
@@ -461,38 +547,27 @@ mod tests {
     #[test]
     fn finds_the_rosenbrock_minimum_within_1e_6_in_2000_evaluations() {
         let (v, x) = run(|x| -rosenbrock(x), &[-2.0, -2.0], &[2.0, 2.0], 2000);
-        assert!(-v < 1e-6, "{v} at {x:?}");
-        assert!(
-            (x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2,
-            "{x:?}"
-        );
+        assert_rosenbrock_solved(v, &x);
     }
 
     #[test]
     fn finds_the_4d_sphere_minimum_within_1e_6_in_1000_evaluations() {
         let (v, x) = run(|x| -sphere4(x), &[-1.0; 4], &[1.0; 4], 1000);
-        assert!(-v < 1e-6, "{v} at {x:?}");
-        for (xi, ci) in x.iter().zip(SPHERE4_CENTRE) {
-            assert!((xi - ci).abs() < 1e-3);
-        }
+        assert_sphere4_solved(v, &x);
     }
 
     #[test]
     fn spends_the_budget_starting_at_the_centre_with_points_in_the_box() {
         let (lower, upper) = ([-5.0, 0.0, 1.0], [10.0, 15.0, 2.0]);
         for budget in [1, 2, 3, 6, 7, 50, 101, 400] {
+            let g = |x: &[f64]| -branin(x) - (x[2] - 1.2) * (x[2] - 1.2);
             let mut calls = Vec::new();
-            let f = |x: &[f64]| {
-                assert!(
-                    x.iter()
-                        .zip(&lower)
-                        .zip(&upper)
-                        .all(|((v, l), u)| l <= v && v <= u)
-                );
-                calls.push(x.to_vec());
-                -branin(x) - (x[2] - 1.2) * (x[2] - 1.2)
-            };
-            let (v, best) = run(f, &lower, &upper, budget);
+            let (v, best) = run(
+                in_box_recorded(g, (&lower, &upper), &mut calls),
+                &lower,
+                &upper,
+                budget,
+            );
             // A division costs two evaluations, so an odd remainder of one is left.
             assert!(
                 calls.len() == budget || calls.len() + 1 == budget,
@@ -500,38 +575,22 @@ mod tests {
                 calls.len()
             );
             assert_eq!(calls[0], vec![2.5, 7.5, 1.5]);
-            let top = calls
-                .iter()
-                .map(|x| -branin(x) - (x[2] - 1.2) * (x[2] - 1.2))
-                .fold(f64::NEG_INFINITY, f64::max);
-            assert_eq!(v, top);
-            assert!(calls.contains(&best));
+            assert_best_of(&calls, g, v, &best);
         }
     }
 
     #[test]
     fn repeated_runs_give_bit_identical_evaluation_sequences() {
-        let mut first = Vec::new();
-        let mut second = Vec::new();
-        run(
-            |x| {
-                first.extend(x.iter().map(|v| v.to_bits()));
+        let trace = || {
+            let mut points = Vec::new();
+            let f = |x: &[f64]| {
+                points.extend(x.iter().map(|v| v.to_bits()));
                 -rosenbrock(x)
-            },
-            &[-2.0, -2.0],
-            &[2.0, 2.0],
-            300,
-        );
-        run(
-            |x| {
-                second.extend(x.iter().map(|v| v.to_bits()));
-                -rosenbrock(x)
-            },
-            &[-2.0, -2.0],
-            &[2.0, 2.0],
-            300,
-        );
-        assert_eq!(first, second);
+            };
+            run(f, &[-2.0, -2.0], &[2.0, 2.0], 300);
+            points
+        };
+        assert_eq!(trace(), trace());
     }
 
     #[test]
@@ -566,12 +625,10 @@ mod tests {
     /// allowed by every other class is non-empty and its top end passes the
     /// ε test.
     fn brute_force_potentially_optimal(search: &Search) -> Vec<usize> {
-        let classes: Vec<(f64, f64, usize)> = (0..search.capacity)
-            .filter(|&t| search.class_best[t] != NONE)
-            .map(|t| {
-                let r = search.class_best[t] as usize;
-                (search.size(t), search.value(r), r)
-            })
+        let class_best = &search.regions.class_best;
+        let classes: Vec<(f64, f64, usize)> = (0..search.regions.capacity)
+            .filter_map(|t| class_best.get(t).map(|r| (t, r)))
+            .map(|(t, r)| (search.size(t), search.value(r), r))
             .filter(|c| c.1.is_finite())
             .collect();
         let g_min = classes.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
@@ -612,11 +669,13 @@ mod tests {
                 let mut work = vec![0.0; config.required_len(2)];
                 let mut best = vec![0.0; 2];
                 let (lower, upper) = ([-1.0, -1.0], [1.0, 1.0]);
-                let mut search = Search::new(&mut work, 2, budget, &lower, &upper).unwrap();
+                let regions = config.layout(2).carve(&mut work).unwrap();
+                let mut search = Search::new(regions, Bounds::new(&lower, &upper).unwrap());
                 let mut f = f;
                 search.run(&mut f, &mut best).unwrap();
                 let k = search.select();
-                let mut got: Vec<usize> = search.hull[..k].iter().map(|&r| r as usize).collect();
+                let hull = &search.regions.hull;
+                let mut got: Vec<usize> = (0..k).map(|i| hull.get(i).unwrap()).collect();
                 got.sort();
                 assert_eq!(
                     got,
@@ -630,117 +689,38 @@ mod tests {
     }
 
     #[test]
-    fn invalid_input_is_rejected_without_calling_f_or_touching_buffers() {
+    fn a_box_that_bounds_refuses_never_reaches_f() {
         let config = DirectConfig::default();
-        let ok_len = config.required_len(2);
-        // (lower, upper, config, work length, best length, error)
-        type Case = (Vec<f64>, Vec<f64>, DirectConfig, usize, usize, Error);
-        let cases: Vec<Case> = vec![
-            (
-                vec![],
-                vec![],
-                config,
-                ok_len,
-                0,
-                Error::InvalidConfig("dimension"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0],
-                config,
-                ok_len,
-                2,
-                Error::DimensionMismatch {
-                    expected: 2,
-                    found: 1,
-                },
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                config,
-                ok_len,
-                1,
-                Error::DimensionMismatch {
-                    expected: 2,
-                    found: 1,
-                },
-            ),
-            (
-                vec![f64::NEG_INFINITY, 0.0],
-                vec![1.0, 1.0],
-                config,
-                ok_len,
-                2,
-                Error::NonFinite,
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, f64::NAN],
-                config,
-                ok_len,
-                2,
-                Error::NonFinite,
-            ),
-            (
-                vec![0.0, 2.0],
-                vec![1.0, 1.0],
-                config,
-                ok_len,
-                2,
-                Error::InvalidConfig("bounds"),
-            ),
-            (
-                vec![0.0, 1.0],
-                vec![1.0, 1.0],
-                config,
-                ok_len,
-                2,
-                Error::InvalidConfig("bounds"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                DirectConfig { max_evaluations: 0 },
-                ok_len,
-                2,
-                Error::InvalidConfig("max_evaluations"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                config,
-                ok_len - 1,
-                2,
-                Error::BufferTooSmall {
-                    required: ok_len,
-                    provided: ok_len - 1,
-                },
-            ),
-        ];
-        for (i, (lower, upper, config, work_len, best_len, want)) in cases.into_iter().enumerate() {
-            let mut calls = 0;
-            let mut work = vec![7.0; work_len];
-            let mut best = vec![3.0; best_len];
-            // A bad box is refused when the box is made, the rest by maximise.
-            let got = Bounds::new(&lower, &upper).and_then(|bounds| {
-                maximise(
-                    |_| {
-                        calls += 1;
-                        0.0
-                    },
-                    bounds,
-                    &config,
-                    &mut work,
-                    &mut best,
-                )
+        let sizes = (config.required_len(2), 2);
+        for (i, (lower, upper, want)) in bad_boxes().into_iter().enumerate() {
+            assert_refused(i, sizes, want, |f, work, best| {
+                Bounds::new(lower, upper).and_then(|b| maximise(f, b, &config, work, best))
             });
-            assert_eq!(got, Err(want), "case {i}");
-            assert_eq!(calls, 0, "case {i}");
-            assert!(
-                work.iter().all(|&v| v == 7.0) && best.iter().all(|&v| v == 3.0),
-                "case {i}"
-            );
+        }
+    }
+
+    #[test]
+    fn invalid_input_is_rejected_without_calling_f_or_touching_buffers() {
+        let ok = DirectConfig::default();
+        let ok_len = ok.required_len(2);
+        let none = DirectConfig { max_evaluations: 0 };
+        let short = |found| Error::DimensionMismatch { expected: 2, found };
+        let small = Error::BufferTooSmall {
+            required: ok_len,
+            provided: ok_len - 1,
+        };
+        // (config, work length, best length, error)
+        let cases = [
+            (ok, ok_len, 1, short(1)),
+            (ok, ok_len, 3, short(3)),
+            (none, ok_len, 2, Error::InvalidConfig("max_evaluations")),
+            (ok, ok_len - 1, 2, small),
+        ];
+        let bounds = Bounds::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        for (i, (config, work_len, best_len, want)) in cases.into_iter().enumerate() {
+            assert_refused(i, (work_len, best_len), want, |f, work, best| {
+                maximise(f, bounds, &config, work, best)
+            });
         }
     }
 

@@ -6,3 +6,107 @@ pub use crate::bounds::Bounds;
 pub mod cmaes;
 pub mod direct;
 pub mod lbfgs;
+
+use crate::Error;
+
+/// Ok if each `(length, expected)` pair agrees, else the first mismatch:
+/// the optimisers' and the policy's check of their slices.
+pub(crate) fn expect_lengths<const N: usize>(pairs: [(usize, usize); N]) -> Result<(), Error> {
+    match pairs.into_iter().find(|(len, expected)| len != expected) {
+        Some((found, expected)) => Err(Error::DimensionMismatch { expected, found }),
+        None => Ok(()),
+    }
+}
+
+/// The optimisers' shared test checks: of refused input (the same bad
+/// boxes, and the same promise that a refused call neither calls f nor
+/// writes to its buffers) and of a run's evaluations.
+#[cfg(test)]
+pub(crate) mod testing {
+    use crate::Error;
+    use std::vec;
+    use std::vec::Vec;
+
+    /// Boxes that [`crate::bounds::Bounds::new`] refuses, with the error:
+    /// every optimiser takes its box as a `Bounds`, so none sees them.
+    pub fn bad_boxes() -> [(&'static [f64], &'static [f64], Error); 8] {
+        let short = Error::DimensionMismatch {
+            expected: 2,
+            found: 1,
+        };
+        [
+            (&[], &[], Error::InvalidConfig("dimension")),
+            (&[0.0, 0.0], &[1.0], short),
+            (&[f64::NEG_INFINITY, 0.0], &[1.0, 1.0], Error::NonFinite),
+            (&[0.0, f64::NAN], &[1.0, 1.0], Error::NonFinite),
+            (&[0.0, 0.0], &[1.0, f64::INFINITY], Error::NonFinite),
+            (&[0.0, 2.0], &[1.0, 1.0], Error::InvalidConfig("bounds")),
+            (&[0.0, 1.0], &[1.0, 0.0], Error::InvalidConfig("bounds")),
+            (&[0.0, 1.0], &[1.0, 1.0], Error::InvalidConfig("bounds")),
+        ]
+    }
+
+    /// Runs `call` with an f that counts its calls, a `work` of `work_len`
+    /// sevens and a `best` of `best_len` threes, and asserts that it
+    /// returns `want` without calling f or writing to either buffer.
+    pub fn assert_refused(
+        case: usize,
+        (work_len, best_len): (usize, usize),
+        want: Error,
+        call: impl FnOnce(&mut dyn FnMut(&[f64]) -> f64, &mut [f64], &mut [f64]) -> Result<f64, Error>,
+    ) {
+        let mut calls = 0;
+        let mut work = vec![7.0; work_len];
+        let mut best = vec![3.0; best_len];
+        let mut f = |_: &[f64]| {
+            calls += 1;
+            0.0
+        };
+        assert_eq!(call(&mut f, &mut work, &mut best), Err(want), "case {case}");
+        assert_eq!(calls, 0, "case {case}");
+        assert!(work.iter().all(|&v| v == 7.0), "case {case}: work written");
+        assert!(best.iter().all(|&v| v == 3.0), "case {case}: best written");
+    }
+
+    /// `f`, recording every point it is called at in `calls` and asserting
+    /// that the point lies in [lower, upper].
+    pub fn in_box_recorded<'a>(
+        f: impl Fn(&[f64]) -> f64 + 'a,
+        (lower, upper): (&'a [f64], &'a [f64]),
+        calls: &'a mut Vec<Vec<f64>>,
+    ) -> impl FnMut(&[f64]) -> f64 + 'a {
+        move |x| {
+            let mut inside = x.iter().zip(lower).zip(upper);
+            assert!(inside.all(|((v, l), u)| l <= v && v <= u), "{x:?}");
+            calls.push(x.to_vec());
+            f(x)
+        }
+    }
+
+    /// Asserts that `value` is the largest f over `calls` and that `best`
+    /// is one of them.
+    pub fn assert_best_of(calls: &[Vec<f64>], f: impl Fn(&[f64]) -> f64, value: f64, best: &[f64]) {
+        let top = calls.iter().map(|x| f(x)).fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(value, top);
+        assert!(calls.iter().any(|x| x == best), "{best:?} not evaluated");
+    }
+
+    /// Asserts that (v, x), a maximum found of −rosenbrock, is its minimum
+    /// (1, 1) to 1e-6 in value and (1e-2, 2e-2) in x.
+    pub fn assert_rosenbrock_solved(v: f64, x: &[f64]) {
+        assert!(-v < 1e-6, "{v} at {x:?}");
+        let near = |i: usize, tol: f64| x.get(i).is_some_and(|xi| (xi - 1.0).abs() < tol);
+        assert!(near(0, 1e-2) && near(1, 2e-2), "{x:?}");
+    }
+
+    /// Asserts that (v, x), a maximum found of −sphere4, is its minimum
+    /// to 1e-6 in value and 1e-3 in x.
+    pub fn assert_sphere4_solved(v: f64, x: &[f64]) {
+        assert!(-v < 1e-6, "{v} at {x:?}");
+        let centre = super::cmaes::test_functions::SPHERE4_CENTRE;
+        assert!(
+            x.iter().zip(centre).all(|(xi, ci)| (xi - ci).abs() < 1e-3),
+            "{x:?}"
+        );
+    }
+}
