@@ -19,6 +19,7 @@
 //! B and D come from a cyclic Jacobi eigendecomposition of C every
 //! generation (d is small here; the tutorial's lazy update is not needed).
 
+use super::expect_lengths;
 use crate::Error;
 use crate::bounds::{Bounds, clamp};
 use crate::linalg::symmetric_eigen;
@@ -119,14 +120,7 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
 ) -> Result<f64, Error> {
     let (lower, upper) = (bounds.lower(), bounds.upper());
     let d = bounds.dim();
-    for len in [start.len(), best.len()] {
-        if len != d {
-            return Err(Error::DimensionMismatch {
-                expected: d,
-                found: len,
-            });
-        }
-    }
+    expect_lengths([(start.len(), d), (best.len(), d)])?;
     if start.iter().any(|v| !v.is_finite()) {
         return Err(Error::NonFinite);
     }
@@ -357,9 +351,23 @@ impl State<&mut [f64]> {
     /// weight as their steps y = (u − m_old) / σ (the next generation
     /// samples them anew).
     fn update(&mut self, p: &Parameters, sigma: f64, generation: u32) -> f64 {
-        let d = self.d.max(1);
-        // Rank k = number of candidates strictly better, ties by index, so
-        // the order is total and deterministic.
+        self.rank_weights(p);
+        self.recombine(sigma);
+        self.whiten();
+        let paths = self.update_paths(p, generation);
+        self.rank_mu(sigma);
+        self.adapt_covariance(p, paths.h_sigma);
+        let new_sigma =
+            sigma * libm::exp((p.c_sigma / p.d_sigma) * (paths.ps_norm / p.chi_n - 1.0));
+        self.refresh_eigensystem();
+        new_sigma
+    }
+
+    /// The recombination weight w_{rank} of each candidate (tutorial eq. 39
+    /// ordering): rank k = number of candidates strictly better, ties by
+    /// index, so the order is total and deterministic.
+    #[inline]
+    fn rank_weights(&mut self, p: &Parameters) {
         let fitness = &*self.fitness;
         for (k, (cw, &fk)) in self.cand_weight.iter_mut().zip(fitness).enumerate() {
             let rank = fitness
@@ -369,6 +377,13 @@ impl State<&mut [f64]> {
                 .count();
             *cw = p.weight(rank);
         }
+    }
+
+    /// m ← Σ w_i u_{i:λ} (eq. 41), the old mean kept, and
+    /// y_w = (m − m_old) / σ in `tmp`.
+    #[inline]
+    fn recombine(&mut self, sigma: f64) {
+        let d = self.d.max(1);
         copy(self.old_mean, self.mean);
         self.mean.fill(0.0);
         let weighted = self.cand_weight.iter().zip(rows(self.candidates, d));
@@ -377,7 +392,6 @@ impl State<&mut [f64]> {
                 *m += w * u;
             }
         }
-        // y_w in tmp, C^{-1/2} y_w = B D⁻¹ Bᵀ y_w in tmp2.
         for ((y, m), o) in self
             .tmp
             .iter_mut()
@@ -386,6 +400,12 @@ impl State<&mut [f64]> {
         {
             *y = (m - o) / sigma;
         }
+    }
+
+    /// C^{−1/2} y_w = B D⁻¹ Bᵀ y_w (eq. 43's factor) from `tmp` into `tmp2`.
+    #[inline]
+    fn whiten(&mut self) {
+        let d = self.d.max(1);
         self.tmp2.fill(0.0);
         // Column j of B: every d-th entry from j.
         for (j, s) in self.scales.iter().enumerate() {
@@ -398,6 +418,13 @@ impl State<&mut [f64]> {
                 *t2 += b * scaled;
             }
         }
+    }
+
+    /// The evolution paths: p_σ (eq. 43) from C^{−1/2} y_w in `tmp2`, the
+    /// stall indicator h_σ = [‖p_σ‖ / √(1 − (1 − c_σ)^{2g}) < (1.4 + 2 /
+    /// (d + 1)) E‖N(0, I)‖] and p_c (eq. 45) from y_w in `tmp`.
+    #[inline]
+    fn update_paths(&mut self, p: &Parameters, generation: u32) -> Paths {
         let ps_gain = libm::sqrt(p.c_sigma * (2.0 - p.c_sigma) * p.mu_eff);
         for (ps, w) in self.p_sigma.iter_mut().zip(self.tmp2.iter()) {
             *ps = (1.0 - p.c_sigma) * *ps + ps_gain * w;
@@ -413,10 +440,15 @@ impl State<&mut [f64]> {
         for (pc, y) in self.p_c.iter_mut().zip(self.tmp.iter()) {
             *pc = (1.0 - p.c_c) * *pc + pc_gain * y;
         }
-        let delta = if h_sigma { 0.0 } else { p.c_c * (2.0 - p.c_c) };
-        let keep = 1.0 - p.c_1 - p.c_mu + p.c_1 * delta;
-        // Σ w_k y_k y_kᵀ (lower triangle) in scratch, summed over k in
-        // order; the steps y_k overwrite the candidates of positive weight.
+        Paths { ps_norm, h_sigma }
+    }
+
+    /// The rank-μ sum Σ w_k y_k y_kᵀ of eq. 47 (lower triangle) in
+    /// `scratch`, summed over k in order; the steps y_k = (u_k − m_old) / σ
+    /// overwrite the candidates of positive weight.
+    #[inline]
+    fn rank_mu(&mut self, sigma: f64) {
+        let d = self.d.max(1);
         self.scratch.fill(0.0);
         let weighted = self.cand_weight.iter().zip(rows_mut(self.candidates, d));
         for (&w, y) in weighted {
@@ -433,7 +465,16 @@ impl State<&mut [f64]> {
                 }
             }
         }
-        // C's lower triangle, then mirrored.
+    }
+
+    /// C ← (1 − c_1 − c_μ) C + c_1 (p_c p_cᵀ + δ(h_σ) C) + c_μ Σ w y yᵀ
+    /// (eq. 47, δ(h_σ) = (1 − h_σ) c_c (2 − c_c)) on the lower triangle,
+    /// then mirrored.
+    #[inline]
+    fn adapt_covariance(&mut self, p: &Parameters, h_sigma: bool) {
+        let d = self.d.max(1);
+        let delta = if h_sigma { 0.0 } else { p.c_c * (2.0 - p.c_c) };
+        let keep = 1.0 - p.c_1 - p.c_mu + p.c_1 * delta;
         let rows = rows_mut(self.cov, d).zip(rows(self.scratch, d));
         for (i, ((row, rank_mu), pci)) in rows.zip(self.p_c.iter()).enumerate() {
             let lower = row.iter_mut().zip(rank_mu).zip(self.p_c.iter()).take(i + 1);
@@ -450,20 +491,31 @@ impl State<&mut [f64]> {
                 *t = *c;
             }
         }
-        let new_sigma = sigma * libm::exp((p.c_sigma / p.d_sigma) * (ps_norm / p.chi_n - 1.0));
+    }
 
+    /// B and D of C = B D² Bᵀ by Jacobi; rounding-level negative
+    /// eigenvalues are clamped to 1e-20 λ_max so D stays real and
+    /// invertible (C is positive definite in exact arithmetic).
+    #[inline]
+    fn refresh_eigensystem(&mut self) {
+        let d = self.d.max(1);
         copy(self.scratch, self.cov);
         symmetric_eigen(self.scratch, self.basis, self.d);
-        // Clamp rounding-level negative eigenvalues so D stays real and
-        // invertible; C itself is positive definite in exact arithmetic.
         let diagonal = || strided(self.scratch, 0, d.saturating_add(1));
         let largest = diagonal().fold(0.0f64, |a, &v| a.max(v));
         let floor = largest * 1e-20;
         for (s, v) in self.scales.iter_mut().zip(diagonal()) {
             *s = libm::sqrt(v.max(floor));
         }
-        new_sigma
     }
+}
+
+/// What σ's update and C's need of the paths' update.
+struct Paths {
+    /// ‖p_σ‖.
+    ps_norm: f64,
+    /// Whether p_c took the step (the path is not stalled).
+    h_sigma: bool,
 }
 
 /// Test problems shared with DIRECT's tests, written as minimisation.
@@ -499,7 +551,11 @@ pub(crate) mod test_functions {
 
 #[cfg(test)]
 mod tests {
-    use super::test_functions::{BRANIN_MIN, SPHERE4_CENTRE, branin, rosenbrock, sphere4};
+    use super::super::testing::{
+        assert_best_of, assert_refused, assert_rosenbrock_solved, assert_sphere4_solved, bad_boxes,
+        in_box_recorded,
+    };
+    use super::test_functions::{BRANIN_MIN, branin, rosenbrock, sphere4};
     use super::*;
     use std::vec;
     use std::vec::Vec;
@@ -541,11 +597,7 @@ mod tests {
     fn finds_the_rosenbrock_minimum_within_1e_6_in_1000_evaluations_for_20_seeds() {
         for seed in 0..20 {
             let (v, x) = run(|x| -rosenbrock(x), &[-2.0, -2.0], &[2.0, 2.0], 1000, seed);
-            assert!(-v < 1e-6, "seed {seed}: {v} at {x:?}");
-            assert!(
-                (x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2,
-                "{x:?}"
-            );
+            assert_rosenbrock_solved(v, &x);
         }
     }
 
@@ -553,11 +605,23 @@ mod tests {
     fn finds_the_4d_sphere_minimum_within_1e_6_in_600_evaluations_for_20_seeds() {
         for seed in 0..20 {
             let (v, x) = run(|x| -sphere4(x), &[-1.0; 4], &[1.0; 4], 600, seed);
-            assert!(-v < 1e-6, "seed {seed}: {v} at {x:?}");
-            for (xi, ci) in x.iter().zip(SPHERE4_CENTRE) {
-                assert!((xi - ci).abs() < 1e-3);
-            }
+            assert_sphere4_solved(v, &x);
         }
+    }
+
+    #[test]
+    fn whitening_after_an_eigensystem_refresh_applies_c_to_the_minus_half() {
+        // ‖C^{−1/2} y‖² = yᵀ C⁻¹ y for C = [[4, 1], [1, 2]], det 7.
+        let config = CmaesConfig::default();
+        let mut work = vec![0.0; config.required_len(2)];
+        let mut state = config.layout(2).carve(&mut work).unwrap();
+        copy(state.cov, &[4.0, 1.0, 1.0, 2.0]);
+        state.refresh_eigensystem();
+        copy(state.tmp, &[1.0, -3.0]);
+        state.whiten();
+        let norm2: f64 = state.tmp2.iter().map(|v| v * v).sum();
+        let want = (2.0 * 1.0 - 2.0 * 1.0 * -3.0 + 4.0 * 9.0) / 7.0;
+        assert!((norm2 - want).abs() < 1e-12, "{norm2} vs {want}");
     }
 
     #[test]
@@ -594,25 +658,11 @@ mod tests {
         let (lower, upper) = ([-5.0, 0.0], [10.0, 15.0]);
         for budget in [1, 2, 7, 100, 101] {
             let mut calls = Vec::new();
-            let f = |x: &[f64]| {
-                assert!(
-                    x.iter()
-                        .zip(&lower)
-                        .zip(&upper)
-                        .all(|((v, l), u)| l <= v && v <= u)
-                );
-                calls.push(x.to_vec());
-                -branin(x)
-            };
+            let f = in_box_recorded(|x| -branin(x), (&lower, &upper), &mut calls);
             let (v, best) = run(f, &lower, &upper, budget, 1);
             assert_eq!(calls.len(), budget);
             assert_eq!(calls[0], vec![2.5, 7.5]);
-            let top = calls
-                .iter()
-                .map(|x| -branin(x))
-                .fold(f64::NEG_INFINITY, f64::max);
-            assert_eq!(v, top);
-            assert!(calls.contains(&best));
+            assert_best_of(&calls, |x| -branin(x), v, &best);
         }
     }
 
@@ -646,210 +696,68 @@ mod tests {
     }
 
     #[test]
-    fn invalid_input_is_rejected_without_calling_f_or_touching_buffers() {
+    fn a_box_that_bounds_refuses_never_reaches_f() {
         let config = CmaesConfig::default();
-        let ok_len = config.required_len(2);
-        // (lower, upper, start, config, work length, best length, error)
-        type Case = (
-            Vec<f64>,
-            Vec<f64>,
-            Vec<f64>,
-            CmaesConfig,
-            usize,
-            usize,
-            Error,
+        let sizes = (config.required_len(2), 2);
+        for (i, (lower, upper, want)) in bad_boxes().into_iter().enumerate() {
+            let mut rng = Rng::new(0, 0);
+            assert_refused(i, sizes, want, |f, work, best| {
+                let start = [0.5, 0.5];
+                Bounds::new(lower, upper)
+                    .and_then(|b| maximise(f, b, &start, &config, &mut rng, work, best))
+            });
+        }
+    }
+
+    #[test]
+    fn invalid_input_is_rejected_without_calling_f_or_touching_buffers() {
+        let ok = CmaesConfig::default();
+        let ok_len = ok.required_len(2);
+        let short = |found| Error::DimensionMismatch { expected: 2, found };
+        let bad = |name| Error::InvalidConfig(name);
+        let small = Error::BufferTooSmall {
+            required: ok_len,
+            provided: ok_len - 1,
+        };
+        let (none, step_0, step_nan, single) = (
+            CmaesConfig {
+                max_evaluations: 0,
+                ..ok
+            },
+            CmaesConfig {
+                initial_step: 0.0,
+                ..ok
+            },
+            CmaesConfig {
+                initial_step: f64::NAN,
+                ..ok
+            },
+            CmaesConfig {
+                population: 1,
+                ..ok
+            },
         );
-        let cases: Vec<Case> = vec![
-            (
-                vec![],
-                vec![],
-                vec![],
-                config,
-                ok_len,
-                0,
-                Error::InvalidConfig("dimension"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0],
-                vec![0.5, 0.5],
-                config,
-                ok_len,
-                2,
-                Error::DimensionMismatch {
-                    expected: 2,
-                    found: 1,
-                },
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5],
-                config,
-                ok_len,
-                2,
-                Error::DimensionMismatch {
-                    expected: 2,
-                    found: 1,
-                },
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                config,
-                ok_len,
-                3,
-                Error::DimensionMismatch {
-                    expected: 2,
-                    found: 3,
-                },
-            ),
-            (
-                vec![0.0, f64::NAN],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                config,
-                ok_len,
-                2,
-                Error::NonFinite,
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, f64::INFINITY],
-                vec![0.5, 0.5],
-                config,
-                ok_len,
-                2,
-                Error::NonFinite,
-            ),
-            (
-                vec![0.0, 1.0],
-                vec![1.0, 0.0],
-                vec![0.5, 0.5],
-                config,
-                ok_len,
-                2,
-                Error::InvalidConfig("bounds"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 0.0],
-                vec![0.5, 0.0],
-                config,
-                ok_len,
-                2,
-                Error::InvalidConfig("bounds"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, f64::NAN],
-                config,
-                ok_len,
-                2,
-                Error::NonFinite,
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 1.5],
-                config,
-                ok_len,
-                2,
-                Error::OutOfBounds,
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                CmaesConfig {
-                    max_evaluations: 0,
-                    ..config
-                },
-                ok_len,
-                2,
-                Error::InvalidConfig("max_evaluations"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                CmaesConfig {
-                    initial_step: 0.0,
-                    ..config
-                },
-                ok_len,
-                2,
-                Error::InvalidConfig("initial_step"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                CmaesConfig {
-                    initial_step: f64::NAN,
-                    ..config
-                },
-                ok_len,
-                2,
-                Error::InvalidConfig("initial_step"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                CmaesConfig {
-                    population: 1,
-                    ..config
-                },
-                ok_len,
-                2,
-                Error::InvalidConfig("population"),
-            ),
-            (
-                vec![0.0, 0.0],
-                vec![1.0, 1.0],
-                vec![0.5, 0.5],
-                config,
-                ok_len - 1,
-                2,
-                Error::BufferTooSmall {
-                    required: ok_len,
-                    provided: ok_len - 1,
-                },
-            ),
+        let centre: &[f64] = &[0.5, 0.5];
+        // (start, config, work length, best length, error)
+        let cases = [
+            (&[0.5][..], ok, ok_len, 2, short(1)),
+            (centre, ok, ok_len, 3, short(3)),
+            (&[0.5, f64::NAN], ok, ok_len, 2, Error::NonFinite),
+            (&[0.5, 1.5], ok, ok_len, 2, Error::OutOfBounds),
+            (centre, none, ok_len, 2, bad("max_evaluations")),
+            (centre, step_0, ok_len, 2, bad("initial_step")),
+            (centre, step_nan, ok_len, 2, bad("initial_step")),
+            (centre, single, ok_len, 2, bad("population")),
+            (centre, ok, ok_len - 1, 2, small),
         ];
-        for (i, (lower, upper, start, config, work_len, best_len, want)) in
-            cases.into_iter().enumerate()
-        {
-            let mut calls = 0;
-            let mut work = vec![7.0; work_len];
-            let mut best = vec![3.0; best_len];
+        let bounds = Bounds::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        for (i, (start, config, work_len, best_len, want)) in cases.into_iter().enumerate() {
             let mut rng = Rng::new(0, 0);
             let before = rng.clone().next_u64();
-            // A bad box is refused when the box is made, the rest by maximise.
-            let got = Bounds::new(&lower, &upper).and_then(|bounds| {
-                maximise(
-                    |_| {
-                        calls += 1;
-                        0.0
-                    },
-                    bounds,
-                    &start,
-                    &config,
-                    &mut rng,
-                    &mut work,
-                    &mut best,
-                )
+            assert_refused(i, (work_len, best_len), want, |f, work, best| {
+                maximise(f, bounds, start, &config, &mut rng, work, best)
             });
-            assert_eq!(got, Err(want), "case {i}");
-            assert_eq!(calls, 0, "case {i}");
-            assert!(
-                work.iter().all(|&v| v == 7.0) && best.iter().all(|&v| v == 3.0),
-                "case {i}"
-            );
-            assert_eq!(rng.next_u64(), before, "case {i}");
+            assert_eq!(rng.next_u64(), before, "case {i}: rng drawn");
         }
     }
 }
