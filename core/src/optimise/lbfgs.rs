@@ -15,8 +15,10 @@
 //! gradient), or a relative decrease (f_k − f_{k+1}) ≤ `value_tolerance` ·
 //! max(|f_k|, |f_{k+1}|, 1).
 
+use super::expect_lengths;
 use crate::Error;
 use crate::bounds::clamp;
+use crate::plan::{Arena, Plan};
 use crate::slices::copy;
 
 /// Settings of [`minimise`].
@@ -47,11 +49,14 @@ impl LbfgsConfig {
     /// Length of the f64 workspace [`minimise`] needs for `dim` variables:
     /// m pairs (s, y), m values ρ and α, and four vectors.
     pub fn required_len(&self, dim: usize) -> usize {
-        self.memory
-            .saturating_mul(dim)
-            .saturating_mul(2)
-            .saturating_add(self.memory.saturating_mul(2))
-            .saturating_add(dim.saturating_mul(4))
+        self.layout(dim).required_len()
+    }
+
+    fn layout(&self, dim: usize) -> Layout {
+        Layout {
+            n: dim,
+            m: self.memory,
+        }
     }
 
     fn validate(&self) -> Result<(), Error> {
@@ -135,137 +140,35 @@ pub fn minimise_objective<O: Objective>(
 ) -> Result<LbfgsReport, Error> {
     config.validate()?;
     let n = x.len();
-    for len in [lower.len(), upper.len()] {
-        if len != n {
-            return Err(Error::DimensionMismatch {
-                expected: n,
-                found: len,
-            });
-        }
-    }
-    let required = config.required_len(n);
-    if work.len() < required {
-        return Err(Error::BufferTooSmall {
-            required,
-            provided: work.len(),
-        });
-    }
-    for ((&xi, &lo), &hi) in x.iter().zip(lower).zip(upper) {
-        if !xi.is_finite() {
-            return Err(Error::NonFinite);
-        }
-        if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
-            return Err(Error::InvalidConfig("bounds"));
-        }
-    }
-
-    let m = config.memory;
-    // Checked splits: `required` covers them, but the compiler cannot see
-    // it (an unchecked split is a panic path on bare metal).
-    let provided = work.len();
-    let mut rest = work;
-    let mut take = |len: usize| -> Result<&mut [f64], Error> {
-        let (head, tail) = core::mem::take(&mut rest)
-            .split_at_mut_checked(len)
-            .ok_or(Error::BufferTooSmall { required, provided })?;
-        rest = tail;
-        Ok(head)
-    };
-    let mn = m.checked_mul(n).ok_or(Error::InvalidConfig("memory"))?;
-    let mut memory = Memory {
-        s: take(mn)?,
-        y: take(mn)?,
-        rho: take(m)?,
-        alpha: take(m)?,
-        head: 0,
-        count: 0,
-        n,
-    };
-    let (g, d, xt, gt) = (take(n)?, take(n)?, take(n)?, take(n)?);
-
-    for (((t, &xi), &lo), &hi) in xt.iter_mut().zip(&*x).zip(lower).zip(upper) {
-        *t = clamp(xi, lo, hi);
-    }
-    let (mut fx, has_gradient) = f.value(xt, g);
-    if fx.is_finite() && !has_gradient {
-        f.gradient(xt, g);
-    }
-    if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NumericalFailure);
-    }
-    copy(x, xt);
-
+    expect_lengths([(lower.len(), n), (upper.len(), n)])?;
+    let mut ws = config.layout(n).carve(work)?;
+    check_start(x, lower, upper)?;
+    let limits = Limits { lower, upper };
+    let mut fx = ws.start(f, x, limits)?;
     let mut report = LbfgsReport {
         value: fx,
         iterations: 0,
         evaluations: 1,
         converged: false,
     };
+    let converged = |x: &[f64], g: &[f64]| {
+        projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance
+    };
     // Bound: `iterations` rises by one per pass (or the pass stops), so at
     // most max_iterations passes.
     while report.iterations < config.max_iterations {
-        if projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance {
+        if converged(x, ws.g) {
             report.converged = true;
             break;
         }
-        let free = |i: usize| match (x.get(i), g.get(i), lower.get(i), upper.get(i)) {
-            (Some(&x), Some(&g), Some(&lo), Some(&hi)) => is_free(x, g, lo, hi),
-            _ => false,
-        };
-
-        direction(d, g, &mut memory, &free);
-        let slope: f64 = g.iter().zip(&*d).map(|(g, d)| g * d).sum();
-        if slope.is_nan() || slope >= 0.0 {
-            // The restricted quasi-Newton direction is not a descent direction:
-            // forget the curvature pairs and take steepest descent.
-            memory.count = 0;
-            direction(d, g, &mut memory, &free);
-        }
-        let at = Iterate { x, g, value: fx };
-        let limits = Limits { lower, upper };
-        let mut trial = line_search(f, &at, d, xt, gt, memory.count, limits);
+        let trial = ws.step(f, x, fx, limits);
         report.evaluations += trial.evaluations;
-        if trial.value.is_none() && memory.count > 0 {
-            // Retry once with steepest descent.
-            memory.count = 0;
-            direction(d, g, &mut memory, &free);
-            trial = line_search(f, &at, d, xt, gt, memory.count, limits);
-            report.evaluations += trial.evaluations;
-        }
         let Some(ft) = trial.value else {
             break;
         };
-
-        // New pair s = x⁺ − x, y = g⁺ − g; kept only with positive curvature.
-        if m > 0 {
-            let slot = (memory.head + memory.count) % m;
-            let (mut sy, mut yy) = (0.0, 0.0);
-            let pairs = pair_mut(memory.s, slot, n).zip(pair_mut(memory.y, slot, n));
-            for ((((sm, ym), &xt), &x), (&gt, &g)) in
-                pairs.zip(&*xt).zip(&*x).zip(gt.iter().zip(&*g))
-            {
-                let si = xt - x;
-                let yi = gt - g;
-                *sm = si;
-                *ym = yi;
-                sy += si * yi;
-                yy += yi * yi;
-            }
-            if let Some(r) = memory
-                .rho
-                .get_mut(slot)
-                .filter(|_| sy > f64::EPSILON * yy && sy > 0.0)
-            {
-                *r = 1.0 / sy;
-                if memory.count < m {
-                    memory.count += 1;
-                } else {
-                    memory.head = (memory.head + 1) % m;
-                }
-            }
-        }
-        copy(x, xt);
-        copy(g, gt);
+        ws.memory.remember(x, ws.xt, ws.g, ws.gt);
+        copy(x, ws.xt);
+        copy(ws.g, ws.gt);
         report.iterations += 1;
         let f_old = fx;
         fx = ft;
@@ -279,9 +182,131 @@ pub fn minimise_objective<O: Objective>(
         }
     }
     if !report.converged {
-        report.converged = projected_gradient_norm(x, g, lower, upper) <= config.gradient_tolerance;
+        report.converged = converged(x, ws.g);
     }
     Ok(report)
+}
+
+/// Err(NonFinite) for a start that is not finite, Err(InvalidConfig) for a
+/// NaN bound, lower > upper or a bound that no finite point meets.
+fn check_start(x: &[f64], lower: &[f64], upper: &[f64]) -> Result<(), Error> {
+    for ((&xi, &lo), &hi) in x.iter().zip(lower).zip(upper) {
+        if !xi.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+            return Err(Error::InvalidConfig("bounds"));
+        }
+    }
+    Ok(())
+}
+
+/// The workspace plan for n variables and m pairs: 2 m n + 2 m + 4 n
+/// entries.
+struct Layout {
+    n: usize,
+    m: usize,
+}
+
+/// The minimiser's workspace, carved by its [`Layout`]: the curvature
+/// pairs, the gradient g at x, the direction d, and the trial point and
+/// its gradient.
+struct Workspace<R> {
+    memory: Memory<R>,
+    g: R,
+    d: R,
+    xt: R,
+    gt: R,
+}
+
+impl Plan for Layout {
+    type Parts<R, I, F> = Workspace<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Workspace<A::Region>, Error> {
+        let (n, m) = (self.n, self.m);
+        Ok(Workspace {
+            memory: Memory {
+                s: a.take_matrix(m, n)?,
+                y: a.take_matrix(m, n)?,
+                rho: a.take(m)?,
+                alpha: a.take(m)?,
+                head: 0,
+                count: 0,
+                n,
+            },
+            g: a.take(n)?,
+            d: a.take(n)?,
+            xt: a.take(n)?,
+            gt: a.take(n)?,
+        })
+    }
+}
+
+impl Workspace<&mut [f64]> {
+    /// f and g at the start projected into the box, the projection written
+    /// to `x`; Err(NumericalFailure), `x` untouched, if either is not
+    /// finite.
+    fn start<O: Objective>(
+        &mut self,
+        f: &mut O,
+        x: &mut [f64],
+        limits: Limits<'_>,
+    ) -> Result<f64, Error> {
+        let Limits { lower, upper } = limits;
+        for (((t, &xi), &lo), &hi) in self.xt.iter_mut().zip(&*x).zip(lower).zip(upper) {
+            *t = clamp(xi, lo, hi);
+        }
+        let (fx, has_gradient) = f.value(self.xt, self.g);
+        if fx.is_finite() && !has_gradient {
+            f.gradient(self.xt, self.g);
+        }
+        if !fx.is_finite() || self.g.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NumericalFailure);
+        }
+        copy(x, self.xt);
+        Ok(fx)
+    }
+
+    /// One step from x (value `fx`, gradient `g`): the restricted
+    /// quasi-Newton direction, steepest descent instead when that is not a
+    /// descent direction, and the line search along it, retried once with
+    /// steepest descent when it fails. Giving up on the curvature pairs
+    /// forgets them. The accepted point is left in `xt`, `gt`; the trial
+    /// counts the evaluations of both searches.
+    fn step<O: Objective>(&mut self, f: &mut O, x: &[f64], fx: f64, limits: Limits<'_>) -> Trial {
+        let Self {
+            memory,
+            g,
+            d,
+            xt,
+            gt,
+        } = self;
+        let (g, lower, upper) = (&**g, limits.lower, limits.upper);
+        let free = |i: usize| match (x.get(i), g.get(i), lower.get(i), upper.get(i)) {
+            (Some(&x), Some(&g), Some(&lo), Some(&hi)) => is_free(x, g, lo, hi),
+            _ => false,
+        };
+        direction(d, g, memory, &free);
+        let slope: f64 = g.iter().zip(&**d).map(|(g, d)| g * d).sum();
+        if slope.is_nan() || slope >= 0.0 {
+            // The restricted quasi-Newton direction is not a descent direction:
+            // forget the curvature pairs and take steepest descent.
+            memory.count = 0;
+            direction(d, g, memory, &free);
+        }
+        let at = Iterate { x, g, value: fx };
+        let trial = line_search(f, &at, d, xt, gt, memory.count, limits);
+        if trial.value.is_some() || memory.count == 0 {
+            return trial;
+        }
+        memory.count = 0;
+        direction(d, g, memory, &free);
+        let retry = line_search(f, &at, d, xt, gt, memory.count, limits);
+        Trial {
+            evaluations: trial.evaluations + retry.evaluations,
+            ..retry
+        }
+    }
 }
 
 /// Result of one line search.
@@ -298,14 +323,49 @@ struct Trial {
 /// oldest at `head`, `count` of the capacity m = `rho.len()` in use, pair j
 /// at entries j·n..(j + 1)·n of `s` and `y`, with ρ_j = 1 / (s_j · y_j);
 /// `alpha` is the two-loop recursion's scratch.
-struct Memory<'w> {
-    s: &'w mut [f64],
-    y: &'w mut [f64],
-    rho: &'w mut [f64],
-    alpha: &'w mut [f64],
+struct Memory<R> {
+    s: R,
+    y: R,
+    rho: R,
+    alpha: R,
     head: usize,
     count: usize,
     n: usize,
+}
+
+impl Memory<&mut [f64]> {
+    /// Stores the pair s = x⁺ − x, y = g⁺ − g of the step from (x, g) to
+    /// (xt, gt) in the next slot, overwriting the oldest when the ring is
+    /// full; kept only with positive curvature sᵀy > ε_mach yᵀy (which
+    /// keeps H positive definite, Nocedal & Wright 2006, §7.2).
+    fn remember(&mut self, x: &[f64], xt: &[f64], g: &[f64], gt: &[f64]) {
+        let (m, n) = (self.rho.len(), self.n);
+        let Some(slot) = (self.head + self.count).checked_rem(m) else {
+            return;
+        };
+        let (mut sy, mut yy) = (0.0, 0.0);
+        let pairs = pair_mut(self.s, slot, n).zip(pair_mut(self.y, slot, n));
+        for ((((sm, ym), &xt), &x), (&gt, &g)) in pairs.zip(xt).zip(x).zip(gt.iter().zip(g)) {
+            let si = xt - x;
+            let yi = gt - g;
+            *sm = si;
+            *ym = yi;
+            sy += si * yi;
+            yy += yi * yi;
+        }
+        if let Some(r) = self
+            .rho
+            .get_mut(slot)
+            .filter(|_| sy > f64::EPSILON * yy && sy > 0.0)
+        {
+            *r = 1.0 / sy;
+            if self.count < m {
+                self.count += 1;
+            } else {
+                self.head = (self.head + 1).checked_rem(m).unwrap_or(0);
+            }
+        }
+    }
 }
 
 /// The current point, its gradient and its value.
@@ -415,7 +475,12 @@ fn projected_gradient_norm(x: &[f64], g: &[f64], lower: &[f64], upper: &[f64]) -
 
 /// d = −H g on the free variables (two-loop recursion over `memory`), 0 on
 /// the bound ones.
-fn direction(d: &mut [f64], g: &[f64], memory: &mut Memory<'_>, free: &dyn Fn(usize) -> bool) {
+fn direction(
+    d: &mut [f64],
+    g: &[f64],
+    memory: &mut Memory<&mut [f64]>,
+    free: &dyn Fn(usize) -> bool,
+) {
     let Memory {
         s: ref s_mem,
         y: ref y_mem,
@@ -851,6 +916,44 @@ mod tests {
         assert!(
             rb.evaluations > rb.iterations + 1,
             "no rejected trial exercised"
+        );
+    }
+
+    #[test]
+    fn required_len_is_m_pairs_m_rho_and_alpha_and_four_vectors() {
+        for (m, n) in [(0, 1), (6, 3), (2, 10)] {
+            let config = LbfgsConfig {
+                memory: m,
+                ..LbfgsConfig::default()
+            };
+            assert_eq!(config.required_len(n), 2 * m * n + 2 * m + 4 * n);
+        }
+    }
+
+    #[test]
+    fn the_memory_keeps_the_newest_pairs_of_positive_curvature() {
+        let config = LbfgsConfig {
+            memory: 2,
+            ..LbfgsConfig::default()
+        };
+        let mut work = vec![0.0; config.required_len(1)];
+        let ws = config.layout(1).carve(&mut work).unwrap();
+        let mut memory = ws.memory;
+        // Steps s = 1, 2, 3 with y = 2 s: the third overwrites the first.
+        for (k, step) in [1.0, 2.0, 3.0].into_iter().enumerate() {
+            memory.remember(&[0.0], &[step], &[0.0], &[2.0 * step]);
+            assert_eq!(memory.count, (k + 1).min(2));
+        }
+        assert_eq!(
+            (memory.head, &memory.s[..], &memory.y[..]),
+            (1, &[3.0, 2.0][..], &[6.0, 4.0][..])
+        );
+        assert_eq!(memory.rho[..], [1.0 / 18.0, 1.0 / 8.0]);
+        // sᵀy ≤ 0: the pair is written to the free slot but not counted.
+        memory.remember(&[0.0], &[1.0], &[0.0], &[-1.0]);
+        assert_eq!(
+            (memory.head, memory.count, memory.rho[1]),
+            (1, 2, 1.0 / 8.0)
         );
     }
 
