@@ -30,8 +30,10 @@
 use crate::Error;
 use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
+use crate::optimise::expect_lengths;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
-use crate::slices::{rows, rows_mut, strided};
+use crate::plan::{Arena, Plan};
+use crate::slices::{copy, rows, rows_mut, strided};
 
 /// Settings of [`fit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,14 +69,65 @@ impl CrepsConfig {
     /// and their bounds, n sample weights, two (1 + ds)² matrices and two
     /// (1 + ds) × dp matrices.
     pub fn required_len(&self, n: usize, context_dim: usize, param_dim: usize) -> usize {
-        let p = context_dim.saturating_add(1);
+        self.layout(n, context_dim, param_dim).required_len()
+    }
+
+    fn layout(&self, n: usize, context_dim: usize, param_dim: usize) -> Layout {
+        Layout {
+            n,
+            p: context_dim.saturating_add(1),
+            dp: param_dim,
+            lbfgs: self.lbfgs,
+        }
+    }
+}
+
+/// The workspace plan for n samples, p = 1 + ds features and dp
+/// parameters: the L-BFGS workspace over the p + 1 dual variables, then
+/// 3 (p + 1) + n + 2 p² + 2 p dp entries.
+struct Layout {
+    n: usize,
+    p: usize,
+    dp: usize,
+    lbfgs: LbfgsConfig,
+}
+
+/// The fit's workspace, carved by its [`Layout`].
+struct Workspace<R> {
+    lbfgs: R,
+    /// The dual variables (η, ν), then their bounds.
+    x: R,
+    lower: R,
+    upper: R,
+    /// The normalised sample weights p_i.
+    sample_weights: R,
+    /// Φᵀ D Φ (p × p), left as its eigenvalues on the diagonal.
+    normal: R,
+    /// Its eigenvectors (p × p).
+    vectors: R,
+    /// Φᵀ D Θ (p × dp), then W (dp × p).
+    cross: R,
+    /// Λ⁺ Vᵀ Φᵀ D Θ (p × dp).
+    solution: R,
+}
+
+impl Plan for Layout {
+    type Parts<R, I, F> = Workspace<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Workspace<A::Region>, Error> {
+        let (p, dp) = (self.p, self.dp);
         let dual = p.saturating_add(1);
-        self.lbfgs
-            .required_len(dual)
-            .saturating_add(dual.saturating_mul(3))
-            .saturating_add(n)
-            .saturating_add(p.saturating_mul(p).saturating_mul(2))
-            .saturating_add(p.saturating_mul(param_dim).saturating_mul(2))
+        Ok(Workspace {
+            lbfgs: a.take(self.lbfgs.required_len(dual))?,
+            x: a.take(dual)?,
+            lower: a.take(dual)?,
+            upper: a.take(dual)?,
+            sample_weights: a.take(self.n)?,
+            normal: a.take_matrix(p, p)?,
+            vectors: a.take_matrix(p, p)?,
+            cross: a.take_matrix(p, dp)?,
+            solution: a.take_matrix(p, dp)?,
+        })
     }
 }
 
@@ -180,6 +233,15 @@ fn dual(
     eta * epsilon + phi_bar_nu / n + eta * log_mean
 }
 
+/// Err(NonFinite) if any entry of `slices` is not finite.
+fn expect_finite(slices: &[&[f64]]) -> Result<(), Error> {
+    if slices.iter().copied().flatten().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite)
+    }
+}
+
 /// The samples a policy is fitted to: n = `rewards.len()` trials with
 /// `contexts` n × `context_dim` and `params` n × `param_dim`, row-major.
 #[derive(Clone, Copy, Debug)]
@@ -230,6 +292,36 @@ pub fn fit(
     work: &mut [f64],
     weights: &mut [f64],
 ) -> Result<CrepsReport, Error> {
+    check(samples, config, weights)?;
+    let Samples {
+        rewards,
+        context_dim: ds,
+        param_dim: dp,
+        ..
+    } = *samples;
+    let ws = config.layout(rewards.len(), ds, dp).carve(work)?;
+    let optimiser = solve_dual(samples, config, ws.lbfgs, ws.x, ws.lower, ws.upper)?;
+    let spread = normalised_weights(samples, ws.x, ws.sample_weights);
+    let p = ds.saturating_add(1);
+    normal_equations(samples, ws.sample_weights, ws.normal, ws.cross);
+    pseudo_inverse_solve(p, dp, ws.normal, ws.vectors, ws.cross, ws.solution);
+    let fitted = &*ws.cross;
+    if fitted.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NumericalFailure);
+    }
+    copy(weights, fitted);
+    Ok(CrepsReport {
+        eta: ws.x.first().copied().unwrap_or(f64::NAN),
+        dual: optimiser.value,
+        kl_divergence: spread.kl,
+        effective_samples: 1.0 / spread.square_sum,
+        optimiser,
+    })
+}
+
+/// [`fit`]'s checks of everything but the workspace, in the order its
+/// errors are documented.
+fn check(samples: &Samples<'_>, config: &CrepsConfig, weights: &[f64]) -> Result<(), Error> {
     let Samples {
         contexts,
         params,
@@ -247,60 +339,37 @@ pub fn fit(
     let p = ds
         .checked_add(1)
         .ok_or(Error::InvalidConfig("context_dim"))?;
-    for (len, expected) in [
+    expect_lengths([
         (contexts.len(), n.saturating_mul(ds)),
         (params.len(), n.saturating_mul(dp)),
         (weights.len(), dp.saturating_mul(p)),
-    ] {
-        if len != expected {
-            return Err(Error::DimensionMismatch {
-                expected,
-                found: len,
-            });
-        }
-    }
-    if contexts
-        .iter()
-        .chain(params)
-        .chain(rewards)
-        .any(|v| !v.is_finite())
-    {
-        return Err(Error::NonFinite);
-    }
+    ])?;
+    expect_finite(&[contexts, params, rewards])?;
     if !(config.epsilon.is_finite() && config.epsilon > 0.0) {
         return Err(Error::InvalidConfig("epsilon"));
     }
     if !(config.min_eta.is_finite() && config.min_eta > 0.0) {
         return Err(Error::InvalidConfig("min_eta"));
     }
-    let required = config.required_len(n, ds, dp);
-    if work.len() < required {
-        return Err(Error::BufferTooSmall {
-            required,
-            provided: work.len(),
-        });
-    }
+    Ok(())
+}
 
-    // The dual variables (η, ν) follow the L-BFGS workspace. Checked
-    // splits: `required` covers them, but the compiler cannot see it.
-    let provided = work.len();
-    let short = Error::BufferTooSmall { required, provided };
-    let mut rest = work;
-    let mut take = |len: Option<usize>| -> Result<&mut [f64], Error> {
-        let (head, tail) = core::mem::take(&mut rest)
-            .split_at_mut_checked(len.ok_or(short)?)
-            .ok_or(short)?;
-        rest = tail;
-        Ok(head)
-    };
-    let dual_len = p.checked_add(1);
-    let lbfgs_work = take(dual_len.map(|len| config.lbfgs.required_len(len)))?;
-    let (x, lower, upper) = (take(dual_len)?, take(dual_len)?, take(dual_len)?);
-    let sample_weights = take(Some(n))?;
-    let (normal, vectors) = (take(p.checked_mul(p))?, take(p.checked_mul(p))?);
-    let (cross, solution) = (take(p.checked_mul(dp))?, take(p.checked_mul(dp))?);
-
-    // 1. The dual.
+/// Step 1 of the module doc: minimises the dual g(η, ν) over η ≥ min_eta,
+/// ν free, from all ones; the minimiser is left in `x`.
+fn solve_dual(
+    samples: &Samples<'_>,
+    config: &CrepsConfig,
+    lbfgs_work: &mut [f64],
+    x: &mut [f64],
+    lower: &mut [f64],
+    upper: &mut [f64],
+) -> Result<LbfgsReport, Error> {
+    let Samples {
+        contexts,
+        rewards,
+        context_dim: ds,
+        ..
+    } = *samples;
     x.fill(1.0);
     lower.fill(f64::NEG_INFINITY);
     upper.fill(f64::INFINITY);
@@ -308,20 +377,39 @@ pub fn fit(
         *eta_lower = config.min_eta;
     }
     let epsilon = config.epsilon;
-    let optimiser = lbfgs::minimise(
+    lbfgs::minimise(
         |x, g| dual(x, contexts, rewards, ds, epsilon, g),
         x,
         lower,
         upper,
         &config.lbfgs,
         lbfgs_work,
-    )?;
-    let Some((&eta, nu)) = x.split_first() else {
-        return Err(short);
-    };
-    let dual_value = optimiser.value;
+    )
+}
 
-    // 2. Normalised sample weights p_i.
+/// How far the sample weights are from uniform.
+struct Spread {
+    /// KL(p ‖ uniform) = Σ p_i log(N p_i).
+    kl: f64,
+    /// Σ p_i².
+    square_sum: f64,
+}
+
+/// Step 2 of the module doc: p_i = exp(a_i − max a) / Σ_j exp(a_j − max a)
+/// at (η, ν) = x, written to `sample_weights`.
+fn normalised_weights(samples: &Samples<'_>, x: &[f64], sample_weights: &mut [f64]) -> Spread {
+    let Samples {
+        contexts,
+        rewards,
+        context_dim: ds,
+        ..
+    } = *samples;
+    let Some((&eta, nu)) = x.split_first() else {
+        return Spread {
+            kl: f64::NAN,
+            square_sum: f64::NAN,
+        };
+    };
     let a_max = max_exponent(x, contexts, rewards, ds);
     let mut sum = 0.0;
     for (i, (w, r)) in sample_weights.iter_mut().zip(rewards).enumerate() {
@@ -329,18 +417,35 @@ pub fn fit(
         *w = libm::exp(a - a_max);
         sum += *w;
     }
+    let n = rewards.len() as f64;
     let mut kl = 0.0;
     let mut square_sum = 0.0;
     for w in sample_weights.iter_mut() {
         *w /= sum;
         if *w > 0.0 {
-            kl += *w * libm::log(n as f64 * *w);
+            kl += *w * libm::log(n * *w);
         }
         square_sum += *w * *w;
     }
+    Spread { kl, square_sum }
+}
 
-    // 3. Normal equations M = Σ p_i φ_i φ_iᵀ, B = Σ p_i φ_i θ_iᵀ, with
-    // φ_i = (1, s_i).
+/// Step 3's normal equations: M = Σ p_i φ_i φ_iᵀ (p × p) in `normal` and
+/// B = Σ p_i φ_i θ_iᵀ (p × dp) in `cross`, with φ_i = (1, s_i).
+fn normal_equations(
+    samples: &Samples<'_>,
+    sample_weights: &[f64],
+    normal: &mut [f64],
+    cross: &mut [f64],
+) {
+    let Samples {
+        contexts,
+        params,
+        context_dim: ds,
+        param_dim: dp,
+        ..
+    } = *samples;
+    let p = ds.saturating_add(1);
     normal.fill(0.0);
     cross.fill(0.0);
     for (i, &w) in sample_weights.iter().enumerate() {
@@ -358,12 +463,25 @@ pub fn fit(
             }
         }
     }
+}
+
+/// Step 3's solve: W = (M⁺ B)ᵀ with M = V Λ Vᵀ by Jacobi (M is overwritten
+/// by Λ, V goes to `vectors`) and eigenvalues at most p ε_mach λ_max
+/// counted as zero; W (dp × p) overwrites `cross`, `solution` holds
+/// Λ⁺ Vᵀ B. p ≥ 1, dp ≥ 1.
+fn pseudo_inverse_solve(
+    p: usize,
+    dp: usize,
+    normal: &mut [f64],
+    vectors: &mut [f64],
+    cross: &mut [f64],
+    solution: &mut [f64],
+) {
     symmetric_eigen(normal, vectors, p);
-    // Λ, the diagonal left by the eigendecomposition; p ≥ 1, dp ≥ 1.
     let diagonal = || strided(normal, 0, p.saturating_add(1));
     let largest = diagonal().fold(0.0f64, |m, &v| m.max(v));
     let cutoff = p as f64 * f64::EPSILON * largest;
-    // solution = Λ⁺ Vᵀ B (p × dp), then W_jk = Σ_l V_kl solution_lj into `cross`.
+    // solution = Λ⁺ Vᵀ B (p × dp), then W_jk = Σ_l V_kl solution_lj.
     for (l, (&lambda, solution_l)) in diagonal().zip(rows_mut(solution, dp)).enumerate() {
         let inverse = if lambda > cutoff { 1.0 / lambda } else { 0.0 };
         for (j, out) in solution_l.iter_mut().enumerate() {
@@ -383,20 +501,6 @@ pub fn fit(
                 .sum();
         }
     }
-    let fitted = &*cross;
-    if fitted.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NumericalFailure);
-    }
-    for (w, f) in weights.iter_mut().zip(fitted) {
-        *w = *f;
-    }
-    Ok(CrepsReport {
-        eta,
-        dual: dual_value,
-        kl_divergence: kl,
-        effective_samples: 1.0 / square_sum,
-        optimiser,
-    })
 }
 
 /// The policy's parameters θ = clip(W φ(s), lower, upper) for context `s`
@@ -414,27 +518,12 @@ pub fn evaluate(
 ) -> Result<(), Error> {
     let dp = params.len();
     let p = context.len() + 1;
-    for (len, expected) in [
+    expect_lengths([
         (weights.len(), dp.saturating_mul(p)),
         (lower.len(), dp),
         (upper.len(), dp),
-    ] {
-        if len != expected {
-            return Err(Error::DimensionMismatch {
-                expected,
-                found: len,
-            });
-        }
-    }
-    if weights
-        .iter()
-        .chain(context)
-        .chain(lower)
-        .chain(upper)
-        .any(|v| !v.is_finite())
-    {
-        return Err(Error::NonFinite);
-    }
+    ])?;
+    expect_finite(&[weights, context, lower, upper])?;
     if lower.iter().zip(upper).any(|(l, u)| l > u) {
         return Err(Error::InvalidConfig("bounds"));
     }
@@ -487,7 +576,7 @@ mod tests {
     ) -> (Vec<f64>, CrepsReport, Vec<f64>) {
         let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
         let mut w = vec![0.0; DP * (DS + 1)];
-        let report = fit(&Samples::new(s, t, r, DS, DP), config, &mut work, &mut w).unwrap();
+        let report = fit(&trials(s, t, r), config, &mut work, &mut w).unwrap();
         (w, report, work)
     }
 
@@ -736,13 +825,7 @@ mod tests {
         let config = CrepsConfig::default();
         let mut work = vec![0.0; config.required_len(r.len(), DS, DP)];
         let mut w = vec![0.0; 6];
-        fit(
-            &Samples::new(&s, &t, &r, DS, DP),
-            &config,
-            &mut work,
-            &mut w,
-        )
-        .unwrap();
+        fit(&trials(&s, &t, &r), &config, &mut work, &mut w).unwrap();
         let off = config.lbfgs.required_len(DS + 2);
         let eta = work[off];
         let nu0 = work[off + 1] + work[off + 2] * s0[0] + work[off + 3] * s0[1];
@@ -760,6 +843,28 @@ mod tests {
             for k in 0..3 {
                 assert!((w[j * 3 + k] - mean * phi[k] / norm2).abs() < 1e-9, "{w:?}");
             }
+        }
+    }
+
+    #[test]
+    fn required_len_is_the_dual_minimiser_then_the_weights_and_matrices() {
+        let c = CrepsConfig::default();
+        for (n, ds, dp) in [(1, 0, 1), (10, 2, 2), (500, 4, 8)] {
+            let (p, dual) = (ds + 1, ds + 2);
+            let want = c.lbfgs.required_len(dual) + 3 * dual + n + 2 * p * p + 2 * p * dp;
+            assert_eq!(c.required_len(n, ds, dp), want);
+        }
+    }
+
+    #[test]
+    fn the_pseudo_inverse_solve_drops_a_null_direction() {
+        // M = diag(2, 0) in the basis (1, 1)/√2, (1, −1)/√2 and B = M: the
+        // minimum-norm solution of M X = B is the projector onto (1, 1).
+        let (mut normal, mut vectors) = ([1.0, 1.0, 1.0, 1.0], [0.0; 4]);
+        let (mut cross, mut solution) = ([1.0, 1.0, 1.0, 1.0], [0.0; 4]);
+        pseudo_inverse_solve(2, 2, &mut normal, &mut vectors, &mut cross, &mut solution);
+        for (w, want) in cross.iter().zip([0.5; 4]) {
+            assert!((w - want).abs() < 1e-15, "{cross:?}");
         }
     }
 
@@ -793,6 +898,11 @@ mod tests {
         assert!((report.kl_divergence - 1.0).abs() < 1e-5);
     }
 
+    /// The trials (s, t, r) of DS-entry contexts and DP-entry parameters.
+    fn trials<'a>(s: &'a [f64], t: &'a [f64], r: &'a [f64]) -> Samples<'a> {
+        Samples::new(s, t, r, DS, DP)
+    }
+
     #[test]
     fn fit_rejects_bad_input_leaving_weights_and_work_untouched() {
         let (s, t, r) = quadratic_samples(10, 10);
@@ -802,140 +912,49 @@ mod tests {
         nan_r[3] = f64::NAN;
         let mut inf_s = s.clone();
         inf_s[0] = f64::INFINITY;
-        // (contexts, params, rewards, ds, dp, config, work length, W length, error)
-        type Case<'a> = (
-            &'a [f64],
-            &'a [f64],
-            &'a [f64],
-            usize,
-            usize,
-            CrepsConfig,
-            usize,
-            usize,
-            Error,
+        let ok = trials(&s, &t, &r);
+        let mismatch = |expected, found| Error::DimensionMismatch { expected, found };
+        let bad = |name| Error::InvalidConfig(name);
+        let small = Error::BufferTooSmall {
+            required: len,
+            provided: len - 1,
+        };
+        let (eps_0, eps_inf, eta_neg) = (
+            CrepsConfig { epsilon: 0.0, ..c },
+            CrepsConfig {
+                epsilon: f64::INFINITY,
+                ..c
+            },
+            CrepsConfig { min_eta: -1.0, ..c },
         );
-        let cases: Vec<Case> = vec![
-            (&[], &[], &[], DS, DP, c, len, 6, Error::NoObservations),
-            (
-                &s,
-                &t,
-                &r,
-                DS,
-                0,
-                c,
-                len,
-                0,
-                Error::InvalidConfig("param_dim"),
-            ),
-            (
-                &s[1..],
-                &t,
-                &r,
-                DS,
-                DP,
-                c,
-                len,
-                6,
-                Error::DimensionMismatch {
-                    expected: 20,
-                    found: 19,
-                },
-            ),
-            (
-                &s,
-                &t[1..],
-                &r,
-                DS,
-                DP,
-                c,
-                len,
-                6,
-                Error::DimensionMismatch {
-                    expected: 20,
-                    found: 19,
-                },
-            ),
-            (
-                &s,
-                &t,
-                &r,
-                DS,
-                DP,
-                c,
-                len,
-                5,
-                Error::DimensionMismatch {
-                    expected: 6,
-                    found: 5,
-                },
-            ),
-            (&s, &t, &nan_r, DS, DP, c, len, 6, Error::NonFinite),
-            (&inf_s, &t, &r, DS, DP, c, len, 6, Error::NonFinite),
-            (
-                &s,
-                &t,
-                &r,
-                DS,
-                DP,
-                CrepsConfig { epsilon: 0.0, ..c },
-                len,
-                6,
-                Error::InvalidConfig("epsilon"),
-            ),
-            (
-                &s,
-                &t,
-                &r,
-                DS,
-                DP,
-                CrepsConfig {
-                    epsilon: f64::INFINITY,
-                    ..c
-                },
-                len,
-                6,
-                Error::InvalidConfig("epsilon"),
-            ),
-            (
-                &s,
-                &t,
-                &r,
-                DS,
-                DP,
-                CrepsConfig { min_eta: -1.0, ..c },
-                len,
-                6,
-                Error::InvalidConfig("min_eta"),
-            ),
-            (
-                &s,
-                &t,
-                &r,
-                DS,
-                DP,
-                c,
-                len - 1,
-                6,
-                Error::BufferTooSmall {
-                    required: len,
-                    provided: len - 1,
-                },
-            ),
+        // (samples, config, work length, W length, error)
+        let cases = [
+            (trials(&[], &[], &[]), c, len, 6, Error::NoObservations),
+            (Samples { param_dim: 0, ..ok }, c, len, 0, bad("param_dim")),
+            (trials(&s[1..], &t, &r), c, len, 6, mismatch(20, 19)),
+            (trials(&s, &t[1..], &r), c, len, 6, mismatch(20, 19)),
+            (ok, c, len, 5, mismatch(6, 5)),
+            (trials(&s, &t, &nan_r), c, len, 6, Error::NonFinite),
+            (trials(&inf_s, &t, &r), c, len, 6, Error::NonFinite),
+            (ok, eps_0, len, 6, bad("epsilon")),
+            (ok, eps_inf, len, 6, bad("epsilon")),
+            (ok, eta_neg, len, 6, bad("min_eta")),
+            (ok, c, len - 1, 6, small),
         ];
-        for (i, (s, t, r, ds, dp, config, work_len, w_len, want)) in cases.into_iter().enumerate() {
+        for (i, (samples, config, work_len, w_len, want)) in cases.into_iter().enumerate() {
             let mut work = vec![7.0; work_len];
             let mut w = vec![3.0; w_len];
-            assert_eq!(
-                fit(&Samples::new(s, t, r, ds, dp), &config, &mut work, &mut w),
-                Err(want),
-                "case {i}"
-            );
-            assert!(
-                work.iter().all(|&v| v == 7.0) && w.iter().all(|&v| v == 3.0),
-                "case {i}"
-            );
+            let got = fit(&samples, &config, &mut work, &mut w);
+            assert_eq!(got, Err(want), "case {i}");
+            assert!(work.iter().all(|&v| v == 7.0), "case {i}: work written");
+            assert!(w.iter().all(|&v| v == 3.0), "case {i}: W written");
         }
-        // The L-BFGS settings are checked by the minimiser: W is still untouched.
+    }
+
+    #[test]
+    fn an_invalid_lbfgs_setting_is_refused_by_the_minimiser_leaving_weights_untouched() {
+        let (s, t, r) = quadratic_samples(10, 10);
+        let c = CrepsConfig::default();
         let bad = CrepsConfig {
             lbfgs: LbfgsConfig {
                 gradient_tolerance: f64::NAN,
@@ -943,9 +962,10 @@ mod tests {
             },
             ..c
         };
-        let mut work = vec![7.0; len];
+        let mut work = vec![7.0; c.required_len(10, DS, DP)];
         let mut w = vec![3.0; 6];
-        assert!(fit(&Samples::new(&s, &t, &r, DS, DP), &bad, &mut work, &mut w).is_err());
+        let got = fit(&trials(&s, &t, &r), &bad, &mut work, &mut w);
+        assert_eq!(got, Err(Error::InvalidConfig("gradient_tolerance")));
         assert!(w.iter().all(|&v| v == 3.0));
     }
 
