@@ -36,7 +36,6 @@ use super::expect_lengths;
 use crate::Error;
 use crate::bounds::Bounds;
 use crate::plan::{Arena, Indices, Plan};
-use crate::slices::copy;
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -223,7 +222,9 @@ impl<'a> Search<'a> {
         let v = if v.is_finite() { v } else { f64::NEG_INFINITY };
         if v > self.best_value || self.evaluations == 1 {
             self.best_value = v;
-            copy(best, r.point);
+            for (b, p) in best.iter_mut().zip(&*r.point) {
+                *b = *p;
+            }
         }
         -v
     }
@@ -440,8 +441,11 @@ impl<'a> Search<'a> {
             let Some(i) = self.regions.order.get(j) else {
                 continue;
             };
-            let centre = self.regions.rects.get(base..).unwrap_or_default();
-            copy(self.regions.unit, centre);
+            // A loop, not a memcpy call: d is small.
+            let centre = self.regions.rects.iter().skip(base);
+            for (u, &x) in self.regions.unit.iter_mut().zip(centre) {
+                *u = x;
+            }
             let c = at(self.regions.unit, i);
             put(self.regions.unit, i, c + delta);
             let g = self.evaluate(f, best);
@@ -457,7 +461,7 @@ impl<'a> Search<'a> {
     /// rank-th side are centred at c ± δ eᵢ with the sides of ranks ≤ it
     /// shrunk, so the best samples get the largest rectangles; r keeps the
     /// middle third of every side.
-    #[inline]
+    #[inline(always)]
     fn trisect(&mut self, r: usize, k: usize, delta: f64) {
         let d = self.regions.d;
         let s = stride(d);
@@ -489,7 +493,9 @@ impl<'a> Search<'a> {
                 else {
                     return;
                 };
-                copy(record, parent);
+                for (c, p) in record.iter_mut().zip(parent) {
+                    *c = *p;
+                }
                 put(rects, child + i, at(rects, child + i) + sign * delta);
                 put(rects, child + 2 * d, g);
                 put(rects, child + 2 * d + 1, (t_parent + rank + 1) as f64);

@@ -246,6 +246,7 @@ impl Workspace<&mut [f64]> {
     /// f and g at the start projected into the box, the projection written
     /// to `x`; Err(NumericalFailure), `x` untouched, if either is not
     /// finite.
+    #[inline]
     fn start<O: Objective>(
         &mut self,
         f: &mut O,
@@ -282,7 +283,7 @@ impl Workspace<&mut [f64]> {
             gt,
         } = self;
         let (g, lower, upper) = (&**g, limits.lower, limits.upper);
-        let free = |i: usize| match (x.get(i), g.get(i), lower.get(i), upper.get(i)) {
+        let free = move |i: usize| match (x.get(i), g.get(i), lower.get(i), upper.get(i)) {
             (Some(&x), Some(&g), Some(&lo), Some(&hi)) => is_free(x, g, lo, hi),
             _ => false,
         };
@@ -338,6 +339,7 @@ impl Memory<&mut [f64]> {
     /// (xt, gt) in the next slot, overwriting the oldest when the ring is
     /// full; kept only with positive curvature sᵀy > ε_mach yᵀy (which
     /// keeps H positive definite, Nocedal & Wright 2006, §7.2).
+    #[inline]
     fn remember(&mut self, x: &[f64], xt: &[f64], g: &[f64], gt: &[f64]) {
         let (m, n) = (self.rho.len(), self.n);
         let Some(slot) = (self.head + self.count).checked_rem(m) else {
