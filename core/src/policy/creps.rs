@@ -815,6 +815,21 @@ mod tests {
         }
     }
 
+    /// Σ d_i θ_i / Σ d_i with d_i = exp((R_i − baseline) / η), for a
+    /// baseline that is the same for every sample (one context or none).
+    fn weighted_mean_params(r: &[f64], baseline: f64, eta: f64, t: &[f64]) -> [f64; DP] {
+        let raw: Vec<f64> = r.iter().map(|v| libm::exp((v - baseline) / eta)).collect();
+        let sum: f64 = raw.iter().sum();
+        let mean = |j: usize| {
+            raw.iter()
+                .enumerate()
+                .map(|(i, d)| d * t[2 * i + j])
+                .sum::<f64>()
+                / sum
+        };
+        [mean(0), mean(1)]
+    }
+
     #[test]
     fn equal_contexts_give_the_minimum_norm_weighted_mean_policy() {
         // Φᵀ D Φ has rank 1; the pseudo-inverse returns W_j = m_j φ(s₀)ᵀ / ‖φ(s₀)‖²,
@@ -829,17 +844,12 @@ mod tests {
         let off = config.lbfgs.required_len(DS + 2);
         let eta = work[off];
         let nu0 = work[off + 1] + work[off + 2] * s0[0] + work[off + 3] * s0[1];
-        let raw: Vec<f64> = r.iter().map(|v| libm::exp((v - nu0) / eta)).collect();
-        let sum: f64 = raw.iter().sum();
         let phi = [1.0, s0[0], s0[1]];
         let norm2: f64 = phi.iter().map(|v| v * v).sum();
-        for j in 0..2 {
-            let mean: f64 = raw
-                .iter()
-                .enumerate()
-                .map(|(i, d)| d * t[2 * i + j])
-                .sum::<f64>()
-                / sum;
+        for (j, mean) in weighted_mean_params(&r, nu0, eta, &t)
+            .into_iter()
+            .enumerate()
+        {
             for k in 0..3 {
                 assert!((w[j * 3 + k] - mean * phi[k] / norm2).abs() < 1e-9, "{w:?}");
             }
@@ -884,15 +894,10 @@ mod tests {
         .unwrap();
         let off = config.lbfgs.required_len(2);
         let (eta, nu) = (work[off], work[off + 1]);
-        let raw: Vec<f64> = r.iter().map(|v| libm::exp((v - nu) / eta)).collect();
-        let sum: f64 = raw.iter().sum();
-        for j in 0..DP {
-            let mean: f64 = raw
-                .iter()
-                .enumerate()
-                .map(|(i, d)| d * t[2 * i + j])
-                .sum::<f64>()
-                / sum;
+        for (j, mean) in weighted_mean_params(&r, nu, eta, &t)
+            .into_iter()
+            .enumerate()
+        {
             assert!((w[j] - mean).abs() < 1e-12, "{w:?}");
         }
         assert!((report.kl_divergence - 1.0).abs() < 1e-5);
