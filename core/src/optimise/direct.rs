@@ -695,6 +695,40 @@ mod tests {
     }
 
     #[test]
+    fn trisection_gives_the_side_of_the_best_samples_the_largest_children() {
+        // f rises towards x₁ = 1, so the samples along side 1 are better:
+        // its children are trisected once (class 1), those along side 0 and
+        // the parent twice (class 2).
+        let config = DirectConfig { max_evaluations: 5 };
+        let mut work = vec![0.0; config.required_len(2)];
+        let bounds = Bounds::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let mut search = Search::new(config.layout(2).carve(&mut work).unwrap(), bounds);
+        let mut f = |x: &[f64]| -(x[1] - 1.0) * (x[1] - 1.0);
+        search.run(&mut f, &mut [0.0; 2]).unwrap();
+        assert_eq!((search.count, search.evaluations), (5, 5));
+        let third = 1.0 / 3.0;
+        // (centre, side levels, class) in the order the records were made.
+        let want = [
+            ([0.5, 0.5], [1.0, 1.0], 2.0),
+            ([0.5, 0.5 + third], [0.0, 1.0], 1.0),
+            ([0.5, 0.5 - third], [0.0, 1.0], 1.0),
+            ([0.5 + third, 0.5], [1.0, 1.0], 2.0),
+            ([0.5 - third, 0.5], [1.0, 1.0], 2.0),
+        ];
+        for (r, (centre, levels, class)) in want.into_iter().enumerate() {
+            let record = &search.regions.rects[r * 6..(r + 1) * 6];
+            for (got, want) in record[..2].iter().zip(centre) {
+                assert!((got - want).abs() < 1e-15, "rectangle {r}: {record:?}");
+            }
+            assert_eq!(
+                (&record[2..4], record[5]),
+                (&levels[..], class),
+                "rectangle {r}"
+            );
+        }
+    }
+
+    #[test]
     fn a_box_that_bounds_refuses_never_reaches_f() {
         let config = DirectConfig::default();
         let sizes = (config.required_len(2), 2);
