@@ -6,8 +6,6 @@
 //! are right, and something harmless (a shorter result) on lengths that are
 //! not, which the callers' checks rule out.
 
-use crate::Error;
-
 /// Entries `i·stride ..` of `m`, at most `len` of them: row i of a
 /// row-major matrix of row stride `stride`, bit for bit
 /// `&m[i * stride..i * stride + len]` when that is in bounds, and shorter
@@ -123,17 +121,6 @@ pub(crate) fn copy(dst: &mut [f64], src: &[f64]) {
     for (d, s) in dst.iter_mut().zip(src) {
         *d = *s;
     }
-}
-
-/// `buf` split at `at`, or `BufferTooSmall` past its end (which a caller's
-/// sizing rules out).
-#[inline]
-pub(crate) fn split_mut(buf: &mut [f64], at: usize) -> Result<(&mut [f64], &mut [f64]), Error> {
-    let provided = buf.len();
-    buf.split_at_mut_checked(at).ok_or(Error::BufferTooSmall {
-        required: at,
-        provided,
-    })
 }
 
 /// Entries `from..to` of `a` (fewer at its end).
@@ -272,16 +259,5 @@ mod tests {
         let mut z = [0.0; 3];
         copy(&mut z, &x);
         assert_eq!(z, [0.0, 1.0, 2.0]);
-        assert_eq!(
-            split_mut(&mut y, 6).map(|_| ()),
-            Err(Error::BufferTooSmall {
-                required: 6,
-                provided: 5
-            })
-        );
-        assert_eq!(
-            split_mut(&mut y, 5).map(|(a, b)| (a.len(), b.len())),
-            Ok((5, 0))
-        );
     }
 }

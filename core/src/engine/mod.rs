@@ -53,6 +53,7 @@
 //! the model. The paper has no failed trials; the rule is this crate's.
 
 mod config;
+mod layout;
 mod policy;
 #[cfg(test)]
 mod policy_tests;
@@ -72,12 +73,12 @@ use crate::gp::{
     FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM, standardisation,
 };
 use crate::optimise::cmaes::{self, CmaesConfig};
-use crate::optimise::direct::{self, DirectConfig};
+use crate::optimise::direct;
 use crate::optimise::lbfgs::{self, LbfgsConfig};
-use crate::policy::creps::CrepsConfig;
-use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
+use crate::plan::{Flags, Plan};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, range, split_mut};
+use crate::slices::{copy, head, head_mut, range};
+use layout::{KeptRegions, Layout, Maximise, MaximiseRegions};
 use policy::ModelStamp;
 
 /// Stream purposes within one selection.
@@ -154,9 +155,9 @@ pub struct Optimizer<'a> {
     pub(crate) model_policy_weights: &'a mut [f64],
     pub(crate) model_policy_stamp: Option<ModelStamp>,
     pub(crate) counters: Counters,
-    /// Per trial (capacity): 1.0 if it failed (`tell_failure`), else 0.0.
-    pub(crate) failed: &'a mut [f64],
-    /// Number of failed trials, the count of 1.0 in `failed`.
+    /// Per trial (capacity): whether it failed (`tell_failure`).
+    pub(crate) failed: Flags<'a>,
+    /// Number of failed trials, the count of set flags in `failed`.
     pub(crate) failures: usize,
 }
 
@@ -238,70 +239,11 @@ fn cmaes_config(c: &Config) -> CmaesConfig {
     }
 }
 
-/// f64 of scratch each phase needs (the phases never overlap), with the
-/// field that drives it. Saturating: an impossible size fails as a
-/// configuration error.
-fn work_len(c: &Config, gp: &GpConfig) -> (usize, &'static str) {
-    let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
-    let fit = Gp::fit_work_len(gp);
-    // Every policy kind can be read whatever the configured one.
-    let creps_on = |m: usize| {
-        m.saturating_mul(ds + dp + 1)
-            .saturating_add(CrepsConfig::default().required_len(m, ds, dp))
-            .saturating_add(dp * (1 + ds))
-    };
-    let direct = DirectConfig {
-        max_evaluations: c.inner_evaluations,
-    }
-    .required_len(dp)
-    .saturating_add(REFINE.required_len(dp));
-    let synthetic =
-        creps_on(SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS).saturating_add(SYNTHETIC_CONTEXTS * ds);
-    let policy = creps_on(cap).max(direct).max(synthetic);
-    let select = match c.strategy {
-        Strategy::Random => 0,
-        Strategy::Ucb => direct.saturating_add(cap),
-        Strategy::EntropySearch => cmaes_config(c).required_len(dp),
-        Strategy::Aces | Strategy::AcesLocal => cmaes_config(c).required_len(ds + dp),
-    };
-    if select > fit.max(policy).max(cap) {
-        (select, "inner_evaluations")
-    } else {
-        (fit.max(policy).max(cap), "capacity")
-    }
-}
-
 /// Most f64 one optimiser's buffer may hold: a quarter of the address
 /// space in bytes (2^59 f64 on 64-bit targets, 2^27 = 1 GiB on 32-bit
 /// ones). A Rust slice cannot exceed isize::MAX bytes, and the C ABI's
 /// block adds its handle to 8 bytes per f64, which must not overflow either.
 pub const MAX_BUFFER_LEN: usize = (isize::MAX as usize) / 2 / size_of::<f64>();
-
-/// The engine's name for a field of the GP configuration it builds: the
-/// GP's box is the engine's boxes (checked first by the same rule, so never
-/// reported from here), its capacity the engine's, its initial
-/// hyperparameters the engine's `hyperparameters`; its fit settings follow
-/// from `refit`.
-fn engine_field(e: Error) -> Error {
-    match e {
-        Error::InvalidConfig(field) => Error::InvalidConfig(match field {
-            "initial" => "hyperparameters",
-            "capacity" => "capacity",
-            "dim" => "param_dim",
-            "lower" => "param_lower",
-            "upper" => "param_upper",
-            _ => "refit",
-        }),
-        e => e,
-    }
-}
-
-/// f64 kept between calls besides the GP and the acquisition: the C-REPS
-/// weights on the trials and on the model, the mean's weights α, the
-/// failure flags.
-fn persistent_len(c: &Config) -> usize {
-    (2 * c.param_dim * (1 + c.context_dim)).saturating_add(c.capacity.saturating_mul(2))
-}
 
 /// The imputed reward of every failed trial given the successful rewards
 /// (module doc, "Failed trials"): min r − sd(r), sd by the GP's output
@@ -323,64 +265,32 @@ impl<'a> Optimizer<'a> {
     /// [`MAX_BUFFER_LEN`] f64 is Err(InvalidConfig) naming the field that
     /// drives the largest part.
     pub fn required_len(config: &Config) -> Result<usize, Error> {
-        config.check_fields()?;
-        let gp = gp_config(config);
-        let gp_len = Gp::required_len(&gp).map_err(engine_field)?;
-        let aces = match aces_config(config) {
-            Some(a) => {
-                let len = a.required_len()?;
-                (len, crate::acquisition::aces::largest(&a.parts()))
-            }
-            None => (0, "strategy"),
-        };
-        let parts = [
-            (gp_len, "capacity"),
-            aces,
-            work_len(config, &gp),
-            (persistent_len(config), "capacity"),
-        ];
-        let total = parts
-            .iter()
-            .fold(0usize, |t, (len, _)| t.saturating_add(*len));
-        if total > MAX_BUFFER_LEN {
-            return Err(Error::InvalidConfig(crate::acquisition::aces::largest(
-                &parts,
-            )));
-        }
-        Ok(total)
+        Layout::new(config).map(|layout| layout.required_len())
     }
 
     /// An optimiser without observations over `buffer`.
     pub fn new(config: &Config, buffer: &'a mut [f64]) -> Result<Self, Error> {
-        let need = Self::required_len(config)?;
-        if buffer.len() < need {
-            return Err(Error::BufferTooSmall {
-                required: need,
-                provided: buffer.len(),
-            });
-        }
-        let gpc = gp_config(config);
-        let (gp_buf, rest) = split_mut(buffer, Gp::required_len(&gpc)?)?;
-        let gp = Gp::new(&gpc, gp_buf)?;
-        let (acquisition, rest) = match aces_config(config) {
-            Some(a) => {
-                let (buf, rest) = split_mut(rest, a.required_len()?)?;
-                (Some(Aces::new(&a, buf)?), rest)
-            }
-            None => (None, rest),
+        let layout = Layout::new(config)?;
+        let regions = layout.carve(buffer)?;
+        let gp = Gp::new(&layout.gp, regions.gp)?;
+        let acquisition = match &layout.aces {
+            Some(a) => Some(Aces::new(a, regions.acquisition)?),
+            None => None,
         };
-        let (work, rest) = split_mut(rest, work_len(config, &gpc).0)?;
-        let w = config.param_dim * (1 + config.context_dim);
-        let (policy_weights, rest) = split_mut(rest, w)?;
-        let (model_policy_weights, rest) = split_mut(rest, w)?;
-        let (mean_weights, rest) = split_mut(rest, config.capacity)?;
-        let (failed, _) = split_mut(rest, config.capacity)?;
-        failed.fill(0.0);
+        let KeptRegions {
+            policy_weights,
+            model_policy_weights,
+            mean_weights,
+            mut failed,
+        } = regions.kept;
+        for i in 0..config.capacity {
+            failed.set(i, false);
+        }
         Ok(Optimizer {
             config: *config,
             gp,
             acquisition,
-            work,
+            work: regions.work,
             policy_weights,
             policy_trials: 0,
             mean_weights,
@@ -452,7 +362,7 @@ impl<'a> Optimizer<'a> {
 
     /// Whether trial i was told by `tell_failure` (false beyond the trials).
     pub(crate) fn is_failure(&self, i: usize) -> bool {
-        i < self.gp.len() && self.failed.get(i).is_some_and(|&f| f != 0.0)
+        i < self.gp.len() && self.failed.get(i)
     }
 
     /// The GP's current hyperparameters (user units). Err(NumericalFailure)
@@ -552,23 +462,20 @@ impl<'a> Optimizer<'a> {
     fn record(&mut self, x: &[f64], reward: Option<f64>) -> Result<(), Error> {
         self.check_capacity()?;
         let n = self.gp.len();
-        // n < capacity, the flags' length, after the check.
-        let failed = self.failed.get(..n).ok_or(Error::CapacityExhausted)?;
-        let gp = &self.gp;
+        let (failed, gp) = (&self.failed, &self.gp);
         let imputed = if self.failures > 0 || reward.is_none() {
             let successes = (0..n)
-                .filter(|&i| failed.get(i) == Some(&0.0))
+                .filter(|&i| !failed.get(i))
                 .filter_map(|i| gp.output(i))
                 .chain(reward);
             imputed_reward(successes)?
         } else {
             0.0
         };
-        let revise = |i: usize| failed.get(i).is_some_and(|&f| f != 0.0).then_some(imputed);
+        let revise = |i: usize| failed.get(i).then_some(imputed);
         self.gp.add_revising(x, reward.unwrap_or(imputed), revise)?;
-        if let Some(flag) = self.failed.get_mut(n) {
-            *flag = if reward.is_none() { 1.0 } else { 0.0 };
-        }
+        // n < capacity, the flags' length, after the check.
+        self.failed.set(n, reward.is_none());
         self.failures += usize::from(reward.is_none());
         Ok(())
     }
@@ -736,11 +643,12 @@ impl<'a> Optimizer<'a> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
-        let direct_cfg = DirectConfig {
-            max_evaluations: c.inner_evaluations,
-        };
-        let (direct_work, rest) = split_mut(self.work, direct_cfg.required_len(dp))?;
-        let (lbfgs_work, w) = split_mut(rest, REFINE.required_len(dp))?;
+        let plan = Maximise::new(c, c.capacity);
+        let MaximiseRegions {
+            direct: direct_work,
+            refine: lbfgs_work,
+            posterior: w,
+        } = plan.carve(self.work)?;
         let gp = &self.gp;
         let kappa = c.kappa;
         let mut x = [0.0; MAX_DIM];
@@ -750,7 +658,7 @@ impl<'a> Optimizer<'a> {
             ucb(gp, head(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let bounds = Bounds::new(lower, upper)?;
-        let best = direct::maximise(&mut value, bounds, &direct_cfg, direct_work, params)?;
+        let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
         let mut refined = [0.0; MAX_PARAM_DIM];
         copy(&mut refined, params);
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {

@@ -10,18 +10,18 @@
 //! draw from none of it); the other strategies' reads use the GP as their
 //! latest selection left it.
 
-use super::{
-    Config, MAX_PARAM_DIM, Optimizer, REFINE, Strategy, refine_maximum, stream, uniform_in_box,
-};
+use super::layout::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
+use super::{Config, MAX_PARAM_DIM, Optimizer, Strategy, refine_maximum, stream, uniform_in_box};
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::bounds::Bounds;
 use crate::gp::{Gp, MAX_DIM};
-use crate::optimise::direct::{self, DirectConfig};
+use crate::optimise::direct;
+use crate::plan::Plan;
 use crate::policy::creps::{self, CrepsConfig, Samples};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, range, row_mut, split_mut};
+use crate::slices::{copy, head, head_mut, range, row_mut};
 
 /// Stream purpose of the synthetic data of [`PolicyKind::CrepsModel`], past
 /// the selection's purposes (`engine::stream`); its t is the trial count.
@@ -122,10 +122,14 @@ impl<'a> Optimizer<'a> {
         let (ds, dp) = (self.config.context_dim, self.config.param_dim);
         let n = self.gp.len();
         if self.policy_trials != n {
-            let (s, rest) = split_mut(self.work, n * ds)?;
-            let (th, rest) = split_mut(rest, n * dp)?;
-            let (r, rest) = split_mut(rest, n)?;
-            let (w, creps_work) = split_mut(rest, dp * (1 + ds))?;
+            let CrepsRegions {
+                contexts: s,
+                params: th,
+                rewards: r,
+                weights: w,
+                creps: creps_work,
+                ..
+            } = CrepsOn::trials(&self.config, n).carve(self.work)?;
             for (i, ri) in r.iter_mut().enumerate() {
                 let x = self.gp.input(i).ok_or(Error::NumericalFailure)?;
                 copy(row_mut(s, i, ds), head(x, ds));
@@ -169,11 +173,12 @@ impl<'a> Optimizer<'a> {
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
         let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
-        let direct_cfg = DirectConfig {
-            max_evaluations: c.inner_evaluations,
-        };
-        let (direct_work, rest) = split_mut(self.work, direct_cfg.required_len(dp))?;
-        let (lbfgs_work, _) = split_mut(rest, REFINE.required_len(dp))?;
+        let plan = Maximise::new(c, 0);
+        let MaximiseRegions {
+            direct: direct_work,
+            refine: lbfgs_work,
+            ..
+        } = plan.carve(self.work)?;
         let gp = &self.gp;
         let alpha = head(self.mean_weights, gp.len());
         let mut x = [0.0; MAX_DIM];
@@ -195,7 +200,7 @@ impl<'a> Optimizer<'a> {
         let best = direct::maximise(
             |th: &[f64]| mean(th, head_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
             Bounds::new(lower, upper)?,
-            &direct_cfg,
+            &plan.direct,
             direct_work,
             head_mut(&mut theta, dp),
         )?;
@@ -238,12 +243,14 @@ impl<'a> Optimizer<'a> {
         if self.model_policy_stamp != Some(stamp) {
             self.refresh_mean_weights()?;
             self.model_policy_stamp = None;
-            let m = SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS;
-            let (lattice, rest) = split_mut(self.work, SYNTHETIC_CONTEXTS * ds)?;
-            let (s, rest) = split_mut(rest, m * ds)?;
-            let (th, rest) = split_mut(rest, m * dp)?;
-            let (r, rest) = split_mut(rest, m)?;
-            let (w, creps_work) = split_mut(rest, dp * (1 + ds))?;
+            let CrepsRegions {
+                lattice,
+                contexts: s,
+                params: th,
+                rewards: r,
+                weights: w,
+                creps: creps_work,
+            } = CrepsOn::synthetic(&c).carve(self.work)?;
             let n = self.gp.len();
             let mut rng = Rng::new(c.seed, stream(n as u64, SYNTHETIC));
             space_filling(

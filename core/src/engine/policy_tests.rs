@@ -5,7 +5,8 @@ use super::*;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::KernelKind;
 use crate::policy::PolicyKind;
-use crate::policy::creps::{self, Samples};
+use crate::policy::creps::{self, CrepsConfig, Samples};
+use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use std::vec;
 use std::vec::Vec;
 

@@ -1706,3 +1706,25 @@ fn an_imputed_reward_that_would_overflow_is_minus_f64_max() {
         assert!(mean.is_finite() && scale.is_finite());
     });
 }
+
+/// The buffer sizes of the paper's and the recommended settings on the
+/// COMPI boxes and of `small`, as main computed them before the buffer
+/// moved onto a plan: the C ABI's `aces_required_bytes` and the embedded
+/// memory figures follow from these.
+#[test]
+fn the_reference_configurations_need_the_buffer_lengths_they_always_did() {
+    let b = ([1.0, -1.0], [2.5, 1.0], [0.4, -1.57], [2.0, 1.57]);
+    let table = [
+        (Strategy::Random, 16_826, 3_686),
+        (Strategy::Ucb, 16_826, 3_686),
+        (Strategy::EntropySearch, 165_437, 7_190),
+        (Strategy::Aces, 249_333, 7_440),
+        (Strategy::AcesLocal, 92_037, 8_505),
+    ];
+    for (strategy, paper, small_len) in table {
+        let p = Config::paper(&b.0, &b.1, &b.2, &b.3, strategy).unwrap();
+        let r = Config::recommended(&b.0, &b.1, &b.2, &b.3, strategy).unwrap();
+        let sizes = [&p, &r, &small(strategy)].map(|c| Optimizer::required_len(c).unwrap());
+        assert_eq!(sizes, [paper, paper, small_len], "{strategy:?}");
+    }
+}

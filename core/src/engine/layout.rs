@@ -1,0 +1,294 @@
+//! The optimiser's buffer as plans ([`crate::plan`]): the whole buffer
+//! (the GP, the acquisition, the scratch, the state kept between calls)
+//! and the regions each phase cuts from the scratch, each described once,
+//! so that the size [`super::Optimizer::required_len`] reports and the
+//! regions the optimiser uses cannot disagree.
+
+use super::{Config, MAX_BUFFER_LEN, REFINE, Strategy, aces_config, cmaes_config, gp_config};
+use crate::Error;
+use crate::acquisition::AcesConfig;
+use crate::acquisition::aces::largest;
+use crate::gp::{Gp, GpConfig};
+use crate::optimise::direct::DirectConfig;
+use crate::plan::{Arena, Plan};
+use crate::policy::creps::CrepsConfig;
+use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
+
+/// The whole buffer of a validated configuration, in this order: the GP,
+/// the acquisition (empty for Random and UCB), the scratch every phase
+/// shares (the phases never overlap), then the state kept between calls.
+pub(super) struct Layout {
+    pub(super) gp: GpConfig,
+    pub(super) aces: Option<AcesConfig>,
+    gp_len: usize,
+    aces_len: usize,
+    work: usize,
+    kept: Kept,
+}
+
+/// The regions of [`Layout`].
+pub(super) struct Regions<R, F> {
+    pub(super) gp: R,
+    pub(super) acquisition: R,
+    pub(super) work: R,
+    pub(super) kept: KeptRegions<R, F>,
+}
+
+impl Plan for Layout {
+    type Parts<R, I, F> = Regions<R, F>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Regions<A::Region, A::Flags>, Error> {
+        Ok(Regions {
+            gp: a.take(self.gp_len)?,
+            acquisition: a.take(self.aces_len)?,
+            work: a.take(self.work)?,
+            kept: self.kept.lay_out(a)?,
+        })
+    }
+}
+
+impl Layout {
+    /// Validates `c` and sizes its buffer. A size of more than
+    /// [`MAX_BUFFER_LEN`] is Err(InvalidConfig) naming the field that
+    /// drives the largest part.
+    pub(super) fn new(c: &Config) -> Result<Self, Error> {
+        c.check_fields()?;
+        let gp = gp_config(c);
+        let gp_len = Gp::required_len(&gp).map_err(engine_field)?;
+        let aces = aces_config(c);
+        let (aces_len, aces_field) = match &aces {
+            Some(a) => (a.required_len()?, largest(&a.parts())),
+            None => (0, "strategy"),
+        };
+        let (work, work_field) = work_len(c, &gp);
+        let kept = Kept {
+            weights: c.param_dim * (1 + c.context_dim),
+            capacity: c.capacity,
+        };
+        let layout = Layout {
+            gp,
+            aces,
+            gp_len,
+            aces_len,
+            work,
+            kept,
+        };
+        if layout.required_len() > MAX_BUFFER_LEN {
+            let parts = [
+                (gp_len, "capacity"),
+                (aces_len, aces_field),
+                (work, work_field),
+                (layout.kept.required_len(), "capacity"),
+            ];
+            return Err(Error::InvalidConfig(largest(&parts)));
+        }
+        Ok(layout)
+    }
+}
+
+/// The state kept between calls besides the GP and the acquisition: the
+/// C-REPS weights on the trials and on the model (param_dim × (1 +
+/// context_dim) each), the mean's weights α and a failure flag per trial
+/// (capacity each).
+struct Kept {
+    weights: usize,
+    capacity: usize,
+}
+
+/// The regions of [`Kept`].
+pub(super) struct KeptRegions<R, F> {
+    pub(super) policy_weights: R,
+    pub(super) model_policy_weights: R,
+    pub(super) mean_weights: R,
+    pub(super) failed: F,
+}
+
+impl Plan for Kept {
+    type Parts<R, I, F> = KeptRegions<R, F>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<KeptRegions<A::Region, A::Flags>, Error> {
+        Ok(KeptRegions {
+            policy_weights: a.take(self.weights)?,
+            model_policy_weights: a.take(self.weights)?,
+            mean_weights: a.take(self.capacity)?,
+            failed: a.take_flags(self.capacity)?,
+        })
+    }
+}
+
+/// The engine's name for a field of the GP configuration it builds: the
+/// GP's box is the engine's boxes (checked first by the same rule, so never
+/// reported from here), its capacity the engine's, its initial
+/// hyperparameters the engine's `hyperparameters`; its fit settings follow
+/// from `refit`.
+fn engine_field(e: Error) -> Error {
+    match e {
+        Error::InvalidConfig(field) => Error::InvalidConfig(match field {
+            "initial" => "hyperparameters",
+            "capacity" => "capacity",
+            "dim" => "param_dim",
+            "lower" => "param_lower",
+            "upper" => "param_upper",
+            _ => "refit",
+        }),
+        e => e,
+    }
+}
+
+/// Scratch entries of the largest phase, with the field that drives it:
+/// the hyperparameter fit, every policy kind (each can be read whatever
+/// the configured one), the strategy's selection and a prediction
+/// (capacity). Saturating: an impossible size fails as a configuration
+/// error.
+fn work_len(c: &Config, gp: &GpConfig) -> (usize, &'static str) {
+    let cap = c.capacity;
+    let fit = Gp::fit_work_len(gp);
+    let policy = CrepsOn::trials(c, cap)
+        .required_len()
+        .max(Maximise::new(c, 0).required_len())
+        .max(CrepsOn::synthetic(c).required_len());
+    let select = match c.strategy {
+        Strategy::Random => 0,
+        Strategy::Ucb => Maximise::new(c, cap).required_len(),
+        Strategy::EntropySearch => cmaes_config(c).required_len(c.param_dim),
+        Strategy::Aces | Strategy::AcesLocal => {
+            cmaes_config(c).required_len(c.context_dim + c.param_dim)
+        }
+    };
+    let other = fit.max(policy).max(cap);
+    if select > other {
+        (select, "inner_evaluations")
+    } else {
+        (other, "capacity")
+    }
+}
+
+/// The scratch of a maximisation over the parameter box by DIRECT with
+/// the inner budget and the L-BFGS refinement of its point (UCB's
+/// selection, the model policy), then `posterior` entries for the
+/// objective's own scratch.
+pub(super) struct Maximise {
+    pub(super) direct: DirectConfig,
+    param_dim: usize,
+    posterior: usize,
+}
+
+/// The regions of [`Maximise`].
+pub(super) struct MaximiseRegions<R> {
+    pub(super) direct: R,
+    pub(super) refine: R,
+    pub(super) posterior: R,
+}
+
+impl Maximise {
+    pub(super) fn new(c: &Config, posterior: usize) -> Self {
+        Maximise {
+            direct: DirectConfig {
+                max_evaluations: c.inner_evaluations,
+            },
+            param_dim: c.param_dim,
+            posterior,
+        }
+    }
+}
+
+impl Plan for Maximise {
+    type Parts<R, I, F> = MaximiseRegions<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<MaximiseRegions<A::Region>, Error> {
+        Ok(MaximiseRegions {
+            direct: a.take(self.direct.required_len(self.param_dim))?,
+            refine: a.take(REFINE.required_len(self.param_dim))?,
+            posterior: a.take(self.posterior)?,
+        })
+    }
+}
+
+/// The scratch of a C-REPS fit on m samples: the synthetic contexts'
+/// lattice (none on the trials), the samples' contexts (m × context_dim),
+/// parameters (m × param_dim) and rewards, the weights being fitted
+/// (param_dim × (1 + context_dim)) and C-REPS's own workspace.
+pub(super) struct CrepsOn {
+    lattice: usize,
+    samples: usize,
+    context_dim: usize,
+    param_dim: usize,
+}
+
+/// The regions of [`CrepsOn`].
+pub(super) struct CrepsRegions<R> {
+    pub(super) lattice: R,
+    pub(super) contexts: R,
+    pub(super) params: R,
+    pub(super) rewards: R,
+    pub(super) weights: R,
+    pub(super) creps: R,
+}
+
+impl CrepsOn {
+    /// C-REPS on `n` trials.
+    pub(super) fn trials(c: &Config, n: usize) -> Self {
+        CrepsOn {
+            lattice: 0,
+            samples: n,
+            context_dim: c.context_dim,
+            param_dim: c.param_dim,
+        }
+    }
+
+    /// C-REPS on the model's [`SYNTHETIC_CONTEXTS`] × [`SYNTHETIC_PARAMS`]
+    /// predicted samples.
+    pub(super) fn synthetic(c: &Config) -> Self {
+        CrepsOn {
+            lattice: SYNTHETIC_CONTEXTS * c.context_dim,
+            samples: SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS,
+            context_dim: c.context_dim,
+            param_dim: c.param_dim,
+        }
+    }
+}
+
+impl Plan for CrepsOn {
+    type Parts<R, I, F> = CrepsRegions<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<CrepsRegions<A::Region>, Error> {
+        let (m, ds, dp) = (self.samples, self.context_dim, self.param_dim);
+        Ok(CrepsRegions {
+            lattice: a.take(self.lattice)?,
+            contexts: a.take_matrix(m, ds)?,
+            params: a.take_matrix(m, dp)?,
+            rewards: a.take(m)?,
+            weights: a.take_matrix(dp, 1 + ds)?,
+            creps: a.take(CrepsConfig::default().required_len(m, ds, dp))?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::tests::small;
+    use std::vec;
+
+    #[test]
+    fn every_phase_fits_in_the_scratch_the_layout_reserves() {
+        for strategy in [
+            Strategy::Random,
+            Strategy::Ucb,
+            Strategy::EntropySearch,
+            Strategy::Aces,
+            Strategy::AcesLocal,
+        ] {
+            let c = small(strategy);
+            let layout = Layout::new(&c).unwrap();
+            let mut buf = vec![0.0; layout.required_len()];
+            let work = layout.carve(&mut buf).unwrap().work;
+            assert!(CrepsOn::trials(&c, c.capacity).carve(work).is_ok());
+            assert!(CrepsOn::synthetic(&c).carve(work).is_ok());
+            assert!(Maximise::new(&c, 0).carve(work).is_ok());
+            if strategy == Strategy::Ucb {
+                assert!(Maximise::new(&c, c.capacity).carve(work).is_ok());
+            }
+        }
+    }
+}
