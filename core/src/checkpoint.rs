@@ -766,6 +766,7 @@ mod tests {
 
     // ---- the optimiser's checkpoint ----
 
+    use crate::engine::tests::STRATEGIES;
     use crate::engine::{Config, Optimizer, Strategy};
 
     /// A small ACES configuration: every part of the state is exercised,
@@ -862,13 +863,7 @@ mod tests {
 
     #[test]
     fn a_loaded_optimiser_continues_bit_identically_to_one_that_never_stopped() {
-        for strategy in [
-            Strategy::Random,
-            Strategy::Ucb,
-            Strategy::EntropySearch,
-            Strategy::Aces,
-            Strategy::AcesLocal,
-        ] {
+        for strategy in STRATEGIES {
             let c = Config {
                 strategy,
                 ..small_config(5)

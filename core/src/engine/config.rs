@@ -270,9 +270,22 @@ impl Config {
     }
 
     /// The rules on the fields themselves, before any sizing: dimensions,
-    /// the boxes (the crate's one box rule, [`crate::bounds::check`]), the
-    /// counts.
+    /// the boxes (the crate's one box rule, [`crate::bounds::check`]), then
+    /// the counts the strategy reads ([`Config::count_rules`]) in their
+    /// order. The hyperparameters are checked by the GP's rule where the
+    /// GP's configuration is sized (`Optimizer::required_len`).
     pub(super) fn check_fields(&self) -> Result<(), Error> {
+        self.check_boxes()?;
+        for (read, holds, name) in self.count_rules() {
+            if read && !holds {
+                return Err(Error::InvalidConfig(name));
+            }
+        }
+        Ok(())
+    }
+
+    /// Both dimensions in range, then each box by the crate's box rule.
+    fn check_boxes(&self) -> Result<(), Error> {
         let (ds, dp) = (self.context_dim, self.param_dim);
         if ds == 0 || ds > MAX_CONTEXT_DIM {
             return Err(Error::InvalidConfig("context_dim"));
@@ -291,11 +304,17 @@ impl Config {
             head(&self.param_upper, dp),
             "param_lower",
             "param_upper",
-        )?;
-        // A field the strategy does not read is not checked (docs/algorithm.md
-        // §1.3): it does not size the buffer either (`aces_config` and
-        // `work_len` read it only for the strategies listed here), so
-        // `required_len` and `validate` still agree.
+        )
+    }
+
+    /// Every rule on a count as (read by the strategy, holds, field), in
+    /// the order validation names the first that fails. A field the
+    /// strategy does not read is not checked (docs/algorithm.md §1.3): it
+    /// does not size the buffer either (`aces_config` and `work_len` read
+    /// it only for the strategies listed here), so `required_len` and
+    /// `validate` still agree.
+    fn count_rules(&self) -> [(bool, bool, &'static str); 13] {
+        use crate::acquisition::aces::{MAX_SAMPLES, MAX_SLOTS, MAX_THREADS};
         let s = self.strategy;
         let set = s == Strategy::Aces;
         let entropy = matches!(
@@ -303,34 +322,29 @@ impl Config {
             Strategy::EntropySearch | Strategy::Aces | Strategy::AcesLocal
         );
         let representers = matches!(s, Strategy::EntropySearch | Strategy::Aces);
-        let local = s == Strategy::AcesLocal;
-        let fields: [(bool, bool, &'static str); 13] = [
+        let threads = if cfg!(feature = "std") {
+            MAX_THREADS
+        } else {
+            1
+        };
+        [
             (true, self.capacity >= 1, "capacity"),
-            (
-                set,
-                self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
-                "n_contexts",
-            ),
+            (set, within(self.n_contexts, MAX_CONTEXTS), "n_contexts"),
             (entropy, self.n_trial_points >= 1, "n_trial_points"),
             (
                 representers,
-                self.n_representers >= 1
-                    && self.n_representers <= crate::acquisition::es::MAX_REPRESENTERS
-                    && self.n_representers <= self.n_trial_points,
+                self.representers_fit(self.n_representers),
                 "n_representers",
             ),
             (
                 entropy,
-                self.n_samples >= 1
-                    && self.n_samples as u64 <= crate::acquisition::aces::MAX_SAMPLES,
+                self.n_samples >= 1 && self.n_samples as u64 <= MAX_SAMPLES,
                 "n_samples",
             ),
             (entropy, self.n_outcomes >= 1, "n_outcomes"),
             (
                 set,
-                self.n_neighbours >= 1
-                    && self.n_neighbours <= self.n_contexts
-                    && self.n_neighbours <= crate::acquisition::aces::MAX_SLOTS,
+                within(self.n_neighbours, self.n_contexts.min(MAX_SLOTS)),
                 "n_neighbours",
             ),
             (
@@ -341,10 +355,8 @@ impl Config {
             (true, self.inner_evaluations >= 1, "inner_evaluations"),
             (true, !matches!(self.refit, Refit::Every(0)), "refit"),
             (
-                local,
-                self.n_local_representers >= 1
-                    && self.n_local_representers <= crate::acquisition::es::MAX_REPRESENTERS
-                    && self.n_local_representers <= self.n_trial_points,
+                s == Strategy::AcesLocal,
+                self.representers_fit(self.n_local_representers),
                 "n_local_representers",
             ),
             (
@@ -352,26 +364,18 @@ impl Config {
                 self.inner_restarts <= MAX_INNER_RESTARTS,
                 "inner_restarts",
             ),
-            (
-                set,
-                self.threads >= 1
-                    && self.threads
-                        <= if cfg!(feature = "std") {
-                            crate::acquisition::aces::MAX_THREADS
-                        } else {
-                            1
-                        },
-                "threads",
-            ),
-        ];
-        for (used, ok, name) in fields {
-            if used && !ok {
-                return Err(Error::InvalidConfig(name));
-            }
-        }
-        // The hyperparameters are checked by the GP's rule where the GP's
-        // configuration is sized (`Optimizer::required_len`).
-        Ok(())
+            (set, within(self.threads, threads), "threads"),
+        ]
+    }
+
+    /// A representer count of entropy search: 1 to
+    /// [`crate::acquisition::es::MAX_REPRESENTERS`] and no more than the
+    /// trial points they are drawn from.
+    fn representers_fit(&self, n: usize) -> bool {
+        within(
+            n,
+            crate::acquisition::es::MAX_REPRESENTERS.min(self.n_trial_points),
+        )
     }
 
     /// Uniform θ per Thompson draw of `AcesLocal`:
@@ -397,4 +401,9 @@ fn check_box(
             Fault::Upper => hi,
         })
     })
+}
+
+/// 1 ≤ n ≤ max.
+fn within(n: usize, max: usize) -> bool {
+    n >= 1 && n <= max
 }

@@ -267,18 +267,12 @@ impl Plan for CrepsOn {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::tests::small;
+    use crate::engine::tests::{STRATEGIES, small};
     use std::vec;
 
     #[test]
     fn every_phase_fits_in_the_scratch_the_layout_reserves() {
-        for strategy in [
-            Strategy::Random,
-            Strategy::Ucb,
-            Strategy::EntropySearch,
-            Strategy::Aces,
-            Strategy::AcesLocal,
-        ] {
+        for strategy in STRATEGIES {
             let c = small(strategy);
             let layout = Layout::new(&c).unwrap();
             let mut buf = vec![0.0; layout.required_len()];

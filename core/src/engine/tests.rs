@@ -27,6 +27,15 @@ pub(super) fn small(strategy: Strategy) -> Config {
     c
 }
 
+/// Every strategy.
+pub(crate) const STRATEGIES: [Strategy; 5] = [
+    Strategy::Random,
+    Strategy::Ucb,
+    Strategy::EntropySearch,
+    Strategy::Aces,
+    Strategy::AcesLocal,
+];
+
 pub(super) fn reward(s: &[f64], th: &[f64]) -> f64 {
     -(th[0] - 0.5 - s[0]).powi(2) - (th[1] - 0.5 - 0.3 * s[1]).powi(2) + 0.5 * s[1]
 }
@@ -73,166 +82,68 @@ fn the_recommended_settings_are_the_papers_with_the_model_policy_restarts_and_pr
     );
 }
 
+/// An edit of a configuration that needs nothing but the configuration.
+type Edit = fn(&mut Config);
+
+/// One invalid edit of `small(Aces)` per rule, with the field validation
+/// must name.
+const INVALID_FIELDS: [(&str, Edit); 27] = [
+    ("context_dim", |c| c.context_dim = 0),
+    ("context_dim", |c| c.context_dim = 5),
+    ("param_dim", |c| c.param_dim = 0),
+    ("param_dim", |c| c.param_dim = 9),
+    ("context_lower", |c| c.context_lower[0] = f64::NAN),
+    ("context_upper", |c| c.context_upper[1] = f64::INFINITY),
+    ("param_lower", |c| c.param_lower[0] = f64::NAN),
+    ("param_upper", |c| c.param_upper[1] = c.param_lower[1]),
+    ("capacity", |c| c.capacity = 0),
+    ("n_contexts", |c| c.n_contexts = 0),
+    ("n_trial_points", |c| c.n_trial_points = 0),
+    ("n_representers", |c| c.n_representers = 0),
+    ("n_representers", |c| c.n_representers = 41),
+    ("n_samples", |c| c.n_samples = 0),
+    ("n_outcomes", |c| c.n_outcomes = 0),
+    ("n_neighbours", |c| c.n_neighbours = 0),
+    ("n_neighbours", |c| c.n_neighbours = 7),
+    ("kappa", |c| (c.kappa, c.strategy) = (-1.0, Strategy::Ucb)),
+    ("kappa", |c| {
+        (c.kappa, c.strategy) = (f64::NAN, Strategy::Ucb)
+    }),
+    ("inner_evaluations", |c| c.inner_evaluations = 0),
+    ("refit", |c| c.refit = Refit::Every(0)),
+    ("inner_restarts", |c| {
+        c.inner_restarts = MAX_INNER_RESTARTS + 1
+    }),
+    ("hyperparameters", |c| c.hyperparameters = Some(noiseless())),
+    ("n_local_representers", |c| {
+        (c.n_local_representers, c.strategy) = (0, Strategy::AcesLocal);
+    }),
+    ("n_local_representers", |c| {
+        (c.n_local_representers, c.strategy) = (41, Strategy::AcesLocal);
+    }),
+    ("n_local_representers", |c| {
+        (c.n_local_representers, c.n_trial_points) = (65, 100);
+        c.strategy = Strategy::AcesLocal;
+    }),
+    ("threads", |c| c.threads = 0),
+];
+
+/// Hyperparameters with σ_n² = 0, which the GP's rule refuses.
+fn noiseless() -> Hyperparameters {
+    Hyperparameters {
+        length_scales: [1.0; MAX_DIM],
+        signal_variance: 1.0,
+        noise_variance: 0.0,
+    }
+}
+
 #[test]
 fn every_invalid_config_field_is_named() {
     let ok = small(Strategy::Aces);
     assert_eq!(ok.validate(), Ok(()));
-    let h = Hyperparameters {
-        length_scales: [1.0; MAX_DIM],
-        signal_variance: 1.0,
-        noise_variance: 0.0,
-    };
-    let mut bad_box = ok;
-    bad_box.param_upper[1] = bad_box.param_lower[1];
-    let mut nan_lower = ok;
-    nan_lower.context_lower[0] = f64::NAN;
-    let mut inf_upper = ok;
-    inf_upper.context_upper[1] = f64::INFINITY;
-    let mut nan_param = ok;
-    nan_param.param_lower[0] = f64::NAN;
-    let cases: Vec<(Config, &str)> = vec![
-        (
-            Config {
-                context_dim: 0,
-                ..ok
-            },
-            "context_dim",
-        ),
-        (
-            Config {
-                context_dim: 5,
-                ..ok
-            },
-            "context_dim",
-        ),
-        (Config { param_dim: 0, ..ok }, "param_dim"),
-        (Config { param_dim: 9, ..ok }, "param_dim"),
-        (nan_lower, "context_lower"),
-        (inf_upper, "context_upper"),
-        (nan_param, "param_lower"),
-        (bad_box, "param_upper"),
-        (Config { capacity: 0, ..ok }, "capacity"),
-        (
-            Config {
-                n_contexts: 0,
-                ..ok
-            },
-            "n_contexts",
-        ),
-        (
-            Config {
-                n_trial_points: 0,
-                ..ok
-            },
-            "n_trial_points",
-        ),
-        (
-            Config {
-                n_representers: 0,
-                ..ok
-            },
-            "n_representers",
-        ),
-        (
-            Config {
-                n_representers: 41,
-                ..ok
-            },
-            "n_representers",
-        ),
-        (Config { n_samples: 0, ..ok }, "n_samples"),
-        (
-            Config {
-                n_outcomes: 0,
-                ..ok
-            },
-            "n_outcomes",
-        ),
-        (
-            Config {
-                n_neighbours: 0,
-                ..ok
-            },
-            "n_neighbours",
-        ),
-        (
-            Config {
-                n_neighbours: 7,
-                ..ok
-            },
-            "n_neighbours",
-        ),
-        (
-            Config {
-                kappa: -1.0,
-                strategy: Strategy::Ucb,
-                ..ok
-            },
-            "kappa",
-        ),
-        (
-            Config {
-                kappa: f64::NAN,
-                strategy: Strategy::Ucb,
-                ..ok
-            },
-            "kappa",
-        ),
-        (
-            Config {
-                inner_evaluations: 0,
-                ..ok
-            },
-            "inner_evaluations",
-        ),
-        (
-            Config {
-                refit: Refit::Every(0),
-                ..ok
-            },
-            "refit",
-        ),
-        (
-            Config {
-                inner_restarts: MAX_INNER_RESTARTS + 1,
-                ..ok
-            },
-            "inner_restarts",
-        ),
-        (
-            Config {
-                hyperparameters: Some(h),
-                ..ok
-            },
-            "hyperparameters",
-        ),
-        (
-            Config {
-                n_local_representers: 0,
-                strategy: Strategy::AcesLocal,
-                ..ok
-            },
-            "n_local_representers",
-        ),
-        (
-            Config {
-                n_local_representers: 41,
-                strategy: Strategy::AcesLocal,
-                ..ok
-            },
-            "n_local_representers",
-        ),
-        (
-            Config {
-                n_local_representers: 65,
-                n_trial_points: 100,
-                strategy: Strategy::AcesLocal,
-                ..ok
-            },
-            "n_local_representers",
-        ),
-    ];
-    for (config, field) in cases {
+    for (field, edit) in INVALID_FIELDS {
+        let mut config = ok;
+        edit(&mut config);
         assert_eq!(
             config.validate(),
             Err(Error::InvalidConfig(field)),
@@ -243,7 +154,12 @@ fn every_invalid_config_field_is_named() {
             Err(Error::InvalidConfig(field))
         );
     }
+}
+
+#[test]
+fn the_papers_settings_refuse_an_empty_box_and_a_buffer_one_short_is_refused() {
     assert!(Config::paper(&[], &[], &[0.0], &[1.0], Strategy::Ucb).is_err());
+    let ok = small(Strategy::Aces);
     let mut short = vec![0.0; Optimizer::required_len(&ok).unwrap() - 1];
     assert!(matches!(
         Optimizer::new(&ok, &mut short),
@@ -278,13 +194,7 @@ fn fields_a_strategy_does_not_read_are_ignored_with_the_same_size_and_selections
         }
         u
     };
-    for strategy in [
-        Strategy::Random,
-        Strategy::Ucb,
-        Strategy::EntropySearch,
-        Strategy::Aces,
-        Strategy::AcesLocal,
-    ] {
+    for strategy in STRATEGIES {
         let c = small(strategy);
         let u = unread(c);
         assert_ne!(u, c, "{strategy:?}");
@@ -315,13 +225,7 @@ fn fields_a_strategy_does_not_read_are_ignored_with_the_same_size_and_selections
 
 #[test]
 fn same_seed_gives_bit_identical_selections_and_seeds_differ() {
-    for strategy in [
-        Strategy::Random,
-        Strategy::Ucb,
-        Strategy::EntropySearch,
-        Strategy::Aces,
-        Strategy::AcesLocal,
-    ] {
+    for strategy in STRATEGIES {
         let c = small(strategy);
         let a = with_optimizer(&c, |o| run(o, 7));
         let b = with_optimizer(&c, |o| run(o, 7));
@@ -428,13 +332,7 @@ fn inner_restarts_are_deterministic_by_seed() {
 
 #[test]
 fn selections_stay_in_the_boxes_and_only_aces_leaves_the_context_uniform_draw() {
-    for strategy in [
-        Strategy::Random,
-        Strategy::Ucb,
-        Strategy::EntropySearch,
-        Strategy::Aces,
-        Strategy::AcesLocal,
-    ] {
+    for strategy in STRATEGIES {
         let c = small(strategy);
         with_optimizer(&c, |o| {
             let bits = run(o, 6);
@@ -557,13 +455,7 @@ fn aces_local_select_climbs_es_in_the_query_context_from_the_centre() {
 
 #[test]
 fn select_params_keeps_the_given_context_and_checks_it() {
-    for strategy in [
-        Strategy::Random,
-        Strategy::Ucb,
-        Strategy::EntropySearch,
-        Strategy::Aces,
-        Strategy::AcesLocal,
-    ] {
+    for strategy in STRATEGIES {
         with_optimizer(&small(strategy), |o| {
             run(o, 4);
             let mut th = [0.0; 2];
@@ -896,13 +788,7 @@ fn impossible_sizes_are_configuration_errors_not_panics() {
         },
     ];
     for c in huge {
-        for strategy in [
-            Strategy::Random,
-            Strategy::Ucb,
-            Strategy::EntropySearch,
-            Strategy::Aces,
-            Strategy::AcesLocal,
-        ] {
+        for strategy in STRATEGIES {
             let c = Config { strategy, ..c };
             match Optimizer::required_len(&c) {
                 Err(Error::InvalidConfig(_)) => {}
@@ -925,94 +811,94 @@ fn impossible_sizes_are_configuration_errors_not_panics() {
     }
 }
 
+/// Values a hostile caller passes: ordinary, extreme, subnormal, NaN, ±∞.
+const HOSTILE: [f64; 12] = [
+    0.0,
+    0.5,
+    1.0,
+    -1.0,
+    2.0,
+    1e-300,
+    1e300,
+    -1e300,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::MIN_POSITIVE,
+];
+
+/// Half the values valid in every box coordinate, half [`HOSTILE`].
+fn hostile_value(rng: &mut Rng) -> f64 {
+    if rng.below(2) == 0 {
+        rng.uniform()
+    } else {
+        HOSTILE[rng.below(HOSTILE.len())]
+    }
+}
+
+/// A point of mostly the right length (2), else of 1 to 3 coordinates.
+fn hostile_point(rng: &mut Rng) -> Vec<f64> {
+    let len = if rng.below(8) == 0 {
+        1 + rng.below(3)
+    } else {
+        2
+    };
+    (0..len).map(|_| hostile_value(rng)).collect()
+}
+
+/// One call drawn from every operation of the API with the point (s, θ)
+/// and (for `tell`) a reward mostly ordinary, sometimes [`HOSTILE`]: Ok(true)
+/// if it added a trial, Ok(false) if it succeeded otherwise, Err if it failed.
+fn hostile_call(
+    o: &mut Optimizer<'_>,
+    rng: &mut Rng,
+    s: &[f64],
+    th: &[f64],
+) -> Result<bool, Error> {
+    let mut t2 = vec![0.0; th.len()];
+    match rng.below(6) {
+        0 => o.select(&mut vec![0.0; s.len()], &mut t2).map(|()| false),
+        1 => o.select_params(s, &mut t2).map(|()| false),
+        2 => {
+            let reward = if rng.below(4) == 0 {
+                HOSTILE[rng.below(HOSTILE.len())]
+            } else {
+                rng.uniform_in(-5.0, 5.0)
+            };
+            o.tell(s, th, reward).map(|()| true)
+        }
+        3 => {
+            let kinds = [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel];
+            o.policy_of(kinds[rng.below(3)], s, &mut t2).map(|()| false)
+        }
+        4 => o.tell_failure(s, th).map(|()| true),
+        _ => o.predict(s, th).map(|_| false),
+    }
+}
+
 #[test]
 fn random_operations_with_hostile_values_never_panic_and_failures_change_nothing() {
-    let pool = [
-        0.0,
-        0.5,
-        1.0,
-        -1.0,
-        2.0,
-        1e-300,
-        1e300,
-        -1e300,
-        f64::NAN,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::MIN_POSITIVE,
-    ];
-    for strategy in [
-        Strategy::Random,
-        Strategy::Ucb,
-        Strategy::EntropySearch,
-        Strategy::Aces,
-        Strategy::AcesLocal,
-    ] {
+    for strategy in STRATEGIES {
         let c = Config {
             capacity: 10,
             initial_random: 2,
             ..small(strategy)
         };
-        let mut buf = vec![0.0; Optimizer::required_len(&c).unwrap()];
-        let mut o = Optimizer::new(&c, &mut buf).unwrap();
         let mut rng = Rng::new(99, strategy as u64);
-        // Half the values valid in every box coordinate, half from the pool.
-        let pick = |rng: &mut Rng| {
-            if rng.below(2) == 0 {
-                rng.uniform()
-            } else {
-                pool[rng.below(pool.len())]
+        let told = with_optimizer(&c, |o| {
+            let mut told = 0;
+            for _ in 0..300 {
+                let s = hostile_point(&mut rng);
+                let th = hostile_point(&mut rng);
+                let before = fingerprint(o);
+                match hostile_call(o, &mut rng, &s, &th) {
+                    Ok(added) => told += usize::from(added),
+                    Err(_) => assert_eq!(fingerprint(o), before, "{strategy:?}"),
+                }
+                assert!(o.trial_count() <= c.capacity);
             }
-        };
-        let mut told = 0;
-        for _ in 0..300 {
-            let len = |rng: &mut Rng| {
-                if rng.below(8) == 0 {
-                    1 + rng.below(3)
-                } else {
-                    2
-                }
-            };
-            let s: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
-            let th: Vec<f64> = (0..len(&mut rng)).map(|_| pick(&mut rng)).collect();
-            let before = fingerprint(&mut o);
-            let failed = match rng.below(6) {
-                0 => {
-                    let (mut s2, mut t2) = (vec![0.0; s.len()], vec![0.0; th.len()]);
-                    o.select(&mut s2, &mut t2).is_err()
-                }
-                1 => {
-                    let mut t2 = vec![0.0; th.len()];
-                    o.select_params(&s, &mut t2).is_err()
-                }
-                2 => {
-                    // Rewards: mostly ordinary, sometimes from the pool.
-                    let reward = if rng.below(4) == 0 {
-                        pool[rng.below(pool.len())]
-                    } else {
-                        rng.uniform_in(-5.0, 5.0)
-                    };
-                    let r = o.tell(&s, &th, reward);
-                    told += r.is_ok() as usize;
-                    r.is_err()
-                }
-                3 => {
-                    let mut t2 = vec![0.0; th.len()];
-                    let kinds = [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel];
-                    o.policy_of(kinds[rng.below(3)], &s, &mut t2).is_err()
-                }
-                4 => {
-                    let r = o.tell_failure(&s, &th);
-                    told += r.is_ok() as usize;
-                    r.is_err()
-                }
-                _ => o.predict(&s, &th).is_err(),
-            };
-            if failed {
-                assert_eq!(fingerprint(&mut o), before, "{strategy:?}");
-            }
-            assert!(o.trial_count() <= c.capacity);
-        }
+            told
+        });
         assert!(
             told >= 5,
             "{strategy:?}: only {told} observations were accepted"
@@ -1249,9 +1135,8 @@ const CONFIG_FIELDS: [&str; 21] = [
 /// One change of a configuration.
 type Change = Box<dyn Fn(&mut Config)>;
 
-/// Extreme values of every sized field, of the boxes and of the
-/// hyperparameters, each applied alone and in pairs to `base`.
-fn extreme_configs(base: Config) -> Vec<Config> {
+/// Extreme values of every sized field, from 0 to usize::MAX.
+fn extreme_counts() -> Vec<Change> {
     let big = [
         0,
         1,
@@ -1262,11 +1147,6 @@ fn extreme_configs(base: Config) -> Vec<Config> {
         usize::MAX / 3,
         usize::MAX,
     ];
-    let h = Hyperparameters {
-        length_scales: [0.5; MAX_DIM],
-        signal_variance: 1.0,
-        noise_variance: 0.01,
-    };
     let mut one: Vec<Change> = Vec::new();
     for &v in &big {
         one.push(Box::new(move |c| c.capacity = v));
@@ -1279,6 +1159,13 @@ fn extreme_configs(base: Config) -> Vec<Config> {
         one.push(Box::new(move |c| c.n_neighbours = v.min(100)));
         one.push(Box::new(move |c| c.initial_random = v));
     }
+    one
+}
+
+/// Extreme boxes (huge, tiny, subnormal, empty, NaN, infinite) in one
+/// context and one parameter coordinate.
+fn extreme_boxes() -> Vec<Change> {
+    let mut one: Vec<Change> = Vec::new();
     for (lo, hi) in [
         (-1e308, 1e308),
         (-f64::MAX, 0.0),
@@ -1297,6 +1184,13 @@ fn extreme_configs(base: Config) -> Vec<Config> {
             c.param_upper[1] = hi;
         }));
     }
+    one
+}
+
+/// Extreme hyperparameters, and length scales usable over one box but not
+/// over a box 1e-300 wide.
+fn extreme_hyperparameters() -> Vec<Change> {
+    let mut one: Vec<Change> = Vec::new();
     for (ls, s2, n2) in [
         (0.5, 1.0, 0.0),
         (0.5, 4.9e-324, 0.01),
@@ -1317,8 +1211,21 @@ fn extreme_configs(base: Config) -> Vec<Config> {
     one.push(Box::new(move |c| {
         // Usable in [0, 1], not once the box is 1e-300 wide: ℓ / width = 5e299.
         c.context_upper[0] = 1e-300;
-        c.hyperparameters = Some(h);
+        c.hyperparameters = Some(Hyperparameters {
+            length_scales: [0.5; MAX_DIM],
+            signal_variance: 1.0,
+            noise_variance: 0.01,
+        });
     }));
+    one
+}
+
+/// The extreme changes above, κ = ∞ and a refit period of 0, each applied
+/// alone and in pairs to `base`.
+fn extreme_configs(base: Config) -> Vec<Config> {
+    let mut one = extreme_counts();
+    one.extend(extreme_boxes());
+    one.extend(extreme_hyperparameters());
     one.push(Box::new(|c| c.kappa = f64::INFINITY));
     one.push(Box::new(|c| c.refit = Refit::Every(0)));
     let mut configs = vec![base];
@@ -1581,13 +1488,7 @@ fn failures_give_the_model_and_the_policy_of_a_run_told_the_imputed_rewards() {
 
 #[test]
 fn every_strategy_selects_and_reads_policies_after_failed_trials() {
-    for strategy in [
-        Strategy::Random,
-        Strategy::Ucb,
-        Strategy::EntropySearch,
-        Strategy::Aces,
-        Strategy::AcesLocal,
-    ] {
+    for strategy in STRATEGIES {
         let c = Config {
             capacity: 12,
             ..small(strategy)
