@@ -817,6 +817,23 @@ mod tests {
         buf[n - TRAILER_LEN..].copy_from_slice(&crc.to_le_bytes());
     }
 
+    /// `good` with each word at byte `at` set to `v`, resealed.
+    fn resealed(good: &[u8], words: &[(usize, u64)]) -> Vec<u8> {
+        let mut bad = good.to_vec();
+        for &(at, v) in words {
+            bad[at..at + 8].copy_from_slice(&v.to_le_bytes());
+        }
+        reseal(&mut bad);
+        bad
+    }
+
+    /// Where a checkpoint of `c` has its state words and its first
+    /// observation.
+    fn state_and_observations(c: &Config) -> (usize, usize) {
+        let state = HEADER_LEN + 8 * count_words(c).unwrap();
+        (state, state + 8 * state_words(c.context_dim + c.param_dim))
+    }
+
     /// A saved optimiser of `small_config(seed)` after `trials` trials.
     fn saved(seed: u64, trials: usize) -> (Config, Vec<u8>) {
         let c = small_config(seed);
@@ -1003,7 +1020,7 @@ mod tests {
     fn a_failure_flag_other_than_0_or_1_or_a_failed_trials_reward_is_corrupt() {
         let (c, good, _) = saved_with_failures(Strategy::Ucb, 0);
         let dim = c.context_dim + c.param_dim;
-        let obs = HEADER_LEN + 8 * (count_words(&c).unwrap() + state_words(dim));
+        let (_, obs) = state_and_observations(&c);
         // Trial 1 failed: its reward word (0) and flag (1).
         let row1 = obs + 8 * (dim + 2);
         let (reward1, flag1) = (row1 + 8 * dim, row1 + 8 * (dim + 1));
@@ -1016,9 +1033,7 @@ mod tests {
             ("reward 1.0 of a failure", reward1, 1.0f64.to_bits()),
             ("reward −0.0 of a failure", reward1, (-0.0f64).to_bits()),
         ] {
-            let mut bad = good.clone();
-            bad[at..at + 8].copy_from_slice(&v.to_le_bytes());
-            reseal(&mut bad);
+            let bad = resealed(&good, &[(at, v)]);
             assert_eq!(
                 load_fresh(&c, &bad),
                 Err(Error::CheckpointCorrupt),
@@ -1168,16 +1183,10 @@ mod tests {
     #[test]
     fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
         let (c, good) = saved(5, 3);
-        let state = HEADER_LEN + 8 * count_words(&c).unwrap();
-        let obs = state + 8 * state_words(3);
+        let (state, obs) = state_and_observations(&c);
         let n = good.len();
         let mut cases: Vec<(&str, Vec<u8>)> = Vec::new();
-        let mut set = |name, at: usize, v: u64| {
-            let mut bad = good.clone();
-            bad[at..at + 8].copy_from_slice(&v.to_le_bytes());
-            reseal(&mut bad);
-            cases.push((name, bad));
-        };
+        let mut set = |name, at: usize, v: u64| cases.push((name, resealed(&good, &[(at, v)])));
         set("count beyond capacity", state, c.capacity as u64 + 1);
         set("count beyond the data", state, 3 + 1);
         set("fitted beyond the count", state + 16, 4);
@@ -1222,12 +1231,9 @@ mod tests {
         // σ² = 4.9e-324 with the fit not due: the next ACES selection reached
         // the jitter loop that never ended.
         let (c, good) = saved(5, 6);
-        let state = HEADER_LEN + 8 * count_words(&c).unwrap();
-        let mut bad = good.clone();
-        bad[state + 16..state + 24].copy_from_slice(&6u64.to_le_bytes());
+        let (state, _) = state_and_observations(&c);
         let s2 = state + 8 * (1 + COUNTERS + 3);
-        bad[s2..s2 + 8].copy_from_slice(&4.9e-324f64.to_bits().to_le_bytes());
-        reseal(&mut bad);
+        let bad = resealed(&good, &[(state + 16, 6), (s2, 4.9e-324f64.to_bits())]);
         let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
         let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
         assert_eq!(
@@ -1245,17 +1251,14 @@ mod tests {
         // larger: the variance in reward units is beyond f64::MAX, and
         // `predict` returned it as inf.
         let (c, good) = saved(5, 6);
-        let state = HEADER_LEN + 8 * count_words(&c).unwrap();
-        let obs = state + 8 * state_words(3);
-        let mut bad = good.clone();
-        let s2 = state + 8 * (1 + COUNTERS + 3);
-        bad[s2..s2 + 8].copy_from_slice(&1e300f64.to_bits().to_le_bytes());
+        let (state, obs) = state_and_observations(&c);
+        let mut words = vec![(state + 8 * (1 + COUNTERS + 3), 1e300f64.to_bits())];
         for i in 0..6 {
             let at = obs + 8 * (5 * i + 3);
-            let r = f64::from_le_bytes(bad[at..at + 8].try_into().unwrap());
-            bad[at..at + 8].copy_from_slice(&(r * 1e6).to_bits().to_le_bytes());
+            let r = f64::from_le_bytes(good[at..at + 8].try_into().unwrap());
+            words.push((at, (r * 1e6).to_bits()));
         }
-        reseal(&mut bad);
+        let bad = resealed(&good, &words);
         let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
         let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
         let (_, scale) = o.gp.output_standardisation();

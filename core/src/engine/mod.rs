@@ -659,8 +659,6 @@ impl<'a> Optimizer<'a> {
         };
         let bounds = Bounds::new(lower, upper)?;
         let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
-        let mut refined = [0.0; MAX_PARAM_DIM];
-        copy(&mut refined, params);
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
             let mut probe = [0.0; MAX_PARAM_DIM];
             copy(&mut probe, theta);
@@ -683,36 +681,14 @@ impl<'a> Optimizer<'a> {
             }
             -value(theta)
         };
-        // The refinement only ever replaces DIRECT's point by a better one.
-        if let Some(value) = refine_maximum(
-            objective,
-            head_mut(&mut refined, dp),
-            best,
-            lower,
-            upper,
-            lbfgs_work,
-        ) {
-            copy(params, head(&refined, dp));
-            return Ok(value);
-        }
-        Ok(best)
+        Ok(refine_maximum(objective, params, best, bounds, lbfgs_work))
     }
 
     /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
     /// (and the restarts); returns ES at θ.
     fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
-        let aces = self
-            .acquisition
-            .as_mut()
-            .ok_or(Error::InvalidConfig("strategy"))?;
-        aces.begin_at(
-            &self.gp,
-            context,
-            c.param_bounds()?,
-            c.seed,
-            stream(t, ACQUISITION),
-        )?;
+        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, Prepare::At(context))?;
         maximise_in_context(
             |x| aces.entropy_search(&self.gp, 0, x),
             context,
@@ -726,17 +702,7 @@ impl<'a> Optimizer<'a> {
     /// θ = argmax ACES(s, ·) for a given context; returns ACES at (s, θ).
     fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
-        let aces = self
-            .acquisition
-            .as_mut()
-            .ok_or(Error::InvalidConfig("strategy"))?;
-        aces.begin(
-            &self.gp,
-            c.context_bounds()?,
-            c.param_bounds()?,
-            c.seed,
-            stream(t, ACQUISITION),
-        )?;
+        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, Prepare::Set)?;
         maximise_in_context(
             |x| aces.value(&self.gp, x),
             context,
@@ -760,21 +726,8 @@ impl<'a> Optimizer<'a> {
         let (ds, dp) = (c.context_dim, c.param_dim);
         let d = ds + dp;
         let (lower, upper) = joint_box(&c, 0.0);
-        let aces = self
-            .acquisition
-            .as_mut()
-            .ok_or(Error::InvalidConfig("strategy"))?;
-        if local {
-            aces.begin_local(&self.gp, c.param_bounds()?, c.seed, stream(t, ACQUISITION))?;
-        } else {
-            aces.begin(
-                &self.gp,
-                c.context_bounds()?,
-                c.param_bounds()?,
-                c.seed,
-                stream(t, ACQUISITION),
-            )?;
-        }
+        let how = if local { Prepare::Local } else { Prepare::Set };
+        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, how)?;
         let gp = &self.gp;
         let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
         let mut best = [0.0; MAX_DIM];
@@ -790,6 +743,39 @@ impl<'a> Optimizer<'a> {
         copy(params, range(&best, ds, d));
         Ok(best_value)
     }
+}
+
+/// How a selection prepares the acquisition.
+#[derive(Clone, Copy)]
+enum Prepare<'s> {
+    /// Entropy search in one given context (ES; ACES_local in a given one).
+    At(&'s [f64]),
+    /// ACES over the context set.
+    Set,
+    /// ACES_local: prepared afresh in each query's own context.
+    Local,
+}
+
+/// The acquisition of selection `t`, prepared `how` on the GP with the
+/// selection's acquisition streams (module doc, "Randomness").
+/// Err(InvalidConfig("strategy")) for the strategies without one.
+fn prepare<'o, 'a>(
+    acquisition: &'o mut Option<Aces<'a>>,
+    gp: &Gp<'_>,
+    c: &Config,
+    t: u64,
+    how: Prepare<'_>,
+) -> Result<&'o mut Aces<'a>, Error> {
+    let aces = acquisition
+        .as_mut()
+        .ok_or(Error::InvalidConfig("strategy"))?;
+    let (seed, first) = (c.seed, stream(t, ACQUISITION));
+    match how {
+        Prepare::At(context) => aces.begin_at(gp, context, c.param_bounds()?, seed, first),
+        Prepare::Set => aces.begin(gp, c.context_bounds()?, c.param_bounds()?, seed, first),
+        Prepare::Local => aces.begin_local(gp, c.param_bounds()?, seed, first),
+    }?;
+    Ok(aces)
 }
 
 /// θ = argmax over the parameter box of `value((context, θ))`, an
@@ -864,21 +850,34 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     }
 }
 
-/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum that DIRECT
-/// found, run on `objective` (−f and its gradient) from `point`: the refined
-/// value if it beats `best` (the refined point is then in `point`), None
-/// otherwise, also when L-BFGS fails.
-pub(crate) fn refine_maximum(
+/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum `best` that
+/// DIRECT found at `point`, run on `objective` (−f and its gradient): the
+/// refined point replaces `point` and its value is returned only if it
+/// beats `best`; otherwise, also when L-BFGS fails, `point` is kept and
+/// `best` returned.
+fn refine_maximum(
     objective: impl FnMut(&[f64], &mut [f64]) -> f64,
     point: &mut [f64],
     best: f64,
-    lower: &[f64],
-    upper: &[f64],
+    bounds: Bounds<'_>,
     work: &mut [f64],
-) -> Option<f64> {
-    match lbfgs::minimise(objective, point, lower, upper, &REFINE, work) {
-        Ok(report) if -report.value > best => Some(-report.value),
-        _ => None,
+) -> f64 {
+    let mut refined = [0.0; MAX_PARAM_DIM];
+    copy(&mut refined, point);
+    let refined = head_mut(&mut refined, point.len());
+    match lbfgs::minimise(
+        objective,
+        refined,
+        bounds.lower(),
+        bounds.upper(),
+        &REFINE,
+        work,
+    ) {
+        Ok(report) if -report.value > best => {
+            copy(point, refined);
+            -report.value
+        }
+        _ => best,
     }
 }
 

@@ -196,10 +196,11 @@ impl<'a> Optimizer<'a> {
                 Err(_) => f64::NEG_INFINITY,
             }
         };
+        let bounds = Bounds::new(lower, upper)?;
         let mut theta = [0.0; MAX_PARAM_DIM];
         let best = direct::maximise(
             |th: &[f64]| mean(th, head_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
-            Bounds::new(lower, upper)?,
+            bounds,
             &plan.direct,
             direct_work,
             head_mut(&mut theta, dp),
@@ -207,7 +208,6 @@ impl<'a> Optimizer<'a> {
         if !best.is_finite() {
             return Err(Error::NumericalFailure);
         }
-        let mut refined = theta;
         let objective = |th: &[f64], grad: &mut [f64]| -> f64 {
             let v = mean(th, grad);
             for g in grad.iter_mut() {
@@ -215,18 +215,13 @@ impl<'a> Optimizer<'a> {
             }
             -v
         };
-        if refine_maximum(
+        refine_maximum(
             objective,
-            head_mut(&mut refined, dp),
+            head_mut(&mut theta, dp),
             best,
-            lower,
-            upper,
+            bounds,
             lbfgs_work,
-        )
-        .is_some()
-        {
-            theta = refined;
-        }
+        );
         copy(params, head(&theta, dp));
         Ok(())
     }
