@@ -53,7 +53,7 @@ impl Layout {
     /// drives the largest part.
     pub(super) fn new(c: &Config) -> Result<Self, Error> {
         c.check_fields()?;
-        let gp = gp_config(c);
+        let gp = gp_config(c)?;
         let gp_len = Gp::required_len(&gp).map_err(engine_field)?;
         let aces = aces_config(c);
         let (aces_len, aces_field) = match &aces {

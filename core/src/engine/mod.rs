@@ -77,7 +77,7 @@ use crate::optimise::direct;
 use crate::optimise::lbfgs::{self, LbfgsConfig};
 use crate::plan::{Flags, Plan};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, range};
+use crate::slices::{copy, head, head_mut, split_head};
 use layout::{KeptRegions, Layout, Maximise, MaximiseRegions};
 use policy::ModelStamp;
 
@@ -161,31 +161,56 @@ pub struct Optimizer<'a> {
     pub(crate) failures: usize,
 }
 
-/// Context then parameters, then `fill`.
-fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
-    let mut x = [fill; MAX_DIM];
-    copy(&mut x, context);
-    copy(x.get_mut(context.len()..).unwrap_or_default(), params);
-    x
+/// A point of at most MAX_DIM coordinates, its length part of the value:
+/// a joint input (s, θ), a corner of the joint box, a CMA-ES start.
+type Point = heapless::Vec<f64, MAX_DIM>;
+
+/// The coordinates of `context` then `params` as one point;
+/// Err(DimensionMismatch) beyond MAX_DIM (never for a validated
+/// configuration's lengths).
+fn concat(context: &[f64], params: &[f64]) -> Result<Point, Error> {
+    let mut x = Point::new();
+    x.extend_from_slice(context)
+        .and_then(|()| x.extend_from_slice(params))
+        .map_err(|()| Error::DimensionMismatch {
+            expected: MAX_DIM,
+            found: context.len() + params.len(),
+        })?;
+    Ok(x)
+}
+
+/// `context` followed by `dp` zeros, the parameters still to be written.
+fn with_params(context: &[f64], dp: usize) -> Result<Point, Error> {
+    concat(context, head(&[0.0; MAX_DIM], dp))
+}
+
+/// A point of `d` zeros.
+fn zeros(d: usize) -> Result<Point, Error> {
+    with_params(&[], d)
 }
 
 /// The joint box: context bounds then parameter bounds.
-fn joint_box(c: &Config, fill: f64) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
+fn joint_box(c: &Config) -> Result<(Point, Point), Error> {
     let (ds, dp) = (c.context_dim, c.param_dim);
-    (
-        concat(fill, head(&c.context_lower, ds), head(&c.param_lower, dp)),
-        concat(fill, head(&c.context_upper, ds), head(&c.param_upper, dp)),
-    )
+    Ok((
+        concat(head(&c.context_lower, ds), head(&c.param_lower, dp))?,
+        concat(head(&c.context_upper, ds), head(&c.param_upper, dp))?,
+    ))
 }
 
-fn gp_config(c: &Config) -> GpConfig {
-    let (ds, dp) = (c.context_dim, c.param_dim);
-    let (lower, _) = joint_box(c, 0.0);
-    let (_, upper) = joint_box(c, 1.0);
-    GpConfig {
-        dim: ds + dp,
-        lower,
-        upper,
+/// `x` padded to MAX_DIM coordinates with `fill`.
+fn padded(x: &[f64], fill: f64) -> [f64; MAX_DIM] {
+    let mut a = [fill; MAX_DIM];
+    copy(&mut a, x);
+    a
+}
+
+fn gp_config(c: &Config) -> Result<GpConfig, Error> {
+    let (lower, upper) = joint_box(c)?;
+    Ok(GpConfig {
+        dim: lower.len(),
+        lower: padded(&lower, 0.0),
+        upper: padded(&upper, 1.0),
         capacity: c.capacity,
         kernel: c.kernel,
         initial: c.hyperparameters,
@@ -197,7 +222,7 @@ fn gp_config(c: &Config) -> GpConfig {
             },
             ..FitConfig::default()
         },
-    }
+    })
 }
 
 /// The acquisition's sizes: ACES over the context set; one context for ES
@@ -336,11 +361,10 @@ impl<'a> Optimizer<'a> {
             return Err(Error::CheckpointMismatch);
         }
         let mut opt = Self::new(config, buffer)?;
-        let d = config.context_dim + config.param_dim;
-        let mut x = [0.0; MAX_DIM];
+        let mut x = zeros(config.context_dim + config.param_dim)?;
         for _ in 0..n {
-            let reward = next(head_mut(&mut x, d))?;
-            opt.record(head(&x, d), reward)?;
+            let reward = next(&mut x)?;
+            opt.record(&x, reward)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -432,10 +456,7 @@ impl<'a> Optimizer<'a> {
             return Err(Error::NonFinite);
         }
         self.check_capacity()?;
-        self.record(
-            head(&x, self.config.context_dim + self.config.param_dim),
-            Some(reward),
-        )
+        self.record(&x, Some(reward))
     }
 
     /// Records a trial that gave no reward. It counts against the capacity
@@ -449,10 +470,7 @@ impl<'a> Optimizer<'a> {
     pub fn tell_failure(&mut self, context: &[f64], params: &[f64]) -> Result<(), Error> {
         let x = self.joint(context, params)?;
         self.check_capacity()?;
-        self.record(
-            head(&x, self.config.context_dim + self.config.param_dim),
-            None,
-        )
+        self.record(&x, None)
     }
 
     /// Appends trial `x` (joint input) with its reward, None for a failed
@@ -485,8 +503,7 @@ impl<'a> Optimizer<'a> {
     /// units (the variance of rewards of order 1e154 and above).
     pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
         let x = self.joint(context, params)?;
-        let d = self.config.context_dim + self.config.param_dim;
-        self.gp.predict(head(&x, d), self.work)
+        self.gp.predict(&x, self.work)
     }
 
     /// A selection is only worth making when its trial can be told.
@@ -516,7 +533,7 @@ impl<'a> Optimizer<'a> {
     }
 
     /// (s, θ) as one input after checking lengths, finiteness and bounds.
-    fn joint(&self, context: &[f64], params: &[f64]) -> Result<[f64; MAX_DIM], Error> {
+    fn joint(&self, context: &[f64], params: &[f64]) -> Result<Point, Error> {
         let (ds, dp) = (self.config.context_dim, self.config.param_dim);
         self.check_lengths(context.len(), params.len())?;
         check_point(
@@ -529,7 +546,7 @@ impl<'a> Optimizer<'a> {
             head(&self.config.param_lower, dp),
             head(&self.config.param_upper, dp),
         )?;
-        Ok(concat(0.0, context, params))
+        concat(context, params)
     }
 
     /// One selection: the refit (rolled back if the selection fails) and the
@@ -651,11 +668,10 @@ impl<'a> Optimizer<'a> {
         } = plan.carve(self.work)?;
         let gp = &self.gp;
         let kappa = c.kappa;
-        let mut x = [0.0; MAX_DIM];
-        copy(&mut x, context);
+        let mut x = with_params(context, dp)?;
         let mut value = |theta: &[f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            ucb(gp, head(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
+            ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let bounds = Bounds::new(lower, upper)?;
         let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
@@ -723,24 +739,24 @@ impl<'a> Optimizer<'a> {
         params: &mut [f64],
     ) -> Result<f64, Error> {
         let c = self.config;
-        let (ds, dp) = (c.context_dim, c.param_dim);
-        let d = ds + dp;
-        let (lower, upper) = joint_box(&c, 0.0);
+        let ds = c.context_dim;
+        let (lower, upper) = joint_box(&c)?;
         let how = if local { Prepare::Local } else { Prepare::Set };
         let aces = prepare(&mut self.acquisition, &self.gp, &c, t, how)?;
         let gp = &self.gp;
         let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
-        let mut best = [0.0; MAX_DIM];
+        let mut best = zeros(lower.len())?;
         let best_value = maximise_from_centre(
             value,
-            Bounds::new(head(&lower, d), head(&upper, d))?,
+            Bounds::new(&lower, &upper)?,
             &c,
             t,
             self.work,
-            head_mut(&mut best, d),
+            &mut best,
         )?;
-        copy(context, head(&best, ds));
-        copy(params, range(&best, ds, d));
+        let (s, theta) = split_head(&best, ds);
+        copy(context, s);
+        copy(params, theta);
         Ok(best_value)
     }
 }
@@ -789,11 +805,11 @@ fn maximise_in_context(
     work: &mut [f64],
     params: &mut [f64],
 ) -> Result<f64, Error> {
-    let (ds, dp) = (c.context_dim, c.param_dim);
-    let mut x = concat(0.0, context, &[]);
+    let ds = c.context_dim;
+    let mut x = with_params(context, c.param_dim)?;
     let objective = |theta: &[f64]| -> f64 {
         copy(x.get_mut(ds..).unwrap_or_default(), theta);
-        value(head(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
+        value(&x).unwrap_or(f64::NEG_INFINITY)
     };
     maximise_from_centre(objective, c.param_bounds()?, c, t, work, params)
 }
@@ -815,28 +831,27 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     best: &mut [f64],
 ) -> Result<f64, Error> {
     let (lower, upper) = (bounds.lower(), bounds.upper());
-    let d = bounds.dim().min(MAX_DIM);
-    let mut start = [0.0; MAX_DIM];
+    let mut start = zeros(bounds.dim())?;
     for (s, (l, u)) in start.iter_mut().zip(lower.iter().zip(upper)) {
         *s = 0.5 * (l + u);
     }
-    let mut found = [0.0; MAX_DIM];
+    let mut found = zeros(bounds.dim())?;
     let mut best_value = f64::NEG_INFINITY;
     // Bounded by the validated inner_restarts ≤ MAX_INNER_RESTARTS < 2²⁴, so
     // the streams stay below the next purpose's.
     for run in 0..=c.inner_restarts {
         let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
         if run > 0 {
-            uniform_in_box(&mut rng, lower, upper, head_mut(&mut start, d));
+            uniform_in_box(&mut rng, lower, upper, &mut start);
         }
         let value = cmaes::maximise(
             &mut f,
             bounds,
-            head(&start, d),
+            &start,
             &cmaes_config(c),
             &mut rng,
             work,
-            head_mut(&mut found, d),
+            &mut found,
         )?;
         if run == 0 || value > best_value {
             best_value = value;

@@ -11,7 +11,10 @@
 //! latest selection left it.
 
 use super::layout::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
-use super::{Config, MAX_PARAM_DIM, Optimizer, Strategy, refine_maximum, stream, uniform_in_box};
+use super::{
+    Config, MAX_PARAM_DIM, Optimizer, Strategy, concat, refine_maximum, stream, uniform_in_box,
+    with_params, zeros,
+};
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::bounds::Bounds;
@@ -21,7 +24,7 @@ use crate::plan::Plan;
 use crate::policy::creps::{self, CrepsConfig, Samples};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, range, row_mut};
+use crate::slices::{copy, head, head_mut, range, row_mut, split_head};
 
 /// Stream purpose of the synthetic data of [`PolicyKind::CrepsModel`], past
 /// the selection's purposes (`engine::stream`); its t is the trial count.
@@ -171,7 +174,6 @@ impl<'a> Optimizer<'a> {
         self.refresh_mean_weights()?;
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let d = ds + dp;
         let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
         let plan = Maximise::new(c, 0);
         let MaximiseRegions {
@@ -181,16 +183,16 @@ impl<'a> Optimizer<'a> {
         } = plan.carve(self.work)?;
         let gp = &self.gp;
         let alpha = head(self.mean_weights, gp.len());
-        let mut x = [0.0; MAX_DIM];
-        copy(&mut x, context);
+        let mut x = with_params(context, dp)?;
+        // ∂μ/∂(s, θ), written whole by every successful evaluation.
+        let mut g = zeros(ds + dp)?;
         // μ(s, θ) and ∂μ/∂θ; a failed evaluation counts as −∞ (none fails
         // in the box).
         let mut mean = |theta: &[f64], grad: &mut [f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            let mut g = [0.0; MAX_DIM];
-            match gp.mean_with_gradient(alpha, head(&x, d), head_mut(&mut g, d)) {
+            match gp.mean_with_gradient(alpha, &x, &mut g) {
                 Ok(m) => {
-                    copy(grad, range(&g, ds, d));
+                    copy(grad, split_head(&g, ds).1);
                     m
                 }
                 Err(_) => f64::NEG_INFINITY,
@@ -256,8 +258,7 @@ impl<'a> Optimizer<'a> {
                 lattice,
             )?;
             let alpha = head(self.mean_weights, n);
-            let mut x = [0.0; MAX_DIM];
-            let mut g = [0.0; MAX_DIM];
+            let mut g = zeros(ds + dp)?;
             for (i, ri) in r.iter_mut().enumerate() {
                 let k = i / SYNTHETIC_PARAMS;
                 let (si, ti) = (row_mut(s, i, ds), row_mut(th, i, dp));
@@ -268,13 +269,9 @@ impl<'a> Optimizer<'a> {
                     head(&c.param_upper, dp),
                     ti,
                 );
-                copy(&mut x, si);
-                copy(x.get_mut(ds..).unwrap_or_default(), ti);
-                *ri = self.gp.mean_with_gradient(
-                    alpha,
-                    head(&x, ds + dp),
-                    head_mut(&mut g, ds + dp),
-                )?;
+                *ri = self
+                    .gp
+                    .mean_with_gradient(alpha, &concat(si, ti)?, &mut g)?;
             }
             fit_creps(
                 &Samples::new(s, th, r, ds, dp),

@@ -1304,7 +1304,7 @@ fn the_reviews_inconsistent_configurations_are_refused_by_validation_with_their_
         Some(Error::InvalidConfig("hyperparameters"))
     );
     // The GP applies the same rule to the same σ_n² = 0.
-    let gp = gp_config(&noiseless);
+    let gp = gp_config(&noiseless).unwrap();
     assert_eq!(gp.validate(), Err(Error::InvalidConfig("initial")));
 }
 
@@ -1324,7 +1324,7 @@ fn the_log_normal_hyperprior_changes_the_fit_and_flat_is_plain_maximum_likelihoo
     });
     assert_ne!(flat, map);
     // Flat is the GP's plain maximum likelihood, LogNormal its default prior.
-    let gpc = gp_config(&c);
+    let gpc = gp_config(&c).unwrap();
     assert_eq!(
         gpc.fit,
         FitConfig {
@@ -1339,7 +1339,7 @@ fn the_log_normal_hyperprior_changes_the_fit_and_flat_is_plain_maximum_likelihoo
             hyperprior: Hyperprior::LogNormal,
             ..c
         }),
-        map_config
+        Ok(map_config)
     );
 }
 
