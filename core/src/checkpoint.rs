@@ -556,8 +556,7 @@ impl<'a> Optimizer<'a> {
     /// `Ok` means [`Optimizer::load`] gets past every check but the
     /// rebuild itself.
     pub fn check_checkpoint(config: &Config, bytes: &[u8]) -> Result<(), Error> {
-        config.validate()?;
-        parse(config, bytes).map(|_| ())
+        parse(config.check()?.config(), bytes).map(|_| ())
     }
 
     /// An optimiser over `buffer` (as for [`Optimizer::new`]) restored from
@@ -577,11 +576,11 @@ impl<'a> Optimizer<'a> {
     /// `CheckpointCorrupt` too: only a checkpoint altered with its checksum
     /// recomputed gets there.
     pub fn load(config: &Config, buffer: &'a mut [f64], bytes: &[u8]) -> Result<Self, Error> {
-        config.validate()?;
-        let state = parse(config, bytes)?;
+        let valid = config.check()?;
+        let state = parse(valid.config(), bytes)?;
         let mut obs = state.observations;
         Optimizer::restore(
-            config,
+            &valid,
             buffer,
             state.trials,
             |x| {

@@ -7,6 +7,8 @@ use crate::gp::{Hyperparameters, KernelKind};
 use crate::policy::PolicyKind;
 use crate::slices::{copy, head};
 
+use super::layout::Layout;
+
 /// Largest context dimension.
 pub const MAX_CONTEXT_DIM: usize = 4;
 /// Largest parameter dimension.
@@ -138,6 +140,25 @@ pub struct Config {
     pub threads: usize,
 }
 
+/// A configuration that passed [`Config::validate`], with the buffer
+/// layout it sizes.
+pub(crate) struct ValidConfig {
+    config: Config,
+    layout: Layout,
+}
+
+impl ValidConfig {
+    /// The configuration.
+    pub(crate) fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Its buffer layout.
+    pub(super) fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 /// Thompson trial points per representer of `AcesLocal`: the paper's ratio
 /// 500 / 20 (§III).
 pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
@@ -254,7 +275,17 @@ impl Config {
     /// is that computation. Err(InvalidConfig(name)) names the first bad
     /// field, always one of this struct's (as the C header spells them).
     pub fn validate(&self) -> Result<(), Error> {
-        super::Optimizer::required_len(self).map(|_| ())
+        self.check().map(|_| ())
+    }
+
+    /// The one validation ([`Config::validate`]), keeping what it
+    /// computed: the optimiser, its size and the checkpoint take the result,
+    /// so nothing validates twice.
+    pub(crate) fn check(&self) -> Result<ValidConfig, Error> {
+        Ok(ValidConfig {
+            config: *self,
+            layout: Layout::new(self)?,
+        })
     }
 
     /// The context box, checked.

@@ -78,7 +78,8 @@ use crate::optimise::lbfgs::{self, LbfgsConfig};
 use crate::plan::{Flags, Plan};
 use crate::random::Rng;
 use crate::slices::{copy, head, head_mut, split_head};
-use layout::{KeptRegions, Layout, Maximise, MaximiseRegions};
+pub(crate) use config::ValidConfig;
+use layout::{KeptRegions, Maximise, MaximiseRegions};
 use policy::ModelStamp;
 
 /// Stream purposes within one selection.
@@ -290,12 +291,17 @@ impl<'a> Optimizer<'a> {
     /// [`MAX_BUFFER_LEN`] f64 is Err(InvalidConfig) naming the field that
     /// drives the largest part.
     pub fn required_len(config: &Config) -> Result<usize, Error> {
-        Layout::new(config).map(|layout| layout.required_len())
+        config.check().map(|valid| valid.layout().required_len())
     }
 
     /// An optimiser without observations over `buffer`.
     pub fn new(config: &Config, buffer: &'a mut [f64]) -> Result<Self, Error> {
-        let layout = Layout::new(config)?;
+        Self::over(&config.check()?, buffer)
+    }
+
+    /// [`Optimizer::new`] of a configuration validated already.
+    fn over(valid: &ValidConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
+        let (config, layout) = (valid.config(), valid.layout());
         let regions = layout.carve(buffer)?;
         let gp = Gp::new(&layout.gp, regions.gp)?;
         let acquisition = match &layout.aces {
@@ -349,7 +355,7 @@ impl<'a> Optimizer<'a> {
     /// Err(CheckpointMismatch) if the counters do not fit `n` or the
     /// refactorisation does not reproduce `jitter`.
     pub(crate) fn restore(
-        config: &Config,
+        valid: &ValidConfig,
         buffer: &'a mut [f64],
         n: usize,
         mut next: impl FnMut(&mut [f64]) -> Result<Option<f64>, Error>,
@@ -360,7 +366,8 @@ impl<'a> Optimizer<'a> {
         if counters.fitted_trials > n {
             return Err(Error::CheckpointMismatch);
         }
-        let mut opt = Self::new(config, buffer)?;
+        let mut opt = Self::over(valid, buffer)?;
+        let config = valid.config();
         let mut x = zeros(config.context_dim + config.param_dim)?;
         for _ in 0..n {
             let reward = next(&mut x)?;

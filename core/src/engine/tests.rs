@@ -713,8 +713,9 @@ fn a_restored_optimizer_continues_bit_identically() {
         let counters = Counters::from_words(live.counters.to_words()).unwrap();
         assert_eq!(counters, live.counters);
         let mut buf2 = vec![0.0; len];
+        let valid = c.check().unwrap();
         let mut restored =
-            Optimizer::restore(&c, &mut buf2, n, feed(&rows), &h, jitter, counters).unwrap();
+            Optimizer::restore(&valid, &mut buf2, n, feed(&rows), &h, jitter, counters).unwrap();
         assert_eq!(
             fingerprint(&mut restored),
             fingerprint(&mut live),
@@ -722,9 +723,9 @@ fn a_restored_optimizer_continues_bit_identically() {
         );
         assert_eq!(run(&mut restored, 4), run(&mut live, 4), "{strategy:?}");
         let mut buf3 = vec![0.0; len];
-        let wrong_jitter = Optimizer::restore(&c, &mut buf3, n, feed(&rows), &h, 0.5, counters);
+        let wrong_jitter = Optimizer::restore(&valid, &mut buf3, n, feed(&rows), &h, 0.5, counters);
         assert_eq!(wrong_jitter.err(), Some(Error::CheckpointMismatch));
-        let short = Optimizer::restore(&c, &mut buf3, n + 1, feed(&rows), &h, jitter, counters);
+        let short = Optimizer::restore(&valid, &mut buf3, n + 1, feed(&rows), &h, jitter, counters);
         assert_eq!(short.err(), Some(Error::CheckpointTruncated));
     }
 }
