@@ -301,18 +301,23 @@ impl Config {
     }
 
     /// The rules on the fields themselves, before any sizing: dimensions,
-    /// the boxes (the crate's one box rule, [`crate::bounds::check`]), then
-    /// the counts the strategy reads ([`Config::count_rules`]) in their
-    /// order. The hyperparameters are checked by the GP's rule where the
-    /// GP's configuration is sized (`Optimizer::required_len`).
+    /// the boxes (the crate's one box rule, [`crate::bounds::check`]), the
+    /// engine's own rules ([`Config::engine_rules`]) in their order, then
+    /// the acquisition's rule ([`crate::acquisition::AcesConfig::validate`]) on the
+    /// acquisition the strategy builds. The hyperparameters are checked by
+    /// the GP's rule where the GP's configuration is sized
+    /// (`Optimizer::required_len`).
     pub(super) fn check_fields(&self) -> Result<(), Error> {
         self.check_boxes()?;
-        for (read, holds, name) in self.count_rules() {
+        for (read, holds, name) in self.engine_rules() {
             if read && !holds {
                 return Err(Error::InvalidConfig(name));
             }
         }
-        Ok(())
+        match super::aces_config(self) {
+            Some(a) => a.validate().map_err(|e| self.acquisition_field(e)),
+            None => Ok(()),
+        }
     }
 
     /// Both dimensions in range, then each box by the crate's box rule.
@@ -338,45 +343,25 @@ impl Config {
         )
     }
 
-    /// Every rule on a count as (read by the strategy, holds, field), in
-    /// the order validation names the first that fails. A field the
-    /// strategy does not read is not checked (docs/algorithm.md §1.3): it
-    /// does not size the buffer either (`aces_config` and `work_len` read
-    /// it only for the strategies listed here), so `required_len` and
-    /// `validate` still agree.
-    fn count_rules(&self) -> [(bool, bool, &'static str); 13] {
-        use crate::acquisition::aces::{MAX_SAMPLES, MAX_SLOTS, MAX_THREADS};
+    /// Every rule of the engine's own as (read by the strategy, holds,
+    /// field), in the order validation names the first that fails; the
+    /// acquisition's counts are its own rule's. A field the strategy does
+    /// not read is not checked (docs/algorithm.md §1.3): it does not size
+    /// the buffer either (`aces_config` and `work_len` read it only for
+    /// the strategies listed here), so `required_len` and `validate` still
+    /// agree.
+    fn engine_rules(&self) -> [(bool, bool, &'static str); 6] {
         let s = self.strategy;
-        let set = s == Strategy::Aces;
         let entropy = matches!(
             s,
             Strategy::EntropySearch | Strategy::Aces | Strategy::AcesLocal
         );
-        let representers = matches!(s, Strategy::EntropySearch | Strategy::Aces);
-        let threads = if cfg!(feature = "std") {
-            MAX_THREADS
-        } else {
-            1
-        };
         [
             (true, self.capacity >= 1, "capacity"),
-            (set, within(self.n_contexts, MAX_CONTEXTS), "n_contexts"),
-            (entropy, self.n_trial_points >= 1, "n_trial_points"),
             (
-                representers,
-                self.representers_fit(self.n_representers),
-                "n_representers",
-            ),
-            (
-                entropy,
-                self.n_samples >= 1 && self.n_samples as u64 <= MAX_SAMPLES,
-                "n_samples",
-            ),
-            (entropy, self.n_outcomes >= 1, "n_outcomes"),
-            (
-                set,
-                within(self.n_neighbours, self.n_contexts.min(MAX_SLOTS)),
-                "n_neighbours",
+                s == Strategy::Aces,
+                self.n_contexts <= MAX_CONTEXTS,
+                "n_contexts",
             ),
             (
                 s == Strategy::Ucb,
@@ -386,27 +371,29 @@ impl Config {
             (true, self.inner_evaluations >= 1, "inner_evaluations"),
             (true, !matches!(self.refit, Refit::Every(0)), "refit"),
             (
-                s == Strategy::AcesLocal,
-                self.representers_fit(self.n_local_representers),
-                "n_local_representers",
-            ),
-            (
                 entropy,
                 self.inner_restarts <= MAX_INNER_RESTARTS,
                 "inner_restarts",
             ),
-            (set, within(self.threads, threads), "threads"),
         ]
     }
 
-    /// A representer count of entropy search: 1 to
-    /// [`crate::acquisition::es::MAX_REPRESENTERS`] and no more than the
-    /// trial points they are drawn from.
-    fn representers_fit(&self, n: usize) -> bool {
-        within(
-            n,
-            crate::acquisition::es::MAX_REPRESENTERS.min(self.n_trial_points),
-        )
+    /// The engine's name for a field of the acquisition it builds
+    /// (`aces_config`): ACES_local's representers are
+    /// `n_local_representers`, and its trial points
+    /// ([`Config::local_trial_points`]) are none when `n_trial_points` or
+    /// `n_local_representers` is 0.
+    fn acquisition_field(&self, e: Error) -> Error {
+        match e {
+            Error::InvalidConfig(field) if self.strategy == Strategy::AcesLocal => {
+                Error::InvalidConfig(match field {
+                    "n_representers" => "n_local_representers",
+                    "n_trial_points" if self.n_trial_points >= 1 => "n_local_representers",
+                    field => field,
+                })
+            }
+            e => e,
+        }
     }
 
     /// Uniform θ per Thompson draw of `AcesLocal`:
@@ -432,9 +419,4 @@ fn check_box(
             Fault::Upper => hi,
         })
     })
-}
-
-/// 1 ≤ n ≤ max.
-fn within(n: usize, max: usize) -> bool {
-    n >= 1 && n <= max
 }
