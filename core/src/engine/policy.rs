@@ -12,7 +12,7 @@
 
 use super::layout::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
 use super::{
-    Config, MAX_PARAM_DIM, Optimizer, Strategy, concat, refine_maximum, stream, uniform_in_box,
+    Config, MAX_PARAM_DIM, Optimizer, Strategy, refine_maximum, stream, uniform_in_box,
     with_params, zeros,
 };
 use crate::Error;
@@ -258,7 +258,7 @@ impl<'a> Optimizer<'a> {
                 lattice,
             )?;
             let alpha = head(self.mean_weights, n);
-            let mut g = zeros(ds + dp)?;
+            let (mut x, mut g) = (zeros(ds + dp)?, zeros(ds + dp)?);
             for (i, ri) in r.iter_mut().enumerate() {
                 let k = i / SYNTHETIC_PARAMS;
                 let (si, ti) = (row_mut(s, i, ds), row_mut(th, i, dp));
@@ -269,9 +269,9 @@ impl<'a> Optimizer<'a> {
                     head(&c.param_upper, dp),
                     ti,
                 );
-                *ri = self
-                    .gp
-                    .mean_with_gradient(alpha, &concat(si, ti)?, &mut g)?;
+                copy(&mut x, si);
+                copy(x.get_mut(ds..).unwrap_or_default(), ti);
+                *ri = self.gp.mean_with_gradient(alpha, &x, &mut g)?;
             }
             fit_creps(
                 &Samples::new(s, th, r, ds, dp),
