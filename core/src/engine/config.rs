@@ -7,6 +7,8 @@ use crate::gp::{Hyperparameters, KernelKind};
 use crate::policy::PolicyKind;
 use crate::slices::{copy, head};
 
+use super::layout::Layout;
+
 /// Largest context dimension.
 pub const MAX_CONTEXT_DIM: usize = 4;
 /// Largest parameter dimension.
@@ -138,6 +140,25 @@ pub struct Config {
     pub threads: usize,
 }
 
+/// A configuration that passed [`Config::validate`], with the buffer
+/// layout it sizes.
+pub(crate) struct ValidConfig {
+    config: Config,
+    layout: Layout,
+}
+
+impl ValidConfig {
+    /// The configuration.
+    pub(crate) fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Its buffer layout.
+    pub(super) fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 /// Thompson trial points per representer of `AcesLocal`: the paper's ratio
 /// 500 / 20 (§III).
 pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
@@ -254,7 +275,17 @@ impl Config {
     /// is that computation. Err(InvalidConfig(name)) names the first bad
     /// field, always one of this struct's (as the C header spells them).
     pub fn validate(&self) -> Result<(), Error> {
-        super::Optimizer::required_len(self).map(|_| ())
+        self.check().map(|_| ())
+    }
+
+    /// The one validation ([`Config::validate`]), keeping what it
+    /// computed: the optimiser, its size and the checkpoint take the result,
+    /// so nothing validates twice.
+    pub(crate) fn check(&self) -> Result<ValidConfig, Error> {
+        Ok(ValidConfig {
+            config: *self,
+            layout: Layout::new(self)?,
+        })
     }
 
     /// The context box, checked.
@@ -271,8 +302,26 @@ impl Config {
 
     /// The rules on the fields themselves, before any sizing: dimensions,
     /// the boxes (the crate's one box rule, [`crate::bounds::check`]), the
-    /// counts.
+    /// engine's own rules ([`Config::engine_rules`]) in their order, then
+    /// the acquisition's rule ([`crate::acquisition::AcesConfig::validate`]) on the
+    /// acquisition the strategy builds. The hyperparameters are checked by
+    /// the GP's rule where the GP's configuration is sized
+    /// (`Optimizer::required_len`).
     pub(super) fn check_fields(&self) -> Result<(), Error> {
+        self.check_boxes()?;
+        for (read, holds, name) in self.engine_rules() {
+            if read && !holds {
+                return Err(Error::InvalidConfig(name));
+            }
+        }
+        match super::aces_config(self) {
+            Some(a) => a.validate().map_err(|e| self.acquisition_field(e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Both dimensions in range, then each box by the crate's box rule.
+    fn check_boxes(&self) -> Result<(), Error> {
         let (ds, dp) = (self.context_dim, self.param_dim);
         if ds == 0 || ds > MAX_CONTEXT_DIM {
             return Err(Error::InvalidConfig("context_dim"));
@@ -291,47 +340,28 @@ impl Config {
             head(&self.param_upper, dp),
             "param_lower",
             "param_upper",
-        )?;
-        // A field the strategy does not read is not checked (docs/algorithm.md
-        // §1.3): it does not size the buffer either (`aces_config` and
-        // `work_len` read it only for the strategies listed here), so
-        // `required_len` and `validate` still agree.
+        )
+    }
+
+    /// Every rule of the engine's own as (read by the strategy, holds,
+    /// field), in the order validation names the first that fails; the
+    /// acquisition's counts are its own rule's. A field the strategy does
+    /// not read is not checked (docs/algorithm.md §1.3): it does not size
+    /// the buffer either (`aces_config` and `work_len` read it only for
+    /// the strategies listed here), so `required_len` and `validate` still
+    /// agree.
+    fn engine_rules(&self) -> [(bool, bool, &'static str); 6] {
         let s = self.strategy;
-        let set = s == Strategy::Aces;
         let entropy = matches!(
             s,
             Strategy::EntropySearch | Strategy::Aces | Strategy::AcesLocal
         );
-        let representers = matches!(s, Strategy::EntropySearch | Strategy::Aces);
-        let local = s == Strategy::AcesLocal;
-        let fields: [(bool, bool, &'static str); 13] = [
+        [
             (true, self.capacity >= 1, "capacity"),
             (
-                set,
-                self.n_contexts >= 1 && self.n_contexts <= MAX_CONTEXTS,
+                s == Strategy::Aces,
+                self.n_contexts <= MAX_CONTEXTS,
                 "n_contexts",
-            ),
-            (entropy, self.n_trial_points >= 1, "n_trial_points"),
-            (
-                representers,
-                self.n_representers >= 1
-                    && self.n_representers <= crate::acquisition::es::MAX_REPRESENTERS
-                    && self.n_representers <= self.n_trial_points,
-                "n_representers",
-            ),
-            (
-                entropy,
-                self.n_samples >= 1
-                    && self.n_samples as u64 <= crate::acquisition::aces::MAX_SAMPLES,
-                "n_samples",
-            ),
-            (entropy, self.n_outcomes >= 1, "n_outcomes"),
-            (
-                set,
-                self.n_neighbours >= 1
-                    && self.n_neighbours <= self.n_contexts
-                    && self.n_neighbours <= crate::acquisition::aces::MAX_SLOTS,
-                "n_neighbours",
             ),
             (
                 s == Strategy::Ucb,
@@ -341,37 +371,29 @@ impl Config {
             (true, self.inner_evaluations >= 1, "inner_evaluations"),
             (true, !matches!(self.refit, Refit::Every(0)), "refit"),
             (
-                local,
-                self.n_local_representers >= 1
-                    && self.n_local_representers <= crate::acquisition::es::MAX_REPRESENTERS
-                    && self.n_local_representers <= self.n_trial_points,
-                "n_local_representers",
-            ),
-            (
                 entropy,
                 self.inner_restarts <= MAX_INNER_RESTARTS,
                 "inner_restarts",
             ),
-            (
-                set,
-                self.threads >= 1
-                    && self.threads
-                        <= if cfg!(feature = "std") {
-                            crate::acquisition::aces::MAX_THREADS
-                        } else {
-                            1
-                        },
-                "threads",
-            ),
-        ];
-        for (used, ok, name) in fields {
-            if used && !ok {
-                return Err(Error::InvalidConfig(name));
+        ]
+    }
+
+    /// The engine's name for a field of the acquisition it builds
+    /// (`aces_config`): ACES_local's representers are
+    /// `n_local_representers`, and its trial points
+    /// ([`Config::local_trial_points`]) are none when `n_trial_points` or
+    /// `n_local_representers` is 0.
+    fn acquisition_field(&self, e: Error) -> Error {
+        match e {
+            Error::InvalidConfig(field) if self.strategy == Strategy::AcesLocal => {
+                Error::InvalidConfig(match field {
+                    "n_representers" => "n_local_representers",
+                    "n_trial_points" if self.n_trial_points >= 1 => "n_local_representers",
+                    field => field,
+                })
             }
+            e => e,
         }
-        // The hyperparameters are checked by the GP's rule where the GP's
-        // configuration is sized (`Optimizer::required_len`).
-        Ok(())
     }
 
     /// Uniform θ per Thompson draw of `AcesLocal`:

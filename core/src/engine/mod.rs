@@ -53,11 +53,12 @@
 //! the model. The paper has no failed trials; the rule is this crate's.
 
 mod config;
+mod layout;
 mod policy;
 #[cfg(test)]
 mod policy_tests;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 pub use config::{
     Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM,
@@ -72,12 +73,13 @@ use crate::gp::{
     FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM, standardisation,
 };
 use crate::optimise::cmaes::{self, CmaesConfig};
-use crate::optimise::direct::{self, DirectConfig};
+use crate::optimise::direct;
 use crate::optimise::lbfgs::{self, LbfgsConfig};
-use crate::policy::creps::CrepsConfig;
-use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
+use crate::plan::{Flags, Plan};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, range, split_mut};
+use crate::slices::{copy, head, head_mut, split_head};
+pub(crate) use config::ValidConfig;
+use layout::{KeptRegions, Maximise, MaximiseRegions};
 use policy::ModelStamp;
 
 /// Stream purposes within one selection.
@@ -154,37 +156,62 @@ pub struct Optimizer<'a> {
     pub(crate) model_policy_weights: &'a mut [f64],
     pub(crate) model_policy_stamp: Option<ModelStamp>,
     pub(crate) counters: Counters,
-    /// Per trial (capacity): 1.0 if it failed (`tell_failure`), else 0.0.
-    pub(crate) failed: &'a mut [f64],
-    /// Number of failed trials, the count of 1.0 in `failed`.
+    /// Per trial (capacity): whether it failed (`tell_failure`).
+    pub(crate) failed: Flags<'a>,
+    /// Number of failed trials, the count of set flags in `failed`.
     pub(crate) failures: usize,
 }
 
-/// Context then parameters, then `fill`.
-fn concat(fill: f64, context: &[f64], params: &[f64]) -> [f64; MAX_DIM] {
-    let mut x = [fill; MAX_DIM];
-    copy(&mut x, context);
-    copy(x.get_mut(context.len()..).unwrap_or_default(), params);
-    x
+/// A point of at most MAX_DIM coordinates, its length part of the value:
+/// a joint input (s, θ), a corner of the joint box, a CMA-ES start.
+type Point = heapless::Vec<f64, MAX_DIM>;
+
+/// The coordinates of `context` then `params` as one point;
+/// Err(DimensionMismatch) beyond MAX_DIM (never for a validated
+/// configuration's lengths).
+fn concat(context: &[f64], params: &[f64]) -> Result<Point, Error> {
+    let mut x = Point::new();
+    x.extend_from_slice(context)
+        .and_then(|()| x.extend_from_slice(params))
+        .map_err(|()| Error::DimensionMismatch {
+            expected: MAX_DIM,
+            found: context.len() + params.len(),
+        })?;
+    Ok(x)
+}
+
+/// `context` followed by `dp` zeros, the parameters still to be written.
+fn with_params(context: &[f64], dp: usize) -> Result<Point, Error> {
+    concat(context, head(&[0.0; MAX_DIM], dp))
+}
+
+/// A point of `d` zeros.
+fn zeros(d: usize) -> Result<Point, Error> {
+    with_params(&[], d)
 }
 
 /// The joint box: context bounds then parameter bounds.
-fn joint_box(c: &Config, fill: f64) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
+fn joint_box(c: &Config) -> Result<(Point, Point), Error> {
     let (ds, dp) = (c.context_dim, c.param_dim);
-    (
-        concat(fill, head(&c.context_lower, ds), head(&c.param_lower, dp)),
-        concat(fill, head(&c.context_upper, ds), head(&c.param_upper, dp)),
-    )
+    Ok((
+        concat(head(&c.context_lower, ds), head(&c.param_lower, dp))?,
+        concat(head(&c.context_upper, ds), head(&c.param_upper, dp))?,
+    ))
 }
 
-fn gp_config(c: &Config) -> GpConfig {
-    let (ds, dp) = (c.context_dim, c.param_dim);
-    let (lower, _) = joint_box(c, 0.0);
-    let (_, upper) = joint_box(c, 1.0);
-    GpConfig {
-        dim: ds + dp,
-        lower,
-        upper,
+/// `x` padded to MAX_DIM coordinates with `fill`.
+fn padded(x: &[f64], fill: f64) -> [f64; MAX_DIM] {
+    let mut a = [fill; MAX_DIM];
+    copy(&mut a, x);
+    a
+}
+
+fn gp_config(c: &Config) -> Result<GpConfig, Error> {
+    let (lower, upper) = joint_box(c)?;
+    Ok(GpConfig {
+        dim: lower.len(),
+        lower: padded(&lower, 0.0),
+        upper: padded(&upper, 1.0),
         capacity: c.capacity,
         kernel: c.kernel,
         initial: c.hyperparameters,
@@ -196,7 +223,7 @@ fn gp_config(c: &Config) -> GpConfig {
             },
             ..FitConfig::default()
         },
-    }
+    })
 }
 
 /// The acquisition's sizes: ACES over the context set; one context for ES
@@ -238,70 +265,11 @@ fn cmaes_config(c: &Config) -> CmaesConfig {
     }
 }
 
-/// f64 of scratch each phase needs (the phases never overlap), with the
-/// field that drives it. Saturating: an impossible size fails as a
-/// configuration error.
-fn work_len(c: &Config, gp: &GpConfig) -> (usize, &'static str) {
-    let (ds, dp, cap) = (c.context_dim, c.param_dim, c.capacity);
-    let fit = Gp::fit_work_len(gp);
-    // Every policy kind can be read whatever the configured one.
-    let creps_on = |m: usize| {
-        m.saturating_mul(ds + dp + 1)
-            .saturating_add(CrepsConfig::default().required_len(m, ds, dp))
-            .saturating_add(dp * (1 + ds))
-    };
-    let direct = DirectConfig {
-        max_evaluations: c.inner_evaluations,
-    }
-    .required_len(dp)
-    .saturating_add(REFINE.required_len(dp));
-    let synthetic =
-        creps_on(SYNTHETIC_CONTEXTS * SYNTHETIC_PARAMS).saturating_add(SYNTHETIC_CONTEXTS * ds);
-    let policy = creps_on(cap).max(direct).max(synthetic);
-    let select = match c.strategy {
-        Strategy::Random => 0,
-        Strategy::Ucb => direct.saturating_add(cap),
-        Strategy::EntropySearch => cmaes_config(c).required_len(dp),
-        Strategy::Aces | Strategy::AcesLocal => cmaes_config(c).required_len(ds + dp),
-    };
-    if select > fit.max(policy).max(cap) {
-        (select, "inner_evaluations")
-    } else {
-        (fit.max(policy).max(cap), "capacity")
-    }
-}
-
 /// Most f64 one optimiser's buffer may hold: a quarter of the address
 /// space in bytes (2^59 f64 on 64-bit targets, 2^27 = 1 GiB on 32-bit
 /// ones). A Rust slice cannot exceed isize::MAX bytes, and the C ABI's
 /// block adds its handle to 8 bytes per f64, which must not overflow either.
 pub const MAX_BUFFER_LEN: usize = (isize::MAX as usize) / 2 / size_of::<f64>();
-
-/// The engine's name for a field of the GP configuration it builds: the
-/// GP's box is the engine's boxes (checked first by the same rule, so never
-/// reported from here), its capacity the engine's, its initial
-/// hyperparameters the engine's `hyperparameters`; its fit settings follow
-/// from `refit`.
-fn engine_field(e: Error) -> Error {
-    match e {
-        Error::InvalidConfig(field) => Error::InvalidConfig(match field {
-            "initial" => "hyperparameters",
-            "capacity" => "capacity",
-            "dim" => "param_dim",
-            "lower" => "param_lower",
-            "upper" => "param_upper",
-            _ => "refit",
-        }),
-        e => e,
-    }
-}
-
-/// f64 kept between calls besides the GP and the acquisition: the C-REPS
-/// weights on the trials and on the model, the mean's weights α, the
-/// failure flags.
-fn persistent_len(c: &Config) -> usize {
-    (2 * c.param_dim * (1 + c.context_dim)).saturating_add(c.capacity.saturating_mul(2))
-}
 
 /// The imputed reward of every failed trial given the successful rewards
 /// (module doc, "Failed trials"): min r − sd(r), sd by the GP's output
@@ -323,64 +291,37 @@ impl<'a> Optimizer<'a> {
     /// [`MAX_BUFFER_LEN`] f64 is Err(InvalidConfig) naming the field that
     /// drives the largest part.
     pub fn required_len(config: &Config) -> Result<usize, Error> {
-        config.check_fields()?;
-        let gp = gp_config(config);
-        let gp_len = Gp::required_len(&gp).map_err(engine_field)?;
-        let aces = match aces_config(config) {
-            Some(a) => {
-                let len = a.required_len()?;
-                (len, crate::acquisition::aces::largest(&a.parts()))
-            }
-            None => (0, "strategy"),
-        };
-        let parts = [
-            (gp_len, "capacity"),
-            aces,
-            work_len(config, &gp),
-            (persistent_len(config), "capacity"),
-        ];
-        let total = parts
-            .iter()
-            .fold(0usize, |t, (len, _)| t.saturating_add(*len));
-        if total > MAX_BUFFER_LEN {
-            return Err(Error::InvalidConfig(crate::acquisition::aces::largest(
-                &parts,
-            )));
-        }
-        Ok(total)
+        config.check().map(|valid| valid.layout().required_len())
     }
 
     /// An optimiser without observations over `buffer`.
     pub fn new(config: &Config, buffer: &'a mut [f64]) -> Result<Self, Error> {
-        let need = Self::required_len(config)?;
-        if buffer.len() < need {
-            return Err(Error::BufferTooSmall {
-                required: need,
-                provided: buffer.len(),
-            });
-        }
-        let gpc = gp_config(config);
-        let (gp_buf, rest) = split_mut(buffer, Gp::required_len(&gpc)?)?;
-        let gp = Gp::new(&gpc, gp_buf)?;
-        let (acquisition, rest) = match aces_config(config) {
-            Some(a) => {
-                let (buf, rest) = split_mut(rest, a.required_len()?)?;
-                (Some(Aces::new(&a, buf)?), rest)
-            }
-            None => (None, rest),
+        Self::over(&config.check()?, buffer)
+    }
+
+    /// [`Optimizer::new`] of a configuration validated already.
+    fn over(valid: &ValidConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
+        let (config, layout) = (valid.config(), valid.layout());
+        let regions = layout.carve(buffer)?;
+        let gp = Gp::new(&layout.gp, regions.gp)?;
+        let acquisition = match &layout.aces {
+            Some(a) => Some(Aces::new(a, regions.acquisition)?),
+            None => None,
         };
-        let (work, rest) = split_mut(rest, work_len(config, &gpc).0)?;
-        let w = config.param_dim * (1 + config.context_dim);
-        let (policy_weights, rest) = split_mut(rest, w)?;
-        let (model_policy_weights, rest) = split_mut(rest, w)?;
-        let (mean_weights, rest) = split_mut(rest, config.capacity)?;
-        let (failed, _) = split_mut(rest, config.capacity)?;
-        failed.fill(0.0);
+        let KeptRegions {
+            policy_weights,
+            model_policy_weights,
+            mean_weights,
+            mut failed,
+        } = regions.kept;
+        for i in 0..config.capacity {
+            failed.set(i, false);
+        }
         Ok(Optimizer {
             config: *config,
             gp,
             acquisition,
-            work,
+            work: regions.work,
             policy_weights,
             policy_trials: 0,
             mean_weights,
@@ -414,7 +355,7 @@ impl<'a> Optimizer<'a> {
     /// Err(CheckpointMismatch) if the counters do not fit `n` or the
     /// refactorisation does not reproduce `jitter`.
     pub(crate) fn restore(
-        config: &Config,
+        valid: &ValidConfig,
         buffer: &'a mut [f64],
         n: usize,
         mut next: impl FnMut(&mut [f64]) -> Result<Option<f64>, Error>,
@@ -425,12 +366,12 @@ impl<'a> Optimizer<'a> {
         if counters.fitted_trials > n {
             return Err(Error::CheckpointMismatch);
         }
-        let mut opt = Self::new(config, buffer)?;
-        let d = config.context_dim + config.param_dim;
-        let mut x = [0.0; MAX_DIM];
+        let mut opt = Self::over(valid, buffer)?;
+        let config = valid.config();
+        let mut x = zeros(config.context_dim + config.param_dim)?;
         for _ in 0..n {
-            let reward = next(head_mut(&mut x, d))?;
-            opt.record(head(&x, d), reward)?;
+            let reward = next(&mut x)?;
+            opt.record(&x, reward)?;
         }
         opt.gp.set_standardised_hyperparameters(hyperparameters)?;
         if opt.gp.jitter().to_bits() != jitter.to_bits() {
@@ -452,7 +393,7 @@ impl<'a> Optimizer<'a> {
 
     /// Whether trial i was told by `tell_failure` (false beyond the trials).
     pub(crate) fn is_failure(&self, i: usize) -> bool {
-        i < self.gp.len() && self.failed.get(i).is_some_and(|&f| f != 0.0)
+        i < self.gp.len() && self.failed.get(i)
     }
 
     /// The GP's current hyperparameters (user units). Err(NumericalFailure)
@@ -522,10 +463,7 @@ impl<'a> Optimizer<'a> {
             return Err(Error::NonFinite);
         }
         self.check_capacity()?;
-        self.record(
-            head(&x, self.config.context_dim + self.config.param_dim),
-            Some(reward),
-        )
+        self.record(&x, Some(reward))
     }
 
     /// Records a trial that gave no reward. It counts against the capacity
@@ -539,10 +477,7 @@ impl<'a> Optimizer<'a> {
     pub fn tell_failure(&mut self, context: &[f64], params: &[f64]) -> Result<(), Error> {
         let x = self.joint(context, params)?;
         self.check_capacity()?;
-        self.record(
-            head(&x, self.config.context_dim + self.config.param_dim),
-            None,
-        )
+        self.record(&x, None)
     }
 
     /// Appends trial `x` (joint input) with its reward, None for a failed
@@ -552,23 +487,20 @@ impl<'a> Optimizer<'a> {
     fn record(&mut self, x: &[f64], reward: Option<f64>) -> Result<(), Error> {
         self.check_capacity()?;
         let n = self.gp.len();
-        // n < capacity, the flags' length, after the check.
-        let failed = self.failed.get(..n).ok_or(Error::CapacityExhausted)?;
-        let gp = &self.gp;
+        let (failed, gp) = (&self.failed, &self.gp);
         let imputed = if self.failures > 0 || reward.is_none() {
             let successes = (0..n)
-                .filter(|&i| failed.get(i) == Some(&0.0))
+                .filter(|&i| !failed.get(i))
                 .filter_map(|i| gp.output(i))
                 .chain(reward);
             imputed_reward(successes)?
         } else {
             0.0
         };
-        let revise = |i: usize| failed.get(i).is_some_and(|&f| f != 0.0).then_some(imputed);
+        let revise = |i: usize| failed.get(i).then_some(imputed);
         self.gp.add_revising(x, reward.unwrap_or(imputed), revise)?;
-        if let Some(flag) = self.failed.get_mut(n) {
-            *flag = if reward.is_none() { 1.0 } else { 0.0 };
-        }
+        // n < capacity, the flags' length, after the check.
+        self.failed.set(n, reward.is_none());
         self.failures += usize::from(reward.is_none());
         Ok(())
     }
@@ -578,8 +510,7 @@ impl<'a> Optimizer<'a> {
     /// units (the variance of rewards of order 1e154 and above).
     pub fn predict(&mut self, context: &[f64], params: &[f64]) -> Result<(f64, f64), Error> {
         let x = self.joint(context, params)?;
-        let d = self.config.context_dim + self.config.param_dim;
-        self.gp.predict(head(&x, d), self.work)
+        self.gp.predict(&x, self.work)
     }
 
     /// A selection is only worth making when its trial can be told.
@@ -609,7 +540,7 @@ impl<'a> Optimizer<'a> {
     }
 
     /// (s, θ) as one input after checking lengths, finiteness and bounds.
-    fn joint(&self, context: &[f64], params: &[f64]) -> Result<[f64; MAX_DIM], Error> {
+    fn joint(&self, context: &[f64], params: &[f64]) -> Result<Point, Error> {
         let (ds, dp) = (self.config.context_dim, self.config.param_dim);
         self.check_lengths(context.len(), params.len())?;
         check_point(
@@ -622,7 +553,7 @@ impl<'a> Optimizer<'a> {
             head(&self.config.param_lower, dp),
             head(&self.config.param_upper, dp),
         )?;
-        Ok(concat(0.0, context, params))
+        concat(context, params)
     }
 
     /// One selection: the refit (rolled back if the selection fails) and the
@@ -736,23 +667,21 @@ impl<'a> Optimizer<'a> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
-        let direct_cfg = DirectConfig {
-            max_evaluations: c.inner_evaluations,
-        };
-        let (direct_work, rest) = split_mut(self.work, direct_cfg.required_len(dp))?;
-        let (lbfgs_work, w) = split_mut(rest, REFINE.required_len(dp))?;
+        let plan = Maximise::new(c, c.capacity);
+        let MaximiseRegions {
+            direct: direct_work,
+            refine: lbfgs_work,
+            posterior: w,
+        } = plan.carve(self.work)?;
         let gp = &self.gp;
         let kappa = c.kappa;
-        let mut x = [0.0; MAX_DIM];
-        copy(&mut x, context);
+        let mut x = with_params(context, dp)?;
         let mut value = |theta: &[f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            ucb(gp, head(&x, ds + dp), kappa, w).unwrap_or(f64::NEG_INFINITY)
+            ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let bounds = Bounds::new(lower, upper)?;
-        let best = direct::maximise(&mut value, bounds, &direct_cfg, direct_work, params)?;
-        let mut refined = [0.0; MAX_PARAM_DIM];
-        copy(&mut refined, params);
+        let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
             let mut probe = [0.0; MAX_PARAM_DIM];
             copy(&mut probe, theta);
@@ -775,36 +704,14 @@ impl<'a> Optimizer<'a> {
             }
             -value(theta)
         };
-        // The refinement only ever replaces DIRECT's point by a better one.
-        if let Some(value) = refine_maximum(
-            objective,
-            head_mut(&mut refined, dp),
-            best,
-            lower,
-            upper,
-            lbfgs_work,
-        ) {
-            copy(params, head(&refined, dp));
-            return Ok(value);
-        }
-        Ok(best)
+        Ok(refine_maximum(objective, params, best, bounds, lbfgs_work))
     }
 
     /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
     /// (and the restarts); returns ES at θ.
     fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
-        let aces = self
-            .acquisition
-            .as_mut()
-            .ok_or(Error::InvalidConfig("strategy"))?;
-        aces.begin_at(
-            &self.gp,
-            context,
-            c.param_bounds()?,
-            c.seed,
-            stream(t, ACQUISITION),
-        )?;
+        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, Prepare::At(context))?;
         maximise_in_context(
             |x| aces.entropy_search(&self.gp, 0, x),
             context,
@@ -818,17 +725,7 @@ impl<'a> Optimizer<'a> {
     /// θ = argmax ACES(s, ·) for a given context; returns ACES at (s, θ).
     fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = self.config;
-        let aces = self
-            .acquisition
-            .as_mut()
-            .ok_or(Error::InvalidConfig("strategy"))?;
-        aces.begin(
-            &self.gp,
-            c.context_bounds()?,
-            c.param_bounds()?,
-            c.seed,
-            stream(t, ACQUISITION),
-        )?;
+        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, Prepare::Set)?;
         maximise_in_context(
             |x| aces.value(&self.gp, x),
             context,
@@ -849,39 +746,59 @@ impl<'a> Optimizer<'a> {
         params: &mut [f64],
     ) -> Result<f64, Error> {
         let c = self.config;
-        let (ds, dp) = (c.context_dim, c.param_dim);
-        let d = ds + dp;
-        let (lower, upper) = joint_box(&c, 0.0);
-        let aces = self
-            .acquisition
-            .as_mut()
-            .ok_or(Error::InvalidConfig("strategy"))?;
-        if local {
-            aces.begin_local(&self.gp, c.param_bounds()?, c.seed, stream(t, ACQUISITION))?;
-        } else {
-            aces.begin(
-                &self.gp,
-                c.context_bounds()?,
-                c.param_bounds()?,
-                c.seed,
-                stream(t, ACQUISITION),
-            )?;
-        }
+        let ds = c.context_dim;
+        let (lower, upper) = joint_box(&c)?;
+        let how = if local { Prepare::Local } else { Prepare::Set };
+        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, how)?;
         let gp = &self.gp;
         let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
-        let mut best = [0.0; MAX_DIM];
+        let mut best = zeros(lower.len())?;
         let best_value = maximise_from_centre(
             value,
-            Bounds::new(head(&lower, d), head(&upper, d))?,
+            Bounds::new(&lower, &upper)?,
             &c,
             t,
             self.work,
-            head_mut(&mut best, d),
+            &mut best,
         )?;
-        copy(context, head(&best, ds));
-        copy(params, range(&best, ds, d));
+        let (s, theta) = split_head(&best, ds);
+        copy(context, s);
+        copy(params, theta);
         Ok(best_value)
     }
+}
+
+/// How a selection prepares the acquisition.
+#[derive(Clone, Copy)]
+enum Prepare<'s> {
+    /// Entropy search in one given context (ES; ACES_local in a given one).
+    At(&'s [f64]),
+    /// ACES over the context set.
+    Set,
+    /// ACES_local: prepared afresh in each query's own context.
+    Local,
+}
+
+/// The acquisition of selection `t`, prepared `how` on the GP with the
+/// selection's acquisition streams (module doc, "Randomness").
+/// Err(InvalidConfig("strategy")) for the strategies without one.
+fn prepare<'o, 'a>(
+    acquisition: &'o mut Option<Aces<'a>>,
+    gp: &Gp<'_>,
+    c: &Config,
+    t: u64,
+    how: Prepare<'_>,
+) -> Result<&'o mut Aces<'a>, Error> {
+    let aces = acquisition
+        .as_mut()
+        .ok_or(Error::InvalidConfig("strategy"))?;
+    let (seed, first) = (c.seed, stream(t, ACQUISITION));
+    match how {
+        Prepare::At(context) => aces.begin_at(gp, context, c.param_bounds()?, seed, first),
+        Prepare::Set => aces.begin(gp, c.context_bounds()?, c.param_bounds()?, seed, first),
+        Prepare::Local => aces.begin_local(gp, c.param_bounds()?, seed, first),
+    }?;
+    Ok(aces)
 }
 
 /// θ = argmax over the parameter box of `value((context, θ))`, an
@@ -895,11 +812,11 @@ fn maximise_in_context(
     work: &mut [f64],
     params: &mut [f64],
 ) -> Result<f64, Error> {
-    let (ds, dp) = (c.context_dim, c.param_dim);
-    let mut x = concat(0.0, context, &[]);
+    let ds = c.context_dim;
+    let mut x = with_params(context, c.param_dim)?;
     let objective = |theta: &[f64]| -> f64 {
         copy(x.get_mut(ds..).unwrap_or_default(), theta);
-        value(head(&x, ds + dp)).unwrap_or(f64::NEG_INFINITY)
+        value(&x).unwrap_or(f64::NEG_INFINITY)
     };
     maximise_from_centre(objective, c.param_bounds()?, c, t, work, params)
 }
@@ -921,28 +838,27 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     best: &mut [f64],
 ) -> Result<f64, Error> {
     let (lower, upper) = (bounds.lower(), bounds.upper());
-    let d = bounds.dim().min(MAX_DIM);
-    let mut start = [0.0; MAX_DIM];
+    let mut start = zeros(bounds.dim())?;
     for (s, (l, u)) in start.iter_mut().zip(lower.iter().zip(upper)) {
         *s = 0.5 * (l + u);
     }
-    let mut found = [0.0; MAX_DIM];
+    let mut found = zeros(bounds.dim())?;
     let mut best_value = f64::NEG_INFINITY;
     // Bounded by the validated inner_restarts ≤ MAX_INNER_RESTARTS < 2²⁴, so
     // the streams stay below the next purpose's.
     for run in 0..=c.inner_restarts {
         let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
         if run > 0 {
-            uniform_in_box(&mut rng, lower, upper, head_mut(&mut start, d));
+            uniform_in_box(&mut rng, lower, upper, &mut start);
         }
         let value = cmaes::maximise(
             &mut f,
             bounds,
-            head(&start, d),
+            &start,
             &cmaes_config(c),
             &mut rng,
             work,
-            head_mut(&mut found, d),
+            &mut found,
         )?;
         if run == 0 || value > best_value {
             best_value = value;
@@ -956,21 +872,34 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
     }
 }
 
-/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum that DIRECT
-/// found, run on `objective` (−f and its gradient) from `point`: the refined
-/// value if it beats `best` (the refined point is then in `point`), None
-/// otherwise, also when L-BFGS fails.
-pub(crate) fn refine_maximum(
+/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum `best` that
+/// DIRECT found at `point`, run on `objective` (−f and its gradient): the
+/// refined point replaces `point` and its value is returned only if it
+/// beats `best`; otherwise, also when L-BFGS fails, `point` is kept and
+/// `best` returned.
+fn refine_maximum(
     objective: impl FnMut(&[f64], &mut [f64]) -> f64,
     point: &mut [f64],
     best: f64,
-    lower: &[f64],
-    upper: &[f64],
+    bounds: Bounds<'_>,
     work: &mut [f64],
-) -> Option<f64> {
-    match lbfgs::minimise(objective, point, lower, upper, &REFINE, work) {
-        Ok(report) if -report.value > best => Some(-report.value),
-        _ => None,
+) -> f64 {
+    let mut refined = [0.0; MAX_PARAM_DIM];
+    copy(&mut refined, point);
+    let refined = head_mut(&mut refined, point.len());
+    match lbfgs::minimise(
+        objective,
+        refined,
+        bounds.lower(),
+        bounds.upper(),
+        &REFINE,
+        work,
+    ) {
+        Ok(report) if -report.value > best => {
+            copy(point, refined);
+            -report.value
+        }
+        _ => best,
     }
 }
 
