@@ -9,10 +9,6 @@
 //! as `f64`, below 2⁵³) and [`Flags`], so that an index region is never
 //! read as a number or a number as an index.
 
-// The index and flag regions are taken by DIRECT and the engine as they
-// move onto plans; `expect` fails the build once they are, so this goes.
-#![cfg_attr(not(test), expect(dead_code))]
-
 use crate::Error;
 
 /// Where a plan takes its regions from: a length count or a buffer.
