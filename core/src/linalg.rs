@@ -15,7 +15,7 @@
 //! built incrementally and one built at once agree bit for bit.
 
 use crate::Error;
-use crate::slices::{head, rows, rows_mut};
+use crate::slices::{copy, head, head_mut, rows, rows_mut, strided, strided_mut};
 
 /// Elements of a packed n × n lower triangle, n(n+1)/2; None on overflow.
 pub fn packed_len(n: usize) -> Option<usize> {
@@ -375,8 +375,23 @@ impl JitterLadder {
 pub fn solve_lower(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
     check_packed(l.len(), n)?;
     check_vector(b.len(), n)?;
-    for (i, row) in PackedRows::new(l).take(n).enumerate() {
-        let (&rii, head) = row.split_last().ok_or(OUT_OF_LAYOUT)?;
+    forward_substitute(PackedRows::new(l), n, b)
+}
+
+/// Forward substitution x_i = (b_i − Σ_{k<i} L_ik x_k) / L_ii over the rows
+/// of L in order, row i read over its first i + 1 entries: the one solve of
+/// the packed and the dense (row-major) forms.
+#[inline]
+fn forward_substitute<'a>(
+    rows: impl Iterator<Item = &'a [f64]>,
+    n: usize,
+    b: &mut [f64],
+) -> Result<(), Error> {
+    for (i, row) in rows.take(n).enumerate() {
+        let (&rii, head) = row
+            .get(..=i)
+            .and_then(<[f64]>::split_last)
+            .ok_or(OUT_OF_LAYOUT)?;
         let (done, bi) = prefix_and_entry(b, i)?;
         *bi = (*bi - dot(head, done)) / rii;
     }
@@ -524,6 +539,93 @@ pub fn packed_get(a: &[f64], i: usize, j: usize) -> Option<f64> {
     a.get(row_start(r).checked_add(c)?).copied()
 }
 
+/// Err(BufferTooSmall) unless a dense n × n matrix fits in `len` entries.
+fn check_dense(len: usize, n: usize) -> Result<usize, Error> {
+    let nn = n.saturating_mul(n);
+    if len < nn {
+        return Err(Error::BufferTooSmall {
+            required: nn,
+            provided: len,
+        });
+    }
+    Ok(nn)
+}
+
+/// In-place Cholesky factorisation A = L Lᵀ of the dense row-major n × n
+/// matrix in `a` (lower triangle read, L written there, upper triangle
+/// zeroed), row by row as [`cholesky`] but dividing by L_jj (the dense
+/// callers' rounding), with the same pivot rule ([`pivot_root`]).
+/// Err(NotPositiveDefinite) on a pivot that rule rejects; `a` is then
+/// partly overwritten. Err(BufferTooSmall) if `a` holds fewer than n².
+pub(crate) fn cholesky_dense(a: &mut [f64], n: usize) -> Result<(), Error> {
+    let nn = check_dense(a.len(), n)?;
+    let a = head_mut(a, nn);
+    for i in 0..n {
+        // Rows 0..i (done, L) and row i: its first i entries (off), then
+        // the diagonal and the entries above it.
+        let (done, rest) = a.split_at_mut_checked(i * n).ok_or(OUT_OF_LAYOUT)?;
+        let (off, tail) = rest
+            .get_mut(..n)
+            .and_then(|r| r.split_at_mut_checked(i))
+            .ok_or(OUT_OF_LAYOUT)?;
+        for (j, lj) in rows(done, n).enumerate() {
+            let (prev, aij) = prefix_and_entry(off, j)?;
+            let (&ljj, lj_head) = lj
+                .get(..=j)
+                .and_then(<[f64]>::split_last)
+                .ok_or(OUT_OF_LAYOUT)?;
+            *aij = (*aij - dot(prev, lj_head)) / ljj;
+        }
+        let (aii, upper) = tail.split_first_mut().ok_or(OUT_OF_LAYOUT)?;
+        *aii = pivot_root(*aii, dot(off, off))?;
+        upper.fill(0.0);
+    }
+    Ok(())
+}
+
+/// Factorises the symmetric dense n × n matrix `a` into `l`, adding to the
+/// diagonal a jitter relative to its mean diagonal d̄ along the crate's one
+/// ladder ([`JitterLadder::relative`]): 1e-10 d̄, ×100 per rung, up to
+/// 1e-2 d̄, so at most five factorisations (Rasmussen & Williams 2006,
+/// §A.4); the ceiling is 1.5e-2 d̄ so that rounding in 1e-10 · 100⁴ d̄ cannot
+/// drop the fifth rung. For a d̄ so small that 1e-10 d̄ underflows the one
+/// rung is [`JITTER_FLOOR`].
+/// Returns the jitter used; `a` is left unchanged. Err(BufferTooSmall) if
+/// `a` or `l` holds fewer than n² entries.
+pub(crate) fn cholesky_dense_with_jitter(a: &[f64], l: &mut [f64], n: usize) -> Result<f64, Error> {
+    let nn = check_dense(a.len().min(l.len()), n)?;
+    let (a, l) = (head(a, nn), head_mut(l, nn));
+    // The diagonal: every (n + 1)-th entry from the first.
+    let step = n.saturating_add(1);
+    let mean_diag = strided(a, 0, step).take(n).sum::<f64>() / n.max(1) as f64;
+    if !(mean_diag > 0.0 && mean_diag.is_finite()) {
+        return Err(Error::NotPositiveDefinite);
+    }
+    let ladder = JitterLadder::relative(mean_diag, 1e-10, 1.5e-2, 100.0, 5);
+    let ((), jitter) = ladder.climb(|jitter| {
+        copy(l, a);
+        for v in strided_mut(l, 0, step).take(n) {
+            *v += jitter;
+        }
+        cholesky_dense(l, n)
+    })?;
+    Ok(jitter)
+}
+
+/// Solves L x = b in place for the lower-triangular dense row-major n × n
+/// `l` ([`solve_lower`]'s substitution). Err(BufferTooSmall) if `l` holds
+/// fewer than n² or `b` fewer than n entries.
+pub(crate) fn solve_lower_dense(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), Error> {
+    let nn = n.saturating_mul(n);
+    if l.len() < nn || b.len() < n {
+        return Err(Error::BufferTooSmall {
+            required: nn,
+            provided: l.len().min(b.len()),
+        });
+    }
+    forward_substitute(rows(l, n), n, b)
+}
+
 /// Maximum number of Jacobi sweeps; convergence is quadratic, a handful
 /// suffice for the small matrices here.
 const MAX_SWEEPS: usize = 60;
@@ -640,44 +742,64 @@ fn rotate_rows(m: &mut [f64], n: usize, p: usize, q: usize, c: f64, s: f64) {
 mod tests {
     use super::*;
     use crate::random::Rng;
+    use nalgebra::{DMatrix, DVector};
     use std::vec;
     use std::vec::Vec;
 
-    /// A random SPD matrix B Bᵀ + n I as dense rows.
-    fn random_spd(n: usize, seed: u64) -> Vec<Vec<f64>> {
+    /// The sizes the oracle comparisons run over: 1, even and odd (the
+    /// factorisation works on pairs of rows), and beyond a cache line.
+    const SIZES: [usize; 5] = [1, 2, 7, 25, 40];
+
+    /// A random SPD matrix B Bᵀ + n I (B standard normal, so its condition
+    /// number stays below about 10 at every size here).
+    fn random_spd(n: usize, seed: u64) -> DMatrix<f64> {
         let mut rng = Rng::new(seed, 0);
-        let b: Vec<Vec<f64>> = (0..n)
-            .map(|_| (0..n).map(|_| rng.normal()).collect())
-            .collect();
+        let b = DMatrix::from_fn(n, n, |_, _| rng.normal());
+        &b * b.transpose() + DMatrix::identity(n, n) * n as f64
+    }
+
+    fn random_vector(n: usize, seed: u64) -> DVector<f64> {
+        let mut rng = Rng::new(seed, 1);
+        DVector::from_fn(n, |_, _| rng.normal())
+    }
+
+    /// The lower triangle of `a`, packed.
+    fn pack(a: &DMatrix<f64>) -> Vec<f64> {
+        let n = a.nrows();
         (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| {
-                        let s: f64 = (0..n).map(|k| b[i][k] * b[j][k]).sum();
-                        s + if i == j { n as f64 } else { 0.0 }
-                    })
-                    .collect()
-            })
+            .flat_map(|i| (0..=i).map(move |j| a[(i, j)]))
             .collect()
     }
 
-    fn pack(a: &[Vec<f64>]) -> Vec<f64> {
-        let mut p = Vec::new();
-        for (i, row) in a.iter().enumerate() {
-            p.extend_from_slice(&row[..=i]);
-        }
-        p
+    /// A packed lower triangle as a dense matrix (zeros above).
+    fn unpack_lower(p: &[f64], n: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(n, n, |i, j| if j <= i { p[row_start(i) + j] } else { 0.0 })
     }
 
-    fn unpack_lower(p: &[f64], n: usize) -> Vec<Vec<f64>> {
-        (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| if j <= i { p[row_start(i) + j] } else { 0.0 })
-                    .collect()
-            })
-            .collect()
+    /// A dense matrix in row-major storage.
+    fn row_major(a: &DMatrix<f64>) -> Vec<f64> {
+        a.transpose().as_slice().to_vec()
     }
+
+    /// nalgebra's Cholesky factor, the oracle.
+    fn oracle_factor(a: &DMatrix<f64>) -> DMatrix<f64> {
+        a.clone().cholesky().unwrap().l()
+    }
+
+    /// max |x − y| / max(1, max |y|) over the entries.
+    fn relative_error(x: &[f64], y: &[f64]) -> f64 {
+        assert_eq!(x.len(), y.len());
+        let scale = y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+            / scale
+    }
+
+    /// The tolerance of every oracle comparison: the matrices are well
+    /// conditioned (κ ≲ 10), so the forward error of a factor or a solve
+    /// is a small multiple of n ε, far below this for n ≤ 40.
+    const TOLERANCE: f64 = 1e-12;
 
     #[test]
     fn dots_sum_each_product_bit_for_bit_as_dot() {
@@ -703,9 +825,8 @@ mod tests {
         for (n, seed) in [(1, 5), (6, 6), (33, 7)] {
             let mut l = pack(&random_spd(n, seed));
             cholesky(&mut l, n).unwrap();
-            let mut rng = Rng::new(seed, 1);
             let rhs: Vec<Vec<f64>> = (0..4)
-                .map(|_| (0..n).map(|_| rng.normal()).collect())
+                .map(|k| random_vector(n, seed + k).as_slice().to_vec())
                 .collect();
             let mut four = rhs.clone();
             let [b0, b1, b2, b3] = four.get_disjoint_mut([0, 1, 2, 3]).unwrap();
@@ -723,24 +844,6 @@ mod tests {
     }
 
     #[test]
-    fn factor_times_its_transpose_reproduces_the_matrix() {
-        for (n, seed) in [(1, 1), (2, 2), (7, 3), (40, 4)] {
-            let a = random_spd(n, seed);
-            let mut l = pack(&a);
-            cholesky(&mut l, n).unwrap();
-            let ld = unpack_lower(&l, n);
-            let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-            for i in 0..n {
-                for j in 0..n {
-                    let s: f64 = (0..n).map(|k| ld[i][k] * ld[j][k]).sum();
-                    // Backward error of Cholesky: O(n ε ‖A‖).
-                    assert!((s - a[i][j]).abs() <= 1e-13 * scale, "{n}: ({i},{j})");
-                }
-            }
-        }
-    }
-
-    #[test]
     fn appending_rows_equals_factorising_at_once_bit_for_bit() {
         // Odd and even n: the full factorisation works on pairs of rows.
         for n in [29, 30] {
@@ -749,7 +852,9 @@ mod tests {
             cholesky(&mut full, n).unwrap();
             let mut inc = vec![0.0; packed_len(n).unwrap()];
             for i in 0..n {
-                inc[row_start(i)..row_start(i) + i + 1].copy_from_slice(&a[i][..=i]);
+                for j in 0..=i {
+                    inc[row_start(i) + j] = a[(i, j)];
+                }
                 cholesky_append_row(&mut inc, i).unwrap();
             }
             let fb: Vec<u64> = full.iter().map(|v| v.to_bits()).collect();
@@ -759,61 +864,156 @@ mod tests {
     }
 
     #[test]
-    fn triangular_solves_invert_the_products() {
-        let n = 25;
-        let a = random_spd(n, 5);
-        let mut l = pack(&a);
-        cholesky(&mut l, n).unwrap();
-        let ld = unpack_lower(&l, n);
-        let mut rng = Rng::new(6, 0);
-        let x: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
-        // b = L x, then solve L x' = b.
-        let mut b: Vec<f64> = (0..n)
-            .map(|i| (0..n).map(|k| ld[i][k] * x[k]).sum())
-            .collect();
-        solve_lower(&l, n, &mut b).unwrap();
-        for i in 0..n {
-            assert!((b[i] - x[i]).abs() < 1e-12, "forward {i}");
-        }
-        // b = Lᵀ x, then solve Lᵀ x' = b.
-        let mut b: Vec<f64> = (0..n)
-            .map(|i| (0..n).map(|k| ld[k][i] * x[k]).sum())
-            .collect();
-        solve_lower_transpose(&l, n, &mut b).unwrap();
-        for i in 0..n {
-            assert!((b[i] - x[i]).abs() < 1e-12, "backward {i}");
+    fn packed_and_dense_factors_match_nalgebra() {
+        for (n, seed) in SIZES.iter().zip(1..) {
+            let n = *n;
+            let a = random_spd(n, seed);
+            let want = oracle_factor(&a);
+            let mut packed = pack(&a);
+            cholesky(&mut packed, n).unwrap();
+            let got = unpack_lower(&packed, n);
+            assert!(
+                relative_error(got.as_slice(), want.as_slice()) < TOLERANCE,
+                "packed, n = {n}"
+            );
+            let mut dense = row_major(&a);
+            cholesky_dense(&mut dense, n).unwrap();
+            assert!(
+                relative_error(&dense, &row_major(&want)) < TOLERANCE,
+                "dense, n = {n}"
+            );
         }
     }
 
     #[test]
-    fn inverse_gram_is_the_inverse_of_the_matrix() {
-        let n = 20;
-        let a = random_spd(n, 8);
-        let mut l = pack(&a);
-        cholesky(&mut l, n).unwrap();
-        let mut temp = vec![0.0; n];
-        let mut inv = l.clone();
-        invert_lower_in_place(&mut inv, n, &mut temp).unwrap();
-        // M L = I for the triangular inverse alone.
-        let ld = unpack_lower(&l, n);
-        let md = unpack_lower(&inv, n);
+    fn each_appended_row_completes_the_factor_of_the_leading_block() {
+        let n = 12;
+        let a = random_spd(n, 21);
+        let mut l = vec![0.0; packed_len(n).unwrap()];
         for i in 0..n {
-            for j in 0..n {
-                let s: f64 = (0..n).map(|k| md[i][k] * ld[k][j]).sum();
-                let e = if i == j { 1.0 } else { 0.0 };
-                assert!((s - e).abs() < 1e-12, "M L ({i},{j}): {s}");
+            for j in 0..=i {
+                l[row_start(i) + j] = a[(i, j)];
+            }
+            cholesky_append_row(&mut l, i).unwrap();
+            let block = a.view((0, 0), (i + 1, i + 1)).into_owned();
+            let want = oracle_factor(&block);
+            let got = unpack_lower(&l, i + 1);
+            assert!(relative_error(got.as_slice(), want.as_slice()) < TOLERANCE);
+        }
+    }
+
+    #[test]
+    fn triangular_solves_match_nalgebra() {
+        for (n, seed) in SIZES.iter().zip(30..) {
+            let n = *n;
+            let a = random_spd(n, seed);
+            let mut l = pack(&a);
+            cholesky(&mut l, n).unwrap();
+            let ld = unpack_lower(&l, n);
+            let b = random_vector(n, seed);
+            let lower = ld.solve_lower_triangular(&b).unwrap();
+            let upper = ld.transpose().solve_upper_triangular(&b).unwrap();
+            let dense = row_major(&ld);
+            type Solve = fn(&[f64], &[f64], usize, &mut [f64]) -> Result<(), Error>;
+            let cases: [(&str, Solve, &DVector<f64>); 3] = [
+                ("L x = b", |l, _, n, x| solve_lower(l, n, x), &lower),
+                (
+                    "Lᵀ x = b",
+                    |l, _, n, x| solve_lower_transpose(l, n, x),
+                    &upper,
+                ),
+                (
+                    "dense L x = b",
+                    |_, d, n, x| solve_lower_dense(d, n, x),
+                    &lower,
+                ),
+            ];
+            for (name, solve, want) in cases {
+                let mut x = b.as_slice().to_vec();
+                solve(&l, &dense, n, &mut x).unwrap();
+                assert!(
+                    relative_error(&x, want.as_slice()) < TOLERANCE,
+                    "{name}, n = {n}"
+                );
             }
         }
-        gram_transpose_in_place(&mut inv, n, &mut temp).unwrap();
-        for i in 0..n {
-            for j in 0..n {
-                let s: f64 = (0..n)
-                    .map(|k| a[i][k] * packed_get(&inv, k, j).unwrap())
-                    .sum();
-                let e = if i == j { 1.0 } else { 0.0 };
-                assert!((s - e).abs() < 1e-12, "({i},{j}): {s}");
+    }
+
+    #[test]
+    fn inverse_via_the_factor_matches_nalgebra() {
+        for (n, seed) in SIZES.iter().zip(40..) {
+            let n = *n;
+            let a = random_spd(n, seed);
+            let mut m = pack(&a);
+            cholesky(&mut m, n).unwrap();
+            let mut temp = vec![0.0; n];
+            invert_lower_in_place(&mut m, n, &mut temp).unwrap();
+            let want = oracle_factor(&a).try_inverse().unwrap();
+            let got = unpack_lower(&m, n);
+            assert!(
+                relative_error(got.as_slice(), want.as_slice()) < TOLERANCE,
+                "L⁻¹, n = {n}"
+            );
+            gram_transpose_in_place(&mut m, n, &mut temp).unwrap();
+            let want = a.clone().try_inverse().unwrap();
+            let got = DMatrix::from_fn(n, n, |i, j| packed_get(&m, i, j).unwrap());
+            assert!(
+                relative_error(got.as_slice(), want.as_slice()) < TOLERANCE,
+                "A⁻¹, n = {n}"
+            );
+        }
+    }
+
+    #[test]
+    fn jacobi_eigenpairs_match_nalgebra() {
+        let mut rng = Rng::new(11, 0);
+        for n in 1..=7 {
+            let a = DMatrix::from_fn(n, n, |_, _| rng.uniform_in(-3.0, 3.0));
+            let a = (&a + a.transpose()) * 0.5;
+            let mut m = row_major(&a);
+            let mut v = vec![0.0; n * n];
+            symmetric_eigen(&mut m, &mut v, n);
+            let oracle = a.clone().symmetric_eigen();
+            let scale = a.amax();
+            // Eigenvalues in ascending order, each with its eigenvector
+            // (the random spectra are simple, so each is unique up to sign).
+            let ours = |k: usize| (m[k * n + k], k);
+            let mut mine: Vec<(f64, usize)> = (0..n).map(ours).collect();
+            mine.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let mut theirs: Vec<(f64, usize)> =
+                oracle.eigenvalues.iter().copied().zip(0..).collect();
+            theirs.sort_by(|x, y| x.0.total_cmp(&y.0));
+            for ((lm, km), (lt, kt)) in mine.into_iter().zip(theirs) {
+                assert!((lm - lt).abs() < TOLERANCE * scale, "n = {n}: {lm} vs {lt}");
+                let column = DVector::from_fn(n, |i, _| v[i * n + km]);
+                let cos = column.dot(&oracle.eigenvectors.column(kt)).abs();
+                assert!((cos - 1.0).abs() < 1e-10, "n = {n}: |cos| = {cos}");
             }
         }
+    }
+
+    #[test]
+    fn a_dense_singular_matrix_is_rescued_by_jitter_and_left_unchanged() {
+        // Two identical rows: singular, positive semi-definite.
+        let a = [1.0, 1.0, 1.0, 1.0];
+        let mut l = [0.0; 4];
+        let jitter = cholesky_dense_with_jitter(&a, &mut l, 2).unwrap();
+        assert!(jitter > 0.0 && jitter <= 1e-2);
+        assert_eq!(a, [1.0, 1.0, 1.0, 1.0]);
+        assert_eq!(l[1], 0.0, "the upper triangle is zeroed");
+        assert!(cholesky_dense_with_jitter(&[-1.0], &mut l, 1).is_err());
+        assert!(cholesky_dense_with_jitter(&a, &mut l[..3], 2).is_err());
+    }
+
+    #[test]
+    fn a_dense_matrix_of_subnormal_variances_is_factorised_at_the_floor_not_looped_on() {
+        // The covariance of a GP with σ² = 4.9e-324: 1e-10 × mean diagonal
+        // underflows to 0 (the ladder used to multiply 0 by 100 forever).
+        let a = [4.9e-324, 4.9e-324, 4.9e-324, 4.9e-324];
+        let mut l = [0.0; 4];
+        let jitter = cholesky_dense_with_jitter(&a, &mut l, 2).unwrap();
+        assert_eq!(jitter, JITTER_FLOOR);
+        assert!(l.iter().all(|v| v.is_finite()) && l[0] > 0.0 && l[3] > 0.0);
     }
 
     #[test]
@@ -933,43 +1133,6 @@ mod tests {
             Err(Error::NumericalFailure)
         });
         assert_eq!((r, calls), (Err(Error::NumericalFailure), 1));
-    }
-
-    #[test]
-    fn jacobi_diagonalises_random_symmetric_matrices_to_1e_12() {
-        let mut rng = Rng::new(11, 0);
-        for n in 1..=7 {
-            let mut a = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..=i {
-                    let x = rng.uniform_in(-3.0, 3.0);
-                    a[i * n + j] = x;
-                    a[j * n + i] = x;
-                }
-            }
-            let original = a.clone();
-            let mut v = vec![0.0; n * n];
-            symmetric_eigen(&mut a, &mut v, n);
-            let scale = original.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            for i in 0..n {
-                for j in 0..n {
-                    // V Λ Vᵀ = A and Vᵀ V = I, entry by entry.
-                    let rebuilt: f64 = (0..n)
-                        .map(|k| v[i * n + k] * a[k * n + k] * v[j * n + k])
-                        .sum();
-                    assert!(
-                        (rebuilt - original[i * n + j]).abs() < 1e-12 * scale,
-                        "n={n}"
-                    );
-                    let gram: f64 = (0..n).map(|k| v[k * n + i] * v[k * n + j]).sum();
-                    let eye = if i == j { 1.0 } else { 0.0 };
-                    assert!((gram - eye).abs() < 1e-12, "n={n}");
-                    if i != j {
-                        assert!(a[i * n + j].abs() < 1e-12 * scale);
-                    }
-                }
-            }
-        }
     }
 
     #[test]

@@ -38,6 +38,8 @@ use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
 use super::thompson::{self, ThompsonConfig};
 use crate::bounds::Bounds;
+use crate::linalg::dot;
+use crate::plan::{Arena, Flags, Plan};
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
 use crate::{Error, MAX_DIM, Posterior};
@@ -149,10 +151,6 @@ impl AcesConfig {
         }
     }
 
-    fn kept_len(&self) -> usize {
-        self.n_contexts.saturating_mul(self.kept_per_context())
-    }
-
     /// Number of contexts whose whitened representers are cached.
     pub fn n_slots(&self) -> usize {
         self.n_contexts
@@ -192,20 +190,28 @@ impl AcesConfig {
                 return Err(Error::InvalidConfig(field));
             }
         }
-        let total = parts
-            .iter()
-            .fold(0usize, |t, (len, _)| t.saturating_add(*len));
+        let total = self.plan().required_len();
         if total == usize::MAX {
             return Err(Error::InvalidConfig(largest(&parts)));
         }
         Ok(total)
     }
 
-    /// The parts of the storage (saturating sizes), each with the field
-    /// that drives it: the contexts and their cores, the base draws, the
-    /// kept samples, the whitened representers of the slots, the query's
-    /// whitened cross-covariance, and one scratch region per thread shared
-    /// by preparation and evaluation.
+    /// The storage's plan.
+    fn plan(&self) -> StoragePlan {
+        StoragePlan {
+            config: *self,
+            sizes: self.sizes(),
+            scratch: self.scratch().0,
+        }
+    }
+
+    /// The regions of the storage grouped by the field that drives each
+    /// (saturating sizes, adding up to the plan's): the contexts with
+    /// their flags and cores, the base draws, the kept samples, the
+    /// whitened representers of the slots, the query's whitened
+    /// cross-covariance, and one scratch region per thread shared by
+    /// preparation and evaluation.
     pub(crate) fn parts(&self) -> [(usize, &'static str); 6] {
         let s = self.sizes();
         let contexts = self.n_contexts.saturating_mul(
@@ -213,11 +219,12 @@ impl AcesConfig {
                 .saturating_add(1)
                 .saturating_add(s.core_len()),
         );
+        let kept = self.n_contexts.saturating_mul(self.kept_per_context());
         let (len, field) = self.scratch();
         [
             (contexts, "n_contexts"),
             (s.base_len(), "n_samples"),
-            (self.kept_len(), "n_samples"),
+            (kept, "n_samples"),
             (self.n_slots().saturating_mul(s.whitened_len()), "capacity"),
             (self.capacity.max(1), "capacity"),
             (len.saturating_mul(self.threads), field),
@@ -227,16 +234,88 @@ impl AcesConfig {
     /// f64 elements of one thread's scratch, and the field that drives it:
     /// preparing a context (Σ, then the Thompson sampler) or evaluating ES.
     fn scratch(&self) -> (usize, &'static str) {
-        let s = self.sizes();
-        let prepare = s
-            .prepare_work_len()
-            .saturating_add(self.thompson().work_len());
-        let eval = s.eval_work_len().saturating_sub(self.capacity.max(1));
+        let prepare = self.preparation().required_len();
+        let eval = self.sizes().value_work_len();
         if prepare >= eval {
             (prepare, "n_trial_points")
         } else {
             (eval, "n_outcomes")
         }
+    }
+
+    fn preparation(&self) -> PreparationPlan {
+        PreparationPlan {
+            sigma: self.sizes().prepare_work_len(),
+            thompson: self.thompson().work_len(),
+        }
+    }
+}
+
+/// The layout of an [`Aces`]'s storage (its regions in [`Storage`]).
+struct StoragePlan {
+    config: AcesConfig,
+    sizes: EsSizes,
+    /// One thread's scratch.
+    scratch: usize,
+}
+
+/// The regions of the storage: the context set (N_s × context_dim), which
+/// contexts are prepared in this selection, their cores, the base draws,
+/// the kept samples (empty unless `keeps_samples`), the whitened
+/// representers of up to n_slots contexts, the query's whitened
+/// cross-covariance (read by every thread) and one scratch region per
+/// thread.
+struct Storage<R, F> {
+    contexts: R,
+    prepared: F,
+    cores: R,
+    base: R,
+    kept: R,
+    slots: R,
+    query: R,
+    work: R,
+}
+
+impl Plan for StoragePlan {
+    type Parts<R, I, F> = Storage<R, F>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Storage<A::Region, A::Flags>, Error> {
+        let c = &self.config;
+        let ns = c.n_contexts;
+        Ok(Storage {
+            contexts: a.take_matrix(ns, c.context_dim)?,
+            prepared: a.take_flags(ns)?,
+            cores: a.take_matrix(ns, self.sizes.core_len())?,
+            base: a.take(self.sizes.base_len())?,
+            kept: a.take_matrix(ns, c.kept_per_context())?,
+            slots: a.take_matrix(c.n_slots(), self.sizes.whitened_len())?,
+            query: a.take(c.capacity.max(1))?,
+            work: a.take_matrix(c.threads, self.scratch)?,
+        })
+    }
+}
+
+/// One thread's scratch while it prepares a context: Σ for the core, then
+/// the Thompson sampler's.
+struct PreparationPlan {
+    sigma: usize,
+    thompson: usize,
+}
+
+/// The regions of [`PreparationPlan`].
+struct Preparation<R> {
+    sigma: R,
+    thompson: R,
+}
+
+impl Plan for PreparationPlan {
+    type Parts<R, I, F> = Preparation<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Preparation<A::Region>, Error> {
+        Ok(Preparation {
+            sigma: a.take(self.sigma)?,
+            thompson: a.take(self.thompson)?,
+        })
     }
 }
 
@@ -254,8 +333,8 @@ pub(crate) fn largest(parts: &[(usize, &'static str)]) -> &'static str {
 pub struct Aces<'a> {
     pub(crate) config: AcesConfig,
     pub(crate) contexts: &'a mut [f64],
-    /// 1.0 where a context's core is prepared in this selection.
-    pub(crate) prepared: &'a mut [f64],
+    /// Where a context's core is prepared in this selection.
+    pub(crate) prepared: Flags<'a>,
     pub(crate) cores: &'a mut [f64],
     pub(crate) base: &'a mut [f64],
     /// Kept samples of each context (empty unless `keeps_samples`).
@@ -288,37 +367,17 @@ const EMPTY: usize = usize::MAX;
 impl<'a> Aces<'a> {
     /// Carves the storage from `buffer` (at least `required_len()` long).
     pub fn new(config: &AcesConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
-        let need = config.required_len()?;
-        if buffer.len() < need {
-            return Err(Error::BufferTooSmall {
-                required: need,
-                provided: buffer.len(),
-            });
-        }
-        let s = config.sizes();
-        let ns = config.n_contexts;
-        let provided = buffer.len();
-        let short = || Error::BufferTooSmall {
-            required: need,
-            provided,
-        };
-        let (contexts, rest) = buffer
-            .split_at_mut_checked(ns.saturating_mul(config.context_dim))
-            .ok_or_else(short)?;
-        let (prepared, rest) = rest.split_at_mut_checked(ns).ok_or_else(short)?;
-        let (cores, rest) = rest
-            .split_at_mut_checked(ns.saturating_mul(s.core_len()))
-            .ok_or_else(short)?;
-        let (base, rest) = rest.split_at_mut_checked(s.base_len()).ok_or_else(short)?;
-        let (kept, rest) = rest
-            .split_at_mut_checked(config.kept_len())
-            .ok_or_else(short)?;
-        let (slots, rest) = rest
-            .split_at_mut_checked(config.n_slots().saturating_mul(s.whitened_len()))
-            .ok_or_else(short)?;
-        let (query, rest) = rest
-            .split_at_mut_checked(config.capacity.max(1))
-            .ok_or_else(short)?;
+        config.required_len()?;
+        let Storage {
+            contexts,
+            prepared,
+            cores,
+            base,
+            kept,
+            slots,
+            query,
+            work,
+        } = config.plan().carve(buffer)?;
         Ok(Aces {
             config: *config,
             contexts,
@@ -328,7 +387,7 @@ impl<'a> Aces<'a> {
             kept,
             slots,
             query,
-            work: rest,
+            work,
             n_active: 0,
             n_obs: 0,
             ready: false,
@@ -408,7 +467,14 @@ impl<'a> Aces<'a> {
         for (v, c) in dst.iter_mut().zip(context) {
             *v = *c;
         }
-        self.start_single(posterior, params, seed, stream)
+        self.start(
+            posterior,
+            params,
+            1,
+            seed,
+            stream,
+            &mut Rng::new(seed, stream),
+        )
     }
 
     /// Starts a selection in local mode (module documentation): every
@@ -423,22 +489,16 @@ impl<'a> Aces<'a> {
         stream: u64,
     ) -> Result<(), Error> {
         self.check_setup(posterior, params)?;
-        self.start_single(posterior, params, seed, stream)?;
+        self.start(
+            posterior,
+            params,
+            1,
+            seed,
+            stream,
+            &mut Rng::new(seed, stream),
+        )?;
         self.local = true;
         Ok(())
-    }
-
-    /// Starts a selection over a set of one context (plain ES and
-    /// ACES_local), its base draws from Rng(seed, stream).
-    fn start_single<P: Posterior>(
-        &mut self,
-        posterior: &P,
-        params: Bounds<'_>,
-        seed: u64,
-        stream: u64,
-    ) -> Result<(), Error> {
-        let mut rng = Rng::new(seed, stream);
-        self.start(posterior, params, 1, seed, stream, &mut rng)
     }
 
     fn check_setup<P: Posterior>(&self, posterior: &P, params: Bounds<'_>) -> Result<(), Error> {
@@ -481,8 +541,8 @@ impl<'a> Aces<'a> {
         }
         es::fill_base(&self.config.sizes(), rng, self.base)?;
         self.n_active = n_active;
-        for p in self.prepared.iter_mut() {
-            *p = 0.0;
+        for c in 0..self.config.n_contexts {
+            self.prepared.set(c, false);
         }
         self.n_obs = posterior.len();
         self.slot_context = [EMPTY; MAX_SLOTS];
@@ -583,15 +643,14 @@ impl<'a> Aces<'a> {
     /// so a repeated context reuses its preparation with the same bits).
     fn follow(&mut self, context: &[f64]) -> Result<(), Error> {
         let ds = self.config.context_dim;
-        let provided = self.contexts.len().min(self.prepared.len());
-        let (Some(own), Some(prepared)) = (self.contexts.get_mut(..ds), self.prepared.first_mut())
-        else {
+        let provided = self.contexts.len();
+        let Some(own) = self.contexts.get_mut(..ds) else {
             return Err(Error::BufferTooSmall {
-                required: ds.max(1),
+                required: ds,
                 provided,
             });
         };
-        let same = *prepared != 0.0
+        let same = self.prepared.get(0)
             && own
                 .iter()
                 .zip(context)
@@ -600,7 +659,7 @@ impl<'a> Aces<'a> {
             for (v, c) in own.iter_mut().zip(context) {
                 *v = *c;
             }
-            *prepared = 0.0;
+            self.prepared.set(0, false);
             self.slot_context = [EMPTY; MAX_SLOTS];
         }
         Ok(())
@@ -635,32 +694,21 @@ impl<'a> Aces<'a> {
         contexts: &[usize],
     ) -> Result<f64, Error> {
         self.stamp = self.stamp.wrapping_add(1);
-        let k = contexts.len().min(MAX_SLOTS);
+        let contexts = head(contexts, MAX_SLOTS);
         let mut slot_of = [0usize; MAX_SLOTS];
         let mut needs = [Needs::Nothing; MAX_SLOTS];
         let claims = slot_of.iter_mut().zip(needs.iter_mut());
-        for (&c, (slot, need)) in head(contexts, k).iter().zip(claims) {
+        for (&c, (slot, need)) in contexts.iter().zip(claims) {
             (*slot, *need) = self.claim_slot(c)?;
         }
-        let nobs = posterior.len();
-        let mean = posterior.whiten(x, self.query)?;
-        let wq = self.query.get(..nobs).ok_or(Error::BufferTooSmall {
-            required: nobs,
-            provided: self.query.len(),
-        })?;
-        let var = (posterior.prior_covariance(x, x) - es_dot(wq)).max(0.0);
-        if !(mean.is_finite() && var.is_finite()) {
-            return Err(Error::NumericalFailure);
-        }
-        let sizes = self.config.sizes();
-        let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
-        let kept_len = self.config.kept_per_context();
-        let ds = self.config.context_dim;
-        let dp = self.config.param_dim;
+        let var = self.whiten_query(posterior, x)?;
+        let config = self.config;
+        let dp = config.param_dim;
         let shared = Shared {
             posterior,
-            sizes,
-            thompson: self.config.thompson(),
+            sizes: config.sizes(),
+            thompson: config.thompson(),
+            preparation: config.preparation(),
             base: self.base,
             query: Query {
                 x,
@@ -672,69 +720,43 @@ impl<'a> Aces<'a> {
             seed: self.seed,
             stream: self.stream,
         };
-        // Each context's disjoint parts: its core and kept samples (one pass
-        // over the contexts' chunks, N_s × N_nn comparisons), its slot.
-        let mut tasks: [Option<Task<'_>>; MAX_SLOTS] = core::array::from_fn(|_| None);
-        let mut kept = self.kept.chunks_exact_mut(kept_len.max(1));
-        for (c, core) in self.cores.chunks_exact_mut(core_len.max(1)).enumerate() {
-            let kept: &mut [f64] = match (kept_len, kept.next()) {
-                (0, _) => &mut [],
-                (_, Some(part)) => part,
-                (_, None) => break,
-            };
-            let Some(j) = head(contexts, k).iter().position(|&x| x == c) else {
-                continue;
-            };
-            let (Some(task), Some(context)) =
-                (tasks.get_mut(j), self.contexts.get(c * ds..(c + 1) * ds))
-            else {
-                continue;
-            };
-            *task = Some(Task {
-                context,
-                index: c,
-                core,
-                kept,
-                wr: &mut [],
-                needs: needs[j],
-                value: Err(Error::NumericalFailure),
-            });
-        }
-        for (s, wr) in self.slots.chunks_exact_mut(wr_len.max(1)).enumerate() {
-            if let Some(j) = head(&slot_of, k).iter().position(|&v| v == s)
-                && let Some(task) = tasks[j].as_mut()
-            {
-                task.wr = wr;
-            }
-        }
-        let threads = (self.config.threads, self.config.scratch().0);
+        let regions = Regions {
+            contexts: self.contexts,
+            cores: self.cores,
+            kept: self.kept,
+            slots: self.slots,
+        };
+        let claimed = Claimed {
+            contexts,
+            slot_of: &slot_of,
+            needs: &needs,
+        };
+        let mut tasks = assign_tasks(&config, regions, &claimed);
+        let k = contexts.len();
+        let threads = (config.threads, config.scratch().0);
         run_tasks(&shared, head_mut(&mut tasks, k), self.work, threads);
-        let mut sum = 0.0;
-        let mut first_error = None;
-        for (j, task) in head(&tasks, k).iter().enumerate() {
-            let Some(task) = task else {
-                return Err(Error::NumericalFailure);
-            };
-            match task.value {
-                Ok(v) => {
-                    sum += v;
-                    let slot = slot_of.get(j).and_then(|&s| self.slot_context.get_mut(s));
-                    let (Some(prepared), Some(slot)) = (self.prepared.get_mut(task.index), slot)
-                    else {
-                        return Err(Error::NumericalFailure);
-                    };
-                    *prepared = 1.0;
-                    *slot = task.index;
-                }
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            }
+        let cache = Cache {
+            prepared: &mut self.prepared,
+            slot_context: &mut self.slot_context,
+        };
+        mean_value(head(&tasks, k), &slot_of, cache)
+    }
+
+    /// Writes the query's whitened cross-covariance w(x) for every thread
+    /// to read and returns its latent variance σ²(x) = k(x, x) − w·w
+    /// (clamped at 0 against rounding).
+    fn whiten_query<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
+        let nobs = posterior.len();
+        let mean = posterior.whiten(x, self.query)?;
+        let wq = self.query.get(..nobs).ok_or(Error::BufferTooSmall {
+            required: nobs,
+            provided: self.query.len(),
+        })?;
+        let var = (posterior.prior_covariance(x, x) - dot(wq, wq)).max(0.0);
+        if !(mean.is_finite() && var.is_finite()) {
+            return Err(Error::NumericalFailure);
         }
-        match first_error {
-            Some(e) => Err(e),
-            None => Ok(sum / k as f64),
-        }
+        Ok(var)
     }
 
     /// The cache slot for context c and what its preparation needs: its own
@@ -757,12 +779,124 @@ impl<'a> Aces<'a> {
         }
         self.slot_context[victim] = EMPTY;
         self.slot_stamp[victim] = self.stamp;
-        let needs = if self.prepared.get(c).copied().unwrap_or(0.0) == 0.0 {
+        let needs = if !self.prepared.get(c) {
             Needs::Preparation
         } else {
             Needs::Whitening
         };
         Ok((victim, needs))
+    }
+}
+
+/// The storage regions an evaluation deals out to its contexts.
+struct Regions<'t> {
+    contexts: &'t [f64],
+    cores: &'t mut [f64],
+    kept: &'t mut [f64],
+    slots: &'t mut [f64],
+}
+
+/// The contexts of an evaluation with the slot each claimed and what each
+/// needs (entry j for `contexts[j]`).
+struct Claimed<'c> {
+    contexts: &'c [usize],
+    slot_of: &'c [usize; MAX_SLOTS],
+    needs: &'c [Needs; MAX_SLOTS],
+}
+
+/// Each claimed context's disjoint parts of the storage: its core and kept
+/// samples (one pass over the contexts' chunks, N_s × N_nn comparisons),
+/// then its slot's whitened representers.
+fn assign_tasks<'t>(
+    config: &AcesConfig,
+    regions: Regions<'t>,
+    claimed: &Claimed<'_>,
+) -> [Option<Task<'t>>; MAX_SLOTS] {
+    let sizes = config.sizes();
+    let (core_len, wr_len) = (sizes.core_len(), sizes.whitened_len());
+    let kept_len = config.kept_per_context();
+    let ds = config.context_dim;
+    let Claimed {
+        contexts,
+        slot_of,
+        needs,
+    } = *claimed;
+    let k = contexts.len().min(MAX_SLOTS);
+    let mut tasks: [Option<Task<'t>>; MAX_SLOTS] = core::array::from_fn(|_| None);
+    let mut kept = regions.kept.chunks_exact_mut(kept_len.max(1));
+    for (c, core) in regions.cores.chunks_exact_mut(core_len.max(1)).enumerate() {
+        let kept: &mut [f64] = match (kept_len, kept.next()) {
+            (0, _) => &mut [],
+            (_, Some(part)) => part,
+            (_, None) => break,
+        };
+        let Some(j) = head(contexts, k).iter().position(|&x| x == c) else {
+            continue;
+        };
+        let (Some(task), Some(context), Some(&needs)) = (
+            tasks.get_mut(j),
+            regions.contexts.get(c * ds..(c + 1) * ds),
+            needs.get(j),
+        ) else {
+            continue;
+        };
+        *task = Some(Task {
+            context,
+            index: c,
+            core,
+            kept,
+            wr: &mut [],
+            needs,
+            value: Err(Error::NumericalFailure),
+        });
+    }
+    for (s, wr) in regions.slots.chunks_exact_mut(wr_len.max(1)).enumerate() {
+        if let Some(j) = head(slot_of, k).iter().position(|&v| v == s)
+            && let Some(Some(task)) = tasks.get_mut(j)
+        {
+            task.wr = wr;
+        }
+    }
+    tasks
+}
+
+/// The slot cache an evaluation updates.
+struct Cache<'c, 'a> {
+    prepared: &'c mut Flags<'a>,
+    slot_context: &'c mut [usize; MAX_SLOTS],
+}
+
+/// The mean of the tasks' values, summed in their order (the same bits for
+/// any thread count), or the first task's error; each task that succeeded
+/// is marked prepared and its slot as holding it.
+fn mean_value(
+    tasks: &[Option<Task<'_>>],
+    slot_of: &[usize; MAX_SLOTS],
+    cache: Cache<'_, '_>,
+) -> Result<f64, Error> {
+    let mut sum = 0.0;
+    let mut first_error = None;
+    for (task, &slot) in tasks.iter().zip(slot_of) {
+        let Some(task) = task else {
+            return Err(Error::NumericalFailure);
+        };
+        match task.value {
+            Ok(v) => {
+                sum += v;
+                let Some(slot) = cache.slot_context.get_mut(slot) else {
+                    return Err(Error::NumericalFailure);
+                };
+                cache.prepared.set(task.index, true);
+                *slot = task.index;
+            }
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(sum / tasks.len() as f64),
     }
 }
 
@@ -782,6 +916,7 @@ struct Shared<'s, P> {
     posterior: &'s P,
     sizes: EsSizes,
     thompson: ThompsonConfig,
+    preparation: PreparationPlan,
     base: &'s [f64],
     query: Query<'s>,
     params: Bounds<'s>,
@@ -838,20 +973,14 @@ impl Task<'_> {
                     shared.seed,
                     shared.stream.wrapping_add(1 + self.index as u64),
                 );
-                let provided = work.len();
-                let (sigma_work, thompson_work) = work
-                    .split_at_mut_checked(sizes.prepare_work_len())
-                    .ok_or(Error::BufferTooSmall {
-                        required: sizes.prepare_work_len(),
-                        provided,
-                    })?;
+                let Preparation { sigma, thompson } = shared.preparation.carve(work)?;
                 thompson::representers(
                     shared.posterior,
                     &shared.thompson,
                     self.context,
                     shared.params,
                     &mut rng,
-                    thompson_work,
+                    thompson,
                     self.core,
                 )?;
                 es::whiten_representers(shared.posterior, sizes, self.core, self.wr)?;
@@ -861,7 +990,7 @@ impl Task<'_> {
                     shared.base,
                     self.core,
                     self.wr,
-                    sigma_work,
+                    sigma,
                     self.kept,
                 )
             }
@@ -943,10 +1072,6 @@ fn run_tasks_in_threads<P: Posterior>(
             }
         }
     });
-}
-
-fn es_dot(w: &[f64]) -> f64 {
-    super::linalg::dot(w, w)
 }
 
 #[cfg(test)]

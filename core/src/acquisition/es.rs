@@ -36,9 +36,9 @@
 //! the envelope; only exact ties of rounded values can differ from a full
 //! scan.
 
-use super::linalg::{cholesky_with_jitter, dot, forward_solve, too_small};
 use crate::MAX_DIM;
-use crate::linalg::dots;
+use crate::linalg::{cholesky_dense_with_jitter, dot, dots, solve_lower_dense};
+use crate::plan::{Arena, PartsIn, Plan};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::strided_mut;
@@ -70,9 +70,7 @@ impl EsSizes {
     /// f64 elements of one context's prepared core: representers (N × d),
     /// their posterior mean (N), the factor L of Σ (N × N) and H0.
     pub fn core_len(&self) -> usize {
-        let n = self.n_representers;
-        n.saturating_mul(self.input_dim.saturating_add(1).saturating_add(n))
-            .saturating_add(1)
+        self.core_plan().required_len()
     }
     /// f64 elements of one context's whitened representers (N × capacity).
     pub fn whitened_len(&self) -> usize {
@@ -80,11 +78,7 @@ impl EsSizes {
     }
     /// f64 elements of the base draws shared by all contexts.
     pub fn base_len(&self) -> usize {
-        let s = self.n_samples;
-        self.z_len()
-            .saturating_add(s.saturating_mul(2))
-            .saturating_add(1)
-            .saturating_add(self.n_outcomes)
+        self.base_plan().required_len()
     }
     /// f64 elements of one context's kept samples f = m + L z (the layout
     /// of z: whole blocks of LANES samples).
@@ -100,14 +94,119 @@ impl EsSizes {
     }
     /// f64 elements of scratch for preparing a core.
     pub fn prepare_work_len(&self) -> usize {
-        self.n_representers.saturating_mul(self.n_representers)
+        self.prepare_plan().required_len()
     }
-    /// f64 elements of scratch for one evaluation.
+    /// f64 elements of scratch for one evaluation: the query's whitened
+    /// cross-covariance and what [`value`] works in.
     pub fn eval_work_len(&self) -> usize {
         self.capacity
             .max(1)
-            .saturating_add(self.n_representers.saturating_mul(2))
-            .saturating_add(self.n_outcomes.saturating_mul(self.n_representers))
+            .saturating_add(self.eval_plan().required_len())
+    }
+    /// f64 elements of the scratch [`value`] works in.
+    pub(crate) fn value_work_len(&self) -> usize {
+        self.eval_plan().required_len()
+    }
+
+    fn core_plan(&self) -> CorePlan {
+        CorePlan {
+            n: self.n_representers,
+            d: self.input_dim,
+        }
+    }
+
+    fn base_plan(&self) -> BasePlan {
+        BasePlan {
+            z: self.z_len(),
+            s: self.n_samples,
+            ny: self.n_outcomes,
+        }
+    }
+
+    fn prepare_plan(&self) -> PreparePlan {
+        PreparePlan {
+            n: self.n_representers,
+        }
+    }
+
+    fn eval_plan(&self) -> EvalPlan {
+        EvalPlan {
+            n: self.n_representers,
+            ny: self.n_outcomes,
+        }
+    }
+}
+
+/// The arena that views: every region is the next part of a read-only
+/// buffer (a prepared core and the base draws are read by the evaluations
+/// of every thread at once, so they cannot be carved mutably).
+struct View<'a> {
+    rest: &'a [f64],
+    /// The plan's whole length, for the error.
+    required: usize,
+}
+
+impl<'a> Arena for View<'a> {
+    type Region = &'a [f64];
+    type Indices = &'a [f64];
+    type Flags = &'a [f64];
+
+    fn take(&mut self, len: usize) -> Result<&'a [f64], Error> {
+        let provided = self.rest.len();
+        let (region, rest) = self
+            .rest
+            .split_at_checked(len)
+            .ok_or(Error::BufferTooSmall {
+                required: self.required,
+                provided,
+            })?;
+        self.rest = rest;
+        Ok(region)
+    }
+
+    fn take_indices(&mut self, len: usize) -> Result<&'a [f64], Error> {
+        self.take(len)
+    }
+
+    fn take_flags(&mut self, len: usize) -> Result<&'a [f64], Error> {
+        self.take(len)
+    }
+}
+
+/// [`Plan::carve`] of a read-only buffer.
+#[inline]
+fn view<'a, P: Plan>(plan: &P, buf: &'a [f64]) -> Result<PartsIn<P, View<'a>>, Error> {
+    let required = plan.required_len();
+    if buf.len() < required {
+        return Err(Error::BufferTooSmall {
+            required,
+            provided: buf.len(),
+        });
+    }
+    plan.lay_out(&mut View {
+        rest: buf,
+        required,
+    })
+}
+
+/// The base draws: z (blocks of LANES samples), ξ (S), c ln c (S + 1) and
+/// the standardised outcome quantiles (N_y).
+struct BasePlan {
+    z: usize,
+    s: usize,
+    ny: usize,
+}
+
+impl Plan for BasePlan {
+    type Parts<R, I, F> = Base<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Base<A::Region>, Error> {
+        Ok(Base {
+            z: a.take(self.z)?,
+            xi: a.take(self.s)?,
+            clnc: a.take(self.s.saturating_add(1))?,
+            q: a.take(self.ny)?,
+        })
     }
 }
 
@@ -119,14 +218,7 @@ impl EsSizes {
 /// is shorter than `base_len()`.
 pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Result<(), Error> {
     let (s, n) = (sizes.n_samples, sizes.n_representers);
-    let provided = base.len();
-    let short = || too_small(sizes.base_len(), provided);
-    let (z, rest) = base.split_at_mut_checked(sizes.z_len()).ok_or_else(short)?;
-    let (xi, rest) = rest.split_at_mut_checked(s).ok_or_else(short)?;
-    let (clnc, q) = rest
-        .split_at_mut_checked(s.saturating_add(1))
-        .ok_or_else(short)?;
-    let q = q.get_mut(..sizes.n_outcomes).ok_or_else(short)?;
+    let Base { z, xi, clnc, q } = sizes.base_plan().carve(base)?;
     for v in z.iter_mut() {
         *v = 0.0;
     }
@@ -158,14 +250,15 @@ pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Res
     Ok(())
 }
 
-struct Base<'b> {
-    z: &'b [f64],
-    xi: &'b [f64],
-    clnc: &'b [f64],
-    q: &'b [f64],
+/// The parts of the base draws ([`BasePlan`]).
+struct Base<R> {
+    z: R,
+    xi: R,
+    clnc: R,
+    q: R,
 }
 
-impl<'b> Base<'b> {
+impl<'b> Base<&'b [f64]> {
     /// The samples in blocks of LANES: each block's base normals (N ×
     /// LANES, for N representers) with its ξ, the last block's ξ shorter
     /// when LANES does not divide the sample count.
@@ -179,22 +272,6 @@ impl<'b> Base<'b> {
     }
 }
 
-fn split_base<'b>(sizes: &EsSizes, base: &'b [f64]) -> Result<Base<'b>, Error> {
-    let s = sizes.n_samples;
-    let short = || too_small(sizes.base_len(), base.len());
-    let (z, rest) = base.split_at_checked(sizes.z_len()).ok_or_else(short)?;
-    let (xi, rest) = rest.split_at_checked(s).ok_or_else(short)?;
-    let (clnc, q) = rest
-        .split_at_checked(s.saturating_add(1))
-        .ok_or_else(short)?;
-    Ok(Base {
-        z,
-        xi,
-        clnc,
-        q: q.get(..sizes.n_outcomes).ok_or_else(short)?,
-    })
-}
-
 /// Entropy (nats) of the frequencies counts/S: ln S − (1/S) Σ c ln c.
 fn entropy(counts: &[f64], clnc: &[f64], s: usize) -> f64 {
     let sum: f64 = counts
@@ -205,32 +282,70 @@ fn entropy(counts: &[f64], clnc: &[f64], s: usize) -> f64 {
 }
 
 /// The parts of a core: representers (N × d), mean (N), the factor L of Σ
-/// (N × N row-major), H0.
-pub(crate) struct Core<'s> {
-    pub reps: &'s mut [f64],
-    pub mean: &'s mut [f64],
-    pub chol: &'s mut [f64],
-    pub h0: &'s mut f64,
+/// (N × N row-major), H0 (one entry).
+pub(crate) struct Core<R> {
+    pub reps: R,
+    pub mean: R,
+    pub chol: R,
+    pub h0: R,
 }
 
-/// Err(BufferTooSmall) if `core` is shorter than `core_len()`.
-pub(crate) fn split_core<'s>(sizes: &EsSizes, core: &'s mut [f64]) -> Result<Core<'s>, Error> {
-    let n = sizes.n_representers;
-    let provided = core.len();
-    let short = || too_small(sizes.core_len(), provided);
-    let (reps, rest) = core
-        .split_at_mut_checked(n.saturating_mul(sizes.input_dim))
-        .ok_or_else(short)?;
-    let (mean, rest) = rest.split_at_mut_checked(n).ok_or_else(short)?;
-    let (chol, rest) = rest
-        .split_at_mut_checked(n.saturating_mul(n))
-        .ok_or_else(short)?;
-    Ok(Core {
-        reps,
-        mean,
-        chol,
-        h0: rest.first_mut().ok_or_else(short)?,
-    })
+/// One context's core of N representers in d dimensions.
+struct CorePlan {
+    n: usize,
+    d: usize,
+}
+
+impl Plan for CorePlan {
+    type Parts<R, I, F> = Core<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Core<A::Region>, Error> {
+        Ok(Core {
+            reps: a.take_matrix(self.n, self.d)?,
+            mean: a.take(self.n)?,
+            chol: a.take_matrix(self.n, self.n)?,
+            h0: a.take(1)?,
+        })
+    }
+}
+
+/// The scratch of a core's preparation: Σ (N × N) before its factorisation.
+struct PreparePlan {
+    n: usize,
+}
+
+impl Plan for PreparePlan {
+    type Parts<R, I, F> = R;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<A::Region, Error> {
+        a.take_matrix(self.n, self.n)
+    }
+}
+
+/// The scratch of one evaluation ([`value`]).
+struct EvalPlan {
+    n: usize,
+    ny: usize,
+}
+
+/// a = L⁻¹k (N), the slopes β = k/√v (N) and the counts of the argmax per
+/// outcome (N_y × N).
+struct EvalWork<R> {
+    a: R,
+    beta: R,
+    counts: R,
+}
+
+impl Plan for EvalPlan {
+    type Parts<R, I, F> = EvalWork<R>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<EvalWork<A::Region>, Error> {
+        Ok(EvalWork {
+            a: a.take(self.n)?,
+            beta: a.take(self.n)?,
+            counts: a.take_matrix(self.ny, self.n)?,
+        })
+    }
 }
 
 /// Writes the representers' whitened cross-covariances w(r_i) (rows of
@@ -242,7 +357,7 @@ pub(crate) fn whiten_representers<P: Posterior>(
     core: &mut [f64],
     wr: &mut [f64],
 ) -> Result<(), Error> {
-    let core = split_core(sizes, core)?;
+    let core = sizes.core_plan().carve(core)?;
     whiten_rows(
         posterior,
         core.reps,
@@ -276,10 +391,8 @@ pub(crate) fn prepare_core<P: Posterior>(
 ) -> Result<(), Error> {
     let nobs = posterior.len();
     let (d, n, cap, _) = check_sizes(sizes, nobs, wr)?;
-    let core = split_core(sizes, core)?;
-    let nn = n * n;
-    let provided = work.len();
-    let sigma = work.get_mut(..nn).ok_or(too_small(nn, provided))?;
+    let core = sizes.core_plan().carve(core)?;
+    let sigma = sizes.prepare_plan().carve(work)?;
     for (i, ri) in core.reps.chunks_exact(d.max(1)).enumerate() {
         for (j, rj) in core.reps.chunks_exact(d.max(1)).take(i + 1).enumerate() {
             let c = posterior.prior_covariance(ri, rj)
@@ -295,8 +408,8 @@ pub(crate) fn prepare_core<P: Posterior>(
     if sigma.iter().any(|v| !v.is_finite()) {
         return Err(Error::NumericalFailure);
     }
-    cholesky_with_jitter(sigma, core.chol, n)?;
-    let b = split_base(sizes, base)?;
+    cholesky_dense_with_jitter(sigma, core.chol, n)?;
+    let b = view(&sizes.base_plan(), base)?;
     let mut counts = [0.0; MAX_REPRESENTERS];
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
@@ -323,7 +436,9 @@ pub(crate) fn prepare_core<P: Posterior>(
             counts[best & (MAX_REPRESENTERS - 1)] += 1.0;
         }
     }
-    *core.h0 = entropy(head(&counts, n), b.clnc, sizes.n_samples);
+    // The one entry of the region.
+    core.h0
+        .fill(entropy(head(&counts, n), b.clnc, sizes.n_samples));
     Ok(())
 }
 
@@ -357,7 +472,10 @@ fn check_sizes(
         return Err(Error::CapacityExhausted);
     }
     if wr.len() < sizes.whitened_len() {
-        return Err(too_small(sizes.whitened_len(), wr.len()));
+        return Err(Error::BufferTooSmall {
+            required: sizes.whitened_len(),
+            provided: wr.len(),
+        });
     }
     Ok((d, n, cap, ny))
 }
@@ -444,24 +562,103 @@ pub(crate) fn value<P: Posterior>(
     let PreparedContext { core, wr, kept } = *context;
     let nobs = posterior.len();
     let (d, n, cap, ny) = check_sizes(sizes, nobs, wr)?;
-    let short = || too_small(sizes.core_len(), core.len());
-    let (reps, rest) = core.split_at_checked(n * d).ok_or_else(short)?;
-    let (mean, rest) = rest.split_at_checked(n).ok_or_else(short)?;
-    let (chol, rest) = rest.split_at_checked(n * n).ok_or_else(short)?;
-    let h0 = *rest.first().ok_or_else(short)?;
-    let b = split_base(sizes, base)?;
-
-    let provided = work.len();
-    let short = || too_small(n.saturating_mul(ny.saturating_add(2)), provided);
-    let (a, rest) = work.split_at_mut_checked(n).ok_or_else(short)?;
-    let (beta, rest) = rest.split_at_mut_checked(n).ok_or_else(short)?;
-    let counts = rest.get_mut(..ny.saturating_mul(n)).ok_or_else(short)?;
+    let core = view(&sizes.core_plan(), core)?;
+    let b = view(&sizes.base_plan(), base)?;
+    let EvalWork { a, beta, counts } = sizes.eval_plan().carve(work)?;
     if query.w.len() < nobs {
-        return Err(too_small(nobs, query.w.len()));
+        return Err(Error::BufferTooSmall {
+            required: nobs,
+            provided: query.w.len(),
+        });
     }
+    let (Some(&h0), Some(&q_lo), Some(&q_hi)) = (core.h0.first(), b.q.first(), b.q.last()) else {
+        return Err(Error::InvalidConfig("n_outcomes"));
+    };
     let v = query.var + posterior.noise_variance();
-    // k = cov(f_R, f(x_q)) = k(r_i, x_q) − w(r_i)·w(x_q), four at a time
-    // from normalised inputs (the same bits as one by one).
+    let whitened = Whitened { wr, cap, nobs };
+    cross_covariances(posterior, core.reps, d, &whitened, query, a, beta);
+    solve_lower_dense(core.chol, n, a)?;
+    let sv = libm::sqrt(v);
+    let c = libm::sqrt((v - dot(a, a)).max(0.0));
+    for bi in beta.iter_mut() {
+        *bi /= sv;
+    }
+    for cnt in counts.iter_mut() {
+        *cnt = 0.0;
+    }
+    let lines = Lines::by_slope(beta, n);
+    let outcomes = Outcomes {
+        q: b.q,
+        lo: q_lo,
+        hi: q_hi,
+    };
+    let inv_sv = 1.0 / sv;
+    let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
+    let mut az = [0.0; LANES];
+    let mut ends = Ends {
+        lo: [0.0; MAX_REPRESENTERS],
+        hi: [0.0; MAX_REPRESENTERS],
+    };
+    // Samples whose argmax is the same line for every outcome.
+    let mut whole = [0.0; MAX_REPRESENTERS];
+    let mut kept = rows(kept, LANES * n);
+    for (zb, xb) in b.blocks(n) {
+        if let Some(fk) = kept.next() {
+            for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(rows(fk, LANES)) {
+                for (fl, kl) in fi.iter_mut().zip(k) {
+                    *fl = *kl;
+                }
+            }
+            az = project(a, zb);
+        } else {
+            sample_block(core.mean, core.chol, a, zb, &mut fb, &mut az);
+        }
+        let e = standardised_deviations(&az, xb, c, inv_sv);
+        let arg = top_at_both_ends(&fb, beta, &outcomes, &e);
+        for lane in 0..xb.len().min(LANES) {
+            let (i_lo, i_hi) = (arg[0][lane] as usize, arg[1][lane] as usize);
+            if i_lo == i_hi {
+                // The upper envelope's slope never decreases, so one line
+                // on top at both ends is on top throughout.
+                whole[i_lo & MASK] += 1.0;
+                continue;
+            }
+            let e = e[lane];
+            envelope_counts(&lines, &fb, lane, e, &outcomes, &mut ends, counts);
+        }
+    }
+    let h = outcome_entropies(counts, head(&whole, n), b.clnc, sizes.n_samples);
+    Ok(h0 - h / ny as f64)
+}
+
+/// Every index into an array of [`MAX_REPRESENTERS`] (a power of two) is
+/// masked by this, which changes none (all are below N) and lets the
+/// compiler drop the bounds checks.
+const MASK: usize = MAX_REPRESENTERS - 1;
+
+/// The representers' whitened cross-covariances: N rows of stride `cap`,
+/// `nobs` entries used.
+struct Whitened<'a> {
+    wr: &'a [f64],
+    cap: usize,
+    nobs: usize,
+}
+
+/// k = cov(f_R, f(x_q)) = k(r_i, x_q) − w(r_i)·w(x_q) (docs/algorithm.md
+/// §4.3) into both `a` and `beta`, four at a time from normalised inputs
+/// (the same bits as one by one).
+#[inline]
+fn cross_covariances<P: Posterior>(
+    posterior: &P,
+    reps: &[f64],
+    d: usize,
+    whitened: &Whitened<'_>,
+    query: &Query<'_>,
+    a: &mut [f64],
+    beta: &mut [f64],
+) {
+    let Whitened { wr, cap, nobs } = *whitened;
+    let n = a.len();
     let uq = posterior.normalise(query.x);
     let uq = head(&uq, d);
     let wq = head(query.w, nobs);
@@ -498,167 +695,225 @@ pub(crate) fn value<P: Posterior>(
         *ai = k;
         *bi = k;
     }
-    forward_solve(chol, n, a)?;
-    let sv = libm::sqrt(v);
-    let c = libm::sqrt((v - dot(a, a)).max(0.0));
-    for bi in beta.iter_mut() {
-        *bi /= sv;
-    }
-    let (Some(&q_lo), Some(&q_hi)) = (b.q.first(), b.q.last()) else {
-        return Err(Error::InvalidConfig("n_outcomes"));
-    };
-    for cnt in counts.iter_mut() {
-        *cnt = 0.0;
-    }
-    // The slopes in an array of MAX_REPRESENTERS (a power of two): every
-    // index below is masked by M, which changes none (all are below N) and
-    // lets the compiler drop the bounds checks.
-    const M: usize = MAX_REPRESENTERS - 1;
-    let mut slope = [0.0; MAX_REPRESENTERS];
-    for (s, &bi) in slope.iter_mut().zip(beta.iter()) {
-        *s = bi;
-    }
-    // Lines by ascending slope (ties by index), for the envelopes below.
-    let mut order = [0usize; MAX_REPRESENTERS];
-    for (i, o) in head_mut(&mut order, n).iter_mut().enumerate() {
-        *o = i;
-    }
-    for i in 1..n.min(MAX_REPRESENTERS) {
-        let mut j = i;
-        // Bound: j ≤ i < N ≤ MAX_REPRESENTERS and falls by one per step.
-        while j > 0 && slope[order[j - 1] & M] > slope[order[j] & M] {
-            (order[j - 1], order[j]) = (order[j], order[j - 1]);
-            j -= 1;
-        }
-    }
+}
 
-    let inv_sv = 1.0 / sv;
-    let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
-    let mut az = [0.0; LANES];
-    let mut lo = [0.0; MAX_REPRESENTERS];
-    let mut hi = [0.0; MAX_REPRESENTERS];
-    // Samples whose argmax is the same line for every outcome.
-    let mut whole = [0.0; MAX_REPRESENTERS];
-    let mut kept = rows(kept, LANES * n);
-    for (zb, xb) in b.blocks(n) {
-        if let Some(fk) = kept.next() {
-            for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(rows(fk, LANES)) {
-                for (fl, kl) in fi.iter_mut().zip(k) {
-                    *fl = *kl;
-                }
-            }
-            az = project(a, zb);
-        } else {
-            sample_block(mean, chol, a, zb, &mut fb, &mut az);
+/// The lines f_i + β_i t of an evaluation: their slopes β (in an array of
+/// [`MAX_REPRESENTERS`], indexed under [`MASK`]) and the order of ascending
+/// slope (ties by index) in which the envelopes take them.
+struct Lines {
+    slope: [f64; MAX_REPRESENTERS],
+    order: [usize; MAX_REPRESENTERS],
+    n: usize,
+}
+
+impl Lines {
+    /// The slopes `beta` sorted by insertion (N ≤ 64).
+    #[inline]
+    fn by_slope(beta: &[f64], n: usize) -> Self {
+        let mut slope = [0.0; MAX_REPRESENTERS];
+        for (s, &bi) in slope.iter_mut().zip(beta.iter()) {
+            *s = bi;
         }
-        // Standardised deviation of each sample's observation from μ_q.
-        let mut e = [0.0; LANES];
-        for ((el, &xi), &azl) in e.iter_mut().zip(xb).zip(&az) {
-            *el = (azl + c * xi) * inv_sv;
+        let mut order = [0usize; MAX_REPRESENTERS];
+        for (i, o) in head_mut(&mut order, n).iter_mut().enumerate() {
+            *o = i;
         }
-        // Lines on top at both ends of the outcome range, all lanes at once
-        // (branch-free, so the loop vectorises); indices kept as f64.
-        let mut top = [[f64::NEG_INFINITY; LANES]; 2];
-        let mut arg = [[0.0; LANES]; 2];
-        for (i, (fi, &bi)) in head(&fb, n).iter().zip(beta.iter()).enumerate() {
-            for end in 0..2 {
-                let q = if end == 0 { q_lo } else { q_hi };
-                for lane in 0..LANES {
-                    let v = fi[lane] + bi * (q - e[lane]);
-                    let up = v > top[end][lane];
-                    top[end][lane] = if up { v } else { top[end][lane] };
-                    arg[end][lane] = if up { i as f64 } else { arg[end][lane] };
-                }
+        for i in 1..n.min(MAX_REPRESENTERS) {
+            let mut j = i;
+            // Bound: j ≤ i < N ≤ MAX_REPRESENTERS and falls by one per step.
+            while j > 0 && slope[order[j - 1] & MASK] > slope[order[j] & MASK] {
+                (order[j - 1], order[j]) = (order[j], order[j - 1]);
+                j -= 1;
             }
         }
-        for lane in 0..xb.len().min(LANES) {
-            let (i_lo, i_hi) = (arg[0][lane] as usize, arg[1][lane] as usize);
-            if i_lo == i_hi {
-                // The upper envelope's slope never decreases, so one line
-                // on top at both ends is on top throughout.
-                whole[i_lo & M] += 1.0;
-                continue;
+        Lines { slope, order, n }
+    }
+}
+
+/// The standardised outcomes q_j = Φ⁻¹((2j − 1)/(2N_y)), ascending, and
+/// their ends.
+struct Outcomes<'q> {
+    q: &'q [f64],
+    lo: f64,
+    hi: f64,
+}
+
+/// Each line's values at the two ends of the outcome range (scratch of
+/// [`envelope_counts`], kept across lanes).
+struct Ends {
+    lo: [f64; MAX_REPRESENTERS],
+    hi: [f64; MAX_REPRESENTERS],
+}
+
+/// e = (a·z + c ξ) / √v: each sample's observation y^(s) − μ_q in units of
+/// √v, so that outcome j moves the lines to t = q_j − e (module doc).
+#[inline]
+fn standardised_deviations(az: &[f64; LANES], xb: &[f64], c: f64, inv_sv: f64) -> [f64; LANES] {
+    let mut e = [0.0; LANES];
+    for ((el, &xi), &azl) in e.iter_mut().zip(xb).zip(az) {
+        *el = (azl + c * xi) * inv_sv;
+    }
+    e
+}
+
+/// The index of the line on top at each end of the outcome range, all
+/// lanes at once: branch-free so that it vectorises, which is why the
+/// indices are kept as f64 here (the hottest loop of an evaluation).
+#[inline]
+fn top_at_both_ends(
+    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+    beta: &[f64],
+    outcomes: &Outcomes<'_>,
+    e: &[f64; LANES],
+) -> [[f64; LANES]; 2] {
+    let mut top = [[f64::NEG_INFINITY; LANES]; 2];
+    let mut arg = [[0.0; LANES]; 2];
+    for (i, (fi, &bi)) in head(fb, beta.len()).iter().zip(beta.iter()).enumerate() {
+        for end in 0..2 {
+            let q = if end == 0 { outcomes.lo } else { outcomes.hi };
+            for lane in 0..LANES {
+                let v = fi[lane] + bi * (q - e[lane]);
+                let up = v > top[end][lane];
+                top[end][lane] = if up { v } else { top[end][lane] };
+                arg[end][lane] = if up { i as f64 } else { arg[end][lane] };
             }
-            let (t_lo, t_hi) = (q_lo - e[lane], q_hi - e[lane]);
-            let mut bound = f64::NEG_INFINITY;
-            let lines = head(&fb, n)
-                .iter()
-                .zip(&slope)
-                .zip(lo.iter_mut().zip(hi.iter_mut()));
-            for ((fi, &si), (lo_i, hi_i)) in lines {
-                let fi = fi[lane];
-                let (l, h) = (fi + si * t_lo, fi + si * t_hi);
-                *lo_i = l;
-                *hi_i = h;
-                let low = if l < h { l } else { h };
-                bound = if low > bound { low } else { bound };
-            }
-            // Upper envelope of the candidate lines, in slope order (the
-            // monotone-chain convex hull of (β_i, f_i)): a line leaves when
-            // the next one overtakes its predecessor no later than it does.
-            let mut hull = [0usize; MAX_REPRESENTERS];
-            let mut h = 0;
-            for &i in head(&order, n) {
-                let i = i & M;
-                let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
-                if high < bound {
+        }
+    }
+    arg
+}
+
+/// Adds one to the count of the line on top at each outcome, for the sample
+/// in `lane` whose top line differs at the two ends: the lines that can be
+/// on top somewhere (a line whose larger end value is below the best
+/// smaller end value never is), their upper envelope, and the outcomes
+/// walked along it (module doc).
+#[inline]
+fn envelope_counts(
+    lines: &Lines,
+    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+    lane: usize,
+    e: f64,
+    outcomes: &Outcomes<'_>,
+    ends: &mut Ends,
+    counts: &mut [f64],
+) {
+    let (t_lo, t_hi) = (outcomes.lo - e, outcomes.hi - e);
+    let mut bound = f64::NEG_INFINITY;
+    let rows = head(fb, lines.n)
+        .iter()
+        .zip(&lines.slope)
+        .zip(ends.lo.iter_mut().zip(ends.hi.iter_mut()));
+    for ((fi, &si), (lo_i, hi_i)) in rows {
+        let fi = fi[lane];
+        let (l, h) = (fi + si * t_lo, fi + si * t_hi);
+        *lo_i = l;
+        *hi_i = h;
+        let low = if l < h { l } else { h };
+        bound = if low > bound { low } else { bound };
+    }
+    let (hull, h) = upper_envelope(lines, fb, lane, ends, bound);
+    walk_envelope(lines, fb, lane, (&hull, h), outcomes.q, e, counts);
+}
+
+/// The upper envelope of the lines whose larger end value reaches `bound`,
+/// in slope order: the monotone-chain convex hull of (β_i, f_i) (Andrew
+/// 1979), a line leaving when the next one overtakes its predecessor no
+/// later than it does. Equal slopes keep the higher line (the earlier on a
+/// tie). Returns the hull's lines and their number.
+#[inline]
+fn upper_envelope(
+    lines: &Lines,
+    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+    lane: usize,
+    ends: &Ends,
+    bound: f64,
+) -> ([usize; MAX_REPRESENTERS], usize) {
+    let slope = &lines.slope;
+    let (lo, hi) = (&ends.lo, &ends.hi);
+    let mut hull = [0usize; MAX_REPRESENTERS];
+    let mut h = 0;
+    for &i in head(&lines.order, lines.n) {
+        let i = i & MASK;
+        let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
+        if high < bound {
+            continue;
+        }
+        let (fi, bi) = (fb[i][lane], slope[i]);
+        if h > 0 {
+            let last = hull[(h - 1) & MASK] & MASK;
+            if slope[last] == bi {
+                if fi > fb[last][lane] {
+                    h -= 1;
+                } else {
                     continue;
                 }
-                let (fi, bi) = (fb[i][lane], slope[i]);
-                if h > 0 {
-                    let last = hull[(h - 1) & M] & M;
-                    if slope[last] == bi {
-                        // Equal slopes: the higher line (the earlier on a tie) wins.
-                        if fi > fb[last][lane] {
-                            h -= 1;
-                        } else {
-                            continue;
-                        }
-                    }
-                }
-                // Bound: each step pops a line, and at most N were pushed.
-                while h >= 2 {
-                    let (a, b) = (hull[(h - 2) & M] & M, hull[(h - 1) & M] & M);
-                    let (fa, ba, fb_, bb) = (fb[a][lane], slope[a], fb[b][lane], slope[b]);
-                    // i overtakes a at or before b does (slopes ascend).
-                    if (fa - fi) * (bb - ba) <= (fa - fb_) * (bi - ba) {
-                        h -= 1;
-                    } else {
-                        break;
-                    }
-                }
-                hull[h & M] = i;
-                h += 1;
-            }
-            // Walk the outcomes, which ascend in t, along the envelope.
-            let mut at = 0;
-            for (&qj, counts_j) in b.q.iter().zip(rows_mut(counts, n)) {
-                let t = qj - e[lane];
-                // Bound: `at` only rises, below h ≤ N over all outcomes.
-                while at + 1 < h {
-                    let (cur, next) = (hull[at & M] & M, hull[(at + 1) & M] & M);
-                    if fb[next][lane] + slope[next] * t >= fb[cur][lane] + slope[cur] * t {
-                        at += 1;
-                    } else {
-                        break;
-                    }
-                }
-                if let Some(cnt) = counts_j.get_mut(hull[at & M]) {
-                    *cnt += 1.0;
-                }
             }
         }
+        // Bound: each step pops a line, and at most N were pushed.
+        while h >= 2 {
+            let (a, b) = (hull[(h - 2) & MASK] & MASK, hull[(h - 1) & MASK] & MASK);
+            let (fa, ba, fb_, bb) = (fb[a][lane], slope[a], fb[b][lane], slope[b]);
+            // i overtakes a at or before b does (slopes ascend).
+            if (fa - fi) * (bb - ba) <= (fa - fb_) * (bi - ba) {
+                h -= 1;
+            } else {
+                break;
+            }
+        }
+        hull[h & MASK] = i;
+        h += 1;
     }
+    (hull, h)
+}
+
+/// Walks the outcomes t_j = q_j − e, which ascend, along the envelope
+/// `hull` (its first `h` lines), adding one to the count of the line on top
+/// at each: O(N + N_y) in all.
+#[inline]
+fn walk_envelope(
+    lines: &Lines,
+    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+    lane: usize,
+    (hull, h): (&[usize; MAX_REPRESENTERS], usize),
+    q: &[f64],
+    e: f64,
+    counts: &mut [f64],
+) {
+    let slope = &lines.slope;
+    let mut at = 0;
+    for (&qj, counts_j) in q.iter().zip(rows_mut(counts, lines.n)) {
+        let t = qj - e;
+        // Bound: `at` only rises, below h ≤ N over all outcomes.
+        while at + 1 < h {
+            let (cur, next) = (hull[at & MASK] & MASK, hull[(at + 1) & MASK] & MASK);
+            if fb[next][lane] + slope[next] * t >= fb[cur][lane] + slope[cur] * t {
+                at += 1;
+            } else {
+                break;
+            }
+        }
+        if let Some(cnt) = counts_j.get_mut(hull[at & MASK]) {
+            *cnt += 1.0;
+        }
+    }
+}
+
+/// Σ_j H_j: the entropies of the argmax counts of every outcome (`counts`,
+/// N_y rows of N), each with the samples whose argmax is the same for every
+/// outcome (`whole`) added first.
+#[inline]
+fn outcome_entropies(counts: &mut [f64], whole: &[f64], clnc: &[f64], s: usize) -> f64 {
+    let n = whole.len();
     for counts_j in counts.chunks_exact_mut(n.max(1)) {
-        for (cnt, w) in counts_j.iter_mut().zip(head(&whole, n)) {
+        for (cnt, w) in counts_j.iter_mut().zip(whole) {
             *cnt += w;
         }
     }
     let mut h = 0.0;
     for counts_j in counts.chunks_exact(n.max(1)) {
-        h += entropy(counts_j, b.clnc, sizes.n_samples);
+        h += entropy(counts_j, clnc, s);
     }
-    Ok(h0 - h / ny as f64)
+    h
 }
 
 #[cfg(test)]
@@ -700,6 +955,11 @@ mod tests {
     }
 
     fn es_at(gp: &DenseGp, sz: &EsSizes, p: &Prepared, x: &[f64]) -> f64 {
+        es_kept(gp, sz, p, &[], x)
+    }
+
+    /// ES at `x` reading the samples `kept` (empty: regenerated).
+    fn es_kept(gp: &DenseGp, sz: &EsSizes, p: &Prepared, kept: &[f64], x: &[f64]) -> f64 {
         let mut w = std::vec![0.0; sz.capacity.max(1)];
         let (_, var) = mean_variance(gp, x, &mut w).unwrap();
         let mut work = std::vec![0.0; sz.eval_work_len()];
@@ -707,7 +967,7 @@ mod tests {
         let context = PreparedContext {
             core: &p.core,
             wr: &p.wr,
-            kept: &[],
+            kept,
         };
         value(gp, sz, &p.base, &context, &q, &mut work).unwrap()
     }
@@ -781,16 +1041,7 @@ mod tests {
         prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
         assert_eq!(core, p.core, "keeping samples changes nothing else");
         for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
-            let mut w = std::vec![0.0; sz.capacity];
-            let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
-            let q = Query { x: &x, w: &w, var };
-            let mut work = std::vec![0.0; sz.eval_work_len()];
-            let context = PreparedContext {
-                core: &core,
-                wr: &p.wr,
-                kept: &kept,
-            };
-            let with = value(&gp, &sz, &p.base, &context, &q, &mut work).unwrap();
+            let with = es_kept(&gp, &sz, &p, &kept, &x);
             let without = es_at(&gp, &sz, &p, &x);
             assert!(with > 0.0);
             assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");
@@ -815,7 +1066,7 @@ mod tests {
         let sz = sizes(n, 3000, 10);
         let p = prepared(&gp, &sz, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
-        let bs = split_base(&sz, &p.base).unwrap();
+        let bs = view(&sz.base_plan(), &p.base).unwrap();
         let xi = bs.xi;
         // Sample-major copy of the blocked base normals.
         let z: Vec<f64> = (0..s)
@@ -879,7 +1130,7 @@ mod tests {
         let sz = sizes(3, 50, 1);
         let mut base = std::vec![0.0; sz.base_len()];
         fill_base(&sz, &mut Rng::new(0, 0), &mut base).unwrap();
-        let b = split_base(&sz, &base).unwrap();
+        let b = view(&sz.base_plan(), &base).unwrap();
         assert!((b.q[0] + 1.6449).abs() < 1e-4 && (b.q[9] - 1.6449).abs() < 1e-4);
         assert_eq!(b.clnc[1], 0.0);
         assert!((b.clnc[50] - 50.0 * 50f64.ln()).abs() < 1e-12);

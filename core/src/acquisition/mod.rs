@@ -5,7 +5,6 @@
 pub mod aces;
 pub mod contexts;
 pub mod es;
-pub(crate) mod linalg;
 #[cfg(test)]
 mod testgp;
 pub mod thompson;

@@ -28,9 +28,9 @@
 //! representer takes its best point not yet chosen, so the N_θ
 //! representers are distinct (their joint covariance stays regular).
 
-use super::linalg::too_small;
 use crate::bounds::Bounds;
 use crate::linalg::{dot, dots};
+use crate::plan::{Arena, Flags, Plan};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::{head, row, rows, rows_mut};
@@ -63,17 +63,27 @@ pub struct ThompsonConfig {
 
 impl ThompsonConfig {
     /// f64 elements of scratch that [`representers`] needs (saturating, so
-    /// an impossible size fails as a too-small buffer, never wraps).
+    /// an impossible size fails as a too-small buffer, never wraps): the
+    /// run's plan at `capacity` observations and rank `max_rank`.
     pub fn work_len(&self) -> usize {
-        let row = self
-            .input_dim
-            .saturating_mul(2)
-            .saturating_add(self.capacity)
-            .saturating_add(self.max_rank)
-            .saturating_add(3);
-        self.n_trial_points
-            .saturating_mul(row)
-            .saturating_add(self.max_rank.max(1))
+        WorkPlan {
+            m: self.n_trial_points,
+            d: self.input_dim,
+            n: self.capacity,
+            rmax: self.max_rank,
+        }
+        .required_len()
+    }
+
+    /// The plan of a run on `n` observations (at most `capacity`, so within
+    /// [`ThompsonConfig::work_len`]), the rank capped at the trial points.
+    fn plan(&self, n: usize) -> WorkPlan {
+        WorkPlan {
+            m: self.n_trial_points,
+            d: self.input_dim,
+            n,
+            rmax: self.max_rank.min(self.n_trial_points),
+        }
     }
 }
 
@@ -157,52 +167,55 @@ pub fn representers<P: Posterior>(
 /// normalised coordinates, their whitened cross-covariances (m × n), means,
 /// residual variances, chosen flags, the factor G (m × max_rank) and one
 /// draw's normals.
-pub(crate) struct Parts<'w> {
-    pub xt: &'w mut [f64],
-    pub ut: &'w mut [f64],
-    pub wt: &'w mut [f64],
-    pub mu: &'w mut [f64],
-    pub resid: &'w mut [f64],
-    pub chosen: &'w mut [f64],
-    pub g: &'w mut [f64],
-    pub z: &'w mut [f64],
+pub(crate) struct Parts<R, F> {
+    pub xt: R,
+    pub ut: R,
+    pub wt: R,
+    pub mu: R,
+    pub resid: R,
+    pub chosen: F,
+    pub g: R,
+    pub z: R,
 }
 
-/// Err(BufferTooSmall) if `work` is shorter than the parts.
+/// [`Parts`] carved from a buffer.
+pub(crate) type Work<'w> = Parts<&'w mut [f64], Flags<'w>>;
+
+/// The layout of [`Parts`]: m trial points in d dimensions, n observations,
+/// rank at most `rmax`.
+struct WorkPlan {
+    m: usize,
+    d: usize,
+    n: usize,
+    rmax: usize,
+}
+
+impl Plan for WorkPlan {
+    type Parts<R, I, F> = Parts<R, F>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Parts<A::Region, A::Flags>, Error> {
+        let WorkPlan { m, d, n, rmax } = *self;
+        Ok(Parts {
+            xt: a.take_matrix(m, d)?,
+            ut: a.take_matrix(m, d)?,
+            wt: a.take_matrix(m, n)?,
+            mu: a.take(m)?,
+            resid: a.take(m)?,
+            chosen: a.take_flags(m)?,
+            g: a.take_matrix(m, rmax)?,
+            z: a.take(rmax.max(1))?,
+        })
+    }
+}
+
+/// The parts of a run on `n` observations, carved from `work`.
+/// Err(BufferTooSmall) if `work` is shorter than they are.
 pub(crate) fn split_work<'w>(
     config: &ThompsonConfig,
     n: usize,
     work: &'w mut [f64],
-) -> Result<Parts<'w>, Error> {
-    let (m, d, rmax) = (
-        config.n_trial_points,
-        config.input_dim,
-        config.max_rank.min(config.n_trial_points),
-    );
-    let provided = work.len();
-    let short = || too_small(config.work_len(), provided);
-    let md = m.saturating_mul(d);
-    let (xt, rest) = work.split_at_mut_checked(md).ok_or_else(short)?;
-    let (ut, rest) = rest.split_at_mut_checked(md).ok_or_else(short)?;
-    let (wt, rest) = rest
-        .split_at_mut_checked(m.saturating_mul(n))
-        .ok_or_else(short)?;
-    let (mu, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
-    let (resid, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
-    let (chosen, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
-    let (g, rest) = rest
-        .split_at_mut_checked(m.saturating_mul(rmax))
-        .ok_or_else(short)?;
-    Ok(Parts {
-        xt,
-        ut,
-        wt,
-        mu,
-        resid,
-        chosen,
-        g,
-        z: rest.get_mut(..rmax.max(1)).ok_or_else(short)?,
-    })
+) -> Result<Work<'w>, Error> {
+    config.plan(n).carve(work)
 }
 
 /// Whitens the trial points in `parts.xt` and factorises their posterior
@@ -212,7 +225,7 @@ pub(crate) fn split_work<'w>(
 pub(crate) fn factorise<P: Posterior>(
     posterior: &P,
     config: &ThompsonConfig,
-    parts: &mut Parts<'_>,
+    parts: &mut Work<'_>,
 ) -> Result<(usize, f64), Error> {
     let (m, d, n) = (config.n_trial_points, config.input_dim, posterior.len());
     let rmax = config.max_rank.min(m);
@@ -441,7 +454,7 @@ fn residual_covariances<P: Posterior>(
 /// its best point not yet chosen and writes it to `out`.
 pub(crate) fn draw(
     config: &ThompsonConfig,
-    parts: Parts<'_>,
+    parts: Work<'_>,
     rank: usize,
     rng: &mut Rng,
     out: &mut [f64],
@@ -459,12 +472,19 @@ pub(crate) fn draw(
     } = parts;
     let draws = config.n_draws;
     if d == 0 || out.len() < draws.saturating_mul(d) {
-        return Err(too_small(draws.saturating_mul(d), out.len()));
+        return Err(Error::BufferTooSmall {
+            required: draws.saturating_mul(d),
+            provided: out.len(),
+        });
     }
     let provided = z.len();
-    let z = z.get_mut(..rank).ok_or(too_small(rank, provided))?;
-    for c in chosen.iter_mut() {
-        *c = 0.0;
+    let z = z.get_mut(..rank).ok_or(Error::BufferTooSmall {
+        required: rank,
+        provided,
+    })?;
+    let mut chosen = chosen;
+    for t in 0..m {
+        chosen.set(t, false);
     }
     for out_r in out.chunks_exact_mut(d.max(1)).take(draws) {
         for v in z.iter_mut() {
@@ -475,8 +495,7 @@ pub(crate) fn draw(
         let gr = |t: usize| row(g, t, rmax, rank);
         // G z four rows per pass over z; the normals still in row order.
         let mut gz = [0.0; 4];
-        let trials = mu.iter().zip(resid.iter()).zip(chosen.iter());
-        for (t, ((&mu_t, &resid_t), &chosen_t)) in trials.enumerate().take(m) {
+        for (t, (&mu_t, &resid_t)) in mu.iter().zip(resid.iter()).enumerate().take(m) {
             if t % 4 == 0 {
                 gz = if t + 4 <= m {
                     dots(z, [gr(t), gr(t + 1), gr(t + 2), gr(t + 3)])
@@ -485,16 +504,14 @@ pub(crate) fn draw(
                 };
             }
             let f = mu_t + gz[t % 4] + libm::sqrt(resid_t) * rng.normal();
-            if chosen_t == 0.0 && f > best.1 {
+            if !chosen.get(t) && f > best.1 {
                 best = (t, f);
             }
         }
         if !best.1.is_finite() {
             return Err(Error::NumericalFailure);
         }
-        if let Some(c) = chosen.get_mut(best.0) {
-            *c = 1.0;
-        }
+        chosen.set(best.0, true);
         for (o, x) in out_r.iter_mut().zip(row(xt, best.0, d, d)) {
             *o = *x;
         }
@@ -544,7 +561,7 @@ mod tests {
         (gp, pts)
     }
 
-    fn fill(parts: &mut Parts<'_>, pts: &[Vec<f64>]) {
+    fn fill(parts: &mut Work<'_>, pts: &[Vec<f64>]) {
         for (t, p) in pts.iter().enumerate() {
             parts.xt[2 * t..2 * t + 2].copy_from_slice(p);
         }

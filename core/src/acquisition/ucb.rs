@@ -17,7 +17,7 @@ pub fn mean_variance<P: Posterior>(
         required: n,
         provided: w.len(),
     })?;
-    let ww = super::linalg::dot(w, w);
+    let ww = crate::linalg::dot(w, w);
     let var = (posterior.prior_covariance(x, x) - ww).max(0.0);
     Ok((mean, var))
 }
