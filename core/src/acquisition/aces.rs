@@ -1397,6 +1397,23 @@ mod tests {
     }
 
     #[test]
+    fn the_plan_adds_up_to_the_parts_that_name_the_fields() {
+        let threads = if cfg!(feature = "std") { 3 } else { 1 };
+        for cfg in [
+            config(1, 1),
+            config(8, 3),
+            config(40, 5),
+            AcesConfig {
+                threads,
+                ..config(40, 5)
+            },
+        ] {
+            let parts: usize = cfg.parts().iter().map(|(len, _)| len).sum();
+            assert_eq!(cfg.required_len(), Ok(parts), "{cfg:?}");
+        }
+    }
+
+    #[test]
     fn invalid_configs_name_their_field() {
         let ok = config(8, 3);
         let cases: [(AcesConfig, &str); 10] = [

@@ -1126,6 +1126,19 @@ mod tests {
     }
 
     #[test]
+    fn the_plans_count_what_the_sizes_counted_by_hand() {
+        for (n, s, cap) in [(1, 1, 0), (6, 40_000, 6), (7, 1001, 9), (20, 1000, 100)] {
+            let sz = sizes(n, s, cap);
+            let (d, ny, z) = (2, 10, s.div_ceil(LANES) * LANES * n);
+            assert_eq!(sz.core_len(), n * (d + 1 + n) + 1);
+            assert_eq!(sz.base_len(), z + 2 * s + 1 + ny);
+            assert_eq!(sz.samples_len(), z);
+            assert_eq!(sz.prepare_work_len(), n * n);
+            assert_eq!(sz.eval_work_len(), cap.max(1) + 2 * n + ny * n);
+        }
+    }
+
+    #[test]
     fn midpoint_grid_and_entropy_table_are_filled() {
         let sz = sizes(3, 50, 1);
         let mut base = std::vec![0.0; sz.base_len()];

@@ -247,6 +247,63 @@ pub(crate) fn factorise<P: Posterior>(
         }
     }
     whiten_rows(posterior, xt, d, wt, n, mu)?;
+    let largest = posterior_variances(posterior, ut, wt, mu, resid, (d, n, m))?;
+    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
+    let tol = RELATIVE_TOLERANCE * largest;
+    let mut rank = 0;
+    // Bound: each pass adds a member to the rank or stops (below), so at
+    // most rmax passes.
+    while rank < rmax {
+        let (piv, np) = candidates(resid, BATCH.min(rmax - rank), tol);
+        // The candidates are entries of `resid` (argmax_excluding).
+        let (Some(&top), true) = (resid.get(piv[0]), np > 0) else {
+            break;
+        };
+        let trials = TrialRows {
+            ut,
+            wt,
+            g,
+            d,
+            n,
+            rmax,
+            rank,
+        };
+        let batch = Batch::of(posterior, &trials, head(&piv, np), top, tol);
+        let dims = (d, n, rmax);
+        member_columns(posterior, (ut, wt, g), dims, &batch, rank, resid);
+        let cols = head(&batch.members, batch.len);
+        for &p in cols {
+            if let Some(r) = resid.get_mut(p) {
+                *r = 0.0;
+            }
+        }
+        if cols.is_empty() {
+            break;
+        }
+        rank += cols.len();
+    }
+    let residual = resid.iter().fold(0.0f64, |a, &b| a.max(b));
+    Ok((
+        rank,
+        if largest > 0.0 {
+            residual / largest
+        } else {
+            0.0
+        },
+    ))
+}
+
+/// The posterior variances C_tt = k(t, t) − w_t·w_t (clamped at 0) of the
+/// trial points into `resid`, the residuals of the empty factor; returns
+/// the largest. Err(NumericalFailure) on a non-finite mean or variance.
+fn posterior_variances<P: Posterior>(
+    posterior: &P,
+    ut: &[f64],
+    wt: &[f64],
+    mu: &[f64],
+    resid: &mut [f64],
+    (d, n, m): (usize, usize, usize),
+) -> Result<f64, Error> {
     let mut largest: f64 = 0.0;
     let trials = rows(ut, d).zip(mu.iter().zip(resid.iter_mut()));
     for (t, (u, (mu_t, resid_t))) in trials.enumerate().take(m) {
@@ -257,51 +314,56 @@ pub(crate) fn factorise<P: Posterior>(
         }
         largest = largest.max(*resid_t);
     }
-    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
-    let tol = RELATIVE_TOLERANCE * largest;
-    let mut rank = 0;
-    // Bound: each pass adds a member to the rank or stops (below), so at
-    // most rmax passes.
-    while rank < rmax {
-        // Candidates: the largest residual variances above the tolerance.
-        let want = BATCH.min(rmax - rank);
-        let mut piv = [0usize; BATCH];
-        let mut np = 0;
-        // Bound: np rises by one per step up to want ≤ BATCH.
-        while np < want {
-            let (p, dp) = argmax_excluding(resid, head(&piv, np));
-            if dp <= tol {
-                break;
-            }
-            piv[np] = p;
-            np += 1;
-        }
-        if np == 0 {
+    Ok(largest)
+}
+
+/// A pass's candidate pivots: the (at most `want`) largest residual
+/// variances above `tol`, largest first, and their number.
+fn candidates(resid: &[f64], want: usize, tol: f64) -> ([usize; BATCH], usize) {
+    let mut piv = [0usize; BATCH];
+    let mut np = 0;
+    // Bound: np rises by one per step up to want ≤ BATCH.
+    while np < want.min(BATCH) {
+        let (p, dp) = argmax_excluding(resid, head(&piv, np));
+        if dp <= tol {
             break;
         }
-        // Which candidates join: a small pivoted Cholesky of their residual
-        // covariance S (np × np). A candidate joins while its updated
-        // residual is at least half the largest residual of the pass
-        // (relaxed greedy pivoting: a batch of near-duplicates cannot fill
-        // the rank), so the full columns are computed only for members.
-        let res = |g: &[f64], i: usize, p: usize| {
-            posterior.prior_covariance_normalised(row(ut, i, d, d), row(ut, p, d, d))
-                - dot(row(wt, i, n, n), row(wt, p, n, n))
-                - dot(row(g, i, rmax, rank), row(g, p, rmax, rank))
-        };
-        // The candidates are entries of `resid` (argmax_excluding).
-        let Some(&top) = resid.get(piv[0]) else {
-            return Err(Error::NumericalFailure);
-        };
+        piv[np] = p;
+        np += 1;
+    }
+    (piv, np)
+}
+
+/// The candidates of a pass that join the factor, with the Cholesky factor
+/// of their residual covariance S (row a of `small` is member a's row).
+struct Batch {
+    small: [[f64; BATCH]; BATCH],
+    /// The members' trial points.
+    members: [usize; BATCH],
+    len: usize,
+}
+
+impl Batch {
+    /// A small pivoted Cholesky of the candidates' residual covariance S: a
+    /// candidate joins while its updated residual exceeds `tol` and is at
+    /// least half the largest residual of the pass, `top` (relaxed greedy
+    /// pivoting, Harbrecht et al. 2012: a batch of near-duplicates cannot
+    /// fill the rank), so full columns are computed only for members.
+    fn of<P: Posterior>(
+        posterior: &P,
+        trials: &TrialRows<'_>,
+        piv: &[usize],
+        top: f64,
+        tol: f64,
+    ) -> Self {
         let mut small = [[0.0; BATCH]; BATCH];
-        // The members' trial points (the candidates that join).
         let mut members = [0usize; BATCH];
         let mut nm = 0;
-        for &pj in head(&piv, np) {
+        for &pj in piv {
             // Row of the candidate in the small factor.
             let mut lj = [0.0; BATCH];
             for (a, (sa, &pa)) in small.iter().zip(&members).take(nm).enumerate() {
-                let mut v = res(g, pj, pa);
+                let mut v = residual_covariance(posterior, trials, pj, pa);
                 for (lb, sab) in lj.iter().zip(sa).take(a) {
                     v -= lb * sab;
                 }
@@ -309,7 +371,8 @@ pub(crate) fn factorise<P: Posterior>(
                     *la = v / saa;
                 }
             }
-            let dj = res(g, pj, pj) - lj.iter().take(nm).map(|v| v * v).sum::<f64>();
+            let dj = residual_covariance(posterior, trials, pj, pj)
+                - lj.iter().take(nm).map(|v| v * v).sum::<f64>();
             if dj > tol && dj >= 0.5 * top {
                 // nm ≤ the candidates before this one < BATCH.
                 if let (Some(l), Some(s), Some(mem)) =
@@ -322,60 +385,80 @@ pub(crate) fn factorise<P: Posterior>(
                 }
             }
         }
-        // The members' columns in one pass over the trial points' rows.
-        let start = rank;
-        let cols = head(&members, nm);
-        for (i, resid_i) in resid.iter_mut().enumerate().take(m) {
-            let mut r = [0.0; BATCH];
-            // Borrowed anew for each i: row i of `g` is written below.
-            let trials = TrialRows {
-                ut,
-                wt,
-                g,
-                d,
-                n,
-                rmax,
-                rank,
-            };
-            residual_covariances(posterior, &trials, i, cols, &mut r);
-            let mut gi = [0.0; BATCH];
-            for (a, (sa, &ra)) in small.iter().zip(&r).take(cols.len()).enumerate() {
-                let mut v = ra;
-                for (gb, sab) in gi.iter().zip(sa).take(a) {
-                    v -= gb * sab;
-                }
-                if let (Some(ga), Some(&saa)) = (gi.get_mut(a), sa.get(a)) {
-                    *ga = v / saa;
-                }
-            }
-            let gi_row = g
-                .get_mut(i.saturating_mul(rmax)..)
-                .and_then(|r| r.get_mut(start..))
-                .unwrap_or(&mut []);
-            for (slot, &ga) in gi_row.iter_mut().zip(&gi).take(cols.len()) {
-                *slot = ga;
-                *resid_i = (*resid_i - ga * ga).max(0.0);
-            }
-        }
-        for &p in cols {
-            if let Some(r) = resid.get_mut(p) {
-                *r = 0.0;
-            }
-        }
-        rank += cols.len();
-        if rank == start {
-            break;
+        Batch {
+            small,
+            members,
+            len: nm,
         }
     }
-    let residual = resid.iter().fold(0.0f64, |a, &b| a.max(b));
-    Ok((
+}
+
+/// C_ip − G_i·G_p, one residual covariance (the bits of
+/// [`residual_covariances`]).
+fn residual_covariance<P: Posterior>(
+    posterior: &P,
+    trials: &TrialRows<'_>,
+    i: usize,
+    p: usize,
+) -> f64 {
+    let TrialRows {
+        ut,
+        wt,
+        g,
+        d,
+        n,
+        rmax,
         rank,
-        if largest > 0.0 {
-            residual / largest
-        } else {
-            0.0
-        },
-    ))
+    } = *trials;
+    posterior.prior_covariance_normalised(row(ut, i, d, d), row(ut, p, d, d))
+        - dot(row(wt, i, n, n), row(wt, p, n, n))
+        - dot(row(g, i, rmax, rank), row(g, p, rmax, rank))
+}
+
+/// The batch members' columns rank.. of G in one pass over the trial
+/// points' rows: G_ia = (C_ia − G_i·G_a − Σ_{b<a} G_ib S_ab) / S_aa, and
+/// each residual variance R_i less G_ia² (clamped at 0).
+fn member_columns<P: Posterior>(
+    posterior: &P,
+    (ut, wt, g): (&[f64], &[f64], &mut [f64]),
+    (d, n, rmax): (usize, usize, usize),
+    batch: &Batch,
+    rank: usize,
+    resid: &mut [f64],
+) {
+    let cols = head(&batch.members, batch.len);
+    for (i, resid_i) in resid.iter_mut().enumerate() {
+        let mut r = [0.0; BATCH];
+        // Borrowed anew for each i: row i of `g` is written below.
+        let trials = TrialRows {
+            ut,
+            wt,
+            g,
+            d,
+            n,
+            rmax,
+            rank,
+        };
+        residual_covariances(posterior, &trials, i, cols, &mut r);
+        let mut gi = [0.0; BATCH];
+        for (a, (sa, &ra)) in batch.small.iter().zip(&r).take(cols.len()).enumerate() {
+            let mut v = ra;
+            for (gb, sab) in gi.iter().zip(sa).take(a) {
+                v -= gb * sab;
+            }
+            if let (Some(ga), Some(&saa)) = (gi.get_mut(a), sa.get(a)) {
+                *ga = v / saa;
+            }
+        }
+        let gi_row = g
+            .get_mut(i.saturating_mul(rmax)..)
+            .and_then(|r| r.get_mut(rank..))
+            .unwrap_or(&mut []);
+        for (slot, &ga) in gi_row.iter_mut().zip(&gi).take(cols.len()) {
+            *slot = ga;
+            *resid_i = (*resid_i - ga * ga).max(0.0);
+        }
+    }
 }
 
 /// The trial points' rows a residual covariance reads: normalised inputs
@@ -681,17 +764,13 @@ mod tests {
             ..config(50, 50, 8)
         };
         let mut work = std::vec![0.0; cfg.work_len()];
+        let mut run = |out: &mut [f64]| {
+            let bounds = bx(&[-1.0], &[2.0]);
+            let mut rng = Rng::new(1, 1);
+            representers(&gp, &cfg, &[0.3], bounds, &mut rng, &mut work, out).unwrap()
+        };
         let mut out = std::vec![0.0; 40];
-        let report = representers(
-            &gp,
-            &cfg,
-            &[0.3],
-            bx(&[-1.0], &[2.0]),
-            &mut Rng::new(1, 1),
-            &mut work,
-            &mut out,
-        )
-        .unwrap();
+        let report = run(&mut out);
         assert!(report.rank > 0);
         for (i, r) in out.chunks(2).enumerate() {
             assert_eq!(r[0], 0.3);
@@ -703,17 +782,50 @@ mod tests {
         }
         // Same stream, same representers.
         let mut again = std::vec![0.0; 40];
-        representers(
-            &gp,
-            &cfg,
-            &[0.3],
-            bx(&[-1.0], &[2.0]),
-            &mut Rng::new(1, 1),
-            &mut work,
-            &mut again,
-        )
-        .unwrap();
+        run(&mut again);
         assert_eq!(out, again);
+    }
+
+    #[test]
+    fn the_work_is_the_pre_plan_count() {
+        // m (2d + capacity + max_rank + 3) + max(max_rank, 1), as it was
+        // summed by hand, whatever the rank cap against m.
+        for (m, rank, capacity) in [(40, 40, 8), (30, 3, 8), (10, 50, 0), (500, 96, 100)] {
+            let cfg = config(m, rank, capacity);
+            let want = m * (2 * 2 + capacity + rank + 3) + rank.max(1);
+            assert_eq!(cfg.work_len(), want, "m = {m}, rank = {rank}");
+        }
+    }
+
+    #[test]
+    fn batched_residual_covariances_are_the_bits_of_one_at_a_time() {
+        let m = 20;
+        let (gp, pts) = setup(m);
+        let cfg = config(m, 4, gp.x.len());
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
+        fill(&mut parts, &pts);
+        // A factor of rank 4 so that the G term is not zero.
+        let (rank, _) = factorise(&gp, &cfg, &mut parts).unwrap();
+        assert_eq!(rank, 4);
+        let trials = TrialRows {
+            ut: parts.ut,
+            wt: parts.wt,
+            g: parts.g,
+            d: 2,
+            n: gp.x.len(),
+            rmax: 4,
+            rank,
+        };
+        let cols = [3, 17, 0, 9, 12, 5, 19, 8];
+        for len in 1..=cols.len() {
+            let mut out = [0.0; BATCH];
+            residual_covariances(&gp, &trials, 6, &cols[..len], &mut out);
+            for (&p, got) in cols[..len].iter().zip(&out) {
+                let one = residual_covariance(&gp, &trials, 6, p);
+                assert_eq!(got.to_bits(), one.to_bits(), "{len} columns, p = {p}");
+            }
+        }
     }
 
     #[test]
