@@ -763,6 +763,14 @@ mod tests {
         DVector::from_fn(n, |_, _| rng.normal())
     }
 
+    /// A random SPD matrix ([`random_spd`]) and its packed factor.
+    fn factored(n: usize, seed: u64) -> (DMatrix<f64>, Vec<f64>) {
+        let a = random_spd(n, seed);
+        let mut l = pack(&a);
+        cholesky(&mut l, n).unwrap();
+        (a, l)
+    }
+
     /// The lower triangle of `a`, packed.
     fn pack(a: &DMatrix<f64>) -> Vec<f64> {
         let n = a.nrows();
@@ -823,8 +831,7 @@ mod tests {
     #[test]
     fn four_right_hand_sides_solve_bit_for_bit_as_one() {
         for (n, seed) in [(1, 5), (6, 6), (33, 7)] {
-            let mut l = pack(&random_spd(n, seed));
-            cholesky(&mut l, n).unwrap();
+            let (_, l) = factored(n, seed);
             let rhs: Vec<Vec<f64>> = (0..4)
                 .map(|k| random_vector(n, seed + k).as_slice().to_vec())
                 .collect();
@@ -906,9 +913,7 @@ mod tests {
     fn triangular_solves_match_nalgebra() {
         for (n, seed) in SIZES.iter().zip(30..) {
             let n = *n;
-            let a = random_spd(n, seed);
-            let mut l = pack(&a);
-            cholesky(&mut l, n).unwrap();
+            let (_, l) = factored(n, seed);
             let ld = unpack_lower(&l, n);
             let b = random_vector(n, seed);
             let lower = ld.solve_lower_triangular(&b).unwrap();
@@ -943,9 +948,7 @@ mod tests {
     fn inverse_via_the_factor_matches_nalgebra() {
         for (n, seed) in SIZES.iter().zip(40..) {
             let n = *n;
-            let a = random_spd(n, seed);
-            let mut m = pack(&a);
-            cholesky(&mut m, n).unwrap();
+            let (a, mut m) = factored(n, seed);
             let mut temp = vec![0.0; n];
             invert_lower_in_place(&mut m, n, &mut temp).unwrap();
             let want = oracle_factor(&a).try_inverse().unwrap();

@@ -265,7 +265,7 @@ struct StoragePlan {
 /// representers of up to n_slots contexts, the query's whitened
 /// cross-covariance (read by every thread) and one scratch region per
 /// thread.
-struct Storage<R, F> {
+pub(crate) struct Storage<R, F> {
     contexts: R,
     prepared: F,
     cores: R,
@@ -332,19 +332,8 @@ pub(crate) fn largest(parts: &[(usize, &'static str)]) -> &'static str {
 /// ACES / ES acquisition state for one selection; storage borrowed.
 pub struct Aces<'a> {
     pub(crate) config: AcesConfig,
-    pub(crate) contexts: &'a mut [f64],
-    /// Where a context's core is prepared in this selection.
-    pub(crate) prepared: Flags<'a>,
-    pub(crate) cores: &'a mut [f64],
-    pub(crate) base: &'a mut [f64],
-    /// Kept samples of each context (empty unless `keeps_samples`).
-    pub(crate) kept: &'a mut [f64],
-    /// Whitened representers of up to n_slots contexts.
-    pub(crate) slots: &'a mut [f64],
-    /// The query's whitened cross-covariance, read by every thread.
-    pub(crate) query: &'a mut [f64],
-    /// One scratch region per thread.
-    pub(crate) work: &'a mut [f64],
+    /// The regions of the storage ([`StoragePlan`]).
+    pub(crate) storage: Storage<&'a mut [f64], Flags<'a>>,
     /// Contexts of the current set (N_s, or 1 for plain ES).
     pub(crate) n_active: usize,
     /// Observations of the posterior the selection was prepared for.
@@ -368,26 +357,9 @@ impl<'a> Aces<'a> {
     /// Carves the storage from `buffer` (at least `required_len()` long).
     pub fn new(config: &AcesConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
         config.required_len()?;
-        let Storage {
-            contexts,
-            prepared,
-            cores,
-            base,
-            kept,
-            slots,
-            query,
-            work,
-        } = config.plan().carve(buffer)?;
         Ok(Aces {
             config: *config,
-            contexts,
-            prepared,
-            cores,
-            base,
-            kept,
-            slots,
-            query,
-            work,
+            storage: config.plan().carve(buffer)?,
             n_active: 0,
             n_obs: 0,
             ready: false,
@@ -430,10 +402,10 @@ impl<'a> Aces<'a> {
             contexts.upper(),
             self.config.n_contexts,
             &mut rng,
-            self.contexts,
+            self.storage.contexts,
         )?;
         let n = self.config.n_contexts;
-        self.start(posterior, params, n, seed, stream, &mut rng)
+        self.start(posterior, params, n, (seed, stream), &mut rng)
     }
 
     /// Starts a selection for plain ES in the given context (the set is that
@@ -448,17 +420,9 @@ impl<'a> Aces<'a> {
     ) -> Result<(), Error> {
         self.check_setup(posterior, params)?;
         let ds = self.config.context_dim;
-        if context.len() != ds {
-            return Err(Error::DimensionMismatch {
-                expected: ds,
-                found: context.len(),
-            });
-        }
-        if context.iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite);
-        }
-        let provided = self.contexts.len();
-        let Some(dst) = self.contexts.get_mut(..ds) else {
+        finite_point(context, ds)?;
+        let provided = self.storage.contexts.len();
+        let Some(dst) = self.storage.contexts.get_mut(..ds) else {
             return Err(Error::BufferTooSmall {
                 required: ds,
                 provided,
@@ -467,14 +431,8 @@ impl<'a> Aces<'a> {
         for (v, c) in dst.iter_mut().zip(context) {
             *v = *c;
         }
-        self.start(
-            posterior,
-            params,
-            1,
-            seed,
-            stream,
-            &mut Rng::new(seed, stream),
-        )
+        let mut rng = Rng::new(seed, stream);
+        self.start(posterior, params, 1, (seed, stream), &mut rng)
     }
 
     /// Starts a selection in local mode (module documentation): every
@@ -489,14 +447,8 @@ impl<'a> Aces<'a> {
         stream: u64,
     ) -> Result<(), Error> {
         self.check_setup(posterior, params)?;
-        self.start(
-            posterior,
-            params,
-            1,
-            seed,
-            stream,
-            &mut Rng::new(seed, stream),
-        )?;
+        let mut rng = Rng::new(seed, stream);
+        self.start(posterior, params, 1, (seed, stream), &mut rng)?;
         self.local = true;
         Ok(())
     }
@@ -528,8 +480,7 @@ impl<'a> Aces<'a> {
         posterior: &P,
         params: Bounds<'_>,
         n_active: usize,
-        seed: u64,
-        stream: u64,
+        (seed, stream): (u64, u64),
         rng: &mut Rng,
     ) -> Result<(), Error> {
         // The box has param_dim ≤ MAX_DIM entries (check_setup).
@@ -539,10 +490,10 @@ impl<'a> Aces<'a> {
         for (v, u) in self.param_upper.iter_mut().zip(params.upper()) {
             *v = *u;
         }
-        es::fill_base(&self.config.sizes(), rng, self.base)?;
+        es::fill_base(&self.config.sizes(), rng, self.storage.base)?;
         self.n_active = n_active;
         for c in 0..self.config.n_contexts {
-            self.prepared.set(c, false);
+            self.storage.prepared.set(c, false);
         }
         self.n_obs = posterior.len();
         self.slot_context = [EMPTY; MAX_SLOTS];
@@ -564,7 +515,7 @@ impl<'a> Aces<'a> {
     pub fn context(&self, c: usize) -> Option<&[f64]> {
         let ds = self.config.context_dim;
         if c < self.n_active {
-            self.contexts.get(c * ds..(c + 1) * ds)
+            self.storage.contexts.get(c * ds..(c + 1) * ds)
         } else {
             None
         }
@@ -593,7 +544,11 @@ impl<'a> Aces<'a> {
         // Distances in length scales, formed by the model in its unit box:
         // a context box of any width (1e-300 as well as 1e300) ranks alike.
         // context_dim ≥ 1 (validate).
-        let rows = self.contexts.chunks_exact(ds.max(1)).take(self.n_active);
+        let rows = self
+            .storage
+            .contexts
+            .chunks_exact(ds.max(1))
+            .take(self.n_active);
         for (c, sc) in rows.enumerate() {
             let d2 = posterior.squared_distance_in_length_scales(xs, sc);
             // Insertion into the sorted k best; strict < keeps lower indices
@@ -643,14 +598,14 @@ impl<'a> Aces<'a> {
     /// so a repeated context reuses its preparation with the same bits).
     fn follow(&mut self, context: &[f64]) -> Result<(), Error> {
         let ds = self.config.context_dim;
-        let provided = self.contexts.len();
-        let Some(own) = self.contexts.get_mut(..ds) else {
+        let provided = self.storage.contexts.len();
+        let Some(own) = self.storage.contexts.get_mut(..ds) else {
             return Err(Error::BufferTooSmall {
                 required: ds,
                 provided,
             });
         };
-        let same = self.prepared.get(0)
+        let same = self.storage.prepared.get(0)
             && own
                 .iter()
                 .zip(context)
@@ -659,7 +614,7 @@ impl<'a> Aces<'a> {
             for (v, c) in own.iter_mut().zip(context) {
                 *v = *c;
             }
-            self.prepared.set(0, false);
+            self.storage.prepared.set(0, false);
             self.slot_context = [EMPTY; MAX_SLOTS];
         }
         Ok(())
@@ -670,16 +625,7 @@ impl<'a> Aces<'a> {
         if !self.ready || posterior.len() != self.n_obs || posterior.input_dim() != d {
             return Err(Error::InvalidConfig("posterior"));
         }
-        if x.len() != d {
-            return Err(Error::DimensionMismatch {
-                expected: d,
-                found: x.len(),
-            });
-        }
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite);
-        }
-        Ok(())
+        finite_point(x, d)
     }
 
     /// Mean of ES over `contexts` (distinct, at most n_slots of them):
@@ -709,10 +655,10 @@ impl<'a> Aces<'a> {
             sizes: config.sizes(),
             thompson: config.thompson(),
             preparation: config.preparation(),
-            base: self.base,
+            base: self.storage.base,
             query: Query {
                 x,
-                w: self.query,
+                w: self.storage.query,
                 var,
             },
             // param_dim ≤ MAX_DIM (validate); the box was checked in begin.
@@ -721,10 +667,10 @@ impl<'a> Aces<'a> {
             stream: self.stream,
         };
         let regions = Regions {
-            contexts: self.contexts,
-            cores: self.cores,
-            kept: self.kept,
-            slots: self.slots,
+            contexts: self.storage.contexts,
+            cores: self.storage.cores,
+            kept: self.storage.kept,
+            slots: self.storage.slots,
         };
         let claimed = Claimed {
             contexts,
@@ -734,9 +680,9 @@ impl<'a> Aces<'a> {
         let mut tasks = assign_tasks(&config, regions, &claimed);
         let k = contexts.len();
         let threads = (config.threads, config.scratch().0);
-        run_tasks(&shared, head_mut(&mut tasks, k), self.work, threads);
+        run_tasks(&shared, head_mut(&mut tasks, k), self.storage.work, threads);
         let cache = Cache {
-            prepared: &mut self.prepared,
+            prepared: &mut self.storage.prepared,
             slot_context: &mut self.slot_context,
         };
         mean_value(head(&tasks, k), &slot_of, cache)
@@ -747,11 +693,15 @@ impl<'a> Aces<'a> {
     /// (clamped at 0 against rounding).
     fn whiten_query<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
         let nobs = posterior.len();
-        let mean = posterior.whiten(x, self.query)?;
-        let wq = self.query.get(..nobs).ok_or(Error::BufferTooSmall {
-            required: nobs,
-            provided: self.query.len(),
-        })?;
+        let mean = posterior.whiten(x, self.storage.query)?;
+        let wq = self
+            .storage
+            .query
+            .get(..nobs)
+            .ok_or(Error::BufferTooSmall {
+                required: nobs,
+                provided: self.storage.query.len(),
+            })?;
         let var = (posterior.prior_covariance(x, x) - dot(wq, wq)).max(0.0);
         if !(mean.is_finite() && var.is_finite()) {
             return Err(Error::NumericalFailure);
@@ -779,7 +729,7 @@ impl<'a> Aces<'a> {
         }
         self.slot_context[victim] = EMPTY;
         self.slot_stamp[victim] = self.stamp;
-        let needs = if !self.prepared.get(c) {
+        let needs = if !self.storage.prepared.get(c) {
             Needs::Preparation
         } else {
             Needs::Whitening
@@ -898,6 +848,21 @@ fn mean_value(
         Some(e) => Err(e),
         None => Ok(sum / tasks.len() as f64),
     }
+}
+
+/// Err(DimensionMismatch) unless `x` has `dim` entries, then Err(NonFinite)
+/// unless they are all finite.
+fn finite_point(x: &[f64], dim: usize) -> Result<(), Error> {
+    if x.len() != dim {
+        return Err(Error::DimensionMismatch {
+            expected: dim,
+            found: x.len(),
+        });
+    }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    Ok(())
 }
 
 /// What a context needs before its value in an evaluation.
@@ -1118,6 +1083,15 @@ mod tests {
         a
     }
 
+    /// The bits of `a`'s values at `queries`, in their order.
+    fn value_bits<'q>(
+        a: &mut Aces<'_>,
+        gp: &DenseGp,
+        queries: impl Iterator<Item = &'q [f64; 3]>,
+    ) -> Vec<u64> {
+        queries.map(|x| a.value(gp, x).unwrap().to_bits()).collect()
+    }
+
     const QUERIES: [[f64; 3]; 4] = [
         [0.2, 0.3, 0.5],
         [0.8, 0.7, 0.1],
@@ -1217,36 +1191,34 @@ mod tests {
         let grid: Vec<[f64; 3]> = (0..60)
             .map(|i| [(i % 8) as f64 / 7.0, (i / 8) as f64 / 7.0, 0.5])
             .collect();
-        let forward: Vec<u64> = grid
-            .iter()
-            .map(|x| a.value(&gp, x).unwrap().to_bits())
-            .collect();
-        let mut backward: Vec<u64> = grid
-            .iter()
-            .rev()
-            .map(|x| b.value(&gp, x).unwrap().to_bits())
-            .collect();
+        let forward = value_bits(&mut a, &gp, grid.iter());
+        let mut backward = value_bits(&mut b, &gp, grid.iter().rev());
         backward.reverse();
         assert_eq!(forward, backward);
-        let again: Vec<u64> = grid
-            .iter()
-            .map(|x| a.value(&gp, x).unwrap().to_bits())
-            .collect();
+        let again = value_bits(&mut a, &gp, grid.iter());
         assert_eq!(forward, again);
     }
+
+    /// An acquisition over `buf` begun from seed 7 and a stream.
+    type Begin = for<'b> fn(&AcesConfig, &DenseGp, &'b mut Vec<f64>, u64) -> Aces<'b>;
 
     #[test]
     fn same_seed_and_stream_give_bit_identical_values_and_streams_differ() {
         let gp = gp();
-        let cfg = config(8, 3);
-        let (mut b1, mut b2, mut b3) = (Vec::new(), Vec::new(), Vec::new());
-        let mut a = started(&cfg, &gp, &mut b1, 5);
-        let mut b = started(&cfg, &gp, &mut b2, 5);
-        let mut c = started(&cfg, &gp, &mut b3, 6);
-        for x in QUERIES {
-            let va = a.value(&gp, &x).unwrap();
-            assert_eq!(va.to_bits(), b.value(&gp, &x).unwrap().to_bits());
-            assert_ne!(va.to_bits(), c.value(&gp, &x).unwrap().to_bits());
+        let modes: [(&str, AcesConfig, Begin); 2] = [
+            ("ACES", config(8, 3), started),
+            ("local", config(1, 1), local),
+        ];
+        for (mode, cfg, begin) in modes {
+            let (mut b1, mut b2, mut b3) = (Vec::new(), Vec::new(), Vec::new());
+            let mut a = begin(&cfg, &gp, &mut b1, 5);
+            let mut b = begin(&cfg, &gp, &mut b2, 5);
+            let mut c = begin(&cfg, &gp, &mut b3, 6);
+            for x in QUERIES {
+                let va = a.value(&gp, &x).unwrap();
+                assert_eq!(va.to_bits(), b.value(&gp, &x).unwrap().to_bits(), "{mode}");
+                assert_ne!(va.to_bits(), c.value(&gp, &x).unwrap().to_bits(), "{mode}");
+            }
         }
     }
 
@@ -1318,14 +1290,10 @@ mod tests {
     fn local_values_are_a_function_of_the_query_within_a_selection() {
         let gp = gp();
         let cfg = config(1, 1);
-        let (mut b1, mut b2, mut b3) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut b1, mut b2) = (Vec::new(), Vec::new());
         let mut a = local(&cfg, &gp, &mut b1, 5);
         let mut b = local(&cfg, &gp, &mut b2, 5);
-        let mut c = local(&cfg, &gp, &mut b3, 6);
-        let forward: Vec<u64> = QUERIES
-            .iter()
-            .map(|x| a.value(&gp, x).unwrap().to_bits())
-            .collect();
+        let forward = value_bits(&mut a, &gp, QUERIES.iter());
         // Another order, each query twice in a row: the same bits.
         let mut backward: Vec<u64> = QUERIES
             .iter()
@@ -1338,15 +1306,8 @@ mod tests {
             .collect();
         backward.reverse();
         assert_eq!(forward, backward);
-        let again: Vec<u64> = QUERIES
-            .iter()
-            .map(|x| a.value(&gp, x).unwrap().to_bits())
-            .collect();
+        let again = value_bits(&mut a, &gp, QUERIES.iter());
         assert_eq!(forward, again);
-        // Another stream, other representers and draws.
-        for (x, bits) in QUERIES.iter().zip(&forward) {
-            assert_ne!(c.value(&gp, x).unwrap().to_bits(), *bits);
-        }
     }
 
     #[test]

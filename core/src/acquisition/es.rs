@@ -139,12 +139,9 @@ impl EsSizes {
 
 /// The arena that views: every region is the next part of a read-only
 /// buffer (a prepared core and the base draws are read by the evaluations
-/// of every thread at once, so they cannot be carved mutably).
-struct View<'a> {
-    rest: &'a [f64],
-    /// The plan's whole length, for the error.
-    required: usize,
-}
+/// of every thread at once, so they cannot be carved mutably). [`view`]
+/// checks the whole length first, so no region falls short.
+struct View<'a>(&'a [f64]);
 
 impl<'a> Arena for View<'a> {
     type Region = &'a [f64];
@@ -152,15 +149,8 @@ impl<'a> Arena for View<'a> {
     type Flags = &'a [f64];
 
     fn take(&mut self, len: usize) -> Result<&'a [f64], Error> {
-        let provided = self.rest.len();
-        let (region, rest) = self
-            .rest
-            .split_at_checked(len)
-            .ok_or(Error::BufferTooSmall {
-                required: self.required,
-                provided,
-            })?;
-        self.rest = rest;
+        let region;
+        (region, self.0) = split_head(self.0, len);
         Ok(region)
     }
 
@@ -183,10 +173,7 @@ fn view<'a, P: Plan>(plan: &P, buf: &'a [f64]) -> Result<PartsIn<P, View<'a>>, E
             provided: buf.len(),
         });
     }
-    plan.lay_out(&mut View {
-        rest: buf,
-        required,
-    })
+    plan.lay_out(&mut View(buf))
 }
 
 /// The base draws: z (blocks of LANES samples), ξ (S), c ln c (S + 1) and

@@ -401,18 +401,9 @@ fn residual_covariance<P: Posterior>(
     i: usize,
     p: usize,
 ) -> f64 {
-    let TrialRows {
-        ut,
-        wt,
-        g,
-        d,
-        n,
-        rmax,
-        rank,
-    } = *trials;
-    posterior.prior_covariance_normalised(row(ut, i, d, d), row(ut, p, d, d))
-        - dot(row(wt, i, n, n), row(wt, p, n, n))
-        - dot(row(g, i, rmax, rank), row(g, p, rmax, rank))
+    posterior.prior_covariance_normalised(trials.u(i), trials.u(p))
+        - dot(trials.w(i), trials.w(p))
+        - dot(trials.g(i), trials.g(p))
 }
 
 /// The batch members' columns rank.. of G in one pass over the trial
@@ -474,6 +465,26 @@ struct TrialRows<'a> {
     rank: usize,
 }
 
+impl TrialRows<'_> {
+    /// Trial point t in normalised coordinates.
+    #[inline]
+    fn u(&self, t: usize) -> &[f64] {
+        row(self.ut, t, self.d, self.d)
+    }
+
+    /// w_t, trial point t's whitened cross-covariance.
+    #[inline]
+    fn w(&self, t: usize) -> &[f64] {
+        row(self.wt, t, self.n, self.n)
+    }
+
+    /// G_t, trial point t's row of the factor so far.
+    #[inline]
+    fn g(&self, t: usize) -> &[f64] {
+        row(self.g, t, self.rmax, self.rank)
+    }
+}
+
 /// The residual covariances C_ij − G_i·G_j (C = K_TT − W_Tᵀ W_T, G of rank
 /// `rank`) of trial point i with the trial points `cols`, into `out`: each
 /// bit for bit as one at a time (k − w_i·w_j − g_i·g_j), four columns per
@@ -485,18 +496,9 @@ fn residual_covariances<P: Posterior>(
     cols: &[usize],
     out: &mut [f64],
 ) {
-    let TrialRows {
-        ut,
-        wt,
-        g,
-        d,
-        n,
-        rmax,
-        rank,
-    } = *trials;
-    let u = |t: usize| row(ut, t, d, d);
-    let w = |t: usize| row(wt, t, n, n);
-    let gr = |t: usize| row(g, t, rmax, rank);
+    let u = |t: usize| trials.u(t);
+    let w = |t: usize| trials.w(t);
+    let gr = |t: usize| trials.g(t);
     let mut quads = cols.chunks_exact(4);
     let mut outs = out.chunks_exact_mut(4);
     for (p, o) in (&mut quads).zip(&mut outs) {
@@ -650,15 +652,48 @@ mod tests {
         }
     }
 
-    #[test]
-    fn low_rank_factor_reproduces_the_dense_posterior_covariance() {
-        let m = 40;
+    /// The `m` trial points of [`setup`] factorised at rank cap `max_rank`:
+    /// the GP, the points, the work holding the parts and the rank and
+    /// relative residual.
+    struct Factorised {
+        gp: DenseGp,
+        pts: Vec<Vec<f64>>,
+        cfg: ThompsonConfig,
+        work: Vec<f64>,
+        rank: usize,
+        rel: f64,
+    }
+
+    fn factorised(m: usize, max_rank: usize) -> Factorised {
         let (gp, pts) = setup(m);
-        let cfg = config(m, m, gp.x.len());
+        let cfg = config(m, max_rank, gp.x.len());
         let mut work = std::vec![0.0; cfg.work_len()];
         let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
         fill(&mut parts, &pts);
         let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        Factorised {
+            gp,
+            pts,
+            cfg,
+            work,
+            rank,
+            rel,
+        }
+    }
+
+    impl Factorised {
+        fn parts(&mut self) -> Work<'_> {
+            split_work(&self.cfg, self.gp.x.len(), &mut self.work).unwrap()
+        }
+    }
+
+    #[test]
+    fn low_rank_factor_reproduces_the_dense_posterior_covariance() {
+        let m = 40;
+        let mut f = factorised(m, m);
+        let (rank, rel) = (f.rank, f.rel);
+        let (gp, pts) = (f.gp.clone(), f.pts.clone());
+        let parts = f.parts();
         assert!(rank < m, "smooth kernel: rank {rank} should be below {m}");
         assert!(rel <= RELATIVE_TOLERANCE);
         let (_, cov) = gp.joint(&pts);
@@ -684,12 +719,10 @@ mod tests {
     #[test]
     fn a_rank_cap_keeps_the_marginal_variances_exact() {
         let m = 30;
-        let (gp, pts) = setup(m);
-        let cfg = config(m, 3, gp.x.len());
-        let mut work = std::vec![0.0; cfg.work_len()];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-        fill(&mut parts, &pts);
-        let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        let mut f = factorised(m, 3);
+        let (rank, rel) = (f.rank, f.rel);
+        let (gp, pts) = (f.gp.clone(), f.pts.clone());
+        let parts = f.parts();
         assert_eq!(rank, 3);
         assert!(rel > RELATIVE_TOLERANCE);
         let (_, cov) = gp.joint(&pts);
@@ -700,21 +733,18 @@ mod tests {
         }
     }
 
-    /// Frequencies of the argmax over `pts` of `draws` posterior draws.
-    fn low_rank_frequencies(gp: &DenseGp, pts: &[Vec<f64>], draws: usize) -> Vec<f64> {
-        let m = pts.len();
-        let cfg = config(m, m, gp.x.len());
-        let mut work = std::vec![0.0; cfg.work_len()];
+    /// Frequencies of the argmax over the `m` points of [`setup`] of
+    /// `draws` posterior draws.
+    fn low_rank_frequencies(m: usize, draws: usize) -> Vec<f64> {
+        let mut f = factorised(m, m);
         let mut counts = std::vec![0.0; m];
         let mut rng = Rng::new(11, 0);
         let mut out = [0.0; 2];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-        fill(&mut parts, pts);
-        let (rank, _) = factorise(gp, &cfg, &mut parts).unwrap();
+        let cfg = f.cfg;
         for _ in 0..draws {
-            let parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-            draw(&cfg, parts, rank, &mut rng, &mut out).unwrap();
-            let t = pts.iter().position(|p| p[1] == out[1]).unwrap();
+            let rank = f.rank;
+            draw(&cfg, f.parts(), rank, &mut rng, &mut out).unwrap();
+            let t = f.pts.iter().position(|p| p[1] == out[1]).unwrap();
             counts[t] += 1.0 / draws as f64;
         }
         counts
@@ -725,7 +755,7 @@ mod tests {
         let m = 25;
         let (gp, pts) = setup(m);
         let draws = 20_000;
-        let got = low_rank_frequencies(&gp, &pts, draws);
+        let got = low_rank_frequencies(m, draws);
         // Dense reference: full Cholesky of C (+1e-10 jitter), fresh normals.
         let (mean, mut cov) = gp.joint(&pts);
         for i in 0..m {
@@ -799,15 +829,12 @@ mod tests {
 
     #[test]
     fn batched_residual_covariances_are_the_bits_of_one_at_a_time() {
-        let m = 20;
-        let (gp, pts) = setup(m);
-        let cfg = config(m, 4, gp.x.len());
-        let mut work = std::vec![0.0; cfg.work_len()];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-        fill(&mut parts, &pts);
         // A factor of rank 4 so that the G term is not zero.
-        let (rank, _) = factorise(&gp, &cfg, &mut parts).unwrap();
+        let mut f = factorised(20, 4);
+        let rank = f.rank;
         assert_eq!(rank, 4);
+        let gp = f.gp.clone();
+        let parts = f.parts();
         let trials = TrialRows {
             ut: parts.ut,
             wt: parts.wt,
