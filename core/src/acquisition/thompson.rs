@@ -28,9 +28,9 @@
 //! representer takes its best point not yet chosen, so the N_θ
 //! representers are distinct (their joint covariance stays regular).
 
-use super::linalg::too_small;
 use crate::bounds::Bounds;
 use crate::linalg::{dot, dots};
+use crate::plan::{Arena, Flags, Plan};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::{head, row, rows, rows_mut};
@@ -63,17 +63,27 @@ pub struct ThompsonConfig {
 
 impl ThompsonConfig {
     /// f64 elements of scratch that [`representers`] needs (saturating, so
-    /// an impossible size fails as a too-small buffer, never wraps).
+    /// an impossible size fails as a too-small buffer, never wraps): the
+    /// run's plan at `capacity` observations and rank `max_rank`.
     pub fn work_len(&self) -> usize {
-        let row = self
-            .input_dim
-            .saturating_mul(2)
-            .saturating_add(self.capacity)
-            .saturating_add(self.max_rank)
-            .saturating_add(3);
-        self.n_trial_points
-            .saturating_mul(row)
-            .saturating_add(self.max_rank.max(1))
+        WorkPlan {
+            m: self.n_trial_points,
+            d: self.input_dim,
+            n: self.capacity,
+            rmax: self.max_rank,
+        }
+        .required_len()
+    }
+
+    /// The plan of a run on `n` observations (at most `capacity`, so within
+    /// [`ThompsonConfig::work_len`]), the rank capped at the trial points.
+    fn plan(&self, n: usize) -> WorkPlan {
+        WorkPlan {
+            m: self.n_trial_points,
+            d: self.input_dim,
+            n,
+            rmax: self.max_rank.min(self.n_trial_points),
+        }
     }
 }
 
@@ -157,52 +167,55 @@ pub fn representers<P: Posterior>(
 /// normalised coordinates, their whitened cross-covariances (m × n), means,
 /// residual variances, chosen flags, the factor G (m × max_rank) and one
 /// draw's normals.
-pub(crate) struct Parts<'w> {
-    pub xt: &'w mut [f64],
-    pub ut: &'w mut [f64],
-    pub wt: &'w mut [f64],
-    pub mu: &'w mut [f64],
-    pub resid: &'w mut [f64],
-    pub chosen: &'w mut [f64],
-    pub g: &'w mut [f64],
-    pub z: &'w mut [f64],
+pub(crate) struct Parts<R, F> {
+    pub xt: R,
+    pub ut: R,
+    pub wt: R,
+    pub mu: R,
+    pub resid: R,
+    pub chosen: F,
+    pub g: R,
+    pub z: R,
 }
 
-/// Err(BufferTooSmall) if `work` is shorter than the parts.
+/// [`Parts`] carved from a buffer.
+pub(crate) type Work<'w> = Parts<&'w mut [f64], Flags<'w>>;
+
+/// The layout of [`Parts`]: m trial points in d dimensions, n observations,
+/// rank at most `rmax`.
+struct WorkPlan {
+    m: usize,
+    d: usize,
+    n: usize,
+    rmax: usize,
+}
+
+impl Plan for WorkPlan {
+    type Parts<R, I, F> = Parts<R, F>;
+
+    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Parts<A::Region, A::Flags>, Error> {
+        let WorkPlan { m, d, n, rmax } = *self;
+        Ok(Parts {
+            xt: a.take_matrix(m, d)?,
+            ut: a.take_matrix(m, d)?,
+            wt: a.take_matrix(m, n)?,
+            mu: a.take(m)?,
+            resid: a.take(m)?,
+            chosen: a.take_flags(m)?,
+            g: a.take_matrix(m, rmax)?,
+            z: a.take(rmax.max(1))?,
+        })
+    }
+}
+
+/// The parts of a run on `n` observations, carved from `work`.
+/// Err(BufferTooSmall) if `work` is shorter than they are.
 pub(crate) fn split_work<'w>(
     config: &ThompsonConfig,
     n: usize,
     work: &'w mut [f64],
-) -> Result<Parts<'w>, Error> {
-    let (m, d, rmax) = (
-        config.n_trial_points,
-        config.input_dim,
-        config.max_rank.min(config.n_trial_points),
-    );
-    let provided = work.len();
-    let short = || too_small(config.work_len(), provided);
-    let md = m.saturating_mul(d);
-    let (xt, rest) = work.split_at_mut_checked(md).ok_or_else(short)?;
-    let (ut, rest) = rest.split_at_mut_checked(md).ok_or_else(short)?;
-    let (wt, rest) = rest
-        .split_at_mut_checked(m.saturating_mul(n))
-        .ok_or_else(short)?;
-    let (mu, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
-    let (resid, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
-    let (chosen, rest) = rest.split_at_mut_checked(m).ok_or_else(short)?;
-    let (g, rest) = rest
-        .split_at_mut_checked(m.saturating_mul(rmax))
-        .ok_or_else(short)?;
-    Ok(Parts {
-        xt,
-        ut,
-        wt,
-        mu,
-        resid,
-        chosen,
-        g,
-        z: rest.get_mut(..rmax.max(1)).ok_or_else(short)?,
-    })
+) -> Result<Work<'w>, Error> {
+    config.plan(n).carve(work)
 }
 
 /// Whitens the trial points in `parts.xt` and factorises their posterior
@@ -212,7 +225,7 @@ pub(crate) fn split_work<'w>(
 pub(crate) fn factorise<P: Posterior>(
     posterior: &P,
     config: &ThompsonConfig,
-    parts: &mut Parts<'_>,
+    parts: &mut Work<'_>,
 ) -> Result<(usize, f64), Error> {
     let (m, d, n) = (config.n_trial_points, config.input_dim, posterior.len());
     let rmax = config.max_rank.min(m);
@@ -234,6 +247,63 @@ pub(crate) fn factorise<P: Posterior>(
         }
     }
     whiten_rows(posterior, xt, d, wt, n, mu)?;
+    let largest = posterior_variances(posterior, ut, wt, mu, resid, (d, n, m))?;
+    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
+    let tol = RELATIVE_TOLERANCE * largest;
+    let mut rank = 0;
+    // Bound: each pass adds a member to the rank or stops (below), so at
+    // most rmax passes.
+    while rank < rmax {
+        let (piv, np) = candidates(resid, BATCH.min(rmax - rank), tol);
+        // The candidates are entries of `resid` (argmax_excluding).
+        let (Some(&top), true) = (resid.get(piv[0]), np > 0) else {
+            break;
+        };
+        let trials = TrialRows {
+            ut,
+            wt,
+            g,
+            d,
+            n,
+            rmax,
+            rank,
+        };
+        let batch = Batch::of(posterior, &trials, head(&piv, np), top, tol);
+        let dims = (d, n, rmax);
+        member_columns(posterior, (ut, wt, g), dims, &batch, rank, resid);
+        let cols = head(&batch.members, batch.len);
+        for &p in cols {
+            if let Some(r) = resid.get_mut(p) {
+                *r = 0.0;
+            }
+        }
+        if cols.is_empty() {
+            break;
+        }
+        rank += cols.len();
+    }
+    let residual = resid.iter().fold(0.0f64, |a, &b| a.max(b));
+    Ok((
+        rank,
+        if largest > 0.0 {
+            residual / largest
+        } else {
+            0.0
+        },
+    ))
+}
+
+/// The posterior variances C_tt = k(t, t) − w_t·w_t (clamped at 0) of the
+/// trial points into `resid`, the residuals of the empty factor; returns
+/// the largest. Err(NumericalFailure) on a non-finite mean or variance.
+fn posterior_variances<P: Posterior>(
+    posterior: &P,
+    ut: &[f64],
+    wt: &[f64],
+    mu: &[f64],
+    resid: &mut [f64],
+    (d, n, m): (usize, usize, usize),
+) -> Result<f64, Error> {
     let mut largest: f64 = 0.0;
     let trials = rows(ut, d).zip(mu.iter().zip(resid.iter_mut()));
     for (t, (u, (mu_t, resid_t))) in trials.enumerate().take(m) {
@@ -244,51 +314,56 @@ pub(crate) fn factorise<P: Posterior>(
         }
         largest = largest.max(*resid_t);
     }
-    // Pivoted Cholesky of C = K_TT − W_Tᵀ W_T, up to BATCH columns per pass.
-    let tol = RELATIVE_TOLERANCE * largest;
-    let mut rank = 0;
-    // Bound: each pass adds a member to the rank or stops (below), so at
-    // most rmax passes.
-    while rank < rmax {
-        // Candidates: the largest residual variances above the tolerance.
-        let want = BATCH.min(rmax - rank);
-        let mut piv = [0usize; BATCH];
-        let mut np = 0;
-        // Bound: np rises by one per step up to want ≤ BATCH.
-        while np < want {
-            let (p, dp) = argmax_excluding(resid, head(&piv, np));
-            if dp <= tol {
-                break;
-            }
-            piv[np] = p;
-            np += 1;
-        }
-        if np == 0 {
+    Ok(largest)
+}
+
+/// A pass's candidate pivots: the (at most `want`) largest residual
+/// variances above `tol`, largest first, and their number.
+fn candidates(resid: &[f64], want: usize, tol: f64) -> ([usize; BATCH], usize) {
+    let mut piv = [0usize; BATCH];
+    let mut np = 0;
+    // Bound: np rises by one per step up to want ≤ BATCH.
+    while np < want.min(BATCH) {
+        let (p, dp) = argmax_excluding(resid, head(&piv, np));
+        if dp <= tol {
             break;
         }
-        // Which candidates join: a small pivoted Cholesky of their residual
-        // covariance S (np × np). A candidate joins while its updated
-        // residual is at least half the largest residual of the pass
-        // (relaxed greedy pivoting: a batch of near-duplicates cannot fill
-        // the rank), so the full columns are computed only for members.
-        let res = |g: &[f64], i: usize, p: usize| {
-            posterior.prior_covariance_normalised(row(ut, i, d, d), row(ut, p, d, d))
-                - dot(row(wt, i, n, n), row(wt, p, n, n))
-                - dot(row(g, i, rmax, rank), row(g, p, rmax, rank))
-        };
-        // The candidates are entries of `resid` (argmax_excluding).
-        let Some(&top) = resid.get(piv[0]) else {
-            return Err(Error::NumericalFailure);
-        };
+        piv[np] = p;
+        np += 1;
+    }
+    (piv, np)
+}
+
+/// The candidates of a pass that join the factor, with the Cholesky factor
+/// of their residual covariance S (row a of `small` is member a's row).
+struct Batch {
+    small: [[f64; BATCH]; BATCH],
+    /// The members' trial points.
+    members: [usize; BATCH],
+    len: usize,
+}
+
+impl Batch {
+    /// A small pivoted Cholesky of the candidates' residual covariance S: a
+    /// candidate joins while its updated residual exceeds `tol` and is at
+    /// least half the largest residual of the pass, `top` (relaxed greedy
+    /// pivoting, Harbrecht et al. 2012: a batch of near-duplicates cannot
+    /// fill the rank), so full columns are computed only for members.
+    fn of<P: Posterior>(
+        posterior: &P,
+        trials: &TrialRows<'_>,
+        piv: &[usize],
+        top: f64,
+        tol: f64,
+    ) -> Self {
         let mut small = [[0.0; BATCH]; BATCH];
-        // The members' trial points (the candidates that join).
         let mut members = [0usize; BATCH];
         let mut nm = 0;
-        for &pj in head(&piv, np) {
+        for &pj in piv {
             // Row of the candidate in the small factor.
             let mut lj = [0.0; BATCH];
             for (a, (sa, &pa)) in small.iter().zip(&members).take(nm).enumerate() {
-                let mut v = res(g, pj, pa);
+                let mut v = residual_covariance(posterior, trials, pj, pa);
                 for (lb, sab) in lj.iter().zip(sa).take(a) {
                     v -= lb * sab;
                 }
@@ -296,7 +371,8 @@ pub(crate) fn factorise<P: Posterior>(
                     *la = v / saa;
                 }
             }
-            let dj = res(g, pj, pj) - lj.iter().take(nm).map(|v| v * v).sum::<f64>();
+            let dj = residual_covariance(posterior, trials, pj, pj)
+                - lj.iter().take(nm).map(|v| v * v).sum::<f64>();
             if dj > tol && dj >= 0.5 * top {
                 // nm ≤ the candidates before this one < BATCH.
                 if let (Some(l), Some(s), Some(mem)) =
@@ -309,60 +385,71 @@ pub(crate) fn factorise<P: Posterior>(
                 }
             }
         }
-        // The members' columns in one pass over the trial points' rows.
-        let start = rank;
-        let cols = head(&members, nm);
-        for (i, resid_i) in resid.iter_mut().enumerate().take(m) {
-            let mut r = [0.0; BATCH];
-            // Borrowed anew for each i: row i of `g` is written below.
-            let trials = TrialRows {
-                ut,
-                wt,
-                g,
-                d,
-                n,
-                rmax,
-                rank,
-            };
-            residual_covariances(posterior, &trials, i, cols, &mut r);
-            let mut gi = [0.0; BATCH];
-            for (a, (sa, &ra)) in small.iter().zip(&r).take(cols.len()).enumerate() {
-                let mut v = ra;
-                for (gb, sab) in gi.iter().zip(sa).take(a) {
-                    v -= gb * sab;
-                }
-                if let (Some(ga), Some(&saa)) = (gi.get_mut(a), sa.get(a)) {
-                    *ga = v / saa;
-                }
-            }
-            let gi_row = g
-                .get_mut(i.saturating_mul(rmax)..)
-                .and_then(|r| r.get_mut(start..))
-                .unwrap_or(&mut []);
-            for (slot, &ga) in gi_row.iter_mut().zip(&gi).take(cols.len()) {
-                *slot = ga;
-                *resid_i = (*resid_i - ga * ga).max(0.0);
-            }
-        }
-        for &p in cols {
-            if let Some(r) = resid.get_mut(p) {
-                *r = 0.0;
-            }
-        }
-        rank += cols.len();
-        if rank == start {
-            break;
+        Batch {
+            small,
+            members,
+            len: nm,
         }
     }
-    let residual = resid.iter().fold(0.0f64, |a, &b| a.max(b));
-    Ok((
-        rank,
-        if largest > 0.0 {
-            residual / largest
-        } else {
-            0.0
-        },
-    ))
+}
+
+/// C_ip − G_i·G_p, one residual covariance (the bits of
+/// [`residual_covariances`]).
+fn residual_covariance<P: Posterior>(
+    posterior: &P,
+    trials: &TrialRows<'_>,
+    i: usize,
+    p: usize,
+) -> f64 {
+    posterior.prior_covariance_normalised(trials.u(i), trials.u(p))
+        - dot(trials.w(i), trials.w(p))
+        - dot(trials.g(i), trials.g(p))
+}
+
+/// The batch members' columns rank.. of G in one pass over the trial
+/// points' rows: G_ia = (C_ia − G_i·G_a − Σ_{b<a} G_ib S_ab) / S_aa, and
+/// each residual variance R_i less G_ia² (clamped at 0).
+fn member_columns<P: Posterior>(
+    posterior: &P,
+    (ut, wt, g): (&[f64], &[f64], &mut [f64]),
+    (d, n, rmax): (usize, usize, usize),
+    batch: &Batch,
+    rank: usize,
+    resid: &mut [f64],
+) {
+    let cols = head(&batch.members, batch.len);
+    for (i, resid_i) in resid.iter_mut().enumerate() {
+        let mut r = [0.0; BATCH];
+        // Borrowed anew for each i: row i of `g` is written below.
+        let trials = TrialRows {
+            ut,
+            wt,
+            g,
+            d,
+            n,
+            rmax,
+            rank,
+        };
+        residual_covariances(posterior, &trials, i, cols, &mut r);
+        let mut gi = [0.0; BATCH];
+        for (a, (sa, &ra)) in batch.small.iter().zip(&r).take(cols.len()).enumerate() {
+            let mut v = ra;
+            for (gb, sab) in gi.iter().zip(sa).take(a) {
+                v -= gb * sab;
+            }
+            if let (Some(ga), Some(&saa)) = (gi.get_mut(a), sa.get(a)) {
+                *ga = v / saa;
+            }
+        }
+        let gi_row = g
+            .get_mut(i.saturating_mul(rmax)..)
+            .and_then(|r| r.get_mut(rank..))
+            .unwrap_or(&mut []);
+        for (slot, &ga) in gi_row.iter_mut().zip(&gi).take(cols.len()) {
+            *slot = ga;
+            *resid_i = (*resid_i - ga * ga).max(0.0);
+        }
+    }
 }
 
 /// The trial points' rows a residual covariance reads: normalised inputs
@@ -378,6 +465,26 @@ struct TrialRows<'a> {
     rank: usize,
 }
 
+impl TrialRows<'_> {
+    /// Trial point t in normalised coordinates.
+    #[inline]
+    fn u(&self, t: usize) -> &[f64] {
+        row(self.ut, t, self.d, self.d)
+    }
+
+    /// w_t, trial point t's whitened cross-covariance.
+    #[inline]
+    fn w(&self, t: usize) -> &[f64] {
+        row(self.wt, t, self.n, self.n)
+    }
+
+    /// G_t, trial point t's row of the factor so far.
+    #[inline]
+    fn g(&self, t: usize) -> &[f64] {
+        row(self.g, t, self.rmax, self.rank)
+    }
+}
+
 /// The residual covariances C_ij − G_i·G_j (C = K_TT − W_Tᵀ W_T, G of rank
 /// `rank`) of trial point i with the trial points `cols`, into `out`: each
 /// bit for bit as one at a time (k − w_i·w_j − g_i·g_j), four columns per
@@ -389,18 +496,9 @@ fn residual_covariances<P: Posterior>(
     cols: &[usize],
     out: &mut [f64],
 ) {
-    let TrialRows {
-        ut,
-        wt,
-        g,
-        d,
-        n,
-        rmax,
-        rank,
-    } = *trials;
-    let u = |t: usize| row(ut, t, d, d);
-    let w = |t: usize| row(wt, t, n, n);
-    let gr = |t: usize| row(g, t, rmax, rank);
+    let u = |t: usize| trials.u(t);
+    let w = |t: usize| trials.w(t);
+    let gr = |t: usize| trials.g(t);
     let mut quads = cols.chunks_exact(4);
     let mut outs = out.chunks_exact_mut(4);
     for (p, o) in (&mut quads).zip(&mut outs) {
@@ -441,7 +539,7 @@ fn residual_covariances<P: Posterior>(
 /// its best point not yet chosen and writes it to `out`.
 pub(crate) fn draw(
     config: &ThompsonConfig,
-    parts: Parts<'_>,
+    parts: Work<'_>,
     rank: usize,
     rng: &mut Rng,
     out: &mut [f64],
@@ -459,12 +557,19 @@ pub(crate) fn draw(
     } = parts;
     let draws = config.n_draws;
     if d == 0 || out.len() < draws.saturating_mul(d) {
-        return Err(too_small(draws.saturating_mul(d), out.len()));
+        return Err(Error::BufferTooSmall {
+            required: draws.saturating_mul(d),
+            provided: out.len(),
+        });
     }
     let provided = z.len();
-    let z = z.get_mut(..rank).ok_or(too_small(rank, provided))?;
-    for c in chosen.iter_mut() {
-        *c = 0.0;
+    let z = z.get_mut(..rank).ok_or(Error::BufferTooSmall {
+        required: rank,
+        provided,
+    })?;
+    let mut chosen = chosen;
+    for t in 0..m {
+        chosen.set(t, false);
     }
     for out_r in out.chunks_exact_mut(d.max(1)).take(draws) {
         for v in z.iter_mut() {
@@ -475,8 +580,7 @@ pub(crate) fn draw(
         let gr = |t: usize| row(g, t, rmax, rank);
         // G z four rows per pass over z; the normals still in row order.
         let mut gz = [0.0; 4];
-        let trials = mu.iter().zip(resid.iter()).zip(chosen.iter());
-        for (t, ((&mu_t, &resid_t), &chosen_t)) in trials.enumerate().take(m) {
+        for (t, (&mu_t, &resid_t)) in mu.iter().zip(resid.iter()).enumerate().take(m) {
             if t % 4 == 0 {
                 gz = if t + 4 <= m {
                     dots(z, [gr(t), gr(t + 1), gr(t + 2), gr(t + 3)])
@@ -485,16 +589,14 @@ pub(crate) fn draw(
                 };
             }
             let f = mu_t + gz[t % 4] + libm::sqrt(resid_t) * rng.normal();
-            if chosen_t == 0.0 && f > best.1 {
+            if !chosen.get(t) && f > best.1 {
                 best = (t, f);
             }
         }
         if !best.1.is_finite() {
             return Err(Error::NumericalFailure);
         }
-        if let Some(c) = chosen.get_mut(best.0) {
-            *c = 1.0;
-        }
+        chosen.set(best.0, true);
         for (o, x) in out_r.iter_mut().zip(row(xt, best.0, d, d)) {
             *o = *x;
         }
@@ -544,21 +646,54 @@ mod tests {
         (gp, pts)
     }
 
-    fn fill(parts: &mut Parts<'_>, pts: &[Vec<f64>]) {
+    fn fill(parts: &mut Work<'_>, pts: &[Vec<f64>]) {
         for (t, p) in pts.iter().enumerate() {
             parts.xt[2 * t..2 * t + 2].copy_from_slice(p);
+        }
+    }
+
+    /// The `m` trial points of [`setup`] factorised at rank cap `max_rank`:
+    /// the GP, the points, the work holding the parts and the rank and
+    /// relative residual.
+    struct Factorised {
+        gp: DenseGp,
+        pts: Vec<Vec<f64>>,
+        cfg: ThompsonConfig,
+        work: Vec<f64>,
+        rank: usize,
+        rel: f64,
+    }
+
+    fn factorised(m: usize, max_rank: usize) -> Factorised {
+        let (gp, pts) = setup(m);
+        let cfg = config(m, max_rank, gp.x.len());
+        let mut work = std::vec![0.0; cfg.work_len()];
+        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
+        fill(&mut parts, &pts);
+        let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        Factorised {
+            gp,
+            pts,
+            cfg,
+            work,
+            rank,
+            rel,
+        }
+    }
+
+    impl Factorised {
+        fn parts(&mut self) -> Work<'_> {
+            split_work(&self.cfg, self.gp.x.len(), &mut self.work).unwrap()
         }
     }
 
     #[test]
     fn low_rank_factor_reproduces_the_dense_posterior_covariance() {
         let m = 40;
-        let (gp, pts) = setup(m);
-        let cfg = config(m, m, gp.x.len());
-        let mut work = std::vec![0.0; cfg.work_len()];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-        fill(&mut parts, &pts);
-        let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        let mut f = factorised(m, m);
+        let (rank, rel) = (f.rank, f.rel);
+        let (gp, pts) = (f.gp.clone(), f.pts.clone());
+        let parts = f.parts();
         assert!(rank < m, "smooth kernel: rank {rank} should be below {m}");
         assert!(rel <= RELATIVE_TOLERANCE);
         let (_, cov) = gp.joint(&pts);
@@ -584,12 +719,10 @@ mod tests {
     #[test]
     fn a_rank_cap_keeps_the_marginal_variances_exact() {
         let m = 30;
-        let (gp, pts) = setup(m);
-        let cfg = config(m, 3, gp.x.len());
-        let mut work = std::vec![0.0; cfg.work_len()];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-        fill(&mut parts, &pts);
-        let (rank, rel) = factorise(&gp, &cfg, &mut parts).unwrap();
+        let mut f = factorised(m, 3);
+        let (rank, rel) = (f.rank, f.rel);
+        let (gp, pts) = (f.gp.clone(), f.pts.clone());
+        let parts = f.parts();
         assert_eq!(rank, 3);
         assert!(rel > RELATIVE_TOLERANCE);
         let (_, cov) = gp.joint(&pts);
@@ -600,21 +733,18 @@ mod tests {
         }
     }
 
-    /// Frequencies of the argmax over `pts` of `draws` posterior draws.
-    fn low_rank_frequencies(gp: &DenseGp, pts: &[Vec<f64>], draws: usize) -> Vec<f64> {
-        let m = pts.len();
-        let cfg = config(m, m, gp.x.len());
-        let mut work = std::vec![0.0; cfg.work_len()];
+    /// Frequencies of the argmax over the `m` points of [`setup`] of
+    /// `draws` posterior draws.
+    fn low_rank_frequencies(m: usize, draws: usize) -> Vec<f64> {
+        let mut f = factorised(m, m);
         let mut counts = std::vec![0.0; m];
         let mut rng = Rng::new(11, 0);
         let mut out = [0.0; 2];
-        let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-        fill(&mut parts, pts);
-        let (rank, _) = factorise(gp, &cfg, &mut parts).unwrap();
+        let cfg = f.cfg;
         for _ in 0..draws {
-            let parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
-            draw(&cfg, parts, rank, &mut rng, &mut out).unwrap();
-            let t = pts.iter().position(|p| p[1] == out[1]).unwrap();
+            let rank = f.rank;
+            draw(&cfg, f.parts(), rank, &mut rng, &mut out).unwrap();
+            let t = f.pts.iter().position(|p| p[1] == out[1]).unwrap();
             counts[t] += 1.0 / draws as f64;
         }
         counts
@@ -625,7 +755,7 @@ mod tests {
         let m = 25;
         let (gp, pts) = setup(m);
         let draws = 20_000;
-        let got = low_rank_frequencies(&gp, &pts, draws);
+        let got = low_rank_frequencies(m, draws);
         // Dense reference: full Cholesky of C (+1e-10 jitter), fresh normals.
         let (mean, mut cov) = gp.joint(&pts);
         for i in 0..m {
@@ -664,17 +794,13 @@ mod tests {
             ..config(50, 50, 8)
         };
         let mut work = std::vec![0.0; cfg.work_len()];
+        let mut run = |out: &mut [f64]| {
+            let bounds = bx(&[-1.0], &[2.0]);
+            let mut rng = Rng::new(1, 1);
+            representers(&gp, &cfg, &[0.3], bounds, &mut rng, &mut work, out).unwrap()
+        };
         let mut out = std::vec![0.0; 40];
-        let report = representers(
-            &gp,
-            &cfg,
-            &[0.3],
-            bx(&[-1.0], &[2.0]),
-            &mut Rng::new(1, 1),
-            &mut work,
-            &mut out,
-        )
-        .unwrap();
+        let report = run(&mut out);
         assert!(report.rank > 0);
         for (i, r) in out.chunks(2).enumerate() {
             assert_eq!(r[0], 0.3);
@@ -686,17 +812,47 @@ mod tests {
         }
         // Same stream, same representers.
         let mut again = std::vec![0.0; 40];
-        representers(
-            &gp,
-            &cfg,
-            &[0.3],
-            bx(&[-1.0], &[2.0]),
-            &mut Rng::new(1, 1),
-            &mut work,
-            &mut again,
-        )
-        .unwrap();
+        run(&mut again);
         assert_eq!(out, again);
+    }
+
+    #[test]
+    fn the_work_is_the_pre_plan_count() {
+        // m (2d + capacity + max_rank + 3) + max(max_rank, 1), as it was
+        // summed by hand, whatever the rank cap against m.
+        for (m, rank, capacity) in [(40, 40, 8), (30, 3, 8), (10, 50, 0), (500, 96, 100)] {
+            let cfg = config(m, rank, capacity);
+            let want = m * (2 * 2 + capacity + rank + 3) + rank.max(1);
+            assert_eq!(cfg.work_len(), want, "m = {m}, rank = {rank}");
+        }
+    }
+
+    #[test]
+    fn batched_residual_covariances_are_the_bits_of_one_at_a_time() {
+        // A factor of rank 4 so that the G term is not zero.
+        let mut f = factorised(20, 4);
+        let rank = f.rank;
+        assert_eq!(rank, 4);
+        let gp = f.gp.clone();
+        let parts = f.parts();
+        let trials = TrialRows {
+            ut: parts.ut,
+            wt: parts.wt,
+            g: parts.g,
+            d: 2,
+            n: gp.x.len(),
+            rmax: 4,
+            rank,
+        };
+        let cols = [3, 17, 0, 9, 12, 5, 19, 8];
+        for len in 1..=cols.len() {
+            let mut out = [0.0; BATCH];
+            residual_covariances(&gp, &trials, 6, &cols[..len], &mut out);
+            for (&p, got) in cols[..len].iter().zip(&out) {
+                let one = residual_covariance(&gp, &trials, 6, p);
+                assert_eq!(got.to_bits(), one.to_bits(), "{len} columns, p = {p}");
+            }
+        }
     }
 
     #[test]
