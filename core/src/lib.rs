@@ -42,6 +42,7 @@
 //! ```
 #![no_std]
 #![forbid(unsafe_code)]
+#![warn(clippy::too_many_lines)]
 
 #[cfg(any(test, feature = "std"))]
 extern crate std;
