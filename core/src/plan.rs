@@ -65,7 +65,23 @@ pub(crate) trait Plan {
             required,
         })
     }
+
+    /// The plan's `f64` regions read from the front of `buf`, for readers
+    /// that share it (threads, or `&self` methods). Err(BufferTooSmall) as
+    /// [`Plan::carve`]; nothing is written, so the length is summed only
+    /// for the error (views are taken on every prediction).
+    fn view<'a>(&self, buf: &'a [f64]) -> Result<Viewed<'a, Self>, Error> {
+        self.lay_out(&mut View { rest: buf })
+            .map_err(|_| Error::BufferTooSmall {
+                required: self.required_len(),
+                provided: buf.len(),
+            })
+    }
 }
+
+/// A plan's regions read from a buffer; index and flag regions are
+/// skipped.
+pub(crate) type Viewed<'a, P> = <P as Plan>::Parts<&'a [f64], (), ()>;
 
 /// A plan's regions as arena `A` hands them out.
 pub(crate) type PartsIn<P, A> =
@@ -141,6 +157,47 @@ impl<'a> Arena for Carve<'a> {
     }
 }
 
+/// The arena that reads: every region is the next slice of a shared
+/// buffer.
+struct View<'a> {
+    rest: &'a [f64],
+}
+
+impl<'a> View<'a> {
+    /// The next `len` entries; the error's lengths are the plan's, filled
+    /// in by [`Plan::view`].
+    fn next(&mut self, len: usize) -> Result<&'a [f64], Error> {
+        let (region, rest) = self
+            .rest
+            .split_at_checked(len)
+            .ok_or(Error::BufferTooSmall {
+                required: len,
+                provided: self.rest.len(),
+            })?;
+        self.rest = rest;
+        Ok(region)
+    }
+}
+
+impl<'a> Arena for View<'a> {
+    type Region = &'a [f64];
+    type Indices = ();
+    type Flags = ();
+
+    #[inline]
+    fn take(&mut self, len: usize) -> Result<&'a [f64], Error> {
+        self.next(len)
+    }
+
+    fn take_indices(&mut self, len: usize) -> Result<(), Error> {
+        self.next(len).map(|_| ())
+    }
+
+    fn take_flags(&mut self, len: usize) -> Result<(), Error> {
+        self.next(len).map(|_| ())
+    }
+}
+
 /// What an empty index slot holds: no index is negative.
 const NO_INDEX: f64 = -1.0;
 
@@ -193,6 +250,11 @@ impl Flags<'_> {
         if let Some(slot) = self.0.get_mut(i) {
             *slot = if flag { 1.0 } else { 0.0 };
         }
+    }
+
+    /// Clears every flag.
+    pub(crate) fn clear(&mut self) {
+        self.0.fill(0.0);
     }
 }
 
@@ -273,6 +335,27 @@ mod tests {
     }
 
     #[test]
+    fn a_view_reads_the_regions_a_carve_wrote_and_refuses_a_short_buffer() {
+        let plan = Three {
+            a: 2,
+            rows: 1,
+            cols: 3,
+        };
+        let mut buf = [0.0; 10];
+        let parts = plan.carve(&mut buf).unwrap();
+        parts.m.copy_from_slice(&[1.0, 2.0, 3.0]);
+        let read = plan.view(&buf).unwrap();
+        assert_eq!((read.a, read.m), (&[0.0, 0.0][..], &[1.0, 2.0, 3.0][..]));
+        assert_eq!(
+            plan.view(&buf[..9]).err(),
+            Some(Error::BufferTooSmall {
+                required: 10,
+                provided: 9
+            })
+        );
+    }
+
+    #[test]
     fn a_size_that_overflows_saturates_and_no_buffer_satisfies_it() {
         let plan = Three {
             a: 1,
@@ -297,5 +380,7 @@ mod tests {
         flags.set(0, true);
         flags.set(9, true);
         assert!(flags.get(0) && !flags.get(1) && !flags.get(9));
+        flags.clear();
+        assert!(!flags.get(0));
     }
 }

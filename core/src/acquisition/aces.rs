@@ -492,9 +492,7 @@ impl<'a> Aces<'a> {
         }
         es::fill_base(&self.config.sizes(), rng, self.storage.base)?;
         self.n_active = n_active;
-        for c in 0..self.config.n_contexts {
-            self.storage.prepared.set(c, false);
-        }
+        self.storage.prepared.clear();
         self.n_obs = posterior.len();
         self.slot_context = [EMPTY; MAX_SLOTS];
         self.slot_stamp = [0; MAX_SLOTS];

@@ -38,7 +38,7 @@
 
 use crate::MAX_DIM;
 use crate::linalg::{cholesky_dense_with_jitter, dot, dots, solve_lower_dense};
-use crate::plan::{Arena, PartsIn, Plan};
+use crate::plan::{Arena, Plan};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::strided_mut;
@@ -135,45 +135,6 @@ impl EsSizes {
             ny: self.n_outcomes,
         }
     }
-}
-
-/// The arena that views: every region is the next part of a read-only
-/// buffer (a prepared core and the base draws are read by the evaluations
-/// of every thread at once, so they cannot be carved mutably). [`view`]
-/// checks the whole length first, so no region falls short.
-struct View<'a>(&'a [f64]);
-
-impl<'a> Arena for View<'a> {
-    type Region = &'a [f64];
-    type Indices = &'a [f64];
-    type Flags = &'a [f64];
-
-    fn take(&mut self, len: usize) -> Result<&'a [f64], Error> {
-        let region;
-        (region, self.0) = split_head(self.0, len);
-        Ok(region)
-    }
-
-    fn take_indices(&mut self, len: usize) -> Result<&'a [f64], Error> {
-        self.take(len)
-    }
-
-    fn take_flags(&mut self, len: usize) -> Result<&'a [f64], Error> {
-        self.take(len)
-    }
-}
-
-/// [`Plan::carve`] of a read-only buffer.
-#[inline]
-fn view<'a, P: Plan>(plan: &P, buf: &'a [f64]) -> Result<PartsIn<P, View<'a>>, Error> {
-    let required = plan.required_len();
-    if buf.len() < required {
-        return Err(Error::BufferTooSmall {
-            required,
-            provided: buf.len(),
-        });
-    }
-    plan.lay_out(&mut View(buf))
 }
 
 /// The base draws: z (blocks of LANES samples), ξ (S), c ln c (S + 1) and
@@ -396,7 +357,7 @@ pub(crate) fn prepare_core<P: Posterior>(
         return Err(Error::NumericalFailure);
     }
     cholesky_dense_with_jitter(sigma, core.chol, n)?;
-    let b = view(&sizes.base_plan(), base)?;
+    let b = sizes.base_plan().view(base)?;
     let mut counts = [0.0; MAX_REPRESENTERS];
     let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
     let mut az = [0.0; LANES];
@@ -549,8 +510,8 @@ pub(crate) fn value<P: Posterior>(
     let PreparedContext { core, wr, kept } = *context;
     let nobs = posterior.len();
     let (d, n, cap, ny) = check_sizes(sizes, nobs, wr)?;
-    let core = view(&sizes.core_plan(), core)?;
-    let b = view(&sizes.base_plan(), base)?;
+    let core = sizes.core_plan().view(core)?;
+    let b = sizes.base_plan().view(base)?;
     let EvalWork { a, beta, counts } = sizes.eval_plan().carve(work)?;
     if query.w.len() < nobs {
         return Err(Error::BufferTooSmall {
@@ -1053,7 +1014,7 @@ mod tests {
         let sz = sizes(n, 3000, 10);
         let p = prepared(&gp, &sz, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
-        let bs = view(&sz.base_plan(), &p.base).unwrap();
+        let bs = sz.base_plan().view(&p.base).unwrap();
         let xi = bs.xi;
         // Sample-major copy of the blocked base normals.
         let z: Vec<f64> = (0..s)
@@ -1130,7 +1091,7 @@ mod tests {
         let sz = sizes(3, 50, 1);
         let mut base = std::vec![0.0; sz.base_len()];
         fill_base(&sz, &mut Rng::new(0, 0), &mut base).unwrap();
-        let b = view(&sz.base_plan(), &base).unwrap();
+        let b = sz.base_plan().view(&base).unwrap();
         assert!((b.q[0] + 1.6449).abs() < 1e-4 && (b.q[9] - 1.6449).abs() < 1e-4);
         assert_eq!(b.clnc[1], 0.0);
         assert!((b.clnc[50] - 50.0 * 50f64.ln()).abs() < 1e-12);

@@ -568,9 +568,7 @@ pub(crate) fn draw(
         provided,
     })?;
     let mut chosen = chosen;
-    for t in 0..m {
-        chosen.set(t, false);
-    }
+    chosen.clear();
     for out_r in out.chunks_exact_mut(d.max(1)).take(draws) {
         for v in z.iter_mut() {
             *v = rng.normal();

@@ -314,9 +314,7 @@ impl<'a> Optimizer<'a> {
             mean_weights,
             mut failed,
         } = regions.kept;
-        for i in 0..config.capacity {
-            failed.set(i, false);
-        }
+        failed.clear();
         Ok(Optimizer {
             config: *config,
             gp,

@@ -105,34 +105,6 @@ pub(super) type Parts<'b> = Regions<&'b mut [f64]>;
 /// Shared views of the buffer's parts.
 pub(super) type View<'b> = Regions<&'b [f64]>;
 
-/// The arena that reads a plan's regions off a shared buffer, for the
-/// model's views of its own storage. Its plans have no index or flag
-/// regions; they would be skipped over, unreadable, as `()`.
-struct Read<'a> {
-    rest: &'a [f64],
-}
-
-impl<'a> Arena for Read<'a> {
-    type Region = &'a [f64];
-    type Indices = ();
-    type Flags = ();
-
-    #[inline]
-    fn take(&mut self, len: usize) -> Result<&'a [f64], Error> {
-        let (region, rest) = self.rest.split_at_checked(len).ok_or(out_of_layout())?;
-        self.rest = rest;
-        Ok(region)
-    }
-
-    fn take_indices(&mut self, len: usize) -> Result<(), Error> {
-        self.take(len).map(|_| ())
-    }
-
-    fn take_flags(&mut self, len: usize) -> Result<(), Error> {
-        self.take(len).map(|_| ())
-    }
-}
-
 /// A Gaussian process over a fixed-capacity buffer (see the module docs).
 pub struct GpModel<S: Storage> {
     pub(super) config: GpConfig,
@@ -460,11 +432,8 @@ impl<S: Storage> GpModel<S> {
     /// whole; were they not, they would be empty (and errors downstream).
     #[inline]
     pub(super) fn view(&self) -> View<'_> {
-        let mut read = Read {
-            rest: self.storage.slice(),
-        };
         Layout::of(&self.config)
-            .lay_out(&mut read)
+            .view(self.storage.slice())
             .unwrap_or_default()
     }
 
