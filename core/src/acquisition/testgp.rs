@@ -1,8 +1,9 @@
 //! A dense, obviously-correct GP for the acquisition tests: squared-
-//! exponential kernel, explicit inverse-free solves with std vectors,
-//! standardised targets given directly.
+//! exponential kernel, its Cholesky factor and solves by nalgebra (the
+//! tests' independent dense oracle), standardised targets given directly.
 
 use crate::{Error, Posterior};
+use nalgebra::{DMatrix, DVector};
 use std::vec::Vec;
 
 #[derive(Clone, Debug)]
@@ -105,30 +106,22 @@ impl DenseGp {
     }
 }
 
-/// Textbook Cholesky of a symmetric positive-definite matrix; panics if not.
+/// The lower Cholesky factor (row-major n × n) of the symmetric
+/// positive-definite `a`, by nalgebra, the tests' independent dense oracle;
+/// panics if `a` is not positive definite.
 pub(crate) fn dense_cholesky(a: &[f64], n: usize) -> Vec<f64> {
-    let mut l = std::vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let s: f64 = a[i * n + j] - (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
-            if i == j {
-                assert!(s > 0.0, "not positive definite");
-                l[i * n + i] = s.sqrt();
-            } else {
-                l[i * n + j] = s / l[j * n + j];
-            }
-        }
-    }
-    l
+    let m = DMatrix::from_row_slice(n, n, a);
+    let l = m.cholesky().expect("not positive definite").l();
+    l.transpose().as_slice().to_vec()
 }
 
+/// x = L⁻¹ b for the row-major lower-triangular `l`, by nalgebra.
 pub(crate) fn lower_solve(l: &[f64], n: usize, b: &[f64]) -> Vec<f64> {
-    let mut x = std::vec![0.0; n];
-    for i in 0..n {
-        let s: f64 = (0..i).map(|k| l[i * n + k] * x[k]).sum();
-        x[i] = (b[i] - s) / l[i * n + i];
-    }
-    x
+    let l = DMatrix::from_row_slice(n, n, l);
+    let x = l
+        .solve_lower_triangular(&DVector::from_column_slice(b))
+        .expect("singular factor");
+    x.as_slice().to_vec()
 }
 
 /// Entropy (nats) of the argmax frequencies of `samples` × `m` draws.
