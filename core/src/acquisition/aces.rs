@@ -38,7 +38,6 @@ use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
 use super::thompson::{self, ThompsonConfig};
 use crate::bounds::Bounds;
-use crate::linalg::dot;
 use crate::plan::{Arena, Flags, Plan};
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
@@ -690,17 +689,7 @@ impl<'a> Aces<'a> {
     /// to read and returns its latent variance σ²(x) = k(x, x) − w·w
     /// (clamped at 0 against rounding).
     fn whiten_query<P: Posterior>(&mut self, posterior: &P, x: &[f64]) -> Result<f64, Error> {
-        let nobs = posterior.len();
-        let mean = posterior.whiten(x, self.storage.query)?;
-        let wq = self
-            .storage
-            .query
-            .get(..nobs)
-            .ok_or(Error::BufferTooSmall {
-                required: nobs,
-                provided: self.storage.query.len(),
-            })?;
-        let var = (posterior.prior_covariance(x, x) - dot(wq, wq)).max(0.0);
+        let (mean, var) = super::ucb::mean_variance(posterior, x, self.storage.query)?;
         if !(mean.is_finite() && var.is_finite()) {
             return Err(Error::NumericalFailure);
         }
