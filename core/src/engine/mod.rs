@@ -539,13 +539,9 @@ impl<'a> Optimizer<'a> {
 
     /// (s, θ) as one input after checking lengths, finiteness and bounds.
     fn joint(&self, context: &[f64], params: &[f64]) -> Result<Point, Error> {
-        let (ds, dp) = (self.config.context_dim, self.config.param_dim);
+        let dp = self.config.param_dim;
         self.check_lengths(context.len(), params.len())?;
-        check_point(
-            context,
-            head(&self.config.context_lower, ds),
-            head(&self.config.context_upper, ds),
-        )?;
+        self.check_context(context)?;
         check_point(
             params,
             head(&self.config.param_lower, dp),
@@ -664,7 +660,8 @@ impl<'a> Optimizer<'a> {
     fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
+        let bounds = c.param_bounds()?;
+        let (lower, upper) = (bounds.lower(), bounds.upper());
         let plan = Maximise::new(c, c.capacity);
         let MaximiseRegions {
             direct: direct_work,
@@ -678,7 +675,6 @@ impl<'a> Optimizer<'a> {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
             ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
-        let bounds = Bounds::new(lower, upper)?;
         let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
             let mut probe = [0.0; MAX_PARAM_DIM];

@@ -17,7 +17,6 @@ use super::{
 };
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
-use crate::bounds::Bounds;
 use crate::gp::{Gp, MAX_DIM};
 use crate::optimise::direct;
 use crate::plan::Plan;
@@ -174,7 +173,7 @@ impl<'a> Optimizer<'a> {
         self.refresh_mean_weights()?;
         let c = &self.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
-        let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
+        let bounds = c.param_bounds()?;
         let plan = Maximise::new(c, 0);
         let MaximiseRegions {
             direct: direct_work,
@@ -198,7 +197,6 @@ impl<'a> Optimizer<'a> {
                 Err(_) => f64::NEG_INFINITY,
             }
         };
-        let bounds = Bounds::new(lower, upper)?;
         let mut theta = [0.0; MAX_PARAM_DIM];
         let best = direct::maximise(
             |th: &[f64]| mean(th, head_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
