@@ -250,6 +250,15 @@ impl aces_gp_hyperparameters {
 impl aces_config {
     /// The Rust configuration, validated: an error names the offending field.
     pub fn to_config(&self) -> Result<Config, Error> {
+        let config = self.convert()?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The Rust configuration, its enumerations decoded but not validated:
+    /// for callers that go on to size or build an optimiser, which runs the
+    /// validation itself.
+    pub(crate) fn convert(&self) -> Result<Config, Error> {
         let strategy = match self.strategy {
             0 => Strategy::Random,
             1 => Strategy::Ucb,
@@ -309,7 +318,6 @@ impl aces_config {
             hyperprior,
             threads: count(self.threads),
         };
-        config.validate()?;
         Ok(config)
     }
 

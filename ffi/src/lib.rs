@@ -150,7 +150,18 @@ unsafe fn read_config(config: *const aces_config) -> Result<aces_core::Config, a
     // SAFETY: non-null and aligned; the caller vouches for the struct. A
     // copy, so later changes by the caller cannot reach the optimiser.
     let c = unsafe { *config };
-    Ok(c.to_config()?)
+    Ok(c.convert()?)
+}
+
+/// The optimiser's f64 storage for `c` and the bytes of its block with the
+/// handle: `Optimizer::required_len` is the validation.
+fn required_bytes(c: &aces_core::Config) -> Result<(usize, usize), aces_status> {
+    let n = Optimizer::required_len(c)?;
+    let bytes = n
+        .checked_mul(size_of::<f64>())
+        .and_then(|b| b.checked_add(HANDLE_BYTES))
+        .ok_or(ACES_ERR_INVALID_CONFIG)?;
+    Ok((n, bytes))
 }
 
 fn dims(opt: &aces_optimizer) -> (usize, usize) {
@@ -304,14 +315,9 @@ fn field_name(name: &str) -> *const c_char {
 pub unsafe extern "C" fn aces_required_bytes(config: *const aces_config) -> usize {
     guard(0, || {
         // SAFETY: forwarded contract.
-        let Ok(c) = (unsafe { read_config(config) }) else {
-            return 0;
-        };
-        Optimizer::required_len(&c)
-            .ok()
-            .and_then(|n| n.checked_mul(size_of::<f64>()))
-            .and_then(|n| n.checked_add(HANDLE_BYTES))
-            .unwrap_or(0)
+        let c = unsafe { read_config(config) };
+        c.and_then(|c| required_bytes(&c))
+            .map_or(0, |(_, bytes)| bytes)
     })
 }
 
@@ -361,11 +367,7 @@ unsafe fn init(
     }
     // SAFETY: forwarded contract.
     let c = unsafe { read_config(config) }?;
-    let n = Optimizer::required_len(&c)?;
-    let required = n
-        .checked_mul(size_of::<f64>())
-        .and_then(|b| b.checked_add(HANDLE_BYTES))
-        .ok_or(ACES_ERR_INVALID_CONFIG)?;
+    let (n, required) = required_bytes(&c)?;
     if len < required {
         return Err(Error::BufferTooSmall {
             required,
@@ -408,9 +410,7 @@ pub unsafe extern "C" fn aces_new(
         done((|| {
             check_ptr(out.cast_const())?;
             // SAFETY: forwarded contract.
-            unsafe { read_config(config) }?;
-            // SAFETY: forwarded contract.
-            let bytes = unsafe { aces_required_bytes(config) };
+            let (_, bytes) = required_bytes(&unsafe { read_config(config) }?)?;
             let layout = std::alloc::Layout::from_size_align(bytes, ALIGN)
                 .map_err(|_| ACES_ERR_OUT_OF_MEMORY)?;
             // SAFETY: the layout is non-zero-sized (it holds the handle).
