@@ -79,6 +79,69 @@ pub(crate) trait Plan {
     }
 }
 
+/// Declares a plan's regions once: the struct that holds them and the
+/// [`Plan`] that takes them, from one list of `field: Type = take` lines
+/// in buffer order (the struct's fields are declared in the same order).
+/// `let`s before the list name what the takes share. The plan is a type
+/// declared elsewhere (`= Plan`), or, when it holds nothing but its sizes,
+/// declared first in the same invocation.
+///
+/// ```ignore
+/// regions! {
+///     /// The sizes: n representers, ny outcomes.
+///     struct EvalPlan { n: usize, ny: usize }
+///     /// a = L⁻¹k and the counts of the argmax.
+///     struct EvalWork<R> |plan, a| {
+///         a: R = a.take(plan.n)?,
+///         counts: R = a.take_matrix(plan.ny, plan.n)?,
+///     }
+/// }
+/// ```
+macro_rules! regions {
+    (
+        $(#[$plan_attr:meta])*
+        $plan_vis:vis struct $plan:ident { $($plan_field:ident: $plan_ty:ty),+ $(,)? }
+        $(#[$attr:meta])*
+        $vis:vis struct $parts:ident<$($generic:ident),+> |$p:ident, $a:ident|
+        $($rest:tt)*
+    ) => {
+        $(#[$plan_attr])*
+        $plan_vis struct $plan { $($plan_field: $plan_ty),+ }
+
+        $crate::plan::regions! {
+            $(#[$attr])*
+            $vis struct $parts<$($generic),+> = $plan |$p, $a| $($rest)*
+        }
+    };
+    (
+        $(#[$attr:meta])*
+        $vis:vis struct $parts:ident<$($generic:ident),+> = $plan:ident |$p:ident, $a:ident|
+        $(let $name:pat = $value:expr;)*
+        {
+            $($(#[$field_attr:meta])* $field_vis:vis $field:ident: $ty:ty = $take:expr),+ $(,)?
+        }
+    ) => {
+        $(#[$attr])*
+        $vis struct $parts<$($generic),+> {
+            $($(#[$field_attr])* $field_vis $field: $ty,)+
+        }
+
+        impl $crate::plan::Plan for $plan {
+            type Parts<R, I, F> = $parts<$($generic),+>;
+
+            fn lay_out<A: $crate::plan::Arena>(
+                &self,
+                $a: &mut A,
+            ) -> Result<$crate::plan::PartsIn<Self, A>, $crate::Error> {
+                let $p = self;
+                $(let $name = $value;)*
+                Ok($parts { $($field: $take,)+ })
+            }
+        }
+    };
+}
+pub(crate) use regions;
+
 /// A plan's regions read from a buffer; index and flag regions are
 /// skipped.
 pub(crate) type Viewed<'a, P> = <P as Plan>::Parts<&'a [f64], (), ()>;
@@ -269,25 +332,12 @@ mod tests {
         cols: usize,
     }
 
-    struct Parts<R, I, F> {
-        a: R,
-        m: R,
-        idx: I,
-        flags: F,
-    }
-
-    impl Plan for Three {
-        type Parts<R, I, F> = Parts<R, I, F>;
-        fn lay_out<A: Arena>(
-            &self,
-            arena: &mut A,
-        ) -> Result<Parts<A::Region, A::Indices, A::Flags>, Error> {
-            Ok(Parts {
-                a: arena.take(self.a)?,
-                m: arena.take_matrix(self.rows, self.cols)?,
-                idx: arena.take_indices(2)?,
-                flags: arena.take_flags(3)?,
-            })
+    regions! {
+        struct Parts<R, I, F> = Three |plan, arena| {
+            a: R = arena.take(plan.a)?,
+            m: R = arena.take_matrix(plan.rows, plan.cols)?,
+            idx: I = arena.take_indices(2)?,
+            flags: F = arena.take_flags(3)?,
         }
     }
 

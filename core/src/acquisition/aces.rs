@@ -38,7 +38,7 @@ use super::contexts::space_filling;
 use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
 use super::thompson::{self, ThompsonConfig};
 use crate::bounds::Bounds;
-use crate::plan::{Arena, Flags, Plan};
+use crate::plan::{Flags, Plan, regions};
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
 use crate::{Error, MAX_DIM, Posterior};
@@ -258,63 +258,36 @@ struct StoragePlan {
     scratch: usize,
 }
 
-/// The regions of the storage: the context set (N_s × context_dim), which
-/// contexts are prepared in this selection, their cores, the base draws,
-/// the kept samples (empty unless `keeps_samples`), the whitened
-/// representers of up to n_slots contexts, the query's whitened
-/// cross-covariance (read by every thread) and one scratch region per
-/// thread.
-pub(crate) struct Storage<R, F> {
-    contexts: R,
-    prepared: F,
-    cores: R,
-    base: R,
-    kept: R,
-    slots: R,
-    query: R,
-    work: R,
-}
-
-impl Plan for StoragePlan {
-    type Parts<R, I, F> = Storage<R, F>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Storage<A::Region, A::Flags>, Error> {
-        let c = &self.config;
+regions! {
+    /// The regions of the storage: the context set (N_s × context_dim),
+    /// which contexts are prepared in this selection, their cores, the base
+    /// draws, the kept samples (empty unless `keeps_samples`), the whitened
+    /// representers of up to n_slots contexts, the query's whitened
+    /// cross-covariance (read by every thread) and one scratch region per
+    /// thread.
+    pub(crate) struct Storage<R, F> = StoragePlan |plan, a|
+        let c = &plan.config;
         let ns = c.n_contexts;
-        Ok(Storage {
-            contexts: a.take_matrix(ns, c.context_dim)?,
-            prepared: a.take_flags(ns)?,
-            cores: a.take_matrix(ns, self.sizes.core_len())?,
-            base: a.take(self.sizes.base_len())?,
-            kept: a.take_matrix(ns, c.kept_per_context())?,
-            slots: a.take_matrix(c.n_slots(), self.sizes.whitened_len())?,
-            query: a.take(c.capacity.max(1))?,
-            work: a.take_matrix(c.threads, self.scratch)?,
-        })
+    {
+        contexts: R = a.take_matrix(ns, c.context_dim)?,
+        prepared: F = a.take_flags(ns)?,
+        cores: R = a.take_matrix(ns, plan.sizes.core_len())?,
+        base: R = a.take(plan.sizes.base_len())?,
+        kept: R = a.take_matrix(ns, c.kept_per_context())?,
+        slots: R = a.take_matrix(c.n_slots(), plan.sizes.whitened_len())?,
+        query: R = a.take(c.capacity.max(1))?,
+        work: R = a.take_matrix(c.threads, plan.scratch)?,
     }
 }
 
-/// One thread's scratch while it prepares a context: Σ for the core, then
-/// the Thompson sampler's.
-struct PreparationPlan {
-    sigma: usize,
-    thompson: usize,
-}
-
-/// The regions of [`PreparationPlan`].
-struct Preparation<R> {
-    sigma: R,
-    thompson: R,
-}
-
-impl Plan for PreparationPlan {
-    type Parts<R, I, F> = Preparation<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Preparation<A::Region>, Error> {
-        Ok(Preparation {
-            sigma: a.take(self.sigma)?,
-            thompson: a.take(self.thompson)?,
-        })
+regions! {
+    /// One thread's scratch while it prepares a context: Σ for the core,
+    /// then the Thompson sampler's.
+    struct PreparationPlan { sigma: usize, thompson: usize }
+    /// The regions of [`PreparationPlan`].
+    struct Preparation<R> |plan, a| {
+        sigma: R = a.take(plan.sigma)?,
+        thompson: R = a.take(plan.thompson)?,
     }
 }
 

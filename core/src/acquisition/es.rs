@@ -38,7 +38,7 @@
 
 use crate::MAX_DIM;
 use crate::linalg::{cholesky_dense_with_jitter, dot, dots, solve_lower_dense};
-use crate::plan::{Arena, Plan};
+use crate::plan::{Arena, Plan, regions};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::strided_mut;
@@ -137,24 +137,16 @@ impl EsSizes {
     }
 }
 
-/// The base draws: z (blocks of LANES samples), ξ (S), c ln c (S + 1) and
-/// the standardised outcome quantiles (N_y).
-struct BasePlan {
-    z: usize,
-    s: usize,
-    ny: usize,
-}
-
-impl Plan for BasePlan {
-    type Parts<R, I, F> = Base<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Base<A::Region>, Error> {
-        Ok(Base {
-            z: a.take(self.z)?,
-            xi: a.take(self.s)?,
-            clnc: a.take(self.s.saturating_add(1))?,
-            q: a.take(self.ny)?,
-        })
+regions! {
+    /// The base draws: z (blocks of LANES samples), ξ (S), c ln c (S + 1)
+    /// and the standardised outcome quantiles (N_y).
+    struct BasePlan { z: usize, s: usize, ny: usize }
+    /// The parts of the base draws.
+    struct Base<R> |plan, a| {
+        z: R = a.take(plan.z)?,
+        xi: R = a.take(plan.s)?,
+        clnc: R = a.take(plan.s.saturating_add(1))?,
+        q: R = a.take(plan.ny)?,
     }
 }
 
@@ -198,14 +190,6 @@ pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Res
     Ok(())
 }
 
-/// The parts of the base draws ([`BasePlan`]).
-struct Base<R> {
-    z: R,
-    xi: R,
-    clnc: R,
-    q: R,
-}
-
 impl<'b> Base<&'b [f64]> {
     /// The samples in blocks of LANES: each block's base normals (N ×
     /// LANES, for N representers) with its ξ, the last block's ξ shorter
@@ -229,31 +213,16 @@ fn entropy(counts: &[f64], clnc: &[f64], s: usize) -> f64 {
     libm::log(s as f64) - sum / s as f64
 }
 
-/// The parts of a core: representers (N × d), mean (N), the factor L of Σ
-/// (N × N row-major), H0 (one entry).
-pub(crate) struct Core<R> {
-    pub reps: R,
-    pub mean: R,
-    pub chol: R,
-    pub h0: R,
-}
-
-/// One context's core of N representers in d dimensions.
-struct CorePlan {
-    n: usize,
-    d: usize,
-}
-
-impl Plan for CorePlan {
-    type Parts<R, I, F> = Core<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Core<A::Region>, Error> {
-        Ok(Core {
-            reps: a.take_matrix(self.n, self.d)?,
-            mean: a.take(self.n)?,
-            chol: a.take_matrix(self.n, self.n)?,
-            h0: a.take(1)?,
-        })
+regions! {
+    /// One context's core of N representers in d dimensions.
+    struct CorePlan { n: usize, d: usize }
+    /// The parts of a core: representers (N × d), mean (N), the factor L
+    /// of Σ (N × N row-major), H0 (one entry).
+    pub(crate) struct Core<R> |plan, a| {
+        pub reps: R = a.take_matrix(plan.n, plan.d)?,
+        pub mean: R = a.take(plan.n)?,
+        pub chol: R = a.take_matrix(plan.n, plan.n)?,
+        pub h0: R = a.take(1)?,
     }
 }
 
@@ -270,29 +239,15 @@ impl Plan for PreparePlan {
     }
 }
 
-/// The scratch of one evaluation ([`value`]).
-struct EvalPlan {
-    n: usize,
-    ny: usize,
-}
-
-/// a = L⁻¹k (N), the slopes β = k/√v (N) and the counts of the argmax per
-/// outcome (N_y × N).
-struct EvalWork<R> {
-    a: R,
-    beta: R,
-    counts: R,
-}
-
-impl Plan for EvalPlan {
-    type Parts<R, I, F> = EvalWork<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<EvalWork<A::Region>, Error> {
-        Ok(EvalWork {
-            a: a.take(self.n)?,
-            beta: a.take(self.n)?,
-            counts: a.take_matrix(self.ny, self.n)?,
-        })
+regions! {
+    /// The scratch of one evaluation ([`value`]).
+    struct EvalPlan { n: usize, ny: usize }
+    /// a = L⁻¹k (N), the slopes β = k/√v (N) and the counts of the argmax
+    /// per outcome (N_y × N).
+    struct EvalWork<R> |plan, arena| {
+        a: R = arena.take(plan.n)?,
+        beta: R = arena.take(plan.n)?,
+        counts: R = arena.take_matrix(plan.ny, plan.n)?,
     }
 }
 

@@ -30,7 +30,7 @@
 
 use crate::bounds::Bounds;
 use crate::linalg::{dot, dots};
-use crate::plan::{Arena, Flags, Plan};
+use crate::plan::{Flags, Plan, regions};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::{head, row, rows, rows_mut};
@@ -163,21 +163,6 @@ pub fn representers<P: Posterior>(
     })
 }
 
-/// The scratch of one run: trial points (m × d) and the same in the model's
-/// normalised coordinates, their whitened cross-covariances (m × n), means,
-/// residual variances, chosen flags, the factor G (m × max_rank) and one
-/// draw's normals.
-pub(crate) struct Parts<R, F> {
-    pub xt: R,
-    pub ut: R,
-    pub wt: R,
-    pub mu: R,
-    pub resid: R,
-    pub chosen: F,
-    pub g: R,
-    pub z: R,
-}
-
 /// [`Parts`] carved from a buffer.
 pub(crate) type Work<'w> = Parts<&'w mut [f64], Flags<'w>>;
 
@@ -190,21 +175,22 @@ struct WorkPlan {
     rmax: usize,
 }
 
-impl Plan for WorkPlan {
-    type Parts<R, I, F> = Parts<R, F>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Parts<A::Region, A::Flags>, Error> {
-        let WorkPlan { m, d, n, rmax } = *self;
-        Ok(Parts {
-            xt: a.take_matrix(m, d)?,
-            ut: a.take_matrix(m, d)?,
-            wt: a.take_matrix(m, n)?,
-            mu: a.take(m)?,
-            resid: a.take(m)?,
-            chosen: a.take_flags(m)?,
-            g: a.take_matrix(m, rmax)?,
-            z: a.take(rmax.max(1))?,
-        })
+regions! {
+    /// The scratch of one run: trial points (m × d) and the same in the
+    /// model's normalised coordinates, their whitened cross-covariances
+    /// (m × n), means, residual variances, chosen flags, the factor G
+    /// (m × max_rank) and one draw's normals.
+    pub(crate) struct Parts<R, F> = WorkPlan |plan, a|
+        let WorkPlan { m, d, n, rmax } = *plan;
+    {
+        pub xt: R = a.take_matrix(m, d)?,
+        pub ut: R = a.take_matrix(m, d)?,
+        pub wt: R = a.take_matrix(m, n)?,
+        pub mu: R = a.take(m)?,
+        pub resid: R = a.take(m)?,
+        pub chosen: F = a.take_flags(m)?,
+        pub g: R = a.take_matrix(m, rmax)?,
+        pub z: R = a.take(rmax.max(1))?,
     }
 }
 

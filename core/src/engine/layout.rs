@@ -10,7 +10,7 @@ use crate::acquisition::AcesConfig;
 use crate::acquisition::aces::largest;
 use crate::gp::{Gp, GpConfig};
 use crate::optimise::direct::DirectConfig;
-use crate::plan::{Arena, Plan};
+use crate::plan::{Plan, regions};
 use crate::policy::creps::CrepsConfig;
 use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 
@@ -26,24 +26,13 @@ pub(super) struct Layout {
     kept: Kept,
 }
 
-/// The regions of [`Layout`].
-pub(super) struct Regions<R, F> {
-    pub(super) gp: R,
-    pub(super) acquisition: R,
-    pub(super) work: R,
-    pub(super) kept: KeptRegions<R, F>,
-}
-
-impl Plan for Layout {
-    type Parts<R, I, F> = Regions<R, F>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Regions<A::Region, A::Flags>, Error> {
-        Ok(Regions {
-            gp: a.take(self.gp_len)?,
-            acquisition: a.take(self.aces_len)?,
-            work: a.take(self.work)?,
-            kept: self.kept.lay_out(a)?,
-        })
+regions! {
+    /// The regions of [`Layout`].
+    pub(super) struct Regions<R, F> = Layout |plan, a| {
+        pub(super) gp: R = a.take(plan.gp_len)?,
+        pub(super) acquisition: R = a.take(plan.aces_len)?,
+        pub(super) work: R = a.take(plan.work)?,
+        pub(super) kept: KeptRegions<R, F> = plan.kept.lay_out(a)?,
     }
 }
 
@@ -95,24 +84,13 @@ struct Kept {
     capacity: usize,
 }
 
-/// The regions of [`Kept`].
-pub(super) struct KeptRegions<R, F> {
-    pub(super) policy_weights: R,
-    pub(super) model_policy_weights: R,
-    pub(super) mean_weights: R,
-    pub(super) failed: F,
-}
-
-impl Plan for Kept {
-    type Parts<R, I, F> = KeptRegions<R, F>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<KeptRegions<A::Region, A::Flags>, Error> {
-        Ok(KeptRegions {
-            policy_weights: a.take(self.weights)?,
-            model_policy_weights: a.take(self.weights)?,
-            mean_weights: a.take(self.capacity)?,
-            failed: a.take_flags(self.capacity)?,
-        })
+regions! {
+    /// The regions of [`Kept`].
+    pub(super) struct KeptRegions<R, F> = Kept |plan, a| {
+        pub(super) policy_weights: R = a.take(plan.weights)?,
+        pub(super) model_policy_weights: R = a.take(plan.weights)?,
+        pub(super) mean_weights: R = a.take(plan.capacity)?,
+        pub(super) failed: F = a.take_flags(plan.capacity)?,
     }
 }
 
@@ -173,13 +151,6 @@ pub(super) struct Maximise {
     posterior: usize,
 }
 
-/// The regions of [`Maximise`].
-pub(super) struct MaximiseRegions<R> {
-    pub(super) direct: R,
-    pub(super) refine: R,
-    pub(super) posterior: R,
-}
-
 impl Maximise {
     pub(super) fn new(c: &Config, posterior: usize) -> Self {
         Maximise {
@@ -192,15 +163,12 @@ impl Maximise {
     }
 }
 
-impl Plan for Maximise {
-    type Parts<R, I, F> = MaximiseRegions<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<MaximiseRegions<A::Region>, Error> {
-        Ok(MaximiseRegions {
-            direct: a.take(self.direct.required_len(self.param_dim))?,
-            refine: a.take(REFINE.required_len(self.param_dim))?,
-            posterior: a.take(self.posterior)?,
-        })
+regions! {
+    /// The regions of [`Maximise`].
+    pub(super) struct MaximiseRegions<R> = Maximise |plan, a| {
+        pub(super) direct: R = a.take(plan.direct.required_len(plan.param_dim))?,
+        pub(super) refine: R = a.take(REFINE.required_len(plan.param_dim))?,
+        pub(super) posterior: R = a.take(plan.posterior)?,
     }
 }
 
@@ -213,16 +181,6 @@ pub(super) struct CrepsOn {
     samples: usize,
     context_dim: usize,
     param_dim: usize,
-}
-
-/// The regions of [`CrepsOn`].
-pub(super) struct CrepsRegions<R> {
-    pub(super) lattice: R,
-    pub(super) contexts: R,
-    pub(super) params: R,
-    pub(super) rewards: R,
-    pub(super) weights: R,
-    pub(super) creps: R,
 }
 
 impl CrepsOn {
@@ -248,19 +206,17 @@ impl CrepsOn {
     }
 }
 
-impl Plan for CrepsOn {
-    type Parts<R, I, F> = CrepsRegions<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<CrepsRegions<A::Region>, Error> {
-        let (m, ds, dp) = (self.samples, self.context_dim, self.param_dim);
-        Ok(CrepsRegions {
-            lattice: a.take(self.lattice)?,
-            contexts: a.take_matrix(m, ds)?,
-            params: a.take_matrix(m, dp)?,
-            rewards: a.take(m)?,
-            weights: a.take_matrix(dp, 1 + ds)?,
-            creps: a.take(CrepsConfig::default().required_len(m, ds, dp))?,
-        })
+regions! {
+    /// The regions of [`CrepsOn`].
+    pub(super) struct CrepsRegions<R> = CrepsOn |plan, a|
+        let (m, ds, dp) = (plan.samples, plan.context_dim, plan.param_dim);
+    {
+        pub(super) lattice: R = a.take(plan.lattice)?,
+        pub(super) contexts: R = a.take_matrix(m, ds)?,
+        pub(super) params: R = a.take_matrix(m, dp)?,
+        pub(super) rewards: R = a.take(m)?,
+        pub(super) weights: R = a.take_matrix(dp, 1 + ds)?,
+        pub(super) creps: R = a.take(CrepsConfig::default().required_len(m, ds, dp))?,
     }
 }
 

@@ -13,7 +13,7 @@ use super::{FitConfig, GpConfig, LogNormalPrior, MAX_DIM};
 use crate::Error;
 use crate::bounds::clamp;
 use crate::optimise::lbfgs::{LbfgsConfig, Objective, minimise_objective};
-use crate::plan::{Arena, Plan};
+use crate::plan::{Plan, regions};
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
 
@@ -120,22 +120,12 @@ impl FitLayout {
     }
 }
 
-/// The fit's workspace regions (see [`FitLayout`]).
-struct FitWork<R> {
-    scratch: Scratch<R>,
-    y: R,
-    lbfgs: R,
-}
-
-impl Plan for FitLayout {
-    type Parts<R, I, F> = FitWork<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<FitWork<A::Region>, Error> {
-        Ok(FitWork {
-            scratch: Scratch::lay_out(a, self.capacity)?,
-            y: a.take(self.capacity)?,
-            lbfgs: a.take(self.lbfgs.required_len(self.params))?,
-        })
+regions! {
+    /// The fit's workspace regions (see [`FitLayout`]).
+    struct FitWork<R> = FitLayout |plan, a| {
+        scratch: Scratch<R> = Scratch::lay_out(a, plan.capacity)?,
+        y: R = a.take(plan.capacity)?,
+        lbfgs: R = a.take(plan.lbfgs.required_len(plan.params))?,
     }
 }
 

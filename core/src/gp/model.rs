@@ -15,7 +15,7 @@ use crate::linalg::{
     self, JitterLadder, cholesky_append_row, dot, dots, packed_len, solve_lower,
     solve_lower_transpose, solve_lower4,
 };
-use crate::plan::{Arena, Plan};
+use crate::plan::{Arena, Plan, regions};
 use crate::random::Rng;
 use crate::slices::{copy, head, head_mut, rows, rows_mut};
 
@@ -75,28 +75,17 @@ impl Layout {
     }
 }
 
-/// The buffer's regions (see [`Layout`]).
-#[derive(Clone, Copy, Default)]
-pub(super) struct Regions<R> {
-    pub x_user: R,
-    pub x_unit: R,
-    pub y: R,
-    pub z: R,
-    pub l: R,
-}
-
-impl Plan for Layout {
-    type Parts<R, I, F> = Regions<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Regions<A::Region>, Error> {
-        let cap = self.capacity;
-        Ok(Regions {
-            x_user: a.take_matrix(cap, self.dim)?,
-            x_unit: a.take_matrix(cap, self.dim)?,
-            y: a.take(cap)?,
-            z: a.take(cap)?,
-            l: a.take(packed_len(cap).unwrap_or(usize::MAX))?,
-        })
+regions! {
+    /// The buffer's regions (see [`Layout`]).
+    #[derive(Clone, Copy, Default)]
+    pub(super) struct Regions<R> = Layout |plan, a|
+        let cap = plan.capacity;
+    {
+        pub x_user: R = a.take_matrix(cap, plan.dim)?,
+        pub x_unit: R = a.take_matrix(cap, plan.dim)?,
+        pub y: R = a.take(cap)?,
+        pub z: R = a.take(cap)?,
+        pub l: R = a.take(packed_len(cap).unwrap_or(usize::MAX))?,
     }
 }
 
@@ -1040,23 +1029,14 @@ impl Plan for JointLayout {
 /// mean, one draw ε and the packed factor of the joint covariance.
 struct SamplesLayout(JointLayout);
 
-struct SamplesWork<R> {
-    w: R,
-    mean: R,
-    eps: R,
-    chol: R,
-}
-
-impl Plan for SamplesLayout {
-    type Parts<R, I, F> = SamplesWork<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<SamplesWork<A::Region>, Error> {
-        let w = self.0.lay_out(a)?;
-        let m = self.0.m;
-        let mean = a.take(m)?;
-        let eps = a.take(m)?;
-        let chol = a.take(packed_len(m).unwrap_or(usize::MAX))?;
-        Ok(SamplesWork { w, mean, eps, chol })
+regions! {
+    struct SamplesWork<R> = SamplesLayout |plan, a|
+        let m = plan.0.m;
+    {
+        w: R = plan.0.lay_out(a)?,
+        mean: R = a.take(m)?,
+        eps: R = a.take(m)?,
+        chol: R = a.take(packed_len(m).unwrap_or(usize::MAX))?,
     }
 }
 

@@ -23,7 +23,7 @@ use super::expect_lengths;
 use crate::Error;
 use crate::bounds::{Bounds, clamp};
 use crate::linalg::symmetric_eigen;
-use crate::plan::{Arena, Plan};
+use crate::plan::{Plan, regions};
 use crate::random::Rng;
 use crate::slices::{copy, rows, rows_mut, strided, strided_mut};
 
@@ -195,33 +195,6 @@ impl Parameters {
     }
 }
 
-/// The strategy's state, carved from the workspace by its [`Layout`].
-struct State<R> {
-    d: usize,
-    lambda: usize,
-    mean: R,
-    old_mean: R,
-    p_sigma: R,
-    p_c: R,
-    /// C, row-major d × d.
-    cov: R,
-    /// Eigenvectors of C as columns, row-major d × d.
-    basis: R,
-    /// Jacobi scratch, d × d.
-    scratch: R,
-    /// Square roots of C's eigenvalues.
-    scales: R,
-    /// Candidates in the unit cube, λ × d.
-    candidates: R,
-    fitness: R,
-    /// Recombination weight of each candidate (by its rank).
-    cand_weight: R,
-    tmp: R,
-    tmp2: R,
-    /// The candidate in user units.
-    point: R,
-}
-
 /// The workspace plan of dimension d and population λ:
 /// 3 d² + (λ + 8) d + 2 λ entries.
 struct Layout {
@@ -229,29 +202,34 @@ struct Layout {
     lambda: usize,
 }
 
-impl Plan for Layout {
-    type Parts<R, I, F> = State<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<State<A::Region>, Error> {
-        let (d, lambda) = (self.d, self.lambda);
-        Ok(State {
-            d,
-            lambda,
-            mean: a.take(d)?,
-            old_mean: a.take(d)?,
-            p_sigma: a.take(d)?,
-            p_c: a.take(d)?,
-            cov: a.take_matrix(d, d)?,
-            basis: a.take_matrix(d, d)?,
-            scratch: a.take_matrix(d, d)?,
-            scales: a.take(d)?,
-            candidates: a.take_matrix(lambda, d)?,
-            fitness: a.take(lambda)?,
-            cand_weight: a.take(lambda)?,
-            tmp: a.take(d)?,
-            tmp2: a.take(d)?,
-            point: a.take(d)?,
-        })
+regions! {
+    /// The strategy's state, carved from the workspace by its [`Layout`].
+    struct State<R> = Layout |plan, a|
+        let (d, lambda) = (plan.d, plan.lambda);
+    {
+        d: usize = d,
+        lambda: usize = lambda,
+        mean: R = a.take(d)?,
+        old_mean: R = a.take(d)?,
+        p_sigma: R = a.take(d)?,
+        p_c: R = a.take(d)?,
+        /// C, row-major d × d.
+        cov: R = a.take_matrix(d, d)?,
+        /// Eigenvectors of C as columns, row-major d × d.
+        basis: R = a.take_matrix(d, d)?,
+        /// Jacobi scratch, d × d.
+        scratch: R = a.take_matrix(d, d)?,
+        /// Square roots of C's eigenvalues.
+        scales: R = a.take(d)?,
+        /// Candidates in the unit cube, λ × d.
+        candidates: R = a.take_matrix(lambda, d)?,
+        fitness: R = a.take(lambda)?,
+        /// Recombination weight of each candidate (by its rank).
+        cand_weight: R = a.take(lambda)?,
+        tmp: R = a.take(d)?,
+        tmp2: R = a.take(d)?,
+        /// The candidate in user units.
+        point: R = a.take(d)?,
     }
 }
 
@@ -518,44 +496,9 @@ struct Paths {
     h_sigma: bool,
 }
 
-/// Test problems shared with DIRECT's tests, written as minimisation.
-#[cfg(test)]
-pub(crate) mod test_functions {
-    use core::f64::consts::PI;
-
-    /// Branin–Hoo on [−5, 10] × [0, 15] (Dixon & Szegő 1978): three global
-    /// minima (−π, 12.275), (π, 2.275), (3π, 2.475), value 5 / (4π).
-    pub fn branin(x: &[f64]) -> f64 {
-        let b = 5.1 / (4.0 * PI * PI);
-        let c = 5.0 / PI;
-        let t = 1.0 / (8.0 * PI);
-        let q = x[1] - b * x[0] * x[0] + c * x[0] - 6.0;
-        q * q + 10.0 * (1.0 - t) * libm::cos(x[0]) + 10.0
-    }
-    pub const BRANIN_MIN: f64 = 5.0 / (4.0 * PI);
-
-    /// Rosenbrock's valley, minimum 0 at (1, 1).
-    pub fn rosenbrock(x: &[f64]) -> f64 {
-        (1.0 - x[0]) * (1.0 - x[0]) + 100.0 * (x[1] - x[0] * x[0]) * (x[1] - x[0] * x[0])
-    }
-
-    /// A 4-D sphere off the centre of [−1, 1]⁴, minimum 0.
-    pub fn sphere4(x: &[f64]) -> f64 {
-        x.iter()
-            .zip(SPHERE4_CENTRE)
-            .map(|(v, c)| (v - c) * (v - c))
-            .sum()
-    }
-    pub const SPHERE4_CENTRE: [f64; 4] = [0.3, -0.55, 0.7, -0.1];
-}
-
 #[cfg(test)]
 mod tests {
-    use super::super::testing::{
-        assert_best_of, assert_refused, assert_rosenbrock_solved, assert_sphere4_solved, bad_boxes,
-        in_box_recorded,
-    };
-    use super::test_functions::{BRANIN_MIN, branin, rosenbrock, sphere4};
+    use super::super::testing::*;
     use super::*;
     use std::vec;
     use std::vec::Vec;

@@ -35,7 +35,7 @@ use super::cmaes::to_user;
 use super::expect_lengths;
 use crate::Error;
 use crate::bounds::Bounds;
-use crate::plan::{Arena, Indices, Plan};
+use crate::plan::{Indices, Plan, regions};
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -119,24 +119,6 @@ fn stride(d: usize) -> usize {
     2 * d + 2
 }
 
-/// The search's workspace, carved by its [`Layout`].
-struct Regions<R, I> {
-    d: usize,
-    capacity: usize,
-    /// `capacity` rectangle records of [`stride`] entries.
-    rects: R,
-    /// Per size class t: its best rectangle (None: an empty class).
-    class_best: I,
-    /// Hull stack of classes, then the selected rectangles.
-    hull: I,
-    g_plus: R,
-    g_minus: R,
-    /// The longest sides of the rectangle being divided.
-    order: I,
-    unit: R,
-    point: R,
-}
-
 /// The workspace plan of dimension d and budget N: N (2d + 2) + 2 N + 5 d
 /// entries.
 struct Layout {
@@ -144,24 +126,26 @@ struct Layout {
     capacity: usize,
 }
 
-impl Plan for Layout {
-    type Parts<R, I, F> = Regions<R, I>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Regions<A::Region, A::Indices>, Error> {
-        let (d, capacity) = (self.d, self.capacity);
-        Ok(Regions {
-            d,
-            capacity,
-            // stride(d), saturating for a dimension no box has.
-            rects: a.take_matrix(capacity, d.saturating_mul(2).saturating_add(2))?,
-            class_best: a.take_indices(capacity)?,
-            hull: a.take_indices(capacity)?,
-            g_plus: a.take(d)?,
-            g_minus: a.take(d)?,
-            order: a.take_indices(d)?,
-            unit: a.take(d)?,
-            point: a.take(d)?,
-        })
+regions! {
+    /// The search's workspace, carved by its [`Layout`].
+    struct Regions<R, I> = Layout |plan, a|
+        let (d, capacity) = (plan.d, plan.capacity);
+    {
+        d: usize = d,
+        capacity: usize = capacity,
+        /// `capacity` rectangle records of [`stride`] entries.
+        // stride(d), saturating for a dimension no box has.
+        rects: R = a.take_matrix(capacity, d.saturating_mul(2).saturating_add(2))?,
+        /// Per size class t: its best rectangle (None: an empty class).
+        class_best: I = a.take_indices(capacity)?,
+        /// Hull stack of classes, then the selected rectangles.
+        hull: I = a.take_indices(capacity)?,
+        g_plus: R = a.take(d)?,
+        g_minus: R = a.take(d)?,
+        /// The longest sides of the rectangle being divided.
+        order: I = a.take_indices(d)?,
+        unit: R = a.take(d)?,
+        point: R = a.take(d)?,
     }
 }
 
@@ -517,11 +501,7 @@ impl<'a> Search<'a> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::cmaes::test_functions::{BRANIN_MIN, branin, rosenbrock, sphere4};
-    use super::super::testing::{
-        assert_best_of, assert_refused, assert_rosenbrock_solved, assert_sphere4_solved, bad_boxes,
-        in_box_recorded,
-    };
+    use super::super::testing::*;
     use super::*;
     use std::vec;
     use std::vec::Vec;

@@ -18,7 +18,7 @@
 use super::expect_lengths;
 use crate::Error;
 use crate::bounds::clamp;
-use crate::plan::{Arena, Plan};
+use crate::plan::{Plan, regions};
 use crate::slices::copy;
 
 /// Settings of [`minimise`].
@@ -208,37 +208,26 @@ struct Layout {
     m: usize,
 }
 
-/// The minimiser's workspace, carved by its [`Layout`]: the curvature
-/// pairs, the gradient g at x, the direction d, and the trial point and
-/// its gradient.
-struct Workspace<R> {
-    memory: Memory<R>,
-    g: R,
-    d: R,
-    xt: R,
-    gt: R,
-}
-
-impl Plan for Layout {
-    type Parts<R, I, F> = Workspace<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Workspace<A::Region>, Error> {
-        let (n, m) = (self.n, self.m);
-        Ok(Workspace {
-            memory: Memory {
-                s: a.take_matrix(m, n)?,
-                y: a.take_matrix(m, n)?,
-                rho: a.take(m)?,
-                alpha: a.take(m)?,
-                head: 0,
-                count: 0,
-                n,
-            },
-            g: a.take(n)?,
-            d: a.take(n)?,
-            xt: a.take(n)?,
-            gt: a.take(n)?,
-        })
+regions! {
+    /// The minimiser's workspace, carved by its [`Layout`]: the curvature
+    /// pairs, the gradient g at x, the direction d, and the trial point and
+    /// its gradient.
+    struct Workspace<R> = Layout |plan, a|
+        let (n, m) = (plan.n, plan.m);
+    {
+        memory: Memory<R> = Memory {
+            s: a.take_matrix(m, n)?,
+            y: a.take_matrix(m, n)?,
+            rho: a.take(m)?,
+            alpha: a.take(m)?,
+            head: 0,
+            count: 0,
+            n,
+        },
+        g: R = a.take(n)?,
+        d: R = a.take(n)?,
+        xt: R = a.take(n)?,
+        gt: R = a.take(n)?,
     }
 }
 

@@ -24,6 +24,7 @@ pub(crate) fn expect_lengths<const N: usize>(pairs: [(usize, usize); N]) -> Resu
 #[cfg(test)]
 pub(crate) mod testing {
     use crate::Error;
+    use core::f64::consts::PI;
     use std::vec;
     use std::vec::Vec;
 
@@ -103,10 +104,39 @@ pub(crate) mod testing {
     /// to 1e-6 in value and 1e-3 in x.
     pub fn assert_sphere4_solved(v: f64, x: &[f64]) {
         assert!(-v < 1e-6, "{v} at {x:?}");
-        let centre = super::cmaes::test_functions::SPHERE4_CENTRE;
         assert!(
-            x.iter().zip(centre).all(|(xi, ci)| (xi - ci).abs() < 1e-3),
+            x.iter()
+                .zip(SPHERE4_CENTRE)
+                .all(|(xi, ci)| (xi - ci).abs() < 1e-3),
             "{x:?}"
         );
     }
+
+    // Test problems shared by CMA-ES's and DIRECT's tests, written as
+    // minimisation.
+
+    /// Branin–Hoo on [−5, 10] × [0, 15] (Dixon & Szegő 1978): three global
+    /// minima (−π, 12.275), (π, 2.275), (3π, 2.475), value 5 / (4π).
+    pub fn branin(x: &[f64]) -> f64 {
+        let b = 5.1 / (4.0 * PI * PI);
+        let c = 5.0 / PI;
+        let t = 1.0 / (8.0 * PI);
+        let q = x[1] - b * x[0] * x[0] + c * x[0] - 6.0;
+        q * q + 10.0 * (1.0 - t) * libm::cos(x[0]) + 10.0
+    }
+    pub const BRANIN_MIN: f64 = 5.0 / (4.0 * PI);
+
+    /// Rosenbrock's valley, minimum 0 at (1, 1).
+    pub fn rosenbrock(x: &[f64]) -> f64 {
+        (1.0 - x[0]) * (1.0 - x[0]) + 100.0 * (x[1] - x[0] * x[0]) * (x[1] - x[0] * x[0])
+    }
+
+    /// A 4-D sphere off the centre of [−1, 1]⁴, minimum 0.
+    pub fn sphere4(x: &[f64]) -> f64 {
+        x.iter()
+            .zip(SPHERE4_CENTRE)
+            .map(|(v, c)| (v - c) * (v - c))
+            .sum()
+    }
+    pub const SPHERE4_CENTRE: [f64; 4] = [0.3, -0.55, 0.7, -0.1];
 }

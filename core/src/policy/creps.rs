@@ -32,7 +32,7 @@ use crate::bounds::clamp;
 use crate::linalg::symmetric_eigen;
 use crate::optimise::expect_lengths;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
-use crate::plan::{Arena, Plan};
+use crate::plan::{Plan, regions};
 use crate::slices::{copy, rows, rows_mut, strided};
 
 /// Settings of [`fit`].
@@ -92,42 +92,27 @@ struct Layout {
     lbfgs: LbfgsConfig,
 }
 
-/// The fit's workspace, carved by its [`Layout`].
-struct Workspace<R> {
-    lbfgs: R,
-    /// The dual variables (η, ν), then their bounds.
-    x: R,
-    lower: R,
-    upper: R,
-    /// The normalised sample weights p_i.
-    sample_weights: R,
-    /// Φᵀ D Φ (p × p), left as its eigenvalues on the diagonal.
-    normal: R,
-    /// Its eigenvectors (p × p).
-    vectors: R,
-    /// Φᵀ D Θ (p × dp), then W (dp × p).
-    cross: R,
-    /// Λ⁺ Vᵀ Φᵀ D Θ (p × dp).
-    solution: R,
-}
-
-impl Plan for Layout {
-    type Parts<R, I, F> = Workspace<R>;
-
-    fn lay_out<A: Arena>(&self, a: &mut A) -> Result<Workspace<A::Region>, Error> {
-        let (p, dp) = (self.p, self.dp);
+regions! {
+    /// The fit's workspace, carved by its [`Layout`].
+    struct Workspace<R> = Layout |plan, a|
+        let (p, dp) = (plan.p, plan.dp);
         let dual = p.saturating_add(1);
-        Ok(Workspace {
-            lbfgs: a.take(self.lbfgs.required_len(dual))?,
-            x: a.take(dual)?,
-            lower: a.take(dual)?,
-            upper: a.take(dual)?,
-            sample_weights: a.take(self.n)?,
-            normal: a.take_matrix(p, p)?,
-            vectors: a.take_matrix(p, p)?,
-            cross: a.take_matrix(p, dp)?,
-            solution: a.take_matrix(p, dp)?,
-        })
+    {
+        lbfgs: R = a.take(plan.lbfgs.required_len(dual))?,
+        /// The dual variables (η, ν), then their bounds.
+        x: R = a.take(dual)?,
+        lower: R = a.take(dual)?,
+        upper: R = a.take(dual)?,
+        /// The normalised sample weights p_i.
+        sample_weights: R = a.take(plan.n)?,
+        /// Φᵀ D Φ (p × p), left as its eigenvalues on the diagonal.
+        normal: R = a.take_matrix(p, p)?,
+        /// Its eigenvectors (p × p).
+        vectors: R = a.take_matrix(p, p)?,
+        /// Φᵀ D Θ (p × dp), then W (dp × p).
+        cross: R = a.take_matrix(p, dp)?,
+        /// Λ⁺ Vᵀ Φᵀ D Θ (p × dp).
+        solution: R = a.take_matrix(p, dp)?,
     }
 }
 
