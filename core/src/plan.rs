@@ -86,7 +86,7 @@ pub(crate) trait Plan {
 /// declared elsewhere (`= Plan`), or, when it holds nothing but its sizes,
 /// declared first in the same invocation.
 ///
-/// ```ignore
+/// ```text
 /// regions! {
 ///     /// The sizes: n representers, ny outcomes.
 ///     struct EvalPlan { n: usize, ny: usize }

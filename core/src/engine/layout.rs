@@ -75,18 +75,14 @@ impl Layout {
     }
 }
 
-/// The state kept between calls besides the GP and the acquisition: the
-/// C-REPS weights on the trials and on the model (param_dim × (1 +
-/// context_dim) each), the mean's weights α and a failure flag per trial
-/// (capacity each).
-struct Kept {
-    weights: usize,
-    capacity: usize,
-}
-
 regions! {
+    /// The state kept between calls besides the GP and the acquisition: the
+    /// C-REPS weights on the trials and on the model (param_dim × (1 +
+    /// context_dim) each), the mean's weights α and a failure flag per trial
+    /// (capacity each).
+    struct Kept { weights: usize, capacity: usize }
     /// The regions of [`Kept`].
-    pub(super) struct KeptRegions<R, F> = Kept |plan, a| {
+    pub(super) struct KeptRegions<R, F> |plan, a| {
         pub(super) policy_weights: R = a.take(plan.weights)?,
         pub(super) model_policy_weights: R = a.take(plan.weights)?,
         pub(super) mean_weights: R = a.take(plan.capacity)?,

@@ -195,16 +195,12 @@ impl Parameters {
     }
 }
 
-/// The workspace plan of dimension d and population λ:
-/// 3 d² + (λ + 8) d + 2 λ entries.
-struct Layout {
-    d: usize,
-    lambda: usize,
-}
-
 regions! {
+    /// The workspace plan of dimension d and population λ:
+    /// 3 d² + (λ + 8) d + 2 λ entries.
+    struct Layout { d: usize, lambda: usize }
     /// The strategy's state, carved from the workspace by its [`Layout`].
-    struct State<R> = Layout |plan, a|
+    struct State<R> |plan, a|
         let (d, lambda) = (plan.d, plan.lambda);
     {
         d: usize = d,

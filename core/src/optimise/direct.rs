@@ -119,16 +119,12 @@ fn stride(d: usize) -> usize {
     2 * d + 2
 }
 
-/// The workspace plan of dimension d and budget N: N (2d + 2) + 2 N + 5 d
-/// entries.
-struct Layout {
-    d: usize,
-    capacity: usize,
-}
-
 regions! {
+    /// The workspace plan of dimension d and budget N: N (2d + 2) + 2 N + 5 d
+    /// entries.
+    struct Layout { d: usize, capacity: usize }
     /// The search's workspace, carved by its [`Layout`].
-    struct Regions<R, I> = Layout |plan, a|
+    struct Regions<R, I> |plan, a|
         let (d, capacity) = (plan.d, plan.capacity);
     {
         d: usize = d,

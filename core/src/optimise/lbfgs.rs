@@ -201,18 +201,14 @@ fn check_start(x: &[f64], lower: &[f64], upper: &[f64]) -> Result<(), Error> {
     Ok(())
 }
 
-/// The workspace plan for n variables and m pairs: 2 m n + 2 m + 4 n
-/// entries.
-struct Layout {
-    n: usize,
-    m: usize,
-}
-
 regions! {
+    /// The workspace plan for n variables and m pairs: 2 m n + 2 m + 4 n
+    /// entries.
+    struct Layout { n: usize, m: usize }
     /// The minimiser's workspace, carved by its [`Layout`]: the curvature
     /// pairs, the gradient g at x, the direction d, and the trial point and
     /// its gradient.
-    struct Workspace<R> = Layout |plan, a|
+    struct Workspace<R> |plan, a|
         let (n, m) = (plan.n, plan.m);
     {
         memory: Memory<R> = Memory {
