@@ -182,18 +182,29 @@ impl AcesConfig {
     /// size beyond the address space is Err(InvalidConfig) naming the
     /// field that drives it.
     pub fn required_len(&self) -> Result<usize, Error> {
-        self.validate()?;
+        self.check(|e| e).map(|valid| valid.len)
+    }
+
+    /// The configuration as [`ValidAcesConfig`], with its storage's
+    /// length; errors as [`AcesConfig::required_len`], those of
+    /// [`AcesConfig::validate`] passed through `rule_error` (a caller's
+    /// name for the field).
+    pub(crate) fn check(
+        &self,
+        rule_error: impl FnOnce(Error) -> Error,
+    ) -> Result<ValidAcesConfig, Error> {
+        self.validate().map_err(rule_error)?;
         let parts = self.parts();
         for (len, field) in parts {
             if len == usize::MAX {
                 return Err(Error::InvalidConfig(field));
             }
         }
-        let total = self.plan().required_len();
-        if total == usize::MAX {
+        let len = self.plan().required_len();
+        if len == usize::MAX {
             return Err(Error::InvalidConfig(largest(&parts)));
         }
-        Ok(total)
+        Ok(ValidAcesConfig { config: *self, len })
     }
 
     /// The storage's plan.
@@ -325,10 +336,35 @@ pub struct Aces<'a> {
 /// Slot bookkeeping value for "holds no context".
 const EMPTY: usize = usize::MAX;
 
+/// An [`AcesConfig`] that passed [`AcesConfig::validate`] and whose
+/// storage has an addressable length (made only by [`AcesConfig::check`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ValidAcesConfig {
+    config: AcesConfig,
+    len: usize,
+}
+
+impl ValidAcesConfig {
+    /// The configuration.
+    pub(crate) fn config(&self) -> &AcesConfig {
+        &self.config
+    }
+
+    /// f64 elements of its storage.
+    pub(crate) fn required_len(&self) -> usize {
+        self.len
+    }
+}
+
 impl<'a> Aces<'a> {
     /// Carves the storage from `buffer` (at least `required_len()` long).
     pub fn new(config: &AcesConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
-        config.required_len()?;
+        Self::over(&config.check(|e| e)?, buffer)
+    }
+
+    /// [`Aces::new`] of a configuration validated already.
+    pub(crate) fn over(valid: &ValidAcesConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
+        let config = valid.config();
         Ok(Aces {
             config: *config,
             storage: config.plan().carve(buffer)?,

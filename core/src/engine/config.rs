@@ -1,6 +1,7 @@
 //! The engine's configuration: plain data, validated once.
 
 use crate::Error;
+use crate::acquisition::aces::ValidAcesConfig;
 use crate::bounds::Bounds;
 use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
@@ -304,20 +305,20 @@ impl Config {
     /// the boxes (the crate's one box rule, [`crate::bounds::check`]), the
     /// engine's own rules ([`Config::engine_rules`]) in their order, then
     /// the acquisition's rule ([`crate::acquisition::AcesConfig::validate`]) on the
-    /// acquisition the strategy builds. The hyperparameters are checked by
+    /// acquisition the strategy builds, which it returns validated and
+    /// sized (None for Random and UCB). The hyperparameters are checked by
     /// the GP's rule where the GP's configuration is sized
     /// (`Optimizer::required_len`).
-    pub(super) fn check_fields(&self) -> Result<(), Error> {
+    pub(super) fn check_fields(&self) -> Result<Option<ValidAcesConfig>, Error> {
         self.check_boxes()?;
         for (read, holds, name) in self.engine_rules() {
             if read && !holds {
                 return Err(Error::InvalidConfig(name));
             }
         }
-        match super::aces_config(self) {
-            Some(a) => a.validate().map_err(|e| self.acquisition_field(e)),
-            None => Ok(()),
-        }
+        super::aces_config(self)
+            .map(|a| a.check(|e| self.acquisition_field(e)))
+            .transpose()
     }
 
     /// Both dimensions in range, then each box by the crate's box rule.

@@ -4,11 +4,10 @@
 //! so that the size [`super::Optimizer::required_len`] reports and the
 //! regions the optimiser uses cannot disagree.
 
-use super::{Config, MAX_BUFFER_LEN, REFINE, Strategy, aces_config, cmaes_config, gp_config};
+use super::{Config, MAX_BUFFER_LEN, REFINE, Strategy, cmaes_config, gp_config};
 use crate::Error;
-use crate::acquisition::AcesConfig;
-use crate::acquisition::aces::largest;
-use crate::gp::{Gp, GpConfig};
+use crate::acquisition::aces::{ValidAcesConfig, largest};
+use crate::gp::{Gp, GpConfig, ValidGpConfig};
 use crate::optimise::direct::DirectConfig;
 use crate::plan::{Plan, regions};
 use crate::policy::creps::CrepsConfig;
@@ -18,8 +17,8 @@ use crate::policy::{SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
 /// the acquisition (empty for Random and UCB), the scratch every phase
 /// shares (the phases never overlap), then the state kept between calls.
 pub(super) struct Layout {
-    pub(super) gp: GpConfig,
-    pub(super) aces: Option<AcesConfig>,
+    pub(super) gp: ValidGpConfig,
+    pub(super) aces: Option<ValidAcesConfig>,
     gp_len: usize,
     aces_len: usize,
     work: usize,
@@ -41,15 +40,14 @@ impl Layout {
     /// [`MAX_BUFFER_LEN`] is Err(InvalidConfig) naming the field that
     /// drives the largest part.
     pub(super) fn new(c: &Config) -> Result<Self, Error> {
-        c.check_fields()?;
-        let gp = gp_config(c)?;
-        let gp_len = Gp::required_len(&gp).map_err(engine_field)?;
-        let aces = aces_config(c);
+        let aces = c.check_fields()?;
+        let gp = gp_config(c)?.check().map_err(engine_field)?;
+        let gp_len = Gp::valid_len(&gp).map_err(engine_field)?;
         let (aces_len, aces_field) = match &aces {
-            Some(a) => (a.required_len()?, largest(&a.parts())),
+            Some(a) => (a.required_len(), largest(&a.config().parts())),
             None => (0, "strategy"),
         };
-        let (work, work_field) = work_len(c, &gp);
+        let (work, work_field) = work_len(c, gp.config());
         let kept = Kept {
             weights: c.param_dim * (1 + c.context_dim),
             capacity: c.capacity,

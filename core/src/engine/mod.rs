@@ -303,9 +303,9 @@ impl<'a> Optimizer<'a> {
     fn over(valid: &ValidConfig, buffer: &'a mut [f64]) -> Result<Self, Error> {
         let (config, layout) = (valid.config(), valid.layout());
         let regions = layout.carve(buffer)?;
-        let gp = Gp::new(&layout.gp, regions.gp)?;
+        let gp = Gp::over(&layout.gp, regions.gp)?;
         let acquisition = match &layout.aces {
-            Some(a) => Some(Aces::new(a, regions.acquisition)?),
+            Some(a) => Some(Aces::over(a, regions.acquisition)?),
             None => None,
         };
         let KeptRegions {

@@ -158,6 +158,18 @@ pub struct GpConfig {
     pub fit: FitConfig,
 }
 
+/// A [`GpConfig`] that passed [`GpConfig::validate`] (made only by
+/// [`GpConfig::check`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ValidGpConfig(GpConfig);
+
+impl ValidGpConfig {
+    /// The configuration.
+    pub(crate) fn config(&self) -> &GpConfig {
+        &self.0
+    }
+}
+
 /// Default length scale in unit-box units.
 pub(crate) const DEFAULT_LENGTH_SCALE: f64 = 0.25;
 /// Default signal variance in standardised units.
@@ -198,6 +210,13 @@ impl GpConfig {
     #[inline]
     pub(crate) fn dim_in_range(&self) -> usize {
         self.dim.clamp(1, MAX_DIM)
+    }
+
+    /// The configuration as [`ValidGpConfig`], which the crate's own
+    /// constructors take without checking again; errors as
+    /// [`GpConfig::validate`].
+    pub(crate) fn check(&self) -> Result<ValidGpConfig, Error> {
+        self.validate().map(|()| ValidGpConfig(*self))
     }
 
     /// Checks every field; the error names the first invalid one.

@@ -6,7 +6,8 @@
 
 use super::{
     DEFAULT_LENGTH_SCALE, DEFAULT_NOISE_VARIANCE, DEFAULT_SIGNAL_VARIANCE, GpConfig,
-    Hyperparameters, MAX_DIM, MAX_JITTER, MIN_ESCALATED_JITTER, validate_hyperparameters,
+    Hyperparameters, MAX_DIM, MAX_JITTER, MIN_ESCALATED_JITTER, ValidGpConfig,
+    validate_hyperparameters,
 };
 use crate::Error;
 use crate::Posterior;
@@ -344,8 +345,12 @@ pub(super) fn standardised(y: f64, mean: f64, scale: f64) -> f64 {
 impl<S: Storage> GpModel<S> {
     /// Number of f64 the storage needs for `config`; validates the config.
     pub fn required_len(config: &GpConfig) -> Result<usize, Error> {
-        config.validate()?;
-        match Layout::of(config).required_len() {
+        Self::valid_len(&config.check()?)
+    }
+
+    /// [`Self::required_len`] of a configuration validated already.
+    pub(crate) fn valid_len(valid: &ValidGpConfig) -> Result<usize, Error> {
+        match Layout::of(valid.config()).required_len() {
             // Saturated: no buffer has that length.
             usize::MAX => Err(Error::InvalidConfig("capacity")),
             len => Ok(len),
@@ -356,7 +361,13 @@ impl<S: Storage> GpModel<S> {
     /// [`Self::required_len`] long), with the configured or default
     /// hyperparameters.
     pub fn new(config: &GpConfig, storage: S) -> Result<Self, Error> {
-        let required = Self::required_len(config)?;
+        Self::over(&config.check()?, storage)
+    }
+
+    /// [`Self::new`] of a configuration validated already.
+    pub(crate) fn over(valid: &ValidGpConfig, storage: S) -> Result<Self, Error> {
+        let config = valid.config();
+        let required = Self::valid_len(valid)?;
         let provided = storage.slice().len();
         if provided < required {
             return Err(Error::BufferTooSmall { required, provided });
