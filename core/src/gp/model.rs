@@ -18,7 +18,7 @@ use crate::linalg::{
 };
 use crate::plan::{Arena, Plan, regions};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, rows, rows_mut};
+use crate::slices::{copy, head, head_mut, row, rows, rows_mut};
 
 mod sealed {
     pub trait Sealed {}
@@ -773,7 +773,7 @@ impl<S: Storage> GpModel<S> {
             for j in 0..=i {
                 let uj = self.to_unit(point(j)?)?;
                 let c = self.kernel.value(head(&ui, d), head(&uj, d))
-                    - dot(block(work, i, n), block(work, j, n));
+                    - dot(row(work, i, n, n), row(work, j, n, n));
                 put(i, j, c);
             }
         }
@@ -1001,11 +1001,6 @@ fn out_of_layout() -> Error {
     }
 }
 
-/// x[i·len..(i + 1)·len]; empty past the end, which the layout rules out.
-fn block(x: &[f64], i: usize, len: usize) -> &[f64] {
-    x.get(i * len..(i + 1) * len).unwrap_or_default()
-}
-
 /// [`GpModel::posterior_covariance`]'s scratch: w(a) and w(b), n entries
 /// each.
 struct PairLayout {
@@ -1054,13 +1049,11 @@ regions! {
 /// The first n entries of a caller's buffer; Err(BufferTooSmall) if it is
 /// shorter.
 fn prefix_mut(buf: &mut [f64], n: usize) -> Result<&mut [f64], Error> {
-    let provided = buf.len();
-    buf.get_mut(..n).ok_or(Error::BufferTooSmall {
-        required: n,
-        provided,
-    })
+    check_len(buf.len(), n)?;
+    Ok(head_mut(buf, n))
 }
 
+/// Err(BufferTooSmall) if a buffer of `len` is shorter than `required`.
 fn check_len(len: usize, required: usize) -> Result<(), Error> {
     if len < required {
         return Err(Error::BufferTooSmall {

@@ -203,7 +203,9 @@ regions! {
     struct State<R> |plan, a|
         let (d, lambda) = (plan.d, plan.lambda);
     {
-        d: usize = d,
+        /// The dimension, at least 1 (a box has one), so that rows of d
+        /// never have stride 0.
+        d: usize = d.max(1),
         lambda: usize = lambda,
         mean: R = a.take(d)?,
         old_mean: R = a.take(d)?,
@@ -232,7 +234,7 @@ regions! {
 impl State<&mut [f64]> {
     /// Identity covariance, zero paths.
     fn reset_distribution(&mut self) {
-        let d = self.d.max(1);
+        let d = self.d;
         let rows = rows_mut(self.cov, d).zip(rows_mut(self.basis, d));
         for (i, (cov, basis)) in rows.enumerate() {
             for (j, (c, b)) in cov.iter_mut().zip(basis.iter_mut()).enumerate() {
@@ -306,7 +308,7 @@ impl State<&mut [f64]> {
 
     /// Candidate k: u = clip(m + σ B D z, 0, 1).
     fn sample(&mut self, k: usize, sigma: f64, rng: &mut Rng) {
-        let d = self.d.max(1);
+        let d = self.d;
         for (t, s) in self.tmp.iter_mut().zip(self.scales.iter()) {
             *t = s * rng.normal();
         }
@@ -357,7 +359,7 @@ impl State<&mut [f64]> {
     /// y_w = (m − m_old) / σ in `tmp`.
     #[inline]
     fn recombine(&mut self, sigma: f64) {
-        let d = self.d.max(1);
+        let d = self.d;
         copy(self.old_mean, self.mean);
         self.mean.fill(0.0);
         let weighted = self.cand_weight.iter().zip(rows(self.candidates, d));
@@ -379,7 +381,7 @@ impl State<&mut [f64]> {
     /// C^{−1/2} y_w = B D⁻¹ Bᵀ y_w (eq. 43's factor) from `tmp` into `tmp2`.
     #[inline]
     fn whiten(&mut self) {
-        let d = self.d.max(1);
+        let d = self.d;
         self.tmp2.fill(0.0);
         // Column j of B: every d-th entry from j.
         for (j, s) in self.scales.iter().enumerate() {
@@ -422,7 +424,7 @@ impl State<&mut [f64]> {
     /// overwrite the candidates of positive weight.
     #[inline]
     fn rank_mu(&mut self, sigma: f64) {
-        let d = self.d.max(1);
+        let d = self.d;
         self.scratch.fill(0.0);
         let weighted = self.cand_weight.iter().zip(rows_mut(self.candidates, d));
         for (&w, y) in weighted {
@@ -446,7 +448,7 @@ impl State<&mut [f64]> {
     /// then mirrored.
     #[inline]
     fn adapt_covariance(&mut self, p: &Parameters, h_sigma: bool) {
-        let d = self.d.max(1);
+        let d = self.d;
         let delta = if h_sigma { 0.0 } else { p.c_c * (2.0 - p.c_c) };
         let keep = 1.0 - p.c_1 - p.c_mu + p.c_1 * delta;
         let rows = rows_mut(self.cov, d).zip(rows(self.scratch, d));
@@ -472,7 +474,7 @@ impl State<&mut [f64]> {
     /// invertible (C is positive definite in exact arithmetic).
     #[inline]
     fn refresh_eigensystem(&mut self) {
-        let d = self.d.max(1);
+        let d = self.d;
         copy(self.scratch, self.cov);
         symmetric_eigen(self.scratch, self.basis, self.d);
         let diagonal = || strided(self.scratch, 0, d.saturating_add(1));
@@ -638,14 +640,10 @@ mod tests {
     fn a_box_that_bounds_refuses_never_reaches_f() {
         let config = CmaesConfig::default();
         let sizes = (config.required_len(2), 2);
-        for (i, (lower, upper, want)) in bad_boxes().into_iter().enumerate() {
+        assert_bad_boxes_refused(sizes, |b, f, work, best| {
             let mut rng = Rng::new(0, 0);
-            assert_refused(i, sizes, want, |f, work, best| {
-                let start = [0.5, 0.5];
-                Bounds::new(lower, upper)
-                    .and_then(|b| maximise(f, b, &start, &config, &mut rng, work, best))
-            });
-        }
+            maximise(f, b, &[0.5, 0.5], &config, &mut rng, work, best)
+        });
     }
 
     #[test]

@@ -708,11 +708,9 @@ mod tests {
     fn a_box_that_bounds_refuses_never_reaches_f() {
         let config = DirectConfig::default();
         let sizes = (config.required_len(2), 2);
-        for (i, (lower, upper, want)) in bad_boxes().into_iter().enumerate() {
-            assert_refused(i, sizes, want, |f, work, best| {
-                Bounds::new(lower, upper).and_then(|b| maximise(f, b, &config, work, best))
-            });
-        }
+        assert_bad_boxes_refused(sizes, |b, f, work, best| {
+            maximise(f, b, &config, work, best)
+        });
     }
 
     #[test]

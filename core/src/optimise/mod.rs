@@ -69,6 +69,24 @@ pub(crate) mod testing {
         assert!(best.iter().all(|&v| v == 3.0), "case {case}: best written");
     }
 
+    /// Asserts of each of [`bad_boxes`] that `Bounds::new` refuses it
+    /// before `search` (which gets the box) sees it, as [`assert_refused`].
+    pub fn assert_bad_boxes_refused(
+        sizes: (usize, usize),
+        mut search: impl FnMut(
+            crate::bounds::Bounds<'_>,
+            &mut dyn FnMut(&[f64]) -> f64,
+            &mut [f64],
+            &mut [f64],
+        ) -> Result<f64, Error>,
+    ) {
+        for (i, (lower, upper, want)) in bad_boxes().into_iter().enumerate() {
+            assert_refused(i, sizes, want, |f, work, best| {
+                crate::bounds::Bounds::new(lower, upper).and_then(|b| search(b, f, work, best))
+            });
+        }
+    }
+
     /// `f`, recording every point it is called at in `calls` and asserting
     /// that the point lies in [lower, upper].
     pub fn in_box_recorded<'a>(

@@ -33,7 +33,7 @@ use crate::linalg::symmetric_eigen;
 use crate::optimise::expect_lengths;
 use crate::optimise::lbfgs::{self, LbfgsConfig, LbfgsReport};
 use crate::plan::{Plan, regions};
-use crate::slices::{copy, rows, rows_mut, strided};
+use crate::slices::{copy, row, rows, rows_mut, strided};
 
 /// Settings of [`fit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -132,12 +132,6 @@ pub struct CrepsReport {
     pub optimiser: LbfgsReport,
 }
 
-/// Row `i` of a matrix of rows of `n` (empty past its end): rows of checked
-/// length, read without a panic path.
-fn row(a: &[f64], i: usize, n: usize) -> &[f64] {
-    a.get(i * n..(i + 1) * n).unwrap_or_default()
-}
-
 /// Column `j` of a matrix of rows of `n` ≥ 1.
 fn column(a: &[f64], j: usize, n: usize) -> impl Iterator<Item = &f64> {
     strided(a, j, n)
@@ -155,7 +149,7 @@ fn max_exponent(x: &[f64], contexts: &[f64], rewards: &[f64], ds: usize) -> f64 
     };
     let mut a_max = f64::NEG_INFINITY;
     for (i, r) in rewards.iter().enumerate() {
-        let a = (r - baseline(nu, row(contexts, i, ds))) / eta;
+        let a = (r - baseline(nu, row(contexts, i, ds, ds))) / eta;
         a_max = a_max.max(a);
     }
     a_max
@@ -190,7 +184,7 @@ fn dual(
     };
     let mut phi_bar_nu = 0.0;
     for (i, r) in rewards.iter().enumerate() {
-        let s = row(contexts, i, ds);
+        let s = row(contexts, i, ds, ds);
         let a = (r - baseline(nu, s)) / eta;
         let w = libm::exp(a - a_max);
         sum += w;
@@ -208,7 +202,7 @@ fn dual(
     // + φ̄.
     *grad_one += 1.0;
     for (i, _) in rewards.iter().enumerate() {
-        let s = row(contexts, i, ds);
+        let s = row(contexts, i, ds, ds);
         for (g, sk) in grad_s.iter_mut().zip(s.iter()) {
             *g += sk / n;
         }
@@ -398,7 +392,7 @@ fn normalised_weights(samples: &Samples<'_>, x: &[f64], sample_weights: &mut [f6
     let a_max = max_exponent(x, contexts, rewards, ds);
     let mut sum = 0.0;
     for (i, (w, r)) in sample_weights.iter_mut().zip(rewards).enumerate() {
-        let a = (r - baseline(nu, row(contexts, i, ds))) / eta;
+        let a = (r - baseline(nu, row(contexts, i, ds, ds))) / eta;
         *w = libm::exp(a - a_max);
         sum += *w;
     }
@@ -434,8 +428,8 @@ fn normal_equations(
     normal.fill(0.0);
     cross.fill(0.0);
     for (i, &w) in sample_weights.iter().enumerate() {
-        let s = row(contexts, i, ds);
-        let theta = row(params, i, dp);
+        let s = row(contexts, i, ds, ds);
+        let theta = row(params, i, dp, dp);
         let phi = || core::iter::once(&1.0).chain(s);
         let rows = rows_mut(normal, p).zip(rows_mut(cross, dp));
         for ((normal_k, cross_k), phi_k) in rows.zip(phi()) {
@@ -512,7 +506,7 @@ pub fn evaluate(
     if lower.iter().zip(upper).any(|(l, u)| l > u) {
         return Err(Error::InvalidConfig("bounds"));
     }
-    let theta = |j: usize| baseline(row(weights, j, p), context);
+    let theta = |j: usize| baseline(row(weights, j, p, p), context);
     if (0..dp).any(|j| theta(j).is_nan()) {
         return Err(Error::NumericalFailure);
     }
