@@ -3,25 +3,15 @@
 
 use core::ptr;
 
+use aces_core::{Config, Strategy};
 use aces_ffi::aces_status::{self, *};
 use aces_ffi::*;
 
 /// The paper's defaults shrunk so that one selection takes milliseconds:
 /// one context and two parameter inputs on the unit box, 6 trials.
 pub fn small_config(strategy: u32) -> aces_config {
-    let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
-    // SAFETY: a writable config.
-    assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
-    // SAFETY: written by the call above.
-    let c = unsafe { c.assume_init() };
-    aces_config {
-        context_dim: 1,
-        param_dim: 2,
-        context_lower: [0.0; ACES_MAX_CONTEXT_DIM],
-        context_upper: [1.0; ACES_MAX_CONTEXT_DIM],
-        param_lower: [0.0; ACES_MAX_PARAM_DIM],
-        param_upper: [1.0; ACES_MAX_PARAM_DIM],
-        strategy,
+    let unit = Config::paper(&[0.0], &[1.0], &[0.0; 2], &[1.0; 2], Strategy::Random).unwrap();
+    let small = Config {
         capacity: 6,
         n_contexts: 4,
         n_representers: 3,
@@ -33,7 +23,11 @@ pub fn small_config(strategy: u32) -> aces_config {
         initial_random: 2,
         n_local_representers: 2,
         inner_restarts: 0,
-        ..c
+        ..unit
+    };
+    aces_config {
+        strategy,
+        ..aces_config::from_config(&small).unwrap()
     }
 }
 
