@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "aces.h"
+#include "throw_config.h"
 #include "throw_env.h"
 
 #define TRIALS 50
@@ -59,17 +60,8 @@ int main(void) {
     size_t need, written = 0;
     int t, identical = 1;
 
-    st = aces_config_default(&cfg);
-    if (st != ACES_OK) return fail("aces_config_default", st);
-    /* The engine's embedded configuration: small enough for a
-     * microcontroller, still ACES. */
-    cfg.capacity = TRIALS;
-    cfg.n_contexts = 16;
-    cfg.n_representers = 10;
-    cfg.n_trial_points = 100;
-    cfg.n_samples = 256;
-    cfg.n_neighbours = 16; /* ACES over all 16 contexts */
-    cfg.seed = 7;
+    st = throw_config(&cfg, TRIALS);
+    if (st != ACES_OK) return fail("throw_config", st);
 
     need = aces_required_bytes(&cfg);
     printf("aces %s required_bytes %lu align %lu\n", aces_version_string(),

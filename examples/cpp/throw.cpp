@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "aces.hpp"
+#include "throw_config.h"
 #include "throw_env.h"
 
 namespace {
@@ -54,14 +55,8 @@ void trial(aces::Optimizer& opt, Context& s, Params& theta) {
 
 int main() {
     try {
-        aces_config cfg = aces::default_config();
-        cfg.capacity = kTrials;
-        cfg.n_contexts = 16;
-        cfg.n_representers = 10;
-        cfg.n_trial_points = 100;
-        cfg.n_samples = 256;
-        cfg.n_neighbours = 16;
-        cfg.seed = 7;
+        aces_config cfg;
+        aces::check(throw_config(&cfg, kTrials));
         std::printf("required_bytes %zu\n", aces::required_bytes(cfg));
 
         aces::Optimizer opt(g_mem, sizeof g_mem, cfg);
