@@ -78,25 +78,33 @@ fn mean_regrets(strategy: Strategy, name: &str) -> (f64, f64) {
     (active, random)
 }
 
-#[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "minutes in a debug build; run in release (make test)"
-)]
-fn aces_20_policy_regret_is_clearly_below_random_after_60_trials() {
-    let (aces, random) = mean_regrets(Strategy::Aces, "ACES_20");
-    assert!(aces < 0.5 * random, "ACES_20 {aces} vs Random {random}");
+/// A test that `strategy`'s mean policy regret after 60 trials is under
+/// half Random's; minutes in a debug build, so run in release.
+macro_rules! clearly_below_random {
+    ($test:ident, $strategy:expr, $name:literal) => {
+        #[test]
+        #[cfg_attr(
+            debug_assertions,
+            ignore = "minutes in a debug build; run in release (make test)"
+        )]
+        fn $test() {
+            let (active, random) = mean_regrets($strategy, $name);
+            assert!(
+                active < 0.5 * random,
+                "{} {active} vs Random {random}",
+                $name
+            );
+        }
+    };
 }
 
-#[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "minutes in a debug build; run in release (make test)"
-)]
-fn aces_local_policy_regret_is_clearly_below_random_after_60_trials() {
-    let (local, random) = mean_regrets(Strategy::AcesLocal, "ACES_local");
-    assert!(
-        local < 0.5 * random,
-        "ACES_local {local} vs Random {random}"
-    );
-}
+clearly_below_random!(
+    aces_20_policy_regret_is_clearly_below_random_after_60_trials,
+    Strategy::Aces,
+    "ACES_20"
+);
+clearly_below_random!(
+    aces_local_policy_regret_is_clearly_below_random_after_60_trials,
+    Strategy::AcesLocal,
+    "ACES_local"
+);
