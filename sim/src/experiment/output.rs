@@ -55,6 +55,8 @@ const EVALUATION_HEADER: [&str; 7] = [
     "max_regret",
 ];
 
+const TIMING_HEADER: [&str; 3] = ["method", "run", "seconds"];
+
 /// What a set of runs was made with; equal for every part of a split
 /// experiment.
 #[derive(Clone, Debug, PartialEq)]
@@ -254,38 +256,65 @@ fn strings(fields: &[&str]) -> Vec<String> {
     fields.iter().map(|s| s.to_string()).collect()
 }
 
-/// Writes one run's three files into `runs_dir`.
+/// Writes one run's four files into `runs_dir`.
 pub fn write_run(
     runs_dir: &Path,
     info: &ExperimentInfo,
     record: &RunRecord,
 ) -> Result<(), ExperimentError> {
     fs::create_dir_all(runs_dir).map_err(io_at(runs_dir))?;
-    let (m, r) = (record.method, record.run);
+    let paths = RUN_FILE_KINDS.map(|kind| run_file(runs_dir, kind, record.method, record.run));
+    write_tables(info, std::slice::from_ref(record), paths)
+}
+
+/// Writes the four tables of `records` (evaluations, trials, landings and
+/// timing, the order of [`RUN_FILE_KINDS`]) to `paths`, each row led by its
+/// run's method and number: one run's files or the all-runs files.
+fn write_tables(
+    info: &ExperimentInfo,
+    records: &[RunRecord],
+    paths: [PathBuf; 4],
+) -> Result<(), ExperimentError> {
+    let [evaluations, trials, landings, timing] = paths;
+    let (cd, pd) = (info.context_bounds.dim(), info.param_bounds.dim());
     write_rows(
-        &run_file(runs_dir, "evaluations", m, r),
+        &evaluations,
         &strings(&EVALUATION_HEADER),
-        record.evaluations.iter().map(|e| evaluation_row(m, r, e)),
+        per_run(records, |rec| &rec.evaluations, evaluation_row),
     )?;
     write_rows(
-        &run_file(runs_dir, "trials", m, r),
-        &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
-        record.trials.iter().map(|t| trial_row(m, r, t)),
+        &trials,
+        &trials_header(cd, pd),
+        per_run(records, |rec| &rec.trials, trial_row),
     )?;
     write_rows(
-        &run_file(runs_dir, "landings", m, r),
-        &landings_header(info.context_bounds.dim()),
-        record.landings.iter().map(|l| landing_row(m, r, l)),
+        &landings,
+        &landings_header(cd),
+        per_run(records, |rec| &rec.landings, landing_row),
     )?;
     write_rows(
-        &run_file(runs_dir, "timing", m, r),
-        &strings(&["method", "run", "seconds"]),
-        [[
-            m.name().to_string(),
-            r.to_string(),
-            record.seconds.to_string(),
-        ]],
+        &timing,
+        &strings(&TIMING_HEADER),
+        records.iter().map(|rec| {
+            [
+                rec.method.name().to_string(),
+                rec.run.to_string(),
+                rec.seconds.to_string(),
+            ]
+        }),
     )
+}
+
+/// The rows `row` makes of the items (evaluations, trials or landings) of
+/// every run in `records`, run by run.
+fn per_run<'a, T: 'a, R: 'a>(
+    records: &'a [RunRecord],
+    items: fn(&RunRecord) -> &Vec<T>,
+    row: fn(Method, usize, &T) -> R,
+) -> impl Iterator<Item = R> + 'a {
+    records
+        .iter()
+        .flat_map(move |rec| items(rec).iter().map(move |x| row(rec.method, rec.run, x)))
 }
 
 /// Reads a CSV file's rows after checking its header.
@@ -373,7 +402,7 @@ fn read_run(
         });
     }
     let path = run_file(runs_dir, "timing", method, run);
-    let rows = read_rows(&path, &strings(&["method", "run", "seconds"]))?;
+    let rows = read_rows(&path, &strings(&TIMING_HEADER))?;
     let [row] = rows.as_slice() else {
         return Err(format_error(&path, "expected one row"));
     };
@@ -512,42 +541,8 @@ pub fn write_combined(
     info: &ExperimentInfo,
     records: &[RunRecord],
 ) -> Result<(), ExperimentError> {
-    write_rows(
-        &dir.join(EVALUATIONS_FILE),
-        &strings(&EVALUATION_HEADER),
-        records.iter().flat_map(|rec| {
-            rec.evaluations
-                .iter()
-                .map(|e| evaluation_row(rec.method, rec.run, e))
-        }),
-    )?;
-    write_rows(
-        &dir.join(CONTEXTS_FILE),
-        &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
-        records
-            .iter()
-            .flat_map(|rec| rec.trials.iter().map(|t| trial_row(rec.method, rec.run, t))),
-    )?;
-    write_rows(
-        &dir.join(LANDINGS_FILE),
-        &landings_header(info.context_bounds.dim()),
-        records.iter().flat_map(|rec| {
-            rec.landings
-                .iter()
-                .map(|l| landing_row(rec.method, rec.run, l))
-        }),
-    )?;
-    write_rows(
-        &dir.join(TIMING_FILE),
-        &strings(&["method", "run", "seconds"]),
-        records.iter().map(|rec| {
-            [
-                rec.method.name().to_string(),
-                rec.run.to_string(),
-                rec.seconds.to_string(),
-            ]
-        }),
-    )
+    let paths = [EVALUATIONS_FILE, CONTEXTS_FILE, LANDINGS_FILE, TIMING_FILE].map(|f| dir.join(f));
+    write_tables(info, records, paths)
 }
 
 #[cfg(test)]
@@ -678,35 +673,35 @@ pub(crate) mod tests {
         let dir = scratch_dir("combined");
         let records = vec![record(Method::Random, 0), record(Method::BoCpsEs, 0)];
         write_combined(&dir, &info(), &records).unwrap();
-        let text = fs::read_to_string(dir.join(EVALUATIONS_FILE)).unwrap();
-        let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines.len(), 1 + 6);
-        assert_eq!(
-            lines[0],
-            "method,run,policy,episode,mean_reward,mean_regret,max_regret"
+        let rows = rows_under(
+            &dir,
+            EVALUATIONS_FILE,
+            "method,run,policy,episode,mean_reward,mean_regret,max_regret",
         );
-        assert!(lines[4].starts_with("BO-CPS-ES,0,creps,0,"));
-        assert!(lines[6].starts_with("BO-CPS-ES,0,model,10,"));
-        let text = fs::read_to_string(dir.join(CONTEXTS_FILE)).unwrap();
-        assert_eq!(text.lines().count(), 1 + 6);
-        assert_eq!(
-            text.lines().next().unwrap(),
-            "method,run,episode,s0,s1,theta0,theta1,reward,failed"
+        assert_eq!(rows.len(), 6);
+        assert!(rows[3].starts_with("BO-CPS-ES,0,creps,0,"));
+        assert!(rows[5].starts_with("BO-CPS-ES,0,model,10,"));
+        let rows = rows_under(
+            &dir,
+            CONTEXTS_FILE,
+            "method,run,episode,s0,s1,theta0,theta1,reward,failed",
         );
-        let failed: Vec<&str> = text
-            .lines()
-            .skip(1)
-            .map(|l| l.rsplit(',').next().unwrap())
-            .collect();
+        assert_eq!(rows.len(), 6);
+        let failed: Vec<&str> = rows.iter().map(|l| l.rsplit(',').next().unwrap()).collect();
         assert_eq!(failed, ["0", "1", "0", "0", "1", "0"]);
-        assert!(text.lines().nth(2).unwrap().ends_with(",,1"));
-        let text = fs::read_to_string(dir.join(LANDINGS_FILE)).unwrap();
-        assert_eq!(text.lines().count(), 1 + 4);
-        assert_eq!(
-            text.lines().next().unwrap(),
-            "method,run,policy,episode,s0,s1,b0,b1"
-        );
+        assert!(rows[1].ends_with(",,1"));
+        let rows = rows_under(&dir, LANDINGS_FILE, "method,run,policy,episode,s0,s1,b0,b1");
+        assert_eq!(rows.len(), 4);
         fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The rows of the file `name` in `dir` below its header line, which
+    /// must be `header`.
+    fn rows_under(dir: &Path, name: &str, header: &str) -> Vec<String> {
+        let text = fs::read_to_string(dir.join(name)).unwrap();
+        let mut lines = text.lines().map(str::to_string);
+        assert_eq!(lines.next().as_deref(), Some(header));
+        lines.collect()
     }
 
     #[test]
