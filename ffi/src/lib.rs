@@ -767,17 +767,12 @@ pub unsafe extern "C" fn aces_hyperparameters(
     opt: *const aces_optimizer,
     out: *mut aces_gp_hyperparameters,
 ) -> aces_status {
-    guard(ACES_ERR_PANIC, || {
-        done((|| {
-            // SAFETY: forwarded contract.
-            let o = unsafe { handle_ref(opt) }?;
-            check_ptr(out.cast_const())?;
-            let h = aces_gp_hyperparameters::from_rust(&o.inner.hyperparameters()?);
-            // SAFETY: checked non-null and aligned.
-            unsafe { out.write(h) };
-            Ok(())
-        })())
-    })
+    // SAFETY: forwarded contract.
+    unsafe {
+        read_into(opt, out, |o| {
+            Ok(aces_gp_hyperparameters::from_rust(&o.hyperparameters()?))
+        })
+    }
 }
 
 /// The optimiser's configuration.
@@ -789,14 +784,29 @@ pub unsafe extern "C" fn aces_get_config(
     opt: *const aces_optimizer,
     out: *mut aces_config,
 ) -> aces_status {
+    // SAFETY: forwarded contract.
+    unsafe { read_into(opt, out, |o| Ok(aces_config::from_config(o.config())?)) }
+}
+
+/// The shape `aces_hyperparameters` and `aces_get_config` share: checks the
+/// handle, then `out`, and writes what `read` gives into `*out`, only on
+/// success.
+///
+/// # Safety
+/// `opt` null or live; `out` null or writable.
+unsafe fn read_into<T>(
+    opt: *const aces_optimizer,
+    out: *mut T,
+    read: impl FnOnce(&Optimizer<'static>) -> Result<T, aces_status>,
+) -> aces_status {
     guard(ACES_ERR_PANIC, || {
         done((|| {
             // SAFETY: forwarded contract.
             let o = unsafe { handle_ref(opt) }?;
             check_ptr(out.cast_const())?;
-            let c = aces_config::from_config(o.inner.config())?;
+            let v = read(&o.inner)?;
             // SAFETY: checked non-null and aligned.
-            unsafe { out.write(c) };
+            unsafe { out.write(v) };
             Ok(())
         })())
     })
