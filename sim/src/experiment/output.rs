@@ -355,52 +355,25 @@ fn read_run(
     run: usize,
 ) -> Result<RunRecord, ExperimentError> {
     let (cd, pd) = (info.context_bounds.dim(), info.param_bounds.dim());
-    let path = run_file(runs_dir, "evaluations", method, run);
-    let mut evaluations = Vec::new();
-    for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
-        check_owner(&path, &row, method, run)?;
-        evaluations.push(Evaluation {
-            readout: parse(&path, "policy", &row[2])?,
-            episode: parse(&path, "episode", &row[3])?,
-            mean_reward: parse(&path, "mean_reward", &row[4])?,
-            mean_regret: parse(&path, "mean_regret", &row[5])?,
-            max_regret: parse(&path, "max_regret", &row[6])?,
-        });
-    }
-    let path = run_file(runs_dir, "trials", method, run);
-    let mut trials = Vec::new();
-    for row in read_rows(&path, &trials_header(cd, pd))? {
-        check_owner(&path, &row, method, run)?;
-        let values: Vec<f64> = (3..3 + cd + pd)
-            .map(|i| parse(&path, "trial value", &row[i]))
-            .collect::<Result<_, _>>()?;
-        let (reward, failed) = (&row[3 + cd + pd], &row[4 + cd + pd]);
-        let reward = match failed {
-            "0" => Some(parse(&path, "reward", reward)?),
-            "1" if reward.is_empty() => None,
-            _ => return Err(format_error(&path, "a failed trial has no reward")),
-        };
-        trials.push(Trial {
-            episode: parse(&path, "episode", &row[2])?,
-            context: values[..cd].to_vec(),
-            params: values[cd..].to_vec(),
-            reward,
-        });
-    }
-    let path = run_file(runs_dir, "landings", method, run);
-    let mut landings = Vec::new();
-    for row in read_rows(&path, &landings_header(cd))? {
-        check_owner(&path, &row, method, run)?;
-        let values: Vec<f64> = (4..4 + 2 * cd)
-            .map(|i| parse(&path, "landing value", &row[i]))
-            .collect::<Result<_, _>>()?;
-        landings.push(LandingPoint {
-            readout: parse(&path, "policy", &row[2])?,
-            episode: parse(&path, "episode", &row[3])?,
-            target: values[..cd].to_vec(),
-            point: values[cd..].to_vec(),
-        });
-    }
+    let file = |kind| run_file(runs_dir, kind, method, run);
+    let evaluations = read_owned(
+        &file("evaluations"),
+        &strings(&EVALUATION_HEADER),
+        (method, run),
+        evaluation_of,
+    )?;
+    let trials = read_owned(
+        &file("trials"),
+        &trials_header(cd, pd),
+        (method, run),
+        |path, row| trial_of(path, row, cd, pd),
+    )?;
+    let landings = read_owned(
+        &file("landings"),
+        &landings_header(cd),
+        (method, run),
+        |path, row| landing_of(path, row, cd),
+    )?;
     let path = run_file(runs_dir, "timing", method, run);
     let rows = read_rows(&path, &strings(&TIMING_HEADER))?;
     let [row] = rows.as_slice() else {
@@ -414,6 +387,77 @@ fn read_run(
         trials,
         landings,
         seconds: parse(&path, "seconds", &row[2])?,
+    })
+}
+
+/// The rows of the run file `path` read by `of`, each first checked to
+/// belong to `owner`, the run's method and number.
+fn read_owned<T>(
+    path: &Path,
+    header: &[String],
+    owner: (Method, usize),
+    of: impl Fn(&Path, &csv::StringRecord) -> Result<T, ExperimentError>,
+) -> Result<Vec<T>, ExperimentError> {
+    let (method, run) = owner;
+    read_rows(path, header)?
+        .iter()
+        .map(|row| {
+            check_owner(path, row, method, run)?;
+            of(path, row)
+        })
+        .collect()
+}
+
+/// The evaluation of a row written by `evaluation_row`.
+fn evaluation_of(path: &Path, row: &csv::StringRecord) -> Result<Evaluation, ExperimentError> {
+    Ok(Evaluation {
+        readout: parse(path, "policy", &row[2])?,
+        episode: parse(path, "episode", &row[3])?,
+        mean_reward: parse(path, "mean_reward", &row[4])?,
+        mean_regret: parse(path, "mean_regret", &row[5])?,
+        max_regret: parse(path, "max_regret", &row[6])?,
+    })
+}
+
+/// The trial of a row written by `trial_row`, `cd` context and `pd`
+/// parameter values.
+fn trial_of(
+    path: &Path,
+    row: &csv::StringRecord,
+    cd: usize,
+    pd: usize,
+) -> Result<Trial, ExperimentError> {
+    let values: Vec<f64> = (3..3 + cd + pd)
+        .map(|i| parse(path, "trial value", &row[i]))
+        .collect::<Result<_, _>>()?;
+    let (reward, failed) = (&row[3 + cd + pd], &row[4 + cd + pd]);
+    let reward = match failed {
+        "0" => Some(parse(path, "reward", reward)?),
+        "1" if reward.is_empty() => None,
+        _ => return Err(format_error(path, "a failed trial has no reward")),
+    };
+    Ok(Trial {
+        episode: parse(path, "episode", &row[2])?,
+        context: values[..cd].to_vec(),
+        params: values[cd..].to_vec(),
+        reward,
+    })
+}
+
+/// The landing of a row written by `landing_row`, in `cd` dimensions.
+fn landing_of(
+    path: &Path,
+    row: &csv::StringRecord,
+    cd: usize,
+) -> Result<LandingPoint, ExperimentError> {
+    let values: Vec<f64> = (4..4 + 2 * cd)
+        .map(|i| parse(path, "landing value", &row[i]))
+        .collect::<Result<_, _>>()?;
+    Ok(LandingPoint {
+        readout: parse(path, "policy", &row[2])?,
+        episode: parse(path, "episode", &row[3])?,
+        target: values[..cd].to_vec(),
+        point: values[cd..].to_vec(),
     })
 }
 
@@ -511,13 +555,7 @@ pub fn read_evaluations(dir: &Path) -> Result<Vec<RunRecord>, ExperimentError> {
     for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
         let method: Method = parse(&path, "method", &row[0])?;
         let run: usize = parse(&path, "run", &row[1])?;
-        let evaluation = Evaluation {
-            readout: parse(&path, "policy", &row[2])?,
-            episode: parse(&path, "episode", &row[3])?,
-            mean_reward: parse(&path, "mean_reward", &row[4])?,
-            mean_regret: parse(&path, "mean_regret", &row[5])?,
-            max_regret: parse(&path, "max_regret", &row[6])?,
-        };
+        let evaluation = evaluation_of(&path, &row)?;
         match records.last_mut() {
             Some(last) if (last.method, last.run) == (method, run) => {
                 last.evaluations.push(evaluation)
