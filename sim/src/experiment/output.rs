@@ -55,6 +55,8 @@ const EVALUATION_HEADER: [&str; 7] = [
     "max_regret",
 ];
 
+const TIMING_HEADER: [&str; 3] = ["method", "run", "seconds"];
+
 /// What a set of runs was made with; equal for every part of a split
 /// experiment.
 #[derive(Clone, Debug, PartialEq)]
@@ -254,38 +256,65 @@ fn strings(fields: &[&str]) -> Vec<String> {
     fields.iter().map(|s| s.to_string()).collect()
 }
 
-/// Writes one run's three files into `runs_dir`.
+/// Writes one run's four files into `runs_dir`.
 pub fn write_run(
     runs_dir: &Path,
     info: &ExperimentInfo,
     record: &RunRecord,
 ) -> Result<(), ExperimentError> {
     fs::create_dir_all(runs_dir).map_err(io_at(runs_dir))?;
-    let (m, r) = (record.method, record.run);
+    let paths = RUN_FILE_KINDS.map(|kind| run_file(runs_dir, kind, record.method, record.run));
+    write_tables(info, std::slice::from_ref(record), paths)
+}
+
+/// Writes the four tables of `records` (evaluations, trials, landings and
+/// timing, the order of [`RUN_FILE_KINDS`]) to `paths`, each row led by its
+/// run's method and number: one run's files or the all-runs files.
+fn write_tables(
+    info: &ExperimentInfo,
+    records: &[RunRecord],
+    paths: [PathBuf; 4],
+) -> Result<(), ExperimentError> {
+    let [evaluations, trials, landings, timing] = paths;
+    let (cd, pd) = (info.context_bounds.dim(), info.param_bounds.dim());
     write_rows(
-        &run_file(runs_dir, "evaluations", m, r),
+        &evaluations,
         &strings(&EVALUATION_HEADER),
-        record.evaluations.iter().map(|e| evaluation_row(m, r, e)),
+        per_run(records, |rec| &rec.evaluations, evaluation_row),
     )?;
     write_rows(
-        &run_file(runs_dir, "trials", m, r),
-        &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
-        record.trials.iter().map(|t| trial_row(m, r, t)),
+        &trials,
+        &trials_header(cd, pd),
+        per_run(records, |rec| &rec.trials, trial_row),
     )?;
     write_rows(
-        &run_file(runs_dir, "landings", m, r),
-        &landings_header(info.context_bounds.dim()),
-        record.landings.iter().map(|l| landing_row(m, r, l)),
+        &landings,
+        &landings_header(cd),
+        per_run(records, |rec| &rec.landings, landing_row),
     )?;
     write_rows(
-        &run_file(runs_dir, "timing", m, r),
-        &strings(&["method", "run", "seconds"]),
-        [[
-            m.name().to_string(),
-            r.to_string(),
-            record.seconds.to_string(),
-        ]],
+        &timing,
+        &strings(&TIMING_HEADER),
+        records.iter().map(|rec| {
+            [
+                rec.method.name().to_string(),
+                rec.run.to_string(),
+                rec.seconds.to_string(),
+            ]
+        }),
     )
+}
+
+/// The rows `row` makes of the items (evaluations, trials or landings) of
+/// every run in `records`, run by run.
+fn per_run<'a, T: 'a, R: 'a>(
+    records: &'a [RunRecord],
+    items: fn(&RunRecord) -> &Vec<T>,
+    row: fn(Method, usize, &T) -> R,
+) -> impl Iterator<Item = R> + 'a {
+    records
+        .iter()
+        .flat_map(move |rec| items(rec).iter().map(move |x| row(rec.method, rec.run, x)))
 }
 
 /// Reads a CSV file's rows after checking its header.
@@ -326,54 +355,27 @@ fn read_run(
     run: usize,
 ) -> Result<RunRecord, ExperimentError> {
     let (cd, pd) = (info.context_bounds.dim(), info.param_bounds.dim());
-    let path = run_file(runs_dir, "evaluations", method, run);
-    let mut evaluations = Vec::new();
-    for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
-        check_owner(&path, &row, method, run)?;
-        evaluations.push(Evaluation {
-            readout: parse(&path, "policy", &row[2])?,
-            episode: parse(&path, "episode", &row[3])?,
-            mean_reward: parse(&path, "mean_reward", &row[4])?,
-            mean_regret: parse(&path, "mean_regret", &row[5])?,
-            max_regret: parse(&path, "max_regret", &row[6])?,
-        });
-    }
-    let path = run_file(runs_dir, "trials", method, run);
-    let mut trials = Vec::new();
-    for row in read_rows(&path, &trials_header(cd, pd))? {
-        check_owner(&path, &row, method, run)?;
-        let values: Vec<f64> = (3..3 + cd + pd)
-            .map(|i| parse(&path, "trial value", &row[i]))
-            .collect::<Result<_, _>>()?;
-        let (reward, failed) = (&row[3 + cd + pd], &row[4 + cd + pd]);
-        let reward = match failed {
-            "0" => Some(parse(&path, "reward", reward)?),
-            "1" if reward.is_empty() => None,
-            _ => return Err(format_error(&path, "a failed trial has no reward")),
-        };
-        trials.push(Trial {
-            episode: parse(&path, "episode", &row[2])?,
-            context: values[..cd].to_vec(),
-            params: values[cd..].to_vec(),
-            reward,
-        });
-    }
-    let path = run_file(runs_dir, "landings", method, run);
-    let mut landings = Vec::new();
-    for row in read_rows(&path, &landings_header(cd))? {
-        check_owner(&path, &row, method, run)?;
-        let values: Vec<f64> = (4..4 + 2 * cd)
-            .map(|i| parse(&path, "landing value", &row[i]))
-            .collect::<Result<_, _>>()?;
-        landings.push(LandingPoint {
-            readout: parse(&path, "policy", &row[2])?,
-            episode: parse(&path, "episode", &row[3])?,
-            target: values[..cd].to_vec(),
-            point: values[cd..].to_vec(),
-        });
-    }
+    let file = |kind| run_file(runs_dir, kind, method, run);
+    let evaluations = read_owned(
+        &file("evaluations"),
+        &strings(&EVALUATION_HEADER),
+        (method, run),
+        evaluation_of,
+    )?;
+    let trials = read_owned(
+        &file("trials"),
+        &trials_header(cd, pd),
+        (method, run),
+        |path, row| trial_of(path, row, cd, pd),
+    )?;
+    let landings = read_owned(
+        &file("landings"),
+        &landings_header(cd),
+        (method, run),
+        |path, row| landing_of(path, row, cd),
+    )?;
     let path = run_file(runs_dir, "timing", method, run);
-    let rows = read_rows(&path, &strings(&["method", "run", "seconds"]))?;
+    let rows = read_rows(&path, &strings(&TIMING_HEADER))?;
     let [row] = rows.as_slice() else {
         return Err(format_error(&path, "expected one row"));
     };
@@ -385,6 +387,77 @@ fn read_run(
         trials,
         landings,
         seconds: parse(&path, "seconds", &row[2])?,
+    })
+}
+
+/// The rows of the run file `path` read by `of`, each first checked to
+/// belong to `owner`, the run's method and number.
+fn read_owned<T>(
+    path: &Path,
+    header: &[String],
+    owner: (Method, usize),
+    of: impl Fn(&Path, &csv::StringRecord) -> Result<T, ExperimentError>,
+) -> Result<Vec<T>, ExperimentError> {
+    let (method, run) = owner;
+    read_rows(path, header)?
+        .iter()
+        .map(|row| {
+            check_owner(path, row, method, run)?;
+            of(path, row)
+        })
+        .collect()
+}
+
+/// The evaluation of a row written by `evaluation_row`.
+fn evaluation_of(path: &Path, row: &csv::StringRecord) -> Result<Evaluation, ExperimentError> {
+    Ok(Evaluation {
+        readout: parse(path, "policy", &row[2])?,
+        episode: parse(path, "episode", &row[3])?,
+        mean_reward: parse(path, "mean_reward", &row[4])?,
+        mean_regret: parse(path, "mean_regret", &row[5])?,
+        max_regret: parse(path, "max_regret", &row[6])?,
+    })
+}
+
+/// The trial of a row written by `trial_row`, `cd` context and `pd`
+/// parameter values.
+fn trial_of(
+    path: &Path,
+    row: &csv::StringRecord,
+    cd: usize,
+    pd: usize,
+) -> Result<Trial, ExperimentError> {
+    let values: Vec<f64> = (3..3 + cd + pd)
+        .map(|i| parse(path, "trial value", &row[i]))
+        .collect::<Result<_, _>>()?;
+    let (reward, failed) = (&row[3 + cd + pd], &row[4 + cd + pd]);
+    let reward = match failed {
+        "0" => Some(parse(path, "reward", reward)?),
+        "1" if reward.is_empty() => None,
+        _ => return Err(format_error(path, "a failed trial has no reward")),
+    };
+    Ok(Trial {
+        episode: parse(path, "episode", &row[2])?,
+        context: values[..cd].to_vec(),
+        params: values[cd..].to_vec(),
+        reward,
+    })
+}
+
+/// The landing of a row written by `landing_row`, in `cd` dimensions.
+fn landing_of(
+    path: &Path,
+    row: &csv::StringRecord,
+    cd: usize,
+) -> Result<LandingPoint, ExperimentError> {
+    let values: Vec<f64> = (4..4 + 2 * cd)
+        .map(|i| parse(path, "landing value", &row[i]))
+        .collect::<Result<_, _>>()?;
+    Ok(LandingPoint {
+        readout: parse(path, "policy", &row[2])?,
+        episode: parse(path, "episode", &row[3])?,
+        target: values[..cd].to_vec(),
+        point: values[cd..].to_vec(),
     })
 }
 
@@ -482,13 +555,7 @@ pub fn read_evaluations(dir: &Path) -> Result<Vec<RunRecord>, ExperimentError> {
     for row in read_rows(&path, &strings(&EVALUATION_HEADER))? {
         let method: Method = parse(&path, "method", &row[0])?;
         let run: usize = parse(&path, "run", &row[1])?;
-        let evaluation = Evaluation {
-            readout: parse(&path, "policy", &row[2])?,
-            episode: parse(&path, "episode", &row[3])?,
-            mean_reward: parse(&path, "mean_reward", &row[4])?,
-            mean_regret: parse(&path, "mean_regret", &row[5])?,
-            max_regret: parse(&path, "max_regret", &row[6])?,
-        };
+        let evaluation = evaluation_of(&path, &row)?;
         match records.last_mut() {
             Some(last) if (last.method, last.run) == (method, run) => {
                 last.evaluations.push(evaluation)
@@ -512,42 +579,8 @@ pub fn write_combined(
     info: &ExperimentInfo,
     records: &[RunRecord],
 ) -> Result<(), ExperimentError> {
-    write_rows(
-        &dir.join(EVALUATIONS_FILE),
-        &strings(&EVALUATION_HEADER),
-        records.iter().flat_map(|rec| {
-            rec.evaluations
-                .iter()
-                .map(|e| evaluation_row(rec.method, rec.run, e))
-        }),
-    )?;
-    write_rows(
-        &dir.join(CONTEXTS_FILE),
-        &trials_header(info.context_bounds.dim(), info.param_bounds.dim()),
-        records
-            .iter()
-            .flat_map(|rec| rec.trials.iter().map(|t| trial_row(rec.method, rec.run, t))),
-    )?;
-    write_rows(
-        &dir.join(LANDINGS_FILE),
-        &landings_header(info.context_bounds.dim()),
-        records.iter().flat_map(|rec| {
-            rec.landings
-                .iter()
-                .map(|l| landing_row(rec.method, rec.run, l))
-        }),
-    )?;
-    write_rows(
-        &dir.join(TIMING_FILE),
-        &strings(&["method", "run", "seconds"]),
-        records.iter().map(|rec| {
-            [
-                rec.method.name().to_string(),
-                rec.run.to_string(),
-                rec.seconds.to_string(),
-            ]
-        }),
-    )
+    let paths = [EVALUATIONS_FILE, CONTEXTS_FILE, LANDINGS_FILE, TIMING_FILE].map(|f| dir.join(f));
+    write_tables(info, records, paths)
 }
 
 #[cfg(test)]
@@ -678,35 +711,35 @@ pub(crate) mod tests {
         let dir = scratch_dir("combined");
         let records = vec![record(Method::Random, 0), record(Method::BoCpsEs, 0)];
         write_combined(&dir, &info(), &records).unwrap();
-        let text = fs::read_to_string(dir.join(EVALUATIONS_FILE)).unwrap();
-        let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines.len(), 1 + 6);
-        assert_eq!(
-            lines[0],
-            "method,run,policy,episode,mean_reward,mean_regret,max_regret"
+        let rows = rows_under(
+            &dir,
+            EVALUATIONS_FILE,
+            "method,run,policy,episode,mean_reward,mean_regret,max_regret",
         );
-        assert!(lines[4].starts_with("BO-CPS-ES,0,creps,0,"));
-        assert!(lines[6].starts_with("BO-CPS-ES,0,model,10,"));
-        let text = fs::read_to_string(dir.join(CONTEXTS_FILE)).unwrap();
-        assert_eq!(text.lines().count(), 1 + 6);
-        assert_eq!(
-            text.lines().next().unwrap(),
-            "method,run,episode,s0,s1,theta0,theta1,reward,failed"
+        assert_eq!(rows.len(), 6);
+        assert!(rows[3].starts_with("BO-CPS-ES,0,creps,0,"));
+        assert!(rows[5].starts_with("BO-CPS-ES,0,model,10,"));
+        let rows = rows_under(
+            &dir,
+            CONTEXTS_FILE,
+            "method,run,episode,s0,s1,theta0,theta1,reward,failed",
         );
-        let failed: Vec<&str> = text
-            .lines()
-            .skip(1)
-            .map(|l| l.rsplit(',').next().unwrap())
-            .collect();
+        assert_eq!(rows.len(), 6);
+        let failed: Vec<&str> = rows.iter().map(|l| l.rsplit(',').next().unwrap()).collect();
         assert_eq!(failed, ["0", "1", "0", "0", "1", "0"]);
-        assert!(text.lines().nth(2).unwrap().ends_with(",,1"));
-        let text = fs::read_to_string(dir.join(LANDINGS_FILE)).unwrap();
-        assert_eq!(text.lines().count(), 1 + 4);
-        assert_eq!(
-            text.lines().next().unwrap(),
-            "method,run,policy,episode,s0,s1,b0,b1"
-        );
+        assert!(rows[1].ends_with(",,1"));
+        let rows = rows_under(&dir, LANDINGS_FILE, "method,run,policy,episode,s0,s1,b0,b1");
+        assert_eq!(rows.len(), 4);
         fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The rows of the file `name` in `dir` below its header line, which
+    /// must be `header`.
+    fn rows_under(dir: &Path, name: &str, header: &str) -> Vec<String> {
+        let text = fs::read_to_string(dir.join(name)).unwrap();
+        let mut lines = text.lines().map(str::to_string);
+        assert_eq!(lines.next().as_deref(), Some(header));
+        lines.collect()
     }
 
     #[test]
