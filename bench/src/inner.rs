@@ -9,16 +9,20 @@
 //! `bench/data/inner_states.csv` (`bench --record-inner-states` rewrites
 //! it). For each state and case an optimiser at the paper's settings is told
 //! the observations and makes one selection through `select_scored`; the
-//! configurations differ only in `inner_restarts`, so the refit, the
-//! prepared acquisition and its common random numbers are the same, and run
-//! r of every search is the same run (its own stream), so the larger search
-//! contains the smaller.
+//! configurations differ only in `inner_restarts` and `inner_evaluations`
+//! (per run), so the refit, the prepared acquisition and its common random
+//! numbers are the same, run r of every search is the same run (its own
+//! stream), and a run's first evaluations are those of a shorter run (CMA-ES
+//! draws its candidates in the same order whatever the budget), so the
+//! reference, 180 runs of the longest budget, contains every search
+//! measured.
 //!
-//! Prints, per case and restart count,
-//! `inner case=<case> restarts=<r> quality=<median fraction>
-//! evaluations=<n> ms=<median ms per selection> edge=<share>` where `edge`
-//! is the share of states whose chosen context lies within 2 % of the
-//! context box's boundary in some coordinate (ACES only; ES does not choose).
+//! Prints, per case, restart count and budget per run,
+//! `inner case=<case> restarts=<r> per_run=<e> quality=<median fraction>
+//! min=<worst state> evaluations=<(r + 1) e> ms=<median ms per selection>
+//! edge=<share>` where `edge` is the share of states whose chosen context
+//! lies within 2 % of the context box's boundary in some coordinate (ACES
+//! only; ES does not choose).
 
 use crate::{Filter, median, paper, time_us};
 use aces::{Config, Optimizer, Strategy};
@@ -29,7 +33,10 @@ const STATES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/inner_states.csv
 
 /// Restart counts measured.
 const RESTARTS: [usize; 4] = [0, 2, 4, 8];
-/// Runs of the reference search: 20 × those of the largest measured one.
+/// Evaluations per CMA-ES run measured: the paper's 100, and twice that.
+const PER_RUN: [usize; 2] = [100, 200];
+/// Runs of the reference search: 20 × those of the largest measured one,
+/// each with the largest budget per run.
 const REFERENCE_RUNS: usize = 20 * (8 + 1);
 
 /// The synthetic problem's reward (core/tests/synthetic_benchmark.rs).
@@ -122,7 +129,45 @@ fn at_edge(s: &[f64; 2]) -> bool {
     s.iter().any(|v| *v < 0.02 || *v > 0.98)
 }
 
+/// UCB's inner search (DIRECT with the budget, then the L-BFGS
+/// refinement) against the same search with 20 times the budget. UCB
+/// values can be negative, so the shortfall is measured as a gap in units
+/// of the state's reward range (max − min of its observations); prints
+/// `inner case=ucb per_run=<e> gap=<median> max_gap=<worst state>
+/// solved=<share of states within 1e-9 of the range> ms=<median>`.
+fn run_ucb(states: &[State]) {
+    let base = paper(UNIT_BOXES, Strategy::Ucb, 1);
+    let big = Config {
+        inner_evaluations: 20 * base.inner_evaluations,
+        ..base
+    };
+    let (mut gaps, mut times) = (Vec::new(), Vec::new());
+    for st in states {
+        let (best, ..) = selection(&big, st);
+        let (value, _, us) = selection(&base, st);
+        let rewards = st.2.iter().map(|o| o.2);
+        let range = rewards.clone().fold(f64::NEG_INFINITY, f64::max)
+            - rewards.fold(f64::INFINITY, f64::min);
+        // The larger search need not contain the smaller (the refinement
+        // starts elsewhere): a better small search is no gap.
+        gaps.push((best - value).max(0.0) / range);
+        times.push(us / 1e3);
+    }
+    let solved = gaps.iter().filter(|g| **g <= 1e-9).count();
+    println!(
+        "inner case=ucb per_run={} gap={:.2e} max_gap={:.2e} solved={:.2} ms={:.2}",
+        base.inner_evaluations,
+        median(gaps.clone()),
+        gaps.iter().copied().fold(0.0, f64::max),
+        solved as f64 / states.len() as f64,
+        median(times),
+    );
+}
+
 pub fn run(filter: &Filter) {
+    if filter.asks_for("inner_ucb") {
+        run_ucb(&states());
+    }
     let cases = [
         ("aces1", Strategy::Aces, 1),
         ("aces20", Strategy::Aces, 20),
@@ -142,22 +187,28 @@ pub fn run(filter: &Filter) {
         let base = paper(UNIT_BOXES, strategy, neighbours);
         let big = Config {
             inner_restarts: REFERENCE_RUNS - 1,
+            inner_evaluations: PER_RUN[PER_RUN.len() - 1],
             ..base
         };
         let reference: Vec<(f64, [f64; 2], f64)> =
             states.iter().map(|st| selection(&big, st)).collect();
         let reference_edge = reference.iter().filter(|r| at_edge(&r.1)).count();
         println!(
-            "inner case={name} reference restarts={} evaluations={} ms={:.1} edge={:.2} uninformative={}",
+            "inner case={name} reference restarts={} per_run={} evaluations={} ms={:.1} edge={:.2} uninformative={}",
             REFERENCE_RUNS - 1,
+            big.inner_evaluations,
             REFERENCE_RUNS * big.inner_evaluations,
             median(reference.iter().map(|r| r.2 / 1e3).collect()),
             reference_edge as f64 / states.len() as f64,
             reference.iter().filter(|r| r.0 <= 0.0).count(),
         );
-        for restarts in RESTARTS {
+        let grid = PER_RUN
+            .iter()
+            .flat_map(|&e| RESTARTS.iter().map(move |&r| (r, e)));
+        for (restarts, per_run) in grid {
             let c = Config {
                 inner_restarts: restarts,
+                inner_evaluations: per_run,
                 ..base
             };
             let (mut fractions, mut times, mut edge) = (Vec::new(), Vec::new(), 0);
@@ -177,7 +228,7 @@ pub fn run(filter: &Filter) {
                 "-".into()
             };
             println!(
-                "inner case={name} restarts={restarts} quality={:.3} min={:.3} evaluations={} ms={:.1} edge={edge}",
+                "inner case={name} restarts={restarts} per_run={per_run} quality={:.3} min={:.3} evaluations={} ms={:.1} edge={edge}",
                 median(fractions.clone()),
                 fractions.iter().copied().fold(f64::INFINITY, f64::min),
                 (restarts + 1) * c.inner_evaluations,

@@ -101,8 +101,9 @@ pub struct RunArgs {
     /// Skip runs whose files OUT already holds (after an interrupted job).
     #[arg(long)]
     pub resume: bool,
-    /// Restarts of the inner search (CMA-ES for ES and ACES, DIRECT/L-BFGS
-    /// for UCB) [default: the library's].
+    /// Further CMA-ES runs of the inner search of ES, ACES and ACES_local
+    /// (UCB's DIRECT and L-BFGS have none: they already reach a 20 times
+    /// larger search's value) [default: the library's].
     #[arg(long)]
     pub inner_restarts: Option<usize>,
     /// Prior of the hyperparameter fit: `flat` (the paper's maximum
