@@ -57,6 +57,7 @@ mod layout;
 mod policy;
 #[cfg(test)]
 mod policy_tests;
+mod select;
 #[cfg(test)]
 pub(crate) mod tests;
 
@@ -66,21 +67,19 @@ pub use config::{
 };
 
 use crate::Error;
-use crate::acquisition::ucb::ucb;
 use crate::acquisition::{Aces, AcesConfig};
-use crate::bounds::Bounds;
 use crate::gp::{
     FitConfig, Gp, GpConfig, Hyperparameters, LogNormalPrior, MAX_DIM, standardisation,
 };
-use crate::optimise::cmaes::{self, CmaesConfig};
-use crate::optimise::direct;
-use crate::optimise::lbfgs::{self, LbfgsConfig};
+use crate::optimise::cmaes::CmaesConfig;
+use crate::optimise::lbfgs::LbfgsConfig;
 use crate::plan::{Flags, Plan};
 use crate::random::Rng;
-use crate::slices::{copy, head, head_mut, split_head};
+use crate::slices::{copy, head, head_mut};
 pub(crate) use config::ValidConfig;
-use layout::{KeptRegions, Maximise, MaximiseRegions};
+use layout::KeptRegions;
 use policy::ModelStamp;
+use select::{Select, Selection};
 
 /// Stream purposes within one selection.
 const RANDOM: u64 = 0;
@@ -551,7 +550,10 @@ impl<'a> Optimizer<'a> {
     }
 
     /// One selection: the refit (rolled back if the selection fails) and the
-    /// strategy's choice with its acquisition value (None: a uniform draw).
+    /// strategy's choice ([`select`]) with its acquisition value (None: a
+    /// uniform draw). The context is drawn first, from stream(t, RANDOM),
+    /// unless it is given; the first `initial_random` trials, and Random's,
+    /// draw θ next from the same stream.
     fn choose(&mut self, given: Option<&[f64]>) -> Result<Choice, Error> {
         let t = self.counters.selections;
         let c = self.config;
@@ -568,40 +570,30 @@ impl<'a> Optimizer<'a> {
             ),
         }
         let mut params = [0.0; MAX_PARAM_DIM];
-        if c.strategy == Strategy::Random || self.gp.len() < c.initial_random {
-            uniform_in_box(
-                &mut rng,
-                head(&c.param_lower, dp),
-                head(&c.param_upper, dp),
-                head_mut(&mut params, dp),
-            );
-            return Ok((context, params, None));
-        }
+        let strategy = select::of(c.strategy);
+        let uniform = !strategy.uses_model() || self.gp.len() < c.initial_random;
         let before = (
             self.gp.standardised_hyperparameters(),
             self.counters.fitted_trials,
         );
-        let refitted = self.refit_if_due(t);
         // The refit is rolled back if the rest of the selection fails.
-        let result = match c.strategy {
-            Strategy::Random => Ok(None),
-            Strategy::Ucb => self
-                .ucb_params(head(&context, ds), head_mut(&mut params, dp))
-                .map(Some),
-            Strategy::EntropySearch => self
-                .es_params(t, head(&context, ds), head_mut(&mut params, dp))
-                .map(Some),
-            Strategy::Aces | Strategy::AcesLocal => {
-                let local = c.strategy == Strategy::AcesLocal;
-                let (s, th) = (head_mut(&mut context, ds), head_mut(&mut params, dp));
-                match given {
-                    // In a given context ACES_local is entropy search there.
-                    Some(_) if local => self.es_params(t, s, th),
-                    Some(_) => self.aces_params(t, s, th),
-                    None => self.aces_joint(t, local, s, th),
-                }
-                .map(Some)
-            }
+        let refitted = !uniform && self.refit_if_due(t);
+        let mut sel = Selection {
+            config: &c,
+            gp: &self.gp,
+            acquisition: &mut self.acquisition,
+            work: self.work,
+            t,
+            rng,
+        };
+        let (s, th) = (head_mut(&mut context, ds), head_mut(&mut params, dp));
+        if uniform {
+            let value = select::Random.in_context(&mut sel, s, th)?;
+            return Ok((context, params, value));
+        }
+        let result = match given {
+            Some(_) => strategy.in_context(&mut sel, s, th),
+            None => strategy.joint(&mut sel, s, th),
         }
         .and_then(|value| {
             // The inner optimisers stay in the boxes; this makes it a promise.
@@ -653,247 +645,6 @@ impl<'a> Optimizer<'a> {
         }
         self.counters.fitted_trials = n;
         true
-    }
-
-    /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement;
-    /// returns UCB at θ.
-    fn ucb_params(&mut self, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
-        let c = &self.config;
-        let (ds, dp) = (c.context_dim, c.param_dim);
-        let bounds = c.param_bounds()?;
-        let (lower, upper) = (bounds.lower(), bounds.upper());
-        let plan = Maximise::new(c, c.capacity);
-        let MaximiseRegions {
-            direct: direct_work,
-            refine: lbfgs_work,
-            posterior: w,
-        } = plan.carve(self.work)?;
-        let gp = &self.gp;
-        let kappa = c.kappa;
-        let mut x = with_params(context, dp)?;
-        let mut value = |theta: &[f64]| -> f64 {
-            copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
-        };
-        let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
-        let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
-            let mut probe = [0.0; MAX_PARAM_DIM];
-            copy(&mut probe, theta);
-            let box_ = lower.iter().zip(upper);
-            for (k, ((&t, g), (&l, &u))) in theta.iter().zip(grad.iter_mut()).zip(box_).enumerate()
-            {
-                let h = FD_STEP * (u - l);
-                let (hi, lo) = ((t + h).min(u), (t - h).max(l));
-                let at = |probe: &mut [f64], v: f64| {
-                    if let Some(p) = probe.get_mut(k) {
-                        *p = v;
-                    }
-                };
-                at(&mut probe, hi);
-                let f_hi = value(head(&probe, dp));
-                at(&mut probe, lo);
-                let f_lo = value(head(&probe, dp));
-                at(&mut probe, t);
-                *g = -(f_hi - f_lo) / (hi - lo);
-            }
-            -value(theta)
-        };
-        Ok(refine_maximum(objective, params, best, bounds, lbfgs_work))
-    }
-
-    /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
-    /// (and the restarts); returns ES at θ.
-    fn es_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
-        let c = self.config;
-        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, Prepare::At(context))?;
-        maximise_in_context(
-            |x| aces.entropy_search(&self.gp, 0, x),
-            context,
-            &c,
-            t,
-            self.work,
-            params,
-        )
-    }
-
-    /// θ = argmax ACES(s, ·) for a given context; returns ACES at (s, θ).
-    fn aces_params(&mut self, t: u64, context: &[f64], params: &mut [f64]) -> Result<f64, Error> {
-        let c = self.config;
-        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, Prepare::Set)?;
-        maximise_in_context(
-            |x| aces.value(&self.gp, x),
-            context,
-            &c,
-            t,
-            self.work,
-            params,
-        )
-    }
-
-    /// (s, θ) = argmax over the joint box of ACES, or with `local` of
-    /// ES_s(s, θ) in the query's own context; returns the value there.
-    fn aces_joint(
-        &mut self,
-        t: u64,
-        local: bool,
-        context: &mut [f64],
-        params: &mut [f64],
-    ) -> Result<f64, Error> {
-        let c = self.config;
-        let ds = c.context_dim;
-        let (lower, upper) = joint_box(&c)?;
-        let how = if local { Prepare::Local } else { Prepare::Set };
-        let aces = prepare(&mut self.acquisition, &self.gp, &c, t, how)?;
-        let gp = &self.gp;
-        let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
-        let mut best = zeros(lower.len())?;
-        let best_value = maximise_from_centre(
-            value,
-            Bounds::new(&lower, &upper)?,
-            &c,
-            t,
-            self.work,
-            &mut best,
-        )?;
-        let (s, theta) = split_head(&best, ds);
-        copy(context, s);
-        copy(params, theta);
-        Ok(best_value)
-    }
-}
-
-/// How a selection prepares the acquisition.
-#[derive(Clone, Copy)]
-enum Prepare<'s> {
-    /// Entropy search in one given context (ES; ACES_local in a given one).
-    At(&'s [f64]),
-    /// ACES over the context set.
-    Set,
-    /// ACES_local: prepared afresh in each query's own context.
-    Local,
-}
-
-/// The acquisition of selection `t`, prepared `how` on the GP with the
-/// selection's acquisition streams (module doc, "Randomness").
-/// Err(InvalidConfig("strategy")) for the strategies without one.
-fn prepare<'o, 'a>(
-    acquisition: &'o mut Option<Aces<'a>>,
-    gp: &Gp<'_>,
-    c: &Config,
-    t: u64,
-    how: Prepare<'_>,
-) -> Result<&'o mut Aces<'a>, Error> {
-    let aces = acquisition
-        .as_mut()
-        .ok_or(Error::InvalidConfig("strategy"))?;
-    let (seed, first) = (c.seed, stream(t, ACQUISITION));
-    match how {
-        Prepare::At(context) => aces.begin_at(gp, context, c.param_bounds()?, seed, first),
-        Prepare::Set => aces.begin(gp, c.context_bounds()?, c.param_bounds()?, seed, first),
-        Prepare::Local => aces.begin_local(gp, c.param_bounds()?, seed, first),
-    }?;
-    Ok(aces)
-}
-
-/// θ = argmax over the parameter box of `value((context, θ))`, an
-/// acquisition already prepared for the selection; failed evaluations count
-/// as −∞. Returns the value at θ.
-fn maximise_in_context(
-    mut value: impl FnMut(&[f64]) -> Result<f64, Error>,
-    context: &[f64],
-    c: &Config,
-    t: u64,
-    work: &mut [f64],
-    params: &mut [f64],
-) -> Result<f64, Error> {
-    let ds = c.context_dim;
-    let mut x = with_params(context, c.param_dim)?;
-    let objective = |theta: &[f64]| -> f64 {
-        copy(x.get_mut(ds..).unwrap_or_default(), theta);
-        value(&x).unwrap_or(f64::NEG_INFINITY)
-    };
-    maximise_from_centre(objective, c.param_bounds()?, c, t, work, params)
-}
-
-/// CMA-ES (Metzen 2015, §III; docs/algorithm.md §6.1: unit cube, step 0.1,
-/// default population) from the box centre with the selection's inner
-/// stream, then `inner_restarts` more runs from uniform starts in the box,
-/// run r drawing its start and its samples from stream(t, INNER) + r; every
-/// run has the full `inner_evaluations`.
-/// The best point of all runs (the earliest on ties) goes to `best` and its
-/// value is returned. Run r's result depends on r alone, so more restarts
-/// never give a worse value; with none this is the reference's single run.
-fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
-    mut f: F,
-    bounds: Bounds<'_>,
-    c: &Config,
-    t: u64,
-    work: &mut [f64],
-    best: &mut [f64],
-) -> Result<f64, Error> {
-    let (lower, upper) = (bounds.lower(), bounds.upper());
-    let mut start = zeros(bounds.dim())?;
-    for (s, (l, u)) in start.iter_mut().zip(lower.iter().zip(upper)) {
-        *s = 0.5 * (l + u);
-    }
-    let mut found = zeros(bounds.dim())?;
-    let mut best_value = f64::NEG_INFINITY;
-    // Bounded by the validated inner_restarts ≤ MAX_INNER_RESTARTS < 2²⁴, so
-    // the streams stay below the next purpose's.
-    for run in 0..=c.inner_restarts {
-        let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
-        if run > 0 {
-            uniform_in_box(&mut rng, lower, upper, &mut start);
-        }
-        let value = cmaes::maximise(
-            &mut f,
-            bounds,
-            &start,
-            &cmaes_config(c),
-            &mut rng,
-            work,
-            &mut found,
-        )?;
-        if run == 0 || value > best_value {
-            best_value = value;
-            copy(best, &found);
-        }
-    }
-    if best_value.is_finite() {
-        Ok(best_value)
-    } else {
-        Err(Error::NumericalFailure)
-    }
-}
-
-/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum `best` that
-/// DIRECT found at `point`, run on `objective` (−f and its gradient): the
-/// refined point replaces `point` and its value is returned only if it
-/// beats `best`; otherwise, also when L-BFGS fails, `point` is kept and
-/// `best` returned.
-fn refine_maximum(
-    objective: impl FnMut(&[f64], &mut [f64]) -> f64,
-    point: &mut [f64],
-    best: f64,
-    bounds: Bounds<'_>,
-    work: &mut [f64],
-) -> f64 {
-    let mut refined = [0.0; MAX_PARAM_DIM];
-    copy(&mut refined, point);
-    let refined = head_mut(&mut refined, point.len());
-    match lbfgs::minimise(
-        objective,
-        refined,
-        bounds.lower(),
-        bounds.upper(),
-        &REFINE,
-        work,
-    ) {
-        Ok(report) if -report.value > best => {
-            copy(point, refined);
-            -report.value
-        }
-        _ => best,
     }
 }
 

@@ -11,9 +11,9 @@
 //! latest selection left it.
 
 use super::layout::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
+use super::select::refine_maximum;
 use super::{
-    Config, MAX_PARAM_DIM, Optimizer, Strategy, refine_maximum, stream, uniform_in_box,
-    with_params, zeros,
+    Config, MAX_PARAM_DIM, Optimizer, Strategy, stream, uniform_in_box, with_params, zeros,
 };
 use crate::Error;
 use crate::acquisition::contexts::space_filling;

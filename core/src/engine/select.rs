@@ -1,0 +1,409 @@
+//! The strategies' selections (module doc of [`super`]; Metzen 2015,
+//! §II–IV; docs/algorithm.md §1.4), one type per strategy behind one trait.
+//!
+//! A selection reads its inputs from a [`Selection`]: the configuration by
+//! reference, the model (the GP) and the acquisition's state, the scratch
+//! and the selection index t that derives every random stream. The engine
+//! keeps the refit and its rollback, the context drawn for the baselines
+//! and the check that the choice lies in the boxes; a strategy only
+//! chooses.
+
+use super::layout::{Maximise, MaximiseRegions};
+use super::{
+    ACQUISITION, Config, FD_STEP, INNER, MAX_PARAM_DIM, REFINE, Strategy, cmaes_config, joint_box,
+    stream, uniform_in_box, with_params, zeros,
+};
+use crate::Error;
+use crate::acquisition;
+use crate::acquisition::ucb::ucb;
+use crate::bounds::Bounds;
+use crate::gp::Gp;
+use crate::optimise::cmaes;
+use crate::optimise::direct;
+use crate::optimise::lbfgs;
+use crate::plan::Plan;
+use crate::random::Rng;
+use crate::slices::{copy, head, split_head};
+
+/// The inputs of one selection: configuration, state and scratch apart.
+pub(super) struct Selection<'s, 'a> {
+    /// The validated configuration.
+    pub(super) config: &'s Config,
+    /// The model, refitted already if the refit was due.
+    pub(super) gp: &'s Gp<'a>,
+    /// ES / ACES state (None for Random and UCB).
+    pub(super) acquisition: &'s mut Option<acquisition::Aces<'a>>,
+    /// Scratch of the selection (the layout's shared `work`).
+    pub(super) work: &'s mut [f64],
+    /// The selection's index (module doc of [`super`], "Randomness").
+    pub(super) t: u64,
+    /// The stream(t, RANDOM) generator, after the draw of a uniform context.
+    pub(super) rng: Rng,
+}
+
+/// One strategy's choice of the next trial. Each method writes its choice
+/// and returns the acquisition value there (None: a uniform draw).
+pub(super) trait Select {
+    /// Whether the strategy reads the model: only then is the refit due
+    /// and the initial uniform trials precede it.
+    fn uses_model(&self) -> bool {
+        true
+    }
+
+    /// θ in the given `context`.
+    fn in_context(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error>;
+
+    /// (s, θ) jointly. The baselines' (BO-CPS): `context` holds the
+    /// uniform draw of the caller, and θ is chosen in it.
+    fn joint(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &mut [f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        self.in_context(sel, context, params)
+    }
+}
+
+/// Uniform θ from stream(t, RANDOM), after the context's draw; also every
+/// strategy's first `initial_random` trials.
+pub(super) struct Random;
+/// BO-CPS-UCB: θ = argmax μ + κσ by DIRECT and L-BFGS.
+struct Ucb;
+/// BO-CPS-ES: θ = argmax ES_s(θ) by CMA-ES.
+struct EntropySearch;
+/// ACES over the context set.
+struct Aces;
+/// ACES_local: ES prepared in each query's own context.
+struct AcesLocal;
+
+/// The selection of `strategy`, one static instance each (no allocation).
+pub(super) fn of(strategy: Strategy) -> &'static dyn Select {
+    match strategy {
+        Strategy::Random => &Random,
+        Strategy::Ucb => &Ucb,
+        Strategy::EntropySearch => &EntropySearch,
+        Strategy::Aces => &Aces,
+        Strategy::AcesLocal => &AcesLocal,
+    }
+}
+
+impl Select for Random {
+    fn uses_model(&self) -> bool {
+        false
+    }
+
+    fn in_context(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        _context: &[f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        let (c, dp) = (sel.config, sel.config.param_dim);
+        let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
+        uniform_in_box(&mut sel.rng, lower, upper, params);
+        Ok(None)
+    }
+}
+
+impl Select for Ucb {
+    /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement with
+    /// central differences; UCB at θ.
+    fn in_context(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        let c = sel.config;
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        let bounds = c.param_bounds()?;
+        let plan = Maximise::new(c, c.capacity);
+        let MaximiseRegions {
+            direct: direct_work,
+            refine: lbfgs_work,
+            posterior: w,
+        } = plan.carve(sel.work)?;
+        let (gp, kappa) = (sel.gp, c.kappa);
+        let mut x = with_params(context, dp)?;
+        let mut value = |theta: &[f64]| -> f64 {
+            copy(x.get_mut(ds..).unwrap_or_default(), theta);
+            ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
+        };
+        let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
+        let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
+            central_differences(&mut value, theta, bounds, grad);
+            -value(theta)
+        };
+        Ok(Some(refine_maximum(
+            objective, params, best, bounds, lbfgs_work,
+        )))
+    }
+}
+
+/// The gradient of −f at θ by central differences, step [`FD_STEP`] of
+/// each range, clipped to the box (one-sided at a bound).
+fn central_differences(
+    mut f: impl FnMut(&[f64]) -> f64,
+    theta: &[f64],
+    bounds: Bounds<'_>,
+    grad: &mut [f64],
+) {
+    let mut probe = [0.0; MAX_PARAM_DIM];
+    copy(&mut probe, theta);
+    let dp = theta.len();
+    let box_ = bounds.lower().iter().zip(bounds.upper());
+    for (k, ((&t, g), (&l, &u))) in theta.iter().zip(grad.iter_mut()).zip(box_).enumerate() {
+        let h = FD_STEP * (u - l);
+        let (hi, lo) = ((t + h).min(u), (t - h).max(l));
+        let at = |probe: &mut [f64], v: f64| {
+            if let Some(p) = probe.get_mut(k) {
+                *p = v;
+            }
+        };
+        at(&mut probe, hi);
+        let f_hi = f(head(&probe, dp));
+        at(&mut probe, lo);
+        let f_lo = f(head(&probe, dp));
+        at(&mut probe, t);
+        *g = -(f_hi - f_lo) / (hi - lo);
+    }
+}
+
+impl Select for EntropySearch {
+    /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
+    /// (and the restarts); ES at θ.
+    fn in_context(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        let (c, gp, t) = (sel.config, sel.gp, sel.t);
+        let aces = prepare(sel.acquisition, gp, c, t, Prepare::At(context))?;
+        maximise_in_context(
+            |x| aces.entropy_search(gp, 0, x),
+            context,
+            c,
+            t,
+            sel.work,
+            params,
+        )
+        .map(Some)
+    }
+}
+
+impl Select for Aces {
+    /// θ = argmax ACES(s, ·) in a given context; ACES at (s, θ).
+    fn in_context(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        let (c, gp, t) = (sel.config, sel.gp, sel.t);
+        let aces = prepare(sel.acquisition, gp, c, t, Prepare::Set)?;
+        maximise_in_context(|x| aces.value(gp, x), context, c, t, sel.work, params).map(Some)
+    }
+
+    /// (s, θ) = argmax of ACES over the joint box.
+    fn joint(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &mut [f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        maximise_joint(sel, Prepare::Set, context, params).map(Some)
+    }
+}
+
+impl Select for AcesLocal {
+    /// In a given context ACES_local is entropy search there.
+    fn in_context(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &[f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        EntropySearch.in_context(sel, context, params)
+    }
+
+    /// (s, θ) = argmax over the joint box of ES_s(s, θ) in the query's own
+    /// context.
+    fn joint(
+        &self,
+        sel: &mut Selection<'_, '_>,
+        context: &mut [f64],
+        params: &mut [f64],
+    ) -> Result<Option<f64>, Error> {
+        maximise_joint(sel, Prepare::Local, context, params).map(Some)
+    }
+}
+
+/// (s, θ) = argmax over the joint box of the acquisition prepared `how`
+/// (ACES or ACES_local), by CMA-ES from the box centre; the value there.
+fn maximise_joint(
+    sel: &mut Selection<'_, '_>,
+    how: Prepare<'_>,
+    context: &mut [f64],
+    params: &mut [f64],
+) -> Result<f64, Error> {
+    let (c, gp, t) = (sel.config, sel.gp, sel.t);
+    let (lower, upper) = joint_box(c)?;
+    let aces = prepare(sel.acquisition, gp, c, t, how)?;
+    let value = |x: &[f64]| -> f64 { aces.value(gp, x).unwrap_or(f64::NEG_INFINITY) };
+    let mut best = zeros(lower.len())?;
+    let best_value = maximise_from_centre(
+        value,
+        Bounds::new(&lower, &upper)?,
+        c,
+        t,
+        sel.work,
+        &mut best,
+    )?;
+    let (s, theta) = split_head(&best, c.context_dim);
+    copy(context, s);
+    copy(params, theta);
+    Ok(best_value)
+}
+
+/// How a selection prepares the acquisition.
+#[derive(Clone, Copy)]
+enum Prepare<'s> {
+    /// Entropy search in one given context (ES; ACES_local in a given one).
+    At(&'s [f64]),
+    /// ACES over the context set.
+    Set,
+    /// ACES_local: prepared afresh in each query's own context.
+    Local,
+}
+
+/// The acquisition of selection `t`, prepared `how` on the GP with the
+/// selection's acquisition streams (module doc of [`super`],
+/// "Randomness"). Err(InvalidConfig("strategy")) for the strategies
+/// without one.
+fn prepare<'o, 'a>(
+    acquisition: &'o mut Option<acquisition::Aces<'a>>,
+    gp: &Gp<'_>,
+    c: &Config,
+    t: u64,
+    how: Prepare<'_>,
+) -> Result<&'o mut acquisition::Aces<'a>, Error> {
+    let aces = acquisition
+        .as_mut()
+        .ok_or(Error::InvalidConfig("strategy"))?;
+    let (seed, first) = (c.seed, stream(t, ACQUISITION));
+    match how {
+        Prepare::At(context) => aces.begin_at(gp, context, c.param_bounds()?, seed, first),
+        Prepare::Set => aces.begin(gp, c.context_bounds()?, c.param_bounds()?, seed, first),
+        Prepare::Local => aces.begin_local(gp, c.param_bounds()?, seed, first),
+    }?;
+    Ok(aces)
+}
+
+/// θ = argmax over the parameter box of `value((context, θ))`, an
+/// acquisition already prepared for the selection; failed evaluations count
+/// as −∞. Returns the value at θ.
+fn maximise_in_context(
+    mut value: impl FnMut(&[f64]) -> Result<f64, Error>,
+    context: &[f64],
+    c: &Config,
+    t: u64,
+    work: &mut [f64],
+    params: &mut [f64],
+) -> Result<f64, Error> {
+    let ds = c.context_dim;
+    let mut x = with_params(context, c.param_dim)?;
+    let objective = |theta: &[f64]| -> f64 {
+        copy(x.get_mut(ds..).unwrap_or_default(), theta);
+        value(&x).unwrap_or(f64::NEG_INFINITY)
+    };
+    maximise_from_centre(objective, c.param_bounds()?, c, t, work, params)
+}
+
+/// CMA-ES (Metzen 2015, §III; docs/algorithm.md §6.1: unit cube, step 0.1,
+/// default population) from the box centre with the selection's inner
+/// stream, then `inner_restarts` more runs from uniform starts in the box,
+/// run r drawing its start and its samples from stream(t, INNER) + r; every
+/// run has the full `inner_evaluations`.
+/// The best point of all runs (the earliest on ties) goes to `best` and its
+/// value is returned. Run r's result depends on r alone, so more restarts
+/// never give a worse value; with none this is the reference's single run.
+fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
+    mut f: F,
+    bounds: Bounds<'_>,
+    c: &Config,
+    t: u64,
+    work: &mut [f64],
+    best: &mut [f64],
+) -> Result<f64, Error> {
+    let (lower, upper) = (bounds.lower(), bounds.upper());
+    let mut start = zeros(bounds.dim())?;
+    for (s, (l, u)) in start.iter_mut().zip(lower.iter().zip(upper)) {
+        *s = 0.5 * (l + u);
+    }
+    let mut found = zeros(bounds.dim())?;
+    let mut best_value = f64::NEG_INFINITY;
+    // Bounded by the validated inner_restarts ≤ MAX_INNER_RESTARTS < 2²⁴, so
+    // the streams stay below the next purpose's.
+    for run in 0..=c.inner_restarts {
+        let mut rng = Rng::new(c.seed, stream(t, INNER) + run as u64);
+        if run > 0 {
+            uniform_in_box(&mut rng, lower, upper, &mut start);
+        }
+        let value = cmaes::maximise(
+            &mut f,
+            bounds,
+            &start,
+            &cmaes_config(c),
+            &mut rng,
+            work,
+            &mut found,
+        )?;
+        if run == 0 || value > best_value {
+            best_value = value;
+            copy(best, &found);
+        }
+    }
+    if best_value.is_finite() {
+        Ok(best_value)
+    } else {
+        Err(Error::NumericalFailure)
+    }
+}
+
+/// The bounded L-BFGS refinement ([`REFINE`]) of a maximum `best` that
+/// DIRECT found at `point`, run on `objective` (−f and its gradient): the
+/// refined point replaces `point` and its value is returned only if it
+/// beats `best`; otherwise, also when L-BFGS fails, `point` is kept and
+/// `best` returned.
+pub(super) fn refine_maximum(
+    objective: impl FnMut(&[f64], &mut [f64]) -> f64,
+    point: &mut [f64],
+    best: f64,
+    bounds: Bounds<'_>,
+    work: &mut [f64],
+) -> f64 {
+    let mut refined = [0.0; MAX_PARAM_DIM];
+    copy(&mut refined, point);
+    let refined = crate::slices::head_mut(&mut refined, point.len());
+    match lbfgs::minimise(
+        objective,
+        refined,
+        bounds.lower(),
+        bounds.upper(),
+        &REFINE,
+        work,
+    ) {
+        Ok(report) if -report.value > best => {
+            copy(point, refined);
+            -report.value
+        }
+        _ => best,
+    }
+}
