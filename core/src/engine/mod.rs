@@ -52,12 +52,14 @@
 //! trial weighs like a trial worse than every success, consistently with
 //! the model. The paper has no failed trials; the rule is this crate's.
 
+mod checkpoint;
 mod config;
 mod layout;
 mod policy;
 #[cfg(test)]
 mod policy_tests;
 mod select;
+mod state;
 #[cfg(test)]
 pub(crate) mod tests;
 
@@ -76,7 +78,7 @@ use crate::optimise::lbfgs::LbfgsConfig;
 use crate::plan::{Flags, Plan};
 use crate::random::Rng;
 use crate::slices::{copy, head, head_mut};
-pub(crate) use config::ValidConfig;
+use config::ValidConfig;
 use layout::KeptRegions;
 use policy::ModelStamp;
 use select::{Select, Selection};
@@ -108,57 +110,41 @@ const FD_STEP: f64 = 1e-6;
 /// uniformly).
 type Choice = ([f64; MAX_CONTEXT_DIM], [f64; MAX_PARAM_DIM], Option<f64>);
 
-/// Counters persisted with the observations (for checkpoints).
+/// Counters persisted with the observations (module doc, "Randomness";
+/// [`state`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct Counters {
+struct Counters {
     /// Successful selections so far: the t of the next one.
-    pub selections: u64,
+    selections: u64,
     /// Trial count at the last hyperparameter fit.
-    pub fitted_trials: usize,
-}
-
-impl Counters {
-    /// Words of a checkpoint.
-    pub(crate) const WORDS: usize = 2;
-
-    pub(crate) fn to_words(self) -> [u64; Self::WORDS] {
-        [self.selections, self.fitted_trials as u64]
-    }
-
-    /// None if the trial count does not fit a usize.
-    pub(crate) fn from_words(words: [u64; Self::WORDS]) -> Option<Self> {
-        Some(Counters {
-            selections: words[0],
-            fitted_trials: usize::try_from(words[1]).ok()?,
-        })
-    }
+    fitted_trials: usize,
 }
 
 /// The ask/tell optimiser; storage borrowed from one buffer.
 pub struct Optimizer<'a> {
-    pub(crate) config: Config,
-    pub(crate) gp: Gp<'a>,
+    config: Config,
+    gp: Gp<'a>,
     /// ES / ACES state (None for Random and UCB).
-    pub(crate) acquisition: Option<Aces<'a>>,
+    acquisition: Option<Aces<'a>>,
     /// Scratch shared by the fit, the policy's training and the selection.
-    pub(crate) work: &'a mut [f64],
+    work: &'a mut [f64],
     /// C-REPS weights W (param_dim × (1 + context_dim)).
-    pub(crate) policy_weights: &'a mut [f64],
+    policy_weights: &'a mut [f64],
     /// Trial count the policy was trained on (0: never trained).
-    pub(crate) policy_trials: usize,
+    policy_trials: usize,
     /// The GP mean's weights α (capacity), valid for the model state
     /// `mean_stamp` (None: not computed).
-    pub(crate) mean_weights: &'a mut [f64],
-    pub(crate) mean_stamp: Option<ModelStamp>,
+    mean_weights: &'a mut [f64],
+    mean_stamp: Option<ModelStamp>,
     /// C-REPS weights trained on the model's predictions, valid for
     /// `model_policy_stamp`.
-    pub(crate) model_policy_weights: &'a mut [f64],
-    pub(crate) model_policy_stamp: Option<ModelStamp>,
-    pub(crate) counters: Counters,
+    model_policy_weights: &'a mut [f64],
+    model_policy_stamp: Option<ModelStamp>,
+    counters: Counters,
     /// Per trial (capacity): whether it failed (`tell_failure`).
-    pub(crate) failed: Flags<'a>,
+    failed: Flags<'a>,
     /// Number of failed trials, the count of set flags in `failed`.
-    pub(crate) failures: usize,
+    failures: usize,
 }
 
 /// A point of at most MAX_DIM coordinates, its length part of the value:
@@ -339,45 +325,6 @@ impl<'a> Optimizer<'a> {
         &self.config
     }
 
-    /// Rebuilds an optimiser from persisted state without refitting: `n`
-    /// observations, each written by `next` (the joint input (s, θ) into
-    /// its slice, as the GP's `input(i)`, and the reward returned, None for
-    /// a failed trial, whose imputed reward is recomputed as it was told),
-    /// the GP's standardised hyperparameters
-    /// (`gp.standardised_hyperparameters()`, which round-trip exactly; the
-    /// user-unit ones do not) and jitter, and the counters. The factor is
-    /// recomputed row by row as `tell` and `tell_failure` append rows, so the
-    /// result continues bit-identically. Errors: those of `next` and of the
-    /// GP's `add`;
-    /// Err(CheckpointMismatch) if the counters do not fit `n` or the
-    /// refactorisation does not reproduce `jitter`.
-    pub(crate) fn restore(
-        valid: &ValidConfig,
-        buffer: &'a mut [f64],
-        n: usize,
-        mut next: impl FnMut(&mut [f64]) -> Result<Option<f64>, Error>,
-        hyperparameters: &Hyperparameters,
-        jitter: f64,
-        counters: Counters,
-    ) -> Result<Self, Error> {
-        if counters.fitted_trials > n {
-            return Err(Error::CheckpointMismatch);
-        }
-        let mut opt = Self::over(valid, buffer)?;
-        let config = valid.config();
-        let mut x = zeros(config.context_dim + config.param_dim)?;
-        for _ in 0..n {
-            let reward = next(&mut x)?;
-            opt.record(&x, reward)?;
-        }
-        opt.gp.set_standardised_hyperparameters(hyperparameters)?;
-        if opt.gp.jitter().to_bits() != jitter.to_bits() {
-            return Err(Error::CheckpointMismatch);
-        }
-        opt.counters = counters;
-        Ok(opt)
-    }
-
     /// Number of observations told so far, failed trials included.
     pub fn trial_count(&self) -> usize {
         self.gp.len()
@@ -386,11 +333,6 @@ impl<'a> Optimizer<'a> {
     /// Number of trials told by [`Optimizer::tell_failure`].
     pub fn failure_count(&self) -> usize {
         self.failures
-    }
-
-    /// Whether trial i was told by `tell_failure` (false beyond the trials).
-    pub(crate) fn is_failure(&self, i: usize) -> bool {
-        i < self.gp.len() && self.failed.get(i)
     }
 
     /// The GP's current hyperparameters (user units). Err(NumericalFailure)

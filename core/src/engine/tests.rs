@@ -1,3 +1,4 @@
+use super::state::State;
 use super::*;
 use crate::policy::PolicyKind;
 use std::boxed::Box;
@@ -665,30 +666,62 @@ fn the_policy_is_retrained_only_when_data_changed() {
     });
 }
 
-/// The observations as a checkpoint reader hands them out (None: failed).
-fn feed(
-    rows: &[(Vec<f64>, Option<f64>)],
-) -> impl FnMut(&mut [f64]) -> Result<Option<f64>, Error> + '_ {
-    let mut it = rows.iter();
-    move |x: &mut [f64]| {
-        let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
-        x.copy_from_slice(xi);
-        Ok(*yi)
+impl Optimizer<'_> {
+    /// Whether trial i was told by `tell_failure` (false beyond the trials).
+    pub(super) fn is_failure(&self, i: usize) -> bool {
+        self.state()
+            .observation(i)
+            .is_some_and(|(_, r)| r.is_none())
     }
 }
 
-/// The observations of `o` as a checkpoint holds them.
-fn rows_of(o: &Optimizer<'_>) -> Vec<(Vec<f64>, Option<f64>)> {
-    let d = o.config.context_dim + o.config.param_dim;
-    (0..o.trial_count())
-        .map(|i| {
-            let y = o.gp.output(i).unwrap();
-            (
-                o.gp.input(i).unwrap()[..d].to_vec(),
-                (!o.is_failure(i)).then_some(y),
-            )
-        })
-        .collect()
+/// The state of `o` as a checkpoint holds it, to rebuild from: its
+/// observations (None: failed) and the view's other parts.
+struct Saved {
+    rows: Vec<(Vec<f64>, Option<f64>)>,
+    hyperparameters: Hyperparameters,
+    jitter: f64,
+    counters: Counters,
+}
+
+impl Saved {
+    fn of(o: &Optimizer<'_>) -> Self {
+        let view = o.state();
+        let rows = (0..view.trials())
+            .map(|i| {
+                let (x, y) = view.observation(i).unwrap();
+                (x.to_vec(), y)
+            })
+            .collect();
+        Saved {
+            rows,
+            hyperparameters: view.hyperparameters(),
+            jitter: view.jitter(),
+            counters: view.counters(),
+        }
+    }
+
+    /// The state of `trials` observations (more than saved: the feed runs
+    /// dry) with `jitter`, the observations handed out as a checkpoint
+    /// reader hands them out.
+    fn state(
+        &self,
+        trials: usize,
+        jitter: f64,
+    ) -> State<impl FnMut(&mut [f64]) -> Result<Option<f64>, Error> + '_> {
+        let mut it = self.rows.iter();
+        State {
+            trials,
+            next: move |x: &mut [f64]| {
+                let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
+                x.copy_from_slice(xi);
+                Ok(*yi)
+            },
+            hyperparameters: self.hyperparameters,
+            jitter,
+            counters: self.counters,
+        }
+    }
 }
 
 #[test]
@@ -707,15 +740,13 @@ fn a_restored_optimizer_continues_bit_identically() {
         live.tell_failure(&[0.7, -0.3], &[0.1, 0.2]).unwrap();
         run(&mut live, 1);
         let n = live.trial_count();
-        let rows = rows_of(&live);
-        let h = live.gp.standardised_hyperparameters();
-        let jitter = live.gp.jitter();
-        let counters = Counters::from_words(live.counters.to_words()).unwrap();
-        assert_eq!(counters, live.counters);
+        let saved = Saved::of(&live);
+        assert_eq!(saved.counters, live.counters);
+        assert_eq!(saved.rows.iter().filter(|r| r.1.is_none()).count(), 2);
         let mut buf2 = vec![0.0; len];
         let valid = c.check().unwrap();
-        let mut restored =
-            Optimizer::restore(&valid, &mut buf2, n, feed(&rows), &h, jitter, counters).unwrap();
+        let state = saved.state(n, saved.jitter);
+        let mut restored = Optimizer::from_state(&valid, &mut buf2, state).unwrap();
         assert_eq!(
             fingerprint(&mut restored),
             fingerprint(&mut live),
@@ -723,9 +754,9 @@ fn a_restored_optimizer_continues_bit_identically() {
         );
         assert_eq!(run(&mut restored, 4), run(&mut live, 4), "{strategy:?}");
         let mut buf3 = vec![0.0; len];
-        let wrong_jitter = Optimizer::restore(&valid, &mut buf3, n, feed(&rows), &h, 0.5, counters);
+        let wrong_jitter = Optimizer::from_state(&valid, &mut buf3, saved.state(n, 0.5));
         assert_eq!(wrong_jitter.err(), Some(Error::CheckpointMismatch));
-        let short = Optimizer::restore(&valid, &mut buf3, n + 1, feed(&rows), &h, jitter, counters);
+        let short = Optimizer::from_state(&valid, &mut buf3, saved.state(n + 1, saved.jitter));
         assert_eq!(short.err(), Some(Error::CheckpointTruncated));
     }
 }

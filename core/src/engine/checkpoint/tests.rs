@@ -1,0 +1,558 @@
+//! The optimiser's checkpoint: round trips, corruptions, the format.
+
+use super::*;
+use crate::checkpoint::{FORMAT_VERSION, HEADER_LEN, TRAILER_LEN, crc32};
+use crate::engine::tests::STRATEGIES;
+use std::vec;
+use std::vec::Vec;
+
+/// A small ACES configuration: every part of the state is exercised,
+/// fast enough for a debug build.
+fn small_config(seed: u64) -> Config {
+    let mut c = Config::paper(&[0.0, -1.0], &[1.0, 1.0], &[0.0], &[2.0], Strategy::Aces).unwrap();
+    c.capacity = 14;
+    c.n_contexts = 4;
+    c.n_neighbours = 2;
+    c.n_representers = 5;
+    c.n_trial_points = 20;
+    c.n_samples = 32;
+    c.inner_evaluations = 16;
+    c.initial_random = 3;
+    c.seed = seed;
+    c.validate().unwrap();
+    c
+}
+
+fn reward(s: &[f64], t: &[f64]) -> f64 {
+    -(t[0] - 1.0 - 0.5 * s[0]).powi(2) - 0.1 * s[1] * s[1]
+}
+
+/// Runs `trials` trials; returns every selected number and reward.
+fn run(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
+    let mut bits = Vec::new();
+    for _ in 0..trials {
+        let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+        opt.select(&mut s, &mut t).unwrap();
+        let r = reward(&s, &t);
+        opt.tell(&s, &t, r).unwrap();
+        bits.extend([s[0], s[1], t[0], r].map(f64::to_bits));
+    }
+    bits
+}
+
+fn save(opt: &Optimizer<'_>) -> Vec<u8> {
+    let mut buf = vec![0u8; opt.checkpoint_len()];
+    assert_eq!(opt.save(&mut buf).unwrap(), buf.len());
+    buf
+}
+
+/// Recomputes the CRC after a deliberate change of the contents.
+fn reseal(buf: &mut [u8]) {
+    let n = buf.len();
+    let crc = crc32(&buf[..n - TRAILER_LEN]);
+    buf[n - TRAILER_LEN..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// `good` with each word at byte `at` set to `v`, resealed.
+fn resealed(good: &[u8], words: &[(usize, u64)]) -> Vec<u8> {
+    let mut bad = good.to_vec();
+    for &(at, v) in words {
+        bad[at..at + 8].copy_from_slice(&v.to_le_bytes());
+    }
+    reseal(&mut bad);
+    bad
+}
+
+/// Where a checkpoint of `c` has its state words and its first
+/// observation.
+fn state_and_observations(c: &Config) -> (usize, usize) {
+    let state = HEADER_LEN + 8 * count_words(c).unwrap();
+    (state, state + 8 * state_words(c.context_dim + c.param_dim))
+}
+
+/// A saved optimiser of `small_config(seed)` after `trials` trials.
+fn saved(seed: u64, trials: usize) -> (Config, Vec<u8>) {
+    let c = small_config(seed);
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut a = Optimizer::new(&c, &mut m).unwrap();
+    run(&mut a, trials);
+    (c, save(&a))
+}
+
+/// Loads into a buffer of NaN sentinels; on failure the buffer must be
+/// untouched.
+fn load_fresh(c: &Config, bytes: &[u8]) -> Result<(), Error> {
+    let len = Optimizer::required_len(c).unwrap();
+    let mut m = vec![f64::from_bits(0x7FF8_DEAD_BEEF_0001); len];
+    let r = Optimizer::load(c, &mut m, bytes).map(|_| ());
+    if r.is_err() {
+        assert!(m.iter().all(|v| v.to_bits() == 0x7FF8_DEAD_BEEF_0001));
+    }
+    r
+}
+
+#[test]
+fn every_accepted_trial_leaves_a_checkpoint_that_loads() {
+    // The call_sequence fuzz target's finding: with fixed
+    // hyperparameters the second of these rewards was accepted with an
+    // overflowing model, so the checkpoint failed its rebuild.
+    let mut c = small_config(3);
+    c.refit = Refit::Fixed;
+    c.hyperparameters = Some(Hyperparameters {
+        length_scales: [0.3; MAX_DIM],
+        signal_variance: 1.0,
+        noise_variance: 0.01,
+    });
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut a = Optimizer::new(&c, &mut m).unwrap();
+    let (s, t) = ([0.0, -1.0], [2.0]);
+    for reward in [f64::MAX, 1e155, f64::MAX / 2.0, -1e300] {
+        if a.tell(&s, &t, reward).is_ok() {
+            assert_eq!(load_fresh(&c, &save(&a)), Ok(()), "after {reward}");
+        }
+    }
+    assert_eq!(a.tell(&s, &t, 1e155), Err(Error::RewardRange));
+}
+
+#[test]
+fn a_loaded_optimiser_continues_bit_identically_to_one_that_never_stopped() {
+    for strategy in STRATEGIES {
+        let c = Config {
+            strategy,
+            ..small_config(5)
+        };
+        let len = Optimizer::required_len(&c).unwrap();
+        let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+        let mut a = Optimizer::new(&c, &mut ma).unwrap();
+        run(&mut a, 6);
+        let checkpoint = save(&a);
+        let mut b = Optimizer::load(&c, &mut mb, &checkpoint).unwrap();
+        assert_eq!(b.trial_count(), 6);
+        assert_eq!(
+            save(&b),
+            checkpoint,
+            "{strategy:?}: the loaded state saves to the same bytes"
+        );
+        assert_eq!(run(&mut a, 5), run(&mut b, 5), "{strategy:?}");
+        assert_eq!(
+            a.predict(&[0.5, 0.0], &[1.2]).unwrap(),
+            b.predict(&[0.5, 0.0], &[1.2]).unwrap()
+        );
+        let (mut pa, mut pb) = ([0.0], [0.0]);
+        a.policy(&[0.5, 0.0], &mut pa).unwrap();
+        b.policy(&[0.5, 0.0], &mut pb).unwrap();
+        assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
+        assert_eq!(save(&a), save(&b), "{strategy:?}");
+    }
+}
+
+#[test]
+fn fields_the_strategy_does_not_read_round_trip_bit_for_bit_and_must_match() {
+    // UCB reads neither the ACES set nor ACES_local's representers.
+    let c = Config {
+        strategy: Strategy::Ucb,
+        n_contexts: 0,
+        n_neighbours: 0,
+        n_local_representers: 0,
+        n_samples: 0,
+        ..small_config(9)
+    };
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut a = Optimizer::new(&c, &mut m).unwrap();
+    run(&mut a, 6);
+    let checkpoint = save(&a);
+    let mut mb = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut b = Optimizer::load(&c, &mut mb, &checkpoint).unwrap();
+    assert_eq!(save(&b), checkpoint);
+    assert_eq!(run(&mut a, 4), run(&mut b, 4));
+    // They are part of the configuration a checkpoint belongs to: a
+    // different unread value is another configuration.
+    let other = Config {
+        n_neighbours: 3,
+        ..c
+    };
+    assert_eq!(
+        load_fresh(&other, &checkpoint),
+        Err(Error::CheckpointMismatch)
+    );
+}
+
+/// As [`run`], a trial with θ > 1.5 failing (told by `tell_failure`).
+fn run_failing(opt: &mut Optimizer<'_>, trials: usize) -> Vec<u64> {
+    let mut bits = Vec::new();
+    for _ in 0..trials {
+        let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+        opt.select(&mut s, &mut t).unwrap();
+        if t[0] > 1.5 {
+            opt.tell_failure(&s, &t).unwrap();
+        } else {
+            opt.tell(&s, &t, reward(&s, &t)).unwrap();
+        }
+        bits.extend([s[0], s[1], t[0]].map(f64::to_bits));
+    }
+    bits
+}
+
+/// A run of `c` over `m`: trials 1, 2 and 4 of the first five fail,
+/// then `trials` more with the forbidden region.
+fn failing<'b>(c: &Config, m: &'b mut [f64], trials: usize) -> Optimizer<'b> {
+    let mut o = Optimizer::new(c, m).unwrap();
+    for (i, t) in [0.3, 1.9, 1.7, 0.8, 2.0].into_iter().enumerate() {
+        let s = [0.1 * i as f64, 0.0];
+        if t > 1.5 {
+            o.tell_failure(&s, &[t]).unwrap();
+        } else {
+            o.tell(&s, &[t], reward(&s, &[t])).unwrap();
+        }
+    }
+    run_failing(&mut o, trials);
+    o
+}
+
+/// [`failing`] of `strategy` on `small_config(5)`, saved; and its
+/// failure count.
+fn saved_with_failures(strategy: Strategy, trials: usize) -> (Config, Vec<u8>, usize) {
+    let c = Config {
+        strategy,
+        ..small_config(5)
+    };
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let a = failing(&c, &mut m, trials);
+    (c, save(&a), a.failure_count())
+}
+
+#[test]
+fn a_checkpoint_keeps_the_failure_flags_and_the_loaded_run_continues_bit_identically() {
+    for strategy in [Strategy::Ucb, Strategy::Aces] {
+        let (c, bytes, failures) = saved_with_failures(strategy, 3);
+        assert!(failures >= 3, "{strategy:?}");
+        let len = Optimizer::required_len(&c).unwrap();
+        let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+        let mut a = Optimizer::load(&c, &mut ma, &bytes).unwrap();
+        assert_eq!(a.failure_count(), failures, "{strategy:?}");
+        assert_eq!(save(&a), bytes, "{strategy:?}: saves to the same bytes");
+        let flags: Vec<bool> = (0..a.trial_count()).map(|i| a.is_failure(i)).collect();
+        assert_eq!(flags[..5], [false, true, true, false, true]);
+        // Against the optimiser that never stopped.
+        let mut b = failing(&c, &mut mb, 3);
+        assert_eq!(
+            run_failing(&mut a, 4),
+            run_failing(&mut b, 4),
+            "{strategy:?}"
+        );
+        assert_eq!(save(&a), save(&b), "{strategy:?}");
+        assert_eq!(
+            a.predict(&[0.5, 0.0], &[1.2]).unwrap(),
+            b.predict(&[0.5, 0.0], &[1.2]).unwrap()
+        );
+        let (mut pa, mut pb) = ([0.0], [0.0]);
+        a.policy(&[0.5, 0.0], &mut pa).unwrap();
+        b.policy(&[0.5, 0.0], &mut pb).unwrap();
+        assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
+    }
+}
+
+#[test]
+fn a_failure_flag_other_than_0_or_1_or_a_failed_trials_reward_is_corrupt() {
+    let (c, good, _) = saved_with_failures(Strategy::Ucb, 0);
+    let dim = c.context_dim + c.param_dim;
+    let (_, obs) = state_and_observations(&c);
+    // Trial 1 failed: its reward word (0) and flag (1).
+    let row1 = obs + 8 * (dim + 2);
+    let (reward1, flag1) = (row1 + 8 * dim, row1 + 8 * (dim + 1));
+    let word = |at: usize| u64::from_le_bytes(good[at..at + 8].try_into().unwrap());
+    assert_eq!((word(reward1), word(flag1)), (0, 1));
+    for (name, at, v) in [
+        ("flag 2", flag1, 2),
+        ("flag u64::MAX", flag1, u64::MAX),
+        ("flag 2 of a success", obs + 8 * (dim + 1), 2),
+        ("reward 1.0 of a failure", reward1, 1.0f64.to_bits()),
+        ("reward −0.0 of a failure", reward1, (-0.0f64).to_bits()),
+    ] {
+        let bad = resealed(&good, &[(at, v)]);
+        assert_eq!(
+            load_fresh(&c, &bad),
+            Err(Error::CheckpointCorrupt),
+            "{name}"
+        );
+        assert_eq!(
+            Optimizer::check_checkpoint(&c, &bad),
+            Err(Error::CheckpointCorrupt),
+            "{name}"
+        );
+    }
+    assert_eq!(load_fresh(&c, &good), Ok(()));
+}
+
+#[test]
+fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
+    let (c, good) = saved(5, 4);
+    let mut truncated = good.clone();
+    truncated.pop();
+    let mut altered = good.clone();
+    altered[HEADER_LEN + 40] ^= 0x04;
+    let mut version = good.clone();
+    version[4..8].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    reseal(&mut version);
+    let other = Config { kappa: 4.0, ..c };
+    for (bytes, config, err) in [
+        (&truncated[..], c, Error::CheckpointTruncated),
+        (&good[..10], c, Error::CheckpointTruncated),
+        (&altered[..], c, Error::CheckpointCorrupt),
+        (&version[..], c, Error::CheckpointVersion),
+        (&good[..], other, Error::CheckpointMismatch),
+        (
+            &good[..],
+            Config { seed: 6, ..c },
+            Error::CheckpointMismatch,
+        ),
+        (
+            &good[..],
+            Config {
+                policy: PolicyKind::Model,
+                ..c
+            },
+            Error::CheckpointMismatch,
+        ),
+        (
+            &good[..],
+            Config {
+                inner_restarts: 1,
+                ..c
+            },
+            Error::CheckpointMismatch,
+        ),
+        (
+            &good[..],
+            Config {
+                n_local_representers: c.n_local_representers + 1,
+                ..c
+            },
+            Error::CheckpointMismatch,
+        ),
+        (
+            &good[..],
+            Config {
+                hyperprior: Hyperprior::LogNormal,
+                ..c
+            },
+            Error::CheckpointMismatch,
+        ),
+    ] {
+        assert_eq!(load_fresh(&config, bytes), Err(err));
+        assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
+    }
+    assert_eq!(load_fresh(&c, &good), Ok(()));
+}
+
+/// Configuration words format version 2 appended to version 1's.
+const WORDS_SINCE_VERSION_1: usize = 4;
+
+/// The checkpoint format version 1 wrote for the state of `v2`: the
+/// same words without those appended since (the configuration's last
+/// [`WORDS_SINCE_VERSION_1`] and every observation's failure flag).
+fn version_1_of(c: &Config, v2: &[u8]) -> Vec<u8> {
+    let first_new = HEADER_LEN + 8 * (count_words(c).unwrap() - WORDS_SINCE_VERSION_1);
+    let end_new = first_new + 8 * WORDS_SINCE_VERSION_1;
+    let dim = c.context_dim + c.param_dim;
+    let rows = HEADER_LEN + 8 * (count_words(c).unwrap() + state_words(dim));
+    let mut v1 = v2[..first_new].to_vec();
+    v1.extend_from_slice(&v2[end_new..rows]);
+    for row in v2[rows..v2.len() - TRAILER_LEN].chunks_exact(8 * (dim + 2)) {
+        v1.extend_from_slice(&row[..8 * (dim + 1)]);
+    }
+    v1.extend_from_slice(&[0; TRAILER_LEN]);
+    v1[4..8].copy_from_slice(&1u32.to_le_bytes());
+    let total = v1.len() as u64;
+    v1[8..16].copy_from_slice(&total.to_le_bytes());
+    reseal(&mut v1);
+    v1
+}
+
+#[test]
+fn a_version_1_checkpoint_is_refused_as_another_version() {
+    let (c, good) = saved(5, 4);
+    let v1 = version_1_of(&c, &good);
+    assert_eq!(v1.len(), good.len() - 8 * (WORDS_SINCE_VERSION_1 + 4));
+    assert_eq!(Reader::open(&v1).err(), Some(Error::CheckpointVersion));
+    assert_eq!(load_fresh(&c, &v1), Err(Error::CheckpointVersion));
+    assert_eq!(
+        Optimizer::check_checkpoint(&c, &v1),
+        Err(Error::CheckpointVersion)
+    );
+    // Read as version 2 it would be misread: the trial count would
+    // stand where the new configuration words are.
+    let mut relabelled = v1.clone();
+    relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    reseal(&mut relabelled);
+    assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
+}
+
+#[test]
+fn the_policy_kind_is_saved_and_must_match() {
+    for policy in [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel] {
+        let c = Config {
+            policy,
+            ..small_config(5)
+        };
+        let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+        let mut a = Optimizer::new(&c, &mut m).unwrap();
+        run(&mut a, 4);
+        let bytes = save(&a);
+        assert_eq!(load_fresh(&c, &bytes), Ok(()), "{policy:?}");
+        let other = Config {
+            policy: if policy == PolicyKind::Creps {
+                PolicyKind::CrepsModel
+            } else {
+                PolicyKind::Creps
+            },
+            ..c
+        };
+        assert_eq!(
+            load_fresh(&other, &bytes),
+            Err(Error::CheckpointMismatch),
+            "{policy:?}"
+        );
+    }
+}
+
+#[test]
+fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
+    let (c, good) = saved(5, 3);
+    let (state, obs) = state_and_observations(&c);
+    let n = good.len();
+    let mut cases: Vec<(&str, Vec<u8>)> = Vec::new();
+    let mut set = |name, at: usize, v: u64| cases.push((name, resealed(&good, &[(at, v)])));
+    set("count beyond capacity", state, c.capacity as u64 + 1);
+    set("count beyond the data", state, 3 + 1);
+    set("fitted beyond the count", state + 16, 4);
+    set(
+        "NaN length scale",
+        state + 8 * (1 + COUNTERS),
+        f64::NAN.to_bits(),
+    );
+    set(
+        "negative noise",
+        state + 8 * (1 + COUNTERS + 4),
+        (-1.0f64).to_bits(),
+    );
+    set(
+        "another jitter",
+        state + 8 * (1 + COUNTERS + 5),
+        0.5f64.to_bits(),
+    );
+    set("context outside its box", obs, 2.0f64.to_bits());
+    set("infinite reward", obs + 8 * 3, f64::INFINITY.to_bits());
+    set("failure flag 2", obs + 8 * 4, 2);
+    set("failure flag of a trial with a reward", obs + 8 * 4, 1);
+    let mut longer = good[..n - TRAILER_LEN].to_vec();
+    longer.extend_from_slice(&[0u8; 8 + TRAILER_LEN]);
+    let total = longer.len() as u64;
+    longer[8..16].copy_from_slice(&total.to_le_bytes());
+    reseal(&mut longer);
+    cases.push(("a word too many", longer));
+    for (name, bytes) in &cases {
+        let len = Optimizer::required_len(&c).unwrap();
+        let mut m = vec![0.0; len];
+        assert_eq!(
+            Optimizer::load(&c, &mut m, bytes).err(),
+            Some(Error::CheckpointCorrupt),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn a_resealed_subnormal_signal_variance_loads_and_selects_in_bounded_time() {
+    // σ² = 4.9e-324 with the fit not due: the next ACES selection reached
+    // the jitter loop that never ended.
+    let (c, good) = saved(5, 6);
+    let (state, _) = state_and_observations(&c);
+    let s2 = state + 8 * (1 + COUNTERS + 3);
+    let bad = resealed(&good, &[(state + 16, 6), (s2, 4.9e-324f64.to_bits())]);
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
+    assert_eq!(o.state().hyperparameters().signal_variance, 4.9e-324);
+    let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+    o.select(&mut s, &mut t).unwrap();
+    assert!(t[0].is_finite() && (0.0..=2.0).contains(&t[0]));
+}
+
+#[test]
+fn a_resealed_checkpoint_whose_variance_overflows_predicts_an_error_not_infinity() {
+    // σ² = 1e300 in standardised units and rewards a million times
+    // larger: the variance in reward units is beyond f64::MAX, and
+    // `predict` returned it as inf.
+    let (c, good) = saved(5, 6);
+    let (state, obs) = state_and_observations(&c);
+    let mut words = vec![(state + 8 * (1 + COUNTERS + 3), 1e300f64.to_bits())];
+    for i in 0..6 {
+        let at = obs + 8 * (5 * i + 3);
+        let r = f64::from_le_bytes(good[at..at + 8].try_into().unwrap());
+        words.push((at, (r * 1e6).to_bits()));
+    }
+    let bad = resealed(&good, &words);
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
+    let (_, scale) = o.gp.output_standardisation();
+    assert!(
+        scale * scale * 1e300 > f64::MAX,
+        "the test needs an overflow"
+    );
+    assert_eq!(
+        o.predict(&[1.0, 1.0], &[2.0]).err(),
+        Some(Error::NumericalFailure)
+    );
+    assert_eq!(o.hyperparameters().err(), Some(Error::NumericalFailure));
+}
+
+#[test]
+fn random_resealed_mutations_never_panic() {
+    let (c, good) = saved(9, 4);
+    let len = Optimizer::required_len(&c).unwrap();
+    let mut m = vec![0.0; len];
+    let mut rng = crate::random::Rng::new(3, 3);
+    for _ in 0..300 {
+        let mut bad = good.clone();
+        for _ in 0..1 + rng.below(3) {
+            let at = HEADER_LEN + rng.below(good.len() - HEADER_LEN - TRAILER_LEN);
+            bad[at] = rng.next_u64() as u8;
+        }
+        reseal(&mut bad);
+        let checked = Optimizer::check_checkpoint(&c, &bad);
+        let loaded = Optimizer::load(&c, &mut m, &bad).map(|_| ());
+        // A failed check means a failed load with the same error.
+        if checked.is_err() {
+            assert_eq!(loaded, checked);
+        }
+    }
+}
+
+#[test]
+fn save_refuses_a_short_buffer_without_writing() {
+    let c = small_config(1);
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut a = Optimizer::new(&c, &mut m).unwrap();
+    run(&mut a, 2);
+    let need = a.checkpoint_len();
+    let mut buf = vec![0xA5u8; need - 1];
+    assert_eq!(
+        a.save(&mut buf),
+        Err(Error::BufferTooSmall {
+            required: need,
+            provided: need - 1
+        })
+    );
+    assert!(buf.iter().all(|&b| b == 0xA5));
+}
+
+#[test]
+fn checkpoint_length_grows_by_one_row_per_trial() {
+    let c = small_config(1);
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut a = Optimizer::new(&c, &mut m).unwrap();
+    let empty = a.checkpoint_len();
+    run(&mut a, 3);
+    assert_eq!(a.checkpoint_len(), empty + 3 * 8 * (2 + 1 + 1 + 1));
+    assert_eq!(save(&a).len(), a.checkpoint_len());
+}
