@@ -1,6 +1,6 @@
 //! Tests of the three policy kinds (`engine::policy`).
 
-use super::tests::{fingerprint, reward, run, small, with_optimizer};
+use super::tests::{fingerprint, reward, run, small, small_holding, with_optimizer};
 use super::*;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::KernelKind;
@@ -191,10 +191,7 @@ fn read_all(o: &mut Optimizer<'_>) -> Vec<u64> {
 #[test]
 fn a_policy_read_never_changes_the_next_selection() {
     for strategy in STRATEGIES {
-        let c = Config {
-            capacity: 8,
-            ..small(strategy)
-        };
+        let c = small_holding(strategy, 8);
         let len = Optimizer::required_len(&c).unwrap();
         let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
         let mut read = Optimizer::new(&c, &mut ma).unwrap();

@@ -41,8 +41,11 @@ pub(super) struct Selection<'s, 'a> {
     pub(super) rng: Rng,
 }
 
-/// One strategy's choice of the next trial. Each method writes its choice
-/// and returns the acquisition value there (None: a uniform draw).
+/// A selection's acquisition value at its choice (None: a uniform draw).
+pub(super) type Chosen = Result<Option<f64>, Error>;
+
+/// One strategy's choice of the next trial: context s and parameters θ.
+/// Each method writes its choice and returns the acquisition value there.
 pub(super) trait Select {
     /// Whether the strategy reads the model: only then is the refit due
     /// and the initial uniform trials precede it.
@@ -50,23 +53,13 @@ pub(super) trait Select {
         true
     }
 
-    /// θ in the given `context`.
-    fn in_context(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &[f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error>;
+    /// θ in the given context `s`.
+    fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen;
 
-    /// (s, θ) jointly. The baselines' (BO-CPS): `context` holds the
+    /// (s, θ) jointly. The baselines' (BO-CPS): `s` holds the
     /// uniform draw of the caller, and θ is chosen in it.
-    fn joint(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &mut [f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
-        self.in_context(sel, context, params)
+    fn joint(&self, sel: &mut Selection<'_, '_>, s: &mut [f64], th: &mut [f64]) -> Chosen {
+        self.in_context(sel, s, th)
     }
 }
 
@@ -98,15 +91,10 @@ impl Select for Random {
         false
     }
 
-    fn in_context(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        _context: &[f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
+    fn in_context(&self, sel: &mut Selection<'_, '_>, _s: &[f64], th: &mut [f64]) -> Chosen {
         let (c, dp) = (sel.config, sel.config.param_dim);
         let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
-        uniform_in_box(&mut sel.rng, lower, upper, params);
+        uniform_in_box(&mut sel.rng, lower, upper, th);
         Ok(None)
     }
 }
@@ -114,12 +102,7 @@ impl Select for Random {
 impl Select for Ucb {
     /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement with
     /// central differences; UCB at θ.
-    fn in_context(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &[f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
+    fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
         let c = sel.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let bounds = c.param_bounds()?;
@@ -130,18 +113,18 @@ impl Select for Ucb {
             posterior: w,
         } = plan.carve(sel.work)?;
         let (gp, kappa) = (sel.gp, c.kappa);
-        let mut x = with_params(context, dp)?;
+        let mut x = with_params(s, dp)?;
         let mut value = |theta: &[f64]| -> f64 {
             copy(x.get_mut(ds..).unwrap_or_default(), theta);
             ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
-        let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, params)?;
+        let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, th)?;
         let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
             central_differences(&mut value, theta, bounds, grad);
             -value(theta)
         };
         Ok(Some(refine_maximum(
-            objective, params, best, bounds, lbfgs_work,
+            objective, th, best, bounds, lbfgs_work,
         )))
     }
 }
@@ -178,70 +161,37 @@ fn central_differences(
 impl Select for EntropySearch {
     /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
     /// (and the restarts); ES at θ.
-    fn in_context(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &[f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
+    fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
         let (c, gp, t) = (sel.config, sel.gp, sel.t);
-        let aces = prepare(sel.acquisition, gp, c, t, Prepare::At(context))?;
-        maximise_in_context(
-            |x| aces.entropy_search(gp, 0, x),
-            context,
-            c,
-            t,
-            sel.work,
-            params,
-        )
-        .map(Some)
+        let aces = prepare(sel.acquisition, gp, c, t, Prepare::At(s))?;
+        maximise_in_context(|x| aces.entropy_search(gp, 0, x), s, c, t, sel.work, th).map(Some)
     }
 }
 
 impl Select for Aces {
     /// θ = argmax ACES(s, ·) in a given context; ACES at (s, θ).
-    fn in_context(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &[f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
+    fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
         let (c, gp, t) = (sel.config, sel.gp, sel.t);
         let aces = prepare(sel.acquisition, gp, c, t, Prepare::Set)?;
-        maximise_in_context(|x| aces.value(gp, x), context, c, t, sel.work, params).map(Some)
+        maximise_in_context(|x| aces.value(gp, x), s, c, t, sel.work, th).map(Some)
     }
 
     /// (s, θ) = argmax of ACES over the joint box.
-    fn joint(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &mut [f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
-        maximise_joint(sel, Prepare::Set, context, params).map(Some)
+    fn joint(&self, sel: &mut Selection<'_, '_>, s: &mut [f64], th: &mut [f64]) -> Chosen {
+        maximise_joint(sel, Prepare::Set, s, th).map(Some)
     }
 }
 
 impl Select for AcesLocal {
     /// In a given context ACES_local is entropy search there.
-    fn in_context(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &[f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
-        EntropySearch.in_context(sel, context, params)
+    fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
+        EntropySearch.in_context(sel, s, th)
     }
 
     /// (s, θ) = argmax over the joint box of ES_s(s, θ) in the query's own
     /// context.
-    fn joint(
-        &self,
-        sel: &mut Selection<'_, '_>,
-        context: &mut [f64],
-        params: &mut [f64],
-    ) -> Result<Option<f64>, Error> {
-        maximise_joint(sel, Prepare::Local, context, params).map(Some)
+    fn joint(&self, sel: &mut Selection<'_, '_>, s: &mut [f64], th: &mut [f64]) -> Chosen {
+        maximise_joint(sel, Prepare::Local, s, th).map(Some)
     }
 }
 

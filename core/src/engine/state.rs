@@ -53,13 +53,18 @@ impl StateView<'_, '_> {
 
 /// A persisted state to rebuild an optimiser from: `trials` observations,
 /// each written by `next` (the joint input (s, θ) into its slice, the
-/// reward returned, None for a failed trial), the GP's standardised
-/// hyperparameters and jitter, and the counters.
+/// reward returned, None for a failed trial), the GP's hyperparameters and
+/// jitter, and the counters.
 pub(super) struct State<F> {
+    /// Observations to append, at most the capacity.
     pub(super) trials: usize,
+    /// Writes the next observation's joint input, returns its reward.
     pub(super) next: F,
+    /// In the GP's standardised units.
     pub(super) hyperparameters: Hyperparameters,
+    /// What the refactorisation must reproduce, bit for bit.
     pub(super) jitter: f64,
+    /// The engine's counters (fitted trials at most `trials`).
     pub(super) counters: Counters,
 }
 

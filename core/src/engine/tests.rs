@@ -28,6 +28,22 @@ pub(super) fn small(strategy: Strategy) -> Config {
     c
 }
 
+/// [`small`] with room for `capacity` trials.
+pub(super) fn small_holding(strategy: Strategy, capacity: usize) -> Config {
+    Config {
+        capacity,
+        ..small(strategy)
+    }
+}
+
+/// [`small`] whose hyperparameters are never refitted.
+fn small_fixed(strategy: Strategy) -> Config {
+    Config {
+        refit: Refit::Fixed,
+        ..small(strategy)
+    }
+}
+
 /// Every strategy.
 pub(crate) const STRATEGIES: [Strategy; 5] = [
     Strategy::Random,
@@ -513,10 +529,7 @@ fn error_code(e: Error) -> u64 {
 
 #[test]
 fn every_bad_tell_is_rejected_and_changes_nothing() {
-    let c = Config {
-        capacity: 6,
-        ..small(Strategy::Ucb)
-    };
+    let c = small_holding(Strategy::Ucb, 6);
     let mut buf = vec![0.0; Optimizer::required_len(&c).unwrap()];
     let mut o = Optimizer::new(&c, &mut buf).unwrap();
     run(&mut o, 5);
@@ -1047,10 +1060,7 @@ fn finite_rewards_of_any_magnitude_are_told_and_learnt_from() {
 
 #[test]
 fn with_fixed_hyperparameters_a_reward_beyond_the_centred_range_has_its_own_error() {
-    let c = Config {
-        refit: Refit::Fixed,
-        ..small(Strategy::Ucb)
-    };
+    let c = small_fixed(Strategy::Ucb);
     with_optimizer(&c, |o| {
         o.tell(&[0.5, 0.0], &[1.0, 0.5], f64::MAX).unwrap();
         o.tell(&[0.2, 0.1], &[1.5, 0.5], f64::MAX).unwrap();
@@ -1068,10 +1078,7 @@ fn a_full_optimiser_refuses_to_select_and_changes_nothing() {
     // A selection whose trial cannot be told would make the caller run a
     // real trial for nothing.
     for strategy in [Strategy::Random, Strategy::Ucb, Strategy::Aces] {
-        let c = Config {
-            capacity: 4,
-            ..small(strategy)
-        };
+        let c = small_holding(strategy, 4);
         with_optimizer(&c, |o| {
             run(o, 4);
             let before = fingerprint(o);
@@ -1098,45 +1105,32 @@ fn a_context_box_scaled_by_a_power_of_two_selects_the_same_points_scaled() {
     // irrelevant: [0, 2⁻¹⁰⁰⁰] gives the selections of [0, 1] times 2⁻¹⁰⁰⁰,
     // bit for bit. With the distances in user units (ℓ² underflowing to
     // 0) every ACES selection in a box this narrow was NumericalFailure.
-    let unit = Config {
-        capacity: 10,
-        ..small(Strategy::Aces)
-    };
+    let unit = small_holding(Strategy::Aces, 10);
     let mut narrow = unit;
     narrow.context_upper[0] = libm::scalbn(1.0, -1000);
     let scaled_reward = |s: &[f64], th: &[f64]| reward(&[libm::scalbn(s[0], 1000), s[1]], th);
-    let a = with_optimizer(&unit, |o| {
-        let mut v = Vec::new();
-        for _ in 0..8 {
-            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
-            o.select(&mut s, &mut th).unwrap();
-            o.tell(&s, &th, reward(&s, &th)).unwrap();
-            v.push([s[0], s[1], th[0], th[1]]);
-        }
-        v
-    });
-    let b = with_optimizer(&narrow, |o| {
-        let mut v = Vec::new();
-        for _ in 0..8 {
-            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
-            o.select(&mut s, &mut th).unwrap();
-            o.tell(&s, &th, scaled_reward(&s, &th)).unwrap();
-            v.push([libm::scalbn(s[0], 1000), s[1], th[0], th[1]]);
-        }
-        v
-    });
-    assert_eq!(a, b);
+    // Eight selections of `c` told `r`, each as [s₀ 2^e, s₁, θ₀, θ₁].
+    let selections = |c: &Config, r: &dyn Fn(&[f64], &[f64]) -> f64, e: i32| {
+        with_optimizer(c, |o| {
+            (0..8)
+                .map(|_| {
+                    let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+                    o.select(&mut s, &mut th).unwrap();
+                    o.tell(&s, &th, r(&s, &th)).unwrap();
+                    [libm::scalbn(s[0], e), s[1], th[0], th[1]]
+                })
+                .collect::<Vec<_>>()
+        })
+    };
+    let a = selections(&unit, &reward, 0);
+    assert_eq!(a, selections(&narrow, &scaled_reward, 1000));
     // A width that is no power of two works too (the review's 1e-300).
     let mut odd = unit;
     odd.context_upper[0] = 1e-300;
-    with_optimizer(&odd, |o| {
-        for _ in 0..8 {
-            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
-            o.select(&mut s, &mut th).unwrap();
-            assert!(in_boxes(&odd, &s, &th));
-            o.tell(&s, &th, reward(&[s[0] * 1e300, s[1]], &th)).unwrap();
-        }
-    });
+    let odd_reward = |s: &[f64], th: &[f64]| reward(&[s[0] * 1e300, s[1]], th);
+    for p in selections(&odd, &odd_reward, 0) {
+        assert!(in_boxes(&odd, &p[..2], &p[2..]));
+    }
 }
 
 /// Every field of `Config`, as `Error::InvalidConfig` may name it.
@@ -1438,10 +1432,7 @@ fn a_failed_trial_is_imputed_the_worst_success_less_one_standard_deviation() {
 
 #[test]
 fn the_imputed_reward_follows_every_success_as_the_rule_says() {
-    let c = Config {
-        capacity: 40,
-        ..small(Strategy::Random)
-    };
+    let c = small_holding(Strategy::Random, 40);
     with_optimizer(&c, |o| {
         let mut rng = Rng::new(8, 1);
         let mut successes = Vec::new();
@@ -1474,10 +1465,7 @@ fn the_imputed_reward_follows_every_success_as_the_rule_says() {
 fn failures_give_the_model_and_the_policy_of_a_run_told_the_imputed_rewards() {
     // Refit::Fixed and no selections: the hyperparameters are the same in
     // both, so the two GPs hold the same inputs, outputs and factor.
-    let c = Config {
-        refit: Refit::Fixed,
-        ..small(Strategy::Random)
-    };
+    let c = small_fixed(Strategy::Random);
     let mut rng = Rng::new(4, 4);
     let trials: Vec<([f64; 2], [f64; 2], bool)> = (0..12)
         .map(|_| {
@@ -1521,10 +1509,7 @@ fn failures_give_the_model_and_the_policy_of_a_run_told_the_imputed_rewards() {
 #[test]
 fn every_strategy_selects_and_reads_policies_after_failed_trials() {
     for strategy in STRATEGIES {
-        let c = Config {
-            capacity: 12,
-            ..small(strategy)
-        };
+        let c = small_holding(strategy, 12);
         with_optimizer(&c, |o| {
             // The first trials all fail: the model starts from its prior.
             let mut fails = 0;
@@ -1558,10 +1543,7 @@ fn every_strategy_selects_and_reads_policies_after_failed_trials() {
 
 #[test]
 fn every_bad_tell_failure_is_rejected_and_changes_nothing() {
-    let c = Config {
-        capacity: 6,
-        ..small(Strategy::Ucb)
-    };
+    let c = small_holding(Strategy::Ucb, 6);
     with_optimizer(&c, |o| {
         run(o, 3);
         o.tell_failure(&[0.1, 0.1], &[1.9, 0.9]).unwrap();
@@ -1607,10 +1589,7 @@ fn every_bad_tell_failure_is_rejected_and_changes_nothing() {
 
 #[test]
 fn with_fixed_hyperparameters_an_imputed_reward_out_of_range_is_refused_and_changes_nothing() {
-    let c = Config {
-        refit: Refit::Fixed,
-        ..small(Strategy::Random)
-    };
+    let c = small_fixed(Strategy::Random);
     with_optimizer(&c, |o| {
         let (s, th) = ([0.5, 0.0], [1.0, 0.5]);
         o.tell(&[0.0, -1.0], &[0.0, 0.0], f64::MAX).unwrap();

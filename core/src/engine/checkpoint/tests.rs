@@ -63,11 +63,71 @@ fn resealed(good: &[u8], words: &[(usize, u64)]) -> Vec<u8> {
     bad
 }
 
-/// Where a checkpoint of `c` has its state words and its first
-/// observation.
-fn state_and_observations(c: &Config) -> (usize, usize) {
-    let state = HEADER_LEN + 8 * count_words(c).unwrap();
-    (state, state + 8 * state_words(c.context_dim + c.param_dim))
+/// Byte offsets of the words of a checkpoint of a configuration, as the
+/// module doc lays them out: the state's, then each observation's.
+struct Offsets {
+    /// The trial count, the first state word.
+    state: usize,
+    /// The first observation's first word.
+    rows: usize,
+    /// context_dim + param_dim.
+    dim: usize,
+}
+
+impl Offsets {
+    fn of(c: &Config) -> Self {
+        let dim = c.context_dim + c.param_dim;
+        let state = HEADER_LEN + 8 * count_words(c).unwrap();
+        Offsets {
+            state,
+            rows: state + 8 * state_words(dim),
+            dim,
+        }
+    }
+
+    /// State word k: 0 the trial count, then the counters, the length
+    /// scales, σ², σ_n² and the jitter.
+    fn state_word(&self, k: usize) -> usize {
+        self.state + 8 * k
+    }
+
+    fn fitted_trials(&self) -> usize {
+        self.state_word(2)
+    }
+
+    fn length_scale(&self, k: usize) -> usize {
+        self.state_word(1 + COUNTERS + k)
+    }
+
+    fn signal_variance(&self) -> usize {
+        self.length_scale(self.dim)
+    }
+
+    fn noise_variance(&self) -> usize {
+        self.length_scale(self.dim + 1)
+    }
+
+    fn jitter(&self) -> usize {
+        self.length_scale(self.dim + 2)
+    }
+
+    /// Word k of observation i: its joint input, then reward and flag.
+    fn row_word(&self, i: usize, k: usize) -> usize {
+        self.rows + 8 * (i * (self.dim + 2) + k)
+    }
+
+    fn reward(&self, i: usize) -> usize {
+        self.row_word(i, self.dim)
+    }
+
+    fn flag(&self, i: usize) -> usize {
+        self.row_word(i, self.dim + 1)
+    }
+}
+
+/// The word at byte `at`.
+fn word(bytes: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap())
 }
 
 /// A saved optimiser of `small_config(seed)` after `trials` trials.
@@ -77,6 +137,18 @@ fn saved(seed: u64, trials: usize) -> (Config, Vec<u8>) {
     let mut a = Optimizer::new(&c, &mut m).unwrap();
     run(&mut a, trials);
     (c, save(&a))
+}
+
+/// [`saved`], with the offsets of its words to alter.
+fn saved_at(seed: u64, trials: usize) -> (Config, Vec<u8>, Offsets) {
+    let (c, bytes) = saved(seed, trials);
+    (c, bytes, Offsets::of(&c))
+}
+
+/// `f` of the optimiser of `c` loaded from `bytes` (which must load).
+fn with_loaded<R>(c: &Config, bytes: &[u8], f: impl FnOnce(&mut Optimizer<'_>) -> R) -> R {
+    let mut m = vec![0.0; Optimizer::required_len(c).unwrap()];
+    f(&mut Optimizer::load(c, &mut m, bytes).unwrap())
 }
 
 /// Loads into a buffer of NaN sentinels; on failure the buffer must be
@@ -114,6 +186,19 @@ fn every_accepted_trial_leaves_a_checkpoint_that_loads() {
     assert_eq!(a.tell(&s, &t, 1e155), Err(Error::RewardRange));
 }
 
+/// Two optimisers of `strategy` in the same state: the same prediction,
+/// policy and checkpoint, bit for bit.
+fn assert_same_state(a: &mut Optimizer<'_>, b: &mut Optimizer<'_>, strategy: Strategy) {
+    let (s, th) = ([0.5, 0.0], [1.2]);
+    let (ya, yb) = (a.predict(&s, &th).unwrap(), b.predict(&s, &th).unwrap());
+    assert_eq!(ya, yb, "{strategy:?}");
+    let (mut pa, mut pb) = ([0.0], [0.0]);
+    a.policy(&s, &mut pa).unwrap();
+    b.policy(&s, &mut pb).unwrap();
+    assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
+    assert_eq!(save(a), save(b), "{strategy:?}");
+}
+
 #[test]
 fn a_loaded_optimiser_continues_bit_identically_to_one_that_never_stopped() {
     for strategy in STRATEGIES {
@@ -134,15 +219,7 @@ fn a_loaded_optimiser_continues_bit_identically_to_one_that_never_stopped() {
             "{strategy:?}: the loaded state saves to the same bytes"
         );
         assert_eq!(run(&mut a, 5), run(&mut b, 5), "{strategy:?}");
-        assert_eq!(
-            a.predict(&[0.5, 0.0], &[1.2]).unwrap(),
-            b.predict(&[0.5, 0.0], &[1.2]).unwrap()
-        );
-        let (mut pa, mut pb) = ([0.0], [0.0]);
-        a.policy(&[0.5, 0.0], &mut pa).unwrap();
-        b.policy(&[0.5, 0.0], &mut pb).unwrap();
-        assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
-        assert_eq!(save(&a), save(&b), "{strategy:?}");
+        assert_same_state(&mut a, &mut b, strategy);
     }
 }
 
@@ -240,32 +317,21 @@ fn a_checkpoint_keeps_the_failure_flags_and_the_loaded_run_continues_bit_identic
             run_failing(&mut b, 4),
             "{strategy:?}"
         );
-        assert_eq!(save(&a), save(&b), "{strategy:?}");
-        assert_eq!(
-            a.predict(&[0.5, 0.0], &[1.2]).unwrap(),
-            b.predict(&[0.5, 0.0], &[1.2]).unwrap()
-        );
-        let (mut pa, mut pb) = ([0.0], [0.0]);
-        a.policy(&[0.5, 0.0], &mut pa).unwrap();
-        b.policy(&[0.5, 0.0], &mut pb).unwrap();
-        assert_eq!(pa[0].to_bits(), pb[0].to_bits(), "{strategy:?}");
+        assert_same_state(&mut a, &mut b, strategy);
     }
 }
 
 #[test]
 fn a_failure_flag_other_than_0_or_1_or_a_failed_trials_reward_is_corrupt() {
     let (c, good, _) = saved_with_failures(Strategy::Ucb, 0);
-    let dim = c.context_dim + c.param_dim;
-    let (_, obs) = state_and_observations(&c);
+    let at = Offsets::of(&c);
     // Trial 1 failed: its reward word (0) and flag (1).
-    let row1 = obs + 8 * (dim + 2);
-    let (reward1, flag1) = (row1 + 8 * dim, row1 + 8 * (dim + 1));
-    let word = |at: usize| u64::from_le_bytes(good[at..at + 8].try_into().unwrap());
-    assert_eq!((word(reward1), word(flag1)), (0, 1));
+    let (reward1, flag1) = (at.reward(1), at.flag(1));
+    assert_eq!((word(&good, reward1), word(&good, flag1)), (0, 1));
     for (name, at, v) in [
         ("flag 2", flag1, 2),
         ("flag u64::MAX", flag1, u64::MAX),
-        ("flag 2 of a success", obs + 8 * (dim + 1), 2),
+        ("flag 2 of a success", at.flag(0), 2),
         ("reward 1.0 of a failure", reward1, 1.0f64.to_bits()),
         ("reward −0.0 of a failure", reward1, (-0.0f64).to_bits()),
     ] {
@@ -418,42 +484,33 @@ fn the_policy_kind_is_saved_and_must_match() {
 
 #[test]
 fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
-    let (c, good) = saved(5, 3);
-    let (state, obs) = state_and_observations(&c);
+    let (c, good, at) = saved_at(5, 3);
     let n = good.len();
     let mut cases: Vec<(&str, Vec<u8>)> = Vec::new();
     let mut set = |name, at: usize, v: u64| cases.push((name, resealed(&good, &[(at, v)])));
-    set("count beyond capacity", state, c.capacity as u64 + 1);
-    set("count beyond the data", state, 3 + 1);
-    set("fitted beyond the count", state + 16, 4);
+    set("count beyond capacity", at.state, c.capacity as u64 + 1);
+    set("count beyond the data", at.state, 3 + 1);
+    set("fitted beyond the count", at.fitted_trials(), 4);
+    set("NaN length scale", at.length_scale(0), f64::NAN.to_bits());
+    set("negative noise", at.noise_variance(), (-1.0f64).to_bits());
+    set("another jitter", at.jitter(), 0.5f64.to_bits());
     set(
-        "NaN length scale",
-        state + 8 * (1 + COUNTERS),
-        f64::NAN.to_bits(),
+        "context outside its box",
+        at.row_word(0, 0),
+        2.0f64.to_bits(),
     );
-    set(
-        "negative noise",
-        state + 8 * (1 + COUNTERS + 4),
-        (-1.0f64).to_bits(),
-    );
-    set(
-        "another jitter",
-        state + 8 * (1 + COUNTERS + 5),
-        0.5f64.to_bits(),
-    );
-    set("context outside its box", obs, 2.0f64.to_bits());
-    set("infinite reward", obs + 8 * 3, f64::INFINITY.to_bits());
-    set("failure flag 2", obs + 8 * 4, 2);
-    set("failure flag of a trial with a reward", obs + 8 * 4, 1);
+    set("infinite reward", at.reward(0), f64::INFINITY.to_bits());
+    set("failure flag 2", at.flag(0), 2);
+    set("failure flag of a trial with a reward", at.flag(0), 1);
     let mut longer = good[..n - TRAILER_LEN].to_vec();
     longer.extend_from_slice(&[0u8; 8 + TRAILER_LEN]);
     let total = longer.len() as u64;
     longer[8..16].copy_from_slice(&total.to_le_bytes());
     reseal(&mut longer);
     cases.push(("a word too many", longer));
+    assert_eq!(at.row_word(3, 0) + TRAILER_LEN, n, "three rows");
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
     for (name, bytes) in &cases {
-        let len = Optimizer::required_len(&c).unwrap();
-        let mut m = vec![0.0; len];
         assert_eq!(
             Optimizer::load(&c, &mut m, bytes).err(),
             Some(Error::CheckpointCorrupt),
@@ -466,16 +523,15 @@ fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
 fn a_resealed_subnormal_signal_variance_loads_and_selects_in_bounded_time() {
     // σ² = 4.9e-324 with the fit not due: the next ACES selection reached
     // the jitter loop that never ended.
-    let (c, good) = saved(5, 6);
-    let (state, _) = state_and_observations(&c);
-    let s2 = state + 8 * (1 + COUNTERS + 3);
-    let bad = resealed(&good, &[(state + 16, 6), (s2, 4.9e-324f64.to_bits())]);
-    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
-    let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
-    assert_eq!(o.state().hyperparameters().signal_variance, 4.9e-324);
-    let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
-    o.select(&mut s, &mut t).unwrap();
-    assert!(t[0].is_finite() && (0.0..=2.0).contains(&t[0]));
+    let (c, good, at) = saved_at(5, 6);
+    let s2 = (at.signal_variance(), 4.9e-324f64.to_bits());
+    let bad = resealed(&good, &[(at.fitted_trials(), 6), s2]);
+    with_loaded(&c, &bad, |o| {
+        assert_eq!(o.state().hyperparameters().signal_variance, 4.9e-324);
+        let (mut s, mut t) = ([0.0; 2], [0.0; 1]);
+        o.select(&mut s, &mut t).unwrap();
+        assert!(t[0].is_finite() && (0.0..=2.0).contains(&t[0]));
+    });
 }
 
 #[test]
@@ -483,27 +539,20 @@ fn a_resealed_checkpoint_whose_variance_overflows_predicts_an_error_not_infinity
     // σ² = 1e300 in standardised units and rewards a million times
     // larger: the variance in reward units is beyond f64::MAX, and
     // `predict` returned it as inf.
-    let (c, good) = saved(5, 6);
-    let (state, obs) = state_and_observations(&c);
-    let mut words = vec![(state + 8 * (1 + COUNTERS + 3), 1e300f64.to_bits())];
+    let (c, good, at) = saved_at(5, 6);
+    let mut words = vec![(at.signal_variance(), 1e300f64.to_bits())];
     for i in 0..6 {
-        let at = obs + 8 * (5 * i + 3);
-        let r = f64::from_le_bytes(good[at..at + 8].try_into().unwrap());
-        words.push((at, (r * 1e6).to_bits()));
+        let r = f64::from_bits(word(&good, at.reward(i)));
+        words.push((at.reward(i), (r * 1e6).to_bits()));
     }
-    let bad = resealed(&good, &words);
-    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
-    let mut o = Optimizer::load(&c, &mut m, &bad).unwrap();
-    let (_, scale) = o.gp.output_standardisation();
-    assert!(
-        scale * scale * 1e300 > f64::MAX,
-        "the test needs an overflow"
-    );
-    assert_eq!(
-        o.predict(&[1.0, 1.0], &[2.0]).err(),
-        Some(Error::NumericalFailure)
-    );
-    assert_eq!(o.hyperparameters().err(), Some(Error::NumericalFailure));
+    with_loaded(&c, &resealed(&good, &words), |o| {
+        let (_, scale) = o.gp.output_standardisation();
+        let overflow = scale * scale * 1e300 > f64::MAX;
+        assert!(overflow, "the test needs an overflow");
+        let predicted = o.predict(&[1.0, 1.0], &[2.0]);
+        assert_eq!(predicted.err(), Some(Error::NumericalFailure));
+        assert_eq!(o.hyperparameters().err(), Some(Error::NumericalFailure));
+    });
 }
 
 #[test]
