@@ -103,9 +103,6 @@ const REFINE: LbfgsConfig = LbfgsConfig {
     value_tolerance: 1e-12,
 };
 
-/// Relative step of the central differences in the UCB refinement.
-const FD_STEP: f64 = 1e-6;
-
 /// A selection's context, parameters and acquisition value (None: drawn
 /// uniformly).
 type Choice = ([f64; MAX_CONTEXT_DIM], [f64; MAX_PARAM_DIM], Option<f64>);

@@ -10,8 +10,8 @@
 
 use super::layout::{Maximise, MaximiseRegions};
 use super::{
-    ACQUISITION, Config, FD_STEP, INNER, MAX_PARAM_DIM, REFINE, Strategy, cmaes_config, joint_box,
-    stream, uniform_in_box, with_params, zeros,
+    ACQUISITION, Config, INNER, MAX_PARAM_DIM, REFINE, Strategy, cmaes_config, joint_box, stream,
+    uniform_in_box, with_params, zeros,
 };
 use crate::Error;
 use crate::acquisition;
@@ -24,6 +24,9 @@ use crate::optimise::lbfgs;
 use crate::plan::Plan;
 use crate::random::Rng;
 use crate::slices::{copy, head, split_head};
+
+/// Relative step of the central differences in the UCB refinement.
+const FD_STEP: f64 = 1e-6;
 
 /// The inputs of one selection: configuration, state and scratch apart.
 pub(super) struct Selection<'s, 'a> {
@@ -64,15 +67,19 @@ pub(super) trait Select {
 }
 
 /// Uniform θ from stream(t, RANDOM), after the context's draw; also every
-/// strategy's first `initial_random` trials.
+/// strategy's first `initial_random` trials (docs/algorithm.md §1.4).
 pub(super) struct Random;
-/// BO-CPS-UCB: θ = argmax μ + κσ by DIRECT and L-BFGS.
+/// BO-CPS-UCB: θ = argmax μ + κσ by DIRECT and L-BFGS (Metzen 2015, §II;
+/// docs/algorithm.md §3, §6.2–6.3).
 struct Ucb;
-/// BO-CPS-ES: θ = argmax ES_s(θ) by CMA-ES.
+/// BO-CPS-ES: θ = argmax ES_s(θ) by CMA-ES (Metzen 2015, §II;
+/// docs/algorithm.md §4, §6.1).
 struct EntropySearch;
-/// ACES over the context set.
+/// ACES over the context set, (s, θ) jointly (Metzen 2015, §III;
+/// docs/algorithm.md §5).
 struct Aces;
-/// ACES_local: ES prepared in each query's own context.
+/// ACES_local: ES prepared in each query's own context (Metzen 2015, §III;
+/// docs/algorithm.md §5.4).
 struct AcesLocal;
 
 /// The selection of `strategy`, one static instance each (no allocation).
