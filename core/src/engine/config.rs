@@ -142,14 +142,14 @@ pub struct Config {
 
 /// A configuration that passed [`Config::validate`], with the buffer
 /// layout it sizes.
-pub(crate) struct ValidConfig {
+pub(super) struct ValidConfig {
     config: Config,
     layout: Layout,
 }
 
 impl ValidConfig {
     /// The configuration.
-    pub(crate) fn config(&self) -> &Config {
+    pub(super) fn config(&self) -> &Config {
         &self.config
     }
 
@@ -176,7 +176,7 @@ pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
 
 /// Largest N_s: each context's preparation has its own stream below the
 /// selection's next purpose (see `engine::stream`).
-pub(crate) const MAX_CONTEXTS: usize = (1 << 24) - 2;
+pub(super) const MAX_CONTEXTS: usize = (1 << 24) - 2;
 
 impl Config {
     /// The settings this crate recommends: the paper's ([`Config::paper`])
@@ -281,7 +281,7 @@ impl Config {
     /// The one validation ([`Config::validate`]), keeping what it
     /// computed: the optimiser, its size and the checkpoint take the result,
     /// so nothing validates twice.
-    pub(crate) fn check(&self) -> Result<ValidConfig, Error> {
+    pub(super) fn check(&self) -> Result<ValidConfig, Error> {
         Ok(ValidConfig {
             config: *self,
             layout: Layout::new(self)?,
@@ -289,13 +289,13 @@ impl Config {
     }
 
     /// The context box, checked.
-    pub(crate) fn context_bounds(&self) -> Result<Bounds<'_>, Error> {
+    pub(super) fn context_bounds(&self) -> Result<Bounds<'_>, Error> {
         let ds = self.context_dim;
         Bounds::new(head(&self.context_lower, ds), head(&self.context_upper, ds))
     }
 
     /// The parameter box, checked.
-    pub(crate) fn param_bounds(&self) -> Result<Bounds<'_>, Error> {
+    pub(super) fn param_bounds(&self) -> Result<Bounds<'_>, Error> {
         let dp = self.param_dim;
         Bounds::new(head(&self.param_lower, dp), head(&self.param_upper, dp))
     }

@@ -34,7 +34,7 @@ const SYNTHETIC: u64 = 4;
 /// imputed rewards of failed trials change only with a new trial, so these
 /// fix the model).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct ModelStamp {
+pub(super) struct ModelStamp {
     trials: usize,
     bits: [u64; MAX_DIM + 3],
 }
