@@ -11,9 +11,9 @@
 //! latest selection left it.
 
 use super::layout::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
+use super::select::refine_maximum;
 use super::{
-    Config, MAX_PARAM_DIM, Optimizer, Strategy, refine_maximum, stream, uniform_in_box,
-    with_params, zeros,
+    Config, MAX_PARAM_DIM, Optimizer, Strategy, stream, uniform_in_box, with_params, zeros,
 };
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
@@ -34,7 +34,7 @@ const SYNTHETIC: u64 = 4;
 /// imputed rewards of failed trials change only with a new trial, so these
 /// fix the model).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct ModelStamp {
+pub(super) struct ModelStamp {
     trials: usize,
     bits: [u64; MAX_DIM + 3],
 }

@@ -1,3 +1,4 @@
+use super::state::State;
 use super::*;
 use crate::policy::PolicyKind;
 use std::boxed::Box;
@@ -25,6 +26,22 @@ pub(super) fn small(strategy: Strategy) -> Config {
     c.initial_random = 3;
     c.seed = 17;
     c
+}
+
+/// [`small`] with room for `capacity` trials.
+pub(super) fn small_holding(strategy: Strategy, capacity: usize) -> Config {
+    Config {
+        capacity,
+        ..small(strategy)
+    }
+}
+
+/// [`small`] whose hyperparameters are never refitted.
+fn small_fixed(strategy: Strategy) -> Config {
+    Config {
+        refit: Refit::Fixed,
+        ..small(strategy)
+    }
 }
 
 /// Every strategy.
@@ -512,10 +529,7 @@ fn error_code(e: Error) -> u64 {
 
 #[test]
 fn every_bad_tell_is_rejected_and_changes_nothing() {
-    let c = Config {
-        capacity: 6,
-        ..small(Strategy::Ucb)
-    };
+    let c = small_holding(Strategy::Ucb, 6);
     let mut buf = vec![0.0; Optimizer::required_len(&c).unwrap()];
     let mut o = Optimizer::new(&c, &mut buf).unwrap();
     run(&mut o, 5);
@@ -665,30 +679,62 @@ fn the_policy_is_retrained_only_when_data_changed() {
     });
 }
 
-/// The observations as a checkpoint reader hands them out (None: failed).
-fn feed(
-    rows: &[(Vec<f64>, Option<f64>)],
-) -> impl FnMut(&mut [f64]) -> Result<Option<f64>, Error> + '_ {
-    let mut it = rows.iter();
-    move |x: &mut [f64]| {
-        let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
-        x.copy_from_slice(xi);
-        Ok(*yi)
+impl Optimizer<'_> {
+    /// Whether trial i was told by `tell_failure` (false beyond the trials).
+    pub(super) fn is_failure(&self, i: usize) -> bool {
+        self.state()
+            .observation(i)
+            .is_some_and(|(_, r)| r.is_none())
     }
 }
 
-/// The observations of `o` as a checkpoint holds them.
-fn rows_of(o: &Optimizer<'_>) -> Vec<(Vec<f64>, Option<f64>)> {
-    let d = o.config.context_dim + o.config.param_dim;
-    (0..o.trial_count())
-        .map(|i| {
-            let y = o.gp.output(i).unwrap();
-            (
-                o.gp.input(i).unwrap()[..d].to_vec(),
-                (!o.is_failure(i)).then_some(y),
-            )
-        })
-        .collect()
+/// The state of `o` as a checkpoint holds it, to rebuild from: its
+/// observations (None: failed) and the view's other parts.
+struct Saved {
+    rows: Vec<(Vec<f64>, Option<f64>)>,
+    hyperparameters: Hyperparameters,
+    jitter: f64,
+    counters: Counters,
+}
+
+impl Saved {
+    fn of(o: &Optimizer<'_>) -> Self {
+        let view = o.state();
+        let rows = (0..view.trials())
+            .map(|i| {
+                let (x, y) = view.observation(i).unwrap();
+                (x.to_vec(), y)
+            })
+            .collect();
+        Saved {
+            rows,
+            hyperparameters: view.hyperparameters(),
+            jitter: view.jitter(),
+            counters: view.counters(),
+        }
+    }
+
+    /// The state of `trials` observations (more than saved: the feed runs
+    /// dry) with `jitter`, the observations handed out as a checkpoint
+    /// reader hands them out.
+    fn state(
+        &self,
+        trials: usize,
+        jitter: f64,
+    ) -> State<impl FnMut(&mut [f64]) -> Result<Option<f64>, Error> + '_> {
+        let mut it = self.rows.iter();
+        State {
+            trials,
+            next: move |x: &mut [f64]| {
+                let (xi, yi) = it.next().ok_or(Error::CheckpointTruncated)?;
+                x.copy_from_slice(xi);
+                Ok(*yi)
+            },
+            hyperparameters: self.hyperparameters,
+            jitter,
+            counters: self.counters,
+        }
+    }
 }
 
 #[test]
@@ -707,15 +753,13 @@ fn a_restored_optimizer_continues_bit_identically() {
         live.tell_failure(&[0.7, -0.3], &[0.1, 0.2]).unwrap();
         run(&mut live, 1);
         let n = live.trial_count();
-        let rows = rows_of(&live);
-        let h = live.gp.standardised_hyperparameters();
-        let jitter = live.gp.jitter();
-        let counters = Counters::from_words(live.counters.to_words()).unwrap();
-        assert_eq!(counters, live.counters);
+        let saved = Saved::of(&live);
+        assert_eq!(saved.counters, live.counters);
+        assert_eq!(saved.rows.iter().filter(|r| r.1.is_none()).count(), 2);
         let mut buf2 = vec![0.0; len];
         let valid = c.check().unwrap();
-        let mut restored =
-            Optimizer::restore(&valid, &mut buf2, n, feed(&rows), &h, jitter, counters).unwrap();
+        let state = saved.state(n, saved.jitter);
+        let mut restored = Optimizer::from_state(&valid, &mut buf2, state).unwrap();
         assert_eq!(
             fingerprint(&mut restored),
             fingerprint(&mut live),
@@ -723,9 +767,9 @@ fn a_restored_optimizer_continues_bit_identically() {
         );
         assert_eq!(run(&mut restored, 4), run(&mut live, 4), "{strategy:?}");
         let mut buf3 = vec![0.0; len];
-        let wrong_jitter = Optimizer::restore(&valid, &mut buf3, n, feed(&rows), &h, 0.5, counters);
+        let wrong_jitter = Optimizer::from_state(&valid, &mut buf3, saved.state(n, 0.5));
         assert_eq!(wrong_jitter.err(), Some(Error::CheckpointMismatch));
-        let short = Optimizer::restore(&valid, &mut buf3, n + 1, feed(&rows), &h, jitter, counters);
+        let short = Optimizer::from_state(&valid, &mut buf3, saved.state(n + 1, saved.jitter));
         assert_eq!(short.err(), Some(Error::CheckpointTruncated));
     }
 }
@@ -1016,10 +1060,7 @@ fn finite_rewards_of_any_magnitude_are_told_and_learnt_from() {
 
 #[test]
 fn with_fixed_hyperparameters_a_reward_beyond_the_centred_range_has_its_own_error() {
-    let c = Config {
-        refit: Refit::Fixed,
-        ..small(Strategy::Ucb)
-    };
+    let c = small_fixed(Strategy::Ucb);
     with_optimizer(&c, |o| {
         o.tell(&[0.5, 0.0], &[1.0, 0.5], f64::MAX).unwrap();
         o.tell(&[0.2, 0.1], &[1.5, 0.5], f64::MAX).unwrap();
@@ -1037,10 +1078,7 @@ fn a_full_optimiser_refuses_to_select_and_changes_nothing() {
     // A selection whose trial cannot be told would make the caller run a
     // real trial for nothing.
     for strategy in [Strategy::Random, Strategy::Ucb, Strategy::Aces] {
-        let c = Config {
-            capacity: 4,
-            ..small(strategy)
-        };
+        let c = small_holding(strategy, 4);
         with_optimizer(&c, |o| {
             run(o, 4);
             let before = fingerprint(o);
@@ -1067,45 +1105,32 @@ fn a_context_box_scaled_by_a_power_of_two_selects_the_same_points_scaled() {
     // irrelevant: [0, 2⁻¹⁰⁰⁰] gives the selections of [0, 1] times 2⁻¹⁰⁰⁰,
     // bit for bit. With the distances in user units (ℓ² underflowing to
     // 0) every ACES selection in a box this narrow was NumericalFailure.
-    let unit = Config {
-        capacity: 10,
-        ..small(Strategy::Aces)
-    };
+    let unit = small_holding(Strategy::Aces, 10);
     let mut narrow = unit;
     narrow.context_upper[0] = libm::scalbn(1.0, -1000);
     let scaled_reward = |s: &[f64], th: &[f64]| reward(&[libm::scalbn(s[0], 1000), s[1]], th);
-    let a = with_optimizer(&unit, |o| {
-        let mut v = Vec::new();
-        for _ in 0..8 {
-            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
-            o.select(&mut s, &mut th).unwrap();
-            o.tell(&s, &th, reward(&s, &th)).unwrap();
-            v.push([s[0], s[1], th[0], th[1]]);
-        }
-        v
-    });
-    let b = with_optimizer(&narrow, |o| {
-        let mut v = Vec::new();
-        for _ in 0..8 {
-            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
-            o.select(&mut s, &mut th).unwrap();
-            o.tell(&s, &th, scaled_reward(&s, &th)).unwrap();
-            v.push([libm::scalbn(s[0], 1000), s[1], th[0], th[1]]);
-        }
-        v
-    });
-    assert_eq!(a, b);
+    // Eight selections of `c` told `r`, each as [s₀ 2^e, s₁, θ₀, θ₁].
+    let selections = |c: &Config, r: &dyn Fn(&[f64], &[f64]) -> f64, e: i32| {
+        with_optimizer(c, |o| {
+            (0..8)
+                .map(|_| {
+                    let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
+                    o.select(&mut s, &mut th).unwrap();
+                    o.tell(&s, &th, r(&s, &th)).unwrap();
+                    [libm::scalbn(s[0], e), s[1], th[0], th[1]]
+                })
+                .collect::<Vec<_>>()
+        })
+    };
+    let a = selections(&unit, &reward, 0);
+    assert_eq!(a, selections(&narrow, &scaled_reward, 1000));
     // A width that is no power of two works too (the review's 1e-300).
     let mut odd = unit;
     odd.context_upper[0] = 1e-300;
-    with_optimizer(&odd, |o| {
-        for _ in 0..8 {
-            let (mut s, mut th) = ([0.0; 2], [0.0; 2]);
-            o.select(&mut s, &mut th).unwrap();
-            assert!(in_boxes(&odd, &s, &th));
-            o.tell(&s, &th, reward(&[s[0] * 1e300, s[1]], &th)).unwrap();
-        }
-    });
+    let odd_reward = |s: &[f64], th: &[f64]| reward(&[s[0] * 1e300, s[1]], th);
+    for p in selections(&odd, &odd_reward, 0) {
+        assert!(in_boxes(&odd, &p[..2], &p[2..]));
+    }
 }
 
 /// Every field of `Config`, as `Error::InvalidConfig` may name it.
@@ -1407,10 +1432,7 @@ fn a_failed_trial_is_imputed_the_worst_success_less_one_standard_deviation() {
 
 #[test]
 fn the_imputed_reward_follows_every_success_as_the_rule_says() {
-    let c = Config {
-        capacity: 40,
-        ..small(Strategy::Random)
-    };
+    let c = small_holding(Strategy::Random, 40);
     with_optimizer(&c, |o| {
         let mut rng = Rng::new(8, 1);
         let mut successes = Vec::new();
@@ -1443,10 +1465,7 @@ fn the_imputed_reward_follows_every_success_as_the_rule_says() {
 fn failures_give_the_model_and_the_policy_of_a_run_told_the_imputed_rewards() {
     // Refit::Fixed and no selections: the hyperparameters are the same in
     // both, so the two GPs hold the same inputs, outputs and factor.
-    let c = Config {
-        refit: Refit::Fixed,
-        ..small(Strategy::Random)
-    };
+    let c = small_fixed(Strategy::Random);
     let mut rng = Rng::new(4, 4);
     let trials: Vec<([f64; 2], [f64; 2], bool)> = (0..12)
         .map(|_| {
@@ -1490,10 +1509,7 @@ fn failures_give_the_model_and_the_policy_of_a_run_told_the_imputed_rewards() {
 #[test]
 fn every_strategy_selects_and_reads_policies_after_failed_trials() {
     for strategy in STRATEGIES {
-        let c = Config {
-            capacity: 12,
-            ..small(strategy)
-        };
+        let c = small_holding(strategy, 12);
         with_optimizer(&c, |o| {
             // The first trials all fail: the model starts from its prior.
             let mut fails = 0;
@@ -1527,10 +1543,7 @@ fn every_strategy_selects_and_reads_policies_after_failed_trials() {
 
 #[test]
 fn every_bad_tell_failure_is_rejected_and_changes_nothing() {
-    let c = Config {
-        capacity: 6,
-        ..small(Strategy::Ucb)
-    };
+    let c = small_holding(Strategy::Ucb, 6);
     with_optimizer(&c, |o| {
         run(o, 3);
         o.tell_failure(&[0.1, 0.1], &[1.9, 0.9]).unwrap();
@@ -1576,10 +1589,7 @@ fn every_bad_tell_failure_is_rejected_and_changes_nothing() {
 
 #[test]
 fn with_fixed_hyperparameters_an_imputed_reward_out_of_range_is_refused_and_changes_nothing() {
-    let c = Config {
-        refit: Refit::Fixed,
-        ..small(Strategy::Random)
-    };
+    let c = small_fixed(Strategy::Random);
     with_optimizer(&c, |o| {
         let (s, th) = ([0.5, 0.0], [1.0, 0.5]);
         o.tell(&[0.0, -1.0], &[0.0, 0.0], f64::MAX).unwrap();
