@@ -285,10 +285,12 @@ enum aces_status aces_config_default(struct aces_config *out);
 
 // Writes the recommended settings into `*out`: those of
 // `aces_config_default` with the policy read off the model
-// (`ACES_POLICY_MODEL`), 4 inner restarts and the log-normal hyperprior
-// (`ACES_HYPERPRIOR_LOG_NORMAL`). From about 30 trials on its policy's
-// regret on the paper's experiment is several times lower; selections of
-// ES and ACES cost about five times as much (README, "The experiment").
+// (`ACES_POLICY_MODEL`), 6 inner restarts of 200 evaluations each and the
+// log-normal hyperprior (`ACES_HYPERPRIOR_LOG_NORMAL`). From about 30
+// trials on its policy's regret on the paper's experiment is several times
+// lower, and its inner search finds 97 % or more of the acquisition's best
+// value; a selection of ES or ACES makes 14 times the evaluations (README,
+// "Use from Rust").
 //
 // # Safety
 // As [`aces_config_default`].

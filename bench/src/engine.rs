@@ -3,8 +3,10 @@
 //! (2 context + 2 parameter inputs) after 50, 100 and 200 trials:
 //! - `select_*`: one `Optimizer::select` (hyperparameters already fitted to
 //!   the trials, so the refit is not in the time); `select_aces20_2threads`
-//!   with `threads = 2`, `select_aces20_restarts4` with the recommended 4
-//!   inner restarts; `select_aceslocal` at
+//!   with `threads = 2`, `select_es_recommended` and
+//!   `select_aces20_recommended` with the recommended inner search
+//!   (`Config::recommended`'s restarts and evaluations per run);
+//!   `select_aceslocal` at
 //!   the paper default of ACES_local (10 representers and 250 trial points
 //!   per evaluation);
 //! - `eval_*`: one acquisition evaluation with its contexts prepared;
@@ -23,7 +25,10 @@ use aces::acquisition::{Aces, AcesConfig};
 use aces::gp::{Gp, GpConfig};
 use aces::optimise::Bounds;
 use aces::random::Rng;
-use aces::{Config, Optimizer, PolicyKind, RECOMMENDED_INNER_RESTARTS, Strategy};
+use aces::{
+    Config, Optimizer, PolicyKind, RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS,
+    Strategy,
+};
 use std::hint::black_box;
 
 const CONTEXT_LOWER: [f64; 2] = [1.0, -1.0];
@@ -68,11 +73,13 @@ fn paper(strategy: Strategy, neighbours: usize, capacity: usize) -> Config {
 struct Variant {
     threads: usize,
     inner_restarts: usize,
+    inner_evaluations: usize,
 }
 
 const PAPER: Variant = Variant {
     threads: 1,
     inner_restarts: 0,
+    inner_evaluations: 100,
 };
 
 fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, variant: Variant) {
@@ -80,6 +87,7 @@ fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, vari
     let config = Config {
         threads: variant.threads,
         inner_restarts: variant.inner_restarts,
+        inner_evaluations: variant.inner_evaluations,
         ..paper(strategy, neighbours, n + 1)
     };
     let mut buffer = vec![0.0; Optimizer::required_len(&config).expect("valid bench config")];
@@ -255,17 +263,24 @@ pub fn run(filter: &Filter) {
             threads: 2,
             ..PAPER
         };
-        let restarts = Variant {
+        let recommended = Variant {
             inner_restarts: RECOMMENDED_INNER_RESTARTS,
+            inner_evaluations: RECOMMENDED_INNER_EVALUATIONS,
             ..PAPER
         };
         for (name, strategy, neighbours, variant) in [
             ("select_ucb", Strategy::Ucb, 20, PAPER),
             ("select_es", Strategy::EntropySearch, 1, PAPER),
+            (
+                "select_es_recommended",
+                Strategy::EntropySearch,
+                1,
+                recommended,
+            ),
             ("select_aces1", Strategy::Aces, 1, PAPER),
             ("select_aces20", Strategy::Aces, 20, PAPER),
             ("select_aces20_2threads", Strategy::Aces, 20, two),
-            ("select_aces20_restarts4", Strategy::Aces, 20, restarts),
+            ("select_aces20_recommended", Strategy::Aces, 20, recommended),
             ("select_aceslocal", Strategy::AcesLocal, 1, PAPER),
         ] {
             if filter.wants(name) {

@@ -32,7 +32,7 @@ use std::fmt::Write as _;
 const STATES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/inner_states.csv");
 
 /// Restart counts measured.
-const RESTARTS: [usize; 4] = [0, 2, 4, 8];
+const RESTARTS: [usize; 5] = [0, 2, 4, 6, 8];
 /// Evaluations per CMA-ES run measured: the paper's 100, and twice that.
 const PER_RUN: [usize; 2] = [100, 200];
 /// Runs of the reference search: 20 × those of the largest measured one,

@@ -65,7 +65,7 @@ pub mod special;
 
 pub use engine::{
     Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Optimizer,
-    RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
+    RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
 };
 pub use error::Error;
 pub use gp::{Hyperparameters, KernelKind, MAX_DIM};

@@ -20,6 +20,7 @@ const LIGHT: EngineLearners = EngineLearners {
         c.inner_evaluations = 60;
     },
     inner_restarts: None,
+    inner_evaluations: None,
     hyperprior: None,
 };
 

@@ -72,12 +72,14 @@ int main(void) {
     need = aces_required_bytes(&cfg);
     printf("required_bytes %lu\n", (unsigned long)need);
 
-    /* The recommended settings: the defaults with the model policy,
-       restarts and the log-normal prior; a null output is refused. */
+    /* The recommended settings: the defaults with the model policy, 6
+       restarts of 200 evaluations and the log-normal prior; a null output
+       is refused. */
     report("config_recommended null", aces_config_recommended(NULL), ACES_ERR_NULL_POINTER, 1);
     st = aces_config_recommended(&bad);
     report("config_recommended", st, ACES_OK,
-           bad.policy == ACES_POLICY_MODEL && bad.inner_restarts == 4 &&
+           bad.policy == ACES_POLICY_MODEL && bad.inner_restarts == 6 &&
+               bad.inner_evaluations == 200 &&
                bad.hyperprior == ACES_HYPERPRIOR_LOG_NORMAL &&
                aces_config_validate(&bad, NULL) == ACES_OK);
 

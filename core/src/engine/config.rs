@@ -164,12 +164,20 @@ impl ValidConfig {
 /// 500 / 20 (§III).
 pub const LOCAL_TRIAL_POINTS_PER_REPRESENTER: usize = 25;
 
-/// Inner restarts of [`Config::recommended`]: on recorded states the
-/// median share of the best acquisition value found rose from 0.807 (no
-/// restart) to 0.970 for ACES_20 with 4 (0.970 with 8), from 0.69 to 0.95
-/// for ACES_1 (0.954 with 8), and from 0.98 to 0.99 for ES (bench
-/// `inner_*`).
-pub const RECOMMENDED_INNER_RESTARTS: usize = 4;
+/// Inner restarts of [`Config::recommended`], each run of
+/// [`RECOMMENDED_INNER_EVALUATIONS`]. On 12 recorded states the median
+/// share of the acquisition value that 180 runs of 200 find (bench
+/// `inner_*`) is, for the paper's single run of 100 and for 6 restarts of
+/// 200: ACES_1 0.68 → 0.990, ACES_20 0.80 → ≥ 0.986 (0.986 with 2
+/// restarts already), ES 0.977 → ≥ 0.997. Runs of 100 plateau below the
+/// target of 0.97 (ACES_1 0.947, ACES_20 0.963 with 8 restarts): a run must
+/// converge, not only start in the right basin.
+pub const RECOMMENDED_INNER_RESTARTS: usize = 6;
+
+/// Evaluations per inner run of [`Config::recommended`] (see
+/// [`RECOMMENDED_INNER_RESTARTS`]); also DIRECT's budget for UCB and the
+/// model policy, which reach their optimum with the paper's 100 already.
+pub const RECOMMENDED_INNER_EVALUATIONS: usize = 200;
 
 /// Largest `inner_restarts`: each run draws from its own stream below the
 /// selection's next purpose (see `engine::stream`).
@@ -185,8 +193,9 @@ impl Config {
     /// supports (README, "The experiment"): the policy read off the model
     /// ([`PolicyKind::Model`]: on COMPI about 7× less final regret than
     /// C-REPS, but worse before about 30 trials), [`RECOMMENDED_INNER_RESTARTS`]
-    /// inner restarts (the acquisition's optimum found far more often, at
-    /// that many times the selection cost) and the log-normal hyperprior
+    /// inner restarts of [`RECOMMENDED_INNER_EVALUATIONS`] evaluations (the
+    /// acquisition's optimum found far more often, at 14 times the paper's
+    /// evaluations per selection) and the log-normal hyperprior
     /// (a fit off its bounds on smooth, noise-free rewards; docs/algorithm.md
     /// §2.5).
     pub fn recommended(
@@ -199,6 +208,7 @@ impl Config {
         let c = Config {
             policy: PolicyKind::Model,
             inner_restarts: RECOMMENDED_INNER_RESTARTS,
+            inner_evaluations: RECOMMENDED_INNER_EVALUATIONS,
             hyperprior: Hyperprior::LogNormal,
             ..Config::paper(
                 context_lower,

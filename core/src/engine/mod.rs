@@ -65,7 +65,7 @@ pub(crate) mod tests;
 
 pub use config::{
     Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM,
-    RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
+    RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
 };
 
 use crate::Error;

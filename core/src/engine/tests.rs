@@ -88,6 +88,7 @@ fn the_recommended_settings_are_the_papers_with_the_model_policy_restarts_and_pr
             Config {
                 policy: PolicyKind::Model,
                 inner_restarts: RECOMMENDED_INNER_RESTARTS,
+                inner_evaluations: RECOMMENDED_INNER_EVALUATIONS,
                 hyperprior: Hyperprior::LogNormal,
                 ..paper
             }

@@ -31,6 +31,7 @@ fn main() -> ExitCode {
         None => cli.run.settings().and_then(|settings| {
             let learners = EngineLearners {
                 inner_restarts: cli.run.inner_restarts,
+                inner_evaluations: cli.run.inner_evaluations,
                 hyperprior: cli.run.hyperprior,
                 ..EngineLearners::PAPER
             };

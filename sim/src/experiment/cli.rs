@@ -106,6 +106,11 @@ pub struct RunArgs {
     /// larger search's value) [default: the library's].
     #[arg(long)]
     pub inner_restarts: Option<usize>,
+    /// Evaluations per run of the inner search (CMA-ES, and DIRECT for UCB
+    /// and the model policy) [default: the library's, the paper's 100;
+    /// `Config::recommended` runs 200].
+    #[arg(long)]
+    pub inner_evaluations: Option<usize>,
     /// Prior of the hyperparameter fit: `flat` (the paper's maximum
     /// likelihood) or `log-normal` (MAP) [default: the library's].
     #[arg(long, value_parser = parse_hyperprior)]
@@ -238,6 +243,8 @@ mod tests {
             "--resume",
             "--inner-restarts",
             "4",
+            "--inner-evaluations",
+            "200",
             "--hyperprior",
             "log-normal",
         ])
@@ -263,6 +270,7 @@ mod tests {
         assert_eq!(s.threads, Some(3));
         assert!(!s.progress && s.resume);
         assert_eq!(cli.run.inner_restarts, Some(4));
+        assert_eq!(cli.run.inner_evaluations, Some(200));
         assert_eq!(cli.run.hyperprior, Some(Hyperprior::LogNormal));
     }
 

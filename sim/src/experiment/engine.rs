@@ -73,13 +73,15 @@ impl Learner for EngineLearner<'_> {
 
 /// Builds an [`EngineLearner`] per run from [`engine_config`], changed by
 /// `adjust` (the identity for the paper's settings), then given
-/// `inner_restarts` if set.
+/// `inner_restarts`, `inner_evaluations` and `hyperprior` where set.
 #[derive(Clone, Copy, Debug)]
 pub struct EngineLearners {
     pub adjust: fn(&mut Config),
     /// CMA-ES restarts of the inner search; `None` keeps the
     /// configuration's.
     pub inner_restarts: Option<usize>,
+    /// Evaluations per inner run; `None` keeps the configuration's.
+    pub inner_evaluations: Option<usize>,
     /// The hyperparameter fit's prior; `None` keeps the configuration's.
     pub hyperprior: Option<Hyperprior>,
 }
@@ -89,6 +91,7 @@ impl EngineLearners {
     pub const PAPER: EngineLearners = EngineLearners {
         adjust: |_| {},
         inner_restarts: None,
+        inner_evaluations: None,
         hyperprior: None,
     };
 
@@ -98,6 +101,9 @@ impl EngineLearners {
         (self.adjust)(&mut config);
         if let Some(restarts) = self.inner_restarts {
             config.inner_restarts = restarts;
+        }
+        if let Some(evaluations) = self.inner_evaluations {
+            config.inner_evaluations = evaluations;
         }
         if let Some(prior) = self.hyperprior {
             config.hyperprior = prior;
@@ -117,7 +123,13 @@ impl LearnerFactory for EngineLearners {
             Some(Hyperprior::Flat) => "flat (maximum likelihood)",
             Some(Hyperprior::LogNormal) => "log-normal (MAP)",
         };
-        format!("aces engine, paper settings; inner_restarts {restarts}; hyperprior {prior}")
+        // Named only when set, so that earlier results keep their protocol.
+        let evaluations = self
+            .inner_evaluations
+            .map_or(String::new(), |e| format!(" of {e} evaluations"));
+        format!(
+            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}"
+        )
     }
 
     fn with_learner(
@@ -205,6 +217,7 @@ mod tests {
         let bad = EngineLearners {
             adjust: |c| c.n_samples = 0,
             inner_restarts: None,
+            inner_evaluations: None,
             hyperprior: None,
         };
         let (_, source) = refusal(&bad, Method::Aces1, 1);
