@@ -203,9 +203,7 @@ regions! {
     struct State<R> |plan, a|
         let (d, lambda) = (plan.d, plan.lambda);
     {
-        /// The dimension, at least 1 (a box has one), so that rows of d
-        /// never have stride 0.
-        d: usize = d.max(1),
+        d: usize = d,
         lambda: usize = lambda,
         mean: R = a.take(d)?,
         old_mean: R = a.take(d)?,
@@ -232,9 +230,16 @@ regions! {
 }
 
 impl State<&mut [f64]> {
+    /// The dimension d ≥ 1 (a box has one), with the bound visible where
+    /// it is a row stride, so that no row split has a panic path.
+    #[inline]
+    fn dim(&self) -> usize {
+        self.d.max(1)
+    }
+
     /// Identity covariance, zero paths.
     fn reset_distribution(&mut self) {
-        let d = self.d;
+        let d = self.dim();
         let rows = rows_mut(self.cov, d).zip(rows_mut(self.basis, d));
         for (i, (cov, basis)) in rows.enumerate() {
             for (j, (c, b)) in cov.iter_mut().zip(basis.iter_mut()).enumerate() {
@@ -258,7 +263,7 @@ impl State<&mut [f64]> {
         best: &mut [f64],
     ) -> Result<f64, Error> {
         let (lower, upper) = (bounds.lower(), bounds.upper());
-        let d = self.d;
+        let d = self.dim();
         let params = Parameters::new(d, self.lambda);
         for (((m, s), l), h) in self.mean.iter_mut().zip(start).zip(lower).zip(upper) {
             *m = (s - l) / (h - l);
@@ -308,7 +313,7 @@ impl State<&mut [f64]> {
 
     /// Candidate k: u = clip(m + σ B D z, 0, 1).
     fn sample(&mut self, k: usize, sigma: f64, rng: &mut Rng) {
-        let d = self.d;
+        let d = self.dim();
         for (t, s) in self.tmp.iter_mut().zip(self.scales.iter()) {
             *t = s * rng.normal();
         }
@@ -359,7 +364,7 @@ impl State<&mut [f64]> {
     /// y_w = (m − m_old) / σ in `tmp`.
     #[inline]
     fn recombine(&mut self, sigma: f64) {
-        let d = self.d;
+        let d = self.dim();
         copy(self.old_mean, self.mean);
         self.mean.fill(0.0);
         let weighted = self.cand_weight.iter().zip(rows(self.candidates, d));
@@ -381,7 +386,7 @@ impl State<&mut [f64]> {
     /// C^{−1/2} y_w = B D⁻¹ Bᵀ y_w (eq. 43's factor) from `tmp` into `tmp2`.
     #[inline]
     fn whiten(&mut self) {
-        let d = self.d;
+        let d = self.dim();
         self.tmp2.fill(0.0);
         // Column j of B: every d-th entry from j.
         for (j, s) in self.scales.iter().enumerate() {
@@ -424,7 +429,7 @@ impl State<&mut [f64]> {
     /// overwrite the candidates of positive weight.
     #[inline]
     fn rank_mu(&mut self, sigma: f64) {
-        let d = self.d;
+        let d = self.dim();
         self.scratch.fill(0.0);
         let weighted = self.cand_weight.iter().zip(rows_mut(self.candidates, d));
         for (&w, y) in weighted {
@@ -448,7 +453,7 @@ impl State<&mut [f64]> {
     /// then mirrored.
     #[inline]
     fn adapt_covariance(&mut self, p: &Parameters, h_sigma: bool) {
-        let d = self.d;
+        let d = self.dim();
         let delta = if h_sigma { 0.0 } else { p.c_c * (2.0 - p.c_c) };
         let keep = 1.0 - p.c_1 - p.c_mu + p.c_1 * delta;
         let rows = rows_mut(self.cov, d).zip(rows(self.scratch, d));
@@ -474,7 +479,7 @@ impl State<&mut [f64]> {
     /// invertible (C is positive definite in exact arithmetic).
     #[inline]
     fn refresh_eigensystem(&mut self) {
-        let d = self.d;
+        let d = self.dim();
         copy(self.scratch, self.cov);
         symmetric_eigen(self.scratch, self.basis, self.d);
         let diagonal = || strided(self.scratch, 0, d.saturating_add(1));
