@@ -332,6 +332,13 @@ mod tests {
         cols: usize,
     }
 
+    impl Three {
+        /// `a` entries, a `rows × cols` matrix, two indices and three flags.
+        fn new(a: usize, rows: usize, cols: usize) -> Self {
+            Three { a, rows, cols }
+        }
+    }
+
     regions! {
         struct Parts<R, I, F> = Three |plan, arena| {
             a: R = arena.take(plan.a)?,
@@ -343,11 +350,7 @@ mod tests {
 
     #[test]
     fn the_size_is_the_sum_of_the_regions_and_carving_cuts_them_in_order() {
-        let plan = Three {
-            a: 2,
-            rows: 2,
-            cols: 3,
-        };
+        let plan = Three::new(2, 2, 3);
         assert_eq!(plan.required_len(), 2 + 6 + 2 + 3);
         let mut buf = [0.0; 16];
         let parts = plan.carve(&mut buf).unwrap();
@@ -368,11 +371,7 @@ mod tests {
 
     #[test]
     fn a_short_buffer_is_refused_with_the_whole_length_before_any_region() {
-        let plan = Three {
-            a: 2,
-            rows: 2,
-            cols: 3,
-        };
+        let plan = Three::new(2, 2, 3);
         let mut buf = [5.0; 12];
         assert_eq!(
             plan.carve(&mut buf).err(),
@@ -386,11 +385,7 @@ mod tests {
 
     #[test]
     fn a_view_reads_the_regions_a_carve_wrote_and_refuses_a_short_buffer() {
-        let plan = Three {
-            a: 2,
-            rows: 1,
-            cols: 3,
-        };
+        let plan = Three::new(2, 1, 3);
         let mut buf = [0.0; 10];
         let parts = plan.carve(&mut buf).unwrap();
         parts.m.copy_from_slice(&[1.0, 2.0, 3.0]);
@@ -407,11 +402,7 @@ mod tests {
 
     #[test]
     fn a_size_that_overflows_saturates_and_no_buffer_satisfies_it() {
-        let plan = Three {
-            a: 1,
-            rows: usize::MAX,
-            cols: 2,
-        };
+        let plan = Three::new(1, usize::MAX, 2);
         assert_eq!(plan.required_len(), usize::MAX);
         assert!(plan.carve(&mut [0.0; 4]).is_err());
     }

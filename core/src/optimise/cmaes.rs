@@ -229,14 +229,16 @@ regions! {
     }
 }
 
-impl State<&mut [f64]> {
+impl<R> State<R> {
     /// The dimension d ≥ 1 (a box has one), with the bound visible where
     /// it is a row stride, so that no row split has a panic path.
     #[inline]
     fn dim(&self) -> usize {
         self.d.max(1)
     }
+}
 
+impl State<&mut [f64]> {
     /// Identity covariance, zero paths.
     fn reset_distribution(&mut self) {
         let d = self.dim();
