@@ -107,8 +107,9 @@ miri:
 	MIRIFLAGS=-Zmiri-strict-provenance $(MIRI) -p aces-bo-ffi
 	$(MIRI) -p aces-bo -- $(MIRI_CORE_TESTS)
 
-## The inner search's quality on recorded states against a 180-run search
-## (tens of minutes; not part of `bench`).
+## The inner search's quality on recorded states against a 180-run search,
+## over a grid of restarts and budgets (minutes; `bench` prints the
+## paper's and the recommended search only).
 bench-inner: setup
 	cargo run --release -p bench -- inner
 

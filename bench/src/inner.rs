@@ -1,7 +1,11 @@
 //! Quality of the inner search (issue 9): on recorded optimiser states, the
 //! acquisition value the engine's inner search reaches, as a fraction of the
-//! best value a search 20 times larger finds on the same prepared
-//! acquisition.
+//! best value a search at least 20 times larger finds on the same prepared
+//! acquisition. The reference's values are stored in
+//! `bench/data/inner_reference.csv` (`bench --record-inner-reference`
+//! recomputes them, about half an hour; needed after a change of the
+//! library's bits, which the golden digests would show), so that a
+//! measurement costs only the searches measured.
 //!
 //! States: the observations after 10, 30 and 60 trials of ACES_20 runs on
 //! the synthetic problem of `core/tests/synthetic_benchmark.rs` (2-D
@@ -17,7 +21,9 @@
 //! reference, 180 runs of the longest budget, contains every search
 //! measured.
 //!
-//! Prints, per case, restart count and budget per run,
+//! Prints, per case, restart count and budget per run (`make bench`: the
+//! paper's and the recommended search, labelled `settings=paper` and
+//! `settings=recommended`; `make bench-inner`: the grid),
 //! `inner case=<case> restarts=<r> per_run=<e> quality=<median fraction>
 //! min=<worst state> evaluations=<(r + 1) e> ms=<median ms per selection>
 //! edge=<share>` where `edge` is the share of states whose chosen context
@@ -25,11 +31,15 @@
 //! only; ES does not choose).
 
 use crate::{Filter, median, paper, time_us};
-use aces::{Config, Optimizer, Strategy};
+use aces::{
+    Config, Optimizer, RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS, Strategy,
+};
 use std::fmt::Write as _;
 
 /// The recorded states, relative to the workspace root.
 const STATES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/inner_states.csv");
+/// The reference search's value on every state of every case.
+const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/inner_reference.csv");
 
 /// Restart counts measured.
 const RESTARTS: [usize; 5] = [0, 2, 4, 6, 8];
@@ -164,76 +174,150 @@ fn run_ucb(states: &[State]) {
     );
 }
 
+/// The cases: name, strategy, N_nn.
+const CASES: [(&str, Strategy, usize); 3] = [
+    ("aces1", Strategy::Aces, 1),
+    ("aces20", Strategy::Aces, 20),
+    ("es", Strategy::EntropySearch, 1),
+];
+
+/// The reference search of a case: [`REFERENCE_RUNS`] runs of the largest
+/// budget per run.
+fn reference_config(base: &Config) -> Config {
+    Config {
+        inner_restarts: REFERENCE_RUNS - 1,
+        inner_evaluations: PER_RUN[PER_RUN.len() - 1],
+        ..*base
+    }
+}
+
+/// Computes every case's reference value on every state and writes them
+/// to [`REFERENCE`] (`bench --record-inner-reference`; about half an hour,
+/// most of it ACES_20's).
+pub fn record_reference() {
+    let states = states();
+    let mut out = String::from("case,seed,trials,value\n");
+    for (name, strategy, neighbours) in CASES {
+        let big = reference_config(&paper(UNIT_BOXES, strategy, neighbours));
+        for st in &states {
+            let (value, ..) = selection(&big, st);
+            writeln!(out, "{name},{},{},{value:e}", st.0, st.1).expect("string");
+        }
+    }
+    std::fs::write(REFERENCE, out).expect("write the reference");
+    println!("wrote {REFERENCE}");
+}
+
+/// The stored reference values of case `name`, in the order of `states`.
+fn stored_reference(name: &str, states: &[State]) -> Vec<f64> {
+    let text = std::fs::read_to_string(REFERENCE).expect("bench/data/inner_reference.csv");
+    let rows: Vec<(String, u64, usize, f64)> = text
+        .lines()
+        .skip(1)
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let field = |i: usize| *f.get(i).expect("four fields");
+            (
+                field(0).to_string(),
+                field(1).parse().expect("seed"),
+                field(2).parse().expect("trials"),
+                field(3).parse().expect("value"),
+            )
+        })
+        .collect();
+    states
+        .iter()
+        .map(|st| {
+            rows.iter()
+                .find(|r| r.0 == name && r.1 == st.0 && r.2 == st.1)
+                .map(|r| r.3)
+                .expect("a reference value for every state (bench --record-inner-reference)")
+        })
+        .collect()
+}
+
+/// One search's quality against the reference values `best` (one per
+/// state): the line `inner case=<name> <label>restarts=…`.
+fn measure(name: &str, label: &str, c: &Config, states: &[State], best: &[f64]) {
+    let (mut fractions, mut times, mut edge) = (Vec::new(), Vec::new(), 0);
+    for (st, &best) in states.iter().zip(best) {
+        let (value, s, us) = selection(c, st);
+        // The reference contains this search; a stored one recorded from
+        // other library bits need not.
+        assert!(
+            value <= best,
+            "the reference contains this search (re-record it)"
+        );
+        // A state whose acquisition is nowhere positive has nothing to find
+        // (all samples agree on the maximiser); it counts as fully solved.
+        fractions.push(if best > 0.0 { value / best } else { 1.0 });
+        times.push(us / 1e3);
+        edge += usize::from(at_edge(&s));
+    }
+    let edge = if c.strategy == Strategy::Aces {
+        format!("{:.2}", edge as f64 / states.len() as f64)
+    } else {
+        "-".into()
+    };
+    println!(
+        "inner case={name} {label}restarts={} per_run={} quality={:.3} min={:.3} evaluations={} ms={:.1} edge={edge}",
+        c.inner_restarts,
+        c.inner_evaluations,
+        median(fractions.clone()),
+        fractions.iter().copied().fold(f64::INFINITY, f64::min),
+        (c.inner_restarts + 1) * c.inner_evaluations,
+        median(times),
+    );
+}
+
+/// `inner_<case>` (by name, `make bench-inner`): the whole grid of
+/// restarts and budgets against the stored reference; `inner_ucb`: UCB's
+/// search; otherwise (`make bench`) the paper's and the recommended
+/// search of every case against the stored reference, about a minute.
 pub fn run(filter: &Filter) {
     if filter.asks_for("inner_ucb") {
         run_ucb(&states());
     }
-    let cases = [
-        ("aces1", Strategy::Aces, 1),
-        ("aces20", Strategy::Aces, 20),
-        ("es", Strategy::EntropySearch, 1),
-    ];
-    if !cases
+    let grid = CASES
         .iter()
-        .any(|(n, ..)| filter.asks_for(&format!("inner_{n}")))
-    {
+        .any(|(n, ..)| filter.asks_for(&format!("inner_{n}")));
+    if !grid && !filter.wants("inner_quality") {
         return;
     }
     let states = states();
-    for (name, strategy, neighbours) in cases {
-        if !filter.asks_for(&format!("inner_{name}")) {
+    for (name, strategy, neighbours) in CASES {
+        if grid && !filter.asks_for(&format!("inner_{name}")) {
             continue;
         }
         let base = paper(UNIT_BOXES, strategy, neighbours);
-        let big = Config {
-            inner_restarts: REFERENCE_RUNS - 1,
-            inner_evaluations: PER_RUN[PER_RUN.len() - 1],
-            ..base
-        };
-        let reference: Vec<(f64, [f64; 2], f64)> =
-            states.iter().map(|st| selection(&big, st)).collect();
-        let reference_edge = reference.iter().filter(|r| at_edge(&r.1)).count();
-        println!(
-            "inner case={name} reference restarts={} per_run={} evaluations={} ms={:.1} edge={:.2} uninformative={}",
-            REFERENCE_RUNS - 1,
-            big.inner_evaluations,
-            REFERENCE_RUNS * big.inner_evaluations,
-            median(reference.iter().map(|r| r.2 / 1e3).collect()),
-            reference_edge as f64 / states.len() as f64,
-            reference.iter().filter(|r| r.0 <= 0.0).count(),
-        );
-        let grid = PER_RUN
-            .iter()
-            .flat_map(|&e| RESTARTS.iter().map(move |&r| (r, e)));
-        for (restarts, per_run) in grid {
-            let c = Config {
-                inner_restarts: restarts,
-                inner_evaluations: per_run,
+        let best = stored_reference(name, &states);
+        if !grid {
+            let recommended = Config {
+                inner_restarts: RECOMMENDED_INNER_RESTARTS,
+                inner_evaluations: RECOMMENDED_INNER_EVALUATIONS,
                 ..base
             };
-            let (mut fractions, mut times, mut edge) = (Vec::new(), Vec::new(), 0);
-            for (st, (best, ..)) in states.iter().zip(&reference) {
-                let (value, s, us) = selection(&c, st);
-                assert!(value <= *best, "the reference contains this search");
-                // A state whose acquisition is nowhere positive has nothing
-                // to find (all samples agree on the maximiser); it counts as
-                // fully solved.
-                fractions.push(if *best > 0.0 { value / best } else { 1.0 });
-                times.push(us / 1e3);
-                edge += usize::from(at_edge(&s));
+            measure(name, "settings=paper ", &base, &states, &best);
+            measure(name, "settings=recommended ", &recommended, &states, &best);
+            continue;
+        }
+        let reference = reference_config(&base);
+        println!(
+            "inner case={name} reference restarts={} per_run={} evaluations={} uninformative={}",
+            reference.inner_restarts,
+            reference.inner_evaluations,
+            (reference.inner_restarts + 1) * reference.inner_evaluations,
+            best.iter().filter(|v| **v <= 0.0).count(),
+        );
+        for per_run in PER_RUN {
+            for restarts in RESTARTS {
+                let c = Config {
+                    inner_restarts: restarts,
+                    inner_evaluations: per_run,
+                    ..base
+                };
+                measure(name, "", &c, &states, &best);
             }
-            let edge = if strategy == Strategy::Aces {
-                format!("{:.2}", edge as f64 / states.len() as f64)
-            } else {
-                "-".into()
-            };
-            println!(
-                "inner case={name} restarts={restarts} per_run={per_run} quality={:.3} min={:.3} evaluations={} ms={:.1} edge={edge}",
-                median(fractions.clone()),
-                fractions.iter().copied().fold(f64::INFINITY, f64::min),
-                (restarts + 1) * c.inner_evaluations,
-                median(times),
-            );
         }
     }
 }

@@ -6,9 +6,12 @@
 //!
 //! Usage: `bench [substring] [trials]` runs the cases whose name contains
 //! the substring, at the given number of trials only (50, 100 and 200 if
-//! none is given); the inner-search cases (`inner_*`, `inner` module, tens
-//! of minutes: `make bench-inner`) run on recorded states, which `bench
-//! --record-inner-states` rewrites, and only when a name selects them. `bench
+//! none is given); the inner-search cases (`inner` module) run on recorded
+//! states, which `bench --record-inner-states` rewrites, against the stored
+//! values of a larger search (`bench --record-inner-reference`):
+//! `inner_quality` (the paper's and the recommended search, about a minute)
+//! with every run, the grid of restarts and budgets (`inner_<case>`,
+//! `make bench-inner`, minutes) when a name selects it. `bench
 //! edge_share [trials]` (where active strategies put their contexts,
 //! minutes) runs only when named.
 
@@ -95,6 +98,10 @@ fn main() {
     let name = args.next();
     if name.as_deref() == Some("--record-inner-states") {
         inner::record();
+        return;
+    }
+    if name.as_deref() == Some("--record-inner-reference") {
+        inner::record_reference();
         return;
     }
     let trials = args
