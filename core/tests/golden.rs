@@ -10,7 +10,7 @@
 #![allow(clippy::expect_used)] // test helpers: a failed setup is a failed test
 
 use aces::{
-    Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, Refit,
+    Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, SamplePrecision, Refit,
     Strategy,
 };
 
@@ -70,6 +70,7 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         n_local_representers: 10,
         inner_restarts: 0,
         hyperprior: Hyperprior::Flat,
+        sample_precision: SamplePrecision::F64,
         threads: 1,
     }
 }

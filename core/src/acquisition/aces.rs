@@ -35,7 +35,7 @@
 //! representer jumps when another trial point wins a Thompson draw.
 
 use super::contexts::space_filling;
-use super::es::{self, EsSizes, MAX_REPRESENTERS, Query};
+use super::es::{self, EsSizes, MAX_REPRESENTERS, Query, SamplePrecision};
 use super::thompson::{self, ThompsonConfig};
 use crate::bounds::Bounds;
 use crate::plan::{Flags, Plan, regions};
@@ -85,6 +85,8 @@ pub struct AcesConfig {
     /// them in the order of the contexts. Each thread beyond the first needs
     /// its own scratch region.
     pub threads: usize,
+    /// Arithmetic of the Monte Carlo samples (the reference: F64).
+    pub sample_precision: SamplePrecision,
 }
 
 impl AcesConfig {
@@ -164,6 +166,7 @@ impl AcesConfig {
             n_representers: self.n_representers,
             n_samples: self.n_samples,
             n_outcomes: self.n_outcomes,
+            precision: self.sample_precision,
         }
     }
 
@@ -1058,6 +1061,7 @@ mod tests {
             n_outcomes: 5,
             n_neighbours,
             threads: 1,
+            sample_precision: SamplePrecision::F64,
         }
     }
 

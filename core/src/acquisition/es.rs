@@ -49,6 +49,21 @@ use crate::{Error, Posterior};
 /// Largest number of representers per context (stack arrays in the hot loop).
 pub const MAX_REPRESENTERS: usize = 64;
 
+/// The arithmetic of the Monte Carlo samples and their argmaxes: the
+/// samples f = m + L z, the lines f_i + β_i t and their envelopes. The
+/// posterior (m, L, k, a, v) and the entropies stay in f64 either way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplePrecision {
+    /// Double precision (the reference code's).
+    F64,
+    /// Single precision: each operand rounded to f32 once, every operation
+    /// in f32. The rounding (relative 6e-8) is far below the Monte Carlo
+    /// error of the estimate (1/√S); an argmax can differ from F64's only
+    /// where two lines lie within it. The hardware precision of FPUs such
+    /// as the Cortex-M4F's, which computes f64 in software.
+    F32,
+}
+
 /// Sizes of the entropy-search storage.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct EsSizes {
@@ -62,6 +77,8 @@ pub struct EsSizes {
     pub n_samples: usize,
     /// Outcomes N_y.
     pub n_outcomes: usize,
+    /// Arithmetic of the samples and argmaxes.
+    pub precision: SamplePrecision,
 }
 
 // Sizes saturate instead of overflowing: a saturated size exceeds every
@@ -833,6 +850,7 @@ mod tests {
             n_representers: n,
             n_samples: s,
             n_outcomes: 10,
+            precision: SamplePrecision::F64,
         }
     }
 

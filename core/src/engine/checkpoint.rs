@@ -1,4 +1,4 @@
-//! The optimiser's checkpoint (format version 2): the payload inside the
+//! The optimiser's checkpoint (format version 3): the payload inside the
 //! envelope of [`crate::checkpoint`]. It serialises the state view the
 //! engine gives ([`Optimizer::state`]) and parses bytes into the state it
 //! rebuilds from ([`Optimizer::from_state`]); it reads none of the
@@ -9,7 +9,7 @@
 //!    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //!    kernel code, refit code and period, hyperparameters flag and values,
 //!    seed, policy code, n_local_representers, inner restarts, hyperprior
-//!    code (`config_words`);
+//!    code, sample precision code (`config_words`);
 //! 2. the state: trial count n, the engine's counters (selections, trial
 //!    count at the last fit), the GP's hyperparameters (its standardised
 //!    units) and jitter;
@@ -22,8 +22,8 @@
 
 use super::state::{State, StateView};
 use super::{Config, Counters, Hyperprior, Optimizer, Refit, Strategy};
-use crate::Error;
 use crate::checkpoint::{Reader, Writer, envelope_len};
+use crate::{Error, SamplePrecision};
 use crate::gp::{Hyperparameters, KernelKind, MAX_DIM};
 use crate::policy::PolicyKind;
 
@@ -99,6 +99,11 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
     each(match c.hyperprior {
         Hyperprior::Flat => 0,
         Hyperprior::LogNormal => 1,
+    })?;
+    // Since format version 3.
+    each(match c.sample_precision {
+        SamplePrecision::F64 => 0,
+        SamplePrecision::F32 => 1,
     })
 }
 

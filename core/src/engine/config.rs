@@ -1,6 +1,6 @@
 //! The engine's configuration: plain data, validated once.
 
-use crate::Error;
+use crate::{Error, SamplePrecision};
 use crate::acquisition::aces::ValidAcesConfig;
 use crate::bounds::Bounds;
 use crate::bounds::Fault;
@@ -131,6 +131,12 @@ pub struct Config {
     /// Prior of the hyperparameter fit (`Flat`: the reference code's plain
     /// ML, docs/algorithm.md §2.4).
     pub hyperprior: Hyperprior,
+    /// Arithmetic of entropy search's Monte Carlo samples and argmaxes (ES,
+    /// ACES, ACES_local; `F64`: the reference code's). `F32` cuts an
+    /// evaluation's work where single precision is the hardware's (the
+    /// Cortex-M4F computes f64 in software); its values differ from F64's
+    /// within the rounding of the samples (docs/algorithm.md §4.6).
+    pub sample_precision: SamplePrecision,
     /// Threads over which ACES spreads the contexts of each evaluation
     /// (their preparation and ES values): 1 to
     /// [`crate::acquisition::aces::MAX_THREADS`], above 1 only with the
@@ -271,6 +277,7 @@ impl Config {
             n_local_representers: 10,
             inner_restarts: 0,
             hyperprior: Hyperprior::Flat,
+            sample_precision: SamplePrecision::F64,
             threads: 1,
         };
         copy(&mut c.context_lower, context_lower);

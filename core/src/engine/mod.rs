@@ -222,6 +222,7 @@ fn aces_config(c: &Config) -> Option<AcesConfig> {
         n_outcomes: c.n_outcomes,
         n_neighbours: 1,
         threads: 1,
+        sample_precision: c.sample_precision,
     };
     match c.strategy {
         Strategy::Random | Strategy::Ucb => None,
