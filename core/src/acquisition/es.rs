@@ -330,36 +330,72 @@ pub(crate) fn prepare_core<P: Posterior>(
     }
     cholesky_dense_with_jitter(sigma, core.chol, n)?;
     let b = sizes.base_plan().view(base)?;
+    let factor = Factor {
+        mean: core.mean,
+        chol: core.chol,
+    };
+    let counts = match sizes.precision {
+        SamplePrecision::F64 => base_counts::<f64>(&factor, &b, n, keep),
+        SamplePrecision::F32 => base_counts::<f32>(&factor, &b, n, keep),
+    };
+    // The one entry of the region.
+    core.h0
+        .fill(entropy(head(&counts, n), b.clnc, sizes.n_samples));
+    Ok(())
+}
+
+/// The representers' posterior: mean m and factor L (row-major N × N).
+struct Factor<'f> {
+    mean: &'f [f64],
+    chol: &'f [f64],
+}
+
+/// How often each representer is the argmax of the samples f = m + L z,
+/// computed in `F`; the samples are written to `keep` (in f64, exactly)
+/// unless it is empty.
+fn base_counts<F: Real>(
+    factor: &Factor<'_>,
+    base: &Base<&[f64]>,
+    n: usize,
+    keep: &mut [f64],
+) -> [f64; MAX_REPRESENTERS] {
     let mut counts = [0.0; MAX_REPRESENTERS];
-    let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
-    let mut az = [0.0; LANES];
-    let zero = [0.0; MAX_REPRESENTERS];
+    let mean = rounded::<F>(factor.mean);
+    let zero = [F::ZERO; MAX_REPRESENTERS];
+    let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
+    let mut az = [F::ZERO; LANES];
+    let mut buf = [[F::ZERO; LANES]; MAX_REPRESENTERS];
     let mut kept = rows_mut(keep, LANES * n);
-    for (zb, xb) in b.blocks(n) {
-        sample_block(core.mean, core.chol, head(&zero, n), zb, &mut fb, &mut az);
+    for (zb, xb) in base.blocks(n) {
+        let z = F::normals(zb, &mut buf);
+        sample_block(
+            head(&mean, n),
+            factor.chol,
+            head(&zero, n),
+            z,
+            &mut fb,
+            &mut az,
+        );
         if let Some(out) = kept.next() {
             for (o, fi) in rows_mut(out, LANES).zip(head(&fb, n)) {
                 for (ol, fl) in o.iter_mut().zip(fi) {
-                    *ol = *fl;
+                    *ol = fl.wide();
                 }
             }
         }
         for lane in 0..xb.len().min(LANES) {
             let mut best = 0;
-            let mut top = f64::NEG_INFINITY;
+            let mut top = F::NEG_INFINITY;
             for (i, fi) in head(&fb, n).iter().enumerate() {
                 if fi[lane] > top {
                     top = fi[lane];
                     best = i;
                 }
             }
-            counts[best & (MAX_REPRESENTERS - 1)] += 1.0;
+            counts[best & MASK] += 1.0;
         }
     }
-    // The one entry of the region.
-    core.h0
-        .fill(entropy(head(&counts, n), b.clnc, sizes.n_samples));
-    Ok(())
+    counts
 }
 
 /// The sizes that [`prepare_core`] and [`value`] index by: 1 ≤ N ≤
@@ -404,18 +440,100 @@ fn check_sizes(
 /// block, so the inner loops run over lanes and vectorise.
 const LANES: usize = 8;
 
-/// For the LANES samples of one block of base normals (`zb`, N × LANES):
-/// f = m + L z (L row-major) and a·z. Each f_i sums m_i, L_i0 z_0,
-/// L_i1 z_1, … in that order whatever the caller, so the base entropy and
-/// every outcome see the same sample values.
+/// The arithmetic of the sample loops ([`SamplePrecision`]). Every
+/// operand enters through [`Real::of`] (f64: unchanged, f32: rounded once)
+/// and every operation is the type's own, so F64 is the same computation as
+/// before there was a choice.
+trait Real:
+    Copy
+    + PartialOrd
+    + core::ops::Add<Output = Self>
+    + core::ops::Sub<Output = Self>
+    + core::ops::Mul<Output = Self>
+    + core::ops::AddAssign
+{
+    const ZERO: Self;
+    const NEG_INFINITY: Self;
+    /// `x` in this precision, rounded to nearest.
+    fn of(x: f64) -> Self;
+    /// The value as f64, exactly.
+    fn wide(self) -> f64;
+    /// One block of base normals (N × LANES, entry [k][lane]): f64 reads
+    /// `zb` in place, f32 rounds it into `buf`.
+    fn normals<'z>(
+        zb: &'z [f64],
+        buf: &'z mut [[Self; LANES]; MAX_REPRESENTERS],
+    ) -> &'z [[Self; LANES]];
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const NEG_INFINITY: Self = f64::NEG_INFINITY;
+    #[inline]
+    fn of(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn wide(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn normals<'z>(
+        zb: &'z [f64],
+        _buf: &'z mut [[Self; LANES]; MAX_REPRESENTERS],
+    ) -> &'z [[Self; LANES]] {
+        zb.as_chunks::<LANES>().0
+    }
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const NEG_INFINITY: Self = f32::NEG_INFINITY;
+    #[inline]
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    #[inline]
+    fn wide(self) -> f64 {
+        f64::from(self)
+    }
+    #[inline]
+    fn normals<'z>(
+        zb: &'z [f64],
+        buf: &'z mut [[Self; LANES]; MAX_REPRESENTERS],
+    ) -> &'z [[Self; LANES]] {
+        let blocks = zb.as_chunks::<LANES>().0;
+        for (out, zk) in buf.iter_mut().zip(blocks) {
+            for (o, &z) in out.iter_mut().zip(zk) {
+                *o = z as f32;
+            }
+        }
+        head(buf, blocks.len())
+    }
+}
+
+/// The first N entries of `x` in precision `F` (N ≤ [`MAX_REPRESENTERS`]).
 #[inline]
-fn sample_block(
-    mean: &[f64],
+fn rounded<F: Real>(x: &[f64]) -> [F; MAX_REPRESENTERS] {
+    let mut out = [F::ZERO; MAX_REPRESENTERS];
+    for (o, &v) in out.iter_mut().zip(x) {
+        *o = F::of(v);
+    }
+    out
+}
+
+/// For the LANES samples of one block of base normals (`z`, N rows of
+/// LANES): f = m + L z (L row-major, rounded entry by entry) and a·z. Each
+/// f_i sums m_i, L_i0 z_0, L_i1 z_1, … in that order whatever the caller,
+/// so the base entropy and every outcome see the same sample values.
+#[inline]
+fn sample_block<F: Real>(
+    mean: &[F],
     l: &[f64],
-    a: &[f64],
-    zb: &[f64],
-    f: &mut [[f64; LANES]; MAX_REPRESENTERS],
-    az: &mut [f64; LANES],
+    a: &[F],
+    z: &[[F; LANES]],
+    f: &mut [[F; LANES]; MAX_REPRESENTERS],
+    az: &mut [F; LANES],
 ) {
     let n = mean.len();
     let lrows = f.iter_mut().zip(mean).zip(rows(l, n));
@@ -423,23 +541,24 @@ fn sample_block(
         let mut acc = [mi; LANES];
         // The hottest loop (S·N²/2 multiply-adds per evaluation), over
         // blocks of a fixed size: no length division, no panic path.
-        for (lik, zk) in head(li, i + 1).iter().zip(zb.as_chunks::<LANES>().0) {
-            for (al, zl) in acc.iter_mut().zip(zk) {
+        for (&lik, zk) in head(li, i + 1).iter().zip(z) {
+            let lik = F::of(lik);
+            for (al, &zl) in acc.iter_mut().zip(zk) {
                 *al += lik * zl;
             }
         }
         *fi = acc;
     }
-    *az = project(a, zb);
+    *az = project(a, z);
 }
 
 /// a·z for the LANES samples of one block of base normals.
 #[inline]
-fn project(a: &[f64], zb: &[f64]) -> [f64; LANES] {
-    let mut acc = [0.0; LANES];
+fn project<F: Real>(a: &[F], z: &[[F; LANES]]) -> [F; LANES] {
+    let mut acc = [F::ZERO; LANES];
     // As in sample_block.
-    for (ak, zk) in a.iter().zip(zb.as_chunks::<LANES>().0) {
-        for (al, zl) in acc.iter_mut().zip(zk) {
+    for (&ak, zk) in a.iter().zip(z) {
+        for (al, &zl) in acc.iter_mut().zip(zk) {
             *al += ak * zl;
         }
     }
@@ -506,37 +625,90 @@ pub(crate) fn value<P: Posterior>(
     for cnt in counts.iter_mut() {
         *cnt = 0.0;
     }
-    let lines = Lines::by_slope(beta, n);
-    let outcomes = Outcomes {
-        q: b.q,
-        lo: q_lo,
-        hi: q_hi,
+    let update = Update {
+        factor: Factor {
+            mean: core.mean,
+            chol: core.chol,
+        },
+        a,
+        beta,
+        c,
+        inv_sv: 1.0 / sv,
+        q: (b.q, q_lo, q_hi),
     };
-    let inv_sv = 1.0 / sv;
-    let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
-    let mut az = [0.0; LANES];
+    let whole = match sizes.precision {
+        SamplePrecision::F64 => argmax_counts::<f64>(&update, &b, kept, counts),
+        SamplePrecision::F32 => argmax_counts::<f32>(&update, &b, kept, counts),
+    };
+    let h = outcome_entropies(counts, head(&whole, n), b.clnc, sizes.n_samples);
+    Ok(h0 - h / ny as f64)
+}
+
+/// What a query changes in a context's samples: a = L⁻¹k, the slopes
+/// β = k/√v, c = √(v − |a|²), 1/√v, and the standardised outcomes with
+/// their ends (module doc).
+struct Update<'u> {
+    factor: Factor<'u>,
+    a: &'u [f64],
+    beta: &'u [f64],
+    c: f64,
+    inv_sv: f64,
+    q: (&'u [f64], f64, f64),
+}
+
+/// The argmax of every sample at every outcome, computed in `F`: adds
+/// those of the samples whose top line changes along the outcomes to
+/// `counts` (N_y rows of N) and returns, per line, the number of samples it
+/// tops at every outcome. `kept` holds the samples f = m + L z, or is
+/// empty: then they are regenerated (S·N²/2 multiply-adds), with the same
+/// bits.
+fn argmax_counts<F: Real>(
+    update: &Update<'_>,
+    base: &Base<&[f64]>,
+    kept: &[f64],
+    counts: &mut [f64],
+) -> [f64; MAX_REPRESENTERS] {
+    let n = update.beta.len();
+    let (mean, a, beta) = (
+        rounded::<F>(update.factor.mean),
+        rounded::<F>(update.a),
+        rounded::<F>(update.beta),
+    );
+    let lines = Lines::by_slope(head(&beta, n), n);
+    let (q, lo, hi) = update.q;
+    let outcomes = Outcomes {
+        q,
+        lo: F::of(lo),
+        hi: F::of(hi),
+    };
+    let (c, inv_sv) = (F::of(update.c), F::of(update.inv_sv));
+    let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
+    let mut az = [F::ZERO; LANES];
+    let mut buf = [[F::ZERO; LANES]; MAX_REPRESENTERS];
     let mut ends = Ends {
-        lo: [0.0; MAX_REPRESENTERS],
-        hi: [0.0; MAX_REPRESENTERS],
+        lo: [F::ZERO; MAX_REPRESENTERS],
+        hi: [F::ZERO; MAX_REPRESENTERS],
     };
     // Samples whose argmax is the same line for every outcome.
     let mut whole = [0.0; MAX_REPRESENTERS];
     let mut kept = rows(kept, LANES * n);
-    for (zb, xb) in b.blocks(n) {
+    for (zb, xb) in base.blocks(n) {
+        let z = F::normals(zb, &mut buf);
         if let Some(fk) = kept.next() {
             for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(rows(fk, LANES)) {
-                for (fl, kl) in fi.iter_mut().zip(k) {
-                    *fl = *kl;
+                for (fl, &kl) in fi.iter_mut().zip(k) {
+                    *fl = F::of(kl);
                 }
             }
-            az = project(a, zb);
+            az = project(head(&a, n), z);
         } else {
-            sample_block(core.mean, core.chol, a, zb, &mut fb, &mut az);
+            let m = head(&mean, n);
+            sample_block(m, update.factor.chol, head(&a, n), z, &mut fb, &mut az);
         }
         let e = standardised_deviations(&az, xb, c, inv_sv);
-        let arg = top_at_both_ends(&fb, beta, &outcomes, &e);
+        let arg = top_at_both_ends(&fb, head(&beta, n), &outcomes, &e);
         for lane in 0..xb.len().min(LANES) {
-            let (i_lo, i_hi) = (arg[0][lane] as usize, arg[1][lane] as usize);
+            let (i_lo, i_hi) = (arg[0][lane].wide() as usize, arg[1][lane].wide() as usize);
             if i_lo == i_hi {
                 // The upper envelope's slope never decreases, so one line
                 // on top at both ends is on top throughout.
@@ -547,8 +719,7 @@ pub(crate) fn value<P: Posterior>(
             envelope_counts(&lines, &fb, lane, e, &outcomes, &mut ends, counts);
         }
     }
-    let h = outcome_entropies(counts, head(&whole, n), b.clnc, sizes.n_samples);
-    Ok(h0 - h / ny as f64)
+    whole
 }
 
 /// Every index into an array of [`MAX_REPRESENTERS`] (a power of two) is
@@ -620,17 +791,17 @@ fn cross_covariances<P: Posterior>(
 /// The lines f_i + β_i t of an evaluation: their slopes β (in an array of
 /// [`MAX_REPRESENTERS`], indexed under [`MASK`]) and the order of ascending
 /// slope (ties by index) in which the envelopes take them.
-struct Lines {
-    slope: [f64; MAX_REPRESENTERS],
+struct Lines<F> {
+    slope: [F; MAX_REPRESENTERS],
     order: [usize; MAX_REPRESENTERS],
     n: usize,
 }
 
-impl Lines {
+impl<F: Real> Lines<F> {
     /// The slopes `beta` sorted by insertion (N ≤ 64).
     #[inline]
-    fn by_slope(beta: &[f64], n: usize) -> Self {
-        let mut slope = [0.0; MAX_REPRESENTERS];
+    fn by_slope(beta: &[F], n: usize) -> Self {
+        let mut slope = [F::ZERO; MAX_REPRESENTERS];
         for (s, &bi) in slope.iter_mut().zip(beta.iter()) {
             *s = bi;
         }
@@ -652,50 +823,52 @@ impl Lines {
 
 /// The standardised outcomes q_j = Φ⁻¹((2j − 1)/(2N_y)), ascending, and
 /// their ends.
-struct Outcomes<'q> {
+struct Outcomes<'q, F> {
     q: &'q [f64],
-    lo: f64,
-    hi: f64,
+    lo: F,
+    hi: F,
 }
 
 /// Each line's values at the two ends of the outcome range (scratch of
 /// [`envelope_counts`], kept across lanes).
-struct Ends {
-    lo: [f64; MAX_REPRESENTERS],
-    hi: [f64; MAX_REPRESENTERS],
+struct Ends<F> {
+    lo: [F; MAX_REPRESENTERS],
+    hi: [F; MAX_REPRESENTERS],
 }
 
 /// e = (a·z + c ξ) / √v: each sample's observation y^(s) − μ_q in units of
 /// √v, so that outcome j moves the lines to t = q_j − e (module doc).
 #[inline]
-fn standardised_deviations(az: &[f64; LANES], xb: &[f64], c: f64, inv_sv: f64) -> [f64; LANES] {
-    let mut e = [0.0; LANES];
+fn standardised_deviations<F: Real>(az: &[F; LANES], xb: &[f64], c: F, inv_sv: F) -> [F; LANES] {
+    let mut e = [F::ZERO; LANES];
     for ((el, &xi), &azl) in e.iter_mut().zip(xb).zip(az) {
-        *el = (azl + c * xi) * inv_sv;
+        *el = (azl + c * F::of(xi)) * inv_sv;
     }
     e
 }
 
 /// The index of the line on top at each end of the outcome range, all
 /// lanes at once: branch-free so that it vectorises, which is why the
-/// indices are kept as f64 here (the hottest loop of an evaluation).
+/// indices are kept as floats here (the hottest loop of an evaluation;
+/// exact, N ≤ 64).
 #[inline]
-fn top_at_both_ends(
-    fb: &[[f64; LANES]; MAX_REPRESENTERS],
-    beta: &[f64],
-    outcomes: &Outcomes<'_>,
-    e: &[f64; LANES],
-) -> [[f64; LANES]; 2] {
-    let mut top = [[f64::NEG_INFINITY; LANES]; 2];
-    let mut arg = [[0.0; LANES]; 2];
+fn top_at_both_ends<F: Real>(
+    fb: &[[F; LANES]; MAX_REPRESENTERS],
+    beta: &[F],
+    outcomes: &Outcomes<'_, F>,
+    e: &[F; LANES],
+) -> [[F; LANES]; 2] {
+    let mut top = [[F::NEG_INFINITY; LANES]; 2];
+    let mut arg = [[F::ZERO; LANES]; 2];
     for (i, (fi, &bi)) in head(fb, beta.len()).iter().zip(beta.iter()).enumerate() {
+        let index = F::of(i as f64);
         for end in 0..2 {
             let q = if end == 0 { outcomes.lo } else { outcomes.hi };
             for lane in 0..LANES {
                 let v = fi[lane] + bi * (q - e[lane]);
                 let up = v > top[end][lane];
                 top[end][lane] = if up { v } else { top[end][lane] };
-                arg[end][lane] = if up { i as f64 } else { arg[end][lane] };
+                arg[end][lane] = if up { index } else { arg[end][lane] };
             }
         }
     }
@@ -708,17 +881,17 @@ fn top_at_both_ends(
 /// smaller end value never is), their upper envelope, and the outcomes
 /// walked along it (module doc).
 #[inline]
-fn envelope_counts(
-    lines: &Lines,
-    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+fn envelope_counts<F: Real>(
+    lines: &Lines<F>,
+    fb: &[[F; LANES]; MAX_REPRESENTERS],
     lane: usize,
-    e: f64,
-    outcomes: &Outcomes<'_>,
-    ends: &mut Ends,
+    e: F,
+    outcomes: &Outcomes<'_, F>,
+    ends: &mut Ends<F>,
     counts: &mut [f64],
 ) {
     let (t_lo, t_hi) = (outcomes.lo - e, outcomes.hi - e);
-    let mut bound = f64::NEG_INFINITY;
+    let mut bound = F::NEG_INFINITY;
     let rows = head(fb, lines.n)
         .iter()
         .zip(&lines.slope)
@@ -741,12 +914,12 @@ fn envelope_counts(
 /// later than it does. Equal slopes keep the higher line (the earlier on a
 /// tie). Returns the hull's lines and their number.
 #[inline]
-fn upper_envelope(
-    lines: &Lines,
-    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+fn upper_envelope<F: Real>(
+    lines: &Lines<F>,
+    fb: &[[F; LANES]; MAX_REPRESENTERS],
     lane: usize,
-    ends: &Ends,
-    bound: f64,
+    ends: &Ends<F>,
+    bound: F,
 ) -> ([usize; MAX_REPRESENTERS], usize) {
     let slope = &lines.slope;
     let (lo, hi) = (&ends.lo, &ends.hi);
@@ -790,19 +963,19 @@ fn upper_envelope(
 /// `hull` (its first `h` lines), adding one to the count of the line on top
 /// at each: O(N + N_y) in all.
 #[inline]
-fn walk_envelope(
-    lines: &Lines,
-    fb: &[[f64; LANES]; MAX_REPRESENTERS],
+fn walk_envelope<F: Real>(
+    lines: &Lines<F>,
+    fb: &[[F; LANES]; MAX_REPRESENTERS],
     lane: usize,
     (hull, h): (&[usize; MAX_REPRESENTERS], usize),
     q: &[f64],
-    e: f64,
+    e: F,
     counts: &mut [f64],
 ) {
     let slope = &lines.slope;
     let mut at = 0;
     for (&qj, counts_j) in q.iter().zip(rows_mut(counts, lines.n)) {
-        let t = qj - e;
+        let t = F::of(qj) - e;
         // Bound: `at` only rises, below h ≤ N over all outcomes.
         while at + 1 < h {
             let (cur, next) = (hull[at & MASK] & MASK, hull[(at + 1) & MASK] & MASK);
@@ -969,6 +1142,72 @@ mod tests {
         }
     }
 
+    /// `sz` in `precision`.
+    fn in_precision(sz: &EsSizes, precision: SamplePrecision) -> EsSizes {
+        EsSizes { precision, ..*sz }
+    }
+
+    #[test]
+    fn kept_f32_samples_give_the_bits_of_regenerated_ones() {
+        let gp = DenseGp::toy(2, 9, 6);
+        let reps = slice_reps(7);
+        let sz = in_precision(&sizes(7, 1001, 9), SamplePrecision::F32);
+        let p = prepared(&gp, &sz, &reps, 4);
+        let mut core = p.core.clone();
+        let mut kept = std::vec![f64::NAN; sz.samples_len()];
+        let mut work = std::vec![0.0; sz.prepare_work_len()];
+        prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
+        assert_eq!(core, p.core, "keeping samples changes nothing else");
+        assert!(
+            kept.iter()
+                .all(|&k| f64::from(k as f32).to_bits() == k.to_bits()),
+            "kept samples are f32 values"
+        );
+        for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
+            let with = es_kept(&gp, &sz, &p, &kept, &x);
+            let without = es_at(&gp, &sz, &p, &x);
+            assert!(with > 0.0);
+            assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");
+        }
+    }
+
+    #[test]
+    fn f32_samples_move_es_far_less_than_its_monte_carlo_error() {
+        let gp = DenseGp::toy(2, 10, 7);
+        let reps = slice_reps(10);
+        let sz64 = sizes(10, 1000, 10);
+        let sz32 = in_precision(&sz64, SamplePrecision::F32);
+        let grid: Vec<[f64; 2]> = (0..144)
+            .map(|g| [(g / 12) as f64 / 11.0, (g % 12) as f64 / 11.0])
+            .collect();
+        let (p64, p32) = (
+            prepared(&gp, &sz64, &reps, 5),
+            prepared(&gp, &sz32, &reps, 5),
+        );
+        let (mut worst, mut sum) = (0.0f64, 0.0);
+        for x in &grid {
+            let d = (es_at(&gp, &sz32, &p32, x) - es_at(&gp, &sz64, &p64, x)).abs();
+            worst = worst.max(d);
+            sum += d;
+        }
+        // The Monte Carlo error: the largest standard deviation of F64's
+        // values over 20 seeds at 12 of the points.
+        let mut spread = 0.0f64;
+        for x in grid.iter().step_by(13) {
+            let v: Vec<f64> = (10..30)
+                .map(|seed| es_at(&gp, &sz64, &prepared(&gp, &sz64, &reps, seed), x))
+                .collect();
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            let var = v.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / (v.len() - 1) as f64;
+            spread = spread.max(var.sqrt());
+        }
+        // Measured: worst 2.0e-4 (a few argmaxes flipped at near-ties),
+        // mean 3.7e-6, against a standard error of 2.2e-2.
+        let mean = sum / grid.len() as f64;
+        assert!(worst < spread / 20.0, "worst {worst:e}, error {spread:e}");
+        assert!(mean < spread / 1000.0, "mean {mean:e}, error {spread:e}");
+    }
+
     #[test]
     fn es_is_zero_where_a_query_is_uncorrelated_with_the_representers() {
         let gp = DenseGp::toy(2, 6, 5);
@@ -986,6 +1225,8 @@ mod tests {
         let reps = slice_reps(n);
         let sz = sizes(n, 3000, 10);
         let p = prepared(&gp, &sz, &reps, 3);
+        let sz32 = in_precision(&sz, SamplePrecision::F32);
+        let p32 = prepared(&gp, &sz32, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
         let bs = sz.base_plan().view(&p.base).unwrap();
         let xi = bs.xi;
@@ -1043,6 +1284,13 @@ mod tests {
             let want = ent(&counts[ny]) - (0..ny).map(|j| ent(&counts[j])).sum::<f64>() / ny as f64;
             let got = es_at(&gp, &sz, &p, &x);
             assert!((got - want).abs() < 1e-9, "x={x:?}: {got} vs {want}");
+            // In f32 no argmax of these 3000 draws flips (measured: the
+            // same counts, values within 5e-16).
+            let got32 = es_at(&gp, &sz32, &p32, &x);
+            assert!(
+                (got32 - want).abs() < 1e-9,
+                "x={x:?}: {got32} vs {want} (F32)"
+            );
         }
     }
 
