@@ -49,9 +49,10 @@ use crate::{Error, Posterior};
 /// Largest number of representers per context (stack arrays in the hot loop).
 pub const MAX_REPRESENTERS: usize = 64;
 
-/// The arithmetic of the Monte Carlo samples and their argmaxes: the
-/// samples f = m + L z, the lines f_i + β_i t and their envelopes. The
-/// posterior (m, L, k, a, v) and the entropies stay in f64 either way.
+/// The arithmetic of the Monte Carlo samples and their argmaxes
+/// (docs/algorithm.md §4.7): the samples f = m + L z, the lines
+/// f_i + β_i t and their envelopes. The posterior (m, L, k, a, v) and the
+/// entropies stay in f64 either way.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SamplePrecision {
     /// Double precision (the reference code's).

@@ -135,7 +135,7 @@ pub struct Config {
     /// ACES, ACES_local; `F64`: the reference code's). `F32` cuts an
     /// evaluation's work where single precision is the hardware's (the
     /// Cortex-M4F computes f64 in software); its values differ from F64's
-    /// within the rounding of the samples (docs/algorithm.md §4.6).
+    /// within the rounding of the samples (docs/algorithm.md §4.7).
     pub sample_precision: SamplePrecision,
     /// Threads over which ACES spreads the contexts of each evaluation
     /// (their preparation and ES values): 1 to
