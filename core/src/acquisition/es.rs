@@ -365,7 +365,7 @@ fn base_counts<F: Real>(
     let zero = [F::ZERO; MAX_REPRESENTERS];
     let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
     let mut az = [F::ZERO; LANES];
-    let mut buf = [[F::ZERO; LANES]; MAX_REPRESENTERS];
+    let mut buf = F::BLOCK;
     let mut kept = rows_mut(keep, LANES * n);
     for (zb, xb) in base.blocks(n) {
         let z = F::normals(zb, &mut buf);
@@ -455,21 +455,24 @@ trait Real:
 {
     const ZERO: Self;
     const NEG_INFINITY: Self;
+    /// Room for one block of base normals in this precision (f64 needs
+    /// none: it reads them in place).
+    type Block;
+    const BLOCK: Self::Block;
     /// `x` in this precision, rounded to nearest.
     fn of(x: f64) -> Self;
     /// The value as f64, exactly.
     fn wide(self) -> f64;
     /// One block of base normals (N × LANES, entry [k][lane]): f64 reads
     /// `zb` in place, f32 rounds it into `buf`.
-    fn normals<'z>(
-        zb: &'z [f64],
-        buf: &'z mut [[Self; LANES]; MAX_REPRESENTERS],
-    ) -> &'z [[Self; LANES]];
+    fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]];
 }
 
 impl Real for f64 {
     const ZERO: Self = 0.0;
     const NEG_INFINITY: Self = f64::NEG_INFINITY;
+    type Block = ();
+    const BLOCK: Self::Block = ();
     #[inline]
     fn of(x: f64) -> Self {
         x
@@ -479,10 +482,7 @@ impl Real for f64 {
         self
     }
     #[inline]
-    fn normals<'z>(
-        zb: &'z [f64],
-        _buf: &'z mut [[Self; LANES]; MAX_REPRESENTERS],
-    ) -> &'z [[Self; LANES]] {
+    fn normals<'z>(zb: &'z [f64], _buf: &'z mut ()) -> &'z [[Self; LANES]] {
         zb.as_chunks::<LANES>().0
     }
 }
@@ -490,6 +490,8 @@ impl Real for f64 {
 impl Real for f32 {
     const ZERO: Self = 0.0;
     const NEG_INFINITY: Self = f32::NEG_INFINITY;
+    type Block = [[f32; LANES]; MAX_REPRESENTERS];
+    const BLOCK: Self::Block = [[0.0; LANES]; MAX_REPRESENTERS];
     #[inline]
     fn of(x: f64) -> Self {
         x as f32
@@ -499,10 +501,7 @@ impl Real for f32 {
         f64::from(self)
     }
     #[inline]
-    fn normals<'z>(
-        zb: &'z [f64],
-        buf: &'z mut [[Self; LANES]; MAX_REPRESENTERS],
-    ) -> &'z [[Self; LANES]] {
+    fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]] {
         let blocks = zb.as_chunks::<LANES>().0;
         for (out, zk) in buf.iter_mut().zip(blocks) {
             for (o, &z) in out.iter_mut().zip(zk) {
@@ -685,7 +684,7 @@ fn argmax_counts<F: Real>(
     let (c, inv_sv) = (F::of(update.c), F::of(update.inv_sv));
     let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
     let mut az = [F::ZERO; LANES];
-    let mut buf = [[F::ZERO; LANES]; MAX_REPRESENTERS];
+    let mut buf = F::BLOCK;
     let mut ends = Ends {
         lo: [F::ZERO; MAX_REPRESENTERS],
         hi: [F::ZERO; MAX_REPRESENTERS],
