@@ -10,8 +10,8 @@
 #![allow(clippy::expect_used)] // test helpers: a failed setup is a failed test
 
 use aces::{
-    Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, SamplePrecision, Refit,
-    Strategy,
+    Config, Hyperprior, KernelKind, MAX_CONTEXT_DIM, MAX_PARAM_DIM, Optimizer, PolicyKind, Refit,
+    SamplePrecision, Strategy,
 };
 
 /// FNV-1a, 64 bit.

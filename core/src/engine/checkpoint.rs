@@ -23,9 +23,9 @@
 use super::state::{State, StateView};
 use super::{Config, Counters, Hyperprior, Optimizer, Refit, Strategy};
 use crate::checkpoint::{Reader, Writer, envelope_len};
-use crate::{Error, SamplePrecision};
 use crate::gp::{Hyperparameters, KernelKind, MAX_DIM};
 use crate::policy::PolicyKind;
+use crate::{Error, SamplePrecision};
 
 /// Engine counters stored: selections so far, trial count at the last fit.
 const COUNTERS: usize = 2;

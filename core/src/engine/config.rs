@@ -1,12 +1,12 @@
 //! The engine's configuration: plain data, validated once.
 
-use crate::{Error, SamplePrecision};
 use crate::acquisition::aces::ValidAcesConfig;
 use crate::bounds::Bounds;
 use crate::bounds::Fault;
 use crate::gp::{Hyperparameters, KernelKind};
 use crate::policy::PolicyKind;
 use crate::slices::{copy, head};
+use crate::{Error, SamplePrecision};
 
 use super::layout::Layout;
 
