@@ -404,6 +404,14 @@ fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
             },
             Error::CheckpointMismatch,
         ),
+        (
+            &good[..],
+            Config {
+                sample_precision: SamplePrecision::F32,
+                ..c
+            },
+            Error::CheckpointMismatch,
+        ),
     ] {
         assert_eq!(load_fresh(&config, bytes), Err(err));
         assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
@@ -411,28 +419,59 @@ fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
     assert_eq!(load_fresh(&c, &good), Ok(()));
 }
 
-/// Configuration words format version 2 appended to version 1's.
-const WORDS_SINCE_VERSION_1: usize = 4;
+/// Configuration words format version 3 appended to version 2's (the
+/// sample precision).
+const WORDS_SINCE_VERSION_2: usize = 1;
+/// Configuration words formats 2 and 3 appended to version 1's (format 2:
+/// the policy kind, n_local_representers, inner_restarts, the hyperprior).
+const WORDS_SINCE_VERSION_1: usize = 4 + WORDS_SINCE_VERSION_2;
 
-/// The checkpoint format version 1 wrote for the state of `v2`: the
-/// same words without those appended since (the configuration's last
-/// [`WORDS_SINCE_VERSION_1`] and every observation's failure flag).
-fn version_1_of(c: &Config, v2: &[u8]) -> Vec<u8> {
-    let first_new = HEADER_LEN + 8 * (count_words(c).unwrap() - WORDS_SINCE_VERSION_1);
-    let end_new = first_new + 8 * WORDS_SINCE_VERSION_1;
+/// `current` with `version` in its header, the configuration's last
+/// `config_words` words left out and, when `flags` is false, every
+/// observation's failure flag too, its length and CRC rewritten.
+fn older_of(c: &Config, current: &[u8], version: u32, config_words: usize, flags: bool) -> Vec<u8> {
+    let first_new = HEADER_LEN + 8 * (count_words(c).unwrap() - config_words);
+    let end_new = first_new + 8 * config_words;
     let dim = c.context_dim + c.param_dim;
     let rows = HEADER_LEN + 8 * (count_words(c).unwrap() + state_words(dim));
-    let mut v1 = v2[..first_new].to_vec();
-    v1.extend_from_slice(&v2[end_new..rows]);
-    for row in v2[rows..v2.len() - TRAILER_LEN].chunks_exact(8 * (dim + 2)) {
-        v1.extend_from_slice(&row[..8 * (dim + 1)]);
+    let mut old = current[..first_new].to_vec();
+    old.extend_from_slice(&current[end_new..rows]);
+    let kept = if flags { dim + 2 } else { dim + 1 };
+    for row in current[rows..current.len() - TRAILER_LEN].chunks_exact(8 * (dim + 2)) {
+        old.extend_from_slice(&row[..8 * kept]);
     }
-    v1.extend_from_slice(&[0; TRAILER_LEN]);
-    v1[4..8].copy_from_slice(&1u32.to_le_bytes());
-    let total = v1.len() as u64;
-    v1[8..16].copy_from_slice(&total.to_le_bytes());
-    reseal(&mut v1);
-    v1
+    old.extend_from_slice(&[0; TRAILER_LEN]);
+    old[4..8].copy_from_slice(&version.to_le_bytes());
+    let total = old.len() as u64;
+    old[8..16].copy_from_slice(&total.to_le_bytes());
+    reseal(&mut old);
+    old
+}
+
+/// The checkpoint format version 1 wrote for the state of `current`: the
+/// same words without those appended since (the configuration's last
+/// [`WORDS_SINCE_VERSION_1`] and every observation's failure flag).
+fn version_1_of(c: &Config, current: &[u8]) -> Vec<u8> {
+    older_of(c, current, 1, WORDS_SINCE_VERSION_1, false)
+}
+
+/// The checkpoint format version 2 wrote for the state of `current`: the
+/// same words without the configuration's last [`WORDS_SINCE_VERSION_2`].
+fn version_2_of(c: &Config, current: &[u8]) -> Vec<u8> {
+    older_of(c, current, 2, WORDS_SINCE_VERSION_2, true)
+}
+
+#[test]
+fn the_format_is_version_3() {
+    assert_eq!(FORMAT_VERSION, 3);
+    let (c, good) = saved(5, 4);
+    assert_eq!(good[4..8], 3u32.to_le_bytes());
+    // Version 3's configuration words: the dimensions, the four bounds'
+    // entries, then 21 words, the last the sample precision's.
+    let dim = c.context_dim + c.param_dim;
+    assert_eq!(count_words(&c).unwrap(), 2 + 2 * dim + 21);
+    let last = HEADER_LEN + 8 * (count_words(&c).unwrap() - 1);
+    assert_eq!(word(&good, last), 0, "F64 is 0");
 }
 
 #[test]
@@ -446,12 +485,78 @@ fn a_version_1_checkpoint_is_refused_as_another_version() {
         Optimizer::check_checkpoint(&c, &v1),
         Err(Error::CheckpointVersion)
     );
-    // Read as version 2 it would be misread: the trial count would
-    // stand where the new configuration words are.
+    // Read as the current version it would be misread: the trial count
+    // would stand where the new configuration words are.
     let mut relabelled = v1.clone();
     relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
     reseal(&mut relabelled);
     assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
+}
+
+#[test]
+fn a_version_2_checkpoint_is_refused_as_another_version() {
+    let (c, good) = saved(5, 4);
+    let v2 = version_2_of(&c, &good);
+    assert_eq!(v2.len(), good.len() - 8 * WORDS_SINCE_VERSION_2);
+    assert_eq!(Reader::open(&v2).err(), Some(Error::CheckpointVersion));
+    assert_eq!(load_fresh(&c, &v2), Err(Error::CheckpointVersion));
+    assert_eq!(
+        Optimizer::check_checkpoint(&c, &v2),
+        Err(Error::CheckpointVersion)
+    );
+    // Read as version 3 it would be misread: the trial count would stand
+    // where the sample precision's word is.
+    let mut relabelled = v2.clone();
+    relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    reseal(&mut relabelled);
+    assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
+}
+
+#[test]
+fn the_sample_precision_is_saved_and_must_match() {
+    for strategy in [Strategy::EntropySearch, Strategy::Aces, Strategy::AcesLocal] {
+        let f32 = Config {
+            strategy,
+            sample_precision: SamplePrecision::F32,
+            ..small_config(5)
+        };
+        let f64 = Config {
+            sample_precision: SamplePrecision::F64,
+            ..f32
+        };
+        let len = Optimizer::required_len(&f32).unwrap();
+        assert_eq!(len, Optimizer::required_len(&f64).unwrap(), "{strategy:?}");
+        let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+        let mut a = Optimizer::new(&f32, &mut ma).unwrap();
+        run(&mut a, 5);
+        let bytes = save(&a);
+        let last = HEADER_LEN + 8 * (count_words(&f32).unwrap() - 1);
+        assert_eq!(word(&bytes, last), 1, "{strategy:?}: F32 is 1");
+        // Not into an F64 optimiser: another configuration.
+        assert_eq!(
+            load_fresh(&f64, &bytes),
+            Err(Error::CheckpointMismatch),
+            "{strategy:?}"
+        );
+        assert_eq!(
+            Optimizer::check_checkpoint(&f64, &bytes),
+            Err(Error::CheckpointMismatch),
+            "{strategy:?}"
+        );
+        // Into an F32 one: the same bytes, and it continues identically.
+        assert_eq!(Optimizer::check_checkpoint(&f32, &bytes), Ok(()));
+        let mut b = Optimizer::load(&f32, &mut mb, &bytes).unwrap();
+        assert_eq!(save(&b), bytes, "{strategy:?}");
+        assert_eq!(run(&mut a, 3), run(&mut b, 3), "{strategy:?}");
+        assert_same_state(&mut a, &mut b, strategy);
+        // A precision code other than 0 or 1 is another configuration.
+        let bad = resealed(&bytes, &[(last, 2)]);
+        assert_eq!(
+            load_fresh(&f32, &bad),
+            Err(Error::CheckpointMismatch),
+            "{strategy:?}"
+        );
+    }
 }
 
 #[test]
