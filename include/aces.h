@@ -147,6 +147,16 @@ typedef enum aces_hyperprior {
   ACES_HYPERPRIOR_LOG_NORMAL = 1,
 } aces_hyperprior;
 
+// The arithmetic of entropy search's Monte Carlo samples and argmaxes
+// (`aces_config.sample_precision`).
+typedef enum aces_sample_precision {
+  // Double precision (the reference code's).
+  ACES_SAMPLE_PRECISION_F64 = 0,
+  // Single precision: less work where f32 is the hardware's and f64 is
+  // not (the Cortex-M4F); values within the rounding of the samples.
+  ACES_SAMPLE_PRECISION_F32 = 1,
+} aces_sample_precision;
+
 // An optimiser, opaque to C. It lives at the start of the block given to
 // `aces_init` (or allocated by `aces_new`); its storage follows it.
 typedef struct aces_optimizer aces_optimizer;
@@ -166,7 +176,8 @@ typedef struct aces_gp_hyperparameters {
 // `aces_config_default` and change what differs. Enumerations are stored
 // as `uint32_t` so that any value can be checked: `strategy` holds an
 // `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
-// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`.
+// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`,
+// `sample_precision` an `aces_sample_precision`.
 //
 // Each field's comment gives its valid range; `aces_config_validate`
 // refuses a value outside it with `ACES_ERR_INVALID_CONFIG` and the
@@ -256,6 +267,11 @@ typedef struct aces_config {
   uint32_t inner_restarts;
   // An `aces_hyperprior`, 0 or 1 (paper: `ACES_HYPERPRIOR_FLAT`).
   uint32_t hyperprior;
+  // An `aces_sample_precision`, 0 or 1 (paper:
+  // `ACES_SAMPLE_PRECISION_F64`). Only entropy search, ACES and
+  // ACES_local compute with it, but it is checked and saved in a
+  // checkpoint whatever the strategy.
+  uint32_t sample_precision;
   // Threads over which ACES spreads the contexts of each evaluation
   // (1 to `ACES_MAX_THREADS`; above 1 only in the hosted library, the
   // bare-metal build takes 1). Every count gives the same bits; each

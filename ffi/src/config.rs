@@ -2,7 +2,7 @@
 //! `aces_core::Config`.
 
 use aces_core::gp::{Hyperparameters, KernelKind};
-use aces_core::{Config, Error, Hyperprior, PolicyKind, Refit, Strategy};
+use aces_core::{Config, Error, Hyperprior, PolicyKind, Refit, SamplePrecision, Strategy};
 
 /// Bound on the total input dimension (context + parameters).
 pub const ACES_MAX_DIM: usize = 12;
@@ -101,6 +101,19 @@ pub enum aces_hyperprior {
     ACES_HYPERPRIOR_LOG_NORMAL = 1,
 }
 
+/// The arithmetic of entropy search's Monte Carlo samples and argmaxes
+/// (`aces_config.sample_precision`).
+#[repr(C)]
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum aces_sample_precision {
+    /// Double precision (the reference code's).
+    ACES_SAMPLE_PRECISION_F64 = 0,
+    /// Single precision: less work where f32 is the hardware's and f64 is
+    /// not (the Cortex-M4F); values within the rounding of the samples.
+    ACES_SAMPLE_PRECISION_F32 = 1,
+}
+
 /// GP hyperparameters in user units.
 #[repr(C)]
 #[allow(non_camel_case_types)]
@@ -119,7 +132,8 @@ pub struct aces_gp_hyperparameters {
 /// `aces_config_default` and change what differs. Enumerations are stored
 /// as `uint32_t` so that any value can be checked: `strategy` holds an
 /// `aces_strategy`, `kernel` an `aces_kernel`, `refit` an `aces_refit`,
-/// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`.
+/// `policy` an `aces_policy_type`, `hyperprior` an `aces_hyperprior`,
+/// `sample_precision` an `aces_sample_precision`.
 ///
 /// Each field's comment gives its valid range; `aces_config_validate`
 /// refuses a value outside it with `ACES_ERR_INVALID_CONFIG` and the
@@ -212,6 +226,11 @@ pub struct aces_config {
     pub inner_restarts: u32,
     /// An `aces_hyperprior`, 0 or 1 (paper: `ACES_HYPERPRIOR_FLAT`).
     pub hyperprior: u32,
+    /// An `aces_sample_precision`, 0 or 1 (paper:
+    /// `ACES_SAMPLE_PRECISION_F64`). Only entropy search, ACES and
+    /// ACES_local compute with it, but it is checked and saved in a
+    /// checkpoint whatever the strategy.
+    pub sample_precision: u32,
     /// Threads over which ACES spreads the contexts of each evaluation
     /// (1 to `ACES_MAX_THREADS`; above 1 only in the hosted library, the
     /// bare-metal build takes 1). Every count gives the same bits; each
@@ -284,6 +303,11 @@ impl aces_config {
             1 => Hyperprior::LogNormal,
             _ => return Err(Error::InvalidConfig("hyperprior")),
         };
+        let sample_precision = match self.sample_precision {
+            0 => SamplePrecision::F64,
+            1 => SamplePrecision::F32,
+            _ => return Err(Error::InvalidConfig("sample_precision")),
+        };
         let hyperparameters = match self.has_hyperparameters {
             0 => None,
             1 => Some(self.hyperparameters.to_rust()),
@@ -316,6 +340,7 @@ impl aces_config {
             n_local_representers: count(self.n_local_representers),
             inner_restarts: count(self.inner_restarts),
             hyperprior,
+            sample_precision,
             threads: count(self.threads),
         };
         Ok(config)
@@ -384,6 +409,10 @@ impl aces_config {
                 Hyperprior::Flat => aces_hyperprior::ACES_HYPERPRIOR_FLAT,
                 Hyperprior::LogNormal => aces_hyperprior::ACES_HYPERPRIOR_LOG_NORMAL,
             } as u32,
+            sample_precision: match c.sample_precision {
+                SamplePrecision::F64 => aces_sample_precision::ACES_SAMPLE_PRECISION_F64,
+                SamplePrecision::F32 => aces_sample_precision::ACES_SAMPLE_PRECISION_F32,
+            } as u32,
             threads: narrow(c.threads, "threads")?,
         })
     }
@@ -414,6 +443,7 @@ mod tests {
         c.n_local_representers = 7;
         c.inner_restarts = 7;
         c.hyperprior = Hyperprior::LogNormal;
+        c.sample_precision = SamplePrecision::F32;
         c.threads = 3;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
@@ -440,6 +470,7 @@ mod tests {
             ("policy", |c| c.policy = 3),
             ("policy", |c| c.policy = u32::MAX),
             ("hyperprior", |c| c.hyperprior = 2),
+            ("sample_precision", |c| c.sample_precision = 2),
         ] {
             let mut c = good;
             set(&mut c);

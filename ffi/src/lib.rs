@@ -24,7 +24,7 @@ use aces_core::{Error, Optimizer};
 pub use config::{
     ACES_MAX_CONTEXT_DIM, ACES_MAX_DIM, ACES_MAX_PARAM_DIM, ACES_MAX_THREADS, aces_config,
     aces_gp_hyperparameters, aces_hyperprior, aces_kernel, aces_policy_type, aces_refit,
-    aces_strategy,
+    aces_sample_precision, aces_strategy,
 };
 pub use status::aces_status;
 use status::aces_status::*;
@@ -268,7 +268,7 @@ pub unsafe extern "C" fn aces_config_validate(
 }
 
 /// The fields `aces_config_validate` can name, as static C strings.
-const FIELD_NAMES: [&CStr; 28] = [
+const FIELD_NAMES: [&CStr; 29] = [
     c"context_dim",
     c"param_dim",
     c"context_lower",
@@ -296,6 +296,7 @@ const FIELD_NAMES: [&CStr; 28] = [
     c"n_local_representers",
     c"inner_restarts",
     c"hyperprior",
+    c"sample_precision",
     c"threads",
 ];
 

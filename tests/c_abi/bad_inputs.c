@@ -73,15 +73,18 @@ int main(void) {
     printf("required_bytes %lu\n", (unsigned long)need);
 
     /* The recommended settings: the defaults with the model policy, 6
-       restarts of 200 evaluations and the log-normal prior; a null output
-       is refused. */
+       restarts of 200 evaluations and the log-normal prior (samples in
+       double precision, as the defaults'); a null output is refused. */
     report("config_recommended null", aces_config_recommended(NULL), ACES_ERR_NULL_POINTER, 1);
     st = aces_config_recommended(&bad);
     report("config_recommended", st, ACES_OK,
            bad.policy == ACES_POLICY_MODEL && bad.inner_restarts == 6 &&
                bad.inner_evaluations == 200 &&
                bad.hyperprior == ACES_HYPERPRIOR_LOG_NORMAL &&
+               bad.sample_precision == ACES_SAMPLE_PRECISION_F64 &&
                aces_config_validate(&bad, NULL) == ACES_OK);
+    report("config_default sample_precision=F64", ACES_OK, ACES_OK,
+           cfg.sample_precision == ACES_SAMPLE_PRECISION_F64);
 
     /* Configuration and memory. */
     bad = cfg;
@@ -97,6 +100,13 @@ int main(void) {
     st = aces_config_validate(&bad, &field);
     report("config_validate policy=3", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "policy") == 0);
     CHECK_INIT("init policy=3", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    bad = cfg;
+    bad.sample_precision = 2;
+    st = aces_config_validate(&bad, &field);
+    report("config_validate sample_precision=2", st, ACES_ERR_INVALID_CONFIG,
+           strcmp(field, "sample_precision") == 0);
+    CHECK_INIT("init sample_precision=2", ACES_ERR_INVALID_CONFIG,
+               aces_init(mem.bytes, MEM_BYTES, &bad, out));
     bad = cfg;
     bad.strategy = ACES_STRATEGY_ACES_LOCAL;
     bad.n_local_representers = 0;

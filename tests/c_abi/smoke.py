@@ -26,7 +26,8 @@ class Config(C.Structure):
                                   "refit_every", "has_hyperparameters")] + [
         ("hyperparameters", Hyper), ("seed", C.c_uint64), ("policy", C.c_uint32),
         ("n_local_representers", C.c_uint32), ("inner_restarts", C.c_uint32),
-        ("hyperprior", C.c_uint32), ("threads", C.c_uint32)]
+        ("hyperprior", C.c_uint32), ("sample_precision", C.c_uint32),
+        ("threads", C.c_uint32)]
 
 
 def main(path):
@@ -49,12 +50,20 @@ def main(path):
     lib.aces_save.argtypes = [opt_p, C.c_void_p, C.c_size_t, C.POINTER(C.c_size_t)]
     lib.aces_load.argtypes = [opt_p, C.c_void_p, C.c_size_t]
     lib.aces_new.argtypes = [C.POINTER(Config), C.POINTER(opt_p)]
+    lib.aces_config_validate.argtypes = [C.POINTER(Config), C.POINTER(C.c_char_p)]
     lib.aces_free.argtypes = [opt_p]
 
     cfg = Config()
     assert lib.aces_config_default(C.byref(cfg)) == 0
     assert cfg.context_dim == 2 and cfg.param_dim == 2 and cfg.kappa == 5.0, "layout"
-    assert cfg.n_local_representers == 10, "layout of the last field"
+    assert cfg.n_local_representers == 10, "layout of the late fields"
+    assert cfg.sample_precision == 0 and cfg.threads == 1, "layout of the last fields"
+    # An unknown sample precision is refused by name (ACES_ERR_INVALID_CONFIG).
+    bad = Config.from_buffer_copy(cfg)
+    bad.sample_precision = 2
+    field = C.c_char_p()
+    assert lib.aces_config_validate(C.byref(bad), C.byref(field)) == 3
+    assert field.value == b"sample_precision", field.value
     cfg.strategy, cfg.capacity, cfg.seed = 0, 10, 3
     assert lib.aces_required_bytes(C.byref(cfg)) > 0
     opt = opt_p()
