@@ -177,14 +177,20 @@ pub fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
         }
         "call_sequence" => {
             // Per strategy: select, tell what was selected, twice, then a
-            // prediction, a policy read and a resume.
-            for s in 0..5u8 {
-                let mut seq = vec![s, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8];
+            // prediction, a policy read and a resume; the samples in double
+            // precision, and for the three entropy-search strategies also
+            // in single precision (the sixth byte).
+            for (s, precision) in (0..5u8).map(|s| (s, 0u8)).chain((2..5u8).map(|s| (s, 1u8))) {
+                let mut seq = vec![s, 0, 0, 0, 1, precision, 2, 3, 4, 5, 6, 7, 8];
                 for _ in 0..2 {
                     seq.extend([0, 2, 1, 9, 0]);
                 }
                 seq.extend([6, 0, 10, 20, 4, 5, 4, 1, 30, 9]);
-                out.push((format!("strategy-{s}"), seq));
+                let name = match precision {
+                    0 => format!("strategy-{s}"),
+                    _ => format!("strategy-{s}-f32"),
+                };
+                out.push((name, seq));
             }
         }
         _ => panic!("no target {target}"),
