@@ -22,6 +22,7 @@ const LIGHT: EngineLearners = EngineLearners {
     inner_restarts: None,
     inner_evaluations: None,
     hyperprior: None,
+    sample_precision: None,
 };
 
 #[test]

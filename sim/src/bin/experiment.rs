@@ -4,7 +4,8 @@
 //! experiment [--methods random,bo-cps-ucb,bo-cps-es,aces-1,aces-20,aces-local]
 //!            [--runs R] [--episodes E] [--full] [--seed S] [--out DIR]
 //!            [--run-range A..B] [--threads N] [--inner-restarts N]
-//!            [--hyperprior flat|log-normal] [--resume] [--quiet]
+//!            [--hyperprior flat|log-normal] [--sample-precision f64|f32]
+//!            [--resume] [--quiet]
 //! experiment merge --out DIR PART_DIR...
 //! experiment plot DIR
 //! ```
@@ -33,6 +34,7 @@ fn main() -> ExitCode {
                 inner_restarts: cli.run.inner_restarts,
                 inner_evaluations: cli.run.inner_evaluations,
                 hyperprior: cli.run.hyperprior,
+                sample_precision: cli.run.sample_precision,
                 ..EngineLearners::PAPER
             };
             pipeline::run(&settings, &Compi::paper, &learners)

@@ -7,7 +7,7 @@
 use std::ops::Range;
 use std::path::PathBuf;
 
-use aces::Hyperprior;
+use aces::{Hyperprior, SamplePrecision};
 use clap::{Args, Parser, Subcommand};
 
 use super::error::ExperimentError;
@@ -115,6 +115,11 @@ pub struct RunArgs {
     /// likelihood) or `log-normal` (MAP) [default: the library's].
     #[arg(long, value_parser = parse_hyperprior)]
     pub hyperprior: Option<Hyperprior>,
+    /// Arithmetic of the Monte Carlo samples of ES, ACES and ACES_local:
+    /// `f64` (the reference code's) or `f32` [default: the library's,
+    /// f64]. Recorded with the learners' settings only when given.
+    #[arg(long, value_parser = parse_sample_precision)]
+    pub sample_precision: Option<SamplePrecision>,
 }
 
 fn parse_hyperprior(text: &str) -> Result<Hyperprior, String> {
@@ -122,6 +127,14 @@ fn parse_hyperprior(text: &str) -> Result<Hyperprior, String> {
         "flat" => Ok(Hyperprior::Flat),
         "log-normal" => Ok(Hyperprior::LogNormal),
         _ => Err(format!("`{text}` is not flat or log-normal")),
+    }
+}
+
+fn parse_sample_precision(text: &str) -> Result<SamplePrecision, String> {
+    match text {
+        "f64" => Ok(SamplePrecision::F64),
+        "f32" => Ok(SamplePrecision::F32),
+        _ => Err(format!("`{text}` is not f64 or f32")),
     }
 }
 
@@ -202,6 +215,8 @@ mod tests {
         assert_eq!(s.runs, 0..5);
         assert_eq!(s.out, PathBuf::from("results"));
         assert!(s.progress && !s.resume);
+        // The library's sample precision (f64) unless asked.
+        assert_eq!(parse(&[]).unwrap().run.sample_precision, None);
     }
 
     #[test]
@@ -247,6 +262,8 @@ mod tests {
             "200",
             "--hyperprior",
             "log-normal",
+            "--sample-precision",
+            "f32",
         ])
         .unwrap();
         let s = cli.run.settings().unwrap();
@@ -272,11 +289,14 @@ mod tests {
         assert_eq!(cli.run.inner_restarts, Some(4));
         assert_eq!(cli.run.inner_evaluations, Some(200));
         assert_eq!(cli.run.hyperprior, Some(Hyperprior::LogNormal));
+        assert_eq!(cli.run.sample_precision, Some(SamplePrecision::F32));
     }
 
     #[test]
     fn bad_methods_ranges_and_counts_are_refused() {
         assert!(parse(&["--methods", "aces"]).is_err());
+        assert!(parse(&["--sample-precision", "f16"]).is_err());
+        assert!(parse(&["--hyperprior", "normal"]).is_err());
         assert!(parse(&["--run-range", "3..3"]).is_err());
         assert!(parse(&["--run-range", "3"]).is_err());
         assert!(

@@ -1,7 +1,7 @@
 //! The methods as `aces::Optimizer` configurations: one optimiser per run,
 //! its storage one `Vec<f64>` sized by `Optimizer::required_len`.
 
-use aces::{Config, Hyperprior, Optimizer, PolicyKind, Strategy};
+use aces::{Config, Hyperprior, Optimizer, PolicyKind, SamplePrecision, Strategy};
 
 use super::error::ExperimentError;
 use super::learner::{Learner, LearnerFactory, LearnerSpec};
@@ -73,7 +73,8 @@ impl Learner for EngineLearner<'_> {
 
 /// Builds an [`EngineLearner`] per run from [`engine_config`], changed by
 /// `adjust` (the identity for the paper's settings), then given
-/// `inner_restarts`, `inner_evaluations` and `hyperprior` where set.
+/// `inner_restarts`, `inner_evaluations`, `hyperprior` and
+/// `sample_precision` where set.
 #[derive(Clone, Copy, Debug)]
 pub struct EngineLearners {
     pub adjust: fn(&mut Config),
@@ -84,6 +85,9 @@ pub struct EngineLearners {
     pub inner_evaluations: Option<usize>,
     /// The hyperparameter fit's prior; `None` keeps the configuration's.
     pub hyperprior: Option<Hyperprior>,
+    /// The arithmetic of entropy search's samples; `None` keeps the
+    /// configuration's.
+    pub sample_precision: Option<SamplePrecision>,
 }
 
 impl EngineLearners {
@@ -93,6 +97,7 @@ impl EngineLearners {
         inner_restarts: None,
         inner_evaluations: None,
         hyperprior: None,
+        sample_precision: None,
     };
 
     /// The configuration of `spec`'s run.
@@ -107,6 +112,9 @@ impl EngineLearners {
         }
         if let Some(prior) = self.hyperprior {
             config.hyperprior = prior;
+        }
+        if let Some(precision) = self.sample_precision {
+            config.sample_precision = precision;
         }
         config.validate()?;
         Ok(config)
@@ -127,8 +135,13 @@ impl LearnerFactory for EngineLearners {
         let evaluations = self
             .inner_evaluations
             .map_or(String::new(), |e| format!(" of {e} evaluations"));
+        let precision = match self.sample_precision {
+            None => "",
+            Some(SamplePrecision::F64) => "; sample precision f64",
+            Some(SamplePrecision::F32) => "; sample precision f32",
+        };
         format!(
-            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}"
+            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}{precision}"
         )
     }
 
@@ -213,12 +226,39 @@ mod tests {
     }
 
     #[test]
+    fn the_sample_precision_is_set_and_described_only_when_given() {
+        let ctx = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let spec = spec(Method::BoCpsEs, &ctx, &par);
+        let paper = EngineLearners::PAPER;
+        assert_eq!(
+            paper.config(&spec).unwrap().sample_precision,
+            SamplePrecision::F64
+        );
+        // Unset, the description is the one earlier results recorded.
+        assert_eq!(
+            paper.description(),
+            "aces engine, paper settings; inner_restarts as configured; hyperprior as configured"
+        );
+        let f32 = EngineLearners {
+            sample_precision: Some(SamplePrecision::F32),
+            ..paper
+        };
+        assert_eq!(
+            f32.config(&spec).unwrap().sample_precision,
+            SamplePrecision::F32
+        );
+        assert!(f32.description().ends_with("; sample precision f32"));
+    }
+
+    #[test]
     fn an_invalid_adjustment_is_refused_before_the_run() {
         let bad = EngineLearners {
             adjust: |c| c.n_samples = 0,
             inner_restarts: None,
             inner_evaluations: None,
             hyperprior: None,
+            sample_precision: None,
         };
         let (_, source) = refusal(&bad, Method::Aces1, 1);
         assert_eq!(source, Error::InvalidConfig("n_samples"));
