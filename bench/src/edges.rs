@@ -113,6 +113,7 @@ fn grid_argmax(config: &Config, data: &[[f64; 5]], h: &Hyperparameters) -> [f64;
         n_outcomes: config.n_outcomes,
         n_neighbours: 1,
         threads: 1,
+        sample_precision: config.sample_precision,
     };
     let mut buf = vec![0.0; a.required_len().expect("valid bench config")];
     let mut acq = Aces::new(&a, &mut buf).expect("buffer sized by required_len");

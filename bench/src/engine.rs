@@ -5,11 +5,13 @@
 //!   the trials, so the refit is not in the time); `select_aces20_2threads`
 //!   with `threads = 2`, `select_es_recommended` and
 //!   `select_aces20_recommended` with the recommended inner search
-//!   (`Config::recommended`'s restarts and evaluations per run);
-//!   `select_aceslocal` at
+//!   (`Config::recommended`'s restarts and evaluations per run),
+//!   `select_es_f32` and `select_aces20_f32` with the samples in single
+//!   precision (`SamplePrecision::F32`); `select_aceslocal` at
 //!   the paper default of ACES_local (10 representers and 250 trial points
 //!   per evaluation);
-//! - `eval_*`: one acquisition evaluation with its contexts prepared;
+//! - `eval_*`: one acquisition evaluation with its contexts prepared
+//!   (`eval_aces20_f32`: as `eval_aces20` in single precision);
 //! - `policy_*`: the first `Optimizer::policy_of` read of each kind after
 //!   the trials changed (C-REPS or α and the C-REPS-on-model fit included;
 //!   UCB's optimiser with its hyperparameters fitted, restored from a
@@ -27,7 +29,7 @@ use aces::optimise::Bounds;
 use aces::random::Rng;
 use aces::{
     Config, Optimizer, PolicyKind, RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS,
-    Strategy,
+    SamplePrecision, Strategy,
 };
 use std::hint::black_box;
 
@@ -74,12 +76,14 @@ struct Variant {
     threads: usize,
     inner_restarts: usize,
     inner_evaluations: usize,
+    sample_precision: SamplePrecision,
 }
 
 const PAPER: Variant = Variant {
     threads: 1,
     inner_restarts: 0,
     inner_evaluations: 100,
+    sample_precision: SamplePrecision::F64,
 };
 
 fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, variant: Variant) {
@@ -88,6 +92,7 @@ fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, vari
         threads: variant.threads,
         inner_restarts: variant.inner_restarts,
         inner_evaluations: variant.inner_evaluations,
+        sample_precision: variant.sample_precision,
         ..paper(strategy, neighbours, n + 1)
     };
     let mut buffer = vec![0.0; Optimizer::required_len(&config).expect("valid bench config")];
@@ -191,10 +196,11 @@ fn eval_cases(filter: &Filter, n: usize) {
             .collect();
         report("eval_ucb", n, median(times));
     }
-    for (name, contexts, neighbours) in [
-        ("eval_es", 1, 1),
-        ("eval_aces1", 100, 1),
-        ("eval_aces20", 100, 20),
+    for (name, contexts, neighbours, sample_precision) in [
+        ("eval_es", 1, 1, SamplePrecision::F64),
+        ("eval_aces1", 100, 1, SamplePrecision::F64),
+        ("eval_aces20", 100, 20, SamplePrecision::F64),
+        ("eval_aces20_f32", 100, 20, SamplePrecision::F32),
     ] {
         if !filter.wants(name) {
             continue;
@@ -210,6 +216,7 @@ fn eval_cases(filter: &Filter, n: usize) {
             n_outcomes: 10,
             n_neighbours: neighbours,
             threads: 1,
+            sample_precision,
         };
         let mut buf = vec![0.0; config.required_len().expect("valid bench config")];
         let mut a = Aces::new(&config, &mut buf).expect("buffer sized by required_len");
@@ -268,9 +275,14 @@ pub fn run(filter: &Filter) {
             inner_evaluations: RECOMMENDED_INNER_EVALUATIONS,
             ..PAPER
         };
+        let f32 = Variant {
+            sample_precision: SamplePrecision::F32,
+            ..PAPER
+        };
         for (name, strategy, neighbours, variant) in [
             ("select_ucb", Strategy::Ucb, 20, PAPER),
             ("select_es", Strategy::EntropySearch, 1, PAPER),
+            ("select_es_f32", Strategy::EntropySearch, 1, f32),
             (
                 "select_es_recommended",
                 Strategy::EntropySearch,
@@ -280,6 +292,7 @@ pub fn run(filter: &Filter) {
             ("select_aces1", Strategy::Aces, 1, PAPER),
             ("select_aces20", Strategy::Aces, 20, PAPER),
             ("select_aces20_2threads", Strategy::Aces, 20, two),
+            ("select_aces20_f32", Strategy::Aces, 20, f32),
             ("select_aces20_recommended", Strategy::Aces, 20, recommended),
             ("select_aceslocal", Strategy::AcesLocal, 1, PAPER),
         ] {
