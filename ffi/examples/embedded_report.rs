@@ -36,6 +36,11 @@ mod workload;
 /// target, bindgen's declarations from the header).
 mod abi {
     pub use aces::aces_status::ACES_OK;
+    /// As bindgen declares it from the header: a plain `u32`.
+    pub const ACES_SAMPLE_PRECISION_F32: u32 =
+        aces::aces_sample_precision::ACES_SAMPLE_PRECISION_F32 as u32;
+    pub const ACES_SAMPLE_PRECISION_F64: u32 =
+        aces::aces_sample_precision::ACES_SAMPLE_PRECISION_F64 as u32;
     pub use aces::{
         aces_config, aces_config_default, aces_init, aces_load, aces_optimizer, aces_policy,
         aces_required_bytes, aces_save, aces_select, aces_status, aces_tell,
@@ -265,7 +270,7 @@ fn print_instruction_counts(output: &str) -> bool {
     let per_tick = instructions as f64 / ticks as f64;
     println!("embedded instructions_per_tick={per_tick:.3}");
     let mut ok = true;
-    for case in ["gp_fit", "aces_trial"] {
+    for case in ["gp_fit", "aces_trial", "aces_trial_f64"] {
         let Some(t) = get(&format!("{case}_ticks")) else {
             eprintln!("count: {case}_ticks missing");
             ok = false;

@@ -11,9 +11,9 @@
 //! neither side holds a copy of the header's structs.
 
 use crate::abi::{
-    ACES_OK, aces_config as Config, aces_config_default, aces_init, aces_load,
-    aces_optimizer as Optimizer, aces_policy, aces_required_bytes, aces_save, aces_select,
-    aces_status as Status, aces_tell,
+    ACES_OK, ACES_SAMPLE_PRECISION_F32, aces_config as Config, aces_config_default, aces_init,
+    aces_load, aces_optimizer as Optimizer, aces_policy, aces_required_bytes, aces_save,
+    aces_select, aces_status as Status, aces_tell,
 };
 use crate::digest::Digest;
 
@@ -28,8 +28,8 @@ pub const RUN: u32 = 8;
 pub const CHECKPOINT_AT: u32 = 6;
 
 /// The engine's embedded configuration: N_s = 16 contexts (ACES over all
-/// 16), N_θ = 10, 100 trial points, 256 samples, 50 trials; everything else
-/// the paper's.
+/// 16), N_θ = 10, 100 trial points, 256 samples in single precision (the
+/// M4F's FPU; f64 is software), 50 trials; everything else the paper's.
 pub fn embedded_config() -> Result<Config, Status> {
     let mut c = core::mem::MaybeUninit::<Config>::uninit();
     // SAFETY: writable memory for one config.
@@ -44,6 +44,7 @@ pub fn embedded_config() -> Result<Config, Status> {
     c.n_trial_points = 100;
     c.n_samples = 256;
     c.n_neighbours = 16;
+    c.sample_precision = ACES_SAMPLE_PRECISION_F32;
     c.capacity = TRIALS;
     c.seed = 2015;
     Ok(c)

@@ -2,11 +2,13 @@
 //! with `-icount shift=0` (see `clock`): the GP check's hyperparameter fit
 //! (100 trials, 4-D) and one ACES trial of the embedded configuration after
 //! `CHECKPOINT_AT` trials: its selection (with the hyperparameter refit, as
-//! the paper's settings refit at every trial) and the tell. Prints the raw
+//! the paper's settings refit at every trial) and the tell, with the
+//! configuration's f32 samples and again with f64 ones. Prints the raw
 //! ticks and a calibration; the host report turns them into instructions.
 #![no_std]
 #![no_main]
 
+use aces_embedded::abi::{ACES_SAMPLE_PRECISION_F64, aces_config as Config};
 use aces_embedded::clock::{Timer, spin};
 use aces_embedded::digest::Digest;
 use aces_embedded::gp_run;
@@ -48,11 +50,20 @@ fn run() -> Result<(), u64> {
     let bytes =
         unsafe { core::slice::from_raw_parts_mut(mem.as_mut_ptr().cast::<u8>(), MEM_F64 * 8) };
     let config = embedded_config()?;
-    let mut session = Session::new(bytes, &config)?;
-    session.run(1, CHECKPOINT_AT, &mut Digest::new())?;
-    let t = timer.now();
-    session.run(CHECKPOINT_AT + 1, CHECKPOINT_AT + 1, &mut Digest::new())?;
-    write_dec("aces_trial_ticks", u64::from(timer.since(t)));
+    let f64_config = Config {
+        sample_precision: ACES_SAMPLE_PRECISION_F64,
+        ..config
+    };
+    for (case, config) in [
+        ("aces_trial_ticks", config),
+        ("aces_trial_f64_ticks", f64_config),
+    ] {
+        let mut session = Session::new(bytes, &config)?;
+        session.run(1, CHECKPOINT_AT, &mut Digest::new())?;
+        let t = timer.now();
+        session.run(CHECKPOINT_AT + 1, CHECKPOINT_AT + 1, &mut Digest::new())?;
+        write_dec(case, u64::from(timer.since(t)));
+    }
     Ok(())
 }
 
