@@ -58,6 +58,7 @@ mod layout;
 mod policy;
 #[cfg(test)]
 mod policy_tests;
+mod scratch;
 mod select;
 mod state;
 #[cfg(test)]
@@ -208,10 +209,14 @@ fn gp_config(c: &Config) -> Result<GpConfig, Error> {
     })
 }
 
-/// The acquisition's sizes: ACES over the context set; one context for ES
-/// and ACES_local (which has its own representer and trial-point counts).
+/// The acquisition's sizes for `c`'s strategy ([`select::Select::acquisition`]).
 fn aces_config(c: &Config) -> Option<AcesConfig> {
-    let one = AcesConfig {
+    select::of(c.strategy).acquisition(c)
+}
+
+/// The sizes of entropy search in one context, from `c`.
+fn one_context(c: &Config) -> AcesConfig {
+    AcesConfig {
         context_dim: c.context_dim,
         param_dim: c.param_dim,
         capacity: c.capacity,
@@ -223,21 +228,6 @@ fn aces_config(c: &Config) -> Option<AcesConfig> {
         n_neighbours: 1,
         threads: 1,
         sample_precision: c.sample_precision,
-    };
-    match c.strategy {
-        Strategy::Random | Strategy::Ucb => None,
-        Strategy::EntropySearch => Some(one),
-        Strategy::Aces => Some(AcesConfig {
-            n_contexts: c.n_contexts,
-            n_neighbours: c.n_neighbours,
-            threads: c.threads,
-            ..one
-        }),
-        Strategy::AcesLocal => Some(AcesConfig {
-            n_representers: c.n_local_representers,
-            n_trial_points: c.local_trial_points(),
-            ..one
-        }),
     }
 }
 

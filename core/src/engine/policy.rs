@@ -10,7 +10,7 @@
 //! draw from none of it); the other strategies' reads use the GP as their
 //! latest selection left it.
 
-use super::layout::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
+use super::scratch::{CrepsOn, CrepsRegions, Maximise, MaximiseRegions};
 use super::select::refine_maximum;
 use super::{
     Config, MAX_PARAM_DIM, Optimizer, Strategy, stream, uniform_in_box, with_params, zeros,

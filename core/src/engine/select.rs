@@ -8,13 +8,14 @@
 //! and the check that the choice lies in the boxes; a strategy only
 //! chooses.
 
-use super::layout::{Maximise, MaximiseRegions};
+use super::scratch::{Maximise, MaximiseRegions};
 use super::{
-    ACQUISITION, Config, INNER, MAX_PARAM_DIM, REFINE, Strategy, cmaes_config, joint_box, stream,
-    uniform_in_box, with_params, zeros,
+    ACQUISITION, Config, INNER, MAX_PARAM_DIM, REFINE, Strategy, cmaes_config, joint_box,
+    one_context, stream, uniform_in_box, with_params, zeros,
 };
 use crate::Error;
 use crate::acquisition;
+use crate::acquisition::AcesConfig;
 use crate::acquisition::ucb::ucb;
 use crate::bounds::Bounds;
 use crate::gp::Gp;
@@ -55,6 +56,14 @@ pub(super) trait Select {
     fn uses_model(&self) -> bool {
         true
     }
+
+    /// The sizes of the acquisition the strategy keeps (None: none).
+    fn acquisition(&self, _c: &Config) -> Option<AcesConfig> {
+        None
+    }
+
+    /// Scratch entries the selection cuts from the shared `work`.
+    fn work_len(&self, c: &Config) -> usize;
 
     /// θ in the given context `s`.
     fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen;
@@ -98,6 +107,10 @@ impl Select for Random {
         false
     }
 
+    fn work_len(&self, _c: &Config) -> usize {
+        0
+    }
+
     fn in_context(&self, sel: &mut Selection<'_, '_>, _s: &[f64], th: &mut [f64]) -> Chosen {
         let (c, dp) = (sel.config, sel.config.param_dim);
         let (lower, upper) = (head(&c.param_lower, dp), head(&c.param_upper, dp));
@@ -107,6 +120,10 @@ impl Select for Random {
 }
 
 impl Select for Ucb {
+    fn work_len(&self, c: &Config) -> usize {
+        Maximise::new(c, c.capacity).required_len()
+    }
+
     /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement with
     /// central differences; UCB at θ.
     fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
@@ -166,6 +183,16 @@ fn central_differences(
 }
 
 impl Select for EntropySearch {
+    /// Entropy search in one context.
+    fn acquisition(&self, c: &Config) -> Option<AcesConfig> {
+        Some(one_context(c))
+    }
+
+    /// CMA-ES over the parameter box.
+    fn work_len(&self, c: &Config) -> usize {
+        cmaes_config(c).required_len(c.param_dim)
+    }
+
     /// θ = argmax ES_s(θ) by CMA-ES from the centre of the parameter box
     /// (and the restarts); ES at θ.
     fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
@@ -176,6 +203,21 @@ impl Select for EntropySearch {
 }
 
 impl Select for Aces {
+    /// ACES over the context set.
+    fn acquisition(&self, c: &Config) -> Option<AcesConfig> {
+        Some(AcesConfig {
+            n_contexts: c.n_contexts,
+            n_neighbours: c.n_neighbours,
+            threads: c.threads,
+            ..one_context(c)
+        })
+    }
+
+    /// CMA-ES over the joint box.
+    fn work_len(&self, c: &Config) -> usize {
+        cmaes_config(c).required_len(c.context_dim + c.param_dim)
+    }
+
     /// θ = argmax ACES(s, ·) in a given context; ACES at (s, θ).
     fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
         let (c, gp, t) = (sel.config, sel.gp, sel.t);
@@ -190,6 +232,20 @@ impl Select for Aces {
 }
 
 impl Select for AcesLocal {
+    /// One context prepared afresh at each query, with its own
+    /// representer and trial-point counts.
+    fn acquisition(&self, c: &Config) -> Option<AcesConfig> {
+        Some(AcesConfig {
+            n_representers: c.n_local_representers,
+            n_trial_points: c.local_trial_points(),
+            ..one_context(c)
+        })
+    }
+
+    fn work_len(&self, c: &Config) -> usize {
+        Aces.work_len(c)
+    }
+
     /// In a given context ACES_local is entropy search there.
     fn in_context(&self, sel: &mut Selection<'_, '_>, s: &[f64], th: &mut [f64]) -> Chosen {
         EntropySearch.in_context(sel, s, th)
