@@ -1122,52 +1122,34 @@ mod tests {
         assert!(es_at(&gp, &sz, &p, &[0.4, 0.45]) > 0.1);
     }
 
-    #[test]
-    fn kept_samples_give_the_bits_of_regenerated_ones() {
-        let gp = DenseGp::toy(2, 9, 6);
-        // 7 representers and 1001 samples: odd sizes, a partial last block.
-        let reps = slice_reps(7);
-        let sz = sizes(7, 1001, 9);
-        let p = prepared(&gp, &sz, &reps, 4);
-        let mut core = p.core.clone();
-        let mut kept = std::vec![f64::NAN; sz.samples_len()];
-        let mut work = std::vec![0.0; sz.prepare_work_len()];
-        prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
-        assert_eq!(core, p.core, "keeping samples changes nothing else");
-        for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
-            let with = es_kept(&gp, &sz, &p, &kept, &x);
-            let without = es_at(&gp, &sz, &p, &x);
-            assert!(with > 0.0);
-            assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");
-        }
-    }
-
     /// `sz` in `precision`.
     fn in_precision(sz: &EsSizes, precision: SamplePrecision) -> EsSizes {
         EsSizes { precision, ..*sz }
     }
 
     #[test]
-    fn kept_f32_samples_give_the_bits_of_regenerated_ones() {
+    fn kept_samples_give_the_bits_of_regenerated_ones() {
         let gp = DenseGp::toy(2, 9, 6);
+        // 7 representers and 1001 samples: odd sizes, a partial last block.
         let reps = slice_reps(7);
-        let sz = in_precision(&sizes(7, 1001, 9), SamplePrecision::F32);
-        let p = prepared(&gp, &sz, &reps, 4);
-        let mut core = p.core.clone();
-        let mut kept = std::vec![f64::NAN; sz.samples_len()];
-        let mut work = std::vec![0.0; sz.prepare_work_len()];
-        prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
-        assert_eq!(core, p.core, "keeping samples changes nothing else");
-        assert!(
-            kept.iter()
-                .all(|&k| f64::from(k as f32).to_bits() == k.to_bits()),
-            "kept samples are f32 values"
-        );
-        for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
-            let with = es_kept(&gp, &sz, &p, &kept, &x);
-            let without = es_at(&gp, &sz, &p, &x);
-            assert!(with > 0.0);
-            assert_eq!(with.to_bits(), without.to_bits(), "x={x:?}");
+        for precision in [SamplePrecision::F64, SamplePrecision::F32] {
+            let sz = in_precision(&sizes(7, 1001, 9), precision);
+            let p = prepared(&gp, &sz, &reps, 4);
+            let mut core = p.core.clone();
+            let mut kept = std::vec![f64::NAN; sz.samples_len()];
+            let mut work = std::vec![0.0; sz.prepare_work_len()];
+            prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
+            assert_eq!(core, p.core, "keeping samples changes nothing else");
+            if precision == SamplePrecision::F32 {
+                let single = |k: &f64| f64::from(*k as f32).to_bits() == k.to_bits();
+                assert!(kept.iter().all(single), "kept samples are f32 values");
+            }
+            for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
+                let with = es_kept(&gp, &sz, &p, &kept, &x);
+                let without = es_at(&gp, &sz, &p, &x);
+                assert!(with > 0.0);
+                assert_eq!(with.to_bits(), without.to_bits(), "x={x:?} {precision:?}");
+            }
         }
     }
 
