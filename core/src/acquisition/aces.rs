@@ -325,9 +325,8 @@ pub struct Aces<'a> {
     /// Observations of the posterior the selection was prepared for.
     pub(crate) n_obs: usize,
     pub(crate) ready: bool,
-    pub(crate) slot_context: [usize; MAX_SLOTS],
-    pub(crate) slot_stamp: [u64; MAX_SLOTS],
-    pub(crate) stamp: u64,
+    /// Which context's whitened representers each slot holds.
+    slots: Slots,
     pub(crate) param_lower: [f64; MAX_DIM],
     pub(crate) param_upper: [f64; MAX_DIM],
     pub(crate) seed: u64,
@@ -338,6 +337,64 @@ pub struct Aces<'a> {
 
 /// Slot bookkeeping value for "holds no context".
 const EMPTY: usize = usize::MAX;
+
+/// The least-recently-used cache of whitened representers: the context
+/// each slot holds and the query that last used it.
+#[derive(Clone, Copy)]
+struct Slots {
+    context: [usize; MAX_SLOTS],
+    used: [u64; MAX_SLOTS],
+    /// The current query's stamp.
+    now: u64,
+}
+
+impl Slots {
+    const EMPTY: Slots = Slots {
+        context: [EMPTY; MAX_SLOTS],
+        used: [0; MAX_SLOTS],
+        now: 0,
+    };
+
+    /// Forgets which contexts the slots hold (their use is kept).
+    fn forget(&mut self) {
+        self.context = [EMPTY; MAX_SLOTS];
+    }
+
+    /// Starts a query.
+    fn tick(&mut self) {
+        self.now = self.now.wrapping_add(1);
+    }
+
+    /// The slot for context c among the first `n` and whether it holds c:
+    /// its own slot if it does, else the least recently used slot not
+    /// claimed by the current query, marked empty until its work is done
+    /// ([`Slots::hold`]). Err(CapacityExhausted) if the query claimed all.
+    fn claim(&mut self, c: usize, n: usize) -> Result<(usize, bool), Error> {
+        if let Some(s) = self.context[..n].iter().position(|&o| o == c) {
+            self.used[s] = self.now;
+            return Ok((s, true));
+        }
+        let mut victim = 0;
+        for s in 1..n {
+            if self.used[s] < self.used[victim] {
+                victim = s;
+            }
+        }
+        if self.used[victim] == self.now {
+            return Err(Error::CapacityExhausted);
+        }
+        self.context[victim] = EMPTY;
+        self.used[victim] = self.now;
+        Ok((victim, false))
+    }
+
+    /// Slot `slot` now holds context c.
+    fn hold(&mut self, slot: usize, c: usize) -> Result<(), Error> {
+        let held = self.context.get_mut(slot).ok_or(Error::NumericalFailure)?;
+        *held = c;
+        Ok(())
+    }
+}
 
 /// An [`AcesConfig`] that passed [`AcesConfig::validate`] and whose
 /// storage has an addressable length (made only by [`AcesConfig::check`]).
@@ -374,9 +431,7 @@ impl<'a> Aces<'a> {
             n_active: 0,
             n_obs: 0,
             ready: false,
-            slot_context: [EMPTY; MAX_SLOTS],
-            slot_stamp: [0; MAX_SLOTS],
-            stamp: 0,
+            slots: Slots::EMPTY,
             param_lower: [0.0; MAX_DIM],
             param_upper: [0.0; MAX_DIM],
             seed: 0,
@@ -505,9 +560,7 @@ impl<'a> Aces<'a> {
         self.n_active = n_active;
         self.storage.prepared.clear();
         self.n_obs = posterior.len();
-        self.slot_context = [EMPTY; MAX_SLOTS];
-        self.slot_stamp = [0; MAX_SLOTS];
-        self.stamp = 0;
+        self.slots = Slots::EMPTY;
         self.seed = seed;
         self.stream = stream;
         self.local = false;
@@ -624,7 +677,7 @@ impl<'a> Aces<'a> {
                 *v = *c;
             }
             self.storage.prepared.set(0, false);
-            self.slot_context = [EMPTY; MAX_SLOTS];
+            self.slots.forget();
         }
         Ok(())
     }
@@ -648,7 +701,7 @@ impl<'a> Aces<'a> {
         x: &[f64],
         contexts: &[usize],
     ) -> Result<f64, Error> {
-        self.stamp = self.stamp.wrapping_add(1);
+        self.slots.tick();
         let contexts = head(contexts, MAX_SLOTS);
         let mut slot_of = [0usize; MAX_SLOTS];
         let mut needs = [Needs::Nothing; MAX_SLOTS];
@@ -692,7 +745,7 @@ impl<'a> Aces<'a> {
         run_tasks(&shared, head_mut(&mut tasks, k), self.storage.work, threads);
         let cache = Cache {
             prepared: &mut self.storage.prepared,
-            slot_context: &mut self.slot_context,
+            slots: &mut self.slots,
         };
         mean_value(head(&tasks, k), &slot_of, cache)
     }
@@ -712,28 +765,15 @@ impl<'a> Aces<'a> {
     /// slot if it holds c, else the least recently used slot not claimed by
     /// the current query, marked empty until the work is done.
     fn claim_slot(&mut self, c: usize) -> Result<(usize, Needs), Error> {
-        let n_slots = self.config.n_slots();
-        if let Some(s) = self.slot_context[..n_slots].iter().position(|&o| o == c) {
-            self.slot_stamp[s] = self.stamp;
-            return Ok((s, Needs::Nothing));
-        }
-        let mut victim = 0;
-        for s in 1..n_slots {
-            if self.slot_stamp[s] < self.slot_stamp[victim] {
-                victim = s;
-            }
-        }
-        if self.slot_stamp[victim] == self.stamp {
-            return Err(Error::CapacityExhausted);
-        }
-        self.slot_context[victim] = EMPTY;
-        self.slot_stamp[victim] = self.stamp;
-        let needs = if !self.storage.prepared.get(c) {
+        let (slot, holds) = self.slots.claim(c, self.config.n_slots())?;
+        let needs = if holds {
+            Needs::Nothing
+        } else if !self.storage.prepared.get(c) {
             Needs::Preparation
         } else {
             Needs::Whitening
         };
-        Ok((victim, needs))
+        Ok((slot, needs))
     }
 }
 
@@ -812,7 +852,7 @@ fn assign_tasks<'t>(
 /// The slot cache an evaluation updates.
 struct Cache<'c, 'a> {
     prepared: &'c mut Flags<'a>,
-    slot_context: &'c mut [usize; MAX_SLOTS],
+    slots: &'c mut Slots,
 }
 
 /// The mean of the tasks' values, summed in their order (the same bits for
@@ -832,11 +872,8 @@ fn mean_value(
         match task.value {
             Ok(v) => {
                 sum += v;
-                let Some(slot) = cache.slot_context.get_mut(slot) else {
-                    return Err(Error::NumericalFailure);
-                };
+                cache.slots.hold(slot, task.index)?;
                 cache.prepared.set(task.index, true);
-                *slot = task.index;
             }
             Err(e) => {
                 first_error.get_or_insert(e);
