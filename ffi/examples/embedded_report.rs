@@ -39,8 +39,6 @@ mod abi {
     /// As bindgen declares it from the header: a plain `u32`.
     pub const ACES_SAMPLE_PRECISION_F32: u32 =
         aces::aces_sample_precision::ACES_SAMPLE_PRECISION_F32 as u32;
-    pub const ACES_SAMPLE_PRECISION_F64: u32 =
-        aces::aces_sample_precision::ACES_SAMPLE_PRECISION_F64 as u32;
     pub use aces::{
         aces_config, aces_config_default, aces_init, aces_load, aces_optimizer, aces_policy,
         aces_required_bytes, aces_save, aces_select, aces_status, aces_tell,
