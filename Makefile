@@ -136,9 +136,13 @@ install-check: setup
 ## registry whose crates it extracts under the cargo home once per version:
 ## a second run at the same version would build the first run's sources, so
 ## those extractions (the local registries' directories start with '-') go.
+## Cargo also treats a registry crate's build as fresh whatever its sources,
+## so the verification builds in a target directory of its own, emptied
+## first.
+PACKAGE_TARGET = $(call target_dir,.)/package-check
 package-check:
-	rm -rf "$${CARGO_HOME:-$$HOME/.cargo}"/registry/src/-*/aces-bo-*
-	cargo package -p aces-bo -p aces-bo-ffi --allow-dirty
+	rm -rf "$${CARGO_HOME:-$$HOME/.cargo}"/registry/src/-*/aces-bo-* $(PACKAGE_TARGET)
+	CARGO_TARGET_DIR=$(PACKAGE_TARGET) cargo package -p aces-bo -p aces-bo-ffi --allow-dirty
 
 ## The declared rust-version (Cargo.toml; x.y means x.y.0) builds both
 ## published crates, hosted and bare-metal.
