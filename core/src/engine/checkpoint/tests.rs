@@ -475,41 +475,31 @@ fn the_format_is_version_3() {
 }
 
 #[test]
-fn a_version_1_checkpoint_is_refused_as_another_version() {
+fn checkpoints_of_older_versions_are_refused_as_another_version() {
     let (c, good) = saved(5, 4);
-    let v1 = version_1_of(&c, &good);
-    assert_eq!(v1.len(), good.len() - 8 * (WORDS_SINCE_VERSION_1 + 4));
-    assert_eq!(Reader::open(&v1).err(), Some(Error::CheckpointVersion));
-    assert_eq!(load_fresh(&c, &v1), Err(Error::CheckpointVersion));
-    assert_eq!(
-        Optimizer::check_checkpoint(&c, &v1),
-        Err(Error::CheckpointVersion)
-    );
-    // Read as the current version it would be misread: the trial count
-    // would stand where the new configuration words are.
-    let mut relabelled = v1.clone();
-    relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
-    reseal(&mut relabelled);
-    assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
-}
-
-#[test]
-fn a_version_2_checkpoint_is_refused_as_another_version() {
-    let (c, good) = saved(5, 4);
-    let v2 = version_2_of(&c, &good);
-    assert_eq!(v2.len(), good.len() - 8 * WORDS_SINCE_VERSION_2);
-    assert_eq!(Reader::open(&v2).err(), Some(Error::CheckpointVersion));
-    assert_eq!(load_fresh(&c, &v2), Err(Error::CheckpointVersion));
-    assert_eq!(
-        Optimizer::check_checkpoint(&c, &v2),
-        Err(Error::CheckpointVersion)
-    );
-    // Read as version 3 it would be misread: the trial count would stand
-    // where the sample precision's word is.
-    let mut relabelled = v2.clone();
-    relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
-    reseal(&mut relabelled);
-    assert_eq!(load_fresh(&c, &relabelled), Err(Error::CheckpointMismatch));
+    let older = [
+        (1, version_1_of(&c, &good), WORDS_SINCE_VERSION_1 + 4),
+        (2, version_2_of(&c, &good), WORDS_SINCE_VERSION_2),
+    ];
+    for (version, old, fewer_words) in older {
+        assert_eq!(old.len(), good.len() - 8 * fewer_words, "v{version}");
+        assert_eq!(Reader::open(&old).err(), Some(Error::CheckpointVersion));
+        assert_eq!(load_fresh(&c, &old), Err(Error::CheckpointVersion));
+        assert_eq!(
+            Optimizer::check_checkpoint(&c, &old),
+            Err(Error::CheckpointVersion)
+        );
+        // Read as the current version it would be misread: the trial count
+        // would stand where the newer configuration words are.
+        let mut relabelled = old.clone();
+        relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+        reseal(&mut relabelled);
+        assert_eq!(
+            load_fresh(&c, &relabelled),
+            Err(Error::CheckpointMismatch),
+            "v{version}"
+        );
+    }
 }
 
 #[test]
