@@ -18,7 +18,7 @@ use super::{
 use crate::Error;
 use crate::acquisition::contexts::space_filling;
 use crate::gp::{Gp, MAX_DIM};
-use crate::optimise::direct;
+use crate::optimise::{direct, lbfgs};
 use crate::plan::Plan;
 use crate::policy::creps::{self, CrepsConfig, Samples};
 use crate::policy::{PolicyKind, SYNTHETIC_CONTEXTS, SYNTHETIC_PARAMS};
@@ -216,7 +216,7 @@ impl<'a> Optimizer<'a> {
             -v
         };
         refine_maximum(
-            objective,
+            &mut lbfgs::Joint(objective),
             head_mut(&mut theta, dp),
             best,
             bounds,

@@ -143,13 +143,32 @@ impl Select for Ucb {
             ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
         };
         let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, th)?;
-        let objective = |theta: &[f64], grad: &mut [f64]| -> f64 {
-            central_differences(&mut value, theta, bounds, grad);
-            -value(theta)
-        };
+        let mut objective = CentralDifferences { f: value, bounds };
         Ok(Some(refine_maximum(
-            objective, th, best, bounds, lbfgs_work,
+            &mut objective,
+            th,
+            best,
+            bounds,
+            lbfgs_work,
         )))
+    }
+}
+
+/// −f for L-BFGS, its gradient by [`central_differences`] only where the
+/// line search accepts a point (a rejected trial point costs one
+/// evaluation of f, not 2 dim(θ) + 1; the accepted iterates are the same).
+struct CentralDifferences<'b, F> {
+    f: F,
+    bounds: Bounds<'b>,
+}
+
+impl<F: FnMut(&[f64]) -> f64> lbfgs::Objective for CentralDifferences<'_, F> {
+    fn value(&mut self, theta: &[f64], _gradient: &mut [f64]) -> (f64, bool) {
+        (-(self.f)(theta), false)
+    }
+
+    fn gradient(&mut self, theta: &[f64], gradient: &mut [f64]) {
+        central_differences(&mut self.f, theta, self.bounds, gradient);
     }
 }
 
@@ -396,7 +415,7 @@ fn maximise_from_centre<F: FnMut(&[f64]) -> f64>(
 /// beats `best`; otherwise, also when L-BFGS fails, `point` is kept and
 /// `best` returned.
 pub(super) fn refine_maximum(
-    objective: impl FnMut(&[f64], &mut [f64]) -> f64,
+    objective: &mut impl lbfgs::Objective,
     point: &mut [f64],
     best: f64,
     bounds: Bounds<'_>,
@@ -405,7 +424,7 @@ pub(super) fn refine_maximum(
     let mut refined = [0.0; MAX_PARAM_DIM];
     copy(&mut refined, point);
     let refined = crate::slices::head_mut(&mut refined, point.len());
-    match lbfgs::minimise(
+    match lbfgs::minimise_objective(
         objective,
         refined,
         bounds.lower(),

@@ -97,8 +97,8 @@ pub trait Objective {
     fn gradient(&mut self, x: &[f64], gradient: &mut [f64]);
 }
 
-/// A closure computing value and gradient together.
-struct Joint<F>(F);
+/// A closure computing value and gradient together, as an [`Objective`].
+pub struct Joint<F>(pub F);
 
 impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Joint<F> {
     fn value(&mut self, x: &[f64], gradient: &mut [f64]) -> (f64, bool) {
