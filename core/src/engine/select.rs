@@ -119,9 +119,15 @@ impl Select for Random {
     }
 }
 
+/// UCB's scratch: the maximisation and a posterior vector of `capacity`
+/// entries.
+fn ucb_plan(c: &Config) -> Maximise {
+    Maximise::new(c, c.capacity)
+}
+
 impl Select for Ucb {
     fn work_len(&self, c: &Config) -> usize {
-        Maximise::new(c, c.capacity).required_len()
+        ucb_plan(c).required_len()
     }
 
     /// θ = argmax UCB(s, ·): DIRECT, then a bounded L-BFGS refinement with
@@ -130,7 +136,7 @@ impl Select for Ucb {
         let c = sel.config;
         let (ds, dp) = (c.context_dim, c.param_dim);
         let bounds = c.param_bounds()?;
-        let plan = Maximise::new(c, c.capacity);
+        let plan = ucb_plan(c);
         let MaximiseRegions {
             direct: direct_work,
             refine: lbfgs_work,
