@@ -42,7 +42,7 @@ use crate::plan::{Arena, Plan, regions};
 use crate::posterior::whiten_rows;
 use crate::random::Rng;
 use crate::slices::strided_mut;
-use crate::slices::{head, head_mut, row, rows, rows_mut, split_head};
+use crate::slices::{copy, head, head_mut, row, rows, rows_mut, split_head};
 use crate::special::inverse_normal_cdf;
 use crate::{Error, Posterior};
 
@@ -360,7 +360,7 @@ fn base_counts<F: Real>(
     n: usize,
     keep: &mut [f64],
 ) -> [f64; MAX_REPRESENTERS] {
-    let mut counts = [0.0; MAX_REPRESENTERS];
+    let mut counts = Tally::ZERO;
     let mean = rounded::<F>(factor.mean);
     let zero = [F::ZERO; MAX_REPRESENTERS];
     let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
@@ -393,10 +393,10 @@ fn base_counts<F: Real>(
                     best = i;
                 }
             }
-            counts[best & MASK] += 1.0;
+            counts.add(best);
         }
     }
-    counts
+    counts.counts()
 }
 
 /// The sizes that [`prepare_core`] and [`value`] index by: 1 ≤ N ≤
@@ -463,6 +463,10 @@ trait Real:
     fn of(x: f64) -> Self;
     /// The value as f64, exactly.
     fn wide(self) -> f64;
+    /// The index i < N ≤ [`MAX_REPRESENTERS`] as a value, exactly.
+    fn of_index(i: usize) -> Self;
+    /// The index that [`Real::of_index`] stored.
+    fn index(self) -> usize;
     /// One block of base normals (N × LANES, entry [k][lane]): f64 reads
     /// `zb` in place, f32 rounds it into `buf`.
     fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]];
@@ -482,6 +486,14 @@ impl Real for f64 {
         self
     }
     #[inline]
+    fn of_index(i: usize) -> Self {
+        i as f64
+    }
+    #[inline]
+    fn index(self) -> usize {
+        self as usize
+    }
+    #[inline]
     fn normals<'z>(zb: &'z [f64], _buf: &'z mut ()) -> &'z [[Self; LANES]] {
         zb.as_chunks::<LANES>().0
     }
@@ -499,6 +511,16 @@ impl Real for f32 {
     #[inline]
     fn wide(self) -> f64 {
         f64::from(self)
+    }
+    // Directly, not through f64: a Cortex-M4F converts between f32 and
+    // integers in hardware but to and from f64 in software.
+    #[inline]
+    fn of_index(i: usize) -> Self {
+        i as f32
+    }
+    #[inline]
+    fn index(self) -> usize {
+        self as usize
     }
     #[inline]
     fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]] {
@@ -658,7 +680,8 @@ struct Update<'u> {
 
 /// The argmax of every sample at every outcome, computed in `F`: adds
 /// those of the samples whose top line changes along the outcomes to
-/// `counts` (N_y rows of N) and returns, per line, the number of samples it
+/// `counts` (N_y rows of N, as differences along the outcomes: see
+/// [`walk_envelope`]) and returns, per line, the number of samples it
 /// tops at every outcome. `kept` holds the samples f = m + L z, or is
 /// empty: then they are regenerated (S·N²/2 multiply-adds), with the same
 /// bits.
@@ -690,7 +713,7 @@ fn argmax_counts<F: Real>(
         hi: [F::ZERO; MAX_REPRESENTERS],
     };
     // Samples whose argmax is the same line for every outcome.
-    let mut whole = [0.0; MAX_REPRESENTERS];
+    let mut whole = Tally::ZERO;
     let mut kept = rows(kept, LANES * n);
     for (zb, xb) in base.blocks(n) {
         let z = F::normals(zb, &mut buf);
@@ -708,18 +731,36 @@ fn argmax_counts<F: Real>(
         let e = standardised_deviations(&az, xb, c, inv_sv);
         let arg = top_at_both_ends(&fb, head(&beta, n), &outcomes, &e);
         for lane in 0..xb.len().min(LANES) {
-            let (i_lo, i_hi) = (arg[0][lane].wide() as usize, arg[1][lane].wide() as usize);
+            let (i_lo, i_hi) = (arg[0][lane].index(), arg[1][lane].index());
             if i_lo == i_hi {
                 // The upper envelope's slope never decreases, so one line
                 // on top at both ends is on top throughout.
-                whole[i_lo & MASK] += 1.0;
+                whole.add(i_lo);
                 continue;
             }
             let e = e[lane];
             envelope_counts(&lines, &fb, lane, e, &outcomes, &mut ends, counts);
         }
     }
-    whole
+    whole.counts()
+}
+
+/// Argmax counts kept as integers while they are added up (in software
+/// double precision on a Cortex-M4F every f64 increment is a library
+/// call) and handed out as f64, exactly (S < 2⁵³).
+struct Tally([u64; MAX_REPRESENTERS]);
+
+impl Tally {
+    const ZERO: Self = Tally([0; MAX_REPRESENTERS]);
+
+    #[inline]
+    fn add(&mut self, i: usize) {
+        self.0[i & MASK] += 1;
+    }
+
+    fn counts(&self) -> [f64; MAX_REPRESENTERS] {
+        self.0.map(|c| c as f64)
+    }
 }
 
 /// Every index into an array of [`MAX_REPRESENTERS`] (a power of two) is
@@ -861,7 +902,7 @@ fn top_at_both_ends<F: Real>(
     let mut top = [[F::NEG_INFINITY; LANES]; 2];
     let mut arg = [[F::ZERO; LANES]; 2];
     for (i, (fi, &bi)) in head(fb, beta.len()).iter().zip(beta.iter()).enumerate() {
-        let index = F::of(i as f64);
+        let index = F::of_index(i);
         for end in 0..2 {
             let q = if end == 0 { outcomes.lo } else { outcomes.hi };
             for lane in 0..LANES {
@@ -960,8 +1001,12 @@ fn upper_envelope<F: Real>(
 }
 
 /// Walks the outcomes t_j = q_j − e, which ascend, along the envelope
-/// `hull` (its first `h` lines), adding one to the count of the line on top
-/// at each: O(N + N_y) in all.
+/// `hull` (its first `h` lines), counting the line on top at each as a
+/// difference along the outcomes: one up at the first outcome for the line
+/// on top there, and where the top changes at outcome j, one down for the
+/// line that leaves and one up for the line that takes over, in row j. So
+/// a sample costs O(h) increments rather than N_y (each a library call in
+/// software double precision); O(N + N_y) in all.
 #[inline]
 fn walk_envelope<F: Real>(
     lines: &Lines<F>,
@@ -974,8 +1019,9 @@ fn walk_envelope<F: Real>(
 ) {
     let slope = &lines.slope;
     let mut at = 0;
-    for (&qj, counts_j) in q.iter().zip(rows_mut(counts, lines.n)) {
+    for (j, (&qj, counts_j)) in q.iter().zip(rows_mut(counts, lines.n)).enumerate() {
         let t = F::of(qj) - e;
+        let first = at;
         // Bound: `at` only rises, below h ≤ N over all outcomes.
         while at + 1 < h {
             let (cur, next) = (hull[at & MASK] & MASK, hull[(at + 1) & MASK] & MASK);
@@ -985,25 +1031,35 @@ fn walk_envelope<F: Real>(
                 break;
             }
         }
-        if let Some(cnt) = counts_j.get_mut(hull[at & MASK]) {
-            *cnt += 1.0;
+        if j == 0 || at != first {
+            if j > 0
+                && let Some(cnt) = counts_j.get_mut(hull[first & MASK])
+            {
+                *cnt -= 1.0;
+            }
+            if let Some(cnt) = counts_j.get_mut(hull[at & MASK]) {
+                *cnt += 1.0;
+            }
         }
     }
 }
 
-/// Σ_j H_j: the entropies of the argmax counts of every outcome (`counts`,
-/// N_y rows of N), each with the samples whose argmax is the same for every
-/// outcome (`whole`) added first.
+/// Σ_j H_j: the entropies of the argmax counts of every outcome. `counts`
+/// (N_y rows of N) holds them as differences along the outcomes (see
+/// [`walk_envelope`]); each row becomes the samples whose argmax is the
+/// same for every outcome (`whole`) plus the running sum of the rows up to
+/// it, all integers and so exact.
 #[inline]
 fn outcome_entropies(counts: &mut [f64], whole: &[f64], clnc: &[f64], s: usize) -> f64 {
     let n = whole.len();
-    for counts_j in counts.chunks_exact_mut(n.max(1)) {
-        for (cnt, w) in counts_j.iter_mut().zip(whole) {
-            *cnt += w;
-        }
-    }
+    let mut running = [0.0; MAX_REPRESENTERS];
+    copy(head_mut(&mut running, n), whole);
     let mut h = 0.0;
-    for counts_j in counts.chunks_exact(n.max(1)) {
+    for counts_j in counts.chunks_exact_mut(n.max(1)) {
+        for (cnt, r) in counts_j.iter_mut().zip(running.iter_mut()) {
+            *r += *cnt;
+            *cnt = *r;
+        }
         h += entropy(counts_j, clnc, s);
     }
     h
