@@ -510,8 +510,7 @@ mod tests {
 
     fn run(
         f: impl FnMut(&[f64]) -> f64,
-        lower: &[f64],
-        upper: &[f64],
+        (lower, upper): TestBox<'_>,
         budget: usize,
         seed: u64,
     ) -> (f64, Vec<f64>) {
@@ -524,18 +523,17 @@ mod tests {
             .zip(upper)
             .map(|(l, u)| 0.5 * (l + u))
             .collect();
-        let mut work = vec![0.0; config.required_len(lower.len())];
-        let mut best = vec![0.0; lower.len()];
         let mut rng = Rng::new(seed, 0);
-        let bounds = Bounds::new(lower, upper).unwrap();
-        let v = maximise(f, bounds, &start, &config, &mut rng, &mut work, &mut best).unwrap();
-        (v, best)
+        let len = config.required_len(lower.len());
+        run_in_box((lower, upper), len, |bounds, work, best| {
+            maximise(f, bounds, &start, &config, &mut rng, work, best)
+        })
     }
 
     #[test]
     fn finds_the_branin_minimum_within_1e_4_in_300_evaluations_for_20_seeds() {
         for seed in 0..20 {
-            let (v, x) = run(|x| -branin(x), &[-5.0, 0.0], &[10.0, 15.0], 300, seed);
+            let (v, x) = run(|x| -branin(x), BRANIN_BOX, 300, seed);
             assert!(-v - BRANIN_MIN < 1e-4, "seed {seed}: {v} at {x:?}");
             assert_eq!(-branin(&x), v);
         }
@@ -544,7 +542,7 @@ mod tests {
     #[test]
     fn finds_the_rosenbrock_minimum_within_1e_6_in_1000_evaluations_for_20_seeds() {
         for seed in 0..20 {
-            let (v, x) = run(|x| -rosenbrock(x), &[-2.0, -2.0], &[2.0, 2.0], 1000, seed);
+            let (v, x) = run(|x| -rosenbrock(x), ROSENBROCK_BOX, 1000, seed);
             assert_rosenbrock_solved(v, &x);
         }
     }
@@ -552,7 +550,7 @@ mod tests {
     #[test]
     fn finds_the_4d_sphere_minimum_within_1e_6_in_600_evaluations_for_20_seeds() {
         for seed in 0..20 {
-            let (v, x) = run(|x| -sphere4(x), &[-1.0; 4], &[1.0; 4], 600, seed);
+            let (v, x) = run(|x| -sphere4(x), SPHERE4_BOX, 600, seed);
             assert_sphere4_solved(v, &x);
         }
     }
@@ -590,9 +588,9 @@ mod tests {
     #[test]
     fn same_seed_gives_bit_identical_results_and_other_seeds_differ() {
         let f = |x: &[f64]| -branin(x);
-        let (a, xa) = run(f, &[-5.0, 0.0], &[10.0, 15.0], 57, 3);
-        let (b, xb) = run(f, &[-5.0, 0.0], &[10.0, 15.0], 57, 3);
-        let (c, _) = run(f, &[-5.0, 0.0], &[10.0, 15.0], 57, 4);
+        let (a, xa) = run(f, BRANIN_BOX, 57, 3);
+        let (b, xb) = run(f, BRANIN_BOX, 57, 3);
+        let (c, _) = run(f, BRANIN_BOX, 57, 4);
         assert_eq!(a.to_bits(), b.to_bits());
         assert_eq!(
             xa.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
@@ -607,7 +605,7 @@ mod tests {
         for budget in [1, 2, 7, 100, 101] {
             let mut calls = Vec::new();
             let f = in_box_recorded(|x| -branin(x), (&lower, &upper), &mut calls);
-            let (v, best) = run(f, &lower, &upper, budget, 1);
+            let (v, best) = run(f, (&lower, &upper), budget, 1);
             assert_eq!(calls.len(), budget);
             assert_eq!(calls[0], vec![2.5, 7.5]);
             assert_best_of(&calls, |x| -branin(x), v, &best);
@@ -616,20 +614,10 @@ mod tests {
 
     #[test]
     fn non_finite_values_count_as_minus_infinity() {
-        // NaN on the left half, +inf on a strip: neither may win.
-        let f = |x: &[f64]| {
-            if x[0] < 0.0 {
-                f64::NAN
-            } else if x[1] > 0.9 {
-                f64::INFINITY
-            } else {
-                -(x[0] - 0.5) * (x[0] - 0.5) - (x[1] - 0.2) * (x[1] - 0.2)
-            }
-        };
-        let (v, x) = run(f, &[-1.0, -1.0], &[1.0, 1.0], 400, 2);
+        let (v, x) = run(nan_left_inf_strip, SQUARE, 400, 2);
         assert!(v.is_finite() && v > -1e-6, "{v} at {x:?}");
         // All values non-finite: −∞ and the start point.
-        let (v, x) = run(|_| f64::NAN, &[-1.0, -1.0], &[1.0, 1.0], 30, 2);
+        let (v, x) = run(|_| f64::NAN, SQUARE, 30, 2);
         assert_eq!(v, f64::NEG_INFINITY);
         assert_eq!(x, vec![0.0, 0.0]);
     }
@@ -638,7 +626,7 @@ mod tests {
     fn long_runs_restart_after_collapse_and_stay_finite() {
         // 20000 evaluations of a 2-D sphere collapse σ many times over.
         let f = |x: &[f64]| -(x[0] - 0.1) * (x[0] - 0.1) - (x[1] + 0.3) * (x[1] + 0.3);
-        let (v, x) = run(f, &[-1.0, -1.0], &[1.0, 1.0], 20_000, 5);
+        let (v, x) = run(f, SQUARE, 20_000, 5);
         assert!(v.is_finite() && -v < 1e-20, "{v}");
         assert!((x[0] - 0.1).abs() < 1e-9 && (x[1] + 0.3).abs() < 1e-9);
     }

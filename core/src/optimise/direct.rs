@@ -502,39 +502,33 @@ mod tests {
     use std::vec;
     use std::vec::Vec;
 
-    fn run(
-        f: impl FnMut(&[f64]) -> f64,
-        lower: &[f64],
-        upper: &[f64],
-        budget: usize,
-    ) -> (f64, Vec<f64>) {
+    fn run(f: impl FnMut(&[f64]) -> f64, bx: TestBox<'_>, budget: usize) -> (f64, Vec<f64>) {
         let config = DirectConfig {
             max_evaluations: budget,
         };
-        let mut work = vec![0.0; config.required_len(lower.len())];
-        let mut best = vec![0.0; lower.len()];
-        let bounds = Bounds::new(lower, upper).unwrap();
-        let v = maximise(f, bounds, &config, &mut work, &mut best).unwrap();
-        (v, best)
+        let len = config.required_len(bx.0.len());
+        run_in_box(bx, len, |bounds, work, best| {
+            maximise(f, bounds, &config, work, best)
+        })
     }
 
     #[test]
     fn finds_the_branin_minimum_within_jones_relative_1e_4_in_200_evaluations() {
         // Jones et al. (1993, Table 5) report 195 evaluations for this criterion.
-        let (v, x) = run(|x| -branin(x), &[-5.0, 0.0], &[10.0, 15.0], 200);
+        let (v, x) = run(|x| -branin(x), BRANIN_BOX, 200);
         assert!((-v - BRANIN_MIN) / BRANIN_MIN < 1e-4, "{v} at {x:?}");
         assert_eq!(-branin(&x), v);
     }
 
     #[test]
     fn finds_the_rosenbrock_minimum_within_1e_6_in_2000_evaluations() {
-        let (v, x) = run(|x| -rosenbrock(x), &[-2.0, -2.0], &[2.0, 2.0], 2000);
+        let (v, x) = run(|x| -rosenbrock(x), ROSENBROCK_BOX, 2000);
         assert_rosenbrock_solved(v, &x);
     }
 
     #[test]
     fn finds_the_4d_sphere_minimum_within_1e_6_in_1000_evaluations() {
-        let (v, x) = run(|x| -sphere4(x), &[-1.0; 4], &[1.0; 4], 1000);
+        let (v, x) = run(|x| -sphere4(x), SPHERE4_BOX, 1000);
         assert_sphere4_solved(v, &x);
     }
 
@@ -546,8 +540,7 @@ mod tests {
             let mut calls = Vec::new();
             let (v, best) = run(
                 in_box_recorded(g, (&lower, &upper), &mut calls),
-                &lower,
-                &upper,
+                (&lower, &upper),
                 budget,
             );
             // A division costs two evaluations, so an odd remainder of one is left.
@@ -569,7 +562,7 @@ mod tests {
                 points.extend(x.iter().map(|v| v.to_bits()));
                 -rosenbrock(x)
             };
-            run(f, &[-2.0, -2.0], &[2.0, 2.0], 300);
+            run(f, ROSENBROCK_BOX, 300);
             points
         };
         assert_eq!(trace(), trace());
@@ -577,16 +570,7 @@ mod tests {
 
     #[test]
     fn non_finite_values_count_as_minus_infinity() {
-        let f = |x: &[f64]| {
-            if x[0] < 0.0 {
-                f64::NAN
-            } else if x[1] > 0.9 {
-                f64::INFINITY
-            } else {
-                -(x[0] - 0.5) * (x[0] - 0.5) - (x[1] - 0.2) * (x[1] - 0.2)
-            }
-        };
-        let (v, x) = run(f, &[-1.0, -1.0], &[1.0, 1.0], 400);
+        let (v, x) = run(nan_left_inf_strip, SQUARE, 400);
         assert!(v.is_finite() && v > -1e-4, "{v} at {x:?}");
         // All values non-finite: the whole (odd) budget is still spent, −∞ at the centre.
         let mut calls = 0;
@@ -595,8 +579,7 @@ mod tests {
                 calls += 1;
                 f64::NAN
             },
-            &[-1.0, -1.0],
-            &[1.0, 1.0],
+            SQUARE,
             31,
         );
         assert_eq!((v, x, calls), (f64::NEG_INFINITY, vec![0.0, 0.0], 31));

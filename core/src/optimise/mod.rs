@@ -87,11 +87,29 @@ pub(crate) mod testing {
         }
     }
 
+    /// A box (lower, upper), as the tests write it.
+    pub type TestBox<'a> = (&'a [f64], &'a [f64]);
+
+    /// Runs `search` on the box [lower, upper] with a workspace of
+    /// `work_len` zeros and a best point of the box's dimension, and returns
+    /// the value it found and that point: the optimisers' tests' one run.
+    pub fn run_in_box(
+        (lower, upper): TestBox<'_>,
+        work_len: usize,
+        search: impl FnOnce(crate::bounds::Bounds<'_>, &mut [f64], &mut [f64]) -> Result<f64, Error>,
+    ) -> (f64, Vec<f64>) {
+        let mut work = vec![0.0; work_len];
+        let mut best = vec![0.0; lower.len()];
+        let bounds = crate::bounds::Bounds::new(lower, upper).unwrap();
+        let v = search(bounds, &mut work, &mut best).unwrap();
+        (v, best)
+    }
+
     /// `f`, recording every point it is called at in `calls` and asserting
     /// that the point lies in [lower, upper].
     pub fn in_box_recorded<'a>(
         f: impl Fn(&[f64]) -> f64 + 'a,
-        (lower, upper): (&'a [f64], &'a [f64]),
+        (lower, upper): TestBox<'a>,
         calls: &'a mut Vec<Vec<f64>>,
     ) -> impl FnMut(&[f64]) -> f64 + 'a {
         move |x| {
@@ -133,6 +151,19 @@ pub(crate) mod testing {
     // Test problems shared by CMA-ES's and DIRECT's tests, written as
     // minimisation.
 
+    /// NaN on the left half x₀ < 0, +inf on the strip x₁ > 0.9, a bowl at
+    /// (0.5, 0.2) elsewhere (written as maximisation): neither non-finite
+    /// value may win.
+    pub fn nan_left_inf_strip(x: &[f64]) -> f64 {
+        if x[0] < 0.0 {
+            f64::NAN
+        } else if x[1] > 0.9 {
+            f64::INFINITY
+        } else {
+            -(x[0] - 0.5) * (x[0] - 0.5) - (x[1] - 0.2) * (x[1] - 0.2)
+        }
+    }
+
     /// Branin–Hoo on [−5, 10] × [0, 15] (Dixon & Szegő 1978): three global
     /// minima (−π, 12.275), (π, 2.275), (3π, 2.475), value 5 / (4π).
     pub fn branin(x: &[f64]) -> f64 {
@@ -143,11 +174,13 @@ pub(crate) mod testing {
         q * q + 10.0 * (1.0 - t) * libm::cos(x[0]) + 10.0
     }
     pub const BRANIN_MIN: f64 = 5.0 / (4.0 * PI);
+    pub const BRANIN_BOX: TestBox<'static> = (&[-5.0, 0.0], &[10.0, 15.0]);
 
-    /// Rosenbrock's valley, minimum 0 at (1, 1).
+    /// Rosenbrock's valley, minimum 0 at (1, 1), searched on [−2, 2]².
     pub fn rosenbrock(x: &[f64]) -> f64 {
         (1.0 - x[0]) * (1.0 - x[0]) + 100.0 * (x[1] - x[0] * x[0]) * (x[1] - x[0] * x[0])
     }
+    pub const ROSENBROCK_BOX: TestBox<'static> = (&[-2.0, -2.0], &[2.0, 2.0]);
 
     /// A 4-D sphere off the centre of [−1, 1]⁴, minimum 0.
     pub fn sphere4(x: &[f64]) -> f64 {
@@ -157,4 +190,7 @@ pub(crate) mod testing {
             .sum()
     }
     pub const SPHERE4_CENTRE: [f64; 4] = [0.3, -0.55, 0.7, -0.1];
+    pub const SPHERE4_BOX: TestBox<'static> = (&[-1.0; 4], &[1.0; 4]);
+    /// [−1, 1]², the box of [`nan_left_inf_strip`] and of smaller checks.
+    pub const SQUARE: TestBox<'static> = (&[-1.0, -1.0], &[1.0, 1.0]);
 }
