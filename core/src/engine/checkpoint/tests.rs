@@ -3,6 +3,7 @@
 use super::*;
 use crate::checkpoint::{FORMAT_VERSION, HEADER_LEN, TRAILER_LEN, crc32};
 use crate::engine::tests::STRATEGIES;
+use std::format;
 use std::vec;
 use std::vec::Vec;
 
@@ -163,6 +164,14 @@ fn load_fresh(c: &Config, bytes: &[u8]) -> Result<(), Error> {
     r
 }
 
+/// Asserts that `bytes` are refused for `c` with `want` both by
+/// [`load_fresh`] (the buffer left untouched) and by
+/// `Optimizer::check_checkpoint`; `what` names the case.
+fn assert_refused(c: &Config, bytes: &[u8], want: Error, what: &str) {
+    assert_eq!(load_fresh(c, bytes), Err(want), "{what}");
+    assert_eq!(Optimizer::check_checkpoint(c, bytes), Err(want), "{what}");
+}
+
 #[test]
 fn every_accepted_trial_leaves_a_checkpoint_that_loads() {
     // The call_sequence fuzz target's finding: with fixed
@@ -248,10 +257,7 @@ fn fields_the_strategy_does_not_read_round_trip_bit_for_bit_and_must_match() {
         n_neighbours: 3,
         ..c
     };
-    assert_eq!(
-        load_fresh(&other, &checkpoint),
-        Err(Error::CheckpointMismatch)
-    );
+    assert_refused(&other, &checkpoint, Error::CheckpointMismatch, "");
 }
 
 /// As [`run`], a trial with θ > 1.5 failing (told by `tell_failure`).
@@ -336,16 +342,7 @@ fn a_failure_flag_other_than_0_or_1_or_a_failed_trials_reward_is_corrupt() {
         ("reward −0.0 of a failure", reward1, (-0.0f64).to_bits()),
     ] {
         let bad = resealed(&good, &[(at, v)]);
-        assert_eq!(
-            load_fresh(&c, &bad),
-            Err(Error::CheckpointCorrupt),
-            "{name}"
-        );
-        assert_eq!(
-            Optimizer::check_checkpoint(&c, &bad),
-            Err(Error::CheckpointCorrupt),
-            "{name}"
-        );
+        assert_refused(&c, &bad, Error::CheckpointCorrupt, name);
     }
     assert_eq!(load_fresh(&c, &good), Ok(()));
 }
@@ -413,8 +410,7 @@ fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
             Error::CheckpointMismatch,
         ),
     ] {
-        assert_eq!(load_fresh(&config, bytes), Err(err));
-        assert_eq!(Optimizer::check_checkpoint(&config, bytes), Err(err));
+        assert_refused(&config, bytes, err, "");
     }
     assert_eq!(load_fresh(&c, &good), Ok(()));
 }
@@ -484,20 +480,17 @@ fn checkpoints_of_older_versions_are_refused_as_another_version() {
     for (version, old, fewer_words) in older {
         assert_eq!(old.len(), good.len() - 8 * fewer_words, "v{version}");
         assert_eq!(Reader::open(&old).err(), Some(Error::CheckpointVersion));
-        assert_eq!(load_fresh(&c, &old), Err(Error::CheckpointVersion));
-        assert_eq!(
-            Optimizer::check_checkpoint(&c, &old),
-            Err(Error::CheckpointVersion)
-        );
+        assert_refused(&c, &old, Error::CheckpointVersion, &format!("v{version}"));
         // Read as the current version it would be misread: the trial count
         // would stand where the newer configuration words are.
         let mut relabelled = old.clone();
         relabelled[4..8].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
         reseal(&mut relabelled);
-        assert_eq!(
-            load_fresh(&c, &relabelled),
-            Err(Error::CheckpointMismatch),
-            "v{version}"
+        assert_refused(
+            &c,
+            &relabelled,
+            Error::CheckpointMismatch,
+            &format!("v{version}"),
         );
     }
 }
@@ -523,16 +516,8 @@ fn the_sample_precision_is_saved_and_must_match() {
         let last = HEADER_LEN + 8 * (count_words(&f32).unwrap() - 1);
         assert_eq!(word(&bytes, last), 1, "{strategy:?}: F32 is 1");
         // Not into an F64 optimiser: another configuration.
-        assert_eq!(
-            load_fresh(&f64, &bytes),
-            Err(Error::CheckpointMismatch),
-            "{strategy:?}"
-        );
-        assert_eq!(
-            Optimizer::check_checkpoint(&f64, &bytes),
-            Err(Error::CheckpointMismatch),
-            "{strategy:?}"
-        );
+        let what = format!("{strategy:?}");
+        assert_refused(&f64, &bytes, Error::CheckpointMismatch, &what);
         // Into an F32 one: the same bytes, and it continues identically.
         assert_eq!(Optimizer::check_checkpoint(&f32, &bytes), Ok(()));
         let mut b = Optimizer::load(&f32, &mut mb, &bytes).unwrap();
@@ -541,11 +526,7 @@ fn the_sample_precision_is_saved_and_must_match() {
         assert_same_state(&mut a, &mut b, strategy);
         // A precision code other than 0 or 1 is another configuration.
         let bad = resealed(&bytes, &[(last, 2)]);
-        assert_eq!(
-            load_fresh(&f32, &bad),
-            Err(Error::CheckpointMismatch),
-            "{strategy:?}"
-        );
+        assert_refused(&f32, &bad, Error::CheckpointMismatch, &what);
     }
 }
 
@@ -569,10 +550,11 @@ fn the_policy_kind_is_saved_and_must_match() {
             },
             ..c
         };
-        assert_eq!(
-            load_fresh(&other, &bytes),
-            Err(Error::CheckpointMismatch),
-            "{policy:?}"
+        assert_refused(
+            &other,
+            &bytes,
+            Error::CheckpointMismatch,
+            &format!("{policy:?}"),
         );
     }
 }
