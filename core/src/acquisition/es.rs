@@ -1091,12 +1091,24 @@ mod tests {
             .collect()
     }
 
+    /// The tests' usual setup on `gp` (of `capacity` observations): `n`
+    /// representers on the slice ([`slice_reps`]), sizes with `s` samples,
+    /// and those prepared from `seed`.
+    fn on_slice(
+        gp: &DenseGp,
+        (n, s, capacity): (usize, usize, usize),
+        seed: u64,
+    ) -> (Vec<Vec<f64>>, EsSizes, Prepared) {
+        let reps = slice_reps(n);
+        let sz = sizes(n, s, capacity);
+        let p = prepared(gp, &sz, &reps, seed);
+        (reps, sz, p)
+    }
+
     #[test]
     fn es_matches_a_brute_force_refit_of_the_dense_gp() {
         let gp = DenseGp::toy(2, 6, 5);
-        let reps = slice_reps(6);
-        let sz = sizes(6, 40_000, 6);
-        let p = prepared(&gp, &sz, &reps, 1);
+        let (reps, sz, p) = on_slice(&gp, (6, 40_000, 6), 1);
         let mut rng = Rng::new(99, 0);
         let big = 100_000;
         for x in [[0.4, 0.45], [0.55, 0.8], [0.9, 0.1]] {
@@ -1193,9 +1205,7 @@ mod tests {
     #[test]
     fn es_is_zero_where_a_query_is_uncorrelated_with_the_representers() {
         let gp = DenseGp::toy(2, 6, 5);
-        let reps = slice_reps(5);
-        let sz = sizes(5, 2000, 6);
-        let p = prepared(&gp, &sz, &reps, 2);
+        let (_, sz, p) = on_slice(&gp, (5, 2000, 6), 2);
         // exp(−r²/2) underflows to 0 hundreds of length scales away.
         assert_eq!(es_at(&gp, &sz, &p, &[300.0, 300.0]), 0.0);
     }
@@ -1204,9 +1214,7 @@ mod tests {
     fn shortcut_argmax_and_matheron_update_equal_a_full_scan_with_the_same_draws() {
         let gp = DenseGp::toy(2, 10, 7);
         let n = 8;
-        let reps = slice_reps(n);
-        let sz = sizes(n, 3000, 10);
-        let p = prepared(&gp, &sz, &reps, 3);
+        let (reps, sz, p) = on_slice(&gp, (n, 3000, 10), 3);
         let sz32 = in_precision(&sz, SamplePrecision::F32);
         let p32 = prepared(&gp, &sz32, &reps, 3);
         let (s, ny) = (sz.n_samples, sz.n_outcomes);
