@@ -610,6 +610,13 @@ pub(crate) mod tests {
         }
     }
 
+    /// [`record`] of each (method, run), in order.
+    fn records(of: &[(Method, usize)]) -> Vec<RunRecord> {
+        of.iter()
+            .map(|&(method, run)| record(method, run))
+            .collect()
+    }
+
     pub(crate) fn record(method: Method, run: usize) -> RunRecord {
         let x = run as f64 + 0.1;
         RunRecord {
@@ -676,11 +683,11 @@ pub(crate) mod tests {
     #[test]
     fn run_files_round_trip_bit_exactly() {
         let dir = scratch_dir("runfiles");
-        let records = vec![
-            record(Method::Random, 3),
-            record(Method::Aces20, 0),
-            record(Method::Random, 1),
-        ];
+        let records = records(&[
+            (Method::Random, 3),
+            (Method::Aces20, 0),
+            (Method::Random, 1),
+        ]);
         for r in &records {
             write_run(&dir, &info(), r).unwrap();
         }
@@ -709,7 +716,7 @@ pub(crate) mod tests {
     #[test]
     fn combined_files_hold_one_row_per_evaluation_and_trial() {
         let dir = scratch_dir("combined");
-        let records = vec![record(Method::Random, 0), record(Method::BoCpsEs, 0)];
+        let records = records(&[(Method::Random, 0), (Method::BoCpsEs, 0)]);
         write_combined(&dir, &info(), &records).unwrap();
         let rows = rows_under(
             &dir,
@@ -745,11 +752,7 @@ pub(crate) mod tests {
     #[test]
     fn the_combined_evaluations_read_back_as_runs_without_trials() {
         let dir = scratch_dir("readevals");
-        let records = vec![
-            record(Method::Random, 0),
-            record(Method::Random, 1),
-            record(Method::Aces1, 0),
-        ];
+        let records = records(&[(Method::Random, 0), (Method::Random, 1), (Method::Aces1, 0)]);
         write_combined(&dir, &info(), &records).unwrap();
         let back = read_evaluations(&dir).unwrap();
         assert_eq!(back.len(), 3);
