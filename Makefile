@@ -39,7 +39,8 @@ lint:
 ## linked against it and the core, run under QEMU; the host prints their
 ## sizes and the bytes of the reference configurations, checks that they
 ## computed the same bits as the host, and continues on the host from the
-## checkpoint the Cortex-M4F wrote.
+## checkpoint the Cortex-M4F wrote; then the same for a Cortex-M7 with its
+## double-precision FPU.
 EMBEDDED_TARGET := thumbv7em-none-eabihf
 EMBEDDED_LIB = $(call target_dir,.)/$(EMBEDDED_TARGET)/release
 EMBEDDED_BIN = $(call target_dir,tests/embedded)/$(EMBEDDED_TARGET)/release
@@ -58,6 +59,19 @@ qemu_icount = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -n
 	-semihosting-config enable=on,target=native,chardev=out \
 	-kernel $(EMBEDDED_BIN)/$(1)
 
+# The same programs built for a Cortex-M7 with its double-precision FPU
+# (the same target, LLVM's cortex-m7 CPU: f64 in hardware) in their own
+# target directories, run on QEMU's mps2-an500 (a Cortex-M7 board with the
+# AN386's memory map and timers) with $(1) = the program, $(2) = extra flags.
+M7_FLAGS := --config 'target.$(EMBEDDED_TARGET).rustflags=["-C", "target-cpu=cortex-m7"]'
+M7_LIB = $(call target_dir,.)/cortex-m7/$(EMBEDDED_TARGET)/release
+M7_BIN = $(call target_dir,.)/cortex-m7-programs/$(EMBEDDED_TARGET)/release
+M7_RUN = $(EMBEDDED_RUN)/cortex-m7
+qemu_m7 = cd $(M7_RUN) && timeout 900 qemu-system-arm -M mps2-an500 -nographic \
+	-monitor none $(2) -chardev file,id=out,path=$(1).out \
+	-semihosting-config enable=on,target=native,chardev=out \
+	-kernel $(M7_BIN)/$(1)
+
 embedded: setup
 	cargo clippy -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
 	cd tests/embedded && cargo fmt --check && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo clippy --release -- -D warnings
@@ -68,11 +82,23 @@ embedded: setup
 	$(call qemu,gp)
 	$(call qemu,ffi)
 	$(call qemu_icount,count)
-	cargo run --release -p aces-bo-ffi --example embedded_report -- \
+	cargo run --release -p aces-bo-ffi --example embedded_report -- --part cortex-m4f \
 		--gp $(EMBEDDED_RUN)/gp.out \
 		--ffi $(EMBEDDED_RUN)/ffi.out $(EMBEDDED_RUN)/aces-embedded.ckpt \
 		--count $(EMBEDDED_RUN)/count.out \
 		$(EMBEDDED_BIN)/gp $(EMBEDDED_BIN)/ffi $(EMBEDDED_BIN)/count
+	CARGO_PROFILE_RELEASE_OPT_LEVEL=z cargo rustc --release -p aces-bo-ffi --lib $(M7_FLAGS) \
+		--target $(EMBEDDED_TARGET) --no-default-features --crate-type staticlib \
+		--target-dir $(call target_dir,.)/cortex-m7
+	cd tests/embedded && ACES_FFI_LIB_DIR=$(M7_LIB) cargo build --release $(M7_FLAGS) \
+		--target-dir $(call target_dir,.)/cortex-m7-programs
+	mkdir -p $(M7_RUN)
+	$(call qemu_m7,gp)
+	$(call qemu_m7,ffi)
+	$(call qemu_m7,count,-icount shift=0)
+	cargo run --release -p aces-bo-ffi --example embedded_report -- --part cortex-m7 \
+		--gp $(M7_RUN)/gp.out --ffi $(M7_RUN)/ffi.out $(M7_RUN)/aces-embedded.ckpt \
+		--count $(M7_RUN)/count.out $(M7_BIN)/gp $(M7_BIN)/ffi $(M7_BIN)/count
 
 bench: setup
 	cargo run --release -p bench

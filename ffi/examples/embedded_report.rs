@@ -3,21 +3,23 @@
 //! - The code and static-data size of each bare-metal program given (read
 //!   from its ELF section headers), and the bytes the embedded configuration
 //!   of the engine needs.
-//! - `--gp OUTPUT`: the `gp` program must have computed on the Cortex-M4F
+//! - `--gp OUTPUT`: the `gp` program must have computed on the part
 //!   (under QEMU) the same bits as the host.
 //! - `--ffi OUTPUT CHECKPOINT`: the output of the `ffi` program and the
 //!   checkpoint it wrote on the way. The same workload runs here on the host
 //!   library; the digests of both halves and the final policy reward must be
-//!   bit-identical, and a host optimiser loaded from the Cortex-M4F's
+//!   bit-identical, and a host optimiser loaded from the part's
 //!   checkpoint must continue exactly as the uninterrupted run did.
 //!
 //! - `--count OUTPUT`: the `count` program's ticks under QEMU's
 //!   `-icount shift=0` (one instruction per nanosecond of emulated time),
-//!   turned into instruction counts by its calibration loop, and into time
-//!   ranges on real parts.
+//!   turned into instruction counts by its calibration loop, and into a
+//!   time range on the part.
+//! - `--part cortex-m4f|cortex-m7`: the part the programs were built for and
+//!   ran on (default cortex-m4f), which names the lines and sets the clock.
 //!
-//! Usage: embedded_report [--gp OUTPUT] [--ffi OUTPUT CHECKPOINT]
-//! [--count OUTPUT] ELF...
+//! Usage: embedded_report [--part PART] [--gp OUTPUT] [--ffi OUTPUT
+//! CHECKPOINT] [--count OUTPUT] ELF...
 
 use std::process::ExitCode;
 
@@ -160,7 +162,7 @@ fn bytes(words: &mut [u64]) -> &mut [u8] {
 }
 
 /// The `ffi` program's workload on the host, uninterrupted and resumed
-/// from the Cortex-M4F's `checkpoint`.
+/// from the part's `checkpoint`.
 fn ffi_cross_check(output: &str, checkpoint: &[u8]) -> Result<bool, abi::aces_status> {
     let config = workload::embedded_config()?;
     let need = workload::required_bytes(&config);
@@ -248,12 +250,31 @@ fn normal_sum_on_host() -> f64 {
     acc
 }
 
-/// Instructions of the `count` program's measured parts, each printed with
-/// the time it would take on a 168 MHz Cortex-M4F (the instructions counted
-/// are the M4F's: double precision in software) at 1 to 2 cycles per
-/// instruction (single-cycle ALU and FPU operations to loads, branches and
-/// flash wait states).
-fn print_instruction_counts(output: &str) -> bool {
+/// A part the programs run on: its name in the report and its clock.
+struct Part {
+    name: &'static str,
+    mhz: f64,
+}
+
+/// The M4F's software double precision and the M7's hardware one; the
+/// typical top clocks of the two (an STM32F4 and an STM32F7/H7-class part).
+const PARTS: [Part; 2] = [
+    Part {
+        name: "cortex-m4f",
+        mhz: 168.0,
+    },
+    Part {
+        name: "cortex-m7",
+        mhz: 400.0,
+    },
+];
+
+/// Instructions of the `count` program's measured parts (the part's own
+/// instructions), each printed with the time it would take on `part` at 1
+/// to 2 cycles per instruction: single-cycle ALU and FPU operations at one
+/// end, loads, branches and flash wait states at the other. The M7 can issue
+/// two instructions a cycle, so its lower end is conservative.
+fn print_instruction_counts(output: &str, part: &Part) -> bool {
     let get = |key: &str| value(output, key).and_then(|v| v.parse::<u64>().ok());
     let (Some(instructions), Some(ticks)) =
         (get("calibration_instructions"), get("calibration_ticks"))
@@ -266,7 +287,10 @@ fn print_instruction_counts(output: &str) -> bool {
         return false;
     }
     let per_tick = instructions as f64 / ticks as f64;
-    println!("embedded instructions_per_tick={per_tick:.3}");
+    println!(
+        "embedded part={} instructions_per_tick={per_tick:.3}",
+        part.name
+    );
     let mut ok = true;
     for case in ["gp_fit", "aces_trial", "aces_trial_f64"] {
         let Some(t) = get(&format!("{case}_ticks")) else {
@@ -275,10 +299,13 @@ fn print_instruction_counts(output: &str) -> bool {
             continue;
         };
         let n = t as f64 * per_tick;
+        let cycles_per_ms = part.mhz * 1e3;
         println!(
-            "embedded instructions case={case} count={n:.0} m4f_168mhz_ms={:.0}..{:.0}",
-            n / 168e3,
-            2.0 * n / 168e3
+            "embedded instructions part={} case={case} count={n:.0} at_{:.0}mhz_ms={:.0}..{:.0}",
+            part.name,
+            part.mhz,
+            n / cycles_per_ms,
+            2.0 * n / cycles_per_ms
         );
     }
     ok
@@ -293,6 +320,12 @@ fn main() -> ExitCode {
     let gp_output = option("--gp", 1).map(|v| v[0].clone());
     let ffi_run = option("--ffi", 2);
     let count_output = option("--count", 1).map(|v| v[0].clone());
+    let part_name = option("--part", 1).map_or("cortex-m4f".to_owned(), |v| v[0].clone());
+    let Some(part) = PARTS.iter().find(|p| p.name == part_name) else {
+        eprintln!("--part {part_name}: not one of cortex-m4f, cortex-m7");
+        return ExitCode::FAILURE;
+    };
+    println!("embedded part={}", part.name);
     let mut ok = true;
     for path in &args {
         let name = path.rsplit('/').next().unwrap_or(path);
@@ -336,7 +369,7 @@ fn main() -> ExitCode {
         }
     }
     if let Some(path) = count_output {
-        ok &= print_instruction_counts(&std::fs::read_to_string(&path).unwrap_or_default());
+        ok &= print_instruction_counts(&std::fs::read_to_string(&path).unwrap_or_default(), part);
     }
     if ok {
         ExitCode::SUCCESS

@@ -472,6 +472,22 @@ trait Real:
     fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]];
 }
 
+/// [`Real::of_index`] and [`Real::index`] in the type itself, not through
+/// f64: a Cortex-M4F converts between f32 and integers in hardware but to
+/// and from f64 in software.
+macro_rules! integer_conversions {
+    ($t:ty) => {
+        #[inline]
+        fn of_index(i: usize) -> Self {
+            i as $t
+        }
+        #[inline]
+        fn index(self) -> usize {
+            self as usize
+        }
+    };
+}
+
 impl Real for f64 {
     const ZERO: Self = 0.0;
     const NEG_INFINITY: Self = f64::NEG_INFINITY;
@@ -485,14 +501,7 @@ impl Real for f64 {
     fn wide(self) -> f64 {
         self
     }
-    #[inline]
-    fn of_index(i: usize) -> Self {
-        i as f64
-    }
-    #[inline]
-    fn index(self) -> usize {
-        self as usize
-    }
+    integer_conversions!(f64);
     #[inline]
     fn normals<'z>(zb: &'z [f64], _buf: &'z mut ()) -> &'z [[Self; LANES]] {
         zb.as_chunks::<LANES>().0
@@ -512,16 +521,7 @@ impl Real for f32 {
     fn wide(self) -> f64 {
         f64::from(self)
     }
-    // Directly, not through f64: a Cortex-M4F converts between f32 and
-    // integers in hardware but to and from f64 in software.
-    #[inline]
-    fn of_index(i: usize) -> Self {
-        i as f32
-    }
-    #[inline]
-    fn index(self) -> usize {
-        self as usize
-    }
+    integer_conversions!(f32);
     #[inline]
     fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]] {
         let blocks = zb.as_chunks::<LANES>().0;
