@@ -151,6 +151,10 @@ impl EsSizes {
         EvalPlan {
             n: self.n_representers,
             ny: self.n_outcomes,
+            stored_factor: match self.precision {
+                SamplePrecision::F64 => 0,
+                SamplePrecision::F32 => self.n_representers.saturating_mul(self.n_representers),
+            },
         }
     }
 }
@@ -169,13 +173,19 @@ regions! {
 }
 
 /// Draws the shared base normals (z: N per sample, ξ: one per sample), the
-/// table c ↦ c ln c for c = 0..S and the standardised outcome quantiles.
+/// table c ↦ c ln c for c = 0..S and the standardised outcome quantiles q.
 /// z is stored by blocks of LANES samples, each block N × LANES (entry
 /// [k][lane]), so that a block's samples are computed side by side; the
-/// lanes past the last sample hold zeros. Err(BufferTooSmall) if `base`
-/// is shorter than `base_len()`.
+/// lanes past the last sample hold zeros. z, ξ and q are computed in f64
+/// and stored in the sample precision's storage form ([`Real::slot`]),
+/// rounded once here rather than at every evaluation. Err(BufferTooSmall) if
+/// `base` is shorter than `base_len()`.
 pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Result<(), Error> {
     let (s, n) = (sizes.n_samples, sizes.n_representers);
+    let store = match sizes.precision {
+        SamplePrecision::F64 => <f64 as Real>::store,
+        SamplePrecision::F32 => <f32 as Real>::store,
+    };
     let Base { z, xi, clnc, q } = sizes.base_plan().carve(base)?;
     for v in z.iter_mut() {
         *v = 0.0;
@@ -189,13 +199,13 @@ pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Res
                 break;
             }
             for v in strided_mut(block, lane, LANES) {
-                *v = rng.normal();
+                *v = store(rng.normal());
             }
             sample += 1;
         }
     }
     for v in xi.iter_mut() {
-        *v = rng.normal();
+        *v = store(rng.normal());
     }
     for (c, v) in clnc.iter_mut().enumerate() {
         let c = c as f64;
@@ -203,7 +213,7 @@ pub(crate) fn fill_base(sizes: &EsSizes, rng: &mut Rng, base: &mut [f64]) -> Res
     }
     let ny = sizes.n_outcomes as f64;
     for (j, v) in q.iter_mut().enumerate() {
-        *v = inverse_normal_cdf((2.0 * j as f64 + 1.0) / (2.0 * ny));
+        *v = store(inverse_normal_cdf((2.0 * j as f64 + 1.0) / (2.0 * ny)));
     }
     Ok(())
 }
@@ -259,13 +269,15 @@ impl Plan for PreparePlan {
 
 regions! {
     /// The scratch of one evaluation ([`value`]).
-    struct EvalPlan { n: usize, ny: usize }
-    /// a = L⁻¹k (N), the slopes β = k/√v (N) and the counts of the argmax
-    /// per outcome (N_y × N).
+    struct EvalPlan { n: usize, ny: usize, stored_factor: usize }
+    /// a = L⁻¹k (N), the slopes β = k/√v (N), the counts of the argmax
+    /// per outcome (N_y × N) and L's storage form (N × N where it is not
+    /// L itself, else empty).
     struct EvalWork<R> |plan, arena| {
         a: R = arena.take(plan.n)?,
         beta: R = arena.take(plan.n)?,
         counts: R = arena.take_matrix(plan.ny, plan.n)?,
+        factor: R = arena.take(plan.stored_factor)?,
     }
 }
 
@@ -335,9 +347,10 @@ pub(crate) fn prepare_core<P: Posterior>(
         mean: core.mean,
         chol: core.chol,
     };
+    // Σ is factorised: its scratch holds the factor's storage form.
     let counts = match sizes.precision {
-        SamplePrecision::F64 => base_counts::<f64>(&factor, &b, n, keep),
-        SamplePrecision::F32 => base_counts::<f32>(&factor, &b, n, keep),
+        SamplePrecision::F64 => base_counts::<f64>(&factor, &b, n, keep, sigma),
+        SamplePrecision::F32 => base_counts::<f32>(&factor, &b, n, keep, sigma),
     };
     // The one entry of the region.
     core.h0
@@ -352,14 +365,16 @@ struct Factor<'f> {
 }
 
 /// How often each representer is the argmax of the samples f = m + L z,
-/// computed in `F`; the samples are written to `keep` (in f64, exactly)
-/// unless it is empty.
+/// computed in `F`; the samples are written to `keep` (in storage form)
+/// unless it is empty. `scratch` (N × N) takes L's storage form.
 fn base_counts<F: Real>(
     factor: &Factor<'_>,
     base: &Base<&[f64]>,
     n: usize,
     keep: &mut [f64],
+    scratch: &mut [f64],
 ) -> [f64; MAX_REPRESENTERS] {
+    let chol = F::stored(factor.chol, scratch);
     let mut counts = Tally::ZERO;
     let mean = rounded::<F>(factor.mean);
     let zero = [F::ZERO; MAX_REPRESENTERS];
@@ -369,18 +384,11 @@ fn base_counts<F: Real>(
     let mut kept = rows_mut(keep, LANES * n);
     for (zb, xb) in base.blocks(n) {
         let z = F::normals(zb, &mut buf);
-        sample_block(
-            head(&mean, n),
-            factor.chol,
-            head(&zero, n),
-            z,
-            &mut fb,
-            &mut az,
-        );
+        sample_block(head(&mean, n), chol, head(&zero, n), z, &mut fb, &mut az);
         if let Some(out) = kept.next() {
             for (o, fi) in rows_mut(out, LANES).zip(head(&fb, n)) {
                 for (ol, fl) in o.iter_mut().zip(fi) {
-                    *ol = fl.wide();
+                    *ol = fl.slot();
                 }
             }
         }
@@ -461,14 +469,27 @@ trait Real:
     const BLOCK: Self::Block;
     /// `x` in this precision, rounded to nearest.
     fn of(x: f64) -> Self;
-    /// The value as f64, exactly.
-    fn wide(self) -> f64;
+    /// The value in its storage form: what an `f64` slot of a buffer the
+    /// sample loops read holds (f64: the value; f32: its bit pattern in the
+    /// slot's low half, which a Cortex-M4F reads back without a
+    /// software conversion).
+    fn slot(self) -> f64;
+    /// The value a slot holds in storage form.
+    fn load(slot: f64) -> Self;
+    /// `x` rounded to this precision, in storage form.
+    #[inline]
+    fn store(x: f64) -> f64 {
+        Self::of(x).slot()
+    }
+    /// `x` in storage form: `x` itself where that is the f64 value,
+    /// otherwise written into `scratch`'s first `x.len()` slots.
+    fn stored<'a>(x: &'a [f64], scratch: &'a mut [f64]) -> &'a [f64];
     /// The index i < N ≤ [`MAX_REPRESENTERS`] as a value, exactly.
     fn of_index(i: usize) -> Self;
     /// The index that [`Real::of_index`] stored.
     fn index(self) -> usize;
-    /// One block of base normals (N × LANES, entry [k][lane]): f64 reads
-    /// `zb` in place, f32 rounds it into `buf`.
+    /// One block of base normals in storage form (N × LANES, entry
+    /// [k][lane]): f64 reads `zb` in place, f32 unpacks it into `buf`.
     fn normals<'z>(zb: &'z [f64], buf: &'z mut Self::Block) -> &'z [[Self; LANES]];
 }
 
@@ -498,8 +519,15 @@ impl Real for f64 {
         x
     }
     #[inline]
-    fn wide(self) -> f64 {
+    fn slot(self) -> f64 {
         self
+    }
+    #[inline]
+    fn load(slot: f64) -> Self {
+        slot
+    }
+    fn stored<'a>(x: &'a [f64], _scratch: &'a mut [f64]) -> &'a [f64] {
+        x
     }
     integer_conversions!(f64);
     #[inline]
@@ -517,9 +545,22 @@ impl Real for f32 {
     fn of(x: f64) -> Self {
         x as f32
     }
+    // The high half is zero: the slot is a non-negative subnormal or zero,
+    // never a NaN, so moving it keeps its bits on every platform.
     #[inline]
-    fn wide(self) -> f64 {
-        f64::from(self)
+    fn slot(self) -> f64 {
+        f64::from_bits(u64::from(self.to_bits()))
+    }
+    #[inline]
+    fn load(slot: f64) -> Self {
+        f32::from_bits(slot.to_bits() as u32)
+    }
+    fn stored<'a>(x: &'a [f64], scratch: &'a mut [f64]) -> &'a [f64] {
+        let out = head_mut(scratch, x.len());
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o = Self::store(v);
+        }
+        out
     }
     integer_conversions!(f32);
     #[inline]
@@ -527,7 +568,7 @@ impl Real for f32 {
         let blocks = zb.as_chunks::<LANES>().0;
         for (out, zk) in buf.iter_mut().zip(blocks) {
             for (o, &z) in out.iter_mut().zip(zk) {
-                *o = z as f32;
+                *o = Self::load(z);
             }
         }
         head(buf, blocks.len())
@@ -564,7 +605,7 @@ fn sample_block<F: Real>(
         // The hottest loop (S·N²/2 multiply-adds per evaluation), over
         // blocks of a fixed size: no length division, no panic path.
         for (&lik, zk) in head(li, i + 1).iter().zip(z) {
-            let lik = F::of(lik);
+            let lik = F::load(lik);
             for (al, &zl) in acc.iter_mut().zip(zk) {
                 *al += lik * zl;
             }
@@ -625,7 +666,12 @@ pub(crate) fn value<P: Posterior>(
     let (d, n, cap, ny) = check_sizes(sizes, nobs, wr)?;
     let core = sizes.core_plan().view(core)?;
     let b = sizes.base_plan().view(base)?;
-    let EvalWork { a, beta, counts } = sizes.eval_plan().carve(work)?;
+    let EvalWork {
+        a,
+        beta,
+        counts,
+        factor,
+    } = sizes.eval_plan().carve(work)?;
     if query.w.len() < nobs {
         return Err(Error::BufferTooSmall {
             required: nobs,
@@ -659,8 +705,8 @@ pub(crate) fn value<P: Posterior>(
         q: (b.q, q_lo, q_hi),
     };
     let whole = match sizes.precision {
-        SamplePrecision::F64 => argmax_counts::<f64>(&update, &b, kept, counts),
-        SamplePrecision::F32 => argmax_counts::<f32>(&update, &b, kept, counts),
+        SamplePrecision::F64 => argmax_counts::<f64>(&update, &b, kept, counts, factor),
+        SamplePrecision::F32 => argmax_counts::<f32>(&update, &b, kept, counts, factor),
     };
     let h = outcome_entropies(counts, head(&whole, n), b.clnc, sizes.n_samples);
     Ok(h0 - h / ny as f64)
@@ -682,16 +728,22 @@ struct Update<'u> {
 /// those of the samples whose top line changes along the outcomes to
 /// `counts` (N_y rows of N, as differences along the outcomes: see
 /// [`walk_envelope`]) and returns, per line, the number of samples it
-/// tops at every outcome. `kept` holds the samples f = m + L z, or is
-/// empty: then they are regenerated (S·N²/2 multiply-adds), with the same
-/// bits.
+/// tops at every outcome. `kept` holds the samples f = m + L z in storage
+/// form, or is empty: then they are regenerated (S·N²/2 multiply-adds),
+/// with the same bits, from L's storage form written to `scratch`.
 fn argmax_counts<F: Real>(
     update: &Update<'_>,
     base: &Base<&[f64]>,
     kept: &[f64],
     counts: &mut [f64],
+    scratch: &mut [f64],
 ) -> [f64; MAX_REPRESENTERS] {
     let n = update.beta.len();
+    let chol = if kept.is_empty() {
+        F::stored(update.factor.chol, scratch)
+    } else {
+        &[]
+    };
     let (mean, a, beta) = (
         rounded::<F>(update.factor.mean),
         rounded::<F>(update.a),
@@ -701,8 +753,8 @@ fn argmax_counts<F: Real>(
     let (q, lo, hi) = update.q;
     let outcomes = Outcomes {
         q,
-        lo: F::of(lo),
-        hi: F::of(hi),
+        lo: F::load(lo),
+        hi: F::load(hi),
     };
     let (c, inv_sv) = (F::of(update.c), F::of(update.inv_sv));
     let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
@@ -720,13 +772,13 @@ fn argmax_counts<F: Real>(
         if let Some(fk) = kept.next() {
             for (fi, k) in head_mut(&mut fb, n).iter_mut().zip(rows(fk, LANES)) {
                 for (fl, &kl) in fi.iter_mut().zip(k) {
-                    *fl = F::of(kl);
+                    *fl = F::load(kl);
                 }
             }
             az = project(head(&a, n), z);
         } else {
             let m = head(&mean, n);
-            sample_block(m, update.factor.chol, head(&a, n), z, &mut fb, &mut az);
+            sample_block(m, chol, head(&a, n), z, &mut fb, &mut az);
         }
         let e = standardised_deviations(&az, xb, c, inv_sv);
         let arg = top_at_both_ends(&fb, head(&beta, n), &outcomes, &e);
@@ -862,8 +914,8 @@ impl<F: Real> Lines<F> {
     }
 }
 
-/// The standardised outcomes q_j = Φ⁻¹((2j − 1)/(2N_y)), ascending, and
-/// their ends.
+/// The standardised outcomes q_j = Φ⁻¹((2j − 1)/(2N_y)), ascending (in
+/// storage form), and their ends.
 struct Outcomes<'q, F> {
     q: &'q [f64],
     lo: F,
@@ -883,7 +935,7 @@ struct Ends<F> {
 fn standardised_deviations<F: Real>(az: &[F; LANES], xb: &[f64], c: F, inv_sv: F) -> [F; LANES] {
     let mut e = [F::ZERO; LANES];
     for ((el, &xi), &azl) in e.iter_mut().zip(xb).zip(az) {
-        *el = (azl + c * F::of(xi)) * inv_sv;
+        *el = (azl + c * F::load(xi)) * inv_sv;
     }
     e
 }
@@ -1020,7 +1072,7 @@ fn walk_envelope<F: Real>(
     let slope = &lines.slope;
     let mut at = 0;
     for (j, (&qj, counts_j)) in q.iter().zip(rows_mut(counts, lines.n)).enumerate() {
-        let t = F::of(qj) - e;
+        let t = F::load(qj) - e;
         let first = at;
         // Bound: `at` only rises, below h ≤ N over all outcomes.
         while at + 1 < h {
@@ -1209,8 +1261,9 @@ mod tests {
             prepare_core(&gp, &sz, &p.base, &mut core, &p.wr, &mut work, &mut kept).unwrap();
             assert_eq!(core, p.core, "keeping samples changes nothing else");
             if precision == SamplePrecision::F32 {
-                let single = |k: &f64| f64::from(*k as f32).to_bits() == k.to_bits();
-                assert!(kept.iter().all(single), "kept samples are f32 values");
+                // Storage form: an f32's bits in the low half.
+                let single = |k: &f64| k.to_bits() >> 32 == 0 && f32::load(*k).is_finite();
+                assert!(kept.iter().all(single), "kept samples are f32 bit patterns");
             }
             for x in [[0.4, 0.3], [0.1, 0.9], [0.45, 0.52]] {
                 let with = es_kept(&gp, &sz, &p, &kept, &x);
