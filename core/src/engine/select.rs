@@ -430,7 +430,7 @@ pub(super) fn refine_maximum(
     let mut refined = [0.0; MAX_PARAM_DIM];
     copy(&mut refined, point);
     let refined = crate::slices::head_mut(&mut refined, point.len());
-    match lbfgs::minimise_objective(
+    match lbfgs::minimise(
         objective,
         refined,
         bounds.lower(),

@@ -12,7 +12,7 @@ use super::model::{GpModel, Storage, kernel_from, standardised};
 use super::{FitConfig, GpConfig, LogNormalPrior, MAX_DIM};
 use crate::Error;
 use crate::bounds::clamp;
-use crate::optimise::lbfgs::{LbfgsConfig, Objective, minimise_objective};
+use crate::optimise::lbfgs::{LbfgsConfig, Objective, minimise};
 use crate::plan::{Plan, regions};
 use crate::random::Rng;
 use crate::slices::{head, head_mut};
@@ -203,7 +203,7 @@ fn best_of_starts(
     for k in 0..=fit.restarts {
         let mut theta = box_.start(k, warm, rng);
         let x = head_mut(&mut theta, p);
-        match minimise_objective(objective, x, lower, upper, &fit.lbfgs, work) {
+        match minimise(objective, x, lower, upper, &fit.lbfgs, work) {
             Ok(report) => {
                 evaluations += report.evaluations;
                 if best.is_none_or(|(_, v, _)| report.value < v) {

@@ -110,27 +110,16 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Joint<F> {
 }
 
 /// Minimises f within the box [lower, upper] (entries may be ±inf). `x` holds the start
-/// (projected into the box) and receives the best point found. `f(x, grad)` returns the
-/// value and writes the gradient; a non-finite value or gradient counts as a failed step
-/// (backtrack), never propagates.
+/// (projected into the box) and receives the best point found. `f` is an [`Objective`]
+/// (a closure returning the value and writing the gradient is one as [`Joint`]); a
+/// non-finite value or gradient counts as a failed step (backtrack), never propagates.
+/// The report's `evaluations` counts `value` calls.
 ///
 /// Errors (with `x` untouched): slices of different lengths, `work` shorter than
 /// [`LbfgsConfig::required_len`], a NaN bound or `lower > upper`, a non-finite
 /// start, an invalid config, or f not finite at the projected start
 /// (`NumericalFailure`).
-pub fn minimise<F: FnMut(&[f64], &mut [f64]) -> f64>(
-    f: F,
-    x: &mut [f64],
-    lower: &[f64],
-    upper: &[f64],
-    config: &LbfgsConfig,
-    work: &mut [f64],
-) -> Result<LbfgsReport, Error> {
-    minimise_objective(&mut Joint(f), x, lower, upper, config, work)
-}
-
-/// [`minimise`] for an [`Objective`]; `evaluations` counts `value` calls.
-pub fn minimise_objective<O: Objective>(
+pub fn minimise<O: Objective>(
     f: &mut O,
     x: &mut [f64],
     lower: &[f64],
@@ -572,7 +561,7 @@ mod tests {
         config: &LbfgsConfig,
     ) -> Result<LbfgsReport, Error> {
         let mut work = vec![0.0; config.required_len(x.len())];
-        minimise(f, x, lower, upper, config, &mut work)
+        minimise(&mut Joint(f), x, lower, upper, config, &mut work)
     }
 
     /// ‖P(x − ∇f) − x‖_∞ at x from f's own gradient (no finite differences).
@@ -786,7 +775,7 @@ mod tests {
     }
 
     #[test]
-    fn bad_inputs_are_rejected_and_leave_x_untouched() {
+    fn bad_boxes_are_rejected_and_leave_x_untouched() {
         let config = LbfgsConfig::default();
         let start = [0.25, -0.5];
         let mut work = vec![0.0; config.required_len(2)];
@@ -821,24 +810,32 @@ mod tests {
         ];
         for (lo, hi, err) in cases {
             let mut x = start;
-            let r = minimise(rosenbrock, &mut x, lo, hi, &config, &mut work);
+            let r = minimise(&mut Joint(rosenbrock), &mut x, lo, hi, &config, &mut work);
             assert_eq!(r, Err(err));
             assert_eq!(x, start);
         }
+    }
+
+    /// `minimise` of `f` from `x` in the box [−1, 1]².
+    fn in_square<F: FnMut(&[f64], &mut [f64]) -> f64>(
+        f: F,
+        x: &mut [f64; 2],
+        config: &LbfgsConfig,
+        work: &mut [f64],
+    ) -> Result<LbfgsReport, Error> {
+        minimise(&mut Joint(f), x, &[-1.0; 2], &[1.0; 2], config, work)
+    }
+
+    #[test]
+    fn bad_starts_buffers_and_configs_are_rejected_and_leave_x_untouched() {
+        let config = LbfgsConfig::default();
+        let start = [0.25, -0.5];
+        let mut work = vec![0.0; config.required_len(2)];
         let mut x = [f64::NAN, 0.0];
-        let r = minimise(
-            rosenbrock, &mut x, &[-1.0; 2], &[1.0; 2], &config, &mut work,
-        );
+        let r = in_square(rosenbrock, &mut x, &config, &mut work);
         assert_eq!(r, Err(Error::NonFinite));
         let mut x = start;
-        let r = minimise(
-            rosenbrock,
-            &mut x,
-            &[-1.0; 2],
-            &[1.0; 2],
-            &config,
-            &mut work[..3],
-        );
+        let r = in_square(rosenbrock, &mut x, &config, &mut work[..3]);
         assert_eq!(
             r,
             Err(Error::BufferTooSmall {
@@ -851,14 +848,14 @@ mod tests {
             g.iter_mut().for_each(|v| *v = 0.0);
             f64::NAN
         };
-        let r = minimise(nan_start, &mut x, &[-1.0; 2], &[1.0; 2], &config, &mut work);
+        let r = in_square(nan_start, &mut x, &config, &mut work);
         assert_eq!(r, Err(Error::NumericalFailure));
         assert_eq!(x, start);
         let bad = LbfgsConfig {
             gradient_tolerance: f64::NAN,
             ..config
         };
-        let r = minimise(rosenbrock, &mut x, &[-1.0; 2], &[1.0; 2], &bad, &mut work);
+        let r = in_square(rosenbrock, &mut x, &bad, &mut work);
         assert_eq!(r, Err(Error::InvalidConfig("gradient_tolerance")));
         assert_eq!(x, start);
     }
@@ -894,7 +891,7 @@ mod tests {
             gradients: 0,
         };
         let mut work = vec![0.0; config.required_len(3)];
-        let rb = minimise_objective(&mut lazy, &mut b, &lo, &hi, &config, &mut work).unwrap();
+        let rb = minimise(&mut lazy, &mut b, &lo, &hi, &config, &mut work).unwrap();
         assert_eq!(ra, rb);
         assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
         assert_eq!(lazy.values, rb.evaluations);

@@ -357,7 +357,7 @@ fn solve_dual(
     }
     let epsilon = config.epsilon;
     lbfgs::minimise(
-        |x, g| dual(x, contexts, rewards, ds, epsilon, g),
+        &mut lbfgs::Joint(|x: &[f64], g: &mut [f64]| dual(x, contexts, rewards, ds, epsilon, g)),
         x,
         lower,
         upper,
