@@ -13,7 +13,9 @@ Usage: qemu-profile.py ELF [--machine M] [--interval S] [--top N]
 
 Samples are taken in host time, so they weigh instructions by QEMU's cost of
 emulating them; with the instruction counts of `make embedded` they say
-where the instructions go, not how many there are.
+where the instructions go, not how many there are. Needs qemu-system-arm and
+binutils' nm and addr2line (which read ARM ELF files too), both installed by
+tools/setup.sh.
 """
 
 import argparse
@@ -35,7 +37,7 @@ STACK_WORDS = 24
 
 
 def symbols(elf):
-    out = subprocess.run(["llvm-nm", "--defined-only", "-n", "-C", "-S", elf],
+    out = subprocess.run(["nm", "--defined-only", "-n", "-C", "-S", elf],
                          check=True, capture_output=True, text=True).stdout
     table = []
     for line in out.splitlines():
@@ -171,7 +173,7 @@ def source_lines(elf, sites, part):
     """Sample counts per source line: each address's innermost inlined frame
     in a file whose path contains `part`."""
     addrs = list(sites)
-    out = subprocess.run(["llvm-addr2line", "-e", elf, "-i", "-a"],
+    out = subprocess.run(["addr2line", "-e", elf, "-i", "-a"],
                          input="\n".join(f"0x{x:x}" for x in addrs),
                          check=True, capture_output=True, text=True).stdout
     by_line, current, chosen = Counter(), None, {}
