@@ -65,8 +65,8 @@ pub mod special;
 
 pub use acquisition::es::SamplePrecision;
 pub use engine::{
-    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM, Optimizer,
-    RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
+    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_FIT_RESTARTS, MAX_INNER_RESTARTS, MAX_PARAM_DIM,
+    Optimizer, RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
 };
 pub use error::Error;
 pub use gp::{Hyperparameters, KernelKind, MAX_DIM};

@@ -71,6 +71,7 @@ fn paper(strategy: Strategy, n_neighbours: usize, seed: u64) -> Config {
         inner_restarts: 0,
         hyperprior: Hyperprior::Flat,
         sample_precision: SamplePrecision::F64,
+        fit_restarts: 1,
         threads: 1,
     }
 }

@@ -65,7 +65,7 @@ mod state;
 pub(crate) mod tests;
 
 pub use config::{
-    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_INNER_RESTARTS, MAX_PARAM_DIM,
+    Config, Hyperprior, MAX_CONTEXT_DIM, MAX_FIT_RESTARTS, MAX_INNER_RESTARTS, MAX_PARAM_DIM,
     RECOMMENDED_INNER_EVALUATIONS, RECOMMENDED_INNER_RESTARTS, Refit, Strategy,
 };
 
@@ -204,6 +204,7 @@ fn gp_config(c: &Config) -> Result<GpConfig, Error> {
                 Hyperprior::Flat => None,
                 Hyperprior::LogNormal => Some(LogNormalPrior::default()),
             },
+            restarts: c.fit_restarts,
             ..FitConfig::default()
         },
     })

@@ -105,7 +105,7 @@ type Edit = fn(&mut Config);
 
 /// One invalid edit of `small(Aces)` per rule, with the field validation
 /// must name.
-const INVALID_FIELDS: [(&str, Edit); 27] = [
+const INVALID_FIELDS: [(&str, Edit); 29] = [
     ("context_dim", |c| c.context_dim = 0),
     ("context_dim", |c| c.context_dim = 5),
     ("param_dim", |c| c.param_dim = 0),
@@ -131,6 +131,10 @@ const INVALID_FIELDS: [(&str, Edit); 27] = [
     ("refit", |c| c.refit = Refit::Every(0)),
     ("inner_restarts", |c| {
         c.inner_restarts = MAX_INNER_RESTARTS + 1
+    }),
+    ("fit_restarts", |c| c.fit_restarts = MAX_FIT_RESTARTS + 1),
+    ("fit_restarts", |c| {
+        (c.fit_restarts, c.strategy) = (usize::MAX, Strategy::Random);
     }),
     ("hyperparameters", |c| c.hyperparameters = Some(noiseless())),
     ("n_local_representers", |c| {
@@ -322,6 +326,67 @@ fn more_inner_restarts_never_reach_a_lower_acquisition_value() {
     }
     // Restarts that never find anything better would be wasted work.
     assert!(improved > 0);
+}
+
+/// The log marginal likelihood after the refit of the selection that
+/// follows `rows`, by a fresh optimiser of `config`.
+fn fitted_likelihood(config: &Config, rows: &[(Vec<f64>, Vec<f64>, f64)]) -> f64 {
+    with_optimizer(config, |o| {
+        for (s, th, r) in rows {
+            o.tell(s, th, *r).unwrap();
+        }
+        let mut s = vec![0.0; config.context_dim];
+        let mut th = vec![0.0; config.param_dim];
+        o.select(&mut s, &mut th).unwrap();
+        assert_eq!(o.counters.fitted_trials, rows.len(), "refitted");
+        assert_eq!(o.gp.config().fit.restarts, config.fit_restarts);
+        o.gp.log_marginal_likelihood()
+    })
+}
+
+#[test]
+fn more_fit_restarts_never_reach_a_lower_likelihood() {
+    // The fit's starts are drawn one after another from one stream, so
+    // the starts of fewer restarts are among those of more.
+    let mut improved = 0;
+    for (seed, trials) in [(17, 6), (18, 9), (19, 12), (20, 15)] {
+        let c = Config {
+            seed,
+            fit_restarts: 0,
+            ..small(Strategy::Ucb)
+        };
+        let rows = observations(&c, trials);
+        let mut last = fitted_likelihood(&c, &rows);
+        for restarts in [1, 2, 4, 8] {
+            let more = Config {
+                fit_restarts: restarts,
+                ..c
+            };
+            let value = fitted_likelihood(&more, &rows);
+            assert!(value >= last, "{seed}: {restarts} restarts");
+            improved += usize::from(value > last);
+            last = value;
+        }
+    }
+    assert!(improved > 0, "no restart found a better fit");
+}
+
+#[test]
+fn fit_restarts_are_deterministic_by_seed_and_change_the_run() {
+    let c = Config {
+        fit_restarts: 0,
+        ..small(Strategy::Ucb)
+    };
+    let a = with_optimizer(&c, |o| run(o, 8));
+    assert_eq!(a, with_optimizer(&c, |o| run(o, 8)));
+    let default = with_optimizer(&small(Strategy::Ucb), |o| run(o, 8));
+    let three = Config {
+        fit_restarts: 3,
+        ..c
+    };
+    let b = with_optimizer(&three, |o| run(o, 8));
+    assert_eq!(b, with_optimizer(&three, |o| run(o, 8)));
+    assert!(a != default || b != default, "the count reaches the fit");
 }
 
 #[test]
