@@ -34,8 +34,9 @@ pub const MAGIC: [u8; 4] = *b"ACES";
 /// n_local_representers, inner_restarts, the hyperprior; strategy code 4 is
 /// ACES_local) and a failure flag to every observation; a version-1
 /// checkpoint is refused, not misread. Version 3 appended the sample
-/// precision's word; older versions are refused likewise.
-pub const FORMAT_VERSION: u32 = 3;
+/// precision's word, version 4 the fit restarts' word; older versions are
+/// refused likewise.
+pub const FORMAT_VERSION: u32 = 4;
 /// Bytes before the payload: magic, version, total length.
 pub const HEADER_LEN: usize = 16;
 /// Bytes after the payload: the CRC-32.

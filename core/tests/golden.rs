@@ -155,7 +155,7 @@ const CASES: [Case; 6] = [
             0x76f4513406b195d7,
             0xca9cfebf3f5c6f16,
             0x241927d1b4db52c2,
-            0x098dd462cebc5d4a,
+            0x6d518075123310f6,
         ],
     ),
     (
@@ -168,7 +168,7 @@ const CASES: [Case; 6] = [
             0x68748cec51d8062e,
             0x00b61c415bc6dbe0,
             0x3f4f939c69b1daf6,
-            0x2e4be1c577329212,
+            0x0f5bebe469cbafbc,
         ],
     ),
     (
@@ -181,7 +181,7 @@ const CASES: [Case; 6] = [
             0xa393c5cda4110b36,
             0xa95cdf85e2345e49,
             0x69f877204ca8e8c8,
-            0xd61d1a923517b4a0,
+            0x428b6d128f539e2e,
         ],
     ),
     (
@@ -194,7 +194,7 @@ const CASES: [Case; 6] = [
             0xd7db318b5b396ffb,
             0x866c700fe7ffaa5f,
             0x81b3aac06cd331f3,
-            0x5000a3fbc72aaf89,
+            0x1b1dc0e1133ade74,
         ],
     ),
     (
@@ -207,7 +207,7 @@ const CASES: [Case; 6] = [
             0x80d16c99077298a4,
             0xe6db1550b6e5550f,
             0xf90242b6c5013d25,
-            0xc7b9f3d4f088974d,
+            0x47eb8c6158be43b9,
         ],
     ),
     (
@@ -220,7 +220,7 @@ const CASES: [Case; 6] = [
             0x11b8ac8b182742db,
             0x2c1adb727e40e815,
             0xd98dde24f5219c38,
-            0xa9ab4e5cb4053f17,
+            0xd9426751c4062a3a,
         ],
     ),
 ];

@@ -1,4 +1,4 @@
-//! The optimiser's checkpoint (format version 3): the payload inside the
+//! The optimiser's checkpoint (format version 4): the payload inside the
 //! envelope of [`crate::checkpoint`]. It serialises the state view the
 //! engine gives ([`Optimizer::state`]) and parses bytes into the state it
 //! rebuilds from ([`Optimizer::from_state`]); it reads none of the
@@ -9,7 +9,7 @@
 //!    entries of the bound arrays: dims, bounds, strategy code, sizes, κ,
 //!    kernel code, refit code and period, hyperparameters flag and values,
 //!    seed, policy code, n_local_representers, inner restarts, hyperprior
-//!    code, sample precision code (`config_words`);
+//!    code, sample precision code, fit restarts (`config_words`);
 //! 2. the state: trial count n, the engine's counters (selections, trial
 //!    count at the last fit), the GP's hyperparameters (its standardised
 //!    units) and jitter;
@@ -104,7 +104,9 @@ fn config_words(c: &Config, mut each: impl FnMut(u64) -> Result<(), Error>) -> R
     each(match c.sample_precision {
         SamplePrecision::F64 => 0,
         SamplePrecision::F32 => 1,
-    })
+    })?;
+    // Since format version 4.
+    each(c.fit_restarts as u64)
 }
 
 fn hyperparameter_words(

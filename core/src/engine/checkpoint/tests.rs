@@ -409,16 +409,27 @@ fn each_corruption_gives_its_own_error_and_leaves_the_buffer_untouched() {
             },
             Error::CheckpointMismatch,
         ),
+        (
+            &good[..],
+            Config {
+                fit_restarts: c.fit_restarts + 1,
+                ..c
+            },
+            Error::CheckpointMismatch,
+        ),
     ] {
         assert_refused(&config, bytes, err, "");
     }
     assert_eq!(load_fresh(&c, &good), Ok(()));
 }
 
-/// Configuration words format version 3 appended to version 2's (the
-/// sample precision).
-const WORDS_SINCE_VERSION_2: usize = 1;
-/// Configuration words formats 2 and 3 appended to version 1's (format 2:
+/// Configuration words format version 4 appended to version 3's (the fit
+/// restarts).
+const WORDS_SINCE_VERSION_3: usize = 1;
+/// Configuration words formats 3 and 4 appended to version 2's (format 3:
+/// the sample precision).
+const WORDS_SINCE_VERSION_2: usize = 1 + WORDS_SINCE_VERSION_3;
+/// Configuration words formats 2 to 4 appended to version 1's (format 2:
 /// the policy kind, n_local_representers, inner_restarts, the hyperprior).
 const WORDS_SINCE_VERSION_1: usize = 4 + WORDS_SINCE_VERSION_2;
 
@@ -457,17 +468,30 @@ fn version_2_of(c: &Config, current: &[u8]) -> Vec<u8> {
     older_of(c, current, 2, WORDS_SINCE_VERSION_2, true)
 }
 
+/// The checkpoint format version 3 wrote for the state of `current`: the
+/// same words without the configuration's last [`WORDS_SINCE_VERSION_3`].
+fn version_3_of(c: &Config, current: &[u8]) -> Vec<u8> {
+    older_of(c, current, 3, WORDS_SINCE_VERSION_3, true)
+}
+
+/// Byte offset of the configuration's `k`-th word from its end (0: the
+/// last).
+fn config_word_from_end(c: &Config, k: usize) -> usize {
+    HEADER_LEN + 8 * (count_words(c).unwrap() - 1 - k)
+}
+
 #[test]
-fn the_format_is_version_3() {
-    assert_eq!(FORMAT_VERSION, 3);
+fn the_format_is_version_4() {
+    assert_eq!(FORMAT_VERSION, 4);
     let (c, good) = saved(5, 4);
-    assert_eq!(good[4..8], 3u32.to_le_bytes());
-    // Version 3's configuration words: the dimensions, the four bounds'
-    // entries, then 21 words, the last the sample precision's.
+    assert_eq!(good[4..8], 4u32.to_le_bytes());
+    // Version 4's configuration words: the dimensions, the four bounds'
+    // entries, then 22 words, the last the fit restarts', the one before
+    // it the sample precision's.
     let dim = c.context_dim + c.param_dim;
-    assert_eq!(count_words(&c).unwrap(), 2 + 2 * dim + 21);
-    let last = HEADER_LEN + 8 * (count_words(&c).unwrap() - 1);
-    assert_eq!(word(&good, last), 0, "F64 is 0");
+    assert_eq!(count_words(&c).unwrap(), 2 + 2 * dim + 22);
+    assert_eq!(word(&good, config_word_from_end(&c, 0)), 1, "fit_restarts");
+    assert_eq!(word(&good, config_word_from_end(&c, 1)), 0, "F64 is 0");
 }
 
 #[test]
@@ -476,6 +500,7 @@ fn checkpoints_of_older_versions_are_refused_as_another_version() {
     let older = [
         (1, version_1_of(&c, &good), WORDS_SINCE_VERSION_1 + 4),
         (2, version_2_of(&c, &good), WORDS_SINCE_VERSION_2),
+        (3, version_3_of(&c, &good), WORDS_SINCE_VERSION_3),
     ];
     for (version, old, fewer_words) in older {
         assert_eq!(old.len(), good.len() - 8 * fewer_words, "v{version}");
@@ -513,8 +538,8 @@ fn the_sample_precision_is_saved_and_must_match() {
         let mut a = Optimizer::new(&f32, &mut ma).unwrap();
         run(&mut a, 5);
         let bytes = save(&a);
-        let last = HEADER_LEN + 8 * (count_words(&f32).unwrap() - 1);
-        assert_eq!(word(&bytes, last), 1, "{strategy:?}: F32 is 1");
+        let precision = config_word_from_end(&f32, 1);
+        assert_eq!(word(&bytes, precision), 1, "{strategy:?}: F32 is 1");
         // Not into an F64 optimiser: another configuration.
         let what = format!("{strategy:?}");
         assert_refused(&f64, &bytes, Error::CheckpointMismatch, &what);
@@ -525,8 +550,49 @@ fn the_sample_precision_is_saved_and_must_match() {
         assert_eq!(run(&mut a, 3), run(&mut b, 3), "{strategy:?}");
         assert_same_state(&mut a, &mut b, strategy);
         // A precision code other than 0 or 1 is another configuration.
-        let bad = resealed(&bytes, &[(last, 2)]);
+        let bad = resealed(&bytes, &[(precision, 2)]);
         assert_refused(&f32, &bad, Error::CheckpointMismatch, &what);
+    }
+}
+
+#[test]
+fn the_fit_restarts_are_saved_and_must_match() {
+    for strategy in [Strategy::Random, Strategy::Ucb, Strategy::Aces] {
+        let none = Config {
+            strategy,
+            fit_restarts: 0,
+            ..small_config(5)
+        };
+        let two = Config {
+            fit_restarts: 2,
+            ..none
+        };
+        let len = Optimizer::required_len(&none).unwrap();
+        assert_eq!(len, Optimizer::required_len(&two).unwrap(), "{strategy:?}");
+        let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+        let mut a = Optimizer::new(&none, &mut ma).unwrap();
+        run(&mut a, 5);
+        let bytes = save(&a);
+        let at = config_word_from_end(&none, 0);
+        assert_eq!(word(&bytes, at), 0, "{strategy:?}");
+        // Not into an optimiser of another restart count, more or fewer.
+        let what = format!("{strategy:?}");
+        assert_refused(&two, &bytes, Error::CheckpointMismatch, &what);
+        let one = Config {
+            fit_restarts: 1,
+            ..none
+        };
+        assert_refused(&one, &bytes, Error::CheckpointMismatch, &what);
+        // Into one of the same count: the same bytes, and it continues
+        // identically.
+        assert_eq!(Optimizer::check_checkpoint(&none, &bytes), Ok(()));
+        let mut b = Optimizer::load(&none, &mut mb, &bytes).unwrap();
+        assert_eq!(save(&b), bytes, "{strategy:?}");
+        assert_eq!(run(&mut a, 3), run(&mut b, 3), "{strategy:?}");
+        assert_same_state(&mut a, &mut b, strategy);
+        // The word read as another count is another configuration.
+        let bad = resealed(&bytes, &[(at, 2)]);
+        assert_refused(&none, &bad, Error::CheckpointMismatch, &what);
     }
 }
 
