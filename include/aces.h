@@ -272,6 +272,15 @@ typedef struct aces_config {
   // ACES_local compute with it, but it is checked and saved in a
   // checkpoint whatever the strategy.
   uint32_t sample_precision;
+  // Random L-BFGS restarts of the hyperparameter fit besides its warm
+  // start from the current values (paper: 1, the reference code's): at
+  // most 2^16 − 1. 0, the warm start alone, halves the fit's work (on a
+  // Cortex-M4F a GP of 100 trials in 4-D: 3.51 G against 7.16 G
+  // instructions, the same optimum on that data), at the cost of the
+  // restart's protection against a local optimum. Read by every strategy
+  // unless `refit` is `ACES_REFIT_FIXED`, checked for every one, and
+  // saved in a checkpoint.
+  uint32_t fit_restarts;
   // Threads over which ACES spreads the contexts of each evaluation
   // (1 to `ACES_MAX_THREADS`; above 1 only in the hosted library, the
   // bare-metal build takes 1). Every count gives the same bits; each
@@ -292,8 +301,9 @@ const char *aces_status_str(int status);
 // (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
 // [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 // 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
-// trials, Matérn 5/2 refitted after every trial, seed 0, the C-REPS policy
-// on the observed trials, 10 representers per evaluation of ACES_local.
+// trials, Matérn 5/2 refitted after every trial with one random restart of
+// the fit, seed 0, the C-REPS policy on the observed trials, 10
+// representers per evaluation of ACES_local.
 //
 // # Safety
 // `out` null or pointing to writable memory for an `aces_config`.

@@ -231,6 +231,15 @@ pub struct aces_config {
     /// ACES_local compute with it, but it is checked and saved in a
     /// checkpoint whatever the strategy.
     pub sample_precision: u32,
+    /// Random L-BFGS restarts of the hyperparameter fit besides its warm
+    /// start from the current values (paper: 1, the reference code's): at
+    /// most 2^16 − 1. 0, the warm start alone, halves the fit's work (on a
+    /// Cortex-M4F a GP of 100 trials in 4-D: 3.51 G against 7.16 G
+    /// instructions, the same optimum on that data), at the cost of the
+    /// restart's protection against a local optimum. Read by every strategy
+    /// unless `refit` is `ACES_REFIT_FIXED`, checked for every one, and
+    /// saved in a checkpoint.
+    pub fit_restarts: u32,
     /// Threads over which ACES spreads the contexts of each evaluation
     /// (1 to `ACES_MAX_THREADS`; above 1 only in the hosted library, the
     /// bare-metal build takes 1). Every count gives the same bits; each
@@ -341,6 +350,7 @@ impl aces_config {
             inner_restarts: count(self.inner_restarts),
             hyperprior,
             sample_precision,
+            fit_restarts: count(self.fit_restarts),
             threads: count(self.threads),
         };
         Ok(config)
@@ -413,6 +423,7 @@ impl aces_config {
                 SamplePrecision::F64 => aces_sample_precision::ACES_SAMPLE_PRECISION_F64,
                 SamplePrecision::F32 => aces_sample_precision::ACES_SAMPLE_PRECISION_F32,
             } as u32,
+            fit_restarts: narrow(c.fit_restarts, "fit_restarts")?,
             threads: narrow(c.threads, "threads")?,
         })
     }
@@ -444,6 +455,7 @@ mod tests {
         c.inner_restarts = 7;
         c.hyperprior = Hyperprior::LogNormal;
         c.sample_precision = SamplePrecision::F32;
+        c.fit_restarts = 5;
         c.threads = 3;
         c.hyperparameters = Some(Hyperparameters {
             length_scales: [0.5; aces_core::MAX_DIM],
@@ -475,6 +487,27 @@ mod tests {
             let mut c = good;
             set(&mut c);
             assert_eq!(c.to_config(), Err(Error::InvalidConfig(field)));
+        }
+    }
+
+    #[test]
+    fn fit_restarts_up_to_the_bound_convert_and_beyond_it_are_named() {
+        let good = aces_config::from_config(&paper()).unwrap();
+        assert_eq!(good.fit_restarts, 1, "the paper's");
+        let most = u32::try_from(aces_core::MAX_FIT_RESTARTS).unwrap();
+        for v in [0, 2, most] {
+            let c = aces_config {
+                fit_restarts: v,
+                ..good
+            };
+            assert_eq!(c.to_config().unwrap().fit_restarts, count(v));
+        }
+        for v in [most + 1, u32::MAX] {
+            let c = aces_config {
+                fit_restarts: v,
+                ..good
+            };
+            assert_eq!(c.to_config(), Err(Error::InvalidConfig("fit_restarts")));
         }
     }
 }

@@ -180,8 +180,9 @@ pub extern "C" fn aces_status_str(status: c_int) -> *const c_char {
 /// (context [1, 2.5] m × [−1, 1] m; parameters τ ∈ [0.4, 2] s, g0 ∈
 /// [−π/2, π/2]), ACES_20, 100 contexts, 20 representers, 500 trial points,
 /// 1000 samples, 10 outcomes, κ = 5, 100 inner evaluations, 5 random
-/// trials, Matérn 5/2 refitted after every trial, seed 0, the C-REPS policy
-/// on the observed trials, 10 representers per evaluation of ACES_local.
+/// trials, Matérn 5/2 refitted after every trial with one random restart of
+/// the fit, seed 0, the C-REPS policy on the observed trials, 10
+/// representers per evaluation of ACES_local.
 ///
 /// # Safety
 /// `out` null or pointing to writable memory for an `aces_config`.
@@ -268,7 +269,7 @@ pub unsafe extern "C" fn aces_config_validate(
 }
 
 /// The fields `aces_config_validate` can name, as static C strings.
-const FIELD_NAMES: [&CStr; 29] = [
+const FIELD_NAMES: [&CStr; 30] = [
     c"context_dim",
     c"param_dim",
     c"context_lower",
@@ -297,6 +298,7 @@ const FIELD_NAMES: [&CStr; 29] = [
     c"inner_restarts",
     c"hyperprior",
     c"sample_precision",
+    c"fit_restarts",
     c"threads",
 ];
 
@@ -979,6 +981,7 @@ mod tests {
                 |c, v| c.inner_evaluations = v,
                 |c, v| c.strategy = v % 5,
                 |c, v| c.threads = v,
+                |c, v| c.fit_restarts = v,
             ] {
                 let mut c = base;
                 set(&mut c, v);

@@ -82,9 +82,11 @@ int main(void) {
                bad.inner_evaluations == 200 &&
                bad.hyperprior == ACES_HYPERPRIOR_LOG_NORMAL &&
                bad.sample_precision == ACES_SAMPLE_PRECISION_F64 &&
+               bad.fit_restarts == 1 &&
                aces_config_validate(&bad, NULL) == ACES_OK);
     report("config_default sample_precision=F64", ACES_OK, ACES_OK,
            cfg.sample_precision == ACES_SAMPLE_PRECISION_F64);
+    report("config_default fit_restarts=1", ACES_OK, ACES_OK, cfg.fit_restarts == 1);
 
     /* Configuration and memory. */
     bad = cfg;
@@ -106,6 +108,17 @@ int main(void) {
     report("config_validate sample_precision=2", st, ACES_ERR_INVALID_CONFIG,
            strcmp(field, "sample_precision") == 0);
     CHECK_INIT("init sample_precision=2", ACES_ERR_INVALID_CONFIG,
+               aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    /* At most 2^16 - 1 restarts of the fit: the most is accepted, one more
+       is refused by name (here under Random, whose model policy fits too). */
+    bad = cfg;
+    bad.fit_restarts = 65535;
+    report("config_validate fit_restarts=65535", aces_config_validate(&bad, NULL), ACES_OK, 1);
+    bad.fit_restarts = 65536;
+    st = aces_config_validate(&bad, &field);
+    report("config_validate fit_restarts=65536", st, ACES_ERR_INVALID_CONFIG,
+           strcmp(field, "fit_restarts") == 0);
+    CHECK_INIT("init fit_restarts=65536", ACES_ERR_INVALID_CONFIG,
                aces_init(mem.bytes, MEM_BYTES, &bad, out));
     bad = cfg;
     bad.strategy = ACES_STRATEGY_ACES_LOCAL;

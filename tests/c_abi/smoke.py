@@ -27,7 +27,7 @@ class Config(C.Structure):
         ("hyperparameters", Hyper), ("seed", C.c_uint64), ("policy", C.c_uint32),
         ("n_local_representers", C.c_uint32), ("inner_restarts", C.c_uint32),
         ("hyperprior", C.c_uint32), ("sample_precision", C.c_uint32),
-        ("threads", C.c_uint32)]
+        ("fit_restarts", C.c_uint32), ("threads", C.c_uint32)]
 
 
 def main(path):
@@ -58,12 +58,18 @@ def main(path):
     assert cfg.context_dim == 2 and cfg.param_dim == 2 and cfg.kappa == 5.0, "layout"
     assert cfg.n_local_representers == 10, "layout of the late fields"
     assert cfg.sample_precision == 0 and cfg.threads == 1, "layout of the last fields"
+    assert cfg.fit_restarts == 1, "layout of the last fields"
     # An unknown sample precision is refused by name (ACES_ERR_INVALID_CONFIG).
     bad = Config.from_buffer_copy(cfg)
     bad.sample_precision = 2
     field = C.c_char_p()
     assert lib.aces_config_validate(C.byref(bad), C.byref(field)) == 3
     assert field.value == b"sample_precision", field.value
+    # So is a fit restart count beyond 2^16 - 1.
+    bad = Config.from_buffer_copy(cfg)
+    bad.fit_restarts = 1 << 16
+    assert lib.aces_config_validate(C.byref(bad), C.byref(field)) == 3
+    assert field.value == b"fit_restarts", field.value
     cfg.strategy, cfg.capacity, cfg.seed = 0, 10, 3
     assert lib.aces_required_bytes(C.byref(cfg)) > 0
     opt = opt_p()
