@@ -23,6 +23,7 @@ const LIGHT: EngineLearners = EngineLearners {
     inner_evaluations: None,
     hyperprior: None,
     sample_precision: None,
+    fit_restarts: None,
 };
 
 #[test]

@@ -35,6 +35,7 @@ fn main() -> ExitCode {
                 inner_evaluations: cli.run.inner_evaluations,
                 hyperprior: cli.run.hyperprior,
                 sample_precision: cli.run.sample_precision,
+                fit_restarts: cli.run.fit_restarts,
                 ..EngineLearners::PAPER
             };
             pipeline::run(&settings, &Compi::paper, &learners)

@@ -120,6 +120,12 @@ pub struct RunArgs {
     /// f64]. Recorded with the learners' settings only when given.
     #[arg(long, value_parser = parse_sample_precision)]
     pub sample_precision: Option<SamplePrecision>,
+    /// Random L-BFGS restarts of the hyperparameter fit besides its warm
+    /// start (0: the warm start alone, half the fit's work) [default: the
+    /// library's, the reference's 1]. Recorded with the learners' settings
+    /// only when given.
+    #[arg(long)]
+    pub fit_restarts: Option<usize>,
 }
 
 fn parse_hyperprior(text: &str) -> Result<Hyperprior, String> {
@@ -217,6 +223,7 @@ mod tests {
         assert!(s.progress && !s.resume);
         // The library's sample precision (f64) unless asked.
         assert_eq!(parse(&[]).unwrap().run.sample_precision, None);
+        assert_eq!(parse(&[]).unwrap().run.fit_restarts, None);
     }
 
     #[test]
@@ -264,6 +271,8 @@ mod tests {
             "log-normal",
             "--sample-precision",
             "f32",
+            "--fit-restarts",
+            "0",
         ])
         .unwrap();
         let s = cli.run.settings().unwrap();
@@ -290,12 +299,14 @@ mod tests {
         assert_eq!(cli.run.inner_evaluations, Some(200));
         assert_eq!(cli.run.hyperprior, Some(Hyperprior::LogNormal));
         assert_eq!(cli.run.sample_precision, Some(SamplePrecision::F32));
+        assert_eq!(cli.run.fit_restarts, Some(0));
     }
 
     #[test]
     fn bad_methods_ranges_and_counts_are_refused() {
         assert!(parse(&["--methods", "aces"]).is_err());
         assert!(parse(&["--sample-precision", "f16"]).is_err());
+        assert!(parse(&["--fit-restarts", "-1"]).is_err());
         assert!(parse(&["--hyperprior", "normal"]).is_err());
         assert!(parse(&["--run-range", "3..3"]).is_err());
         assert!(parse(&["--run-range", "3"]).is_err());

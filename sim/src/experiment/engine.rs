@@ -73,8 +73,8 @@ impl Learner for EngineLearner<'_> {
 
 /// Builds an [`EngineLearner`] per run from [`engine_config`], changed by
 /// `adjust` (the identity for the paper's settings), then given
-/// `inner_restarts`, `inner_evaluations`, `hyperprior` and
-/// `sample_precision` where set.
+/// `inner_restarts`, `inner_evaluations`, `hyperprior`, `sample_precision`
+/// and `fit_restarts` where set.
 #[derive(Clone, Copy, Debug)]
 pub struct EngineLearners {
     pub adjust: fn(&mut Config),
@@ -88,6 +88,9 @@ pub struct EngineLearners {
     /// The arithmetic of entropy search's samples; `None` keeps the
     /// configuration's.
     pub sample_precision: Option<SamplePrecision>,
+    /// Random L-BFGS restarts of the hyperparameter fit; `None` keeps the
+    /// configuration's.
+    pub fit_restarts: Option<usize>,
 }
 
 impl EngineLearners {
@@ -98,6 +101,7 @@ impl EngineLearners {
         inner_evaluations: None,
         hyperprior: None,
         sample_precision: None,
+        fit_restarts: None,
     };
 
     /// The configuration of `spec`'s run.
@@ -115,6 +119,9 @@ impl EngineLearners {
         }
         if let Some(precision) = self.sample_precision {
             config.sample_precision = precision;
+        }
+        if let Some(restarts) = self.fit_restarts {
+            config.fit_restarts = restarts;
         }
         config.validate()?;
         Ok(config)
@@ -140,8 +147,11 @@ impl LearnerFactory for EngineLearners {
             Some(SamplePrecision::F64) => "; sample precision f64",
             Some(SamplePrecision::F32) => "; sample precision f32",
         };
+        let fit = self
+            .fit_restarts
+            .map_or(String::new(), |r| format!("; fit_restarts {r}"));
         format!(
-            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}{precision}"
+            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}{precision}{fit}"
         )
     }
 
@@ -252,6 +262,30 @@ mod tests {
     }
 
     #[test]
+    fn the_fit_restarts_are_set_and_described_only_when_given() {
+        let ctx = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let spec = spec(Method::BoCpsUcb, &ctx, &par);
+        let paper = EngineLearners::PAPER;
+        assert_eq!(paper.config(&spec).unwrap().fit_restarts, 1);
+        assert!(!paper.description().contains("fit_restarts"));
+        let none = EngineLearners {
+            fit_restarts: Some(0),
+            ..paper
+        };
+        assert_eq!(none.config(&spec).unwrap().fit_restarts, 0);
+        assert!(none.description().ends_with("; fit_restarts 0"));
+        let too_many = EngineLearners {
+            fit_restarts: Some(aces::MAX_FIT_RESTARTS + 1),
+            ..paper
+        };
+        assert_eq!(
+            too_many.config(&spec).unwrap_err(),
+            Error::InvalidConfig("fit_restarts")
+        );
+    }
+
+    #[test]
     fn an_invalid_adjustment_is_refused_before_the_run() {
         let bad = EngineLearners {
             adjust: |c| c.n_samples = 0,
@@ -259,6 +293,7 @@ mod tests {
             inner_evaluations: None,
             hyperprior: None,
             sample_precision: None,
+            fit_restarts: None,
         };
         let (_, source) = refusal(&bad, Method::Aces1, 1);
         assert_eq!(source, Error::InvalidConfig("n_samples"));
