@@ -224,6 +224,7 @@ fn run(data: &[u8]) -> Result<()> {
     c.policy = u.int_in_range(0..=2)?;
     c.hyperprior = u.int_in_range(0..=1)?;
     c.sample_precision = u.int_in_range(0..=1)?;
+    c.fit_restarts = u.int_in_range(0..=2)?;
     c.seed = u.arbitrary()?;
     if c.refit == 2 {
         c.has_hyperparameters = 1;

@@ -45,7 +45,7 @@ fn real(u: &mut Unstructured) -> Result<f64> {
 
 fn mutate(c: &mut aces_config, u: &mut Unstructured) -> Result<()> {
     let i = usize::from(u.int_in_range(0..=3u8)?);
-    match u.int_in_range(0..=31u8)? {
+    match u.int_in_range(0..=32u8)? {
         0 => c.context_dim = count(u)?,
         1 => c.param_dim = count(u)?,
         2 => c.context_lower[i] = real(u)?,
@@ -77,6 +77,7 @@ fn mutate(c: &mut aces_config, u: &mut Unstructured) -> Result<()> {
         28 => c.hyperprior = count(u)? % 4,
         29 => c.sample_precision = count(u)? % 4,
         30 => c.threads = count(u)? % 10,
+        31 => c.fit_restarts = count(u)?,
         _ => {
             c.has_hyperparameters = 1;
             c.hyperparameters.length_scales = [0.3; ACES_MAX_DIM];

@@ -179,16 +179,22 @@ pub fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
             // Per strategy: select, tell what was selected, twice, then a
             // prediction, a policy read and a resume; the samples in double
             // precision, and for the three entropy-search strategies also
-            // in single precision (the sixth byte).
-            for (s, precision) in (0..5u8).map(|s| (s, 0u8)).chain((2..5u8).map(|s| (s, 1u8))) {
-                let mut seq = vec![s, 0, 0, 0, 1, precision, 2, 3, 4, 5, 6, 7, 8];
+            // in single precision (the sixth byte); the fit with its
+            // default restart (the seventh byte), and for UCB and ACES also
+            // with the warm start alone.
+            let f64s = (0..5u8).map(|s| (s, 0u8, 1u8));
+            let f32s = (2..5u8).map(|s| (s, 1u8, 1u8));
+            let warm = [1u8, 3].map(|s| (s, 0u8, 0u8));
+            for (s, precision, fit) in f64s.chain(f32s).chain(warm) {
+                let mut seq = vec![s, 0, 0, 0, 1, precision, fit, 2, 3, 4, 5, 6, 7, 8];
                 for _ in 0..2 {
                     seq.extend([0, 2, 1, 9, 0]);
                 }
                 seq.extend([6, 0, 10, 20, 4, 5, 4, 1, 30, 9]);
-                let name = match precision {
-                    0 => format!("strategy-{s}"),
-                    _ => format!("strategy-{s}-f32"),
+                let name = match (precision, fit) {
+                    (0, 1) => format!("strategy-{s}"),
+                    (_, 1) => format!("strategy-{s}-f32"),
+                    _ => format!("strategy-{s}-fit0"),
                 };
                 out.push((name, seq));
             }
