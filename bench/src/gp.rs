@@ -1,6 +1,8 @@
 //! GP cases in 4-D at 50, 100 and 200 trials: one append (the n-th
 //! observation), one prediction, one full hyperparameter fit with the
-//! default restarts (warm start at the defaults + one random restart).
+//! default restarts (`gp_fit`: warm start at the defaults + one random
+//! restart, the engine's `Config::fit_restarts` = 1) and with the warm
+//! start alone (`gp_fit_warm`: `fit_restarts` = 0).
 
 use crate::{Filter, median, report, time_us};
 use aces::gp::{Gp, GpConfig};
@@ -70,7 +72,12 @@ pub fn run(filter: &Filter) {
                 .collect();
             report("gp_predict", trials, median(times));
         }
-        if filter.wants("gp_fit") {
+        for (name, restarts) in [("gp_fit", 1), ("gp_fit_warm", 0)] {
+            if !filter.wants(name) {
+                continue;
+            }
+            let mut c = c;
+            c.fit.restarts = restarts;
             let mut buf = vec![0.0; len];
             let mut work = vec![0.0; Gp::fit_work_len(&c)];
             let reps = if trials > 100 { 11 } else { 21 };
@@ -80,7 +87,7 @@ pub fn run(filter: &Filter) {
                     time_us(|| gp.fit(seed, 0, &mut work).expect("fit"))
                 })
                 .collect();
-            report("gp_fit", trials, median(times));
+            report(name, trials, median(times));
         }
     }
 }
