@@ -54,6 +54,17 @@ static size_t snapshot(const aces_optimizer *opt, unsigned char *buf) {
         (void)out;                                        \
     } while (0)
 
+/* `bad` refused by aces_config_validate naming `want_field`, and by
+   aces_init without an optimiser. */
+#define CHECK_REFUSED(what, want_field)                                                \
+    do {                                                                               \
+        st = aces_config_validate(&bad, &field);                                       \
+        report("config_validate " what, st, ACES_ERR_INVALID_CONFIG,                   \
+               strcmp(field, want_field) == 0);                                        \
+        CHECK_INIT("init " what, ACES_ERR_INVALID_CONFIG,                              \
+                   aces_init(mem.bytes, MEM_BYTES, &bad, out));                        \
+    } while (0)
+
 int main(void) {
     aces_config cfg, bad, other_cfg;
     aces_optimizer *opt = NULL, *other = NULL;
@@ -99,27 +110,17 @@ int main(void) {
     report("config_validate strategy=9", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "strategy") == 0);
     bad = cfg;
     bad.policy = 3;
-    st = aces_config_validate(&bad, &field);
-    report("config_validate policy=3", st, ACES_ERR_INVALID_CONFIG, strcmp(field, "policy") == 0);
-    CHECK_INIT("init policy=3", ACES_ERR_INVALID_CONFIG, aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    CHECK_REFUSED("policy=3", "policy");
     bad = cfg;
     bad.sample_precision = 2;
-    st = aces_config_validate(&bad, &field);
-    report("config_validate sample_precision=2", st, ACES_ERR_INVALID_CONFIG,
-           strcmp(field, "sample_precision") == 0);
-    CHECK_INIT("init sample_precision=2", ACES_ERR_INVALID_CONFIG,
-               aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    CHECK_REFUSED("sample_precision=2", "sample_precision");
     /* At most 2^16 - 1 restarts of the fit: the most is accepted, one more
        is refused by name (here under Random, whose model policy fits too). */
     bad = cfg;
     bad.fit_restarts = 65535;
     report("config_validate fit_restarts=65535", aces_config_validate(&bad, NULL), ACES_OK, 1);
     bad.fit_restarts = 65536;
-    st = aces_config_validate(&bad, &field);
-    report("config_validate fit_restarts=65536", st, ACES_ERR_INVALID_CONFIG,
-           strcmp(field, "fit_restarts") == 0);
-    CHECK_INIT("init fit_restarts=65536", ACES_ERR_INVALID_CONFIG,
-               aces_init(mem.bytes, MEM_BYTES, &bad, out));
+    CHECK_REFUSED("fit_restarts=65536", "fit_restarts");
     bad = cfg;
     bad.strategy = ACES_STRATEGY_ACES_LOCAL;
     bad.n_local_representers = 0;

@@ -179,6 +179,10 @@ mod tests {
     use crate::experiment::environment::Bounds;
     use aces::Error;
 
+    fn unit_interval() -> Bounds {
+        Bounds::new(vec![0.0], vec![1.0]).unwrap()
+    }
+
     fn spec<'a>(method: Method, ctx: &'a Bounds, par: &'a Bounds) -> LearnerSpec<'a> {
         LearnerSpec {
             method,
@@ -225,7 +229,7 @@ mod tests {
     /// parameter, before the run starts.
     fn refusal(learners: &EngineLearners, method: Method, context_dim: usize) -> (usize, Error) {
         let ctx = Bounds::new(vec![0.0; context_dim], vec![1.0; context_dim]).unwrap();
-        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let par = unit_interval();
         let err = learners
             .with_learner(&spec(method, &ctx, &par), &mut |_| unreachable!())
             .unwrap_err();
@@ -237,8 +241,7 @@ mod tests {
 
     #[test]
     fn the_sample_precision_is_set_and_described_only_when_given() {
-        let ctx = Bounds::new(vec![0.0], vec![1.0]).unwrap();
-        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let (ctx, par) = (unit_interval(), unit_interval());
         let spec = spec(Method::BoCpsEs, &ctx, &par);
         let paper = EngineLearners::PAPER;
         assert_eq!(
@@ -263,8 +266,7 @@ mod tests {
 
     #[test]
     fn the_fit_restarts_are_set_and_described_only_when_given() {
-        let ctx = Bounds::new(vec![0.0], vec![1.0]).unwrap();
-        let par = Bounds::new(vec![0.0], vec![1.0]).unwrap();
+        let (ctx, par) = (unit_interval(), unit_interval());
         let spec = spec(Method::BoCpsUcb, &ctx, &par);
         let paper = EngineLearners::PAPER;
         assert_eq!(paper.config(&spec).unwrap().fit_restarts, 1);

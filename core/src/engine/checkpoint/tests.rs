@@ -520,6 +520,37 @@ fn checkpoints_of_older_versions_are_refused_as_another_version() {
     }
 }
 
+/// A configuration word the checkpoint keeps: a checkpoint of `kept`
+/// holds `value` in the word `from_end` before the last, is refused by
+/// each of `others` (the same buffer size, another setting) and, with the
+/// word changed to `changed`, by `kept` itself; `kept` loads it with the
+/// same bytes and continues identically.
+fn assert_config_word_kept(
+    kept: &Config,
+    others: &[Config],
+    (from_end, value, changed): (usize, u64, u64),
+) {
+    let what = format!("{:?}", kept.strategy);
+    let len = Optimizer::required_len(kept).unwrap();
+    let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
+    let mut a = Optimizer::new(kept, &mut ma).unwrap();
+    run(&mut a, 5);
+    let bytes = save(&a);
+    let at = config_word_from_end(kept, from_end);
+    assert_eq!(word(&bytes, at), value, "{what}");
+    for other in others {
+        assert_eq!(len, Optimizer::required_len(other).unwrap(), "{what}");
+        assert_refused(other, &bytes, Error::CheckpointMismatch, &what);
+    }
+    assert_eq!(Optimizer::check_checkpoint(kept, &bytes), Ok(()));
+    let mut b = Optimizer::load(kept, &mut mb, &bytes).unwrap();
+    assert_eq!(save(&b), bytes, "{what}");
+    assert_eq!(run(&mut a, 3), run(&mut b, 3), "{what}");
+    assert_same_state(&mut a, &mut b, kept.strategy);
+    let bad = resealed(&bytes, &[(at, changed)]);
+    assert_refused(kept, &bad, Error::CheckpointMismatch, &what);
+}
+
 #[test]
 fn the_sample_precision_is_saved_and_must_match() {
     for strategy in [Strategy::EntropySearch, Strategy::Aces, Strategy::AcesLocal] {
@@ -532,26 +563,8 @@ fn the_sample_precision_is_saved_and_must_match() {
             sample_precision: SamplePrecision::F64,
             ..f32
         };
-        let len = Optimizer::required_len(&f32).unwrap();
-        assert_eq!(len, Optimizer::required_len(&f64).unwrap(), "{strategy:?}");
-        let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
-        let mut a = Optimizer::new(&f32, &mut ma).unwrap();
-        run(&mut a, 5);
-        let bytes = save(&a);
-        let precision = config_word_from_end(&f32, 1);
-        assert_eq!(word(&bytes, precision), 1, "{strategy:?}: F32 is 1");
-        // Not into an F64 optimiser: another configuration.
-        let what = format!("{strategy:?}");
-        assert_refused(&f64, &bytes, Error::CheckpointMismatch, &what);
-        // Into an F32 one: the same bytes, and it continues identically.
-        assert_eq!(Optimizer::check_checkpoint(&f32, &bytes), Ok(()));
-        let mut b = Optimizer::load(&f32, &mut mb, &bytes).unwrap();
-        assert_eq!(save(&b), bytes, "{strategy:?}");
-        assert_eq!(run(&mut a, 3), run(&mut b, 3), "{strategy:?}");
-        assert_same_state(&mut a, &mut b, strategy);
-        // A precision code other than 0 or 1 is another configuration.
-        let bad = resealed(&bytes, &[(precision, 2)]);
-        assert_refused(&f32, &bad, Error::CheckpointMismatch, &what);
+        // F32 is 1; a code other than 0 or 1 is another configuration.
+        assert_config_word_kept(&f32, &[f64], (1, 1, 2));
     }
 }
 
@@ -563,36 +576,17 @@ fn the_fit_restarts_are_saved_and_must_match() {
             fit_restarts: 0,
             ..small_config(5)
         };
-        let two = Config {
-            fit_restarts: 2,
-            ..none
-        };
-        let len = Optimizer::required_len(&none).unwrap();
-        assert_eq!(len, Optimizer::required_len(&two).unwrap(), "{strategy:?}");
-        let (mut ma, mut mb) = (vec![0.0; len], vec![0.0; len]);
-        let mut a = Optimizer::new(&none, &mut ma).unwrap();
-        run(&mut a, 5);
-        let bytes = save(&a);
-        let at = config_word_from_end(&none, 0);
-        assert_eq!(word(&bytes, at), 0, "{strategy:?}");
-        // Not into an optimiser of another restart count, more or fewer.
-        let what = format!("{strategy:?}");
-        assert_refused(&two, &bytes, Error::CheckpointMismatch, &what);
         let one = Config {
             fit_restarts: 1,
             ..none
         };
-        assert_refused(&one, &bytes, Error::CheckpointMismatch, &what);
-        // Into one of the same count: the same bytes, and it continues
-        // identically.
-        assert_eq!(Optimizer::check_checkpoint(&none, &bytes), Ok(()));
-        let mut b = Optimizer::load(&none, &mut mb, &bytes).unwrap();
-        assert_eq!(save(&b), bytes, "{strategy:?}");
-        assert_eq!(run(&mut a, 3), run(&mut b, 3), "{strategy:?}");
-        assert_same_state(&mut a, &mut b, strategy);
-        // The word read as another count is another configuration.
-        let bad = resealed(&bytes, &[(at, 2)]);
-        assert_refused(&none, &bad, Error::CheckpointMismatch, &what);
+        let two = Config {
+            fit_restarts: 2,
+            ..none
+        };
+        // Refused by more restarts and by fewer; the word read as another
+        // count is another configuration.
+        assert_config_word_kept(&none, &[one, two], (0, 0, 2));
     }
 }
 
