@@ -45,32 +45,28 @@ EMBEDDED_TARGET := thumbv7em-none-eabihf
 EMBEDDED_LIB = $(call target_dir,.)/$(EMBEDDED_TARGET)/release
 EMBEDDED_BIN = $(call target_dir,tests/embedded)/$(EMBEDDED_TARGET)/release
 EMBEDDED_RUN = $(call target_dir,tests/embedded)/run
-# Runs program $(1) on QEMU's mps2-an386, a Cortex-M4F board that maps the
-# memory of memory.x; its semihosting output goes to $(1).out.
-qemu = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographic \
-	-monitor none -chardev file,id=out,path=$(1).out \
+# Runs program $(2) of directory $(3) on QEMU board $(1) in directory $(4),
+# with extra QEMU flags $(5); its semihosting output goes to $(2).out.
+# With -icount shift=0 the emulated clock advances one nanosecond per
+# executed instruction, so the `count` program's timer counts instructions.
+qemu_run = cd $(4) && timeout 900 qemu-system-arm -M $(1) -nographic \
+	-monitor none $(5) -chardev file,id=out,path=$(2).out \
 	-semihosting-config enable=on,target=native,chardev=out \
-	-kernel $(EMBEDDED_BIN)/$(1)
+	-kernel $(3)/$(2)
 
-# The same under -icount shift=0: one instruction per nanosecond of emulated
-# time, so the `count` program's timer counts instructions.
-qemu_icount = cd $(EMBEDDED_RUN) && timeout 900 qemu-system-arm -M mps2-an386 -nographic \
-	-monitor none -icount shift=0 -chardev file,id=out,path=$(1).out \
-	-semihosting-config enable=on,target=native,chardev=out \
-	-kernel $(EMBEDDED_BIN)/$(1)
+# The Cortex-M4F programs on QEMU's mps2-an386, a Cortex-M4F board that maps
+# the memory of memory.x.
+qemu_m4f = $(call qemu_run,mps2-an386,$(1),$(EMBEDDED_BIN),$(EMBEDDED_RUN),$(2))
 
 # The same programs built for a Cortex-M7 with its double-precision FPU
 # (the same target, LLVM's cortex-m7 CPU: f64 in hardware) in their own
 # target directories, run on QEMU's mps2-an500 (a Cortex-M7 board with the
-# AN386's memory map and timers) with $(1) = the program, $(2) = extra flags.
+# AN386's memory map and timers).
 M7_FLAGS := --config 'target.$(EMBEDDED_TARGET).rustflags=["-C", "target-cpu=cortex-m7"]'
 M7_LIB = $(call target_dir,.)/cortex-m7/$(EMBEDDED_TARGET)/release
 M7_BIN = $(call target_dir,.)/cortex-m7-programs/$(EMBEDDED_TARGET)/release
 M7_RUN = $(EMBEDDED_RUN)/cortex-m7
-qemu_m7 = cd $(M7_RUN) && timeout 900 qemu-system-arm -M mps2-an500 -nographic \
-	-monitor none $(2) -chardev file,id=out,path=$(1).out \
-	-semihosting-config enable=on,target=native,chardev=out \
-	-kernel $(M7_BIN)/$(1)
+qemu_m7 = $(call qemu_run,mps2-an500,$(1),$(M7_BIN),$(M7_RUN),$(2))
 
 embedded: setup
 	cargo clippy -p aces-bo-ffi --target $(EMBEDDED_TARGET) --no-default-features -- -D warnings
@@ -79,9 +75,9 @@ embedded: setup
 		--target $(EMBEDDED_TARGET) --no-default-features --crate-type staticlib
 	cd tests/embedded && ACES_FFI_LIB_DIR=$(EMBEDDED_LIB) cargo build --release
 	mkdir -p $(EMBEDDED_RUN)
-	$(call qemu,gp)
-	$(call qemu,ffi)
-	$(call qemu_icount,count)
+	$(call qemu_m4f,gp)
+	$(call qemu_m4f,ffi)
+	$(call qemu_m4f,count,-icount shift=0)
 	cargo run --release -p aces-bo-ffi --example embedded_report -- --part cortex-m4f \
 		--gp $(EMBEDDED_RUN)/gp.out \
 		--ffi $(EMBEDDED_RUN)/ffi.out $(EMBEDDED_RUN)/aces-embedded.ckpt \
