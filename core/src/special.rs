@@ -105,32 +105,32 @@ pub fn exp4(x: [f64; 4]) -> [f64; 4] {
     const P3: f64 = f64::from_bits(0x3f11_566a_af25_de2c);
     const P4: f64 = f64::from_bits(0xbebb_bd41_c5d2_6bf1);
     const P5: f64 = f64::from_bits(0x3e66_3769_72be_a4d0);
-    let mut y = [0.0; 4];
-    let mut common = [false; 4];
-    for l in 0..4 {
-        let hx = ((x[l].to_bits() >> 32) as u32) & 0x7fff_ffff;
-        let negative = x[l].is_sign_negative();
-        common[l] = hx > 0x3e30_0000 && hx < 0x4086_232b;
-        let half = if negative { -0.5 } else { 0.5 };
-        let near = if negative { -1.0 } else { 1.0 };
-        let k = if hx >= 0x3ff0_a2b2 {
-            (INVLN2 * x[l] + half) as i32 as f64
-        } else if hx > 0x3fd6_2e42 {
-            near
-        } else {
-            0.0
-        };
-        let hi = x[l] - k * LN2HI;
-        let lo = k * LN2LO;
-        let r = hi - lo;
-        let rr = r * r;
-        let c = r - rr * (P1 + rr * (P2 + rr * (P3 + rr * (P4 + rr * P5))));
-        let e = 1.0 + (r * c / (2.0 - c) - lo + hi);
-        // 2^k from its exponent bits; k is clamped only for lanes that are
-        // not common (their value is replaced below).
-        let kb = (k as i64).clamp(-1022, 1023);
-        y[l] = e * f64::from_bits(((0x3ff + kb) as u64) << 52);
-    }
+    // Each step over the four lanes at once, with selects for libm's
+    // branches, so that the compiler keeps the lanes in vector registers.
+    let hx = x.map(|v| ((v.to_bits() >> 32) as u32) & 0x7fff_ffff);
+    let common: [bool; 4] = core::array::from_fn(|l| hx[l] > 0x3e30_0000 && hx[l] < 0x4086_232b);
+    let half = x.map(|v| if v.is_sign_negative() { -0.5 } else { 0.5 });
+    let near = x.map(|v| if v.is_sign_negative() { -1 } else { 1 });
+    // k: INVLN2·x ± ½ truncated (|x| < 709 in every lane that keeps it, so
+    // i32 holds it), ±1 or 0, kept both as an integer and as a float.
+    let ki: [i32; 4] = core::array::from_fn(|l| {
+        let rounded = (INVLN2 * x[l] + half[l]) as i32;
+        let small = if hx[l] > 0x3fd6_2e42 { near[l] } else { 0 };
+        if hx[l] >= 0x3ff0_a2b2 { rounded } else { small }
+    });
+    let k = ki.map(f64::from);
+    let hi: [f64; 4] = core::array::from_fn(|l| x[l] - k[l] * LN2HI);
+    let lo = k.map(|k| k * LN2LO);
+    let r: [f64; 4] = core::array::from_fn(|l| hi[l] - lo[l]);
+    let rr = r.map(|r| r * r);
+    let c: [f64; 4] = core::array::from_fn(|l| {
+        r[l] - rr[l] * (P1 + rr[l] * (P2 + rr[l] * (P3 + rr[l] * (P4 + rr[l] * P5))))
+    });
+    let e: [f64; 4] = core::array::from_fn(|l| 1.0 + (r[l] * c[l] / (2.0 - c[l]) - lo[l] + hi[l]));
+    // 2^k from its exponent bits; k is clamped only for lanes that are not
+    // common (their value is replaced below).
+    let scale = ki.map(|k| f64::from_bits(((0x3ff + k.clamp(-1022, 1023)) as u64) << 52));
+    let mut y: [f64; 4] = core::array::from_fn(|l| e[l] * scale[l]);
     for l in 0..4 {
         if !common[l] {
             y[l] = libm::exp(x[l]);
