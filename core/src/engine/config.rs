@@ -3,6 +3,7 @@
 use crate::acquisition::aces::ValidAcesConfig;
 use crate::bounds::Bounds;
 use crate::bounds::Fault;
+pub use crate::gp::MAX_FIT_RESTARTS;
 use crate::gp::{Hyperparameters, KernelKind};
 use crate::policy::PolicyKind;
 use crate::slices::{copy, head};
@@ -202,12 +203,6 @@ pub const RECOMMENDED_INNER_EVALUATIONS: usize = 200;
 /// Largest `inner_restarts`: each run draws from its own stream below the
 /// selection's next purpose (see `engine::stream`).
 pub const MAX_INNER_RESTARTS: usize = (1 << 24) - 1;
-
-/// Largest `fit_restarts`: the evaluations of all the fit's starts, at most
-/// 4801 each (L-BFGS's first evaluation and 60 iterations of two line
-/// searches of at most 40 trials), are counted in a `usize`, which must not
-/// overflow on 32-bit targets: 2¹⁶ starts make at most 3.2 × 10⁸.
-pub const MAX_FIT_RESTARTS: usize = (1 << 16) - 1;
 
 /// Largest N_s: each context's preparation has its own stream below the
 /// selection's next purpose (see `engine::stream`).

@@ -325,7 +325,7 @@ impl<S: Storage> GpModel<S> {
             log_prior: fitc
                 .prior
                 .map_or(0.0, |prior| log_prior(&prior, head(&theta, box_.len), None)),
-            starts: fitc.restarts + 1,
+            starts: fitc.restarts.saturating_add(1),
             evaluations,
             converged,
             jitter: self.jitter,

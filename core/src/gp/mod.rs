@@ -32,6 +32,13 @@ pub const MIN_ESCALATED_JITTER: f64 = 1e-10;
 /// Largest jitter (standardised units) before a factorisation is given up.
 pub const MAX_JITTER: f64 = 1e-2;
 
+/// Largest number of random restarts of a fit (`FitConfig::restarts`, the
+/// engine's `fit_restarts`): the evaluations of all the fit's starts, at
+/// most 4801 each (L-BFGS's first evaluation and 60 iterations of two line
+/// searches of at most 40 trials), are counted in a `usize`, which must not
+/// overflow on 32-bit targets: 2¹⁶ starts make at most 3.2 × 10⁸.
+pub const MAX_FIT_RESTARTS: usize = (1 << 16) - 1;
+
 /// Kernel hyperparameters in the user's units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hyperparameters {
@@ -50,7 +57,8 @@ pub struct FitConfig {
     /// Never fit; the configured hyperparameters are kept. Outputs are then
     /// only centred, not scaled, so σ² and σ_n² keep the user's units.
     pub fixed: bool,
-    /// Random restarts besides the warm start from the current values.
+    /// Random restarts besides the warm start from the current values (at
+    /// most [`MAX_FIT_RESTARTS`]).
     pub restarts: usize,
     /// [min, max] of each length scale in unit-box units.
     pub length_scale_bounds: [f64; 2],
@@ -242,6 +250,9 @@ impl GpConfig {
                 .ok_or(Error::InvalidConfig("initial"))?;
         }
         let fit = &self.fit;
+        if fit.restarts > MAX_FIT_RESTARTS {
+            return Err(Error::InvalidConfig("fit.restarts"));
+        }
         let positive_range = |b: [f64; 2]| b[0] > 0.0 && b[0] <= b[1] && b[1].is_finite();
         if !positive_range(fit.length_scale_bounds) {
             return Err(Error::InvalidConfig("fit.length_scale_bounds"));

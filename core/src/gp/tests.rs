@@ -637,6 +637,15 @@ fn invalid_configurations_name_the_field() {
         Gp::required_len(&c),
         Err(Error::InvalidConfig("fit.jitter"))
     );
+    // Each start is a bounded search, but 2⁶⁴ of them would never end.
+    let mut c = base;
+    c.fit.restarts = MAX_FIT_RESTARTS;
+    assert!(Gp::required_len(&c).is_ok());
+    c.fit.restarts = MAX_FIT_RESTARTS + 1;
+    assert_eq!(
+        Gp::required_len(&c),
+        Err(Error::InvalidConfig("fit.restarts"))
+    );
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         for entry in 0..6 {
             let mut prior = LogNormalPrior::default();
