@@ -176,23 +176,24 @@ fn dot2(a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64) {
 #[inline]
 pub fn dots<const K: usize>(a: &[f64], b: [&[f64]; K]) -> [f64; K] {
     let n = b.iter().fold(a.len(), |n, bk| n.min(bk.len()));
-    let mut ca = a.get(..n).unwrap_or(&[]).chunks_exact(4);
-    let mut cb = b.map(|bk| bk.get(..n).unwrap_or(&[]).chunks_exact(4));
+    let (a4, a_tail) = head(a, n).as_chunks::<4>();
+    let b4 = b.map(|bk| head(bk, n).as_chunks::<4>());
     let mut acc = [[0.0f64; 4]; K];
-    for x in &mut ca {
-        for (acc_k, cb_k) in acc.iter_mut().zip(cb.iter_mut()) {
-            // Every b_k has n entries, so its chunks end with a's.
-            if let Some(y) = cb_k.next() {
-                for (acc, (xl, yl)) in acc_k.iter_mut().zip(x.iter().zip(y)) {
-                    *acc += xl * yl;
+    // Whole arrays of four, indexed: every b_k has as many as a, and the
+    // chunk iterators' per-chunk bookkeeping cost more than the products.
+    for (c, x) in a4.iter().enumerate() {
+        for (acc_k, (bk4, _)) in acc.iter_mut().zip(&b4) {
+            if let Some(y) = bk4.get(c) {
+                for l in 0..4 {
+                    acc_k[l] += x[l] * y[l];
                 }
             }
         }
     }
     let mut out = [0.0; K];
-    for ((o, acc_k), cb_k) in out.iter_mut().zip(&acc).zip(&cb) {
+    for ((o, acc_k), (_, bk_tail)) in out.iter_mut().zip(&acc).zip(&b4) {
         let mut tail = 0.0;
-        for (x, y) in ca.remainder().iter().zip(cb_k.remainder()) {
+        for (x, y) in a_tail.iter().zip(*bk_tail) {
             tail += x * y;
         }
         *o = ((acc_k[0] + acc_k[1]) + (acc_k[2] + acc_k[3])) + tail;

@@ -18,7 +18,8 @@
 //! O(S·N²/2) to regenerate the samples f^(s) = m + L z^(s) from the shared
 //! normals (with many contexts they are not stored: memory; a single
 //! context keeps them, and then it is O(S·N) to read them and form a·z),
-//! and O(S·(N + N_y)) for the argmaxes of all outcomes (below); nothing per
+//! and O(S·N) for the argmaxes at the ends of the outcome range, a short
+//! scan per inner outcome where they differ (below); nothing per
 //! outcome beyond the argmax.
 //! Outcomes on the midpoint quantile grid y_j = μ_q + √v Φ⁻¹((2j − 1)/(2N_y))
 //! (docs/algorithm.md §4.4; N_y = 10, Metzen 2015, §III);
@@ -28,13 +29,12 @@
 //! values are f_i + β_i t, β = k/√v, lines in t, and the outcomes lie in
 //! [t_1, t_N]. The upper envelope of lines has a non-decreasing slope, so a
 //! line on top at both ends is on top at every outcome (the common case
-//! once the update is small against the samples' spread). Otherwise a line
-//! whose larger end value is below the best smaller end value can never be
-//! on top; the envelope of the others (monotone-chain hull in slope order)
-//! is walked along the ascending outcomes, O(N + N_y) instead of O(N·N_y).
-//! Ties go to the lowest index in the end test and to the steeper line on
-//! the envelope; only exact ties of rounded values can differ from a full
-//! scan.
+//! once the update is small against the samples' spread). Otherwise the
+//! top at an inner outcome has a slope between those of the tops at the
+//! previous and at the last outcome, so each inner outcome scans only that
+//! run of the lines in slope order. Every scan takes the largest rounded
+//! value, the lowest index on a tie; only values within rounding of each
+//! other can differ from a full scan.
 
 use crate::MAX_DIM;
 use crate::linalg::{cholesky_dense_with_jitter, dot, dots, solve_lower_dense};
@@ -760,10 +760,6 @@ fn argmax_counts<F: Real>(
     let mut fb = [[F::ZERO; LANES]; MAX_REPRESENTERS];
     let mut az = [F::ZERO; LANES];
     let mut buf = F::BLOCK;
-    let mut ends = Ends {
-        lo: [F::ZERO; MAX_REPRESENTERS],
-        hi: [F::ZERO; MAX_REPRESENTERS],
-    };
     // Samples whose argmax is the same line for every outcome.
     let mut whole = Tally::ZERO;
     let mut kept = rows(kept, LANES * n);
@@ -790,8 +786,7 @@ fn argmax_counts<F: Real>(
                 whole.add(i_lo);
                 continue;
             }
-            let e = e[lane];
-            envelope_counts(&lines, &fb, lane, e, &outcomes, &mut ends, counts);
+            envelope_counts(&lines, &fb, lane, e[lane], (i_lo, i_hi), &outcomes, counts);
         }
     }
     whole.counts()
@@ -882,11 +877,14 @@ fn cross_covariances<P: Posterior>(
 }
 
 /// The lines f_i + β_i t of an evaluation: their slopes β (in an array of
-/// [`MAX_REPRESENTERS`], indexed under [`MASK`]) and the order of ascending
-/// slope (ties by index) in which the envelopes take them.
+/// [`MAX_REPRESENTERS`], indexed under [`MASK`]), the lines in order of
+/// ascending slope (ties by index), and for each line the first and last
+/// position in that order of the lines with its slope.
 struct Lines<F> {
     slope: [F; MAX_REPRESENTERS],
-    order: [usize; MAX_REPRESENTERS],
+    order: [u8; MAX_REPRESENTERS],
+    from: [u8; MAX_REPRESENTERS],
+    to: [u8; MAX_REPRESENTERS],
     n: usize,
 }
 
@@ -894,23 +892,47 @@ impl<F: Real> Lines<F> {
     /// The slopes `beta` sorted by insertion (N ≤ 64).
     #[inline]
     fn by_slope(beta: &[F], n: usize) -> Self {
+        let n = n.min(MAX_REPRESENTERS);
         let mut slope = [F::ZERO; MAX_REPRESENTERS];
         for (s, &bi) in slope.iter_mut().zip(beta.iter()) {
             *s = bi;
         }
-        let mut order = [0usize; MAX_REPRESENTERS];
+        let mut order = [0u8; MAX_REPRESENTERS];
         for (i, o) in head_mut(&mut order, n).iter_mut().enumerate() {
-            *o = i;
+            *o = i as u8;
         }
-        for i in 1..n.min(MAX_REPRESENTERS) {
+        let at =
+            |order: &[u8; MAX_REPRESENTERS], r: usize| slope[usize::from(order[r & MASK]) & MASK];
+        for i in 1..n {
             let mut j = i;
-            // Bound: j ≤ i < N ≤ MAX_REPRESENTERS and falls by one per step.
-            while j > 0 && slope[order[j - 1] & MASK] > slope[order[j] & MASK] {
-                (order[j - 1], order[j]) = (order[j], order[j - 1]);
+            // Bound: j ≤ i < N and falls by one per step.
+            while j > 0 && at(&order, j - 1) > at(&order, j) {
+                order.swap(j - 1, j);
                 j -= 1;
             }
         }
-        Lines { slope, order, n }
+        let (mut from, mut to) = ([0u8; MAX_REPRESENTERS], [0u8; MAX_REPRESENTERS]);
+        let mut first = 0;
+        for r in 0..n {
+            if r > 0 && at(&order, r) != at(&order, r - 1) {
+                first = r;
+            }
+            from[usize::from(order[r]) & MASK] = first as u8;
+        }
+        let mut last = n.saturating_sub(1);
+        for r in (0..n).rev() {
+            if r + 1 < n && at(&order, r) != at(&order, r + 1) {
+                last = r;
+            }
+            to[usize::from(order[r]) & MASK] = last as u8;
+        }
+        Lines {
+            slope,
+            order,
+            from,
+            to,
+            n,
+        }
     }
 }
 
@@ -920,13 +942,6 @@ struct Outcomes<'q, F> {
     q: &'q [f64],
     lo: F,
     hi: F,
-}
-
-/// Each line's values at the two ends of the outcome range (scratch of
-/// [`envelope_counts`], kept across lanes).
-struct Ends<F> {
-    lo: [F; MAX_REPRESENTERS],
-    hi: [F; MAX_REPRESENTERS],
 }
 
 /// e = (a·z + c ξ) / √v: each sample's observation y^(s) − μ_q in units of
@@ -968,130 +983,62 @@ fn top_at_both_ends<F: Real>(
     arg
 }
 
-/// Adds one to the count of the line on top at each outcome, for the sample
-/// in `lane` whose top line differs at the two ends: the lines that can be
-/// on top somewhere (a line whose larger end value is below the best
-/// smaller end value never is), their upper envelope, and the outcomes
-/// walked along it (module doc).
+/// Adds the sample in `lane`, whose top line differs at the two ends of
+/// the outcome range (`tops`: line on top at the first and at the last
+/// outcome), to the counts of the line on top at each outcome, as
+/// differences along the outcomes: one up at the first outcome for the
+/// line on top there, and where the top changes at outcome j, one down for
+/// the line that leaves and one up for the line that takes over, in row j
+/// (a sample costs O(changes) increments rather than N_y, each a library
+/// call in software double precision).
+///
+/// The slope of the line on top never decreases along t (module doc), so
+/// each inner outcome scans, in slope order, only the lines from the slope
+/// of the top at the previous outcome to that of the top at the last one.
+/// Each scan takes the largest rounded value, the lowest index on a tie,
+/// as the end test does.
 #[inline]
 fn envelope_counts<F: Real>(
     lines: &Lines<F>,
     fb: &[[F; LANES]; MAX_REPRESENTERS],
     lane: usize,
     e: F,
+    tops: (usize, usize),
     outcomes: &Outcomes<'_, F>,
-    ends: &mut Ends<F>,
     counts: &mut [f64],
 ) {
-    let (t_lo, t_hi) = (outcomes.lo - e, outcomes.hi - e);
-    let mut bound = F::NEG_INFINITY;
-    let rows = head(fb, lines.n)
-        .iter()
-        .zip(&lines.slope)
-        .zip(ends.lo.iter_mut().zip(ends.hi.iter_mut()));
-    for ((fi, &si), (lo_i, hi_i)) in rows {
-        let fi = fi[lane];
-        let (l, h) = (fi + si * t_lo, fi + si * t_hi);
-        *lo_i = l;
-        *hi_i = h;
-        let low = if l < h { l } else { h };
-        bound = if low > bound { low } else { bound };
-    }
-    let (hull, h) = upper_envelope(lines, fb, lane, ends, bound);
-    walk_envelope(lines, fb, lane, (&hull, h), outcomes.q, e, counts);
-}
-
-/// The upper envelope of the lines whose larger end value reaches `bound`,
-/// in slope order: the monotone-chain convex hull of (β_i, f_i) (Andrew
-/// 1979), a line leaving when the next one overtakes its predecessor no
-/// later than it does. Equal slopes keep the higher line (the earlier on a
-/// tie). Returns the hull's lines and their number.
-#[inline]
-fn upper_envelope<F: Real>(
-    lines: &Lines<F>,
-    fb: &[[F; LANES]; MAX_REPRESENTERS],
-    lane: usize,
-    ends: &Ends<F>,
-    bound: F,
-) -> ([usize; MAX_REPRESENTERS], usize) {
-    let slope = &lines.slope;
-    let (lo, hi) = (&ends.lo, &ends.hi);
-    let mut hull = [0usize; MAX_REPRESENTERS];
-    let mut h = 0;
-    for &i in head(&lines.order, lines.n) {
-        let i = i & MASK;
-        let high = if lo[i] > hi[i] { lo[i] } else { hi[i] };
-        if high < bound {
-            continue;
-        }
-        let (fi, bi) = (fb[i][lane], slope[i]);
-        if h > 0 {
-            let last = hull[(h - 1) & MASK] & MASK;
-            if slope[last] == bi {
-                if fi > fb[last][lane] {
-                    h -= 1;
-                } else {
-                    continue;
+    let (first, last) = (tops.0 & MASK, tops.1 & MASK);
+    let end = usize::from(lines.to[last]);
+    let q = outcomes.q;
+    let mut top = first;
+    for (j, (&qj, counts_j)) in q.iter().zip(rows_mut(counts, lines.n)).enumerate() {
+        let next = if j == 0 {
+            first
+        } else if j + 1 == q.len() {
+            last
+        } else {
+            let t = F::load(qj) - e;
+            let mut best = (F::NEG_INFINITY, top);
+            let start = usize::from(lines.from[top]);
+            for &i in lines.order.get(start..=end).unwrap_or(&[]) {
+                let i = usize::from(i) & MASK;
+                let v = fb[i][lane] + lines.slope[i] * t;
+                if v > best.0 || (v == best.0 && i < best.1) {
+                    best = (v, i);
                 }
             }
-        }
-        // Bound: each step pops a line, and at most N were pushed.
-        while h >= 2 {
-            let (a, b) = (hull[(h - 2) & MASK] & MASK, hull[(h - 1) & MASK] & MASK);
-            let (fa, ba, fb_, bb) = (fb[a][lane], slope[a], fb[b][lane], slope[b]);
-            // i overtakes a at or before b does (slopes ascend).
-            if (fa - fi) * (bb - ba) <= (fa - fb_) * (bi - ba) {
-                h -= 1;
-            } else {
-                break;
-            }
-        }
-        hull[h & MASK] = i;
-        h += 1;
-    }
-    (hull, h)
-}
-
-/// Walks the outcomes t_j = q_j − e, which ascend, along the envelope
-/// `hull` (its first `h` lines), counting the line on top at each as a
-/// difference along the outcomes: one up at the first outcome for the line
-/// on top there, and where the top changes at outcome j, one down for the
-/// line that leaves and one up for the line that takes over, in row j. So
-/// a sample costs O(h) increments rather than N_y (each a library call in
-/// software double precision); O(N + N_y) in all.
-#[inline]
-fn walk_envelope<F: Real>(
-    lines: &Lines<F>,
-    fb: &[[F; LANES]; MAX_REPRESENTERS],
-    lane: usize,
-    (hull, h): (&[usize; MAX_REPRESENTERS], usize),
-    q: &[f64],
-    e: F,
-    counts: &mut [f64],
-) {
-    let slope = &lines.slope;
-    let mut at = 0;
-    for (j, (&qj, counts_j)) in q.iter().zip(rows_mut(counts, lines.n)).enumerate() {
-        let t = F::load(qj) - e;
-        let first = at;
-        // Bound: `at` only rises, below h ≤ N over all outcomes.
-        while at + 1 < h {
-            let (cur, next) = (hull[at & MASK] & MASK, hull[(at + 1) & MASK] & MASK);
-            if fb[next][lane] + slope[next] * t >= fb[cur][lane] + slope[cur] * t {
-                at += 1;
-            } else {
-                break;
-            }
-        }
-        if j == 0 || at != first {
+            best.1
+        };
+        if j == 0 || next != top {
             if j > 0
-                && let Some(cnt) = counts_j.get_mut(hull[first & MASK])
+                && let Some(cnt) = counts_j.get_mut(top)
             {
                 *cnt -= 1.0;
             }
-            if let Some(cnt) = counts_j.get_mut(hull[at & MASK]) {
+            if let Some(cnt) = counts_j.get_mut(next) {
                 *cnt += 1.0;
             }
+            top = next;
         }
     }
 }
