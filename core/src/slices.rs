@@ -123,6 +123,15 @@ pub(crate) fn copy(dst: &mut [f64], src: &[f64]) {
     }
 }
 
+/// Writes `v` to `a[i]` if it exists (an index out of range writes
+/// nothing, without a panic path).
+#[inline]
+pub(crate) fn put(a: &mut [f64], i: usize, v: f64) {
+    if let Some(x) = a.get_mut(i) {
+        *x = v;
+    }
+}
+
 /// Entries `from..to` of `a` (fewer at its end).
 pub(crate) fn range(a: &[f64], from: usize, to: usize) -> &[f64] {
     a.get(from..to.min(a.len())).unwrap_or_default()

@@ -199,7 +199,7 @@ impl<'a> Optimizer<'a> {
         };
         let mut theta = [0.0; MAX_PARAM_DIM];
         let best = direct::maximise(
-            |th: &[f64]| mean(th, head_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
+            &mut |th: &[f64]| mean(th, head_mut(&mut [0.0; MAX_PARAM_DIM], dp)),
             bounds,
             &plan.direct,
             direct_work,

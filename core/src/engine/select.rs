@@ -10,21 +10,21 @@
 
 use super::scratch::{Maximise, MaximiseRegions};
 use super::{
-    ACQUISITION, Config, INNER, MAX_PARAM_DIM, REFINE, Strategy, cmaes_config, joint_box,
+    ACQUISITION, Config, INNER, MAX_PARAM_DIM, Point, REFINE, Strategy, cmaes_config, joint_box,
     one_context, stream, uniform_in_box, with_params, zeros,
 };
-use crate::Error;
 use crate::acquisition;
 use crate::acquisition::AcesConfig;
-use crate::acquisition::ucb::ucb;
+use crate::acquisition::ucb::{ucb, ucb4};
 use crate::bounds::Bounds;
 use crate::gp::Gp;
 use crate::optimise::cmaes;
-use crate::optimise::direct;
 use crate::optimise::lbfgs;
+use crate::optimise::{Function, direct};
 use crate::plan::Plan;
 use crate::random::Rng;
-use crate::slices::{copy, head, split_head};
+use crate::slices::{copy, head, put, split_head};
+use crate::{Error, MAX_DIM};
 
 /// Relative step of the central differences in the UCB refinement.
 const FD_STEP: f64 = 1e-6;
@@ -119,10 +119,10 @@ impl Select for Random {
     }
 }
 
-/// UCB's scratch: the maximisation and a posterior vector of `capacity`
-/// entries.
+/// UCB's scratch: the maximisation and four posterior vectors of
+/// `capacity` entries (four points per pass over the factor).
 fn ucb_plan(c: &Config) -> Maximise {
-    Maximise::new(c, c.capacity)
+    Maximise::new(c, c.capacity.saturating_mul(4))
 }
 
 impl Select for Ucb {
@@ -142,11 +142,12 @@ impl Select for Ucb {
             refine: lbfgs_work,
             posterior: w,
         } = plan.carve(sel.work)?;
-        let (gp, kappa) = (sel.gp, c.kappa);
-        let mut x = with_params(s, dp)?;
-        let mut value = |theta: &[f64]| -> f64 {
-            copy(x.get_mut(ds..).unwrap_or_default(), theta);
-            ucb(gp, &x, kappa, w).unwrap_or(f64::NEG_INFINITY)
+        let mut value = UcbInContext {
+            gp: sel.gp,
+            kappa: c.kappa,
+            x: with_params(s, dp)?,
+            ds,
+            w,
         };
         let best = direct::maximise(&mut value, bounds, &plan.direct, direct_work, th)?;
         let mut objective = CentralDifferences { f: value, bounds };
@@ -160,6 +161,40 @@ impl Select for Ucb {
     }
 }
 
+/// UCB(s, θ) as a function of θ in context s (a failed evaluation counts
+/// as −∞; none fails in the box), four θ per pass over the GP's factor.
+struct UcbInContext<'u, 'a> {
+    gp: &'u Gp<'a>,
+    kappa: f64,
+    /// (s, θ): the context, then the parameters being evaluated.
+    x: Point,
+    ds: usize,
+    /// Four posterior vectors.
+    w: &'u mut [f64],
+}
+
+impl Function for UcbInContext<'_, '_> {
+    fn value(&mut self, theta: &[f64]) -> f64 {
+        copy(self.x.get_mut(self.ds..).unwrap_or_default(), theta);
+        ucb(self.gp, &self.x, self.kappa, self.w).unwrap_or(f64::NEG_INFINITY)
+    }
+
+    fn values4(&mut self, theta: [&[f64]; 4]) -> [f64; 4] {
+        let mut xs = [[0.0; MAX_DIM]; 4];
+        for (x, th) in xs.iter_mut().zip(theta) {
+            copy(x, &self.x);
+            copy(x.get_mut(self.ds..).unwrap_or_default(), th);
+        }
+        let d = self.x.len();
+        let xs = xs.each_ref().map(|x| head(x, d));
+        match ucb4(self.gp, xs, self.kappa, self.w) {
+            Ok(v) => v,
+            // One by one, so that each point fails or not as alone.
+            Err(_) => theta.map(|th| self.value(th)),
+        }
+    }
+}
+
 /// −f for L-BFGS, its gradient by [`central_differences`] only where the
 /// line search accepts a point (a rejected trial point costs one
 /// evaluation of f, not 2 dim(θ) + 1; the accepted iterates are the same).
@@ -168,9 +203,9 @@ struct CentralDifferences<'b, F> {
     bounds: Bounds<'b>,
 }
 
-impl<F: FnMut(&[f64]) -> f64> lbfgs::Objective for CentralDifferences<'_, F> {
+impl<F: Function> lbfgs::Objective for CentralDifferences<'_, F> {
     fn value(&mut self, theta: &[f64], _gradient: &mut [f64]) -> (f64, bool) {
-        (-(self.f)(theta), false)
+        (-self.f.value(theta), false)
     }
 
     fn gradient(&mut self, theta: &[f64], gradient: &mut [f64]) {
@@ -179,31 +214,49 @@ impl<F: FnMut(&[f64]) -> f64> lbfgs::Objective for CentralDifferences<'_, F> {
 }
 
 /// The gradient of −f at θ by central differences, step [`FD_STEP`] of
-/// each range, clipped to the box (one-sided at a bound).
-fn central_differences(
-    mut f: impl FnMut(&[f64]) -> f64,
-    theta: &[f64],
-    bounds: Bounds<'_>,
-    grad: &mut [f64],
-) {
-    let mut probe = [0.0; MAX_PARAM_DIM];
-    copy(&mut probe, theta);
-    let dp = theta.len();
-    let box_ = bounds.lower().iter().zip(bounds.upper());
-    for (k, ((&t, g), (&l, &u))) in theta.iter().zip(grad.iter_mut()).zip(box_).enumerate() {
-        let h = FD_STEP * (u - l);
-        let (hi, lo) = ((t + h).min(u), (t - h).max(l));
-        let at = |probe: &mut [f64], v: f64| {
-            if let Some(p) = probe.get_mut(k) {
-                *p = v;
-            }
-        };
-        at(&mut probe, hi);
-        let f_hi = f(head(&probe, dp));
-        at(&mut probe, lo);
-        let f_lo = f(head(&probe, dp));
-        at(&mut probe, t);
-        *g = -(f_hi - f_lo) / (hi - lo);
+/// each range, clipped to the box (one-sided at a bound): two coordinates'
+/// four probes per [`Function::values4`] (θ + h, θ − h of the first, then
+/// of the second), a last odd coordinate's two one by one.
+fn central_differences(f: &mut impl Function, theta: &[f64], bounds: Bounds<'_>, grad: &mut [f64]) {
+    let dp = theta.len().min(MAX_PARAM_DIM);
+    let (lower, upper) = (bounds.lower(), bounds.upper());
+    // Coordinate k's probes θ_k + h_k and θ_k − h_k, clipped to the box.
+    let ends = |k: usize| match (theta.get(k), lower.get(k), upper.get(k)) {
+        (Some(&t), Some(&l), Some(&u)) => {
+            let h = FD_STEP * (u - l);
+            ((t + h).min(u), (t - h).max(l))
+        }
+        _ => (0.0, 0.0),
+    };
+    // θ with coordinate k at v.
+    let probe = |k: usize, v: f64| {
+        let mut p = [0.0; MAX_PARAM_DIM];
+        copy(&mut p, theta);
+        put(&mut p, k, v);
+        p
+    };
+    let mut k = 0;
+    // Bound: k rises by one or two per step up to dp.
+    while k < dp {
+        let (hi, lo) = ends(k);
+        if k + 1 < dp {
+            let (hi1, lo1) = ends(k + 1);
+            let p = [
+                probe(k, hi),
+                probe(k, lo),
+                probe(k + 1, hi1),
+                probe(k + 1, lo1),
+            ];
+            let v = f.values4(p.each_ref().map(|p| head(p, dp)));
+            put(grad, k, -(v[0] - v[1]) / (hi - lo));
+            put(grad, k + 1, -(v[2] - v[3]) / (hi1 - lo1));
+            k += 2;
+        } else {
+            let f_hi = f.value(head(&probe(k, hi), dp));
+            let f_lo = f.value(head(&probe(k, lo), dp));
+            put(grad, k, -(f_hi - f_lo) / (hi - lo));
+            k += 1;
+        }
     }
 }
 

@@ -32,10 +32,12 @@
 //! with l = ⌊t / n⌋ and r = t mod n, d = ½ √((n − r) 9^(−l) + r 9^(−l−1)).
 
 use super::cmaes::to_user;
-use super::expect_lengths;
+use super::{Function, expect_lengths};
 use crate::Error;
+use crate::MAX_DIM;
 use crate::bounds::Bounds;
 use crate::plan::{Indices, Plan, regions};
+use crate::slices::put;
 
 /// Settings of [`maximise`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -86,8 +88,8 @@ const MIN_DELTA: f64 = 1e-15;
 /// Errors, before any call of f and with `best` and `work` untouched: `best`
 /// of another length than the box; zero budget; `work` shorter than
 /// [`DirectConfig::required_len`].
-pub fn maximise<F: FnMut(&[f64]) -> f64>(
-    mut f: F,
+pub fn maximise<F: Function + ?Sized>(
+    f: &mut F,
     bounds: Bounds<'_>,
     config: &DirectConfig,
     work: &mut [f64],
@@ -98,20 +100,15 @@ pub fn maximise<F: FnMut(&[f64]) -> f64>(
     if config.max_evaluations == 0 {
         return Err(Error::InvalidConfig("max_evaluations"));
     }
-    Search::new(config.layout(d).carve(work)?, bounds).run(&mut f, best)
+    Search::new(config.layout(d).carve(work)?, bounds).run(f, best)
 }
 
-// Entries of the rectangle records, read and written without a panic path:
-// every index is in range by construction, but the compiler cannot see it
-// (an out-of-range read gives NaN, a write nothing).
+// Entries of the rectangle records, read and written without a panic path
+// (`put` writes nothing out of range): every index is in range by
+// construction, but the compiler cannot see it (an out-of-range read gives
+// NaN).
 fn at(a: &[f64], i: usize) -> f64 {
     a.get(i).copied().unwrap_or(f64::NAN)
-}
-
-fn put(a: &mut [f64], i: usize, v: f64) {
-    if let Some(x) = a.get_mut(i) {
-        *x = v;
-    }
 }
 
 /// Rectangle record layout: centre (d), side levels (d), g, class t.
@@ -194,22 +191,30 @@ impl<'a> Search<'a> {
 
     /// Evaluates f at `unit`, returns g = −f (+∞ for non-finite f) and
     /// tracks the best point.
-    fn evaluate<F: FnMut(&[f64]) -> f64>(&mut self, f: &mut F, best: &mut [f64]) -> f64 {
+    fn evaluate<F: Function + ?Sized>(&mut self, f: &mut F, best: &mut [f64]) -> f64 {
         let r = &mut self.regions;
         to_user(r.unit, self.bounds.lower(), self.bounds.upper(), r.point);
-        let v = f(r.point);
+        let v = f.value(r.point);
+        self.record(v, None, best)
+    }
+
+    /// Counts one evaluation of value `v` at `point` (None: at
+    /// `regions.point`), keeps the best point and returns g = −v (+∞ for a
+    /// non-finite v).
+    fn record(&mut self, v: f64, point: Option<&[f64]>, best: &mut [f64]) -> f64 {
         self.evaluations += 1;
         let v = if v.is_finite() { v } else { f64::NEG_INFINITY };
         if v > self.best_value || self.evaluations == 1 {
             self.best_value = v;
-            for (b, p) in best.iter_mut().zip(&*r.point) {
+            let point = point.unwrap_or(&*self.regions.point);
+            for (b, p) in best.iter_mut().zip(point) {
                 *b = *p;
             }
         }
         -v
     }
 
-    fn run<F: FnMut(&[f64]) -> f64>(&mut self, f: &mut F, best: &mut [f64]) -> Result<f64, Error> {
+    fn run<F: Function + ?Sized>(&mut self, f: &mut F, best: &mut [f64]) -> Result<f64, Error> {
         let d = self.regions.d;
         self.regions.unit.fill(0.5);
         let g = self.evaluate(f, best);
@@ -384,7 +389,7 @@ impl<'a> Search<'a> {
 
     /// Procedure DIVIDE on rectangle r (module doc): its longest sides that
     /// the budget affords, sampled at c ± δ eᵢ, then trisected.
-    fn divide<F: FnMut(&[f64]) -> f64>(&mut self, r: usize, f: &mut F, best: &mut [f64]) {
+    fn divide<F: Function + ?Sized>(&mut self, r: usize, f: &mut F, best: &mut [f64]) {
         let d = self.regions.d;
         let base = r * stride(d);
         let levels = || self.regions.rects.iter().skip(base + d).take(d);
@@ -407,9 +412,11 @@ impl<'a> Search<'a> {
     }
 
     /// g₊ⱼ = g(c + δ eᵢ) and g₋ⱼ = g(c − δ eᵢ) for the sides i = order[j],
-    /// j < k, of the rectangle whose record starts at `base`.
+    /// j < k, of the rectangle whose record starts at `base`: two sides'
+    /// four points per [`Function::values4`], a last odd side's two one by
+    /// one, each recorded in the order of j, + before −.
     #[inline]
-    fn sample_sides<F: FnMut(&[f64]) -> f64>(
+    fn sample_sides<F: Function + ?Sized>(
         &mut self,
         base: usize,
         k: usize,
@@ -417,23 +424,55 @@ impl<'a> Search<'a> {
         f: &mut F,
         best: &mut [f64],
     ) {
-        for j in 0..k {
-            let Some(i) = self.regions.order.get(j) else {
-                continue;
-            };
-            // A loop, not a memcpy call: d is small.
-            let centre = self.regions.rects.iter().skip(base);
-            for (u, &x) in self.regions.unit.iter_mut().zip(centre) {
-                *u = x;
+        let d = self.regions.d;
+        let mut j = 0;
+        // Bound: j rises by one or two per step up to k.
+        while j < k {
+            if j + 1 < k && d <= MAX_DIM {
+                let mut points = [[0.0; MAX_DIM]; 4];
+                for (q, point) in points.iter_mut().enumerate() {
+                    self.side_point(base, j + q / 2, if q % 2 == 0 { delta } else { -delta });
+                    let r = &self.regions;
+                    to_user(r.unit, self.bounds.lower(), self.bounds.upper(), point);
+                }
+                let [p0, p1, p2, p3] = points.each_ref().map(|p| p.get(..d).unwrap_or(&[]));
+                let v = f.values4([p0, p1, p2, p3]);
+                for (q, (&vq, point)) in v.iter().zip([p0, p1, p2, p3]).enumerate() {
+                    let g = self.record(vq, Some(point), best);
+                    let side = if q % 2 == 0 {
+                        &mut *self.regions.g_plus
+                    } else {
+                        &mut *self.regions.g_minus
+                    };
+                    put(side, j + q / 2, g);
+                }
+                j += 2;
+            } else {
+                self.side_point(base, j, delta);
+                let g = self.evaluate(f, best);
+                put(self.regions.g_plus, j, g);
+                self.side_point(base, j, -delta);
+                let g = self.evaluate(f, best);
+                put(self.regions.g_minus, j, g);
+                j += 1;
             }
-            let c = at(self.regions.unit, i);
-            put(self.regions.unit, i, c + delta);
-            let g = self.evaluate(f, best);
-            put(self.regions.g_plus, j, g);
-            put(self.regions.unit, i, c - delta);
-            let g = self.evaluate(f, best);
-            put(self.regions.g_minus, j, g);
         }
+    }
+
+    /// Writes c + step eᵢ to `unit`, for the centre c of the rectangle
+    /// whose record starts at `base` and its side i = order[j].
+    #[inline]
+    fn side_point(&mut self, base: usize, j: usize, step: f64) {
+        let Some(i) = self.regions.order.get(j) else {
+            return;
+        };
+        // A loop, not a memcpy call: d is small.
+        let centre = self.regions.rects.iter().skip(base);
+        for (u, &x) in self.regions.unit.iter_mut().zip(centre) {
+            *u = x;
+        }
+        let c = at(self.regions.unit, i);
+        put(self.regions.unit, i, c + step);
     }
 
     /// Trisects rectangle r along its k sampled sides in order of
@@ -502,13 +541,13 @@ mod tests {
     use std::vec;
     use std::vec::Vec;
 
-    fn run(f: impl FnMut(&[f64]) -> f64, bx: TestBox<'_>, budget: usize) -> (f64, Vec<f64>) {
+    fn run(mut f: impl FnMut(&[f64]) -> f64, bx: TestBox<'_>, budget: usize) -> (f64, Vec<f64>) {
         let config = DirectConfig {
             max_evaluations: budget,
         };
         let len = config.required_len(bx.0.len());
         run_in_box(bx, len, |bounds, work, best| {
-            maximise(f, bounds, &config, work, best)
+            maximise(&mut f, bounds, &config, work, best)
         })
     }
 
@@ -530,6 +569,52 @@ mod tests {
     fn finds_the_4d_sphere_minimum_within_1e_6_in_1000_evaluations() {
         let (v, x) = run(|x| -sphere4(x), SPHERE4_BOX, 1000);
         assert_sphere4_solved(v, &x);
+    }
+
+    /// Branin as a [`Function`] whose `values4` answers the four points
+    /// itself (as a model's one pass would) and counts the batches.
+    struct Batched {
+        calls: Vec<Vec<f64>>,
+        batches: usize,
+    }
+
+    impl Function for Batched {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            self.calls.push(x.to_vec());
+            -branin(x)
+        }
+
+        fn values4(&mut self, x: [&[f64]; 4]) -> [f64; 4] {
+            self.batches += 1;
+            self.calls.extend(x.iter().map(|p| p.to_vec()));
+            x.map(|p| -branin(p))
+        }
+    }
+
+    #[test]
+    fn four_point_batches_take_the_steps_of_single_evaluations() {
+        let (lower, upper) = ([-5.0, 0.0], [10.0, 15.0]);
+        let config = DirectConfig {
+            max_evaluations: 200,
+        };
+        let bounds = Bounds::new(&lower, &upper).unwrap();
+        let mut singles = Vec::new();
+        let mut one = |x: &[f64]| {
+            singles.push(x.to_vec());
+            -branin(x)
+        };
+        let (mut work, mut best) = (vec![0.0; config.required_len(2)], vec![0.0; 2]);
+        let v = maximise(&mut one, bounds, &config, &mut work, &mut best).unwrap();
+        let mut batched = Batched {
+            calls: Vec::new(),
+            batches: 0,
+        };
+        let (mut work4, mut best4) = (vec![0.0; config.required_len(2)], vec![0.0; 2]);
+        let v4 = maximise(&mut batched, bounds, &config, &mut work4, &mut best4).unwrap();
+        assert_eq!((v4.to_bits(), best4), (v.to_bits(), best));
+        assert_eq!(batched.calls, singles);
+        // A square's two sides are divided together: batches do occur.
+        assert!(batched.batches > 0);
     }
 
     #[test]

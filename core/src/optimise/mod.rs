@@ -9,6 +9,28 @@ pub mod lbfgs;
 
 use crate::Error;
 
+/// A function an inner search maximises. A search that has four points to
+/// evaluate together asks [`Function::values4`], which a model can answer
+/// in one pass over its factor (GP-UCB, the posterior mean); each of its
+/// values must be the bits of [`Function::value`] at that point, so the
+/// search takes the same steps either way. Every closure
+/// `FnMut(&[f64]) -> f64` is one, answering four calls.
+pub trait Function {
+    /// f(x).
+    fn value(&mut self, x: &[f64]) -> f64;
+    /// [f(x_0), …, f(x_3)], bit for bit four calls of `value` in order.
+    fn values4(&mut self, x: [&[f64]; 4]) -> [f64; 4] {
+        let [a, b, c, d] = x;
+        [self.value(a), self.value(b), self.value(c), self.value(d)]
+    }
+}
+
+impl<F: FnMut(&[f64]) -> f64 + ?Sized> Function for F {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        self(x)
+    }
+}
+
 /// Ok if each `(length, expected)` pair agrees, else the first mismatch:
 /// the optimisers' and the policy's check of their slices.
 pub(crate) fn expect_lengths<const N: usize>(pairs: [(usize, usize); N]) -> Result<(), Error> {
