@@ -249,13 +249,19 @@ fn memory() {
         threads: 2,
         ..reference
     };
-    for (name, c) in [
-        ("reference", reference),
-        ("reference_2threads", reference_2threads),
-        ("embedded", embedded),
+    // The memory targets: 2 MiB for the reference configuration, 256 KiB
+    // for the embedded one.
+    for (name, c, limit) in [
+        ("reference", reference, Some(2 << 20)),
+        ("reference_2threads", reference_2threads, None),
+        ("embedded", embedded, Some(256 << 10)),
     ] {
         let bytes = Optimizer::required_len(&c).expect("valid bench config") * 8;
         println!("memory case={name} bytes={bytes}");
+        if let Some(limit) = limit {
+            let met = if bytes <= limit { "yes" } else { "no" };
+            println!("target case=memory_{name} bytes={bytes} limit_bytes={limit} met={met}");
+        }
     }
 }
 

@@ -1,11 +1,14 @@
-//! Benchmarks printed as `bench case=<name> trials=<n> median_us=<x>`.
+//! Benchmarks printed as `bench case=<name> trials=<n> median_us=<x>`; a
+//! case with a target (the selections' speed at 100 trials, the reference
+//! and embedded memory) adds `target case=<name> … met=yes|no`.
 //!
 //! Each case module exposes `run(&Filter)`, times single operations with
 //! [`time_us`], takes the [`median`] and prints with [`report`]; add a module and one line in
 //! `main` for a new group. Single thread throughout.
 //!
 //! Usage: `bench [substring] [trials]` runs the cases whose name contains
-//! the substring, at the given number of trials only (50, 100 and 200 if
+//! the substring (`=name`: the case of that whole name only, as for a
+//! profiler), at the given number of trials only (50, 100 and 200 if
 //! none is given); the inner-search cases (`inner` module) run on recorded
 //! states, which `bench --record-inner-states` rewrites, against the stored
 //! values of a larger search (`bench --record-inner-reference`):
@@ -33,7 +36,12 @@ pub struct Filter {
 
 impl Filter {
     pub fn wants(&self, case: &str) -> bool {
-        self.name.as_deref().is_none_or(|f| case.contains(f))
+        self.name
+            .as_deref()
+            .is_none_or(|f| match f.strip_prefix('=') {
+                Some(whole) => case == whole,
+                None => case.contains(f),
+            })
     }
 
     /// Whether a substring was given and the case's name contains it: for
@@ -89,8 +97,26 @@ pub fn median(mut samples: Vec<f64>) -> f64 {
     }
 }
 
+/// The speed targets of the selection (100 trials, paper settings): case
+/// and largest median in µs.
+const TARGETS: [(&str, f64); 4] = [
+    ("select_ucb", 1_000.0),
+    ("select_es", 5_000.0),
+    ("select_aces20", 100_000.0),
+    ("select_aces20_2threads", 60_000.0),
+];
+
+/// Prints a case's median, and for a case with a target whether it is met.
 pub fn report(case: &str, trials: usize, median_us: f64) {
     println!("bench case={case} trials={trials} median_us={median_us:.2}");
+    if trials == 100
+        && let Some(&(_, limit)) = TARGETS.iter().find(|(name, _)| *name == case)
+    {
+        let met = if median_us <= limit { "yes" } else { "no" };
+        println!(
+            "target case={case} trials={trials} median_us={median_us:.2} limit_us={limit:.0} met={met}"
+        );
+    }
 }
 
 fn main() {
