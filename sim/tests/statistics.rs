@@ -19,11 +19,7 @@ const LIGHT: EngineLearners = EngineLearners {
         c.n_samples = 200;
         c.inner_evaluations = 60;
     },
-    inner_restarts: None,
-    inner_evaluations: None,
-    hyperprior: None,
-    sample_precision: None,
-    fit_restarts: None,
+    ..EngineLearners::PAPER
 };
 
 #[test]

@@ -36,6 +36,8 @@ fn main() -> ExitCode {
                 hyperprior: cli.run.hyperprior,
                 sample_precision: cli.run.sample_precision,
                 fit_restarts: cli.run.fit_restarts,
+                n_samples: cli.run.samples,
+                n_trial_points: cli.run.trial_points,
                 ..EngineLearners::PAPER
             };
             pipeline::run(&settings, &Compi::paper, &learners)

@@ -126,6 +126,16 @@ pub struct RunArgs {
     /// only when given.
     #[arg(long)]
     pub fit_restarts: Option<usize>,
+    /// Monte Carlo samples S of the argmax distribution in ES, ACES and
+    /// ACES_local [default: the library's, the paper's 1000]. Recorded
+    /// with the learners' settings only when given.
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Trial points per context from which ES, ACES and ACES_local draw
+    /// their representers [default: the library's, the paper's 500].
+    /// Recorded with the learners' settings only when given.
+    #[arg(long)]
+    pub trial_points: Option<usize>,
 }
 
 fn parse_hyperprior(text: &str) -> Result<Hyperprior, String> {
@@ -224,6 +234,8 @@ mod tests {
         // The library's sample precision (f64) unless asked.
         assert_eq!(parse(&[]).unwrap().run.sample_precision, None);
         assert_eq!(parse(&[]).unwrap().run.fit_restarts, None);
+        assert_eq!(parse(&[]).unwrap().run.samples, None);
+        assert_eq!(parse(&[]).unwrap().run.trial_points, None);
     }
 
     #[test]
@@ -273,6 +285,10 @@ mod tests {
             "f32",
             "--fit-restarts",
             "0",
+            "--samples",
+            "250",
+            "--trial-points",
+            "125",
         ])
         .unwrap();
         let s = cli.run.settings().unwrap();
@@ -300,6 +316,8 @@ mod tests {
         assert_eq!(cli.run.hyperprior, Some(Hyperprior::LogNormal));
         assert_eq!(cli.run.sample_precision, Some(SamplePrecision::F32));
         assert_eq!(cli.run.fit_restarts, Some(0));
+        assert_eq!(cli.run.samples, Some(250));
+        assert_eq!(cli.run.trial_points, Some(125));
     }
 
     #[test]

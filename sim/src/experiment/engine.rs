@@ -73,8 +73,8 @@ impl Learner for EngineLearner<'_> {
 
 /// Builds an [`EngineLearner`] per run from [`engine_config`], changed by
 /// `adjust` (the identity for the paper's settings), then given
-/// `inner_restarts`, `inner_evaluations`, `hyperprior`, `sample_precision`
-/// and `fit_restarts` where set.
+/// `inner_restarts`, `inner_evaluations`, `hyperprior`, `sample_precision`,
+/// `fit_restarts`, `n_samples` and `n_trial_points` where set.
 #[derive(Clone, Copy, Debug)]
 pub struct EngineLearners {
     pub adjust: fn(&mut Config),
@@ -91,6 +91,12 @@ pub struct EngineLearners {
     /// Random L-BFGS restarts of the hyperparameter fit; `None` keeps the
     /// configuration's.
     pub fit_restarts: Option<usize>,
+    /// Monte Carlo samples of entropy search; `None` keeps the
+    /// configuration's.
+    pub n_samples: Option<usize>,
+    /// Trial points per context of entropy search; `None` keeps the
+    /// configuration's.
+    pub n_trial_points: Option<usize>,
 }
 
 impl EngineLearners {
@@ -102,6 +108,8 @@ impl EngineLearners {
         hyperprior: None,
         sample_precision: None,
         fit_restarts: None,
+        n_samples: None,
+        n_trial_points: None,
     };
 
     /// The configuration of `spec`'s run.
@@ -122,6 +130,12 @@ impl EngineLearners {
         }
         if let Some(restarts) = self.fit_restarts {
             config.fit_restarts = restarts;
+        }
+        if let Some(samples) = self.n_samples {
+            config.n_samples = samples;
+        }
+        if let Some(points) = self.n_trial_points {
+            config.n_trial_points = points;
         }
         config.validate()?;
         Ok(config)
@@ -147,11 +161,14 @@ impl LearnerFactory for EngineLearners {
             Some(SamplePrecision::F64) => "; sample precision f64",
             Some(SamplePrecision::F32) => "; sample precision f32",
         };
-        let fit = self
-            .fit_restarts
-            .map_or(String::new(), |r| format!("; fit_restarts {r}"));
+        let named = |name: &str, value: Option<usize>| {
+            value.map_or(String::new(), |v| format!("; {name} {v}"))
+        };
+        let fit = named("fit_restarts", self.fit_restarts);
+        let samples = named("samples", self.n_samples);
+        let points = named("trial_points", self.n_trial_points);
         format!(
-            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}{precision}{fit}"
+            "aces engine, paper settings; inner_restarts {restarts}{evaluations}; hyperprior {prior}{precision}{fit}{samples}{points}"
         )
     }
 
@@ -288,14 +305,40 @@ mod tests {
     }
 
     #[test]
+    fn the_sample_and_trial_point_counts_are_set_and_described_only_when_given() {
+        let (ctx, par) = (unit_interval(), unit_interval());
+        let spec = spec(Method::Aces20, &ctx, &par);
+        let paper = EngineLearners::PAPER;
+        let config = paper.config(&spec).unwrap();
+        assert_eq!((config.n_samples, config.n_trial_points), (1000, 500));
+        assert!(!paper.description().contains("samples"));
+        assert!(!paper.description().contains("trial_points"));
+        let lean = EngineLearners {
+            n_samples: Some(250),
+            n_trial_points: Some(125),
+            ..paper
+        };
+        let config = lean.config(&spec).unwrap();
+        assert_eq!((config.n_samples, config.n_trial_points), (250, 125));
+        assert!(
+            lean.description()
+                .ends_with("; samples 250; trial_points 125")
+        );
+        let none = EngineLearners {
+            n_samples: Some(0),
+            ..paper
+        };
+        assert_eq!(
+            none.config(&spec).unwrap_err(),
+            Error::InvalidConfig("n_samples")
+        );
+    }
+
+    #[test]
     fn an_invalid_adjustment_is_refused_before_the_run() {
         let bad = EngineLearners {
             adjust: |c| c.n_samples = 0,
-            inner_restarts: None,
-            inner_evaluations: None,
-            hyperprior: None,
-            sample_precision: None,
-            fit_restarts: None,
+            ..EngineLearners::PAPER
         };
         let (_, source) = refusal(&bad, Method::Aces1, 1);
         assert_eq!(source, Error::InvalidConfig("n_samples"));
