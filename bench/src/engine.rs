@@ -7,7 +7,10 @@
 //!   `select_aces20_recommended` with the recommended inner search
 //!   (`Config::recommended`'s restarts and evaluations per run),
 //!   `select_es_f32` and `select_aces20_f32` with the samples in single
-//!   precision (`SamplePrecision::F32`); `select_aceslocal` at
+//!   precision (`SamplePrecision::F32`), `select_es_lean` and
+//!   `select_aces20_lean` with a quarter of the samples and trial points
+//!   (S = 250, 125 trial points per context; `select_aces20_lean_2threads`
+//!   on two threads); `select_aceslocal` at
 //!   the paper default of ACES_local (10 representers and 250 trial points
 //!   per evaluation);
 //! - `eval_*`: one acquisition evaluation with its contexts prepared
@@ -77,6 +80,9 @@ struct Variant {
     inner_restarts: usize,
     inner_evaluations: usize,
     sample_precision: SamplePrecision,
+    /// Monte Carlo samples S and trial points per context.
+    n_samples: usize,
+    n_trial_points: usize,
 }
 
 const PAPER: Variant = Variant {
@@ -84,6 +90,8 @@ const PAPER: Variant = Variant {
     inner_restarts: 0,
     inner_evaluations: 100,
     sample_precision: SamplePrecision::F64,
+    n_samples: 1000,
+    n_trial_points: 500,
 };
 
 fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, variant: Variant) {
@@ -93,6 +101,8 @@ fn select_case(name: &str, strategy: Strategy, neighbours: usize, n: usize, vari
         inner_restarts: variant.inner_restarts,
         inner_evaluations: variant.inner_evaluations,
         sample_precision: variant.sample_precision,
+        n_samples: variant.n_samples,
+        n_trial_points: variant.n_trial_points,
         ..paper(strategy, neighbours, n + 1)
     };
     let mut buffer = vec![0.0; Optimizer::required_len(&config).expect("valid bench config")];
@@ -285,6 +295,14 @@ pub fn run(filter: &Filter) {
             sample_precision: SamplePrecision::F32,
             ..PAPER
         };
+        // A quarter of the samples and trial points: the settings whose
+        // learning curves the README compares with the paper's.
+        let lean = Variant {
+            n_samples: 250,
+            n_trial_points: 125,
+            ..PAPER
+        };
+        let lean_two = Variant { threads: 2, ..lean };
         for (name, strategy, neighbours, variant) in [
             ("select_ucb", Strategy::Ucb, 20, PAPER),
             ("select_es", Strategy::EntropySearch, 1, PAPER),
@@ -300,6 +318,9 @@ pub fn run(filter: &Filter) {
             ("select_aces20_2threads", Strategy::Aces, 20, two),
             ("select_aces20_f32", Strategy::Aces, 20, f32),
             ("select_aces20_recommended", Strategy::Aces, 20, recommended),
+            ("select_es_lean", Strategy::EntropySearch, 1, lean),
+            ("select_aces20_lean", Strategy::Aces, 20, lean),
+            ("select_aces20_lean_2threads", Strategy::Aces, 20, lean_two),
             ("select_aceslocal", Strategy::AcesLocal, 1, PAPER),
         ] {
             if filter.wants(name) {
