@@ -53,6 +53,10 @@ pub const MAX_SLOTS: usize = 64;
 const SPARE_SLOTS: usize = 8;
 /// Largest number of threads an evaluation spreads its contexts over.
 pub const MAX_THREADS: usize = 8;
+
+/// Contexts ranked beyond the neighbours of a query, among which threads
+/// left idle by an evaluation prepare ahead of need.
+const LOOKAHEAD: usize = 8;
 /// Largest rank of the Thompson sampler's pivoted Cholesky factor; it is
 /// also capped at half the trial points (memory: the factor is m × rank).
 pub const MAX_RANK: usize = 96;
@@ -82,8 +86,10 @@ pub struct AcesConfig {
     /// values of its contexts (1 to [`MAX_THREADS`]; above 1 only with the
     /// `std` feature). The values are the same bits for every count: each
     /// context's work is a pure function of its inputs and the mean sums
-    /// them in the order of the contexts. Each thread beyond the first needs
-    /// its own scratch region.
+    /// them in the order of the contexts; threads an evaluation's
+    /// preparations would leave idle prepare the nearest contexts it does
+    /// not need yet. Each thread beyond the first needs its own scratch
+    /// region.
     pub threads: usize,
     /// Arithmetic of the Monte Carlo samples (the reference: F64).
     pub sample_precision: SamplePrecision,
@@ -602,6 +608,14 @@ impl<'a> Aces<'a> {
         let mut near = [(f64::INFINITY, 0usize); MAX_SLOTS];
         // n_neighbours ≤ MAX_SLOTS (validate).
         let k = self.config.n_neighbours.min(self.n_active).min(MAX_SLOTS);
+        // Ranked beyond the neighbours: candidates an idle thread may
+        // prepare ahead of need (one thread ranks none).
+        let lookahead = if self.config.threads > 1 {
+            LOOKAHEAD
+        } else {
+            0
+        };
+        let ranked = (k + lookahead).min(self.n_active).min(MAX_SLOTS);
         let mut filled = 0;
         // Distances in length scales, formed by the model in its unit box:
         // a context box of any width (1e-300 as well as 1e300) ranks alike.
@@ -613,10 +627,11 @@ impl<'a> Aces<'a> {
             .take(self.n_active);
         for (c, sc) in rows.enumerate() {
             let d2 = posterior.squared_distance_in_length_scales(xs, sc);
-            // Insertion into the sorted k best; strict < keeps lower indices
-            // first. (k ≥ 1 here: the set is not empty.)
-            let worst = k.saturating_sub(1);
-            let mut j = if filled < k {
+            // Insertion into the sorted `ranked` best; strict < keeps lower
+            // indices first, so the first k are the k best whatever
+            // `ranked` is. (k ≥ 1 here: the set is not empty.)
+            let worst = ranked.saturating_sub(1);
+            let mut j = if filled < ranked {
                 filled += 1;
                 filled - 1
             } else if d2 < near[worst].0 {
@@ -624,21 +639,22 @@ impl<'a> Aces<'a> {
             } else {
                 continue;
             };
-            // Bound: j < k ≤ MAX_SLOTS and falls by one per step.
+            // Bound: j < ranked ≤ MAX_SLOTS and falls by one per step.
             while j > 0 && d2 < near[j - 1].0 {
                 near[j] = near[j - 1];
                 j -= 1;
             }
             near[j] = (d2, c);
         }
-        if head(&near, k).iter().any(|(d2, _)| d2.is_nan()) {
+        if head(&near, ranked).iter().any(|(d2, _)| d2.is_nan()) {
             return Err(Error::NumericalFailure);
         }
         let mut contexts = [0usize; MAX_SLOTS];
-        for (dst, src) in contexts.iter_mut().zip(head(&near, k)) {
+        for (dst, src) in contexts.iter_mut().zip(head(&near, ranked)) {
             *dst = src.1;
         }
-        self.evaluate(posterior, x, head(&contexts, k))
+        let (needed, candidates) = head(&contexts, ranked).split_at(k);
+        self.evaluate_ahead(posterior, x, needed, candidates)
     }
 
     /// ES_c(x) of context c of the current set alone.
@@ -701,14 +717,35 @@ impl<'a> Aces<'a> {
         x: &[f64],
         contexts: &[usize],
     ) -> Result<f64, Error> {
+        self.evaluate_ahead(posterior, x, contexts, &[])
+    }
+
+    /// [`Self::evaluate`], and where the evaluation's preparations leave a
+    /// thread idle, the preparation of as many unprepared `candidates` (in
+    /// their order) as fill the threads' share of preparations: a
+    /// preparation depends only on its context and the selection, so one
+    /// made ahead of need has the bits it would have later, and the value
+    /// is the same on any thread count.
+    fn evaluate_ahead<P: Posterior>(
+        &mut self,
+        posterior: &P,
+        x: &[f64],
+        contexts: &[usize],
+        candidates: &[usize],
+    ) -> Result<f64, Error> {
         self.slots.tick();
         let contexts = head(contexts, MAX_SLOTS);
+        let k = contexts.len();
+        let mut all = [0usize; MAX_SLOTS];
         let mut slot_of = [0usize; MAX_SLOTS];
         let mut needs = [Needs::Nothing; MAX_SLOTS];
-        let claims = slot_of.iter_mut().zip(needs.iter_mut());
-        for (&c, (slot, need)) in contexts.iter().zip(claims) {
+        let claims = all.iter_mut().zip(slot_of.iter_mut().zip(needs.iter_mut()));
+        for (&c, (own, (slot, need))) in contexts.iter().zip(claims) {
+            *own = c;
             (*slot, *need) = self.claim_slot(c)?;
         }
+        let ahead = self.claim_ahead(candidates, (&mut all, &mut slot_of, &mut needs), k);
+        let all = head(&all, k + ahead);
         let var = self.whiten_query(posterior, x)?;
         let config = self.config;
         let dp = config.param_dim;
@@ -735,19 +772,78 @@ impl<'a> Aces<'a> {
             slots: self.storage.slots,
         };
         let claimed = Claimed {
-            contexts,
+            contexts: all,
             slot_of: &slot_of,
             needs: &needs,
         };
         let mut tasks = assign_tasks(&config, regions, &claimed);
-        let k = contexts.len();
         let threads = (config.threads, config.scratch().0);
-        run_tasks(&shared, head_mut(&mut tasks, k), self.storage.work, threads);
-        let cache = Cache {
+        run_tasks(
+            &shared,
+            head_mut(&mut tasks, all.len()),
+            self.storage.work,
+            threads,
+        );
+        let mut cache = Cache {
             prepared: &mut self.storage.prepared,
             slots: &mut self.slots,
         };
-        mean_value(head(&tasks, k), &slot_of, cache)
+        let (needed, prepared_ahead) = head(&tasks, all.len()).split_at(k);
+        for (task, &slot) in prepared_ahead.iter().flatten().zip(slot_of.iter().skip(k)) {
+            if task.value.is_ok() {
+                cache.slots.hold(slot, task.index)?;
+                cache.prepared.set(task.index, true);
+            }
+        }
+        mean_value(needed, &slot_of, &mut cache)
+    }
+
+    /// Claims slots for the unprepared `candidates` to prepare ahead of need
+    /// after the `k` contexts already in `claimed`: as many as make the
+    /// evaluation's preparations a multiple of the thread count, none when
+    /// it has none (an evaluation without preparations stays short) or no
+    /// slot is free. Returns their number.
+    fn claim_ahead(
+        &mut self,
+        candidates: &[usize],
+        claimed: (
+            &mut [usize; MAX_SLOTS],
+            &mut [usize; MAX_SLOTS],
+            &mut [Needs; MAX_SLOTS],
+        ),
+        k: usize,
+    ) -> usize {
+        let (all, slot_of, needs) = claimed;
+        let threads = self.config.threads.max(1);
+        let preparations = head(needs, k)
+            .iter()
+            .filter(|&&n| n == Needs::Preparation)
+            .count();
+        if preparations == 0 {
+            return 0;
+        }
+        let short = (threads - preparations % threads) % threads;
+        let mut ahead = 0;
+        for &c in candidates {
+            if ahead == short || k + ahead >= MAX_SLOTS {
+                break;
+            }
+            // A slot holds only prepared contexts.
+            if self.storage.prepared.get(c) {
+                continue;
+            }
+            let Ok((slot, _)) = self.slots.claim(c, self.config.n_slots()) else {
+                break;
+            };
+            let j = k + ahead;
+            if let (Some(own), Some(s), Some(n)) =
+                (all.get_mut(j), slot_of.get_mut(j), needs.get_mut(j))
+            {
+                (*own, *s, *n) = (c, slot, Needs::Ahead);
+                ahead += 1;
+            }
+        }
+        ahead
     }
 
     /// Writes the query's whitened cross-covariance w(x) for every thread
@@ -861,7 +957,7 @@ struct Cache<'c, 'a> {
 fn mean_value(
     tasks: &[Option<Task<'_>>],
     slot_of: &[usize; MAX_SLOTS],
-    cache: Cache<'_, '_>,
+    cache: &mut Cache<'_, '_>,
 ) -> Result<f64, Error> {
     let mut sum = 0.0;
     let mut first_error = None;
@@ -910,6 +1006,8 @@ enum Needs {
     Whitening,
     /// Not yet prepared in this selection.
     Preparation,
+    /// Not needed by this evaluation: prepared ahead of need, no value.
+    Ahead,
 }
 
 /// What every context's work reads.
@@ -941,6 +1039,10 @@ impl Task<'_> {
     /// Prepares the context if needed, then its ES value. `work` is one
     /// thread's scratch.
     fn run<P: Posterior>(&mut self, shared: &Shared<'_, P>, work: &mut [f64]) {
+        if self.needs == Needs::Ahead {
+            self.value = self.prepare(shared, work).map(|()| 0.0);
+            return;
+        }
         self.value = self.prepare(shared, work).and_then(|()| {
             let context = es::PreparedContext {
                 core: self.core,
@@ -969,7 +1071,7 @@ impl Task<'_> {
             Needs::Whitening => {
                 es::whiten_representers(shared.posterior, sizes, self.core, self.wr)
             }
-            Needs::Preparation => {
+            Needs::Preparation | Needs::Ahead => {
                 let mut rng = Rng::new(
                     shared.seed,
                     shared.stream.wrapping_add(1 + self.index as u64),
@@ -1037,7 +1139,7 @@ fn run_tasks_in_threads<P: Posterior>(
     for heavy in [true, false] {
         for (j, task) in tasks.iter().enumerate() {
             let Some(task) = task else { continue };
-            if (task.needs == Needs::Preparation) != heavy {
+            if matches!(task.needs, Needs::Preparation | Needs::Ahead) != heavy {
                 continue;
             }
             let t = (0..threads).fold(0, |b, t| if load[t] < load[b] { t } else { b });
@@ -1213,6 +1315,31 @@ mod tests {
             .unwrap(),
         );
         assert_eq!(two - one, config(40, 5).scratch().0);
+    }
+
+    #[test]
+    fn idle_threads_prepare_the_nearest_unneeded_contexts_ahead_of_need() {
+        let gp = gp();
+        let x = [0.3, 0.6, 0.5];
+        let prepared = |threads: usize| {
+            let cfg = AcesConfig {
+                threads,
+                ..config(40, 5)
+            };
+            let mut buf = Vec::new();
+            let mut a = started(&cfg, &gp, &mut buf, 2);
+            let value = a.value(&gp, &x).unwrap();
+            let count = (0..40).filter(|&c| a.storage.prepared.get(c)).count();
+            (value.to_bits(), count)
+        };
+        let (one, alone) = prepared(1);
+        assert_eq!(alone, 5, "one thread prepares the neighbours only");
+        // Five preparations: one more fills two threads' (and three's) share.
+        for threads in [2, 3] {
+            assert_eq!(prepared(threads), (one, 6), "{threads} threads");
+        }
+        // Eight threads: three more, from the ranked candidates.
+        assert_eq!(prepared(MAX_THREADS), (one, 8));
     }
 
     #[test]
