@@ -653,7 +653,9 @@ impl<'a> Aces<'a> {
         for (dst, src) in contexts.iter_mut().zip(head(&near, ranked)) {
             *dst = src.1;
         }
-        let (needed, candidates) = head(&contexts, ranked).split_at(k);
+        // k ≤ ranked, so the candidates are what follows the neighbours.
+        let ranked = head(&contexts, ranked);
+        let (needed, candidates) = ranked.split_at_checked(k).unwrap_or((ranked, &[]));
         self.evaluate_ahead(posterior, x, needed, candidates)
     }
 
@@ -788,7 +790,9 @@ impl<'a> Aces<'a> {
             prepared: &mut self.storage.prepared,
             slots: &mut self.slots,
         };
-        let (needed, prepared_ahead) = head(&tasks, all.len()).split_at(k);
+        let tasks = head(&tasks, all.len());
+        // all holds the k contexts, then those prepared ahead.
+        let (needed, prepared_ahead) = tasks.split_at_checked(k).unwrap_or((tasks, &[]));
         for (task, &slot) in prepared_ahead.iter().flatten().zip(slot_of.iter().skip(k)) {
             if task.value.is_ok() {
                 cache.slots.hold(slot, task.index)?;
