@@ -1321,6 +1321,7 @@ mod tests {
         assert_eq!(two - one, config(40, 5).scratch().0);
     }
 
+    #[cfg(feature = "std")]
     #[test]
     fn idle_threads_prepare_the_nearest_unneeded_contexts_ahead_of_need() {
         let gp = gp();
