@@ -15,13 +15,16 @@ reproduce: setup
 	cargo run --release -p sim --bin experiment -- --out results
 
 ## Every test: unit and integration tests (release, then the core's and the
-## ffi's again in debug so that overflow checks run), the C/C++ checks, the
+## ffi's again in debug so that overflow checks run: the core alone first,
+## without the `std` feature the ffi turns on, as a contributor's `cargo
+## test -p aces-bo` and the bare-metal build see it), the C/C++ checks, the
 ## embedded build, formatting, lints, the opt-in set-up self-test, the
 ## installed library used through pkg-config and CMake, the crates packaged
 ## for crates.io, the declared minimum Rust version, Miri and the no-panic
 ## link check of the bare-metal library.
 test: setup lint embedded setup-selftest install-check package-check msrv miri panic-check
 	cargo test --workspace --release
+	cargo test -p aces-bo --profile checked
 	cargo test -p aces-bo -p aces-bo-ffi --profile checked
 
 ## Proves tools/setup.sh on this machine by removing the packages it installs
