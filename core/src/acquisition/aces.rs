@@ -786,20 +786,12 @@ impl<'a> Aces<'a> {
             self.storage.work,
             threads,
         );
-        let mut cache = Cache {
+        let cache = Cache {
             prepared: &mut self.storage.prepared,
             slots: &mut self.slots,
         };
-        let tasks = head(&tasks, all.len());
         // all holds the k contexts, then those prepared ahead.
-        let (needed, prepared_ahead) = tasks.split_at_checked(k).unwrap_or((tasks, &[]));
-        for (task, &slot) in prepared_ahead.iter().flatten().zip(slot_of.iter().skip(k)) {
-            if task.value.is_ok() {
-                cache.slots.hold(slot, task.index)?;
-                cache.prepared.set(task.index, true);
-            }
-        }
-        mean_value(needed, &slot_of, &mut cache)
+        mean_value(head(&tasks, all.len()), k, &slot_of, cache)
     }
 
     /// Claims slots for the unprepared `candidates` to prepare ahead of need
@@ -955,34 +947,42 @@ struct Cache<'c, 'a> {
     slots: &'c mut Slots,
 }
 
-/// The mean of the tasks' values, summed in their order (the same bits for
-/// any thread count), or the first task's error; each task that succeeded
-/// is marked prepared and its slot as holding it.
+/// The mean of the values of the first `needed` tasks, summed in their
+/// order (the same bits for any thread count), or the first error among
+/// them; the rest were prepared ahead of need and give no value. Each task
+/// that succeeded is marked prepared and its slot as holding it.
 fn mean_value(
     tasks: &[Option<Task<'_>>],
+    needed: usize,
     slot_of: &[usize; MAX_SLOTS],
-    cache: &mut Cache<'_, '_>,
+    cache: Cache<'_, '_>,
 ) -> Result<f64, Error> {
     let mut sum = 0.0;
     let mut first_error = None;
-    for (task, &slot) in tasks.iter().zip(slot_of) {
+    for (j, (task, &slot)) in tasks.iter().zip(slot_of).enumerate() {
         let Some(task) = task else {
-            return Err(Error::NumericalFailure);
+            if j < needed {
+                return Err(Error::NumericalFailure);
+            }
+            continue;
         };
         match task.value {
             Ok(v) => {
-                sum += v;
+                if j < needed {
+                    sum += v;
+                }
                 cache.slots.hold(slot, task.index)?;
                 cache.prepared.set(task.index, true);
             }
-            Err(e) => {
+            Err(e) if j < needed => {
                 first_error.get_or_insert(e);
             }
+            Err(_) => {}
         }
     }
     match first_error {
         Some(e) => Err(e),
-        None => Ok(sum / tasks.len() as f64),
+        None => Ok(sum / needed as f64),
     }
 }
 
