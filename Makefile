@@ -103,7 +103,8 @@ bench: setup
 	cargo run --release -p bench
 
 ## The fuzz targets of fuzz/ (checkpoint loading, configuration validation,
-## random call sequences against a shadow model), FUZZ_SECONDS each (60)
+## random call sequences against a shadow model, the same calls on one
+## thread and on several), FUZZ_SECONDS each (60)
 ## from the committed seed corpus; nightly and cargo-fuzz are installed by
 ## tools/nightly-setup.sh when missing.
 fuzz:

@@ -8,13 +8,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/nightly-setup.sh fuzz
 seconds=${FUZZ_SECONDS:-60}
-targets=(checkpoint_load config_validate call_sequence)
+targets=(checkpoint_load config_validate call_sequence thread_counts)
 cd fuzz
 cargo fmt --check
 cargo clippy --all-targets -- -D warnings
 # The seed corpus is what its generator writes.
 cargo test --lib
 cargo +nightly fuzz build -O
+# thread_counts' worker threads can still be exiting when an input ends.
+export LSAN_OPTIONS="suppressions=$PWD/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
 summary=()
 for t in "${targets[@]}"; do
   mkdir -p "target/corpus/$t"

@@ -199,6 +199,30 @@ pub fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
                 out.push((name, seq));
             }
         }
+        "thread_counts" => {
+            // Per strategy, on two threads (three for ES and ACES_local):
+            // six selections each told back (the fifth a failure), then a
+            // policy read and a selection in a given context; the samples
+            // also in single precision for the three entropy-search
+            // strategies.
+            let f64s = (0..5u8).map(|s| (s, 0u8));
+            let f32s = (2..5u8).map(|s| (s, 1u8));
+            for (s, precision) in f64s.chain(f32s) {
+                let threads = u8::from(s == 2 || s == 4);
+                let mut seq = vec![s, 0, 0, 0, 0, precision, 1, 1, 2, 3, 4, 5, 6, 7, 8];
+                seq.push(threads);
+                for i in 0..6u8 {
+                    let reward = if i == 4 { 0 } else { 1 + i };
+                    seq.extend([0, reward, 40 + 20 * i]);
+                }
+                seq.extend([3, 200, 0, 1, 3, 60, 0, 3]);
+                let name = match precision {
+                    0 => format!("strategy-{s}"),
+                    _ => format!("strategy-{s}-f32"),
+                };
+                out.push((name, seq));
+            }
+        }
         _ => panic!("no target {target}"),
     }
     out
@@ -212,7 +236,12 @@ mod tests {
     fn committed_seed_corpus_is_what_the_generator_writes() {
         let bless = std::env::var_os("ACES_BLESS").is_some();
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus");
-        for target in ["checkpoint_load", "config_validate", "call_sequence"] {
+        for target in [
+            "checkpoint_load",
+            "config_validate",
+            "call_sequence",
+            "thread_counts",
+        ] {
             let dir = root.join(target);
             for (name, bytes) in seeds(target) {
                 let path = dir.join(name);
