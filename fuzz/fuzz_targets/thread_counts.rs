@@ -3,7 +3,9 @@
 //! thread count is not part of the checkpoint), whatever the strategy,
 //! kernel, refit rule, policy, sample precision, fit restarts and seed.
 //! The selections of both are told back, so the runs go past the uniform
-//! trials into the strategies' own choices.
+//! trials into the strategies' own choices; a resumption loads the
+//! one-thread optimiser's checkpoint into a fresh many-thread one, which
+//! then continues in step (a checkpoint moves between thread counts).
 #![no_main]
 
 use aces_ffi::aces_status::*;
@@ -61,7 +63,7 @@ impl Pair {
                 _ => Some(f64::from(u.int_in_range(-100..=100i8)?) / 10.0),
             })
         };
-        match u.int_in_range(0..=3u8)? {
+        match u.int_in_range(0..=4u8)? {
             0 | 1 => {
                 let (status, chosen) = self.call(|o| {
                     let (mut s, mut t) = (vec![0.0; dc], vec![0.0; dp]);
@@ -79,7 +81,7 @@ impl Pair {
                 let r = reward(u)?;
                 self.tell(&s, &t, r);
             }
-            _ => {
+            3 => {
                 let s = point(u, dc)?;
                 let kind = u.int_in_range(0..=4u32)?;
                 let params_call = u.ratio(1, 3)?;
@@ -95,6 +97,11 @@ impl Pair {
                     };
                     (status, t)
                 });
+            }
+            _ => {
+                let mut resumed = Opt::new(&self.many.config).unwrap();
+                assert_eq!(resumed.load(&self.one.save()), ACES_OK);
+                self.many = resumed;
             }
         }
         assert_eq!(self.one.save(), self.many.save(), "checkpoints differ");

@@ -201,10 +201,11 @@ pub fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
         }
         "thread_counts" => {
             // Per strategy, on two threads (three for ES and ACES_local):
-            // six selections each told back (the fifth a failure), then a
-            // policy read and a selection in a given context; the samples
-            // also in single precision for the three entropy-search
-            // strategies.
+            // six selections each told back (the fifth a failure), with a
+            // resumption from the one-thread checkpoint after the third,
+            // then a policy read and a selection in a given context; the
+            // samples also in single precision for the three
+            // entropy-search strategies.
             let f64s = (0..5u8).map(|s| (s, 0u8));
             let f32s = (2..5u8).map(|s| (s, 1u8));
             for (s, precision) in f64s.chain(f32s) {
@@ -212,6 +213,9 @@ pub fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
                 let mut seq = vec![s, 0, 0, 0, 0, precision, 1, 1, 2, 3, 4, 5, 6, 7, 8];
                 seq.push(threads);
                 for i in 0..6u8 {
+                    if i == 3 {
+                        seq.push(4);
+                    }
                     let reward = if i == 4 { 0 } else { 1 + i };
                     seq.extend([0, reward, 40 + 20 * i]);
                 }
