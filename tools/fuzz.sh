@@ -15,8 +15,6 @@ cargo clippy --all-targets -- -D warnings
 # The seed corpus is what its generator writes.
 cargo test --lib
 cargo +nightly fuzz build -O
-# thread_counts' worker threads can still be exiting when an input ends.
-export LSAN_OPTIONS="suppressions=$PWD/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
 summary=()
 for t in "${targets[@]}"; do
   mkdir -p "target/corpus/$t"

@@ -1129,6 +1129,11 @@ fn run_tasks<P: Posterior>(
 /// costs about as much as 50 evaluations: 11 M against 0.27 M multiply-adds
 /// at the paper's sizes), preparations before the rest, and runs each group
 /// on its own scoped thread; the first group on the calling thread.
+///
+/// Each thread is joined before this returns. The scope alone waits only for
+/// the closures, and a thread may then still be running its thread-local
+/// destructors in this library, after the call has returned to a C caller
+/// that might unload it.
 #[cfg(feature = "std")]
 fn run_tasks_in_threads<P: Posterior>(
     shared: &Shared<'_, P>,
@@ -1166,16 +1171,25 @@ fn run_tasks_in_threads<P: Posterior>(
     std::thread::scope(|scope| {
         let (first, others) = groups.split_at_mut(1);
         let first_work = works.next();
-        for (group, w) in others[..threads - 1].iter_mut().zip(&mut works) {
-            scope.spawn(move || {
+        let mut handles: [Option<std::thread::ScopedJoinHandle<'_, ()>>; MAX_THREADS] =
+            core::array::from_fn(|_| None);
+        let spawned = others.iter_mut().take(threads - 1).zip(&mut works);
+        for (handle, (group, w)) in handles.iter_mut().zip(spawned) {
+            *handle = Some(scope.spawn(move || {
                 for task in group.iter_mut().flatten() {
                     task.run(shared, w);
                 }
-            });
+            }));
         }
         if let Some(w) = first_work {
             for task in first[0].iter_mut().flatten() {
                 task.run(shared, w);
+            }
+        }
+        for handle in handles.into_iter().flatten() {
+            // A worker's panic goes on as the scope would have sent it on.
+            if let Err(panic) = handle.join() {
+                std::panic::resume_unwind(panic);
             }
         }
     });
