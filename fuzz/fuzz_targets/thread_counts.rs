@@ -10,7 +10,7 @@
 
 use aces_ffi::aces_status::*;
 use aces_ffi::*;
-use aces_fuzz::{Opt, small_config};
+use aces_fuzz::{Opt, random_config};
 use libfuzzer_sys::arbitrary::{Result, Unstructured};
 use libfuzzer_sys::fuzz_target;
 
@@ -111,21 +111,7 @@ impl Pair {
 
 fn run(data: &[u8]) -> Result<()> {
     let mut u = Unstructured::new(data);
-    let mut c = small_config(u.int_in_range(0..=4)?);
-    c.kernel = u.int_in_range(0..=2)?;
-    c.refit = u.int_in_range(0..=2)?;
-    c.refit_every = 2;
-    c.policy = u.int_in_range(0..=2)?;
-    c.hyperprior = u.int_in_range(0..=1)?;
-    c.sample_precision = u.int_in_range(0..=1)?;
-    c.fit_restarts = u.int_in_range(0..=2)?;
-    c.seed = u.arbitrary()?;
-    if c.refit == 2 {
-        c.has_hyperparameters = 1;
-        c.hyperparameters.length_scales = [0.3; ACES_MAX_DIM];
-        c.hyperparameters.signal_variance = 1.0;
-        c.hyperparameters.noise_variance = 0.01;
-    }
+    let c = random_config(&mut u)?;
     let many = aces_config {
         threads: u.int_in_range(2..=4)?,
         ..c

@@ -6,6 +6,7 @@ use core::ptr;
 use aces_core::{Config, Strategy};
 use aces_ffi::aces_status::{self, *};
 use aces_ffi::*;
+use libfuzzer_sys::arbitrary::{Result, Unstructured};
 
 /// The paper's defaults shrunk so that one selection takes milliseconds:
 /// one context and two parameter inputs on the unit box, 6 trials.
@@ -29,6 +30,28 @@ pub fn small_config(strategy: u32) -> aces_config {
         strategy,
         ..aces_config::from_config(&small).unwrap()
     }
+}
+
+/// [`small_config`] with the strategy, kernel, refit rule (every 2 trials
+/// when periodic; fixed hyperparameters when fixed), policy, hyperprior,
+/// sample precision, fit restarts and seed taken from the fuzzer's bytes.
+pub fn random_config(u: &mut Unstructured) -> Result<aces_config> {
+    let mut c = small_config(u.int_in_range(0..=4)?);
+    c.kernel = u.int_in_range(0..=2)?;
+    c.refit = u.int_in_range(0..=2)?;
+    c.refit_every = 2;
+    c.policy = u.int_in_range(0..=2)?;
+    c.hyperprior = u.int_in_range(0..=1)?;
+    c.sample_precision = u.int_in_range(0..=1)?;
+    c.fit_restarts = u.int_in_range(0..=2)?;
+    c.seed = u.arbitrary()?;
+    if c.refit == 2 {
+        c.has_hyperparameters = 1;
+        c.hyperparameters.length_scales = [0.3; ACES_MAX_DIM];
+        c.hyperparameters.signal_variance = 1.0;
+        c.hyperparameters.noise_variance = 0.01;
+    }
+    Ok(c)
 }
 
 /// An optimiser made by `aces_new`, freed on drop.
