@@ -8,7 +8,7 @@
 
 use aces_ffi::aces_status::{self, *};
 use aces_ffi::*;
-use aces_fuzz::{Opt, random_config};
+use aces_fuzz::{Opt, random_config, steps};
 use libfuzzer_sys::arbitrary::{Result, Unstructured};
 use libfuzzer_sys::fuzz_target;
 
@@ -226,13 +226,7 @@ fn run(data: &[u8]) -> Result<()> {
         capacity,
         last: None,
     };
-    for _ in 0..24 {
-        if u.is_empty() {
-            break;
-        }
-        shadow.step(&mut u)?;
-    }
-    Ok(())
+    steps(&mut u, 24, |u| shadow.step(u))
 }
 
 fuzz_target!(|data: &[u8]| {

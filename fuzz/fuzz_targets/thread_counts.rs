@@ -10,7 +10,7 @@
 
 use aces_ffi::aces_status::*;
 use aces_ffi::*;
-use aces_fuzz::{Opt, random_config};
+use aces_fuzz::{Opt, random_config, steps};
 use libfuzzer_sys::arbitrary::{Result, Unstructured};
 use libfuzzer_sys::fuzz_target;
 
@@ -120,13 +120,7 @@ fn run(data: &[u8]) -> Result<()> {
         one: Opt::new(&c).unwrap(),
         many: Opt::new(&many).unwrap(),
     };
-    for _ in 0..16 {
-        if u.is_empty() {
-            break;
-        }
-        pair.step(&mut u)?;
-    }
-    Ok(())
+    steps(&mut u, 16, |u| pair.step(u))
 }
 
 fuzz_target!(|data: &[u8]| {

@@ -54,6 +54,21 @@ pub fn random_config(u: &mut Unstructured) -> Result<aces_config> {
     Ok(c)
 }
 
+/// Runs `step` at most `most` times, while the fuzzer's bytes last.
+pub fn steps(
+    u: &mut Unstructured,
+    most: usize,
+    mut step: impl FnMut(&mut Unstructured) -> Result<()>,
+) -> Result<()> {
+    for _ in 0..most {
+        if u.is_empty() {
+            break;
+        }
+        step(u)?;
+    }
+    Ok(())
+}
+
 /// An optimiser made by `aces_new`, freed on drop.
 pub struct Opt {
     ptr: *mut aces_optimizer,
