@@ -629,12 +629,26 @@ fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
     set("count beyond the data", at.state, 3 + 1);
     set("fitted beyond the count", at.fitted_trials(), 4);
     set("NaN length scale", at.length_scale(0), f64::NAN.to_bits());
+    set(
+        "NaN last length scale",
+        at.length_scale(at.dim - 1),
+        f64::NAN.to_bits(),
+    );
     set("negative noise", at.noise_variance(), (-1.0f64).to_bits());
     set("another jitter", at.jitter(), 0.5f64.to_bits());
+    set("negative jitter", at.jitter(), (-0.5f64).to_bits());
+    set("infinite jitter", at.jitter(), f64::INFINITY.to_bits());
+    set("context above its box", at.row_word(0, 0), 2.0f64.to_bits());
     set(
-        "context outside its box",
+        "context below its box",
         at.row_word(0, 0),
-        2.0f64.to_bits(),
+        (-2.0f64).to_bits(),
+    );
+    set("NaN context", at.row_word(0, 1), f64::NAN.to_bits());
+    set(
+        "parameter above its box",
+        at.row_word(0, at.dim - 1),
+        3.0f64.to_bits(),
     );
     set("infinite reward", at.reward(0), f64::INFINITY.to_bits());
     set("failure flag 2", at.flag(0), 2);
@@ -653,7 +667,63 @@ fn a_resealed_checkpoint_with_impossible_contents_is_corrupt() {
             Some(Error::CheckpointCorrupt),
             "{name}"
         );
+        // Only the rebuild sees a jitter that the observations do not give.
+        let parsed = Optimizer::check_checkpoint(&c, bytes);
+        if *name == "another jitter" {
+            assert_eq!(parsed, Ok(()), "{name}");
+        } else {
+            assert_eq!(parsed, Err(Error::CheckpointCorrupt), "{name}");
+        }
     }
+}
+
+#[test]
+fn explicit_hyperparameters_belong_to_the_configuration_down_to_the_last_length_scale() {
+    let mut c = small_config(4);
+    c.hyperparameters = Some(Hyperparameters {
+        length_scales: [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4],
+        signal_variance: 1.0,
+        noise_variance: 0.01,
+    });
+    let mut m = vec![0.0; Optimizer::required_len(&c).unwrap()];
+    let mut a = Optimizer::new(&c, &mut m).unwrap();
+    run(&mut a, 2);
+    let checkpoint = save(&a);
+    assert_eq!(load_fresh(&c, &checkpoint), Ok(()));
+    let dim = c.context_dim + c.param_dim;
+    let mut other = c;
+    if let Some(h) = other.hyperparameters.as_mut() {
+        h.length_scales[dim - 1] = 0.55;
+    }
+    assert_refused(&other, &checkpoint, Error::CheckpointMismatch, "last");
+    // Entries beyond the inputs are not read, so they are no part of it.
+    let mut unread = c;
+    if let Some(h) = unread.hyperparameters.as_mut() {
+        h.length_scales[dim] = 7.0;
+    }
+    assert_eq!(load_fresh(&unread, &checkpoint), Ok(()));
+}
+
+#[test]
+fn a_valid_checkpoint_into_a_short_buffer_is_too_small_not_corrupt() {
+    let (c, good) = saved(6, 3);
+    let len = Optimizer::required_len(&c).unwrap();
+    let mut m = vec![f64::from_bits(0x7FF8_DEAD_BEEF_0002); len - 1];
+    assert!(matches!(
+        Optimizer::load(&c, &mut m, &good).err(),
+        Some(Error::BufferTooSmall { .. })
+    ));
+    assert!(m.iter().all(|v| v.to_bits() == 0x7FF8_DEAD_BEEF_0002));
+}
+
+#[test]
+fn an_envelope_without_its_payload_is_refused() {
+    let (c, good) = saved(6, 3);
+    let mut empty = good[..HEADER_LEN].to_vec();
+    empty[8..16].copy_from_slice(&((HEADER_LEN + TRAILER_LEN) as u64).to_le_bytes());
+    empty.extend_from_slice(&[0u8; TRAILER_LEN]);
+    reseal(&mut empty);
+    assert_refused(&c, &empty, Error::CheckpointCorrupt, "empty payload");
 }
 
 #[test]
