@@ -49,11 +49,6 @@ impl<'a> Bounds<'a> {
     pub fn dim(&self) -> usize {
         self.lower.len()
     }
-
-    /// (lower_i, upper_i) for each input in turn.
-    pub fn pairs(&self) -> impl Iterator<Item = (f64, f64)> + 'a {
-        self.lower.iter().copied().zip(self.upper.iter().copied())
-    }
 }
 
 /// The bound of a box that breaks the rule.
