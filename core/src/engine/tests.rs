@@ -1,3 +1,4 @@
+use super::config::MAX_CONTEXTS;
 use super::state::State;
 use super::*;
 use crate::policy::PolicyKind;
@@ -105,7 +106,7 @@ type Edit = fn(&mut Config);
 
 /// One invalid edit of `small(Aces)` per rule, with the field validation
 /// must name.
-const INVALID_FIELDS: [(&str, Edit); 29] = [
+const INVALID_FIELDS: [(&str, Edit); 30] = [
     ("context_dim", |c| c.context_dim = 0),
     ("context_dim", |c| c.context_dim = 5),
     ("param_dim", |c| c.param_dim = 0),
@@ -147,6 +148,10 @@ const INVALID_FIELDS: [(&str, Edit); 29] = [
         (c.n_local_representers, c.n_trial_points) = (65, 100);
         c.strategy = Strategy::AcesLocal;
     }),
+    // No trial points is their own fault, not the representers'.
+    ("n_trial_points", |c| {
+        (c.n_trial_points, c.strategy) = (0, Strategy::AcesLocal);
+    }),
     ("threads", |c| c.threads = 0),
 ];
 
@@ -187,6 +192,57 @@ fn the_papers_settings_refuse_an_empty_box_and_a_buffer_one_short_is_refused() {
         Optimizer::new(&ok, &mut short),
         Err(Error::BufferTooSmall { .. })
     ));
+}
+
+#[test]
+fn the_papers_settings_name_the_dimension_of_a_box_that_is_empty_too_large_or_uneven() {
+    let paper = |cl: &[f64], cu: &[f64], pl: &[f64], pu: &[f64]| {
+        Config::paper(cl, cu, pl, pu, Strategy::Aces).map(|c| (c.context_dim, c.param_dim))
+    };
+    let (c4, p8) = ([0.0; MAX_CONTEXT_DIM], [0.0; MAX_PARAM_DIM]);
+    let (c4u, p8u) = ([1.0; MAX_CONTEXT_DIM], [1.0; MAX_PARAM_DIM]);
+    assert_eq!(
+        paper(&c4, &c4u, &p8, &p8u),
+        Ok((MAX_CONTEXT_DIM, MAX_PARAM_DIM))
+    );
+    let context = Err(Error::InvalidConfig("context_dim"));
+    let params = Err(Error::InvalidConfig("param_dim"));
+    let (c5, p9) = ([0.0; MAX_CONTEXT_DIM + 1], [0.0; MAX_PARAM_DIM + 1]);
+    let (c5u, p9u) = ([1.0; MAX_CONTEXT_DIM + 1], [1.0; MAX_PARAM_DIM + 1]);
+    assert_eq!(paper(&[], &[], &[0.0], &[1.0]), context);
+    assert_eq!(paper(&c5, &c5u, &[0.0], &[1.0]), context);
+    assert_eq!(paper(&[0.0, 0.0], &[1.0], &[0.0], &[1.0]), context);
+    assert_eq!(paper(&[0.0], &[1.0, 1.0], &[0.0], &[1.0]), context);
+    assert_eq!(paper(&[0.0], &[1.0], &[], &[]), params);
+    assert_eq!(paper(&[0.0], &[1.0], &p9, &p9u), params);
+    assert_eq!(paper(&[0.0], &[1.0], &[0.0, 0.0], &[1.0]), params);
+    assert_eq!(paper(&[0.0], &[1.0], &[0.0], &[1.0, 1.0]), params);
+}
+
+#[test]
+fn at_their_limits_the_restarts_and_contexts_keep_to_their_own_streams() {
+    // Inner run r draws from stream(t, INNER) + r, context c's
+    // preparation from stream(t, ACQUISITION) + 1 + c (engine::select,
+    // acquisition::aces): the last of each stays below the next purpose.
+    let t = 7;
+    let last_run = stream(t, INNER) + MAX_INNER_RESTARTS as u64;
+    assert!(last_run < stream(t, INNER + 1));
+    let last_context = stream(t, ACQUISITION) + 1 + (MAX_CONTEXTS as u64 - 1);
+    assert!(last_context < stream(t, INNER));
+    // And the limits are what validation lets through: N_s up to
+    // 2²⁴ − 2, as the C header promises.
+    let ok = small(Strategy::Aces);
+    let at_limit = Config {
+        inner_restarts: MAX_INNER_RESTARTS,
+        n_contexts: (1 << 24) - 2,
+        ..ok
+    };
+    assert_eq!(at_limit.validate(), Ok(()));
+    let beyond = Config {
+        n_contexts: MAX_CONTEXTS + 1,
+        ..ok
+    };
+    assert_eq!(beyond.validate(), Err(Error::InvalidConfig("n_contexts")));
 }
 
 #[test]
