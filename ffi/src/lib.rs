@@ -1241,6 +1241,71 @@ mod tests {
     }
 
     #[test]
+    fn every_enumerator_decodes_to_its_rust_value_and_back() {
+        use aces_core::gp::KernelKind;
+        use aces_core::{Config, Hyperprior, PolicyKind, Refit, SamplePrecision, Strategy};
+        let base = Config::paper(&[0.0], &[1.0], &[0.0], &[1.0], Strategy::Aces).unwrap();
+        let strategies = [
+            Strategy::Random,
+            Strategy::Ucb,
+            Strategy::EntropySearch,
+            Strategy::Aces,
+            Strategy::AcesLocal,
+        ];
+        let kernels = [
+            KernelKind::Matern52,
+            KernelKind::Matern32,
+            KernelKind::SquaredExponential,
+        ];
+        let policies = [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel];
+        let mut configs = Vec::new();
+        for (i, strategy) in strategies.into_iter().enumerate() {
+            configs.push((Config { strategy, ..base }, "strategy", i as u32));
+        }
+        for (i, kernel) in kernels.into_iter().enumerate() {
+            configs.push((Config { kernel, ..base }, "kernel", i as u32));
+        }
+        for (i, refit) in [Refit::EveryTrial, Refit::Every(3), Refit::Fixed]
+            .into_iter()
+            .enumerate()
+        {
+            configs.push((Config { refit, ..base }, "refit", i as u32));
+        }
+        for (i, policy) in policies.into_iter().enumerate() {
+            configs.push((Config { policy, ..base }, "policy", i as u32));
+        }
+        for (i, hyperprior) in [Hyperprior::Flat, Hyperprior::LogNormal]
+            .into_iter()
+            .enumerate()
+        {
+            configs.push((Config { hyperprior, ..base }, "hyperprior", i as u32));
+        }
+        for (i, sample_precision) in [SamplePrecision::F64, SamplePrecision::F32]
+            .into_iter()
+            .enumerate()
+        {
+            let c = Config {
+                sample_precision,
+                ..base
+            };
+            configs.push((c, "sample_precision", i as u32));
+        }
+        for (config, field, value) in configs {
+            let c = aces_config::from_config(&config).unwrap();
+            let word = match field {
+                "strategy" => c.strategy,
+                "kernel" => c.kernel,
+                "refit" => c.refit,
+                "policy" => c.policy,
+                "hyperprior" => c.hyperprior,
+                _ => c.sample_precision,
+            };
+            assert_eq!(word, value, "{field} {value}: the header's number");
+            assert_eq!(c.to_config(), Ok(config), "{field} {value}");
+        }
+    }
+
+    #[test]
     fn handle_and_storage_are_laid_out_within_the_reported_alignment() {
         assert_eq!(HANDLE_BYTES % align_of::<f64>(), 0);
         assert!(HANDLE_BYTES >= size_of::<aces_optimizer>());
