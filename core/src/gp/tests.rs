@@ -511,6 +511,31 @@ fn a_full_model_rejects_a_new_point_and_is_unchanged() {
 }
 
 #[test]
+fn the_corners_of_the_box_are_inside_it_and_the_next_numbers_out() {
+    let c = config(3, 10, KernelKind::Matern52);
+    let mut gp = TestGp::new(&c, [0.0; 2048]).unwrap();
+    let (lower, upper) = (&LOWER[..3], &UPPER[..3]);
+    let mixed = [LOWER[0], UPPER[1], LOWER[2]];
+    for (k, x) in [lower, upper, &mixed].into_iter().enumerate() {
+        assert_eq!(gp.add(x, k as f64), Ok(()), "{x:?}");
+    }
+    let mut scratch = [0.0; 16];
+    for x in [lower, upper] {
+        assert!(gp.predict(x, &mut scratch).is_ok(), "{x:?}");
+    }
+    // LOWER[0] = −1 and UPPER[1] = 5: one ulp farther out, each is refused.
+    let next_out = |v: f64| f64::from_bits(v.to_bits() + 1);
+    let before = snapshot(&gp);
+    for x in [
+        [next_out(LOWER[0]), UPPER[1], LOWER[2]],
+        [LOWER[0], next_out(UPPER[1]), LOWER[2]],
+    ] {
+        assert_eq!(gp.add(&x, 0.0), Err(Error::OutOfBounds), "{x:?}");
+    }
+    assert_eq!(snapshot(&gp), before);
+}
+
+#[test]
 fn bad_inputs_are_rejected_and_leave_the_model_unchanged() {
     let (_, mut gp, _) = observed(config(3, 10, KernelKind::Matern52), 4, 6);
     let before = snapshot(&gp);
