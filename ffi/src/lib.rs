@@ -1126,7 +1126,13 @@ mod tests {
             // SAFETY: valid pointers to configs.
             let (a, b) = unsafe { (aces_required_bytes(&unread), aces_required_bytes(&c)) };
             assert_eq!(a, b, "strategy {strategy}");
-            assert_eq!(selections(&unread), selections(&c), "strategy {strategy}");
+            let (u, k) = (selections(&unread), selections(&c));
+            assert_eq!(
+                u.len(),
+                6 * 4,
+                "strategy {strategy}: six trials of four words"
+            );
+            assert_eq!(u, k, "strategy {strategy}");
         }
         // ACES reads its set: the same n_neighbours is refused there.
         let aces = aces_config {
@@ -1238,6 +1244,63 @@ mod tests {
             aces_free(a);
         }
         assert_eq!(save(a), saved);
+    }
+
+    #[test]
+    fn every_status_has_its_message_and_any_other_integer_the_unknown_one() {
+        let text = |code: c_int| {
+            let p = aces_status_str(code);
+            assert!(!p.is_null(), "{code}");
+            // SAFETY: aces_status_str returns a static NUL-terminated string.
+            unsafe { CStr::from_ptr(p) }.to_str().unwrap()
+        };
+        assert_eq!(text(ACES_OK as c_int), "ok");
+        assert_eq!(
+            text(ACES_ERR_CHECKPOINT_CORRUPT as c_int),
+            status::message(ACES_ERR_CHECKPOINT_CORRUPT as i32).trim_end_matches('\0')
+        );
+        assert_eq!(text(-1), "unknown status");
+        assert_eq!(text(c_int::MAX), "unknown status");
+    }
+
+    #[test]
+    fn validation_names_the_first_invalid_field_as_the_header_spells_it() {
+        let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
+        // SAFETY: a valid pointer to writable memory for the struct.
+        assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
+        // SAFETY: initialised by the call above.
+        let base = unsafe { c.assume_init() };
+        for (name, bad) in [
+            (
+                "n_samples",
+                aces_config {
+                    n_samples: 0,
+                    ..base
+                },
+            ),
+            (
+                "capacity",
+                aces_config {
+                    capacity: 0,
+                    ..base
+                },
+            ),
+            (
+                "strategy",
+                aces_config {
+                    strategy: 9,
+                    ..base
+                },
+            ),
+        ] {
+            let mut field: *const c_char = core::ptr::null();
+            // SAFETY: valid pointers to a config and a writable field.
+            let status = unsafe { aces_config_validate(&bad, &mut field) };
+            assert_eq!(status, ACES_ERR_INVALID_CONFIG, "{name}");
+            assert!(!field.is_null(), "{name}");
+            // SAFETY: field_name hands out static NUL-terminated strings.
+            assert_eq!(unsafe { CStr::from_ptr(field) }.to_str(), Ok(name));
+        }
     }
 
     #[test]
