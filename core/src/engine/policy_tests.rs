@@ -175,6 +175,50 @@ fn creps_model_weights_are_a_creps_fit_of_its_predicted_samples() {
     }
 }
 
+#[test]
+fn the_creps_policy_is_a_creps_fit_of_the_observed_trials_in_both_shapes() {
+    // One context and two parameters, then two contexts and one parameter:
+    // the trials' joint inputs split at context_dim either way.
+    let two_one =
+        Config::paper(&[0.0, -1.0], &[1.0, 1.0], &[0.0], &[2.0], Strategy::Random).unwrap();
+    for c in [one_context(KernelKind::Matern52), two_one] {
+        let c = Config {
+            strategy: Strategy::Random,
+            policy: PolicyKind::Creps,
+            ..c
+        };
+        let (ds, dp) = (c.context_dim, c.param_dim);
+        with_optimizer(&c, |o| {
+            // The trials as the caller saw them, with a reward of any shape.
+            let shaped = |s: &[f64], t: &[f64]| -> f64 {
+                let target = 0.5 + 0.3 * s.iter().sum::<f64>();
+                -t.iter().map(|v| (v - target).powi(2)).sum::<f64>()
+            };
+            let (mut s, mut t, mut r) = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..12 {
+                let (mut si, mut ti) = (vec![0.0; ds], vec![0.0; dp]);
+                o.select(&mut si, &mut ti).unwrap();
+                let ri = shaped(&si, &ti);
+                o.tell(&si, &ti, ri).unwrap();
+                r.push(ri);
+                s.extend_from_slice(&si);
+                t.extend_from_slice(&ti);
+            }
+            let cfg = CrepsConfig::default();
+            let mut work = vec![0.0; cfg.required_len(12, ds, dp)];
+            let mut w = vec![0.0; dp * (1 + ds)];
+            creps::fit(&Samples::new(&s, &t, &r, ds, dp), &cfg, &mut work, &mut w).unwrap();
+            let context = vec![0.3; ds];
+            let (mut got, mut want) = (vec![0.0; dp], vec![0.0; dp]);
+            o.policy(&context, &mut got).unwrap();
+            let (lower, upper) = (&c.param_lower[..dp], &c.param_upper[..dp]);
+            creps::evaluate(&w, &context, lower, upper, &mut want).unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{ds} + {dp}");
+        });
+    }
+}
+
 /// Reads every kind's policy at two contexts.
 fn read_all(o: &mut Optimizer<'_>) -> Vec<u64> {
     let mut bits = Vec::new();
