@@ -215,6 +215,15 @@ fn the_creps_policy_is_a_creps_fit_of_the_observed_trials_in_both_shapes() {
             creps::evaluate(&w, &context, lower, upper, &mut want).unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "{ds} + {dp}");
+            // The readings through the model take either shape as well.
+            for kind in [PolicyKind::Model, PolicyKind::CrepsModel] {
+                let mut theta = vec![f64::NAN; dp];
+                o.policy_of(kind, &context, &mut theta).unwrap();
+                assert!(
+                    (0..dp).all(|k| lower[k] <= theta[k] && theta[k] <= upper[k]),
+                    "{kind:?}, {ds} + {dp}: {theta:?}"
+                );
+            }
         });
     }
 }
