@@ -952,6 +952,15 @@ fn unreachable_panic(_: &core::panic::PanicInfo) -> ! {
 mod tests {
     use super::*;
 
+    /// The configuration `aces_config_default` writes.
+    fn default_config() -> aces_config {
+        let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
+        // SAFETY: a valid pointer to writable memory for the struct.
+        assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
+        // SAFETY: initialised by the call above.
+        unsafe { c.assume_init() }
+    }
+
     #[test]
     fn a_panic_inside_a_call_becomes_the_panic_status() {
         // The panic's message on stderr is expected.
@@ -964,11 +973,7 @@ mod tests {
 
     #[test]
     fn validation_succeeds_exactly_when_required_bytes_is_nonzero() {
-        let mut base = core::mem::MaybeUninit::<aces_config>::uninit();
-        // SAFETY: a valid pointer to writable memory for the struct.
-        assert_eq!(unsafe { aces_config_default(base.as_mut_ptr()) }, ACES_OK);
-        // SAFETY: initialised by the call above.
-        let base = unsafe { base.assume_init() };
+        let base = default_config();
         let counts = [0, 1, 7, 1 << 16, 1 << 24, u32::MAX / 2, u32::MAX];
         let mut configs = vec![base];
         for &v in &counts {
@@ -1027,11 +1032,7 @@ mod tests {
     #[cfg_attr(miri, ignore)]
     fn two_threads_choose_the_same_trials_as_one() {
         let run = |threads: u32| {
-            let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
-            // SAFETY: a valid pointer to writable memory for the struct.
-            assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
-            // SAFETY: initialised by the call above.
-            let mut c = unsafe { c.assume_init() };
+            let mut c = default_config();
             (c.n_contexts, c.n_trial_points, c.n_samples, c.capacity) = (12, 60, 200, 10);
             (c.n_neighbours, c.n_representers, c.inner_evaluations) = (4, 8, 30);
             c.threads = threads;
@@ -1094,11 +1095,7 @@ mod tests {
     // (`make miri`) covers the same unsafe paths on a tiny run.
     #[cfg_attr(miri, ignore)]
     fn fields_a_strategy_does_not_read_are_ignored_through_the_c_abi() {
-        let mut base = core::mem::MaybeUninit::<aces_config>::uninit();
-        // SAFETY: a valid pointer to writable memory for the struct.
-        assert_eq!(unsafe { aces_config_default(base.as_mut_ptr()) }, ACES_OK);
-        // SAFETY: initialised by the call above.
-        let mut base = unsafe { base.assume_init() };
+        let mut base = default_config();
         // Small sets, so that six entropy-search selections are quick.
         base.n_trial_points = 40;
         base.n_samples = 50;
@@ -1151,12 +1148,7 @@ mod tests {
     /// and `aces_free`.
     #[test]
     fn a_small_run_through_the_c_abi_saves_loads_and_frees() {
-        let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
-        // SAFETY: a writable config, then initialised by the call.
-        let mut c = unsafe {
-            assert_eq!(aces_config_default(c.as_mut_ptr()), ACES_OK);
-            c.assume_init()
-        };
+        let mut c = default_config();
         c.context_dim = 1;
         c.param_dim = 1;
         c.strategy = 0;
@@ -1265,11 +1257,7 @@ mod tests {
 
     #[test]
     fn validation_names_the_first_invalid_field_as_the_header_spells_it() {
-        let mut c = core::mem::MaybeUninit::<aces_config>::uninit();
-        // SAFETY: a valid pointer to writable memory for the struct.
-        assert_eq!(unsafe { aces_config_default(c.as_mut_ptr()) }, ACES_OK);
-        // SAFETY: initialised by the call above.
-        let base = unsafe { c.assume_init() };
+        let base = default_config();
         for (name, bad) in [
             (
                 "n_samples",
@@ -1320,51 +1308,71 @@ mod tests {
             KernelKind::Matern32,
             KernelKind::SquaredExponential,
         ];
+        let refits = [Refit::EveryTrial, Refit::Every(3), Refit::Fixed];
         let policies = [PolicyKind::Creps, PolicyKind::Model, PolicyKind::CrepsModel];
-        let mut configs = Vec::new();
-        for (i, strategy) in strategies.into_iter().enumerate() {
-            configs.push((Config { strategy, ..base }, "strategy", i as u32));
-        }
-        for (i, kernel) in kernels.into_iter().enumerate() {
-            configs.push((Config { kernel, ..base }, "kernel", i as u32));
-        }
-        for (i, refit) in [Refit::EveryTrial, Refit::Every(3), Refit::Fixed]
-            .into_iter()
-            .enumerate()
-        {
-            configs.push((Config { refit, ..base }, "refit", i as u32));
-        }
-        for (i, policy) in policies.into_iter().enumerate() {
-            configs.push((Config { policy, ..base }, "policy", i as u32));
-        }
-        for (i, hyperprior) in [Hyperprior::Flat, Hyperprior::LogNormal]
-            .into_iter()
-            .enumerate()
-        {
-            configs.push((Config { hyperprior, ..base }, "hyperprior", i as u32));
-        }
-        for (i, sample_precision) in [SamplePrecision::F64, SamplePrecision::F32]
-            .into_iter()
-            .enumerate()
-        {
-            let c = Config {
-                sample_precision,
-                ..base
-            };
-            configs.push((c, "sample_precision", i as u32));
-        }
-        for (config, field, value) in configs {
-            let c = aces_config::from_config(&config).unwrap();
-            let word = match field {
-                "strategy" => c.strategy,
-                "kernel" => c.kernel,
-                "refit" => c.refit,
-                "policy" => c.policy,
-                "hyperprior" => c.hyperprior,
-                _ => c.sample_precision,
-            };
-            assert_eq!(word, value, "{field} {value}: the header's number");
-            assert_eq!(c.to_config(), Ok(config), "{field} {value}");
+        let priors = [Hyperprior::Flat, Hyperprior::LogNormal];
+        let precisions = [SamplePrecision::F64, SamplePrecision::F32];
+        // Each enumeration's C field, and configurations holding its
+        // values in the header's order.
+        type Word = fn(&aces_config) -> u32;
+        // Struct-update syntax inside these closures makes rustc 1.95 panic
+        // (broken MIR), so each copy of `base` is edited in place.
+        let with = |edit: &dyn Fn(&mut Config)| {
+            let mut c = base;
+            edit(&mut c);
+            c
+        };
+        let cases: [(&str, Word, Vec<Config>); 6] = [
+            (
+                "strategy",
+                |c| c.strategy,
+                strategies
+                    .iter()
+                    .map(|&v| with(&|c| c.strategy = v))
+                    .collect(),
+            ),
+            (
+                "kernel",
+                |c| c.kernel,
+                kernels.iter().map(|&v| with(&|c| c.kernel = v)).collect(),
+            ),
+            (
+                "refit",
+                |c| c.refit,
+                refits.iter().map(|&v| with(&|c| c.refit = v)).collect(),
+            ),
+            (
+                "policy",
+                |c| c.policy,
+                policies.iter().map(|&v| with(&|c| c.policy = v)).collect(),
+            ),
+            (
+                "hyperprior",
+                |c| c.hyperprior,
+                priors
+                    .iter()
+                    .map(|&v| with(&|c| c.hyperprior = v))
+                    .collect(),
+            ),
+            (
+                "sample_precision",
+                |c| c.sample_precision,
+                precisions
+                    .iter()
+                    .map(|&v| with(&|c| c.sample_precision = v))
+                    .collect(),
+            ),
+        ];
+        for (field, word, configs) in cases {
+            for (value, config) in configs.into_iter().enumerate() {
+                let c = aces_config::from_config(&config).unwrap();
+                assert_eq!(
+                    word(&c),
+                    value as u32,
+                    "{field} {value}: the header's number"
+                );
+                assert_eq!(c.to_config(), Ok(config), "{field} {value}");
+            }
         }
     }
 
