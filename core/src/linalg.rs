@@ -1010,6 +1010,49 @@ mod tests {
     }
 
     #[test]
+    fn the_dense_jitter_is_a_rung_relative_to_the_mean_diagonal() {
+        // Singular with mean diagonal 3 (diagonal 2 and 4): the jitter is
+        // 1e-10 · 3 · 100^k for some k < 5, as the ladder forms its rungs.
+        let a = [2.0, 8f64.sqrt(), 8f64.sqrt(), 4.0];
+        let mut l = [0.0; 4];
+        let jitter = cholesky_dense_with_jitter(&a, &mut l, 2).unwrap();
+        let rungs: Vec<f64> = core::iter::successors(Some(1e-10 * 3.0), |r| Some(100.0 * r))
+            .take(5)
+            .collect();
+        assert!(rungs.contains(&jitter), "{jitter} not in {rungs:?}");
+        // A zero matrix has no scale to be relative to: refused, not
+        // factorised at the floor.
+        assert_eq!(
+            cholesky_dense_with_jitter(&[0.0; 4], &mut l, 2),
+            Err(Error::NotPositiveDefinite)
+        );
+    }
+
+    #[test]
+    fn dense_buffers_are_checked_against_n_squared_and_longer_ones_accepted() {
+        let short = Error::BufferTooSmall {
+            required: 4,
+            provided: 3,
+        };
+        let (a, mut l) = ([4.0, 0.0, 0.0, 9.0], [0.0; 5]);
+        assert_eq!(cholesky_dense(&mut [4.0, 0.0, 0.0], 2), Err(short));
+        assert_eq!(cholesky_dense_with_jitter(&a, &mut l[..3], 2), Err(short));
+        assert_eq!(cholesky_dense_with_jitter(&a, &mut l, 2), Ok(1e-10 * 6.5));
+        let mut b = [2.0, 3.0, 7.0];
+        assert_eq!(solve_lower_dense(&l[..3], 2, &mut b), Err(short));
+        let short_b = Err(Error::BufferTooSmall {
+            required: 4,
+            provided: 1,
+        });
+        assert_eq!(solve_lower_dense(&l, 2, &mut b[..1]), short_b);
+        assert_eq!(b, [2.0, 3.0, 7.0]);
+        // Longer than n² and n: the leading parts are used.
+        solve_lower_dense(&l, 2, &mut b).unwrap();
+        let jittered = |d: f64| libm::sqrt(d + 1e-10 * 6.5);
+        assert_eq!(b, [2.0 / jittered(4.0), 3.0 / jittered(9.0), 7.0]);
+    }
+
+    #[test]
     fn a_dense_matrix_of_subnormal_variances_is_factorised_at_the_floor_not_looped_on() {
         // The covariance of a GP with σ² = 4.9e-324: 1e-10 × mean diagonal
         // underflows to 0 (the ladder used to multiply 0 by 100 forever).
@@ -1032,13 +1075,38 @@ mod tests {
     }
 
     #[test]
+    fn a_pivot_of_exactly_epsilon_times_its_diagonal_is_refused_and_the_next_float_up_kept() {
+        // 1 − (1 − ε) and 1 − (1 − 2ε) are exact (Sterbenz).
+        assert_eq!(
+            pivot_root(1.0, 1.0 - f64::EPSILON),
+            Err(Error::NotPositiveDefinite)
+        );
+        assert_eq!(
+            pivot_root(1.0, 1.0 - 2.0 * f64::EPSILON),
+            Ok(libm::sqrt(2.0 * f64::EPSILON))
+        );
+        assert_eq!(pivot_root(4.0, 0.0), Ok(2.0));
+        assert_eq!(
+            pivot_root(f64::INFINITY, 0.0),
+            Err(Error::NotPositiveDefinite)
+        );
+    }
+
+    #[test]
     fn short_buffers_are_errors_not_panics() {
         let mut l = vec![1.0; 5];
         assert!(matches!(
             cholesky(&mut l, 3),
             Err(Error::BufferTooSmall { required: 6, .. })
         ));
-        assert!(cholesky_append_row(&mut l, 2).is_err());
+        // Row 2 needs rows 0..=2: 6 entries, named as such.
+        assert_eq!(
+            cholesky_append_row(&mut l, 2),
+            Err(Error::BufferTooSmall {
+                required: 6,
+                provided: 5
+            })
+        );
         let mut b = vec![0.0; 2];
         assert!(solve_lower(&l, 3, &mut b).is_err());
         let l6 = vec![1.0; 6];

@@ -239,9 +239,34 @@ mod tests {
     }
 
     #[test]
+    fn density_matches_tabulated_values_to_1e_15_relative() {
+        // e^(−x²/2) / √(2π), computed to 40 digits, rounded to f64.
+        let table = [
+            (0.0, 0.398_942_280_401_432_7),
+            (0.5, 0.352_065_326_764_299_5),
+            (1.0, 0.241_970_724_519_143_37),
+            (-1.0, 0.241_970_724_519_143_37),
+            (2.0, 0.053_990_966_513_188_05),
+            (-3.0, 0.004_431_848_411_938_007),
+            (10.0, 7.694_598_626_706_419e-23),
+        ];
+        for (x, want) in table {
+            let got = normal_pdf(x);
+            assert!(
+                ((got - want) / want).abs() < 1e-15,
+                "φ({x}) = {got}, want {want}"
+            );
+        }
+        assert_eq!(normal_pdf(40.0), 0.0, "e^(−800) underflows");
+        assert!(normal_pdf(f64::NAN).is_nan());
+    }
+
+    #[test]
     fn inverse_cdf_edges_are_infinite_and_invalid_input_is_nan() {
         assert_eq!(inverse_normal_cdf(0.0), f64::NEG_INFINITY);
         assert_eq!(inverse_normal_cdf(1.0), f64::INFINITY);
+        // The median from the lower half's formula: +0, not −0.
+        assert_eq!(inverse_normal_cdf(0.5).to_bits(), 0.0f64.to_bits());
         assert!(inverse_normal_cdf(-0.1).is_nan());
         assert!(inverse_normal_cdf(1.1).is_nan());
         assert!(inverse_normal_cdf(f64::NAN).is_nan());
