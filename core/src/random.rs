@@ -212,4 +212,50 @@ mod tests {
             assert!(r.below(7) < 7);
         }
     }
+
+    #[test]
+    fn uniform_in_maps_the_unit_draw_onto_the_interval() {
+        let (mut r, mut unit) = (Rng::new(4, 1), Rng::new(4, 1));
+        let (lo, hi) = (-3.0, 5.0);
+        let n = 100_000;
+        let mut sum = 0.0;
+        for _ in 0..n {
+            let v = r.uniform_in(lo, hi);
+            assert_eq!(v.to_bits(), (lo + (hi - lo) * unit.uniform()).to_bits());
+            assert!((lo..hi).contains(&v));
+            sum += v;
+        }
+        // Mean 1 with standard error 8/√12/√n; 5 of them allowed.
+        let se = 8.0 / 12f64.sqrt() / (n as f64).sqrt();
+        assert!((sum / n as f64 - 1.0).abs() < 5.0 * se);
+    }
+
+    #[test]
+    fn below_draws_every_integer_of_its_range_equally_often() {
+        let mut r = Rng::new(6, 2);
+        for n in [1usize, 2, 3, 7, 1000] {
+            let draws = 200 * n;
+            let mut counts = std::vec![0usize; n];
+            for _ in 0..draws {
+                counts[r.below(n)] += 1;
+            }
+            // Binomial(draws, 1/n) counts: 6 standard deviations allowed.
+            let p = 1.0 / n as f64;
+            let sd = (draws as f64 * p * (1.0 - p)).sqrt();
+            for (k, &c) in counts.iter().enumerate() {
+                let dev = (c as f64 - 200.0).abs();
+                assert!(dev <= 6.0 * sd, "n = {n}: {k} drawn {c} times");
+            }
+        }
+    }
+
+    #[test]
+    fn try_fill_bytes_fills_as_fill_bytes_does() {
+        let (mut a, mut b) = (Rng::new(8, 0), Rng::new(8, 0));
+        let (mut x, mut y) = ([0u8; 20], [0u8; 20]);
+        a.try_fill_bytes(&mut x).unwrap();
+        b.fill_bytes(&mut y);
+        assert_eq!(x, y);
+        assert_ne!(x, [0u8; 20]);
+    }
 }
