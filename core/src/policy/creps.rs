@@ -627,7 +627,9 @@ mod tests {
     #[test]
     fn dual_stays_finite_where_the_naive_exponentials_overflow_or_underflow() {
         let (s, _, r) = quadratic_samples(30, 4);
-        let x = [1e-3, 0.0, 0.0, 0.0];
+        // A baseline ν away from 0, so that the shift of the exponents
+        // depends on it as well as on the rewards.
+        let x = [1e-3, 0.5, 2.0, -1.5];
         for scale in [1e4, -1e4] {
             let r: Vec<f64> = r.iter().map(|v| v * scale).collect();
             assert!(!naive_dual(&x, &s, &r, 1.0).is_finite());
@@ -666,6 +668,20 @@ mod tests {
             let ess = 1.0 / weights.iter().map(|p| p * p).sum::<f64>();
             assert!((ess - report.effective_samples).abs() < 1e-9 * ess);
         }
+    }
+
+    #[test]
+    fn a_sample_whose_weight_underflows_to_zero_adds_nothing_to_the_kl() {
+        // exp((R − νᵀφ) / η) of a reward 10⁶ below the rest is exactly 0:
+        // its term of the KL is 0 · log 0 = 0, not NaN.
+        let (s, t, mut r) = quadratic_samples(300, 5);
+        r[0] -= 1e6;
+        let config = CrepsConfig::default();
+        let (_, report, _) = fit_vec(&s, &t, &r, &config);
+        assert!(
+            (report.kl_divergence - config.epsilon).abs() < 1e-5,
+            "{report:?}"
+        );
     }
 
     /// The normalised sample weights of the last fit, from (η, ν) in the
@@ -786,11 +802,17 @@ mod tests {
             .enumerate()
             .map(|(i, v)| v + 2.0 - 3.0 * s[2 * i] + 1.5 * s[2 * i + 1])
             .collect();
+        // A large constant as well: the exponents (R − νᵀφ) / η are then
+        // far from 0, and only their shift by the largest keeps the weights
+        // finite.
+        let far: Vec<f64> = r.iter().map(|v| v + 1e4).collect();
         let config = CrepsConfig::default();
         let (a, _, _) = fit_vec(&s, &t, &r, &config);
-        let (b, _, _) = fit_vec(&s, &t, &shifted, &config);
-        for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).abs() < 1e-4, "{a:?} vs {b:?}");
+        for rewards in [&shifted, &far] {
+            let (b, _, _) = fit_vec(&s, &t, rewards, &config);
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() < 1e-4, "{a:?} vs {b:?}");
+            }
         }
     }
 
@@ -855,6 +877,17 @@ mod tests {
         for (w, want) in cross.iter().zip([0.5; 4]) {
             assert!((w - want).abs() < 1e-15, "{cross:?}");
         }
+        // The cutoff is relative to the largest eigenvalue: at a scale of
+        // 1e-20 the eigenvalue 2e-20 is kept and the projector the same.
+        let (mut normal, mut cross) = ([1e-20; 4], [1e-20; 4]);
+        pseudo_inverse_solve(2, 2, &mut normal, &mut vectors, &mut cross, &mut solution);
+        for (w, want) in cross.iter().zip([0.5; 4]) {
+            assert!((w - want).abs() < 1e-15, "{cross:?}");
+        }
+        // Every eigenvalue at the cutoff (here all 0) counts as zero.
+        let (mut normal, mut cross) = ([0.0; 4], [0.0; 4]);
+        pseudo_inverse_solve(2, 2, &mut normal, &mut vectors, &mut cross, &mut solution);
+        assert_eq!(cross, [0.0; 4]);
     }
 
     #[test]
@@ -903,13 +936,14 @@ mod tests {
             required: len,
             provided: len - 1,
         };
-        let (eps_0, eps_inf, eta_neg) = (
+        let (eps_0, eps_inf, eta_neg, eta_0) = (
             CrepsConfig { epsilon: 0.0, ..c },
             CrepsConfig {
                 epsilon: f64::INFINITY,
                 ..c
             },
             CrepsConfig { min_eta: -1.0, ..c },
+            CrepsConfig { min_eta: 0.0, ..c },
         );
         // (samples, config, work length, W length, error)
         let cases = [
@@ -923,6 +957,7 @@ mod tests {
             (ok, eps_0, len, 6, bad("epsilon")),
             (ok, eps_inf, len, 6, bad("epsilon")),
             (ok, eta_neg, len, 6, bad("min_eta")),
+            (ok, eta_0, len, 6, bad("min_eta")),
             (ok, c, len - 1, 6, small),
         ];
         for (i, (samples, config, work_len, w_len, want)) in cases.into_iter().enumerate() {
@@ -966,6 +1001,9 @@ mod tests {
         }
         // s = (1, 1): θ₀* = 0.6 lies above 0.5 and is clipped.
         assert_eq!(out[0], 0.5);
+        // A box of zero width in one parameter is a box: θ₀ is its bound.
+        evaluate(&W_STAR, &[0.0, 0.0], &[0.2, -1.0], &[0.2, 1.0], &mut out).unwrap();
+        assert_eq!(out[0], 0.2);
     }
 
     #[test]
