@@ -138,12 +138,14 @@ pub fn representers<P: Posterior>(
     if config.n_draws > m || config.n_draws == 0 {
         return Err(Error::InvalidConfig("n_representers"));
     }
-    let need = config.work_len();
-    if work.len() < need || out.len() < config.n_draws * d {
-        return Err(Error::BufferTooSmall {
-            required: need.max(config.n_draws * d),
-            provided: work.len().min(out.len()),
-        });
+    // Each buffer against its own length, so the error names the short one.
+    for (required, provided) in [
+        (config.work_len(), work.len()),
+        (config.n_draws.saturating_mul(d), out.len()),
+    ] {
+        if provided < required {
+            return Err(Error::BufferTooSmall { required, provided });
+        }
     }
     let mut parts = split_work(config, n, work)?;
     for x in parts.xt.chunks_exact_mut(d.max(1)).take(m) {
@@ -650,6 +652,12 @@ mod tests {
 
     fn factorised(m: usize, max_rank: usize) -> Factorised {
         let (gp, pts) = setup(m);
+        factorised_at(gp, pts, max_rank)
+    }
+
+    /// The trial points `pts` factorised at rank cap `max_rank`.
+    fn factorised_at(gp: DenseGp, pts: Vec<Vec<f64>>, max_rank: usize) -> Factorised {
+        let m = pts.len();
         let cfg = config(m, max_rank, gp.x.len());
         let mut work = std::vec![0.0; cfg.work_len()];
         let mut parts = split_work(&cfg, gp.x.len(), &mut work).unwrap();
@@ -675,10 +683,38 @@ mod tests {
     fn low_rank_factor_reproduces_the_dense_posterior_covariance() {
         let m = 40;
         let mut f = factorised(m, m);
-        let (rank, rel) = (f.rank, f.rel);
+        assert!(
+            f.rank < m,
+            "smooth kernel: rank {} should be below {m}",
+            f.rank
+        );
+        assert_factor_reproduces_the_dense_covariance(&mut f);
+    }
+
+    #[test]
+    fn low_rank_factor_of_scattered_points_reproduces_the_dense_posterior_covariance() {
+        // A 7 × 7 grid over the box: points a length scale or more apart
+        // fill whole batches of pivots, whose small factor then has rows
+        // below its second.
+        let pts: Vec<Vec<f64>> = (0..49)
+            .map(|i| std::vec![(i / 7) as f64 / 6.0, (i % 7) as f64 / 6.0])
+            .collect();
+        let mut f = factorised_at(DenseGp::toy(2, 8, 3), pts.clone(), 49);
+        assert_factor_reproduces_the_dense_covariance(&mut f);
+        // The stopping tolerance is relative to the largest variance: a
+        // signal variance of 1e-3 is factorised as far.
+        let toy = DenseGp::toy(2, 8, 3);
+        let quiet = DenseGp::new(&toy.length_scales, 1e-3, 1e-5, &toy.x, &toy.y);
+        let mut f = factorised_at(quiet, pts, 49);
+        assert_factor_reproduces_the_dense_covariance(&mut f);
+    }
+
+    /// G Gᵀ + diag(R) of a factorisation at full rank cap against the dense
+    /// posterior covariance of its trial points, entry by entry.
+    fn assert_factor_reproduces_the_dense_covariance(f: &mut Factorised) {
+        let (rank, rel, m) = (f.rank, f.rel, f.pts.len());
         let (gp, pts) = (f.gp.clone(), f.pts.clone());
         let parts = f.parts();
-        assert!(rank < m, "smooth kernel: rank {rank} should be below {m}");
         assert!(rel <= RELATIVE_TOLERANCE);
         let (_, cov) = gp.joint(&pts);
         let largest = (0..m).map(|i| cov[i * m + i]).fold(0.0, f64::max);
@@ -715,6 +751,61 @@ mod tests {
                 (0..rank).map(|k| parts.g[i * 3 + k].powi(2)).sum::<f64>() + parts.resid[i];
             assert!((var - cov[i * m + i]).abs() < 1e-12);
         }
+        // The reported residual: the largest left, relative to the largest
+        // posterior variance.
+        let left = parts.resid[..m].iter().fold(0.0, |a: f64, &b| a.max(b));
+        let largest = (0..m).map(|i| cov[i * m + i]).fold(0.0, f64::max);
+        assert!(
+            (rel - left / largest).abs() <= 1e-9 * rel,
+            "{rel} vs {}",
+            left / largest
+        );
+    }
+
+    #[test]
+    fn each_draw_is_the_bits_of_its_rows_taken_one_at_a_time() {
+        // 31 trial points: 7 passes of four rows of G z, then a pass of
+        // three; as many draws as points, so the order of the picks depends
+        // on every row's value.
+        let (m, draws) = (31, 31);
+        let mut f = factorised(m, 5);
+        let rank = f.rank;
+        assert_eq!(rank, 5, "the rank stops at its cap");
+        let (mu, resid, g, xt) = {
+            let p = f.parts();
+            (p.mu.to_vec(), p.resid.to_vec(), p.g.to_vec(), p.xt.to_vec())
+        };
+        let cfg = ThompsonConfig {
+            n_draws: draws,
+            ..f.cfg
+        };
+        let mut out = std::vec![0.0; draws * 2];
+        let mut rng = Rng::new(4, 0);
+        let mut reference = rng.clone();
+        draw(&cfg, f.parts(), rank, &mut rng, &mut out).unwrap();
+        let mut chosen = Vec::new();
+        for r in 0..draws {
+            let z: Vec<f64> = (0..rank).map(|_| reference.normal()).collect();
+            let mut best = (0, f64::NEG_INFINITY);
+            for t in 0..m {
+                let gz = dot(&g[t * 5..t * 5 + rank], &z);
+                let v = mu[t] + gz + libm::sqrt(resid[t]) * reference.normal();
+                if !chosen.contains(&t) && v > best.1 {
+                    best = (t, v);
+                }
+            }
+            chosen.push(best.0);
+            assert_eq!(
+                out[2 * r..2 * r + 2],
+                xt[2 * best.0..2 * best.0 + 2],
+                "draw {r}"
+            );
+        }
+        assert_eq!(
+            rng.next_u64(),
+            reference.next_u64(),
+            "the same normals drawn"
+        );
     }
 
     /// Frequencies of the argmax over the `m` points of [`setup`] of
@@ -883,5 +974,133 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    /// The configuration and model of the refusal tests: 10 trial points,
+    /// 2 draws, capacity 8, a GP of 8 observations on (s, θ).
+    fn refusal_setup() -> (DenseGp, ThompsonConfig) {
+        let cfg = ThompsonConfig {
+            n_draws: 2,
+            ..config(10, 10, 8)
+        };
+        (DenseGp::toy(2, 8, 3), cfg)
+    }
+
+    #[test]
+    fn each_refusal_of_representers_names_its_cause_and_draws_nothing() {
+        let (gp, cfg) = refusal_setup();
+        let need = cfg.work_len();
+        let (unit, wide) = (bx(&[0.0], &[1.0]), bx(&[0.0, 0.0], &[1.0, 1.0]));
+        let mismatch = |expected, found| Error::DimensionMismatch { expected, found };
+        let short = |required, provided| Error::BufferTooSmall { required, provided };
+        let bad = Error::InvalidConfig;
+        // cfg with one change.
+        let with = |change: fn(&mut ThompsonConfig)| {
+            let mut c = cfg;
+            change(&mut c);
+            c
+        };
+        // (config, context length, parameter box, (work, out) lengths, error)
+        let cases = [
+            (
+                with(|c| c.input_dim = 0),
+                1,
+                unit,
+                (need, 4),
+                bad("input_dim"),
+            ),
+            (
+                with(|c| c.input_dim = MAX_DIM + 1),
+                1,
+                unit,
+                (need, 4),
+                bad("input_dim"),
+            ),
+            (
+                with(|c| c.input_dim = 3),
+                1,
+                unit,
+                (need, 4),
+                mismatch(3, 2),
+            ),
+            (cfg, 2, unit, (need, 4), mismatch(2, 2)),
+            (
+                with(|c| c.context_dim = 3),
+                3,
+                unit,
+                (need, 4),
+                mismatch(2, 2),
+            ),
+            (cfg, 1, wide, (need, 4), mismatch(1, 2)),
+            (
+                with(|c| c.capacity = 7),
+                1,
+                unit,
+                (need, 4),
+                Error::CapacityExhausted,
+            ),
+            (
+                with(|c| c.n_draws = 11),
+                1,
+                unit,
+                (need, 22),
+                bad("n_representers"),
+            ),
+            (
+                with(|c| c.n_draws = 0),
+                1,
+                unit,
+                (need, 4),
+                bad("n_representers"),
+            ),
+            (cfg, 1, unit, (need - 1, 4), short(need, need - 1)),
+            (cfg, 1, unit, (need, 3), short(4, 3)),
+        ];
+        for (i, (c, ds, params, (work_len, out_len), want)) in cases.into_iter().enumerate() {
+            let context = [0.3; 3];
+            let (mut rng, fresh) = (Rng::new(0, 0), Rng::new(0, 0));
+            let (mut work, mut out) = (std::vec![7.0; work_len], std::vec![5.0; out_len]);
+            let (context, r) = (&context[..ds], &mut rng);
+            let got = representers(&gp, &c, context, params, r, &mut work, &mut out);
+            assert_eq!(got.map(|_| ()), Err(want), "case {i}");
+            assert!(work.iter().all(|&v| v == 7.0), "case {i}: work written");
+            assert!(out.iter().all(|&v| v == 5.0), "case {i}: out written");
+            assert_eq!(rng.next_u64(), fresh.clone().next_u64(), "case {i}: drew");
+        }
+    }
+
+    #[test]
+    fn representers_accept_the_bounds_of_their_rules() {
+        // As many observations as the capacity, as many draws as trial
+        // points.
+        let (gp, cfg) = refusal_setup();
+        for c in [
+            ThompsonConfig { capacity: 8, ..cfg },
+            ThompsonConfig { n_draws: 10, ..cfg },
+        ] {
+            let mut work = std::vec![0.0; c.work_len()];
+            let mut out = std::vec![0.0; c.n_draws * 2];
+            let mut rng = Rng::new(0, 0);
+            representers(
+                &gp,
+                &c,
+                &[0.3],
+                bx(&[0.0], &[1.0]),
+                &mut rng,
+                &mut work,
+                &mut out,
+            )
+            .unwrap();
+        }
+        // And inputs of MAX_DIM dimensions.
+        let gp = DenseGp::toy(MAX_DIM, 8, 3);
+        let c = ThompsonConfig {
+            input_dim: MAX_DIM,
+            ..cfg
+        };
+        let (lower, upper) = ([0.0; MAX_DIM - 1], [1.0; MAX_DIM - 1]);
+        let (mut work, mut out) = (std::vec![0.0; c.work_len()], std::vec![0.0; 2 * MAX_DIM]);
+        let (params, mut rng) = (bx(&lower, &upper), Rng::new(0, 0));
+        representers(&gp, &c, &[0.3], params, &mut rng, &mut work, &mut out).unwrap();
     }
 }
