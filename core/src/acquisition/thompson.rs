@@ -709,6 +709,21 @@ mod tests {
         assert_factor_reproduces_the_dense_covariance(&mut f);
     }
 
+    #[test]
+    fn the_rank_never_exceeds_its_cap() {
+        // Caps that a pass of pivots can overshoot when some of its
+        // candidates are turned away: the last pass is cut to what is left.
+        let grid: Vec<Vec<f64>> = (0..49)
+            .map(|i| std::vec![(i / 7) as f64 / 6.0, (i % 7) as f64 / 6.0])
+            .collect();
+        for cap in 1..=20 {
+            let f = factorised_at(DenseGp::toy(2, 8, 3), grid.clone(), cap);
+            assert_eq!(f.rank, cap, "cap {cap}");
+            let f = factorised(40, cap);
+            assert!(f.rank <= cap, "line, cap {cap}: rank {}", f.rank);
+        }
+    }
+
     /// G Gᵀ + diag(R) of a factorisation at full rank cap against the dense
     /// posterior covariance of its trial points, entry by entry.
     fn assert_factor_reproduces_the_dense_covariance(f: &mut Factorised) {
