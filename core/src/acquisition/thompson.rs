@@ -673,6 +673,13 @@ mod tests {
         }
     }
 
+    /// The 49 points of a 7 × 7 grid over the unit square.
+    fn grid_7x7() -> Vec<Vec<f64>> {
+        (0..49)
+            .map(|i| std::vec![(i / 7) as f64 / 6.0, (i % 7) as f64 / 6.0])
+            .collect()
+    }
+
     impl Factorised {
         fn parts(&mut self) -> Work<'_> {
             split_work(&self.cfg, self.gp.x.len(), &mut self.work).unwrap()
@@ -696,9 +703,7 @@ mod tests {
         // A 7 × 7 grid over the box: points a length scale or more apart
         // fill whole batches of pivots, whose small factor then has rows
         // below its second.
-        let pts: Vec<Vec<f64>> = (0..49)
-            .map(|i| std::vec![(i / 7) as f64 / 6.0, (i % 7) as f64 / 6.0])
-            .collect();
+        let pts = grid_7x7();
         let mut f = factorised_at(DenseGp::toy(2, 8, 3), pts.clone(), 49);
         assert_factor_reproduces_the_dense_covariance(&mut f);
         // The stopping tolerance is relative to the largest variance: a
@@ -713,11 +718,8 @@ mod tests {
     fn the_rank_never_exceeds_its_cap() {
         // Caps that a pass of pivots can overshoot when some of its
         // candidates are turned away: the last pass is cut to what is left.
-        let grid: Vec<Vec<f64>> = (0..49)
-            .map(|i| std::vec![(i / 7) as f64 / 6.0, (i % 7) as f64 / 6.0])
-            .collect();
         for cap in 1..=20 {
-            let f = factorised_at(DenseGp::toy(2, 8, 3), grid.clone(), cap);
+            let f = factorised_at(DenseGp::toy(2, 8, 3), grid_7x7(), cap);
             assert_eq!(f.rank, cap, "cap {cap}");
             let f = factorised(40, cap);
             assert!(f.rank <= cap, "line, cap {cap}: rank {}", f.rank);

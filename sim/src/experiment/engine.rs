@@ -116,29 +116,22 @@ impl EngineLearners {
     pub fn config(&self, spec: &LearnerSpec<'_>) -> Result<Config, aces::Error> {
         let mut config = engine_config(spec)?;
         (self.adjust)(&mut config);
-        if let Some(restarts) = self.inner_restarts {
-            config.inner_restarts = restarts;
-        }
-        if let Some(evaluations) = self.inner_evaluations {
-            config.inner_evaluations = evaluations;
-        }
-        if let Some(prior) = self.hyperprior {
-            config.hyperprior = prior;
-        }
-        if let Some(precision) = self.sample_precision {
-            config.sample_precision = precision;
-        }
-        if let Some(restarts) = self.fit_restarts {
-            config.fit_restarts = restarts;
-        }
-        if let Some(samples) = self.n_samples {
-            config.n_samples = samples;
-        }
-        if let Some(points) = self.n_trial_points {
-            config.n_trial_points = points;
-        }
+        override_with(&mut config.inner_restarts, self.inner_restarts);
+        override_with(&mut config.inner_evaluations, self.inner_evaluations);
+        override_with(&mut config.hyperprior, self.hyperprior);
+        override_with(&mut config.sample_precision, self.sample_precision);
+        override_with(&mut config.fit_restarts, self.fit_restarts);
+        override_with(&mut config.n_samples, self.n_samples);
+        override_with(&mut config.n_trial_points, self.n_trial_points);
         config.validate()?;
         Ok(config)
+    }
+}
+
+/// `setting` replaced by `value` where one is given.
+fn override_with<T>(setting: &mut T, value: Option<T>) {
+    if let Some(v) = value {
+        *setting = v;
     }
 }
 
