@@ -1082,6 +1082,14 @@ mod tests {
         }
     }
 
+    /// The base draws of `sz` from `seed`, into a buffer that starts as
+    /// NaN: every entry is written.
+    fn base_of(sz: &EsSizes, seed: u64) -> Vec<f64> {
+        let mut base = std::vec![f64::NAN; sz.base_len()];
+        fill_base(sz, &mut Rng::new(seed, 0), &mut base).unwrap();
+        base
+    }
+
     /// Base draws from `seed` and a core with whitened representers `reps`.
     struct Prepared {
         base: Vec<f64>,
@@ -1090,8 +1098,7 @@ mod tests {
     }
 
     fn prepared(gp: &DenseGp, sz: &EsSizes, reps: &[Vec<f64>], seed: u64) -> Prepared {
-        let mut base = std::vec![0.0; sz.base_len()];
-        fill_base(sz, &mut Rng::new(seed, 0), &mut base).unwrap();
+        let base = base_of(sz, seed);
         let mut core = std::vec![0.0; sz.core_len()];
         for (i, r) in reps.iter().enumerate() {
             core[2 * i..2 * i + 2].copy_from_slice(r);
@@ -1350,14 +1357,251 @@ mod tests {
             assert_eq!(sz.samples_len(), z);
             assert_eq!(sz.prepare_work_len(), n * n);
             assert_eq!(sz.eval_work_len(), cap.max(1) + 2 * n + ny * n);
+            assert_eq!(sz.value_work_len(), 2 * n + ny * n);
         }
+    }
+
+    #[test]
+    fn base_normals_fill_the_samples_in_order_and_zero_the_lanes_past_the_last() {
+        // 1001 samples: the last block has one sample and seven empty lanes.
+        let (n, s) = (3, 1001);
+        let sz = sizes(n, s, 1);
+        let base = base_of(&sz, 5);
+        let b = sz.base_plan().view(&base).unwrap();
+        // The same stream, read by hand: N normals per sample, then ξ.
+        let mut rng = Rng::new(5, 0);
+        for smp in 0..s.div_ceil(LANES) * LANES {
+            for k in 0..n {
+                let at = (smp / LANES) * n * LANES + k * LANES + smp % LANES;
+                let want = if smp < s { rng.normal() } else { 0.0 };
+                assert_eq!(b.z[at].to_bits(), want.to_bits(), "sample {smp}, k {k}");
+            }
+        }
+        for (smp, &xi) in b.xi.iter().enumerate() {
+            assert_eq!(xi.to_bits(), rng.normal().to_bits(), "ξ of sample {smp}");
+        }
+    }
+
+    #[test]
+    fn sizes_are_accepted_up_to_their_limits_and_refused_past_them() {
+        let ok = |sz: &EsSizes, nobs: usize| {
+            let wr = std::vec![0.0; sz.whitened_len()];
+            check_sizes(sz, nobs, &wr)
+        };
+        let base = sizes(3, 8, 4);
+        let n_at = |n| EsSizes {
+            n_representers: n,
+            ..base
+        };
+        let d_at = |d| EsSizes {
+            input_dim: d,
+            ..base
+        };
+        let no_outcomes = EsSizes {
+            n_outcomes: 0,
+            ..base
+        };
+        let (n, d) = ("n_representers", "input_dim");
+        for (sz, accepted, field) in [
+            (n_at(0), false, n),
+            (n_at(1), true, n),
+            (n_at(MAX_REPRESENTERS), true, n),
+            (n_at(MAX_REPRESENTERS + 1), false, n),
+            (d_at(0), false, d),
+            (d_at(1), true, d),
+            (d_at(MAX_DIM), true, d),
+            (d_at(MAX_DIM + 1), false, d),
+            (no_outcomes, false, "n_outcomes"),
+        ] {
+            let refusal = (!accepted).then_some(Error::InvalidConfig(field));
+            assert_eq!(ok(&sz, 4).err(), refusal, "{sz:?}");
+        }
+        // At most `capacity` observations; fewer are fine.
+        assert!(ok(&base, 0).is_ok());
+        assert_eq!(ok(&base, 5), Err(Error::CapacityExhausted));
+        // The whitened representers: N rows of stride capacity, no fewer.
+        let wr = std::vec![0.0; base.whitened_len() + 1];
+        assert!(check_sizes(&base, 4, &wr).is_ok());
+        assert_eq!(
+            check_sizes(&base, 4, &wr[..base.whitened_len() - 1]),
+            Err(Error::BufferTooSmall {
+                required: 12,
+                provided: 11
+            })
+        );
+    }
+
+    #[test]
+    fn value_refuses_a_short_query_vector_or_scratch_and_takes_longer_ones() {
+        let gp = DenseGp::toy(2, 6, 5);
+        // Capacity 9 for 6 observations: buffers longer than needed.
+        let (_, sz, p) = on_slice(&gp, (5, 64, 9), 2);
+        let x = [0.4, 0.45];
+        let mut w = std::vec![0.0; 9];
+        let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
+        let context = PreparedContext {
+            core: &p.core,
+            wr: &p.wr,
+            kept: &[],
+        };
+        let mut work = std::vec![0.0; sz.value_work_len()];
+        let at = |w: &[f64], work: &mut [f64]| {
+            let q = Query { x: &x, w, var };
+            value(&gp, &sz, &p.base, &context, &q, work)
+        };
+        let want = at(&w, &mut work).unwrap();
+        assert_eq!(at(&w[..6], &mut work).unwrap().to_bits(), want.to_bits());
+        assert_eq!(
+            at(&w[..5], &mut work),
+            Err(Error::BufferTooSmall {
+                required: 6,
+                provided: 5
+            })
+        );
+        let short = sz.value_work_len() - 1;
+        assert!(matches!(
+            at(&w, &mut work[..short]),
+            Err(Error::BufferTooSmall { .. })
+        ));
+    }
+
+    #[test]
+    fn non_finite_representer_means_are_refused() {
+        assert_eq!(finite_means(&[0.0, -1e308, 1e308]), Ok(()));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(finite_means(&[0.0, bad]), Err(Error::NumericalFailure));
+        }
+    }
+
+    #[test]
+    fn cross_covariances_are_the_dense_posterior_covariances_for_every_n_to_ten() {
+        // Up to ten representers: blocks of four and every remainder.
+        let gp = DenseGp::toy(2, 6, 5);
+        let x = [0.45, 0.3];
+        let mut w = std::vec![0.0; 6];
+        let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
+        for n in 1..=10 {
+            let reps = slice_reps(n);
+            let sz = sizes(n, 8, 6);
+            let mut core = std::vec![0.0; sz.core_len()];
+            for (i, r) in reps.iter().enumerate() {
+                core[2 * i..2 * i + 2].copy_from_slice(r);
+            }
+            let mut wr = std::vec![0.0; sz.whitened_len()];
+            whiten_representers(&gp, &sz, &mut core, &mut wr).unwrap();
+            let whitened = Whitened {
+                wr: &wr,
+                cap: 6,
+                nobs: 6,
+            };
+            let q = Query { x: &x, w: &w, var };
+            let (mut a, mut beta) = (std::vec![0.0; n], std::vec![0.0; n]);
+            cross_covariances(&gp, &core[..2 * n], 2, &whitened, &q, &mut a, &mut beta);
+            let mut pts = reps.clone();
+            pts.push(x.to_vec());
+            let (_, cov) = gp.joint(&pts);
+            for i in 0..n {
+                let want = cov[i * (n + 1) + n];
+                assert!(
+                    (a[i] - want).abs() < 1e-12,
+                    "N = {n}, i = {i}: {} vs {want}",
+                    a[i]
+                );
+                assert_eq!(a[i].to_bits(), beta[i].to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn lines_are_ordered_by_slope_then_index_with_the_run_of_each_slope() {
+        let mut rng = Rng::new(11, 0);
+        for n in [1, 2, 7, 20, MAX_REPRESENTERS] {
+            // Slopes from four values: many ties, in no order.
+            let beta: Vec<f64> = (0..n)
+                .map(|_| [0.5, -1.0, 0.0, 2.0][rng.below(4)])
+                .collect();
+            let lines = Lines::by_slope(&beta, n);
+            let mut want: Vec<usize> = (0..n).collect();
+            want.sort_by(|&i, &j| beta[i].total_cmp(&beta[j]).then(i.cmp(&j)));
+            let order: Vec<usize> = lines.order[..n].iter().map(|&i| usize::from(i)).collect();
+            assert_eq!(order, want, "N = {n}");
+            for i in 0..n {
+                let run: Vec<usize> = (0..n).filter(|&r| beta[want[r]] == beta[i]).collect();
+                assert_eq!(usize::from(lines.from[i]), run[0], "N = {n}, line {i}");
+                assert_eq!(
+                    usize::from(lines.to[i]),
+                    run[run.len() - 1],
+                    "N = {n}, line {i}"
+                );
+            }
+        }
+    }
+
+    /// Lines with intercepts `f` in lane 0 of a block.
+    fn lines_of(f: &[f64]) -> [[f64; LANES]; MAX_REPRESENTERS] {
+        let mut fb = [[0.0; LANES]; MAX_REPRESENTERS];
+        for (row, &fi) in fb.iter_mut().zip(f) {
+            row[0] = fi;
+        }
+        fb
+    }
+
+    /// Three outcomes, at t = −1, 0 and 1 for a sample with e = 0.
+    const UNIT_OUTCOMES: [f64; 3] = [-1.0, 0.0, 1.0];
+
+    #[test]
+    fn equal_lines_go_to_the_lowest_index_at_both_ends() {
+        let fb = lines_of(&[0.0, 1.0, 1.0, -1.0]);
+        let beta = [0.0, 0.5, 0.5, 2.0];
+        let outcomes = Outcomes {
+            q: &UNIT_OUTCOMES,
+            lo: -1.0,
+            hi: 1.0,
+        };
+        let arg = top_at_both_ends(&fb, &beta, &outcomes, &[0.0; LANES]);
+        // t = −1: 0, 0.5, 0.5, −3; t = 1: 0, 1.5, 1.5, 1.
+        assert_eq!((arg[0][0].index(), arg[1][0].index()), (1, 1));
+    }
+
+    #[test]
+    fn an_inner_outcome_where_lines_tie_counts_for_the_lowest_index() {
+        // All three lines meet at t = 0; line 1 is on top at t = −1 and
+        // line 2 at t = 1, and line 0 lies between them in slope order.
+        let fb = lines_of(&[0.0, 0.0, 0.0]);
+        let beta = [0.0, -1.0, 1.0];
+        let lines = Lines::by_slope(&beta, 3);
+        let outcomes = Outcomes {
+            q: &UNIT_OUTCOMES,
+            lo: -1.0,
+            hi: 1.0,
+        };
+        let mut counts = [0.0; 9];
+        envelope_counts(&lines, &fb, 0, 0.0, (1, 2), &outcomes, &mut counts);
+        // Differences along the outcomes: line 1 at t = −1, line 0 takes
+        // over at t = 0, line 2 at t = 1.
+        assert_eq!(counts, [0.0, 1.0, 0.0, 1.0, -1.0, 0.0, -1.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn base_counts_give_a_tie_in_every_sample_to_the_lower_index() {
+        // Two representers with the same mean and the same row of L: the
+        // same value in every sample.
+        let sz = sizes(2, 24, 1);
+        let base = base_of(&sz, 3);
+        let b = sz.base_plan().view(&base).unwrap();
+        let factor = Factor {
+            mean: &[0.5, 0.5],
+            chol: &[1.0, 0.0, 1.0, 0.0],
+        };
+        let mut scratch = [0.0; 4];
+        let counts = base_counts::<f64>(&factor, &b, 2, &mut [], &mut scratch);
+        assert_eq!(&counts[..2], &[24.0, 0.0]);
     }
 
     #[test]
     fn midpoint_grid_and_entropy_table_are_filled() {
         let sz = sizes(3, 50, 1);
-        let mut base = std::vec![0.0; sz.base_len()];
-        fill_base(&sz, &mut Rng::new(0, 0), &mut base).unwrap();
+        let base = base_of(&sz, 0);
         let b = sz.base_plan().view(&base).unwrap();
         assert!((b.q[0] + 1.6449).abs() < 1e-4 && (b.q[9] - 1.6449).abs() < 1e-4);
         assert_eq!(b.clnc[1], 0.0);
