@@ -1249,6 +1249,20 @@ mod tests {
         queries.map(|x| a.value(gp, x).unwrap().to_bits()).collect()
     }
 
+    /// The contexts of `a`'s set by distance to `x`'s context in length
+    /// scales of `gp` (the box is the unit square), nearest first.
+    fn by_distance(a: &Aces<'_>, gp: &DenseGp, x: &[f64]) -> Vec<usize> {
+        let d2 = |c: usize| {
+            let s = a.context(c).unwrap();
+            (0..2)
+                .map(|i| ((x[i] - s[i]) / gp.length_scales[i]).powi(2))
+                .sum::<f64>()
+        };
+        let mut order: Vec<usize> = (0..a.n_active()).collect();
+        order.sort_by(|&b, &c| d2(b).total_cmp(&d2(c)));
+        order
+    }
+
     const QUERIES: [[f64; 3]; 4] = [
         [0.2, 0.3, 0.5],
         [0.8, 0.7, 0.1],
@@ -1280,16 +1294,289 @@ mod tests {
         let mut buf = Vec::new();
         let mut a = started(&cfg, &gp, &mut buf, 0);
         for x in QUERIES {
-            let d2 = |c: usize| {
-                let s = a.context(c).unwrap();
-                (0..2)
-                    .map(|i| ((x[i] - s[i]) / gp.length_scales[i]).powi(2))
-                    .sum::<f64>()
-            };
-            let nearest = (0..10).fold(0, |b, c| if d2(c) < d2(b) { c } else { b });
+            let nearest = by_distance(&a, &gp, &x)[0];
             let want = a.entropy_search(&gp, nearest, &x).unwrap();
             assert_eq!(a.value(&gp, &x).unwrap().to_bits(), want.to_bits());
         }
+    }
+
+    #[test]
+    fn aces_k_is_the_mean_of_es_over_the_k_nearest_contexts() {
+        let gp = gp();
+        let (n_contexts, k) = (10, 4);
+        let cfg = config(n_contexts, k);
+        let mut buf = Vec::new();
+        let mut a = started(&cfg, &gp, &mut buf, 0);
+        assert_eq!(a.n_active(), n_contexts);
+        assert!(a.context(n_contexts - 1).is_some() && a.context(n_contexts).is_none());
+        for (q, x) in QUERIES.iter().enumerate() {
+            let mut nearest = by_distance(&a, &gp, x);
+            nearest.truncate(k);
+            let es: Vec<f64> = nearest
+                .iter()
+                .map(|&c| a.entropy_search(&gp, c, x).unwrap())
+                .collect();
+            let want = es.iter().sum::<f64>() / k as f64;
+            let got = a.value(&gp, x).unwrap();
+            assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+            if q == 0 {
+                // The first query's neighbours are what the slots hold.
+                let mut held: Vec<usize> = a.slots.context[..cfg.n_slots()]
+                    .iter()
+                    .copied()
+                    .filter(|&c| c != EMPTY)
+                    .collect();
+                held.sort_unstable();
+                nearest.sort_unstable();
+                assert_eq!(held, nearest);
+            }
+        }
+    }
+
+    #[test]
+    fn queries_are_refused_before_a_selection_and_for_another_posterior() {
+        let cfg = config(6, 3);
+        let mut buf = std::vec![0.0; cfg.required_len().unwrap()];
+        let mut a = Aces::new(&cfg, &mut buf).unwrap();
+        let x = QUERIES[0];
+        // Not begun: refused even for a posterior of the size it holds (0).
+        let empty = DenseGp::new(&[0.3, 0.3, 0.3], 1.0, 1e-4, &[], &[]);
+        assert_eq!(a.value(&empty, &x), Err(Error::InvalidConfig("posterior")));
+        let gp = gp();
+        a.begin(&gp, bx(&[0.0, 0.0], &[1.0, 1.0]), bx(&[0.0], &[1.0]), 7, 0)
+            .unwrap();
+        let want = a.value(&gp, &x).unwrap();
+        let more = gp.with_observation(&[0.5, 0.5, 0.5], 0.1);
+        assert_eq!(a.value(&more, &x), Err(Error::InvalidConfig("posterior")));
+        let wide = DenseGp::toy(4, 12, 4);
+        assert_eq!(
+            a.value(&wide, &[0.2, 0.3, 0.5, 0.5]),
+            Err(Error::InvalidConfig("posterior"))
+        );
+        assert_eq!(a.value(&gp, &x).unwrap().to_bits(), want.to_bits());
+    }
+
+    #[test]
+    fn every_limit_is_accepted_and_the_next_value_refused() {
+        let ok = config(8, 3);
+        let many = AcesConfig {
+            n_contexts: 100,
+            ..ok
+        };
+        let wide = |param_dim| AcesConfig {
+            context_dim: 1,
+            param_dim,
+            ..ok
+        };
+        let reps = |n_representers, n_trial_points| AcesConfig {
+            n_representers,
+            n_trial_points,
+            ..ok
+        };
+        let samples = |n_samples| AcesConfig { n_samples, ..ok };
+        let neighbours = |n_neighbours| AcesConfig {
+            n_neighbours,
+            ..many
+        };
+        let most = if cfg!(feature = "std") {
+            MAX_THREADS
+        } else {
+            1
+        };
+        let max_samples = usize::try_from(MAX_SAMPLES).unwrap();
+        let cases = [
+            (wide(MAX_DIM - 1), None),
+            (wide(MAX_DIM), Some("context_dim")),
+            (reps(0, 40), Some("n_representers")),
+            (reps(40, 40), None),
+            (reps(MAX_REPRESENTERS, MAX_REPRESENTERS), None),
+            (reps(MAX_REPRESENTERS + 1, 100), Some("n_representers")),
+            (samples(max_samples), None),
+            (samples(max_samples + 1), Some("n_samples")),
+            (neighbours(MAX_SLOTS), None),
+            (neighbours(MAX_SLOTS + 1), Some("n_neighbours")),
+            (
+                AcesConfig {
+                    n_neighbours: 8,
+                    ..ok
+                },
+                None,
+            ),
+            (
+                AcesConfig {
+                    threads: most,
+                    ..ok
+                },
+                None,
+            ),
+        ];
+        for (cfg, refusal) in cases {
+            assert_eq!(
+                cfg.validate(),
+                refusal.map_or(Ok(()), |f| Err(Error::InvalidConfig(f))),
+                "{cfg:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_slots_are_the_neighbours_and_spares_up_to_the_set_and_the_limit() {
+        let slots = |n_contexts, n_neighbours| config(n_contexts, n_neighbours).n_slots();
+        assert_eq!(slots(100, 1), 1 + SPARE_SLOTS);
+        assert_eq!(slots(100, 20), 20 + SPARE_SLOTS);
+        assert_eq!(slots(5, 1), 5);
+        assert_eq!(slots(100, MAX_SLOTS), MAX_SLOTS);
+    }
+
+    #[test]
+    fn the_thompson_rank_cap_is_half_the_trial_points_up_to_max_rank() {
+        for (points, cap) in [
+            (1, 1),
+            (3, 1),
+            (40, 20),
+            (2 * MAX_RANK, MAX_RANK),
+            (500, MAX_RANK),
+        ] {
+            let cfg = AcesConfig {
+                n_trial_points: points,
+                ..config(8, 3)
+            };
+            assert_eq!(cfg.thompson().max_rank, cap, "{points} trial points");
+        }
+    }
+
+    #[test]
+    fn the_largest_part_names_its_field_and_the_first_of_equals() {
+        assert_eq!(largest(&[(3, "a"), (5, "b"), (5, "c"), (1, "d")]), "b");
+    }
+
+    #[test]
+    fn es_of_a_context_is_the_es_of_its_core_rebuilt_from_its_own_stream() {
+        let gp = gp();
+        let cfg = config(6, 2);
+        let (seed, stream) = (7, 5);
+        let mut buf = Vec::new();
+        let mut a = started(&cfg, &gp, &mut buf, stream);
+        let sizes = cfg.sizes();
+        let base = a.storage.base.to_vec();
+        let x = QUERIES[1];
+        for c in [0, 3] {
+            let got = a.entropy_search(&gp, c, &x).unwrap();
+            // From scratch: the representers drawn from stream + 1 + c, their
+            // core, and ES at x with the query's own posterior variance.
+            let context = a.context(c).unwrap().to_vec();
+            let mut core = std::vec![0.0; sizes.core_len()];
+            let mut work = std::vec![0.0; cfg.thompson().work_len()];
+            let mut rng = Rng::new(seed, stream + 1 + c as u64);
+            let params = bx(&[0.0], &[1.0]);
+            let t = cfg.thompson();
+            thompson::representers(&gp, &t, &context, params, &mut rng, &mut work, &mut core)
+                .unwrap();
+            let mut wr = std::vec![0.0; sizes.whitened_len()];
+            es::whiten_representers(&gp, &sizes, &mut core, &mut wr).unwrap();
+            let mut sigma = std::vec![0.0; sizes.prepare_work_len()];
+            es::prepare_core(&gp, &sizes, &base, &mut core, &wr, &mut sigma, &mut []).unwrap();
+            let mut w = std::vec![0.0; cfg.capacity];
+            let (_, var) = crate::acquisition::ucb::mean_variance(&gp, &x, &mut w).unwrap();
+            let query = Query { x: &x, w: &w, var };
+            let prepared = es::PreparedContext {
+                core: &core,
+                wr: &wr,
+                kept: &[],
+            };
+            let mut scratch = std::vec![0.0; sizes.value_work_len()];
+            let want = es::value(&gp, &sizes, &base, &prepared, &query, &mut scratch).unwrap();
+            assert_eq!(got.to_bits(), want.to_bits(), "context {c}");
+        }
+    }
+
+    /// [`DenseGp`] whose whitening reports a NaN mean at the points of the
+    /// contexts in `bad`: a preparation there fails.
+    struct Poisoned {
+        gp: DenseGp,
+        bad: Vec<Vec<f64>>,
+    }
+
+    impl Posterior for Poisoned {
+        fn input_dim(&self) -> usize {
+            self.gp.input_dim()
+        }
+        fn len(&self) -> usize {
+            self.gp.len()
+        }
+        fn prior_covariance(&self, a: &[f64], b: &[f64]) -> f64 {
+            self.gp.prior_covariance(a, b)
+        }
+        fn noise_variance(&self) -> f64 {
+            self.gp.noise_variance()
+        }
+        fn whiten(&self, x: &[f64], w: &mut [f64]) -> Result<f64, Error> {
+            let mean = self.gp.whiten(x, w)?;
+            let poisoned = self.bad.iter().any(|s| s[..] == x[..2]);
+            Ok(if poisoned { f64::NAN } else { mean })
+        }
+        fn squared_distance_in_length_scales(&self, a: &[f64], b: &[f64]) -> f64 {
+            self.gp.squared_distance_in_length_scales(a, b)
+        }
+    }
+
+    /// The bits of ACES's value at the first query, for `cfg` begun on the
+    /// toy posterior, where the contexts that `bad` picks from the set in
+    /// order of distance to the query fail.
+    fn value_with_failing(
+        cfg: &AcesConfig,
+        bad: impl Fn(&[usize]) -> Vec<usize>,
+    ) -> Result<u64, Error> {
+        let gp = gp();
+        let mut buf = Vec::new();
+        let mut a = started(cfg, &gp, &mut buf, 0);
+        let x = QUERIES[0];
+        let order = by_distance(&a, &gp, &x);
+        let bad = bad(&order);
+        let poisoned = Poisoned {
+            bad: bad
+                .iter()
+                .map(|&c| a.context(c).unwrap().to_vec())
+                .collect(),
+            gp,
+        };
+        a.value(&poisoned, &x).map(f64::to_bits)
+    }
+
+    #[test]
+    fn a_needed_context_that_fails_fails_the_value() {
+        // The second nearest of three neighbours.
+        let got = value_with_failing(&config(10, 3), |order| std::vec![order[1]]);
+        assert_eq!(got, Err(Error::NumericalFailure));
+    }
+
+    #[test]
+    fn a_query_whose_own_mean_is_not_finite_is_refused() {
+        let gp = gp();
+        let cfg = config(6, 3);
+        let mut buf = Vec::new();
+        let mut a = started(&cfg, &gp, &mut buf, 0);
+        let x = QUERIES[0];
+        // ES reads the query's variance, not its mean; the mean is checked.
+        let poisoned = Poisoned {
+            bad: std::vec![x[..2].to_vec()],
+            gp,
+        };
+        assert_eq!(a.value(&poisoned, &x), Err(Error::NumericalFailure));
+    }
+
+    #[cfg(feature = "std")]
+    #[test]
+    fn a_context_prepared_ahead_of_need_that_fails_leaves_the_value_alone() {
+        // One neighbour; every other context fails, so the one a second
+        // thread prepares ahead of need does.
+        let others = |order: &[usize]| order[1..].to_vec();
+        let one = value_with_failing(&config(10, 1), others).unwrap();
+        let two = AcesConfig {
+            threads: 2,
+            ..config(10, 1)
+        };
+        assert_eq!(value_with_failing(&two, others), Ok(one));
     }
 
     #[cfg(feature = "std")]
