@@ -1521,48 +1521,47 @@ mod tests {
     }
 
     /// The bits of ACES's value at the first query, for `cfg` begun on the
-    /// toy posterior, where the contexts that `bad` picks from the set in
-    /// order of distance to the query fail.
+    /// toy posterior, where the points whose context `bad` gives fail;
+    /// `bad` is given the set and its order of distance to the query.
     fn value_with_failing(
         cfg: &AcesConfig,
-        bad: impl Fn(&[usize]) -> Vec<usize>,
+        bad: impl Fn(&Aces<'_>, &[usize]) -> Vec<Vec<f64>>,
     ) -> Result<u64, Error> {
         let gp = gp();
         let mut buf = Vec::new();
         let mut a = started(cfg, &gp, &mut buf, 0);
         let x = QUERIES[0];
         let order = by_distance(&a, &gp, &x);
-        let bad = bad(&order);
         let poisoned = Poisoned {
-            bad: bad
-                .iter()
-                .map(|&c| a.context(c).unwrap().to_vec())
-                .collect(),
+            bad: bad(&a, &order),
             gp,
         };
         a.value(&poisoned, &x).map(f64::to_bits)
     }
 
+    /// The contexts `which` of `a`'s set.
+    fn contexts_of(a: &Aces<'_>, which: &[usize]) -> Vec<Vec<f64>> {
+        which
+            .iter()
+            .map(|&c| a.context(c).unwrap().to_vec())
+            .collect()
+    }
+
     #[test]
     fn a_needed_context_that_fails_fails_the_value() {
         // The second nearest of three neighbours.
-        let got = value_with_failing(&config(10, 3), |order| std::vec![order[1]]);
+        let got = value_with_failing(&config(10, 3), |a, order| contexts_of(a, &order[1..2]));
         assert_eq!(got, Err(Error::NumericalFailure));
     }
 
     #[test]
     fn a_query_whose_own_mean_is_not_finite_is_refused() {
-        let gp = gp();
-        let cfg = config(6, 3);
-        let mut buf = Vec::new();
-        let mut a = started(&cfg, &gp, &mut buf, 0);
-        let x = QUERIES[0];
         // ES reads the query's variance, not its mean; the mean is checked.
-        let poisoned = Poisoned {
-            bad: std::vec![x[..2].to_vec()],
-            gp,
-        };
-        assert_eq!(a.value(&poisoned, &x), Err(Error::NumericalFailure));
+        let own = |_: &Aces<'_>, _: &[usize]| std::vec![QUERIES[0][..2].to_vec()];
+        assert_eq!(
+            value_with_failing(&config(6, 3), own),
+            Err(Error::NumericalFailure)
+        );
     }
 
     #[cfg(feature = "std")]
@@ -1570,7 +1569,7 @@ mod tests {
     fn a_context_prepared_ahead_of_need_that_fails_leaves_the_value_alone() {
         // One neighbour; every other context fails, so the one a second
         // thread prepares ahead of need does.
-        let others = |order: &[usize]| order[1..].to_vec();
+        let others = |a: &Aces<'_>, order: &[usize]| contexts_of(a, &order[1..]);
         let one = value_with_failing(&config(10, 1), others).unwrap();
         let two = AcesConfig {
             threads: 2,
