@@ -1457,7 +1457,7 @@ mod tests {
         let (seed, stream) = (7, 5);
         let mut buf = Vec::new();
         let mut a = started(&cfg, &gp, &mut buf, stream);
-        let sizes = cfg.sizes();
+        let (sizes, t) = (cfg.sizes(), cfg.thompson());
         let base = a.storage.base.to_vec();
         let x = QUERIES[1];
         for c in [0, 3] {
@@ -1466,10 +1466,9 @@ mod tests {
             // core, and ES at x with the query's own posterior variance.
             let context = a.context(c).unwrap().to_vec();
             let mut core = std::vec![0.0; sizes.core_len()];
-            let mut work = std::vec![0.0; cfg.thompson().work_len()];
+            let mut work = std::vec![0.0; t.work_len()];
             let mut rng = Rng::new(seed, stream + 1 + c as u64);
             let params = bx(&[0.0], &[1.0]);
-            let t = cfg.thompson();
             thompson::representers(&gp, &t, &context, params, &mut rng, &mut work, &mut core)
                 .unwrap();
             let mut wr = std::vec![0.0; sizes.whitened_len()];

@@ -1481,22 +1481,15 @@ mod tests {
         let mut w = std::vec![0.0; 6];
         let (_, var) = mean_variance(&gp, &x, &mut w).unwrap();
         for n in 1..=10 {
-            let reps = slice_reps(n);
-            let sz = sizes(n, 8, 6);
-            let mut core = std::vec![0.0; sz.core_len()];
-            for (i, r) in reps.iter().enumerate() {
-                core[2 * i..2 * i + 2].copy_from_slice(r);
-            }
-            let mut wr = std::vec![0.0; sz.whitened_len()];
-            whiten_representers(&gp, &sz, &mut core, &mut wr).unwrap();
+            let (reps, _, p) = on_slice(&gp, (n, 8, 6), 0);
             let whitened = Whitened {
-                wr: &wr,
+                wr: &p.wr,
                 cap: 6,
                 nobs: 6,
             };
             let q = Query { x: &x, w: &w, var };
             let (mut a, mut beta) = (std::vec![0.0; n], std::vec![0.0; n]);
-            cross_covariances(&gp, &core[..2 * n], 2, &whitened, &q, &mut a, &mut beta);
+            cross_covariances(&gp, &p.core[..2 * n], 2, &whitened, &q, &mut a, &mut beta);
             let mut pts = reps.clone();
             pts.push(x.to_vec());
             let (_, cov) = gp.joint(&pts);
